@@ -1,0 +1,64 @@
+"""Compile a `casadi.Function` to C, cached on disk by expression hash.
+
+`maybe_compile(f)` generates C for `f`, compiles it with the system C compiler
+(`$CC`, default `cc`) into a shared library under the cache folder
+(`$MPC_MASS_CACHE`, default `~/.cache/mpc_mass`) and returns the loaded
+`casadi.external`. The file name is the SHA-256 of the serialised expression
+and the compiler flags, so an unchanged expression is never compiled twice and
+a changed one never reuses a stale library. Without a working compiler it
+warns once and returns `f` itself (the CasADi virtual machine).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import warnings
+from pathlib import Path
+
+import casadi as ca
+
+CFLAGS = ("-O2", "-fPIC", "-shared")
+
+
+def cache_dir() -> Path:
+    """Return the folder of compiled functions (created on demand)."""
+    path = Path(os.environ.get("MPC_MASS_CACHE", Path.home() / ".cache" / "mpc_mass"))
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def compiler() -> str | None:
+    """Return the C compiler's path, or None when there is none."""
+    return shutil.which(os.environ.get("CC", "cc"))
+
+
+def compile_function(f: ca.Function, flags: tuple[str, ...] = CFLAGS) -> ca.Function:
+    """Return `f` compiled to a shared library (cached by hash); raise if compilation fails."""
+    cc = compiler()
+    if cc is None:
+        raise RuntimeError("no C compiler found (set $CC or install gcc)")
+    digest = hashlib.sha256(f.serialize().encode() + " ".join(flags).encode()).hexdigest()[:20]
+    lib = cache_dir() / f"{f.name()}_{digest}.so"
+    if not lib.exists():
+        with tempfile.TemporaryDirectory(dir=cache_dir()) as tmp:
+            src = f"{f.name()}.c"
+            ca.CodeGenerator(src, {"with_header": False}).add(f).generate(tmp + os.sep)
+            tmp_lib = Path(tmp) / lib.name
+            result = subprocess.run([cc, *flags, src, "-o", str(tmp_lib), "-lm"], cwd=tmp, capture_output=True, text=True)
+            if result.returncode != 0:
+                raise RuntimeError(f"compiling {f.name()} failed:\n{result.stderr[-2000:]}")
+            os.replace(tmp_lib, lib)  # atomic: concurrent builders never see half a library
+    return ca.external(f.name(), str(lib))
+
+
+def maybe_compile(f: ca.Function) -> ca.Function:
+    """Return `f` compiled when a C compiler works, else `f` itself (the CasADi VM), with a warning."""
+    try:
+        return compile_function(f)
+    except (RuntimeError, OSError) as exc:
+        warnings.warn(f"{f.name()}: falling back to the CasADi virtual machine: {exc}", RuntimeWarning, stacklevel=2)
+        return f
