@@ -46,7 +46,9 @@ def compile_function(f: ca.Function, flags: tuple[str, ...] = CFLAGS) -> ca.Func
     if not lib.exists():
         with tempfile.TemporaryDirectory(dir=cache_dir()) as tmp:
             src = f"{f.name()}.c"
-            ca.CodeGenerator(src, {"with_header": False}).add(f).generate(tmp + os.sep)
+            gen = ca.CodeGenerator(src, {"with_header": False})
+            gen.add(f)
+            gen.generate(tmp + os.sep)
             tmp_lib = Path(tmp) / lib.name
             result = subprocess.run([cc, *flags, src, "-o", str(tmp_lib), "-lm"], cwd=tmp, capture_output=True, text=True)
             if result.returncode != 0:

@@ -324,7 +324,9 @@ class SymbolicRobot:
         A = self.inverse_apparent_mass_expr(frame, offset)
         adj = ca.vertcat(*[ca.horzcat(*[_cofactor(A, j, i) for j in range(3)]) for i in range(3)])
         det = A[0, 0] * adj[0, 0] + A[0, 1] * adj[1, 0] + A[0, 2] * adj[2, 0]
-        return ca.dot(u, adj @ u) / ca.fmax(det, MIN_DENOMINATOR ** 3)
+        seed = ca.dot(u, adj @ u) / ca.fmax(det, MIN_DENOMINATOR ** 3)
+        # where Λ⁻¹ is rank deficient the seed value is unbounded; never report it below the Khatib cap
+        return ca.fmax(seed, 1 / ca.fmax(ca.dot(u, A @ u), MIN_DENOMINATOR))
 
     @cached_property
     def _tangent_map(self) -> ca.SX:
@@ -390,20 +392,24 @@ class SymbolicRobot:
             return ca.Function(f"{self.robot.name}_aba", [self.q, self.v, self.tau], [acc], ["q", "v", "tau"], ["a"])
         return self._function(("aba",), build)
 
-    def reflected_mass(self, frame: str | None = None, definition: str = "khatib") -> ca.Function:
-        """Function (q, u) → m_u (kg) at `frame` (default end-effector) along world unit u."""
-        def build():
-            m = self.reflected_mass_expr(self.u, frame, definition)
-            return ca.Function(self._name(f"mu_{definition}", frame), [self.q, self.u], [m], ["q", "u"], ["m_u"])
-        return self._function(("mu", frame, definition), build)
+    def reflected_mass(self, frame: str | None = None, definition: str = "khatib", offset=None) -> ca.Function:
+        """Function (q, u) → m_u (kg) at `frame` (default end-effector; or a point at `offset` m in it) along unit u."""
+        key = None if offset is None else tuple(float(x) for x in offset)
 
-    def reflected_mass_gradient(self, frame: str | None = None, definition: str = "khatib") -> ca.Function:
-        """Function (q, u) → (m_u kg, ∇_q m_u kg/rad, tangent space nv) by CasADi AD."""
         def build():
-            m = self.reflected_mass_expr(self.u, frame, definition)
+            m = self.reflected_mass_expr(self.u, frame, definition, offset)
+            return ca.Function(self._name(f"mu_{definition}", frame), [self.q, self.u], [m], ["q", "u"], ["m_u"])
+        return self._function(("mu", frame, definition, key), build)
+
+    def reflected_mass_gradient(self, frame: str | None = None, definition: str = "khatib", offset=None) -> ca.Function:
+        """Function (q, u) → (m_u kg, ∇_q m_u kg/rad in the tangent space, nv) by CasADi AD."""
+        key = None if offset is None else tuple(float(x) for x in offset)
+
+        def build():
+            m = self.reflected_mass_expr(self.u, frame, definition, offset)
             g = self.tangent_gradient_expr(m)
             return ca.Function(self._name(f"mu_grad_{definition}", frame), [self.q, self.u], [m, g], ["q", "u"], ["m_u", "grad"])
-        return self._function(("mu_grad", frame, definition), build)
+        return self._function(("mu_grad", frame, definition, key), build)
 
 
 def _cofactor(A: ca.SX, i: int, j: int) -> ca.SX:

@@ -1,0 +1,82 @@
+"""Benchmarks printed by `mpc-mass bench …`: medians and ratios measured side by side in one run."""
+
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+import numpy as np
+import pinocchio as pin
+
+from mpc_mass.robots import Robot, load_robot, registry
+from mpc_mass.symbolic import SymbolicRobot
+
+
+def median_time_us(fn: Callable[[], object], per_call: int = 1, repeats: int = 15) -> float:
+    """Return the median over `repeats` of the wall time of `fn()` divided by `per_call` (µs)."""
+    fn()  # warm-up
+    samples = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        samples.append((time.perf_counter() - t0) / per_call)
+    return float(np.median(samples) * 1e6)
+
+
+def _pinocchio_mu_crba(robot: Robot, Q: np.ndarray, u: np.ndarray) -> Callable[[], None]:
+    model, data, fid = robot.model, robot.model.createData(), robot.ee_frame_id
+
+    def run() -> None:
+        for q in Q:
+            M = pin.crba(model, data, q)
+            J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+            M = np.triu(M) + np.triu(M, 1).T
+            b = J.T @ u
+            1.0 / (b @ np.linalg.solve(M, b))
+    return run
+
+
+def _pinocchio_mu_aba(robot: Robot, Q: np.ndarray, u: np.ndarray) -> Callable[[], None]:
+    """The ABA trick: M⁻¹ Jᵀu = aba(q, 0, Jᵀu) with gravity off, in O(n)."""
+    model = robot.model.copy()
+    model.gravity = pin.Motion.Zero()
+    data, fid, zero = model.createData(), robot.ee_frame_id, np.zeros(robot.nv)
+
+    def run() -> None:
+        for q in Q:
+            b = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:3].T @ u
+            1.0 / (b @ pin.aba(model, data, q, zero, b))
+    return run
+
+
+def bench_dynamics(robot_names: list[str] | None = None, batch: int = 2000, seed: int = 0) -> dict:
+    """Return per-robot costs (µs per evaluation) of numeric m_u and of symbolic m_u + gradient."""
+    rows = []
+    for name in robot_names or sorted(registry()):
+        robot = load_robot(name)
+        rng = np.random.default_rng(seed)
+        Q = np.stack([robot.random_q(rng) for _ in range(batch)])
+        u = np.array([0.0, 1.0, 0.0])
+        n_py = min(batch, 500)
+        pin_crba = median_time_us(_pinocchio_mu_crba(robot, Q[:n_py], u), n_py)
+        pin_aba = median_time_us(_pinocchio_mu_aba(robot, Q[:n_py], u), n_py)
+        U = np.tile(u, (batch, 1)).T
+        Qt = Q.T.copy()
+        vm_f = SymbolicRobot(robot).reflected_mass_gradient()
+        cc_f = SymbolicRobot(robot, compiled=True).reflected_mass_gradient()
+        vm_map, cc_map = vm_f.map(batch), cc_f.map(batch)
+        vm = median_time_us(lambda: vm_map(Qt, U), batch, repeats=5)
+        cc = median_time_us(lambda: cc_map(Qt, U), batch)
+        pin_best = min(pin_crba, pin_aba)
+        rows.append({
+            "name": name, "nv": robot.nv,
+            "pinocchio_mu_us": round(pin_best, 3),
+            "pinocchio_mu_crba_us": round(pin_crba, 3),
+            "pinocchio_mu_aba_us": round(pin_aba, 3),
+            "compiled_mu_grad_us": round(cc, 3),
+            "vm_mu_grad_us": round(vm, 3),
+            "nodes_mu_grad": int(vm_f.n_nodes()),
+            "compiled": bool(cc_f.is_a("external")),
+            "ratio": round(cc / pin_best, 4),
+        })
+    return {"batch": batch, "robots": rows}

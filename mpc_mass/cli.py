@@ -1,0 +1,98 @@
+"""`mpc-mass` command line: robots | bench."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+
+def robots_table(names: list[str] | None = None, n_directions: int = 360) -> list[dict]:
+    """Return one row per robot: DoF, EE frame, moving mass (kg), m_u range at home over horizontal u (kg)."""
+    from mpc_mass.reflected_mass import horizontal_directions, reflected_mass_directions
+    from mpc_mass.robots import load_robot, registry
+
+    U = horizontal_directions(n_directions)
+    rows = []
+    for name in names or sorted(registry()):
+        robot = load_robot(name)
+        kh = reflected_mass_directions(robot, robot.q_home, U, definition="khatib")
+        sd = reflected_mass_directions(robot, robot.q_home, U, definition="seed")
+        rows.append({
+            "name": name, "dof": robot.nv, "ee_frame": robot.ee_frame, "moving_mass_kg": robot.moving_mass,
+            "m_u_khatib_min": float(kh.min()), "m_u_khatib_max": float(kh.max()),
+            "m_u_seed_min": float(sd.min()), "m_u_seed_max": float(sd.max()),
+        })
+    return rows
+
+
+def format_table(rows: list[dict], columns: list[tuple[str, str, str]]) -> str:
+    """Return rows as an aligned text table; columns are (key, header, format spec)."""
+    cells = [[h for _, h, _ in columns]] + [[format(r[k], f) for k, _, f in columns] for r in rows]
+    widths = [max(len(c[i]) for c in cells) for i in range(len(columns))]
+    lines = ["  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(row, widths))) for row in cells]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def _cmd_robots(args: argparse.Namespace) -> int:
+    rows = robots_table(args.names or None)
+    print(format_table(rows, [
+        ("name", "robot", "s"), ("dof", "DoF", "d"), ("ee_frame", "end-effector", "s"),
+        ("moving_mass_kg", "moving mass [kg]", ".2f"),
+        ("m_u_khatib_min", "m_u khatib min [kg]", ".2f"), ("m_u_khatib_max", "max [kg]", ".2f"),
+        ("m_u_seed_min", "m_u seed min [kg]", ".2f"), ("m_u_seed_max", "max [kg]", ".2f"),
+    ]))
+    print("\nm_u: reflected mass at the end-effector, home posture, over 360 horizontal directions u.")
+    return 0
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from mpc_mass.bench import bench_dynamics
+
+    if args.what == "dynamics":
+        result = bench_dynamics(args.robots or None, batch=args.batch)
+        if args.json:
+            print(json.dumps(result))
+            return 0
+        print(format_table(result["robots"], [
+            ("name", "robot", "s"), ("nv", "nv", "d"),
+            ("pinocchio_mu_crba_us", "pin m_u crba [us]", ".2f"), ("pinocchio_mu_aba_us", "pin m_u aba [us]", ".2f"),
+            ("compiled_mu_grad_us", "C m_u+grad [us]", ".3f"), ("vm_mu_grad_us", "VM m_u+grad [us]", ".2f"),
+            ("nodes_mu_grad", "SX nodes", "d"), ("ratio", "C(m_u+grad)/pin(m_u)", ".3f"),
+        ]))
+        print(f"\nmedians; symbolic costs per evaluation through Function.map over {result['batch']} configurations;"
+              " Pinocchio's from a Python loop (best of CRBA + Jacobian + solve and the ABA trick).")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the `mpc-mass` argument parser."""
+    parser = argparse.ArgumentParser(prog="mpc-mass", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("robots", help="list the shipped robots and their reflected-mass range at home")
+    p.add_argument("names", nargs="*", help="robot names (default: all)")
+    p.set_defaults(func=_cmd_robots)
+    p = sub.add_parser("bench", help="benchmarks (medians and ratios measured in one run)")
+    p.add_argument("what", choices=["dynamics"], help="what to benchmark")
+    p.add_argument("--robots", nargs="*", help="robot names (default: all)")
+    p.add_argument("--batch", type=int, default=2000, help="configurations per batch (default 2000)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_cmd_bench)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; return the exit code."""
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"mpc-mass: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
