@@ -1,4 +1,4 @@
-"""`mpc-mass` command line: robots | bench."""
+"""`mpc-mass` command line: compare | robots | bench."""
 
 from __future__ import annotations
 
@@ -68,10 +68,45 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+SUMMARY_VIEW = [
+    ("formulation", "formulation", "s"), ("m_u_min", "m_u min [kg]", ".3f"), ("m_u_max", "max [kg]", ".3f"),
+    ("m_u_mean", "mean [kg]", ".3f"), ("pose_error_max_mm", "pose err [mm]", ".3f"),
+    ("orientation_error_max_deg", "orient err [deg]", ".4f"), ("joint_limit_violations", "q lim viol", "d"),
+    ("torque_limit_violations", "tau lim viol", "d"), ("energy_violations", "E viol", "d"),
+    ("qp_failures", "QP fail", "d"), ("generator_time_median_ms", "gen med [ms]", ".3f"),
+    ("generator_time_p99_ms", "gen p99 [ms]", ".3f"), ("qp_time_median_ms", "QP med [ms]", ".3f"),
+    ("realtime_factor", "RT factor", ".2f"),
+]
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from mpc_mass.compare import CompareRequest, run_compare
+
+    request = CompareRequest(
+        formulations=tuple(args.formulations or ()), robot=args.robot, scenario=args.scenario,
+        duration_s=args.duration, seed=args.seed, definition=args.definition, out=args.out,
+    )
+    rows, _, out = run_compare(request, echo=lambda line: print(line, file=sys.stderr))
+    r0 = rows[0]
+    print(f"{r0['robot']} / {r0['scenario']}, {r0['duration_s']:g} s, seed {r0['seed']}, m_u: {r0['definition']} definition at the end-effector along u\n")
+    print(format_table(rows, SUMMARY_VIEW))
+    print(f"\nwrote {out}/summary.csv, logs/, config.json, figures/")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the `mpc-mass` argument parser."""
     parser = argparse.ArgumentParser(prog="mpc-mass", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("compare", help="run formulations side by side on one robot and scenario")
+    p.add_argument("--formulations", nargs="+", metavar="FILE", help="formulation TOML files (default: all of formulations/)")
+    p.add_argument("--robot", help="robot name or URDF (default: the scenario's, lwr4plus)")
+    p.add_argument("--scenario", default="paper-circle", help="scenario name (default: paper-circle)")
+    p.add_argument("--duration", type=float, help="episode duration in s (default: the scenario's)")
+    p.add_argument("--seed", type=int, help="seed (default: the scenario's)")
+    p.add_argument("--definition", default="khatib", choices=["khatib", "seed"], help="reflected-mass definition")
+    p.add_argument("--out", help="output folder (default: a fresh folder under results/)")
+    p.set_defaults(func=_cmd_compare)
     p = sub.add_parser("robots", help="list the shipped robots and their reflected-mass range at home")
     p.add_argument("names", nargs="*", help="robot names (default: all)")
     p.set_defaults(func=_cmd_robots)

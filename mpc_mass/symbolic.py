@@ -173,7 +173,7 @@ class SymbolicRobot:
         R = Rs[fr.parentJoint] @ Rf
         p = ps[fr.parentJoint] + Rs[fr.parentJoint] @ pf
         if offset is not None:
-            p = p + R @ ca.DM(np.asarray(offset, dtype=float))
+            p = p + R @ (offset if isinstance(offset, ca.SX) else ca.DM(np.asarray(offset, dtype=float)))
         return R, p
 
     def frame_jacobian_expr(self, frame: str | None = None, offset=None) -> ca.SX:
@@ -340,6 +340,14 @@ class SymbolicRobot:
                 T[jt.idx_q, jt.idx_v] = 1
         return T
 
+    def q_of_angles(self, theta: ca.SX) -> ca.SX:
+        """Configuration (nq) of per-DoF coordinates θ (nv): (cos θ, sin θ) for continuous joints."""
+        parts = []
+        for jt in self._joints[1:]:
+            th = theta[jt.idx_v]
+            parts += [ca.cos(th), ca.sin(th)] if jt.kind == "continuous" else [th]
+        return ca.vertcat(*parts)
+
     def tangent_gradient_expr(self, expr: ca.SX) -> ca.SX:
         """Gradient (nv) of a scalar expression with respect to q, in the tangent space."""
         return (ca.jacobian(expr, self.q) @ self._tangent_map).T
@@ -410,6 +418,15 @@ class SymbolicRobot:
             g = self.tangent_gradient_expr(m)
             return ca.Function(self._name(f"mu_grad_{definition}", frame), [self.q, self.u], [m, g], ["q", "u"], ["m_u", "grad"])
         return self._function(("mu_grad", frame, definition, key), build)
+
+    def reflected_mass_gradient_at_point(self, frame: str, definition: str = "khatib") -> ca.Function:
+        """Function (q, u, offset) → (m_u kg, ∇_q m_u kg/rad) at the point `offset` (m, `frame` axes) of a link."""
+        def build():
+            offset = ca.SX.sym("offset", 3)
+            m = self.reflected_mass_expr(self.u, frame, definition, offset)
+            return ca.Function(self._name(f"mu_grad_point_{definition}", frame), [self.q, self.u, offset],
+                               [m, self.tangent_gradient_expr(m)], ["q", "u", "offset"], ["m_u", "grad"])
+        return self._function(("mu_grad_point", frame, definition), build)
 
 
 def _cofactor(A: ca.SX, i: int, j: int) -> ca.SX:

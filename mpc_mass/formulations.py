@@ -1,0 +1,130 @@
+"""Formulation files (`formulations/*.toml`): which posture generator, its rate, its settings.
+
+Format::
+
+    name = "fixed"            # optional; default: the file's stem
+    description = "..."       # optional
+    generator = "fixed"       # a module of mpc_mass.posture
+    rate_hz = 1000.0          # how often the generator runs (the QP always runs at the control rate)
+
+    [settings]                # the generator's Settings dataclass fields
+    [qp]                      # optional overrides of the shared QP's settings (e.g. energy_constraint = true)
+
+Unknown keys and wrong types are errors that name the file, the key and the valid choices.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import tomllib
+import types
+import typing
+from dataclasses import dataclass
+from pathlib import Path
+
+from mpc_mass.posture import generator_module
+
+TOP_KEYS = ("name", "description", "generator", "rate_hz", "settings", "qp")
+
+
+def formulations_dir() -> Path:
+    """Return the folder of shipped formulation files (env `MPC_MASS_FORMULATIONS`, else `formulations/`)."""
+    env = os.environ.get("MPC_MASS_FORMULATIONS")
+    return Path(env) if env else Path(__file__).resolve().parents[1] / "formulations"
+
+
+@dataclass(frozen=True)
+class Formulation:
+    """A parsed formulation file: generator name, rate (Hz), its settings and QP overrides."""
+
+    name: str
+    generator: str
+    rate_hz: float
+    settings: object
+    qp_overrides: dict
+    description: str = ""
+    source: str = ""
+
+    def as_dict(self) -> dict:
+        """Return a JSON-ready description (for the run's resolved configuration)."""
+        return {
+            "name": self.name, "generator": self.generator, "rate_hz": self.rate_hz,
+            "settings": dataclasses.asdict(self.settings), "qp": dict(self.qp_overrides),
+            "description": self.description, "source": self.source,
+        }
+
+
+def _check_type(value, expected, where: str):
+    """Return `value` (ints widened to float) if it has the annotated type; raise naming `where` otherwise."""
+    origin, args = typing.get_origin(expected), typing.get_args(expected)
+    if expected is float and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if origin is typing.Literal:
+        if value not in args:
+            raise ValueError(f"{where}: {value!r} is not one of {list(args)}")
+        return value
+    if origin in (typing.Union, types.UnionType):
+        for option in args:
+            try:
+                return _check_type(value, option, where)
+            except (TypeError, ValueError):
+                continue
+        raise TypeError(f"{where}: expected {expected}, got {type(value).__name__} {value!r}")
+    if origin is tuple:
+        if not isinstance(value, list):
+            raise TypeError(f"{where}: expected a list, got {type(value).__name__} {value!r}")
+        return tuple(_check_type(v, args[0], where) for v in value)
+    if expected is type(None):
+        if value is not None:
+            raise TypeError(f"{where}: expected no value, got {value!r}")
+        return value
+    if isinstance(value, bool) != (expected is bool) or not isinstance(value, expected):
+        raise TypeError(f"{where}: expected {expected.__name__}, got {type(value).__name__} {value!r}")
+    return value
+
+
+def settings_from_table(cls: type, table: dict, where: str):
+    """Return `cls(**table)` after checking every key is a field and every value has the field's type."""
+    hints = typing.get_type_hints(cls)
+    fields = [f.name for f in dataclasses.fields(cls)]
+    unknown = sorted(set(table) - set(fields))
+    if unknown:
+        raise ValueError(f"{where}: unknown keys {unknown}; valid keys: {fields}")
+    values = {k: _check_type(v, hints[k], f"{where}.{k}") for k, v in table.items()}
+    return cls(**values)
+
+
+def load_formulation(path: str | os.PathLike) -> Formulation:
+    """Return the `Formulation` a TOML file describes; raise a clear error on bad content."""
+    path = Path(path)
+    if not path.is_file():
+        shipped = sorted(p.name for p in formulations_dir().glob("*.toml"))
+        raise FileNotFoundError(f"formulation file not found: {path}; shipped: {shipped}")
+    try:
+        spec = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{path}: not valid TOML: {exc}") from exc
+    unknown = sorted(set(spec) - set(TOP_KEYS))
+    if unknown:
+        raise ValueError(f"{path}: unknown keys {unknown}; valid keys: {list(TOP_KEYS)}")
+    if "generator" not in spec:
+        raise ValueError(f"{path}: missing key 'generator'")
+    module = generator_module(spec["generator"])
+    rate = _check_type(spec.get("rate_hz", 1000.0), float, f"{path}: rate_hz")
+    if not rate > 0:
+        raise ValueError(f"{path}: rate_hz must be positive, got {rate}")
+    settings = settings_from_table(module.Settings, spec.get("settings", {}), f"{path}: [settings]")
+    from mpc_mass.control import QPSettings  # the shared QP's settings validate the overrides
+
+    qp = spec.get("qp", {})
+    settings_from_table(QPSettings, qp, f"{path}: [qp]")
+    return Formulation(
+        name=_check_type(spec.get("name", path.stem), str, f"{path}: name"), generator=spec["generator"],
+        rate_hz=rate, settings=settings, qp_overrides=qp, description=spec.get("description", ""), source=str(path),
+    )
+
+
+def shipped_formulations() -> list[Path]:
+    """Return the formulation files shipped in `formulations/`, sorted."""
+    return sorted(formulations_dir().glob("*.toml"))

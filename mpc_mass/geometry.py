@@ -1,0 +1,53 @@
+"""The robot's link geometry for whole-arm perception: one capsule per link, joint origin to joint origin.
+
+A link carried by joint j is the capsule from joint j's origin to each child
+joint's origin (to the end-effector frame's origin for the last link), of a
+radius the robot's size suggests (default 0.06 m, the LWR's links). Primitive
+capsules keep a distance query to ~tens of µs (see the design); meshes are
+not used in the loop.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from mpc_mass.robots import Robot
+
+
+@dataclass(frozen=True)
+class LinkSegment:
+    """A capsule of the arm: carried by joint `joint` (its frame name), from its origin to `end` (frame id)."""
+
+    joint: str
+    start_frame: int
+    end_frame: int
+    radius: float
+
+
+class RobotGeometry:
+    """Capsules of a robot's links, placed in the world from Pinocchio frame placements."""
+
+    def __init__(self, robot: Robot, radius: float = 0.06):
+        model = robot.model
+        segments = []
+        for jid in range(1, model.njoints):
+            start = model.getFrameId(model.names[jid])
+            ends = [model.getFrameId(model.names[c]) for c in range(jid + 1, model.njoints) if model.parents[c] == jid]
+            if model.frames[robot.ee_frame_id].parentJoint == jid:
+                ends.append(robot.ee_frame_id)
+            segments += [LinkSegment(model.names[jid], start, end, radius) for end in ends]
+        self.robot = robot
+        self.segments = tuple(segments)  # coincident joint origins give zero-length capsules: spheres
+
+    def capsules(self, data: pin.Data) -> list[tuple[str, np.ndarray, np.ndarray, float]]:
+        """Return (name, p0, p1, radius) of every link capsule in world coordinates (m); needs frame placements."""
+        return [(s.joint, data.oMf[s.start_frame].translation.copy(), data.oMf[s.end_frame].translation.copy(), s.radius) for s in self.segments]
+
+    def frame_and_offset(self, data: pin.Data, link: str, point: np.ndarray) -> tuple[str, np.ndarray]:
+        """Return the joint frame carrying capsule `link` and `point`'s offset in that frame's axes (m)."""
+        frame = self.robot.model.getFrameId(link)
+        M = data.oMf[frame]
+        return link, M.rotation.T @ (np.asarray(point, dtype=float) - M.translation)
