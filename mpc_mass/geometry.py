@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from mpc_mass.human import CapsuleSet
 from mpc_mass.robots import Robot
 
 
@@ -41,10 +42,16 @@ class RobotGeometry:
             segments += [LinkSegment(model.names[jid], start, end, radius) for end in ends]
         self.robot = robot
         self.segments = tuple(segments)  # coincident joint origins give zero-length capsules: spheres
+        self._names = tuple(s.joint for s in self.segments)
+        self._regions = ("robot",) * len(self.segments)
+        self._back = (None,) * len(self.segments)
+        self._radius = np.array([s.radius for s in self.segments])
 
-    def capsules(self, data: pin.Data) -> list[tuple[str, np.ndarray, np.ndarray, float]]:
-        """Return (name, p0, p1, radius) of every link capsule in world coordinates (m); needs frame placements."""
-        return [(s.joint, data.oMf[s.start_frame].translation.copy(), data.oMf[s.end_frame].translation.copy(), s.radius) for s in self.segments]
+    def capsules(self, data: pin.Data) -> CapsuleSet:
+        """Return the link capsules in world coordinates (m), named by their joint; needs frame placements."""
+        p0 = np.array([data.oMf[s.start_frame].translation for s in self.segments])
+        p1 = np.array([data.oMf[s.end_frame].translation for s in self.segments])
+        return CapsuleSet(self._names, self._regions, p0, p1, self._radius, self._back)
 
     def frame_and_offset(self, data: pin.Data, link: str, point: np.ndarray) -> tuple[str, np.ndarray]:
         """Return the joint frame carrying capsule `link` and `point`'s offset in that frame's axes (m)."""

@@ -22,7 +22,7 @@ from mpc_mass import iso15066
 from mpc_mass.control import EnergyBound, QPSettings, TorqueQP
 from mpc_mass.formulations import Formulation
 from mpc_mass.geometry import RobotGeometry
-from mpc_mass.human import HumanBody, Sensor, make_motion, perceive
+from mpc_mass.human import HumanBody, Perception, Recorded, Sensor, make_motion, perceive, perceive_points
 from mpc_mass.kinematics import pose_error
 from mpc_mass.logs import EpisodeLog
 from mpc_mass.posture import Context, Observation, PostureReference, generator_module
@@ -90,6 +90,7 @@ class Episode:
         self.motion = make_motion(spec.motion, **spec.params)
         self.sensor = Sensor(self.motion, HumanBody.adult(height=spec.height_m), latency=spec.latency_s, noise_std=spec.noise_std_m, seed=scenario.seed)
         self.geometry = RobotGeometry(self.robot)
+        self._point_cloud = isinstance(self.motion, Recorded) and self.motion.kind == "points"
         context = Context(target=self.target, q0=self.q0, definition=settings.definition, human_motion=self.motion, dt=settings.dt)
         self.generator = generator_module(formulation.generator).make_generator(self.robot, formulation.settings, context)
         self.qp = TorqueQP(self.robot, QPSettings(dt=settings.dt, **formulation.qp_overrides))
@@ -104,6 +105,12 @@ class Episode:
         from tqdm import tqdm
 
         return tqdm(ticks, desc=self.formulation.name, unit="tick", mininterval=0.5, leave=False)
+
+    def _perceive(self, t: float, robot_shapes) -> Perception:
+        """Closest human–robot pair at t: the body's capsules, or a recorded point cloud (region unknown)."""
+        if self._point_cloud:
+            return perceive_points(self.sensor.points(t), robot_shapes)
+        return perceive(self.sensor.capsules(t), robot_shapes)
 
     def run(self) -> EpisodeLog:
         """Simulate the episode; return its per-tick log."""
@@ -123,7 +130,7 @@ class Episode:
             pin.computeJointJacobians(model, data, q)
             M = pin.crba(model, data, q)
             chol = np.linalg.cholesky(np.triu(M) + np.triu(M, 1).T)
-            perception = perceive(self.sensor.capsules(t), self.geometry.capsules(data) if arm else data.oMf[fid].translation.copy())
+            perception = self._perceive(t, self.geometry.capsules(data) if arm else data.oMf[fid].translation.copy())
             u = perception.u
             ee = point_kinematics(model, data, chol, fid, None, v)
             m_kh, m_sd = (float(reflected_mass_from_inverse(ee.lam_inv, u, d)[0]) for d in ("khatib", "seed"))
