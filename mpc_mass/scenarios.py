@@ -5,12 +5,19 @@ without minimisation, so its robot did not start in the best posture of the
 pose's self-motion. We hold the flange pose of q = (0, 45, 0, −90, 0, 45, 0)°
 on `lwr4plus` (ISIR inertias) with the elbow swivelled: the starting posture
 is the inverse-kinematics solution of that same pose nearest to
-q ≈ (41.9, 104.9, −107.0, −90.0, 105.6, 106.4, −43.6)°. With the human on a
-1.2 m circle around the base, this posture's Khatib reflected mass at the
-flange ranges over 2.5–4.3 kg along the human's direction (the seed's band),
-while the best posture of the same pose stays at 2.2–2.9 kg — room for a
-minimiser to show what it gains. The human walks one full circle in the
-default 20 s (0.377 m/s), so every direction is visited once.
+q ≈ (43, 79, −79, −90, 79, 80, −45)°. Its Khatib reflected mass at the flange
+along the human's direction spans about 2.3–4.6 kg over the circle (the
+seed's band), while the best posture of the same pose stays at 2.2–2.9 kg.
+
+Why this swivel and not the elbow at joint 3 ≈ −107°: a scan of the pose's
+self-motion manifold (`mpc_mass.oracle.scan_self_motion`) shows that from
+−107° the descent of m_u drives joint 6 (index 5) into its 120° limit, where a
+gradient method stays stuck (measured: only 11 % lower maximum). From −79°
+the way down to the best postures is free of limits, which is the situation
+the seed's experiment shows (its robot reached 2.5–2.8 kg).
+
+The human walks one full 1.2 m circle around the base in the default 20 s
+(0.377 m/s), so every direction is visited once.
 """
 
 from __future__ import annotations
@@ -88,7 +95,7 @@ SCENARIOS: Mapping[str, Scenario] = MappingProxyType({
         seed=0,
         human=HumanSpec("circle", {"radius": CIRCLE_RADIUS_M, "speed": 2 * math.pi * CIRCLE_RADIUS_M / 20.0, "phase0": math.pi / 2}),
         task_q_deg=(0, 45, 0, -90, 0, 45, 0),
-        start_q_deg=(41.9, 104.9, -107.0, -90.0, 105.6, 106.4, -43.6),
+        start_q_deg=(43.0, 79.0, -79.0, -90.0, 79.0, 80.0, -45.0),
         description="seed Fig. 2: LWR 4+ holds a flange pose, elbow swivelled; the human walks a 1.2 m circle around the base",
     ),
     "approach": Scenario(
@@ -98,7 +105,7 @@ SCENARIOS: Mapping[str, Scenario] = MappingProxyType({
         seed=0,
         human=HumanSpec("approach", {"start_distance": 2.2, "stop_distance": 0.9, "speed": 0.5, "dwell": 2.0, "bearing": math.pi / 2}),
         task_q_deg=(0, 45, 0, -90, 0, 45, 0),
-        start_q_deg=(41.9, 104.9, -107.0, -90.0, 105.6, 106.4, -43.6),
+        start_q_deg=(43.0, 79.0, -79.0, -90.0, 79.0, 80.0, -45.0),
         description="the human walks toward the robot from +y, stops 0.9 m from the base, walks back",
     ),
 })

@@ -1,0 +1,279 @@
+"""The receding-horizon OCP: minimise the human-facing reflected mass while holding the task pose.
+
+Stated once (`ReflectedMassOCP`), transcribed by multiple shooting with the
+variables stage-wise, w = (x₀, a₀, x₁, a₁, …, x_N), x_k = (q_k, v_k), and the
+constraints per stage: the dynamics first, then that stage's path constraints
+(the layout fatrop's structure detection needs; IPOPT and sqpmethod take the
+same NLP). Solvers are chosen separately (`mpc_mass.ocp_solvers`).
+
+Dynamics: the exact discretisation of the double integrator,
+q⁺ = q + v dt + ½ a dt², v⁺ = v + a dt (per-DoF coordinates θ; continuous joints
+go through (cos θ, sin θ) inside the kinematics).
+
+Cost: Σ_{k=1..N} w_m m_u(q_k, u_k) + w_v ‖v_k‖² + Σ_{k<N} w_a ‖a_k‖² + w_vN ‖v_N‖²
+(+ a penalised pose slack when asked). With w_m = 0 the optimum keeps the
+current posture at rest.
+
+Constraints: the task pose at every knot k ≥ 1 (a band: |p − p_T|∞ ≤ position_tol,
+|vee(R_Tᵀ R − Rᵀ R_T)/2|∞ ≤ orientation_tol; or equality; or the band with a
+penalised slack), joint position / velocity / acceleration bounds, torque
+limits through the symbolic RNEA at k < N, and ISO/TS 15066 at every knot
+k ≥ 1 and every energy point j (the end-effector and the elbow by default):
+½ m_u (u_jᵀ J_j v)² ≤ E_j, written for the Khatib definition without a
+division as (u_jᵀ J_j v)² ≤ 2 E_j uⱼᵀ Λ_j⁻¹ u_j (Λ⁻¹ from the Lᵀ D L factors; the
+point velocity J_j v from the frame Jacobian).
+
+Parameters (changing every tick, no rebuild): measured q, v; task pose; the
+direction u_k of the human from the mass point at every knot; per energy point
+its directions u_jk and its limit E_j.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Literal
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+
+from mpc_mass.robots import Robot
+from mpc_mass.symbolic import MIN_DENOMINATOR, SymbolicRobot
+
+
+@dataclass(frozen=True)
+class OCPSettings:
+    """The OCP's horizon, weights and constraint options (SI units)."""
+
+    horizon: int = 20  # N, intervals
+    dt: float = 0.01  # s, interval length
+    w_mass: float = 1.0  # 1/kg, weight on Σ m_u
+    w_velocity: float = 0.02  # s²/rad², on Σ ‖v_k‖²
+    w_acceleration: float = 1e-4  # s⁴/rad², on Σ ‖a_k‖²
+    w_terminal_velocity: float = 0.2  # s²/rad², on ‖v_N‖²
+    pose: Literal["band", "equality", "slack"] = "band"
+    position_tol: float = 5e-4  # m
+    orientation_tol: float = 5e-3  # rad
+    slack_weight: float = 1e5  # per m (or rad) of pose slack, squared
+    a_max: float = 20.0  # rad/s², joint acceleration bound
+    torque_limits: bool = True
+    energy_limits: bool = True
+    energy_points: tuple[str, ...] = ("ee", "elbow")  # "ee", "elbow" (auto-detected) or frame names
+    definition: Literal["khatib", "seed"] = "khatib"
+
+    def __post_init__(self):
+        if self.horizon < 1 or not self.dt > 0:
+            raise ValueError(f"horizon must be >= 1 and dt > 0, got {self.horizon}, {self.dt}")
+        for name in ("w_mass", "w_velocity", "w_acceleration", "w_terminal_velocity", "slack_weight"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if not (self.position_tol >= 0 and self.orientation_tol >= 0 and self.a_max > 0):
+            raise ValueError("position_tol, orientation_tol must be >= 0 and a_max > 0")
+
+
+def elbow_frame(robot: Robot) -> str:
+    """Return the joint frame whose origin moves most along the self-motion at home (the elbow)."""
+    model, data = robot.model, robot.model.createData()
+    q = robot.q_home
+    J = pin.computeFrameJacobian(model, data, q, robot.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)
+    n = np.linalg.svd(J)[2][-1] if robot.nv > 6 else np.linalg.svd(J[:3])[2][-1]
+    best, speed = robot.ee_frame, -1.0
+    for jid in range(1, model.njoints):
+        fid = model.getFrameId(model.names[jid])
+        v = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:3] @ n
+        if np.linalg.norm(v) > speed + 1e-9:
+            best, speed = model.names[jid], float(np.linalg.norm(v))
+    return best
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Index bookkeeping of the stage-wise NLP."""
+
+    nv: int
+    N: int
+    nslack: int  # per stage k < N
+
+    @property
+    def nx(self) -> int:
+        return 2 * self.nv
+
+    @property
+    def nu(self) -> int:
+        return self.nv + self.nslack
+
+    @property
+    def stage(self) -> int:
+        return self.nx + self.nu
+
+    @property
+    def n_w(self) -> int:
+        return self.N * self.stage + self.nx
+
+    def x(self, k: int) -> slice:
+        return slice(k * self.stage, k * self.stage + self.nx)
+
+    def u(self, k: int) -> slice:
+        return slice(k * self.stage + self.nx, (k + 1) * self.stage)
+
+
+class ReflectedMassOCP:
+    """The NLP of the module docstring, built once per robot and settings."""
+
+    def __init__(self, robot: Robot, settings: OCPSettings = OCPSettings()):
+        self.robot, self.settings = robot, settings
+        self.sym = SymbolicRobot(robot)
+        self.points = tuple(elbow_frame(robot) if p == "elbow" else robot.ee_frame if p == "ee" else p for p in settings.energy_points) if settings.energy_limits else ()
+        for p in self.points:
+            robot.frame_id(p)  # clear error on an unknown frame
+        self.layout = Layout(robot.nv, settings.horizon, 6 if settings.pose == "slack" else 0)
+
+    # ---------------------------------------------------------------- knot functions
+    @cached_property
+    def knot(self) -> ca.Function:
+        """(θ, v, a, u, U_pts, E_pts, p_T, R_T) → (m_u, pose error (6), τ (nv), energy margins (n_pts)) at one knot."""
+        sym, st, nv = self.sym, self.settings, self.robot.nv
+        theta, v, a = ca.SX.sym("theta", nv), ca.SX.sym("v", nv), ca.SX.sym("a", nv)
+        u = ca.SX.sym("u", 3)
+        npts = len(self.points)
+        U = ca.SX.sym("U", 3, npts)
+        E = ca.SX.sym("E", npts)
+        p_T, R_T = ca.SX.sym("p_T", 3), ca.SX.sym("R_T", 3, 3)
+        m = sym.reflected_mass_expr(sym.u, None, st.definition)
+        R, p = sym.frame_placement_expr()
+        Ecur = R_T.T @ R
+        pose_err = ca.vertcat(p - p_T, 0.5 * ca.vertcat(Ecur[2, 1] - Ecur[1, 2], Ecur[0, 2] - Ecur[2, 0], Ecur[1, 0] - Ecur[0, 1]))
+        tau = sym.rnea_expr(sym.a, sym.v)
+        margins = []
+        for j, frame in enumerate(self.points):
+            uj = U[:, j]
+            vel = ca.dot(uj, sym.frame_jacobian_expr(frame)[:3, :] @ sym.v)
+            if st.definition == "khatib":
+                inv_m = ca.dot(uj, sym.inverse_apparent_mass_expr(frame) @ uj)
+                margins.append(vel**2 - 2 * E[j] * inv_m)  # ≤ 0  ⟺  ½ m_u (uᵀ J v)² ≤ E
+            else:
+                mj = ca.substitute(sym.reflected_mass_expr(sym.u, frame, "seed"), sym.u, uj)
+                margins.append(0.5 * mj * vel**2 - E[j])
+        outs = [ca.substitute(m, sym.u, u), pose_err, tau, ca.vertcat(*margins) if margins else ca.SX(0, 1)]
+        q = sym.q_of_angles(theta)
+        outs = [ca.substitute(o, ca.vertcat(sym.q, sym.v, sym.a), ca.vertcat(q, v, a)) for o in outs]
+        return ca.Function("knot", [theta, v, a, u, U, E, p_T, R_T], outs,
+                           ["theta", "v", "a", "u", "U", "E", "p_T", "R_T"], ["m_u", "pose", "tau", "energy"])
+
+    # ---------------------------------------------------------------- the NLP
+    @cached_property
+    def n_params(self) -> int:
+        npts = len(self.points)
+        N, nv = self.settings.horizon, self.robot.nv
+        return 2 * nv + 12 + 3 * (N + 1) + npts * (3 * (N + 1) + 1)
+
+    def pack_params(self, q: np.ndarray, v: np.ndarray, target: pin.SE3, U_mass: np.ndarray, U_points: np.ndarray, E_points: np.ndarray) -> np.ndarray:
+        """Return the parameter vector: θ (nv), v, p_T, R_T (column-major), U_mass ((N+1)×3), U_points (npts×(N+1)×3), E (npts)."""
+        N, npts = self.settings.horizon, len(self.points)
+        parts = [self.robot.angles(q), v, target.translation, target.rotation.reshape(-1, order="F"),
+                 np.asarray(U_mass, dtype=float).reshape(N + 1, 3).ravel(),
+                 np.asarray(U_points, dtype=float).reshape(npts, N + 1, 3).ravel(), np.asarray(E_points, dtype=float).reshape(npts)]
+        return np.concatenate(parts)
+
+    @cached_property
+    def nlp(self) -> dict:
+        """The NLP dict {x, p, f, g} with bounds helpers: lbg, ubg, equality flags, layout."""
+        st, L, nv = self.settings, self.layout, self.robot.nv
+        N, dt, npts = st.horizon, st.dt, len(self.points)
+        P = ca.SX.sym("P", self.n_params)
+        i = 0
+
+        def take(n):
+            nonlocal i
+            out = P[i:i + n]
+            i += n
+            return out
+
+        take(2 * nv)  # θ₀, v₀: enter through the bounds of x₀ (fatrop's initial condition)
+        p_T, R_T = take(3), ca.reshape(take(9), 3, 3)
+        U_mass = ca.reshape(take(3 * (N + 1)), 3, N + 1)
+        U_pts = [ca.reshape(take(3 * (N + 1)), 3, N + 1) for _ in range(npts)]
+        E_pts = take(npts)
+        w = ca.SX.sym("w", L.n_w)
+        f, g, lbg, ubg, eq = 0, [], [], [], []
+        tol = np.r_[np.full(3, st.position_tol), np.full(3, st.orientation_tol)]
+        for k in range(N + 1):
+            xk = w[L.x(k)]
+            th, vk = xk[:nv], xk[nv:]
+            ak = w[L.u(k)][:nv] if k < N else ca.SX.zeros(nv)
+            Uk = ca.horzcat(*[U[:, k] for U in U_pts]) if npts else ca.SX(3, 0)
+            m_u, pose, tau, energy = self.knot(th, vk, ak, U_mass[:, k], Uk, E_pts, p_T, R_T)
+            if k < N:  # dynamics first
+                x_next = w[L.x(k + 1)]
+                g.append(x_next - ca.vertcat(th + vk * dt + 0.5 * ak * dt**2, vk + ak * dt))
+                lbg += [0.0] * L.nx
+                ubg += [0.0] * L.nx
+                eq += [True] * L.nx
+                f += st.w_acceleration * ca.sumsqr(ak)
+            if k >= 1:
+                f += st.w_mass * m_u + st.w_velocity * ca.sumsqr(vk)
+                if st.pose == "slack" and k < N:
+                    s = w[L.u(k)][nv:]
+                    g.append(pose - s)
+                    f += st.slack_weight * ca.sumsqr(s)
+                else:
+                    g.append(pose)
+                equality = st.pose == "equality"
+                lbg += list(-tol) if not equality else [0.0] * 6
+                ubg += list(tol) if not equality else [0.0] * 6
+                eq += [equality] * 6
+            if k < N and st.torque_limits:
+                g.append(tau)
+                lbg += list(-self.robot.tau_max)
+                ubg += list(self.robot.tau_max)
+                eq += [False] * nv
+            if k >= 1 and npts:
+                g.append(energy)
+                lbg += [-np.inf] * npts
+                ubg += [0.0] * npts
+                eq += [False] * npts
+        f += st.w_terminal_velocity * ca.sumsqr(w[L.x(N)][nv:])
+        return {"x": w, "p": P, "f": f, "g": ca.vertcat(*g), "lbg": np.array(lbg), "ubg": np.array(ubg), "equality": eq}
+
+    def bounds(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Return (lbw, ubw): joint limits on every knot, x₀ fixed to the measured state."""
+        L, robot, st = self.layout, self.robot, self.settings
+        big = 1e20
+        q_lo = np.where(np.isfinite(robot.q_min), robot.q_min, -big)
+        q_hi = np.where(np.isfinite(robot.q_max), robot.q_max, big)
+        lbw, ubw = np.empty(L.n_w), np.empty(L.n_w)
+        for k in range(L.N + 1):
+            lbw[L.x(k)] = np.r_[q_lo, -robot.v_max]
+            ubw[L.x(k)] = np.r_[q_hi, robot.v_max]
+            if k < L.N:
+                lbw[L.u(k)] = np.r_[np.full(robot.nv, -st.a_max), np.full(L.nslack, -np.inf)]
+                ubw[L.u(k)] = np.r_[np.full(robot.nv, st.a_max), np.full(L.nslack, np.inf)]
+        x0 = np.r_[robot.angles(q), v]
+        lbw[L.x(0)] = x0
+        ubw[L.x(0)] = x0
+        return lbw, ubw
+
+    def initial_guess(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Return a cold-start guess: every knot at the measured state, zero accelerations."""
+        L = self.layout
+        w0 = np.zeros(L.n_w)
+        for k in range(L.N + 1):
+            w0[L.x(k)] = np.r_[self.robot.angles(q), v]
+        return w0
+
+    def shift(self, w: np.ndarray) -> np.ndarray:
+        """Return the previous solution shifted by one stage (the last stage repeated, at zero acceleration)."""
+        L = self.layout
+        out = np.empty_like(w)
+        out[: L.n_w - L.stage] = w[L.stage:]
+        out[L.u(L.N - 1)] = 0.0
+        out[L.x(L.N)] = w[L.x(L.N)]
+        return out
+
+    def trajectory(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Return (θ (N+1)×nv, v (N+1)×nv, a N×nv) of a solution vector."""
+        L, nv = self.layout, self.robot.nv
+        X = np.array([w[L.x(k)] for k in range(L.N + 1)])
+        A = np.array([w[L.u(k)][:nv] for k in range(L.N)])
+        return X[:, :nv], X[:, nv:], A
