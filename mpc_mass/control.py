@@ -48,6 +48,7 @@ for numerical reasons.
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import importlib
 import importlib.metadata
@@ -76,7 +77,7 @@ from mpc_mass.robots import Robot
 
 SOLVERS = ("auto", "cvxpygen", "osqp", "clarabel")
 BIG = 1e6  # stands for an absent bound (continuous joints, no energy bound this tick), in the row's units
-CODEGEN_FORMAT = 2  # bump when the generated code must change without the problem's structure changing
+CODEGEN_FORMAT = 7  # bump when the generated code must change without the problem's structure changing
 _SOLVED = {"optimal", "optimal_inaccurate", "solved", "solved inaccurate"}  # then the limits are re-checked
 
 
@@ -547,7 +548,17 @@ class CodegenBackend:
         self._updated = getattr(self.module, f"{_prefix(key)}cpg_updated")()
         for name in qp.parameters:
             setattr(self._updated, name, True)
-        self._cold = True  # the workspace keeps the settings it was generated with; never reset them (ρ)
+        self.reset()
+
+    def reset(self) -> None:
+        """Start the next solve cold: a new episode owes nothing to the last one's iterates.
+
+        OSQP adapts ρ within a run and keeps it in the generated module's static workspace;
+        restoring the initial ρ (which refactors the KKT system) and starting cold makes every
+        episode reproducible within one process. (`set_solver_default_settings` would restore
+        OSQP's library defaults, not the generated settings: never called.)
+        """
+        self._cold = True
 
     def solve(self, values: dict[str, np.ndarray]) -> tuple[np.ndarray | None, str]:
         """Return (x, solver status) for the parameter `values` (flattened column-major, as cvxpygen expects)."""
@@ -590,7 +601,7 @@ def _generate(qp: QPProblem, root: Path, name: str, prefix: str) -> None:
     try:
         # cvxpygen derives the module's import path from code_dir: it must be a bare relative name
         with contextlib.chdir(build_parent), contextlib.redirect_stdout(io.StringIO()):
-            cpg.generate_code(qp.problem, code_dir=name, solver="OSQP", solver_opts={"verbose": False},
+            cpg.generate_code(qp.problem, code_dir=name, solver="OSQP", solver_opts={"verbose": False, "adaptive_rho": False},
                               prefix=prefix.rstrip("_"), wrapper=False)
         build = subprocess.run(
             [sys.executable, "-m", "pip", "install", "--no-build-isolation", "--no-deps", "--no-compile",
@@ -739,6 +750,14 @@ class TorqueQP:
             reason = self._reject(tick, x, status)
         except Exception as exc:  # a solver or numerical failure must not stop a 1 kHz loop
             x, reason = None, f"{type(exc).__name__}: {exc}"
+        backend = self.backend
+        if reason is not None and tick is not None and isinstance(self._backend, CodegenBackend):
+            # the generated first-order solver gave up (hard, saturated states): the same QP, by interior point
+            try:
+                x, status = self._rescue.solve(tick.values)
+                reason, backend = self._reject(tick, x, status), self._rescue.name
+            except Exception as exc:  # noqa: BLE001
+                reason = f"{reason}; rescue {type(exc).__name__}: {exc}"
         if reason is None:
             a = x[: self.robot.nv]
             tau, status_out, solver_status = tick.state.M @ a + tick.state.h, "optimal", status
@@ -746,7 +765,12 @@ class TorqueQP:
             tau = self.fallback_torque(q, v)
             a, status_out, solver_status = self._fallback_acceleration(tick, tau), "fallback", reason
         return QPResult(tau=tau, a=a, status=status_out, solve_time_s=time.perf_counter() - start,
-                        backend=self.backend, solver_status=solver_status)
+                        backend=backend, solver_status=solver_status)
+
+    @functools.cached_property
+    def _rescue(self) -> CvxpyBackend:
+        """Plain cvxpy + Clarabel on the same problem, for the ticks the generated solver cannot finish."""
+        return CvxpyBackend(self.qp, "clarabel", self.settings)
 
     def _check_inputs(self, q, v, q_des, v_des, energy) -> None:
         nq, nv = self.robot.nq, self.robot.nv

@@ -17,7 +17,7 @@ SCALARS = (
 )
 VECTORS = ("q", "v", "tau", "tau_requested")  # per DoF: q in rad (one angle per DoF), v rad/s, tau N m
 POINTS = ("u", "robot_point", "human_point")  # world 3-vectors: unit direction, points in m
-STRINGS = ("region", "robot_link", "qp_status")
+STRINGS = ("region", "robot_link", "qp_status", "qp_solver")
 FLAGS = ("gen_ran",)
 
 

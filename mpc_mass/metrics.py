@@ -12,7 +12,7 @@ SUMMARY_COLUMNS = (
     "m_u_min", "m_u_max", "m_u_mean",
     "pose_error_max_mm", "orientation_error_max_deg",
     "joint_limit_violations", "torque_limit_violations", "energy_violations",
-    "qp_failures", "generator_failures",
+    "qp_failures", "qp_rescues", "generator_failures",
     "generator_time_median_ms", "generator_time_p99_ms", "qp_time_median_ms", "realtime_factor", "qp_backend",
 )
 
@@ -46,6 +46,7 @@ def summarize(log: EpisodeLog, robot: Robot, *, formulation: str, scenario: str,
         "torque_limit_violations": torque_limit_violations(log, robot),
         "energy_violations": int(np.sum(log["e_toward_human"] > log["e_max"] * (1 + LIMIT_TOL))),
         "qp_failures": int(np.sum(log["qp_status"] != "optimal")),
+        "qp_rescues": int(np.sum((log["qp_status"] == "optimal") & (log["qp_solver"] != log.qp_backend))),
         "generator_failures": log.generator_failures,
         "generator_time_median_ms": float(np.median(gen)) if gen.size else 0.0,
         "generator_time_p99_ms": float(np.percentile(gen, 99)) if gen.size else 0.0,

@@ -175,7 +175,7 @@ class Episode:
                 robot_point=perception.robot_point, human_point=perception.human_point,
                 region=perception.region, robot_link=str(perception.robot_link),
                 e_toward_human=0.5 * m_point * float(u @ (point.J_v @ v)) ** 2, e_max=e_max,
-                gen_ms=gen_ms, gen_ran=ran, qp_ms=result.solve_time_s * 1e3, qp_status=result.status,
+                gen_ms=gen_ms, gen_ran=ran, qp_ms=result.solve_time_s * 1e3, qp_status=result.status, qp_solver=result.backend,
                 info=reference.info if ran else None,
             )
             a = pin.aba(model, data, q, v, tau)
