@@ -80,3 +80,24 @@ def bench_dynamics(robot_names: list[str] | None = None, batch: int = 2000, seed
             "ratio": round(cc / pin_best, 4),
         })
     return {"batch": batch, "robots": rows}
+
+
+def bench_sim(duration_s: float = 5.0, formulation: str = "fixed", scenario: str = "paper-circle") -> dict:
+    """Return the real-time factor of one episode (simulated s per wall s) and its per-tick costs (ms, medians)."""
+    from mpc_mass.formulations import formulations_dir, load_formulation
+    from mpc_mass.scenarios import get_scenario
+    from mpc_mass.simulate import SimSettings, run_episode
+
+    sc = get_scenario(scenario).with_overrides(duration_s=duration_s)
+    log = run_episode(sc, load_formulation(formulations_dir() / f"{formulation}.toml"), SimSettings(progress=False))
+    tick_ms = log.wall_time_s / log.n * 1e3
+    qp_ms = float(np.median(log["qp_ms"]))
+    gen = log["gen_ms"][log["gen_ran"]]
+    return {
+        "scenario": scenario, "formulation": formulation, "robot": sc.robot, "duration_s": duration_s,
+        "realtime_factor": round(log.duration_s / log.wall_time_s, 3), "tick_ms": round(tick_ms, 4),
+        "qp_median_ms": round(qp_ms, 4), "qp_p99_ms": round(float(np.percentile(log["qp_ms"], 99)), 4),
+        "generator_median_ms": round(float(np.median(gen)), 4) if gen.size else 0.0,
+        "other_ms": round(tick_ms - qp_ms - (float(np.mean(log["gen_ms"]))), 4),
+        "qp_backend": log.qp_backend,
+    }

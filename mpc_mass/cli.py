@@ -52,6 +52,21 @@ def _cmd_robots(args: argparse.Namespace) -> int:
 def _cmd_bench(args: argparse.Namespace) -> int:
     from mpc_mass.bench import bench_dynamics
 
+    if args.what == "sim":
+        from mpc_mass.bench import bench_sim
+
+        result = bench_sim(args.duration, args.formulation)
+        if args.json:
+            print(json.dumps(result))
+            return 0
+        print(format_table([result], [
+            ("formulation", "formulation", "s"), ("realtime_factor", "RT factor", ".2f"), ("tick_ms", "tick [ms]", ".3f"),
+            ("qp_median_ms", "QP med [ms]", ".3f"), ("qp_p99_ms", "QP p99 [ms]", ".3f"),
+            ("generator_median_ms", "gen med [ms]", ".3f"), ("other_ms", "rest [ms]", ".3f"), ("qp_backend", "QP backend", "s"),
+        ]))
+        print(f"\n{result['robot']} / {result['scenario']}, {result['duration_s']:g} s at 1 kHz; RT factor = simulated s per wall s;"
+              " rest = perception, kinematics, logging, integration (mean per tick)")
+        return 0
     if args.what == "dynamics":
         result = bench_dynamics(args.robots or None, batch=args.batch)
         if args.json:
@@ -111,9 +126,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("names", nargs="*", help="robot names (default: all)")
     p.set_defaults(func=_cmd_robots)
     p = sub.add_parser("bench", help="benchmarks (medians and ratios measured in one run)")
-    p.add_argument("what", choices=["dynamics"], help="what to benchmark")
+    p.add_argument("what", choices=["dynamics", "sim"], help="what to benchmark")
     p.add_argument("--robots", nargs="*", help="robot names (default: all)")
     p.add_argument("--batch", type=int, default=2000, help="configurations per batch (default 2000)")
+    p.add_argument("--duration", type=float, default=5.0, help="sim: episode length in s (default 5)")
+    p.add_argument("--formulation", default="fixed", help="sim: formulation stem in formulations/ (default fixed)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_bench)
     return parser

@@ -8,17 +8,23 @@ import datetime as _dt
 import importlib.metadata
 import io
 import json
+import math
 import platform
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
 from mpc_mass.formulations import Formulation, load_formulation, shipped_formulations
 from mpc_mass.logs import EpisodeLog, write_atomic
-from mpc_mass.metrics import SUMMARY_COLUMNS, summarize
-from mpc_mass.plots import plot_time_series, save_figure
+from mpc_mass.metrics import SUMMARY_COLUMNS, add_reductions, bounds_csv_text, oracle_bounds, summarize
+from mpc_mass.oracle import Oracle
+from mpc_mass.plots import plot_mass_with_bounds, plot_time_series, plot_tradeoff, save_figure
 from mpc_mass.robots import load_robot
 from mpc_mass.scenarios import get_scenario
 from mpc_mass.simulate import SimSettings, run_episode
+
+BEST_COLUMNS = ("m_u_max", "m_u_mean", "oracle_gap_mean_pct", "pose_error_max_mm", "generator_time_median_ms")  # lower is better
+BASELINE_GENERATOR = "fixed"  # the reductions are against the formulation using this generator
 
 PACKAGES = ("mpc_mass", "casadi", "pin", "example-robot-data", "numpy", "cvxpy", "cvxpygen", "matplotlib", "coal")
 
@@ -36,7 +42,10 @@ def package_versions() -> dict[str, str]:
 
 @dataclass(frozen=True)
 class CompareRequest:
-    """What to compare: formulation files, robot, scenario, duration (s), seed, definition, output folder."""
+    """What to compare: formulation files, robot, scenario, duration (s), seed, definition, output folder, oracle bounds.
+
+    `oracle`: evaluate the oracle's lower bound and the worst posture along every log, every `oracle_every_s` s.
+    """
 
     formulations: tuple[str, ...] = ()
     robot: str | None = None
@@ -45,6 +54,12 @@ class CompareRequest:
     seed: int | None = None
     definition: str = "khatib"
     out: str | None = None
+    oracle: bool = True
+    oracle_every_s: float = 0.5
+
+    def __post_init__(self):
+        if not self.oracle_every_s > 0:
+            raise ValueError(f"oracle_every_s must be positive, got {self.oracle_every_s}")
 
 
 def default_out_dir() -> Path:
@@ -69,8 +84,50 @@ def summary_csv_text(rows: list[dict]) -> str:
     return buf.getvalue()
 
 
+def best_per_column(rows: list[dict], columns=BEST_COLUMNS) -> dict[str, str]:
+    """Return, per column, the formulation with the lowest finite value (first one on ties; absent columns skipped)."""
+    best = {}
+    for column in columns:
+        values = [(float(r[column]), r["formulation"]) for r in rows if _is_number(r.get(column))]
+        values = [(v, name) for v, name in values if math.isfinite(v)]
+        if values:
+            best[column] = min(values, key=lambda pair: pair[0])[1]
+    return best
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def marked_cells(rows: list[dict], view: list[tuple[str, str, str]], best: dict[str, str]) -> list[dict[str, str]]:
+    """Return rows as formatted strings per (key, header, format spec) of `view`; a column's best value gets a trailing `*`.
+
+    Missing values print as `-`; unmarked cells get a trailing space so the numbers stay aligned.
+    """
+    marked_columns = {key for key, _, _ in view if key in best}
+    out = []
+    for r in rows:
+        cells = {}
+        for key, _, spec in view:
+            text = format(r[key], spec) if key in r and r[key] != "" else "-"
+            if key in marked_columns:
+                text += "*" if best[key] == r["formulation"] else " "
+            cells[key] = text
+        out.append(cells)
+    return out
+
+
+def baseline_name(formulations: list[Formulation]) -> str | None:
+    """Return the name of the first formulation using the `fixed` generator, None if there is none."""
+    return next((f.name for f in formulations if f.generator == BASELINE_GENERATOR), None)
+
+
 def run_compare(request: CompareRequest, echo=print) -> tuple[list[dict], dict[str, EpisodeLog], Path]:
-    """Run every formulation of `request`; write summary.csv, logs, config.json and figures; return them."""
+    """Run every formulation of `request`; write logs, oracle/, config.json, figures, then summary.csv; return them.
+
+    The oracle bounds are computed per formulation on its own logged u (see `mpc_mass.metrics`), with one
+    `Oracle` (its NLPs built once) for all of them.
+    """
     files = request.formulations or tuple(str(p) for p in shipped_formulations())
     formulations: list[Formulation] = [load_formulation(f) for f in files]
     names = [f.name for f in formulations]
@@ -78,26 +135,43 @@ def run_compare(request: CompareRequest, echo=print) -> tuple[list[dict], dict[s
         raise ValueError(f"two formulations share a name: {names}; set `name` in one of the files")
     scenario = get_scenario(request.scenario).with_overrides(duration_s=request.duration_s, seed=request.seed, robot=request.robot)
     robot = load_robot(scenario.robot)
+    target, _ = scenario.task_and_start(robot)
     settings = SimSettings(definition=request.definition)
+    oracle = Oracle(robot, definition=request.definition, seed=scenario.seed) if request.oracle else None
     out = Path(request.out) if request.out else default_out_dir()
     out.mkdir(parents=True, exist_ok=True)
     config = {
         "robot": robot.name, "scenario": dataclasses.asdict(scenario), "seed": scenario.seed,
         "definition": request.definition, "sim": dataclasses.asdict(settings),
-        "formulations": [f.as_dict() for f in formulations], "versions": package_versions(),
+        "formulations": [f.as_dict() for f in formulations],
+        "oracle": {"enabled": request.oracle, "every_s": request.oracle_every_s,
+                   "n_starts": oracle.n_starts if oracle else None, "seed": oracle.seed if oracle else None},
+        "versions": package_versions(),
         "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
     }
     write_atomic(out / "config.json", json.dumps(config, indent=2, default=str))
-    rows, logs = [], {}
+    rows, logs, bounds = [], {}, {}
     for formulation in formulations:
         echo(f"running {formulation.name} on {robot.name} / {scenario.name} for {scenario.duration_s:g} s (seed {scenario.seed})")
         log = run_episode(scenario, formulation, settings, robot)
         logs[formulation.name] = log
         log.write_csv(out / "logs" / f"{formulation.name}.csv")
-        rows.append(summarize(log, robot, formulation=formulation.name, scenario=scenario.name, definition=request.definition, seed=scenario.seed))
+        if oracle is not None:
+            t0 = time.perf_counter()
+            bounds[formulation.name] = oracle_bounds(log, robot, target, request.definition, request.oracle_every_s, oracle)
+            write_atomic(out / "oracle" / f"{formulation.name}.csv", bounds_csv_text(bounds[formulation.name]))
+            echo(f"  oracle bounds at {len(bounds[formulation.name]['t'])} instants in {time.perf_counter() - t0:.1f} s")
+        rows.append(summarize(log, robot, formulation=formulation.name, scenario=scenario.name, definition=request.definition,
+                              seed=scenario.seed, bounds=bounds.get(formulation.name)))
         for line in log.notes[:5]:
             echo(f"  note: {line}")
-    fig = plot_time_series(logs, title=f"{robot.name}, {scenario.name}", definition=request.definition)
-    save_figure(fig, out / "figures" / "time_series.png")
+    baseline = baseline_name(formulations)
+    if baseline is not None:
+        rows = add_reductions(rows, baseline)
+    title = f"{robot.name}, {scenario.name}"
+    save_figure(plot_time_series(logs, title=title, definition=request.definition), out / "figures" / "time_series.png")
+    if bounds:
+        save_figure(plot_mass_with_bounds(logs, bounds, definition=request.definition), out / "figures" / "mass_bounds.png")
+    save_figure(plot_tradeoff(rows, definition=request.definition), out / "figures" / "tradeoff.png")
     write_atomic(out / "summary.csv", summary_csv_text(rows))  # last: its presence means the run completed
     return rows, logs, out

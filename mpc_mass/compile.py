@@ -36,18 +36,26 @@ def compiler() -> str | None:
     return shutil.which(os.environ.get("CC", "cc"))
 
 
-def compile_function(f: ca.Function, flags: tuple[str, ...] = CFLAGS) -> ca.Function:
-    """Return `f` compiled to a shared library (cached by hash); raise if compilation fails."""
+def compile_function(f: ca.Function, flags: tuple[str, ...] = CFLAGS, extra: tuple[ca.Function, ...] = ()) -> ca.Function:
+    """Return `f` compiled to a shared library (cached by hash), with `extra` functions in the same library.
+
+    `extra` carries derivatives by CasADi's naming convention (e.g. `jac_<name>`), which
+    `casadi.external` then uses for AD. Raises RuntimeError if compilation fails.
+    """
     cc = compiler()
     if cc is None:
         raise RuntimeError("no C compiler found (set $CC or install gcc)")
-    digest = hashlib.sha256(f.serialize().encode() + " ".join(flags).encode()).hexdigest()[:20]
-    lib = cache_dir() / f"{f.name()}_{digest}.so"
+    digest = hashlib.sha256()
+    for g in (f, *extra):
+        digest.update(g.serialize().encode())
+    digest.update(" ".join(flags).encode())
+    lib = cache_dir() / f"{f.name()}_{digest.hexdigest()[:20]}.so"
     if not lib.exists():
         with tempfile.TemporaryDirectory(dir=cache_dir()) as tmp:
             src = f"{f.name()}.c"
             gen = ca.CodeGenerator(src, {"with_header": False})
-            gen.add(f)
+            for g in (f, *extra):
+                gen.add(g)
             gen.generate(tmp + os.sep)
             tmp_lib = Path(tmp) / lib.name
             result = subprocess.run([cc, *flags, src, "-o", str(tmp_lib), "-lm"], cwd=tmp, capture_output=True, text=True)
@@ -61,6 +69,15 @@ def maybe_compile(f: ca.Function) -> ca.Function:
     """Return `f` compiled when a C compiler works, else `f` itself (the CasADi VM), with a warning."""
     try:
         return compile_function(f)
+    except (RuntimeError, OSError) as exc:
+        warnings.warn(f"{f.name()}: falling back to the CasADi virtual machine: {exc}", RuntimeWarning, stacklevel=2)
+        return f
+
+
+def maybe_compile_library(f: ca.Function, extra: list[ca.Function]) -> ca.Function:
+    """Return `f` compiled together with `extra` (e.g. its Jacobian) when a compiler works, else `f` (VM)."""
+    try:
+        return compile_function(f, extra=tuple(extra))
     except (RuntimeError, OSError) as exc:
         warnings.warn(f"{f.name()}: falling back to the CasADi virtual machine: {exc}", RuntimeWarning, stacklevel=2)
         return f

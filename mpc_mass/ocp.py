@@ -131,15 +131,20 @@ class ReflectedMassOCP:
 
     # ---------------------------------------------------------------- knot functions
     @cached_property
+    def n_knot_params(self) -> int:
+        """Per-knot parameters: u (3), U_pts (3·npts), E_pts (npts), p_T (3), R_T (9, column-major)."""
+        return 3 + 4 * len(self.points) + 12
+
+    @cached_property
     def knot(self) -> ca.Function:
-        """(θ, v, a, u, U_pts, E_pts, p_T, R_T) → (m_u, pose error (6), τ (nv), energy margins (n_pts)) at one knot."""
+        """(z = [θ; v; a] (3nv), p_knot) → (m_u kg, pose error (6: m, rad), τ (nv, N m), energy margins (npts)) at one knot."""
         sym, st, nv = self.sym, self.settings, self.robot.nv
-        theta, v, a = ca.SX.sym("theta", nv), ca.SX.sym("v", nv), ca.SX.sym("a", nv)
-        u = ca.SX.sym("u", 3)
         npts = len(self.points)
-        U = ca.SX.sym("U", 3, npts)
-        E = ca.SX.sym("E", npts)
-        p_T, R_T = ca.SX.sym("p_T", 3), ca.SX.sym("R_T", 3, 3)
+        z, pk = ca.SX.sym("z", 3 * nv), ca.SX.sym("p_knot", self.n_knot_params)
+        theta, v, a = z[:nv], z[nv:2 * nv], z[2 * nv:]
+        u, U = pk[:3], ca.reshape(pk[3:3 + 3 * npts], 3, npts)
+        E = pk[3 + 3 * npts:3 + 4 * npts]
+        p_T, R_T = pk[3 + 4 * npts:6 + 4 * npts], ca.reshape(pk[6 + 4 * npts:], 3, 3)
         m = sym.reflected_mass_expr(sym.u, None, st.definition)
         R, p = sym.frame_placement_expr()
         Ecur = R_T.T @ R
@@ -150,91 +155,123 @@ class ReflectedMassOCP:
             uj = U[:, j]
             vel = ca.dot(uj, sym.frame_jacobian_expr(frame)[:3, :] @ sym.v)
             if st.definition == "khatib":
-                inv_m = ca.dot(uj, sym.inverse_apparent_mass_expr(frame) @ uj)
-                margins.append(vel**2 - 2 * E[j] * inv_m)  # ≤ 0  ⟺  ½ m_u (uᵀ J v)² ≤ E
+                margins.append(vel**2 - 2 * E[j] * ca.dot(uj, sym.inverse_apparent_mass_expr(frame) @ uj))
             else:
                 mj = ca.substitute(sym.reflected_mass_expr(sym.u, frame, "seed"), sym.u, uj)
                 margins.append(0.5 * mj * vel**2 - E[j])
         outs = [ca.substitute(m, sym.u, u), pose_err, tau, ca.vertcat(*margins) if margins else ca.SX(0, 1)]
-        q = sym.q_of_angles(theta)
-        outs = [ca.substitute(o, ca.vertcat(sym.q, sym.v, sym.a), ca.vertcat(q, v, a)) for o in outs]
-        return ca.Function("knot", [theta, v, a, u, U, E, p_T, R_T], outs,
-                           ["theta", "v", "a", "u", "U", "E", "p_T", "R_T"], ["m_u", "pose", "tau", "energy"])
+        outs = [ca.substitute(o, ca.vertcat(sym.q, sym.v, sym.a), ca.vertcat(sym.q_of_angles(theta), v, a)) for o in outs]
+        return ca.Function(f"{self.robot.name}_ocp_knot", [z, pk], outs, ["z", "p_knot"], ["m_u", "pose", "tau", "energy"])
+
+    def knot_function(self, compiled: bool) -> ca.Function:
+        """Return the knot function: SX in the CasADi VM, or compiled C carrying its Jacobian (first derivatives).
+
+        The compiled library holds the knot and a `jac_<name>` with the Jacobian blocks with respect to z
+        (those with respect to the parameters are structural zeros: the NLP never differentiates them),
+        which is all that first-order AD (gradients, constraint Jacobians) needs through `Function.map`.
+        """
+        knot = self.knot
+        if not compiled:
+            return knot
+        z, pk = ca.SX.sym("z", knot.size1_in(0)), ca.SX.sym("p_knot", knot.size1_in(1))
+        outs = knot(z, pk)
+        dummies = [ca.SX.sym(f"out_{n}", *knot.size_out(i)) for i, n in enumerate(knot.name_out())]
+        blocks, names = [], []
+        for o, name in zip(outs, knot.name_out()):
+            blocks += [ca.jacobian(o, z), ca.SX(o.numel(), pk.numel())]
+            names += [f"jac_{name}_z", f"jac_{name}_p_knot"]
+        jac = ca.Function(f"jac_{knot.name()}", [z, pk] + dummies, blocks,
+                          ["z", "p_knot"] + [f"out_{n}" for n in knot.name_out()], names)
+        from mpc_mass.compile import maybe_compile_library
+
+        return maybe_compile_library(knot, [jac])
 
     # ---------------------------------------------------------------- the NLP
     @cached_property
     def n_params(self) -> int:
-        npts = len(self.points)
         N, nv = self.settings.horizon, self.robot.nv
-        return 2 * nv + 12 + 3 * (N + 1) + npts * (3 * (N + 1) + 1)
+        return 2 * nv + (N + 1) * self.n_knot_params
 
     def pack_params(self, q: np.ndarray, v: np.ndarray, target: pin.SE3, U_mass: np.ndarray, U_points: np.ndarray, E_points: np.ndarray) -> np.ndarray:
-        """Return the parameter vector: θ (nv), v, p_T, R_T (column-major), U_mass ((N+1)×3), U_points (npts×(N+1)×3), E (npts)."""
-        N, npts = self.settings.horizon, len(self.points)
-        parts = [self.robot.angles(q), v, target.translation, target.rotation.reshape(-1, order="F"),
-                 np.asarray(U_mass, dtype=float).reshape(N + 1, 3).ravel(),
-                 np.asarray(U_points, dtype=float).reshape(npts, N + 1, 3).ravel(), np.asarray(E_points, dtype=float).reshape(npts)]
-        return np.concatenate(parts)
+        """Return the parameter vector: θ, v (measured), then per knot k: u_k, U_pts,k, E, p_T, R_T.
 
-    @cached_property
-    def nlp(self) -> dict:
-        """The NLP dict {x, p, f, g} with bounds helpers: lbg, ubg, equality flags, layout."""
+        U_mass: (N+1)×3 unit directions at the mass point; U_points: npts×(N+1)×3; E_points: npts (J).
+        """
+        N, npts = self.settings.horizon, len(self.points)
+        U_mass = np.asarray(U_mass, dtype=float).reshape(N + 1, 3)
+        U_points = np.asarray(U_points, dtype=float).reshape(npts, N + 1, 3)
+        E = np.asarray(E_points, dtype=float).reshape(npts)
+        pose = np.r_[target.translation, target.rotation.reshape(-1, order="F")]
+        knots = [np.r_[U_mass[k], U_points[:, k, :].T.reshape(-1, order="F"), E, pose] for k in range(N + 1)]
+        return np.concatenate([self.robot.angles(q), np.asarray(v, dtype=float)] + knots)
+
+    def build_nlp(self, compiled: bool = False) -> dict:
+        """Return the NLP {x, p, f, g} (MX; knots through a mapped knot function) with lbg, ubg, equality flags."""
         st, L, nv = self.settings, self.layout, self.robot.nv
         N, dt, npts = st.horizon, st.dt, len(self.points)
-        P = ca.SX.sym("P", self.n_params)
-        i = 0
-
-        def take(n):
-            nonlocal i
-            out = P[i:i + n]
-            i += n
-            return out
-
-        take(2 * nv)  # θ₀, v₀: enter through the bounds of x₀ (fatrop's initial condition)
-        p_T, R_T = take(3), ca.reshape(take(9), 3, 3)
-        U_mass = ca.reshape(take(3 * (N + 1)), 3, N + 1)
-        U_pts = [ca.reshape(take(3 * (N + 1)), 3, N + 1) for _ in range(npts)]
-        E_pts = take(npts)
-        w = ca.SX.sym("w", L.n_w)
+        w, P = ca.MX.sym("w", L.n_w), ca.MX.sym("P", self.n_params)
+        Z = ca.horzcat(*[ca.vertcat(w[L.x(k)], w[L.u(k)][:nv] if k < N else ca.MX.zeros(nv)) for k in range(N + 1)])
+        PK = ca.reshape(P[2 * nv:], self.n_knot_params, N + 1)
+        M, POSE, TAU, EN = self.knot_function(compiled).map(N + 1)(Z, PK)
         f, g, lbg, ubg, eq = 0, [], [], [], []
         tol = np.r_[np.full(3, st.position_tol), np.full(3, st.orientation_tol)]
+        pose_bounds = (np.zeros(6), np.zeros(6)) if st.pose == "equality" else (-tol, tol)
+
+        def add(expr, lo, hi, equality):
+            g.append(expr)
+            lbg.extend(lo)
+            ubg.extend(hi)
+            eq.extend([equality] * len(lo))
+
         for k in range(N + 1):
             xk = w[L.x(k)]
             th, vk = xk[:nv], xk[nv:]
-            ak = w[L.u(k)][:nv] if k < N else ca.SX.zeros(nv)
-            Uk = ca.horzcat(*[U[:, k] for U in U_pts]) if npts else ca.SX(3, 0)
-            m_u, pose, tau, energy = self.knot(th, vk, ak, U_mass[:, k], Uk, E_pts, p_T, R_T)
-            if k < N:  # dynamics first
-                x_next = w[L.x(k + 1)]
-                g.append(x_next - ca.vertcat(th + vk * dt + 0.5 * ak * dt**2, vk + ak * dt))
-                lbg += [0.0] * L.nx
-                ubg += [0.0] * L.nx
-                eq += [True] * L.nx
+            if k < N:  # the dynamics first (fatrop and hpipm read the stage structure from this order)
+                ak = w[L.u(k)][:nv]
+                add(w[L.x(k + 1)] - ca.vertcat(th + vk * dt + 0.5 * ak * dt**2, vk + ak * dt), [0.0] * L.nx, [0.0] * L.nx, True)
                 f += st.w_acceleration * ca.sumsqr(ak)
             if k >= 1:
-                f += st.w_mass * m_u + st.w_velocity * ca.sumsqr(vk)
+                f += st.w_mass * M[k] + st.w_velocity * ca.sumsqr(vk)
+                pose = POSE[:, k]
                 if st.pose == "slack" and k < N:
                     s = w[L.u(k)][nv:]
-                    g.append(pose - s)
+                    pose = pose - s
                     f += st.slack_weight * ca.sumsqr(s)
-                else:
-                    g.append(pose)
-                equality = st.pose == "equality"
-                lbg += list(-tol) if not equality else [0.0] * 6
-                ubg += list(tol) if not equality else [0.0] * 6
-                eq += [equality] * 6
+                add(pose, pose_bounds[0], pose_bounds[1], st.pose == "equality")
             if k < N and st.torque_limits:
-                g.append(tau)
-                lbg += list(-self.robot.tau_max)
-                ubg += list(self.robot.tau_max)
-                eq += [False] * nv
+                add(TAU[:, k], -self.robot.tau_max, self.robot.tau_max, False)
             if k >= 1 and npts:
-                g.append(energy)
-                lbg += [-np.inf] * npts
-                ubg += [0.0] * npts
-                eq += [False] * npts
+                add(EN[:, k], [-np.inf] * npts, [0.0] * npts, False)
         f += st.w_terminal_velocity * ca.sumsqr(w[L.x(N)][nv:])
         return {"x": w, "p": P, "f": f, "g": ca.vertcat(*g), "lbg": np.array(lbg), "ubg": np.array(ubg), "equality": eq}
+
+    def gauss_newton_hessian(self, q_regularization: float) -> ca.Function:
+        """Return a constant PSD Hessian of the Lagrangian: the quadratic terms exactly, ρ_q I on every θ_k.
+
+        The reflected mass's own curvature is indefinite and the constraints' curvature is dropped
+        (Gauss–Newton): the step is a proximal gradient step on m_u, bounded by ρ_q (kg/rad²).
+        """
+        st, L, nv = self.settings, self.layout, self.robot.nv
+        diag = np.zeros(L.n_w)
+        for k in range(L.N + 1):
+            x = L.x(k)
+            diag[x.start:x.start + nv] = q_regularization if k >= 1 else 0.0
+            diag[x.start + nv:x.stop] = 2 * st.w_velocity * (k >= 1) + (2 * st.w_terminal_velocity if k == L.N else 0.0)
+            if k < L.N:
+                u = L.u(k)
+                diag[u.start:u.start + nv] = 2 * st.w_acceleration
+                diag[u.start + nv:u.stop] = 2 * st.slack_weight
+        diag = np.maximum(diag, 1e-9)
+        x, p = ca.MX.sym("x", L.n_w), ca.MX.sym("p", self.n_params)
+        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", self._n_g)
+        H = lam_f * ca.DM(ca.diag(diag))
+        return ca.Function("gauss_newton_hess", [x, p, lam_f, lam_g], [H], ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
+
+    @cached_property
+    def _n_g(self) -> int:
+        st, nv, npts = self.settings, self.robot.nv, len(self.points)
+        N = st.horizon
+        return N * 2 * nv + N * 6 + (N * nv if st.torque_limits else 0) + N * npts
 
     def bounds(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Return (lbw, ubw): joint limits on every knot, x₀ fixed to the measured state."""
@@ -262,13 +299,18 @@ class ReflectedMassOCP:
             w0[L.x(k)] = np.r_[self.robot.angles(q), v]
         return w0
 
-    def shift(self, w: np.ndarray) -> np.ndarray:
-        """Return the previous solution shifted by one stage (the last stage repeated, at zero acceleration)."""
+    def shift(self, w: np.ndarray, stages: int = 1) -> np.ndarray:
+        """Return a solution shifted by `stages` intervals; the tail holds the last state at zero acceleration."""
         L = self.layout
+        stages = max(0, min(stages, L.N))
         out = np.empty_like(w)
-        out[: L.n_w - L.stage] = w[L.stage:]
-        out[L.u(L.N - 1)] = 0.0
-        out[L.x(L.N)] = w[L.x(L.N)]
+        n = stages * L.stage
+        out[: L.n_w - n] = w[n:]
+        last = w[L.x(L.N)]
+        for k in range(L.N - stages, L.N + 1):
+            out[L.x(k)] = np.r_[last[: self.robot.nv], np.zeros(self.robot.nv)] if k > L.N - stages else last
+            if k < L.N:
+                out[L.u(k)] = 0.0
         return out
 
     def trajectory(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

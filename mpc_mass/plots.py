@@ -1,4 +1,7 @@
-"""Figures (matplotlib, Agg): episode quantities against time, formulations overlaid."""
+"""Figures (matplotlib, Agg): episode quantities against time, formulations overlaid; the oracle band; the trade-off.
+
+The paper figures (`plot_mass_with_bounds`, `plot_tradeoff`) are one 3.5 in column wide with 8 pt text.
+"""
 
 from __future__ import annotations
 
@@ -8,9 +11,11 @@ from pathlib import Path
 from typing import Mapping
 
 import matplotlib
+import numpy as np  # noqa: I001
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from mpc_mass.logs import EpisodeLog  # noqa: E402
 
@@ -44,4 +49,70 @@ def plot_time_series(logs: Mapping[str, EpisodeLog], title: str = "", definition
     axes[0].legend(loc="best", fontsize=8)
     if title:
         axes[0].set_title(title, fontsize=10)
+    return fig
+
+
+FONT_PT = 8  # smallest text in the paper figures (two-column width)
+PAPER_WIDTH_IN = 3.5  # one column of a two-column paper
+BAND_COLOR = "0.85"
+
+
+def _paper_axes(ax) -> None:
+    """Style an axes for a 3.5 in column: 8 pt ticks, light grid."""
+    ax.tick_params(labelsize=FONT_PT)
+    ax.grid(alpha=0.3, lw=0.5)
+
+
+def bounds_envelope(bounds: Mapping[str, Mapping]) -> tuple:
+    """Return (t s, lowest m_u_oracle kg, highest m_u_worst kg) over formulations, on the first one's sample times."""
+    first = next(iter(bounds.values()))
+    t = np.asarray(first["t"], dtype=float)
+    lows = [np.interp(t, b["t"], b["m_u_oracle"]) for b in bounds.values()]
+    highs = [np.interp(t, b["t"], b["m_u_worst"]) for b in bounds.values()]
+    return t, np.min(lows, axis=0), np.max(highs, axis=0)
+
+
+def plot_mass_with_bounds(logs: Mapping[str, EpisodeLog], bounds: Mapping[str, Mapping], definition: str = "khatib", title: str = ""):
+    """Return a figure: m_u (kg) against time (s) per formulation, the oracle's lower bound and the [oracle, worst] band."""
+    fig, ax = plt.subplots(figsize=(PAPER_WIDTH_IN, 3.0), constrained_layout=True)
+    t, low, high = bounds_envelope(bounds)
+    ax.fill_between(t, low, high, color=BAND_COLOR, lw=0, label="range [oracle, worst]", zorder=0)
+    ax.plot(t, low, color="k", ls="--", lw=0.9, marker=".", ms=2.5, label="oracle (lowest)", zorder=1)
+    for name, log in logs.items():
+        ax.plot(log["t"], log[f"m_u_{definition}"], lw=1.1, label=name, zorder=2)
+    ax.set_xlabel("time [s]", fontsize=FONT_PT)
+    ax.set_ylabel(f"$m_u$ ({definition}) [kg]", fontsize=FONT_PT)
+    ax.set_xlim(t[0], t[-1])
+    ax.xaxis.set_major_locator(MaxNLocator(nbins=5, steps=[1, 2, 5, 10]))
+    _paper_axes(ax)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, fontsize=FONT_PT, frameon=False,
+              handlelength=1.8, columnspacing=1.0, borderaxespad=0.0)
+    if title:
+        ax.set_title(title, fontsize=FONT_PT + 1)
+    return fig
+
+
+def compute_ms_per_tick(row: Mapping) -> float:
+    """Return a formulation's compute time per control tick (ms): generator median + QP median."""
+    return float(row["generator_time_median_ms"]) + float(row["qp_time_median_ms"])
+
+
+def plot_tradeoff(rows: list[Mapping], definition: str = "khatib", title: str = ""):
+    """Return a figure: mean m_u (kg) against compute time per tick (ms, log axis), one labelled point per formulation."""
+    fig, ax = plt.subplots(figsize=(PAPER_WIDTH_IN, 2.4), constrained_layout=True)
+    x = np.array([compute_ms_per_tick(r) for r in rows])
+    y = np.array([float(r["m_u_mean"]) for r in rows])
+    for k, (row, xi, yi) in enumerate(zip(rows, x, y)):
+        ax.plot(xi, yi, "o", ms=5, color=f"C{k}", zorder=2)
+        ax.annotate(row["formulation"], (xi, yi), xytext=(5, 3), textcoords="offset points", fontsize=FONT_PT)
+    ax.set_xscale("log")
+    lo, hi = x.min(), x.max()
+    ax.set_xlim(lo / 2.0, hi * 6.0)  # room on the right for the labels
+    pad = 0.15 * max(y.max() - y.min(), 0.05 * y.max())
+    ax.set_ylim(y.min() - pad, y.max() + pad)
+    ax.set_xlabel("compute per tick: generator + QP, medians [ms]", fontsize=FONT_PT)
+    ax.set_ylabel(f"mean $m_u$ ({definition}) [kg]", fontsize=FONT_PT)
+    _paper_axes(ax)
+    if title:
+        ax.set_title(title, fontsize=FONT_PT + 1)
     return fig

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from mpc_mass import iso15066
+from mpc_mass.iso15066 import energy_limit
 from mpc_mass.control import EnergyBound, QPSettings, TorqueQP
 from mpc_mass.formulations import Formulation
 from mpc_mass.geometry import RobotGeometry
@@ -30,7 +30,6 @@ from mpc_mass.reflected_mass import reflected_mass_from_inverse
 from mpc_mass.robots import Robot, load_robot
 from mpc_mass.scenarios import Scenario
 
-STRICTEST_REGION = min(iso15066.body_regions(), key=iso15066.max_transferred_energy)
 
 
 @dataclass(frozen=True)
@@ -46,11 +45,6 @@ class SimSettings:
             raise ValueError(f"dt must be in (0, 0.01] s, got {self.dt}")
         if self.definition not in ("khatib", "seed"):
             raise ValueError(f"definition must be 'khatib' or 'seed', got {self.definition!r}")
-
-
-def energy_limit(region: str) -> float:
-    """Return the transferable energy (J, transient contact) of a body region; the strictest region's if unknown."""
-    return iso15066.max_transferred_energy(region if region in iso15066.body_regions() else STRICTEST_REGION)
 
 
 @dataclass(frozen=True)
@@ -91,7 +85,8 @@ class Episode:
         self.sensor = Sensor(self.motion, HumanBody.adult(height=spec.height_m), latency=spec.latency_s, noise_std=spec.noise_std_m, seed=scenario.seed)
         self.geometry = RobotGeometry(self.robot)
         self._point_cloud = isinstance(self.motion, Recorded) and self.motion.kind == "points"
-        context = Context(target=self.target, q0=self.q0, definition=settings.definition, human_motion=self.motion, dt=settings.dt)
+        context = Context(target=self.target, q0=self.q0, definition=settings.definition, human_motion=self.motion,
+                          human_body=self.sensor.body, dt=settings.dt, period=1.0 / formulation.rate_hz)
         self.generator = generator_module(formulation.generator).make_generator(self.robot, formulation.settings, context)
         self.qp = TorqueQP(self.robot, QPSettings(dt=settings.dt, **formulation.qp_overrides))
         self.period = max(1, int(round(1.0 / (formulation.rate_hz * settings.dt))))
@@ -106,11 +101,13 @@ class Episode:
 
         return tqdm(ticks, desc=self.formulation.name, unit="tick", mininterval=0.5, leave=False)
 
-    def _perceive(self, t: float, robot_shapes) -> Perception:
-        """Closest human–robot pair at t: the body's capsules, or a recorded point cloud (region unknown)."""
+    def _perceive(self, t: float, robot_shapes) -> tuple[Perception, object]:
+        """Closest human–robot pair at t, and the perceived human (capsules, or a recorded cloud: region unknown)."""
         if self._point_cloud:
-            return perceive_points(self.sensor.points(t), robot_shapes)
-        return perceive(self.sensor.capsules(t), robot_shapes)
+            human = self.sensor.points(t)
+            return perceive_points(human, robot_shapes), human
+        human = self.sensor.capsules(t)
+        return perceive(human, robot_shapes), human
 
     def run(self) -> EpisodeLog:
         """Simulate the episode; return its per-tick log."""
@@ -130,7 +127,7 @@ class Episode:
             pin.computeJointJacobians(model, data, q)
             M = pin.crba(model, data, q)
             chol = np.linalg.cholesky(np.triu(M) + np.triu(M, 1).T)
-            perception = self._perceive(t, self.geometry.capsules(data) if arm else data.oMf[fid].translation.copy())
+            perception, human = self._perceive(t, self.geometry.capsules(data) if arm else data.oMf[fid].translation.copy())
             u = perception.u
             ee = point_kinematics(model, data, chol, fid, None, v)
             m_kh, m_sd = (float(reflected_mass_from_inverse(ee.lam_inv, u, d)[0]) for d in ("khatib", "seed"))
@@ -150,7 +147,7 @@ class Episode:
                 obs = Observation(
                     t=t, q=q, v=v, u=u, d=perception.d, robot_point=perception.robot_point,
                     human_point=perception.human_point, human_velocity=self.sensor.velocity(t),
-                    region=perception.region, robot_link=str(perception.robot_link),
+                    region=perception.region, robot_link=str(perception.robot_link), human=human,
                 )
                 t0 = time.perf_counter()
                 try:
@@ -163,7 +160,8 @@ class Episode:
             energy = None
             if self.qp.settings.energy_constraint:
                 energy = EnergyBound(J_p=point.J_v, drift=point.drift, u=u, m_u=m_point, e_max=e_max)
-            result = self.qp.solve(q, v, self.target, reference.q_des, reference.v_des, energy=energy)
+            q_des, v_des = reference.at(t, robot.q_from_angles)
+            result = self.qp.solve(q, v, self.target, q_des, v_des, energy=energy)
             tau = np.clip(result.tau, -robot.tau_max, robot.tau_max)
 
             dp, dR = pose_error(data.oMf[fid], self.target)

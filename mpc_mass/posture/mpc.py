@@ -1,0 +1,164 @@
+"""`mpc`: receding-horizon minimisation of the human-facing reflected mass (`mpc_mass.ocp`).
+
+Every call: predict the human's closest point over the horizon (constant
+velocity by default; `perfect` reads the scenario's true future; `static`
+holds it), turn it into the direction u_k of the human from the end-effector
+(the mass point) and from every energy point (EE, elbow) with that point's
+ISO/TS 15066 limit, solve the OCP warm-started from the previous solution
+shifted by the generator's period, and hand its plan to the QP: the posture
+reference at time t is the plan's state at t (exact for the double
+integrator), so between calls the QP follows the plan.
+
+Failure is never fatal: on a failed solve, or a late one (slower than the
+generator's period, when `drop_late`), the previous plan keeps being
+followed (it is already shifted, being a function of time) and the event is
+counted (`mpc_failures`, `mpc_late` in the log's generator columns).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import pinocchio as pin
+
+from mpc_mass.human import perceive, perceive_points
+from mpc_mass.iso15066 import energy_limit
+from mpc_mass.ocp import OCPSettings, ReflectedMassOCP
+from mpc_mass.ocp_solvers import OCPSolver, SolverSettings
+from mpc_mass.posture import Context, Observation, Plan, PostureReference
+from mpc_mass.robots import Robot
+
+
+@dataclass(frozen=True)
+class Settings:
+    """The OCP (see `mpc_mass.ocp.OCPSettings`), its solver (`SolverSettings`) and the prediction."""
+
+    horizon: int = 20
+    dt: float = 0.01  # s
+    w_mass: float = 1.0
+    w_velocity: float = 0.02
+    w_acceleration: float = 1e-4
+    w_terminal_velocity: float = 0.2
+    pose: Literal["band", "equality", "slack"] = "band"
+    position_tol: float = 5e-4  # m
+    orientation_tol: float = 5e-3  # rad
+    slack_weight: float = 1e5
+    a_max: float = 20.0  # rad/s²
+    torque_limits: bool = True
+    energy_limits: bool = True
+    energy_points: tuple[str, ...] = ("ee", "elbow")
+    definition: Literal["context", "khatib", "seed"] = "context"
+    solver: Literal["ipopt", "fatrop", "sqp_rti"] = "ipopt"
+    hessian: Literal["exact", "gauss-newton", "limited-memory"] = "gauss-newton"
+    q_regularization: float = 2.0  # kg/rad²
+    max_iter: int = 30
+    tol: float = 1e-6
+    mu_init: float = 1e-4
+    compiled: bool = True
+    qpsol: Literal["hpipm", "qrqp", "osqp"] = "hpipm"
+    prediction: Literal["constant_velocity", "perfect", "static"] = "constant_velocity"
+    drop_late: bool = True  # a solve slower than the generator's period is not used (counted as late)
+
+    def __post_init__(self):
+        self.ocp_settings("khatib")  # validate now, with clear errors
+        self.solver_settings()
+
+    def ocp_settings(self, definition: str) -> OCPSettings:
+        """Return the OCP's settings (the definition resolved against the episode's)."""
+        names = {f.name for f in dataclasses.fields(OCPSettings)}
+        values = {k: v for k, v in dataclasses.asdict(self).items() if k in names}
+        values["definition"] = definition if self.definition == "context" else self.definition
+        values["energy_points"] = tuple(self.energy_points)
+        return OCPSettings(**values)
+
+    def solver_settings(self) -> SolverSettings:
+        """Return the solver's settings."""
+        names = {f.name for f in dataclasses.fields(SolverSettings)}
+        return SolverSettings(**{k: v for k, v in dataclasses.asdict(self).items() if k in names})
+
+
+def _unit(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+    n = float(np.linalg.norm(v))
+    return v / n if n > 1e-9 else fallback
+
+
+class MPC:
+    """Receding-horizon posture planner; `make_step` solves once and returns the plan as the reference."""
+
+    def __init__(self, robot: Robot, settings: Settings, context: Context):
+        self.robot, self.settings, self.context = robot, settings, context
+        self.ocp = ReflectedMassOCP(robot, settings.ocp_settings(context.definition))
+        self.solver = OCPSolver(self.ocp, settings.solver_settings())
+        self.period = context.period
+        self._data = robot.model.createData()
+        self._point_ids = [robot.model.getFrameId(p) for p in self.ocp.points]
+        self._w: np.ndarray | None = None
+        self._lam: tuple[np.ndarray, np.ndarray] | None = None
+        self._reference = PostureReference(np.asarray(context.q0, dtype=float).copy(), np.zeros(robot.nv))
+        self.failures = self.late = self.solves = 0
+
+    def _human_points(self, obs: Observation, point: np.ndarray) -> tuple[np.ndarray, str]:
+        """Predicted closest human point to `point` at every knot ((N+1)×3, m) and the body region facing it."""
+        N, dt = self.settings.horizon, self.settings.dt
+        steps = np.arange(N + 1)[:, None] * dt
+        if self.settings.prediction == "perfect" and self.context.human_motion is not None and self.context.human_body is not None:
+            body, motion = self.context.human_body, self.context.human_motion
+            found = [perceive(body.in_world(motion.pose(obs.t + s)), point) for s in steps.ravel()]
+            return np.array([p.human_point for p in found]), found[0].region
+        if obs.human is None:
+            closest, region = obs.human_point, obs.region
+        elif isinstance(obs.human, np.ndarray):
+            found = perceive_points(obs.human, point)
+            closest, region = found.human_point, found.region
+        else:
+            found = perceive(obs.human, point)
+            closest, region = found.human_point, found.region
+        velocity = obs.human_velocity if self.settings.prediction == "constant_velocity" else np.zeros(3)
+        return closest + steps * velocity, region
+
+    def parameters(self, obs: Observation) -> np.ndarray:
+        """Return the OCP's parameter vector for this observation (directions, limits, task pose)."""
+        model, data = self.robot.model, self._data
+        pin.framesForwardKinematics(model, data, obs.q)
+        ee = self.context.target.translation
+        human_ee, _ = self._human_points(obs, ee)
+        U_mass = np.array([_unit(h - ee, obs.u) for h in human_ee])
+        U_pts, E = [], []
+        for fid in self._point_ids:
+            p = data.oMf[fid].translation.copy()
+            human, region = self._human_points(obs, p)
+            U_pts.append([_unit(h - p, obs.u) for h in human])
+            E.append(energy_limit(region))
+        return self.ocp.pack_params(obs.q, obs.v, self.context.target, U_mass, np.array(U_pts).reshape(len(E), -1, 3), np.array(E))
+
+    def make_step(self, obs: Observation) -> PostureReference:
+        """Solve the OCP once from the measured state; return the plan (or keep the previous one, counted)."""
+        params = self.parameters(obs)
+        lbw, ubw = self.ocp.bounds(obs.q, obs.v)
+        stages = max(1, int(round(self.period / self.settings.dt)))
+        w0 = self.ocp.initial_guess(obs.q, obs.v) if self._w is None else self.ocp.shift(self._w, stages)
+        w0[self.ocp.layout.x(0)] = lbw[self.ocp.layout.x(0)]
+        lam_g, lam_x = self._lam if self._lam is not None else (None, None)
+        result = self.solver.solve(params, lbw, ubw, w0, lam_g, lam_x)
+        self.solves += 1
+        late = result.solve_time_s > self.period
+        if result.success:
+            self._w, self._lam = result.w, (result.lam_g, result.lam_x)
+        if result.success and not (late and self.settings.drop_late):
+            theta, v, a = self.ocp.trajectory(result.w)
+            self._reference = PostureReference(self.robot.q_from_angles(theta[0]), v[0], plan=Plan(obs.t, self.settings.dt, theta, v, a))
+        else:
+            self.failures += not result.success
+            self.late += bool(result.success and late)
+        info = {"mpc_failures": self.failures, "mpc_late": self.late, "mpc_iterations": result.iterations,
+                "mpc_solve_ms": result.solve_time_s * 1e3, "mpc_eval_ms": result.eval_time_s * 1e3,
+                "mpc_cost": result.f}
+        return dataclasses.replace(self._reference, info=info)
+
+
+def make_generator(robot: Robot, settings: Settings, context: Context) -> MPC:
+    """Return the MPC posture generator."""
+    return MPC(robot, settings, context)

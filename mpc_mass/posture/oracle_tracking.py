@@ -1,0 +1,69 @@
+"""`oracle_tracking`: the oracle posture for the current u, fed to the QP as the posture reference.
+
+At its (low) rate, the generator minimises m_u over the self-motion manifold
+of the task pose (`context.target`) along the perceived u
+(`mpc_mass.oracle.Oracle`: IPOPT from the previous optimum, the measured
+posture and seeded random starts on the manifold) and returns the best
+posture as q_des with v_des = 0. It knows nothing of the dynamics nor of the
+transition between two optima (the optimum may jump to another branch of the
+manifold when u turns): the QP's posture task has to get there. Comparing it
+with the other formulations shows what ignoring dynamics and transitions costs.
+
+If no start converges on the manifold, the previous q_des is kept and `info`
+says so (`oracle_failed` = 1).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from mpc_mass.oracle import Oracle
+from mpc_mass.posture import Context, Observation, PostureReference
+from mpc_mass.robots import Robot
+
+WARMUP_U = np.array([1.0, 0.0, 0.0])  # any direction: the warm-up only builds the NLPs and the manifold starts
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Parameters of the oracle posture search."""
+
+    n_starts: int = 6  # random starts on the manifold, besides the previous optimum and the measured posture
+    definition: Literal["context", "khatib", "seed"] = "context"  # "context": the episode's definition
+    seed: int = 0  # seed of the random starts
+
+    def __post_init__(self):
+        if self.n_starts < 0:
+            raise ValueError(f"n_starts must be >= 0, got {self.n_starts}")
+
+
+class OracleTracking:
+    """q_des ← argmin of m_u along u on the task pose's self-motion manifold; the previous q_des if the search fails."""
+
+    def __init__(self, robot: Robot, settings: Settings, context: Context):
+        definition = context.definition if settings.definition == "context" else settings.definition
+        self.robot, self.target = robot, context.target
+        self.oracle = Oracle(robot, definition=definition, n_starts=settings.n_starts, seed=settings.seed)
+        self.oracle.minimize(self.target, WARMUP_U, [context.q0])  # build the NLP and the starts outside the loop
+        self._q_des = np.asarray(context.q0, dtype=float).copy()
+        self._optimum: list[np.ndarray] = []
+        self._zero = np.zeros(robot.nv)
+
+    def make_step(self, obs: Observation) -> PostureReference:
+        """Return the oracle posture for obs.u (v_des = 0), or the previous q_des if no start converged."""
+        result = self.oracle.minimize(self.target, obs.u, self._optimum + [np.asarray(obs.q, dtype=float)])
+        info = {"converged": result.converged, "starts": result.starts, "oracle_failed": int(not result.success)}
+        if result.success:
+            self._q_des, self._optimum = result.q.copy(), [result.q.copy()]
+            info["m_u_ref"] = result.m_u
+        else:
+            info["status"] = "no start converged on the manifold: kept the previous q_des"
+        return PostureReference(self._q_des.copy(), self._zero, info)
+
+
+def make_generator(robot: Robot, settings: Settings, context: Context) -> OracleTracking:
+    """Return the oracle-tracking generator."""
+    return OracleTracking(robot, settings, context)
