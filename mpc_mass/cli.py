@@ -91,21 +91,26 @@ SUMMARY_VIEW = [
     ("qp_failures", "QP fail", "d"), ("generator_time_median_ms", "gen med [ms]", ".3f"),
     ("generator_time_p99_ms", "gen p99 [ms]", ".3f"), ("qp_time_median_ms", "QP med [ms]", ".3f"),
     ("realtime_factor", "RT factor", ".2f"),
+    ("oracle_gap_mean_pct", "gap to oracle [%]", ".1f"), ("range_position_mean", "range pos", ".2f"),
+    ("m_u_reduction_vs_fixed_max_pct", "max vs fixed [%]", ".1f"), ("m_u_reduction_vs_fixed_mean_pct", "mean vs fixed [%]", ".1f"),
 ]
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from mpc_mass.compare import CompareRequest, run_compare
+    from mpc_mass.compare import CompareRequest, best_per_column, marked_cells, run_compare
 
     request = CompareRequest(
         formulations=tuple(args.formulations or ()), robot=args.robot, scenario=args.scenario,
         duration_s=args.duration, seed=args.seed, definition=args.definition, out=args.out,
+        oracle=not args.no_oracle, oracle_every_s=args.oracle_every,
     )
     rows, _, out = run_compare(request, echo=lambda line: print(line, file=sys.stderr))
     r0 = rows[0]
     print(f"{r0['robot']} / {r0['scenario']}, {r0['duration_s']:g} s, seed {r0['seed']}, m_u: {r0['definition']} definition at the end-effector along u\n")
-    print(format_table(rows, SUMMARY_VIEW))
-    print(f"\nwrote {out}/summary.csv, logs/, config.json, figures/")
+    print(format_table(marked_cells(rows, SUMMARY_VIEW, best_per_column(rows)), [(k, h, "s") for k, h, _ in SUMMARY_VIEW]))
+    print(f"\n* lowest of its column; gap to oracle: mean of 100 (m_u - oracle)/oracle over instants {request.oracle_every_s:g} s apart;"
+          " range pos: 0 = oracle posture, 1 = worst posture; vs fixed: reduction of max / mean m_u")
+    print(f"\nwrote {out}/summary.csv, logs/, oracle/, config.json, figures/")
     return 0
 
 
@@ -121,6 +126,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, help="seed (default: the scenario's)")
     p.add_argument("--definition", default="khatib", choices=["khatib", "seed"], help="reflected-mass definition")
     p.add_argument("--out", help="output folder (default: a fresh folder under results/)")
+    p.add_argument("--no-oracle", action="store_true", help="skip the oracle bounds along the logs (faster)")
+    p.add_argument("--oracle-every", type=float, default=0.5, metavar="S", help="s between oracle samples (default 0.5)")
     p.set_defaults(func=_cmd_compare)
     p = sub.add_parser("robots", help="list the shipped robots and their reflected-mass range at home")
     p.add_argument("names", nargs="*", help="robot names (default: all)")

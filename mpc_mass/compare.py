@@ -1,4 +1,10 @@
-"""`mpc-mass compare`: every formulation on one robot and scenario with one seed → table, logs, figures."""
+"""`mpc-mass compare`: every formulation on one robot and scenario with one seed → table, logs, oracle bounds, figures.
+
+Output folder: `config.json` (resolved configuration, versions, seed), `logs/<formulation>.csv` (per tick),
+`oracle/<formulation>.csv` (the oracle's bounds at sampled instants), `figures/time_series.png`,
+`figures/mass_bounds.png`, `figures/tradeoff.png`, and `summary.csv`, written last (its presence means the
+run completed).
+"""
 
 from __future__ import annotations
 
@@ -9,6 +15,7 @@ import importlib.metadata
 import io
 import json
 import math
+import numbers
 import platform
 import time
 from dataclasses import dataclass
@@ -84,19 +91,18 @@ def summary_csv_text(rows: list[dict]) -> str:
     return buf.getvalue()
 
 
-def best_per_column(rows: list[dict], columns=BEST_COLUMNS) -> dict[str, str]:
+def best_per_column(rows: list[dict], columns: tuple[str, ...] = BEST_COLUMNS) -> dict[str, str]:
     """Return, per column, the formulation with the lowest finite value (first one on ties; absent columns skipped)."""
     best = {}
     for column in columns:
-        values = [(float(r[column]), r["formulation"]) for r in rows if _is_number(r.get(column))]
-        values = [(v, name) for v, name in values if math.isfinite(v)]
+        values = [(float(r[column]), r["formulation"]) for r in rows if _is_finite_number(r.get(column))]
         if values:
             best[column] = min(values, key=lambda pair: pair[0])[1]
     return best
 
 
-def _is_number(value) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
+def _is_finite_number(value) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
 
 
 def marked_cells(rows: list[dict], view: list[tuple[str, str, str]], best: dict[str, str]) -> list[dict[str, str]]:

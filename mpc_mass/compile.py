@@ -81,3 +81,4 @@ def maybe_compile_library(f: ca.Function, extra: list[ca.Function]) -> ca.Functi
     except (RuntimeError, OSError) as exc:
         warnings.warn(f"{f.name()}: falling back to the CasADi virtual machine: {exc}", RuntimeWarning, stacklevel=2)
         return f
+

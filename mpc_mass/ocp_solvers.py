@@ -50,6 +50,8 @@ class SolverSettings:
             raise ValueError("hessian='limited-memory' is IPOPT's; use 'gauss-newton' or 'exact' with fatrop and sqp_rti")
         if self.hessian == "exact" and self.compiled:
             raise ValueError("hessian='exact' needs second derivatives: set compiled=false (the CasADi VM)")
+        if self.solver == "fatrop" and self.hessian != "exact":
+            raise ValueError("fatrop computes its own Hessian: use hessian='exact' (with compiled=false)")
         if self.max_iter < 1 or not self.tol > 0 or self.q_regularization < 0:
             raise ValueError("max_iter must be >= 1, tol > 0 and q_regularization >= 0")
 
@@ -75,7 +77,8 @@ class OCPSolver:
     def __init__(self, ocp: ReflectedMassOCP, settings: SolverSettings = SolverSettings()):
         self.ocp, self.settings = ocp, settings
         self.nlp = ocp.build_nlp(compiled=settings.compiled)
-        self.solver = ca.nlpsol(f"{ocp.robot.name}_{settings.solver}", self._plugin, {k: self.nlp[k] for k in "xpfg"}, self._options())
+        name, problem = f"{ocp.robot.name}_{settings.solver}", {k: self.nlp[k] for k in "xpfg"}
+        self.solver = ca.nlpsol(name, self._plugin, problem, self._options())
 
     @property
     def _plugin(self) -> str:

@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Mapping
 
 import matplotlib
-import numpy as np  # noqa: I001
+import numpy as np
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402

@@ -60,7 +60,7 @@ class Settings:
     compiled: bool = True
     qpsol: Literal["hpipm", "qrqp", "osqp"] = "hpipm"
     prediction: Literal["constant_velocity", "perfect", "static"] = "constant_velocity"
-    drop_late: bool = True  # a solve slower than the generator's period is not used (counted as late)
+    drop_late: bool = True  # a solve slower than the generator's period is not used (always counted as late)
 
     def __post_init__(self):
         self.ocp_settings("khatib")  # validate now, with clear errors
@@ -145,14 +145,13 @@ class MPC:
         result = self.solver.solve(params, lbw, ubw, w0, lam_g, lam_x)
         self.solves += 1
         late = result.solve_time_s > self.period
+        self.late += late
+        self.failures += not result.success
         if result.success:
             self._w, self._lam = result.w, (result.lam_g, result.lam_x)
         if result.success and not (late and self.settings.drop_late):
             theta, v, a = self.ocp.trajectory(result.w)
             self._reference = PostureReference(self.robot.q_from_angles(theta[0]), v[0], plan=Plan(obs.t, self.settings.dt, theta, v, a))
-        else:
-            self.failures += not result.success
-            self.late += bool(result.success and late)
         info = {"mpc_failures": self.failures, "mpc_late": self.late, "mpc_iterations": result.iterations,
                 "mpc_solve_ms": result.solve_time_s * 1e3, "mpc_eval_ms": result.eval_time_s * 1e3,
                 "mpc_cost": result.f}
