@@ -86,7 +86,8 @@ class OCPSolver:
 
     def _options(self) -> dict:
         s = self.settings
-        opts: dict = {"print_time": False, "error_on_fail": False}
+        # the VM path expands the MX graph (mapped knots) to one SX graph: ~4x faster derivatives
+        opts: dict = {"print_time": False, "error_on_fail": False, "expand": not s.compiled}
         if s.hessian == "gauss-newton":
             opts["hess_lag"] = self.ocp.gauss_newton_hessian(s.q_regularization)
         if s.solver == "ipopt":
