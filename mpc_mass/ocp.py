@@ -19,9 +19,9 @@ Constraints: the task pose at every knot k ≥ 1 (a band: |p − p_T|∞ ≤ pos
 penalised slack), joint position / velocity / acceleration bounds, torque
 limits through the symbolic RNEA at k < N, and ISO/TS 15066 at every knot
 k ≥ 1 and every energy point j (the end-effector and the elbow by default):
-½ m_u (u_jᵀ J_j v)² ≤ E_j, written for the Khatib definition without a
-division as (u_jᵀ J_j v)² ≤ 2 E_j uⱼᵀ Λ_j⁻¹ u_j (Λ⁻¹ from the Lᵀ D L factors; the
-point velocity J_j v from the frame Jacobian).
+½ m_u (u_jᵀ J_j v)² ≤ E_j, written dimensionless as
+(u_jᵀ J_j v)² / (2 E_j uⱼᵀ Λ_j⁻¹ u_j) − 1 ≤ 0 for the Khatib definition (Λ⁻¹ from the
+Lᵀ D L factors, no inverse; the point velocity J_j v from the frame Jacobian).
 
 Parameters (changing every tick, no rebuild): measured q, v; task pose; the
 direction u_k of the human from the mass point at every knot; per energy point
@@ -154,11 +154,13 @@ class ReflectedMassOCP:
         for j, frame in enumerate(self.points):
             uj = U[:, j]
             vel = ca.dot(uj, sym.frame_jacobian_expr(frame)[:3, :] @ sym.v)
+            # dimensionless: (½ m_u (uᵀ J v)²) / E_max − 1 ≤ 0, well scaled whatever E_max is
             if st.definition == "khatib":
-                margins.append(vel**2 - 2 * E[j] * ca.dot(uj, sym.inverse_apparent_mass_expr(frame) @ uj))
+                inv_m = ca.fmax(ca.dot(uj, sym.inverse_apparent_mass_expr(frame) @ uj), MIN_DENOMINATOR)
+                margins.append(vel**2 / (2 * E[j] * inv_m) - 1)
             else:
                 mj = ca.substitute(sym.reflected_mass_expr(sym.u, frame, "seed"), sym.u, uj)
-                margins.append(0.5 * mj * vel**2 - E[j])
+                margins.append(0.5 * mj * vel**2 / E[j] - 1)
         outs = [ca.substitute(m, sym.u, u), pose_err, tau, ca.vertcat(*margins) if margins else ca.SX(0, 1)]
         outs = [ca.substitute(o, ca.vertcat(sym.q, sym.v, sym.a), ca.vertcat(sym.q_of_angles(theta), v, a)) for o in outs]
         return ca.Function(f"{self.robot.name}_ocp_knot", [z, pk], outs, ["z", "p_knot"], ["m_u", "pose", "tau", "energy"])

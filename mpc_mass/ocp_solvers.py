@@ -17,6 +17,7 @@ curvature dropped — works with the compiled first-order knot), or
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass
 from typing import Literal
@@ -42,6 +43,7 @@ class SolverSettings:
     mu_init: float = 1e-4  # interior-point barrier at a warm start
     compiled: bool = True  # compiled C for the knot function and its Jacobian (first-order Hessians only)
     qpsol: Literal["hpipm", "qrqp", "osqp"] = "hpipm"
+    accept_violation: float = 1e-3  # sqp_rti: a step whose constraint violation exceeds this is a failure
 
     def __post_init__(self):
         if self.solver not in SOLVERS:
@@ -93,6 +95,7 @@ class OCPSolver:
         if s.solver == "ipopt":
             opts.update({
                 "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": s.tol, "ipopt.max_iter": s.max_iter,
+                "ipopt.constr_viol_tol": s.tol,
                 "ipopt.acceptable_tol": 10 * s.tol, "ipopt.acceptable_iter": 3,
                 "ipopt.warm_start_init_point": "yes", "ipopt.mu_init": s.mu_init,
                 "ipopt.warm_start_bound_push": 1e-8, "ipopt.warm_start_mult_bound_push": 1e-8,
@@ -103,7 +106,7 @@ class OCPSolver:
         elif s.solver == "fatrop":
             opts.update({"structure_detection": "auto", "equality": list(self.nlp["equality"]),
                          "fatrop": {"print_level": 0, "tol": s.tol, "max_iter": s.max_iter, "mu_init": s.mu_init,
-                                    "warm_start_init_point": True, "bound_push": 1e-8, "warm_start_mult_bound_push": 1e-8}})
+                                    "bound_push": 1e-8}})
         else:
             qp_opts = {"error_on_fail": False}
             if s.qpsol == "hpipm":
@@ -137,8 +140,9 @@ class OCPSolver:
         status = str(stats.get("return_status", stats.get("success")))
         iterations = int(stats.get("iter_count", 0))
         if self.settings.solver == "sqp_rti":
-            # one real-time iteration "fails" by reaching its iteration cap; the QP step is what counts
-            success = np.all(np.isfinite(w)) and status in ("Solve_Succeeded", "Maximum_Iterations_Exceeded", "Search_Direction_Becomes_Too_Small")
+            # a real-time iteration always "fails" by its iteration cap: judge the step by its feasibility
+            success = status == "Solve_Succeeded" or (
+                np.all(np.isfinite(w)) and self.constraint_violation(w, params, lbw, ubw) <= self.settings.accept_violation)
         else:
             success = bool(stats.get("success", False)) or status in _IPOPT_OK
         success = bool(success and np.all(np.isfinite(w)))
@@ -146,8 +150,12 @@ class OCPSolver:
         return OCPResult(w, np.array(sol["lam_g"]).ravel(), np.array(sol["lam_x"]).ravel(), float(sol["f"]), success,
                          status, iterations, elapsed, float(evals))
 
+    @functools.cached_property
+    def _g(self) -> ca.Function:
+        return ca.Function("g", [self.nlp["x"], self.nlp["p"]], [self.nlp["g"]])
+
     def constraint_violation(self, w: np.ndarray, params: np.ndarray, lbw: np.ndarray, ubw: np.ndarray) -> float:
         """Return the largest violation of bounds and constraints at w (units of each row)."""
-        g = np.array(ca.Function("g", [self.nlp["x"], self.nlp["p"]], [self.nlp["g"]])(w, params)).ravel()
+        g = np.array(self._g(w, params)).ravel()
         return float(max(np.max(np.maximum(self.nlp["lbg"] - g, 0)), np.max(np.maximum(g - self.nlp["ubg"], 0)),
                          np.max(np.maximum(lbw - w, 0)), np.max(np.maximum(w - ubw, 0))))
