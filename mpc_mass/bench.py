@@ -101,3 +101,57 @@ def bench_sim(duration_s: float = 5.0, formulation: str = "fixed", scenario: str
         "other_ms": round(tick_ms - qp_ms - (float(np.mean(log["gen_ms"]))), 4),
         "qp_backend": log.qp_backend,
     }
+
+
+MPC_CONFIGS = {  # name → settings overrides of formulations/mpc.toml
+    "ipopt": {"solver": "ipopt", "hessian": "gauss-newton", "compiled": True, "max_iter": 50},
+    "fatrop": {"solver": "fatrop", "hessian": "exact", "compiled": False, "max_iter": 50},
+    "sqp_rti": {"solver": "sqp_rti", "hessian": "gauss-newton", "compiled": True, "max_iter": 1},
+}
+
+
+def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 0.5, fatrop_duration_s: float = 0.2) -> dict:
+    """Return per solver and horizon the MPC solve time per step (ms: median, p99), iterations and evaluation share.
+
+    Each configuration runs closed loop on lwr4plus / paper-circle at 100 Hz (late solves used, so every
+    solver plans the same episode), warm-started as in the episode. The converged reference is IPOPT with
+    the exact Hessian (VM, tight tolerance) at N = 20; `m_u_vs_converged_pct` compares episode means.
+    """
+    import dataclasses
+
+    from mpc_mass.formulations import formulations_dir, load_formulation
+    from mpc_mass.scenarios import get_scenario
+    from mpc_mass.simulate import SimSettings, run_episode
+
+    base = load_formulation(formulations_dir() / "mpc.toml")
+    grad = load_formulation(formulations_dir() / "nullspace_gradient.toml")
+    scenario = get_scenario("paper-circle")
+    sim = SimSettings(progress=False)
+
+    def episode(overrides: dict, horizon: int, duration: float):
+        settings = dataclasses.replace(base.settings, horizon=horizon, drop_late=False, **overrides)
+        return run_episode(scenario.with_overrides(duration_s=duration), dataclasses.replace(base, rate_hz=100.0, settings=settings), sim)
+
+    ref = episode({"solver": "ipopt", "hessian": "exact", "compiled": False, "max_iter": 200, "tol": 1e-9}, 20, duration_s)
+    ref_mean = float(np.mean(ref["m_u"]))
+    g_log = run_episode(scenario.with_overrides(duration_s=duration_s), grad, sim)
+    grad_ms = float(np.median(g_log["gen_ms"][g_log["gen_ran"]]))
+    rows = []
+    for name, overrides in MPC_CONFIGS.items():
+        for horizon in horizons:
+            log = episode(overrides, horizon, fatrop_duration_s if name == "fatrop" else duration_s)
+            ran = log["gen_ran"]
+            solve = log["gen_mpc_solve_ms"][ran]
+            evals = log["gen_mpc_eval_ms"][ran]
+            m_mean = float(np.mean(log["m_u"]))
+            rows.append({
+                "solver": name, "N": horizon, "solves": int(ran.sum()),
+                "solve_median_ms": round(float(np.median(solve)), 3), "solve_p99_ms": round(float(np.percentile(solve, 99)), 3),
+                "iterations_median": float(np.median(log["gen_mpc_iterations"][ran])),
+                "eval_share": round(float(np.sum(evals) / np.sum(solve)), 3) if np.sum(solve) > 0 else 0.0,
+                "failures": int(np.nanmax(log["gen_mpc_failures"])), "m_u_mean": round(m_mean, 4),
+                "m_u_vs_converged_pct": round(100 * (m_mean - ref_mean) / ref_mean, 3) if log.duration_s >= duration_s - 1e-9 else None,
+                "ratio_to_gradient_step": round(float(np.median(solve)) / grad_ms, 1),
+            })
+    return {"robot": "lwr4plus", "scenario": "paper-circle", "duration_s": duration_s, "gradient_step_median_ms": round(grad_ms, 4),
+            "converged_reference": {"solver": "ipopt exact Hessian (VM), tol 1e-9", "N": 20, "m_u_mean": round(ref_mean, 4)}, "rows": rows}

@@ -67,6 +67,26 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         print(f"\n{result['robot']} / {result['scenario']}, {result['duration_s']:g} s at 1 kHz; RT factor = simulated s per wall s;"
               " rest = perception, kinematics, logging, integration (mean per tick)")
         return 0
+    if args.what == "mpc":
+        from mpc_mass.bench import bench_mpc
+
+        result = bench_mpc(tuple(args.horizons), duration_s=args.duration if args.duration != 5.0 else 0.5)
+        if args.json:
+            print(json.dumps(result))
+            return 0
+        print(format_table(result["rows"], [
+            ("solver", "solver", "s"), ("N", "N", "d"), ("solves", "solves", "d"), ("solve_median_ms", "median [ms]", ".2f"),
+            ("solve_p99_ms", "p99 [ms]", ".2f"), ("iterations_median", "iter", ".0f"), ("eval_share", "eval share", ".2f"),
+            ("failures", "fail", "d"), ("m_u_mean", "m_u mean [kg]", ".4f"), ("ratio_to_gradient_step", "x gradient step", ".0f"),
+        ]))
+        ref = result["converged_reference"]
+        print(f"\nclosed loop, {result['robot']} / {result['scenario']}, {result['duration_s']:g} s at 100 Hz (fatrop: shorter);"
+              f" eval share = time in function evaluations / solve time; null-space gradient step: {result['gradient_step_median_ms']:.3f} ms;"
+              f" converged reference ({ref['solver']}, N = {ref['N']}): m_u mean {ref['m_u_mean']:.4f} kg")
+        for row in result["rows"]:
+            if row["N"] == 20 and row["m_u_vs_converged_pct"] is not None:
+                print(f"  {row['solver']}, N = 20: m_u mean {row['m_u_vs_converged_pct']:+.2f} % vs converged")
+        return 0
     if args.what == "dynamics":
         result = bench_dynamics(args.robots or None, batch=args.batch)
         if args.json:
@@ -133,10 +153,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("names", nargs="*", help="robot names (default: all)")
     p.set_defaults(func=_cmd_robots)
     p = sub.add_parser("bench", help="benchmarks (medians and ratios measured in one run)")
-    p.add_argument("what", choices=["dynamics", "sim"], help="what to benchmark")
+    p.add_argument("what", choices=["dynamics", "sim", "mpc"], help="what to benchmark")
+    p.add_argument("--horizons", nargs="+", type=int, default=[10, 20, 40], help="mpc: horizons N (default 10 20 40)")
     p.add_argument("--robots", nargs="*", help="robot names (default: all)")
     p.add_argument("--batch", type=int, default=2000, help="configurations per batch (default 2000)")
-    p.add_argument("--duration", type=float, default=5.0, help="sim: episode length in s (default 5)")
+    p.add_argument("--duration", type=float, default=5.0, help="sim: episode length in s (default 5; mpc: 0.5)")
     p.add_argument("--formulation", default="fixed", help="sim: formulation stem in formulations/ (default fixed)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_bench)

@@ -147,7 +147,8 @@ class MPC:
         late = result.solve_time_s > self.period
         self.late += late
         self.failures += not result.success
-        if result.success:
+        if result.success or (self.settings.solver == "sqp_rti" and np.all(np.isfinite(result.w))):
+            # an RTI step that is not yet feasible enough to follow is still the best next linearisation point
             self._w, self._lam = result.w, (result.lam_g, result.lam_x)
         if result.success and not (late and self.settings.drop_late):
             theta, v, a = self.ocp.trajectory(result.w)
