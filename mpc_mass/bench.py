@@ -110,10 +110,10 @@ MPC_CONFIGS = {  # name → settings overrides of formulations/mpc.toml
 }
 
 
-def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 0.5, fatrop_duration_s: float = 0.2) -> dict:
+def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 2.5, fatrop_duration_s: float = 1.0) -> dict:
     """Return per solver and horizon the MPC solve time per step (ms: median, p99), iterations and evaluation share.
 
-    Each configuration runs closed loop on lwr4plus / paper-circle at 100 Hz (late solves used, so every
+    Each configuration runs closed loop on lwr4plus / paper-circle, replanning every dt of mpc.toml (late solves used, so every
     solver plans the same episode), warm-started as in the episode. The converged reference is IPOPT with
     the exact Hessian (VM, tight tolerance) at N = 20; `m_u_vs_converged_pct` compares episode means.
     """
@@ -130,7 +130,7 @@ def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 0.5,
 
     def episode(overrides: dict, horizon: int, duration: float):
         settings = dataclasses.replace(base.settings, horizon=horizon, drop_late=False, **overrides)
-        return run_episode(scenario.with_overrides(duration_s=duration), dataclasses.replace(base, rate_hz=100.0, settings=settings), sim)
+        return run_episode(scenario.with_overrides(duration_s=duration), dataclasses.replace(base, rate_hz=1.0 / settings.dt, settings=settings), sim)
 
     ref = episode({"solver": "ipopt", "hessian": "exact", "compiled": False, "max_iter": 200, "tol": 1e-9}, 20, duration_s)
     ref_mean = float(np.mean(ref["m_u"]))

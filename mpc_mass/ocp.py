@@ -57,6 +57,7 @@ class OCPSettings:
     orientation_tol: float = 5e-3  # rad
     slack_weight: float = 1e5  # per m (or rad) of pose slack, squared
     a_max: float = 20.0  # rad/s², joint acceleration bound
+    joint_margin_deg: float = 5.0  # the plan keeps this far inside the joint position limits (deg)
     torque_limits: bool = True
     energy_limits: bool = True
     energy_points: tuple[str, ...] = ("ee", "elbow")  # "ee", "elbow" (auto-detected) or frame names
@@ -279,8 +280,11 @@ class ReflectedMassOCP:
         """Return (lbw, ubw): joint limits on every knot, x₀ fixed to the measured state."""
         L, robot, st = self.layout, self.robot, self.settings
         big = 1e20
-        q_lo = np.where(np.isfinite(robot.q_min), robot.q_min, -big)
-        q_hi = np.where(np.isfinite(robot.q_max), robot.q_max, big)
+        margin = np.radians(st.joint_margin_deg)
+        q_lo = np.where(np.isfinite(robot.q_min), robot.q_min + margin, -big)
+        q_hi = np.where(np.isfinite(robot.q_max), robot.q_max - margin, big)
+        theta0 = robot.angles(q)
+        q_lo, q_hi = np.minimum(q_lo, theta0), np.maximum(q_hi, theta0)  # a state inside the margin stays feasible
         lbw, ubw = np.empty(L.n_w), np.empty(L.n_w)
         for k in range(L.N + 1):
             lbw[L.x(k)] = np.r_[q_lo, -robot.v_max]
@@ -288,7 +292,7 @@ class ReflectedMassOCP:
             if k < L.N:
                 lbw[L.u(k)] = np.r_[np.full(robot.nv, -st.a_max), np.full(L.nslack, -np.inf)]
                 ubw[L.u(k)] = np.r_[np.full(robot.nv, st.a_max), np.full(L.nslack, np.inf)]
-        x0 = np.r_[robot.angles(q), v]
+        x0 = np.r_[theta0, v]
         lbw[L.x(0)] = x0
         ubw[L.x(0)] = x0
         return lbw, ubw

@@ -47,6 +47,7 @@ class Settings:
     orientation_tol: float = 5e-3  # rad
     slack_weight: float = 1e5
     a_max: float = 20.0  # rad/s²
+    joint_margin_deg: float = 5.0  # deg inside the joint limits
     torque_limits: bool = True
     energy_limits: bool = True
     energy_points: tuple[str, ...] = ("ee", "elbow")

@@ -1,0 +1,140 @@
+"""`write_paper` (fast plan): every file, PNG sizes, results.md's numbers recomputed from the run's own files;
+`paper/paper.md`'s quoted numbers against the committed `paper/results.md` (the full run)."""
+
+from __future__ import annotations
+
+import csv
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+from matplotlib.image import imread
+
+from mpc_mass import iso15066, load_robot
+from mpc_mass.paper import (
+    DOUBLE_COLUMN_IN, FAST_DURATION_S, FAST_FORMULATIONS, SINGLE_COLUMN_IN, SUMMARY_KEYS, check_tagged_numbers,
+    default_results_md, parse_results_json, tagged_numbers, write_paper,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+DPI = 300
+FIGURE_WIDTHS_IN = {"fig2_seed": DOUBLE_COLUMN_IN, "formulations_mass": DOUBLE_COLUMN_IN, "tradeoff": SINGLE_COLUMN_IN,
+                    "allowed_speed": SINGLE_COLUMN_IN, "definitions": SINGLE_COLUMN_IN,
+                    **{f"formulation_{n}": SINGLE_COLUMN_IN for n in FAST_FORMULATIONS}}
+
+
+@pytest.fixture(scope="module")
+def paper(tmp_path_factory):
+    out = tmp_path_factory.mktemp("paper") / "figures"
+    result = write_paper(out, fast=True, echo=lambda _: None, keep_logs=True)
+    text = result["results_md"].read_text(encoding="utf-8")
+    return result, text, parse_results_json(text)
+
+
+def _read_csv(path: Path) -> list[dict]:
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def _column(rows: list[dict], key: str) -> np.ndarray:
+    return np.array([float(r[key]) for r in rows])
+
+
+def test_every_file_is_written_and_non_empty(paper):
+    result, _, _ = paper
+    out = result["out"]
+    assert result["results_md"] == out.parent / "results.md" == default_results_md(out)
+    for stem in FIGURE_WIDTHS_IN:
+        for suffix in (".png", ".pdf"):
+            path = out / f"{stem}{suffix}"
+            assert path.is_file() and path.stat().st_size > 5000, path
+        assert (out / f"{stem}.pdf").read_bytes()[:5] == b"%PDF-"
+    assert sorted(result["figures"]) == sorted(out / f"{s}{x}" for s in FIGURE_WIDTHS_IN for x in (".png", ".pdf"))
+    for name in ("timeseries.csv", "compare/summary.csv", "compare/config.json"):
+        assert (out / name).stat().st_size > 0
+    assert [r["formulation"] for r in _read_csv(out / "compare" / "summary.csv")] == list(FAST_FORMULATIONS)
+
+
+def test_pngs_are_300_dpi_at_the_paper_widths(paper):
+    result, _, _ = paper
+    for stem, width_in in FIGURE_WIDTHS_IN.items():
+        height, width = imread(result["out"] / f"{stem}.png").shape[:2]
+        assert 0.9 * width_in * DPI < width < 1.1 * width_in * DPI, (stem, width)
+        assert 0.3 * width < height < 1.5 * width, (stem, height)
+
+
+def test_results_json_matches_the_runs_summary_csv(paper):
+    result, _, values = paper
+    rows = _read_csv(result["compare_dir"] / "summary.csv")
+    for row in rows:
+        name = row["formulation"]
+        for column, suffix in SUMMARY_KEYS.items():
+            assert values[f"{name}_{suffix}"] == pytest.approx(float(row[column]), rel=1e-12, abs=1e-12), (name, column)
+        compute = float(row["generator_time_median_ms"]) + float(row["qp_time_median_ms"])
+        assert values[f"{name}_compute_per_tick_ms"] == pytest.approx(compute, rel=1e-12)
+        for region in iso15066.body_regions():  # v = 2 F_qs / sqrt(mu K), by hand from the region's data
+            r = iso15066.body_region(region)
+            for stat in ("max", "mean"):
+                m_r = float(row[f"m_u_{stat}"])
+                mu = 1.0 / (1.0 / r.effective_mass_kg + 1.0 / m_r)
+                v = 2.0 * r.force_quasi_static_N / math.sqrt(mu * r.spring_constant_N_per_m)
+                assert values[f"speed_at_{stat}_{region}_{name}_m_s"] == pytest.approx(v, rel=1e-12)
+    fixed = next(r for r in rows if r["formulation"] == "fixed")
+    assert values["fixed_m_u_reduction_vs_fixed_max_pct"] == 0.0
+    assert values["scenario_duration_s"] == pytest.approx(FAST_DURATION_S)
+    assert values["scenario_seed"] == int(fixed["seed"])
+
+
+def test_log_derived_numbers_match_the_logs(paper):
+    result, _, values = paper
+    logs = {n: _read_csv(result["compare_dir"] / "logs" / f"{n}.csv") for n in FAST_FORMULATIONS}
+    base = _column(logs["fixed"], "m_u")
+    robot = load_robot("lwr4plus")
+    for name, log in logs.items():
+        m = _column(log, "m_u")
+        assert values[f"{name}_m_u_reduction_vs_fixed_instant_max_pct"] == pytest.approx(np.max(100 * (base - m) / base), abs=1e-6)  # logs: 10 digits
+        kh, sd = _column(log, "m_u_khatib"), _column(log, "m_u_seed")
+        assert np.all(sd >= kh * (1 - 1e-9))  # the seed's definition is never below Khatib's
+        assert values[f"definition_{name}_khatib_max_kg"] == pytest.approx(kh.max(), rel=1e-8)
+        assert values[f"definition_{name}_seed_mean_kg"] == pytest.approx(sd.mean(), rel=1e-8)
+        assert values[f"definition_{name}_ratio_min"] >= 1 - 1e-9
+        q = np.stack([_column(log, f"q_{i}") for i in range(robot.nv)], axis=1)
+        excess = np.maximum(q - robot.q_max, 0) + np.maximum(robot.q_min - q, 0)
+        assert values[f"{name}_joint_limit_excess_max_deg"] == pytest.approx(np.degrees(excess.max()), abs=1e-6)
+        if values[f"{name}_joint_limit_violations"] > 0:
+            assert values[f"{name}_joint_limit_excess_max_deg"] > 0
+    bounds = _read_csv(result["compare_dir"] / "oracle" / "fixed.csv")
+    assert values["oracle_lower_min_kg"] == pytest.approx(_column(bounds, "m_u_oracle").min(), rel=1e-9)
+    assert values["oracle_worst_max_kg"] == pytest.approx(_column(bounds, "m_u_worst").max(), rel=1e-9)
+    assert values["oracle_lower_max_kg"] <= values["fixed_m_u_max_kg"] + 1e-9
+
+
+def test_markdown_tables_show_the_json_values(paper):
+    _, text, values = paper
+    for name in FAST_FORMULATIONS:
+        row = next(line for line in text.splitlines() if line.startswith(f"| `{name}` | "))
+        cells = [c.strip() for c in row.strip("|").split("|")]
+        assert cells[1:4] == [format(values[f"{name}_m_u_{k}_kg"], ".2f") for k in ("min", "max", "mean")]
+    assert "fast (test) run" in text and "Versions: python" in text and "`khatib` definition" in text
+
+
+def test_tagged_number_checker_finds_wrong_missing_and_untagged_numbers():
+    results = "```json\n{\"a_kg\": 2.6149, \"b_pct\": 38.0}\n```"
+    assert check_tagged_numbers("m_u reaches **2.61 kg**<!--a_kg--> and **38 %**<!-- b_pct -->.", results) == []
+    problems = check_tagged_numbers("**2.62 kg**<!--a_kg--> **1.0**<!--c--> and **4.3 kg** alone", results)
+    assert len(problems) == 3 and "2.62" in problems[0] and "'c'" in problems[1] and "4.3 kg" in problems[2]
+    assert tagged_numbers("**-1.5 %**<!--x-->") == [("-1.5", "x")]
+
+
+def test_paper_md_numbers_are_those_of_the_committed_results():
+    paper_md, results_md = ROOT / "paper" / "paper.md", ROOT / "paper" / "results.md"
+    text, results = paper_md.read_text(encoding="utf-8"), results_md.read_text(encoding="utf-8")
+    assert "full run" in results and "fast (test) run" not in results
+    tags = tagged_numbers(text)
+    assert len(tags) >= 20
+    assert check_tagged_numbers(text, results) == []
+    assert "{{" not in text
+    for target in re.findall(r"\]\((figures/[^)]+)\)", text):  # every figure paper.md shows is committed
+        assert (paper_md.parent / target).is_file(), target
