@@ -130,6 +130,10 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     print(format_table(marked_cells(rows, SUMMARY_VIEW, best_per_column(rows)), [(k, h, "s") for k, h, _ in SUMMARY_VIEW]))
     print(f"\n* lowest of its column; gap to oracle: mean of 100 (m_u - oracle)/oracle over instants {request.oracle_every_s:g} s apart;"
           " range pos: 0 = oracle posture, 1 = worst posture; vs fixed: reduction of max / mean m_u")
+    for row in rows:
+        if "mpc_failures" in row:
+            print(f"{row['formulation']}: {row['mpc_failures']} failed and {row['mpc_late']} late MPC solves"
+                  " (a failed one keeps the previous plan; late ones are dropped only when the formulation says so)")
     print(f"\nwrote {out}/summary.csv, logs/, oracle/, config.json, figures/")
     return 0
 
