@@ -110,12 +110,13 @@ MPC_CONFIGS = {  # name → settings overrides of formulations/mpc.toml
 }
 
 
-def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 2.5, fatrop_duration_s: float = 1.0) -> dict:
+def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 1.0, fatrop_duration_s: float = 0.5, rate_hz: float = 100.0) -> dict:
     """Return per solver and horizon the MPC solve time per step (ms: median, p99), iterations and evaluation share.
 
-    Each configuration runs closed loop on lwr4plus / paper-circle, replanning every dt of mpc.toml (late solves used, so every
-    solver plans the same episode), warm-started as in the episode. The converged reference is IPOPT with
-    the exact Hessian (VM, tight tolerance) at N = 20; `m_u_vs_converged_pct` compares episode means.
+    Each configuration runs closed loop on lwr4plus / paper-circle with mpc.toml's OCP, replanning at
+    `rate_hz` (late solves used, so every solver plans the same episode), warm-started as in the episode.
+    The converged reference is IPOPT run to 1e-9 at N = 20 (the same optimum as the exact Hessian: see
+    tests/test_ocp.py); `m_u_vs_converged_pct` compares episode means.
     """
     import dataclasses
 
@@ -130,9 +131,9 @@ def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 2.5,
 
     def episode(overrides: dict, horizon: int, duration: float):
         settings = dataclasses.replace(base.settings, horizon=horizon, drop_late=False, **overrides)
-        return run_episode(scenario.with_overrides(duration_s=duration), dataclasses.replace(base, rate_hz=1.0 / settings.dt, settings=settings), sim)
+        return run_episode(scenario.with_overrides(duration_s=duration), dataclasses.replace(base, rate_hz=rate_hz, settings=settings), sim)
 
-    ref = episode({"solver": "ipopt", "hessian": "exact", "compiled": False, "max_iter": 200, "tol": 1e-9}, 20, duration_s)
+    ref = episode({"solver": "ipopt", "hessian": "gauss-newton", "compiled": True, "max_iter": 300, "tol": 1e-9}, 20, duration_s)
     ref_mean = float(np.mean(ref["m_u"]))
     g_log = run_episode(scenario.with_overrides(duration_s=duration_s), grad, sim)
     grad_ms = float(np.median(g_log["gen_ms"][g_log["gen_ran"]]))
@@ -154,4 +155,4 @@ def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 2.5,
                 "ratio_to_gradient_step": round(float(np.median(solve)) / grad_ms, 1),
             })
     return {"robot": "lwr4plus", "scenario": "paper-circle", "duration_s": duration_s, "gradient_step_median_ms": round(grad_ms, 4),
-            "converged_reference": {"solver": "ipopt exact Hessian (VM), tol 1e-9", "N": 20, "m_u_mean": round(ref_mean, 4)}, "rows": rows}
+            "rate_hz": rate_hz, "converged_reference": {"solver": "ipopt, tol 1e-9", "N": 20, "m_u_mean": round(ref_mean, 4)}, "rows": rows}

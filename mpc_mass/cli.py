@@ -70,7 +70,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     if args.what == "mpc":
         from mpc_mass.bench import bench_mpc
 
-        result = bench_mpc(tuple(args.horizons), duration_s=args.duration if args.duration != 5.0 else 2.5)
+        result = bench_mpc(tuple(args.horizons), duration_s=args.duration if args.duration != 5.0 else 1.0)
         if args.json:
             print(json.dumps(result))
             return 0
@@ -80,7 +80,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
             ("failures", "fail", "d"), ("m_u_mean", "m_u mean [kg]", ".4f"), ("ratio_to_gradient_step", "x gradient step", ".0f"),
         ]))
         ref = result["converged_reference"]
-        print(f"\nclosed loop, {result['robot']} / {result['scenario']}, {result['duration_s']:g} s, replanning every dt (fatrop: 1 s);"
+        print(f"\nclosed loop, {result['robot']} / {result['scenario']}, {result['duration_s']:g} s (fatrop: half), replanning at {result['rate_hz']:g} Hz;"
               f" eval share = time in function evaluations / solve time; null-space gradient step: {result['gradient_step_median_ms']:.3f} ms;"
               f" converged reference ({ref['solver']}, N = {ref['N']}): m_u mean {ref['m_u_mean']:.4f} kg")
         for row in result["rows"]:
@@ -161,7 +161,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--horizons", nargs="+", type=int, default=[10, 20, 40], help="mpc: horizons N (default 10 20 40)")
     p.add_argument("--robots", nargs="*", help="robot names (default: all)")
     p.add_argument("--batch", type=int, default=2000, help="configurations per batch (default 2000)")
-    p.add_argument("--duration", type=float, default=5.0, help="sim: episode length in s (default 5; mpc: 2.5)")
+    p.add_argument("--duration", type=float, default=5.0, help="sim: episode length in s (default 5; mpc: 1)")
     p.add_argument("--formulation", default="fixed", help="sim: formulation stem in formulations/ (default fixed)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_bench)

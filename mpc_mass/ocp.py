@@ -305,19 +305,26 @@ class ReflectedMassOCP:
             w0[L.x(k)] = np.r_[self.robot.angles(q), v]
         return w0
 
-    def shift(self, w: np.ndarray, stages: int = 1) -> np.ndarray:
-        """Return a solution shifted by `stages` intervals; the tail holds the last state at zero acceleration."""
+    def pack_trajectory(self, theta: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """Return the solution vector of a trajectory (θ, v: (N+1)×nv; a: N×nv); slacks zero."""
         L = self.layout
-        stages = max(0, min(stages, L.N))
-        out = np.empty_like(w)
-        n = stages * L.stage
-        out[: L.n_w - n] = w[n:]
-        last = w[L.x(L.N)]
-        for k in range(L.N - stages, L.N + 1):
-            out[L.x(k)] = np.r_[last[: self.robot.nv], np.zeros(self.robot.nv)] if k > L.N - stages else last
+        w = np.zeros(L.n_w)
+        for k in range(L.N + 1):
+            w[L.x(k)] = np.r_[theta[k], v[k]]
             if k < L.N:
-                out[L.u(k)] = 0.0
-        return out
+                w[L.u(k)][: self.robot.nv] = a[k]
+        return w
+
+    def time_shift(self, w: np.ndarray, shift_s: float) -> np.ndarray:
+        """Return a solution moved `shift_s` seconds ahead along its own plan (any shift, not only whole stages)."""
+        from mpc_mass.posture import Plan
+
+        theta, v, a = self.trajectory(w)
+        plan, dt, N = Plan(0.0, self.settings.dt, theta, v, a), self.settings.dt, self.layout.N
+        states = [plan.at(shift_s + k * dt) for k in range(N + 1)]
+        acc = np.array([a[min(N - 1, int((shift_s + k * dt) // dt))] if shift_s + k * dt < N * dt else np.zeros(self.robot.nv)
+                        for k in range(N)])
+        return self.pack_trajectory(np.array([s[0] for s in states]), np.array([s[1] for s in states]), acc)
 
     def trajectory(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Return (θ (N+1)×nv, v (N+1)×nv, a N×nv) of a solution vector."""

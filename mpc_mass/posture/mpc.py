@@ -5,7 +5,8 @@ velocity by default; `perfect` reads the scenario's true future; `static`
 holds it), turn it into the direction u_k of the human from the end-effector
 (the mass point) and from every energy point (EE, elbow) with that point's
 ISO/TS 15066 limit, solve the OCP warm-started from the previous solution
-shifted by the generator's period, and hand its plan to the QP: the posture
+moved one generator period ahead along its own plan (any period, not only
+whole intervals), and hand its plan to the QP: the posture
 reference at time t is the plan's state at t (exact for the double
 integrator), so between calls the QP follows the plan.
 
@@ -139,8 +140,7 @@ class MPC:
         """Solve the OCP once from the measured state; return the plan (or keep the previous one, counted)."""
         params = self.parameters(obs)
         lbw, ubw = self.ocp.bounds(obs.q, obs.v)
-        stages = max(1, int(round(self.period / self.settings.dt)))
-        w0 = self.ocp.initial_guess(obs.q, obs.v) if self._w is None else self.ocp.shift(self._w, stages)
+        w0 = self.ocp.initial_guess(obs.q, obs.v) if self._w is None else self.ocp.time_shift(self._w, self.period)
         w0[self.ocp.layout.x(0)] = lbw[self.ocp.layout.x(0)]
         lam_g, lam_x = self._lam if self._lam is not None else (None, None)
         result = self.solver.solve(params, lbw, ubw, w0, lam_g, lam_x)
