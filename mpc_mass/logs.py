@@ -21,6 +21,13 @@ STRINGS = ("region", "robot_link", "qp_status", "qp_solver")
 FLAGS = ("gen_ran",)
 
 
+def readable_mode() -> int:
+    """Return the mode a normal new file gets here (0o666 less the umask): mkstemp's 0o600 is for secrets."""
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
 def write_atomic(path: Path, text: str) -> None:
     """Write `text` to `path` through a temporary file and a rename: never a half-written file."""
     path = Path(path)
@@ -29,6 +36,7 @@ def write_atomic(path: Path, text: str) -> None:
     try:
         with os.fdopen(fd, "w", newline="") as fh:
             fh.write(text)
+        os.chmod(tmp, readable_mode())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

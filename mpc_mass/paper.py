@@ -621,6 +621,8 @@ def draw_paper(out: Path, rows: Sequence[Mapping], logs: Mapping[str, EpisodeLog
     write_atomic(out / "timeseries.csv", timeseries_csv_text(logs))
     values = paper_values(rows, logs, bounds, load_robot(str(rows[0]["robot"])), duration_s=float(rows[0]["duration_s"]), seed=int(rows[0]["seed"]),
                           oracle_every_s=oracle_every_s)
+    config = json.loads((compare_dir / "config.json").read_text(encoding="utf-8"))
+    values.update({f"{f['name']}_rate_hz": float(f["rate_hz"]) for f in config["formulations"]})
     try:
         compare_label = compare_dir.relative_to(results_md.parent).as_posix()
     except ValueError:

@@ -17,7 +17,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
-from mpc_mass.logs import EpisodeLog  # noqa: E402
+from mpc_mass.logs import EpisodeLog, readable_mode  # noqa: E402
 
 PANELS = (("m_u", "reflected mass $m_u$ [kg]"), ("d", "distance $d$ [m]"), ("theta_deg", r"angle $\theta$ [deg]"))
 
@@ -30,6 +30,7 @@ def save_figure(fig, path: Path, dpi: int = 300) -> None:
     os.close(fd)
     try:
         fig.savefig(tmp, dpi=dpi, bbox_inches="tight")
+        os.chmod(tmp, readable_mode())
         os.replace(tmp, path)
     finally:
         Path(tmp).unlink(missing_ok=True)

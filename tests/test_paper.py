@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import math
 import re
 from pathlib import Path
@@ -13,6 +14,7 @@ import pytest
 from matplotlib.image import imread
 
 from mpc_mass import iso15066, load_robot
+from mpc_mass.formulations import formulations_dir, load_formulation
 from mpc_mass.paper import (
     DOUBLE_COLUMN_IN, FAST_DURATION_S, FAST_FORMULATIONS, SINGLE_COLUMN_IN, SUMMARY_KEYS, check_tagged_numbers,
     default_results_md, parse_results_json, tagged_numbers, write_paper,
@@ -138,3 +140,13 @@ def test_paper_md_numbers_are_those_of_the_committed_results():
     assert "{{" not in text
     for target in re.findall(r"\]\((figures/[^)]+)\)", text):  # every figure paper.md shows is committed
         assert (paper_md.parent / target).is_file(), target
+
+
+def test_committed_results_come_from_the_current_formulation_files():
+    """A formulation file changed since the committed full run: rerun `mpc-mass paper` and re-read paper.md's numbers."""
+    config = json.loads((ROOT / "paper" / "figures" / "compare" / "config.json").read_text(encoding="utf-8"))
+    values = parse_results_json((ROOT / "paper" / "results.md").read_text(encoding="utf-8"))
+    for used in config["formulations"]:
+        current = json.loads(json.dumps(load_formulation(formulations_dir() / f"{used['name']}.toml").as_dict(), default=str))
+        assert {k: v for k, v in current.items() if k != "source"} == {k: v for k, v in used.items() if k != "source"}, used["name"]
+        assert values[f"{used['name']}_rate_hz"] == used["rate_hz"]
