@@ -1,4 +1,4 @@
-"""`mpc-mass` command line: compare | robots | bench."""
+"""`mpc-mass` command line: compare | paper | robots | bench."""
 
 from __future__ import annotations
 
@@ -138,6 +138,17 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_paper(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from mpc_mass.paper import write_paper
+
+    result = write_paper(Path(args.out), fast=args.fast, results_md=Path(args.results) if args.results else None,
+                         echo=lambda line: print(line, file=sys.stderr), keep_logs=args.keep_logs)
+    print(f"wrote {len(result['figures'])} figure files to {result['out']}/ and {result['results_md']}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the `mpc-mass` argument parser."""
     parser = argparse.ArgumentParser(prog="mpc-mass", description=__doc__)
@@ -153,6 +164,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-oracle", action="store_true", help="skip the oracle bounds along the logs (faster)")
     p.add_argument("--oracle-every", type=float, default=0.5, metavar="S", help="s between oracle samples (default 0.5)")
     p.set_defaults(func=_cmd_compare)
+    p = sub.add_parser("paper", help="regenerate the paper's figures and results.md (seed's Fig. 2, comparison, ISO speeds)")
+    p.add_argument("--out", default="paper/figures", help="figures folder (default paper/figures; results.md goes beside a folder named figures, else inside)")
+    p.add_argument("--fast", action="store_true", help="the tests' plan: 1.5 s episodes, no IPOPT/fatrop MPC")
+    p.add_argument("--results", metavar="FILE", help="where to write results.md (default: see --out)")
+    p.add_argument("--keep-logs", action="store_true", help="keep OUT/compare/logs (~15 MB per formulation)")
+    p.set_defaults(func=_cmd_paper)
     p = sub.add_parser("robots", help="list the shipped robots and their reflected-mass range at home")
     p.add_argument("names", nargs="*", help="robot names (default: all)")
     p.set_defaults(func=_cmd_robots)

@@ -26,7 +26,7 @@ checks each against results.md, rounded to the quoted decimals.
 
 Plans: the full run uses the scenario's duration (20 s, one circle of the
 human) and every formulation of `FULL_FORMULATIONS`; `fast` runs the
-`FAST_FORMULATIONS` (no IPOPT or fatrop MPC: each costs ~10 s of wall time
+`FAST_FORMULATIONS` (no IPOPT or fatrop MPC: each costs 3–7 s of wall time
 per simulated second here) for `FAST_DURATION_S` with sparse oracle samples.
 """
 
@@ -40,6 +40,7 @@ import re
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
+from types import MappingProxyType
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
@@ -48,7 +49,7 @@ from mpc_mass import iso15066
 from mpc_mass.compare import CompareRequest, package_versions, run_compare
 from mpc_mass.formulations import formulations_dir
 from mpc_mass.logs import EpisodeLog, write_atomic
-from mpc_mass.metrics import BOUNDS_CSV_COLUMNS
+from mpc_mass.metrics import BOUNDS_CSV_COLUMNS, reduction_pct
 from mpc_mass.plots import compute_ms_per_tick, plot_tradeoff, save_figure
 from mpc_mass.robots import Robot, load_robot
 from mpc_mass.scenarios import get_scenario
@@ -66,24 +67,24 @@ FAST_ORACLE_EVERY_S = 0.75
 FULL_ORACLE_EVERY_S = 0.5
 TIMESERIES_HZ = 50.0
 # The seed's Fig. 2 (Joseph, Padois & Morel 2019, section IV): m_u ranges (kg, its eq. 2) and the reduction quoted.
-SEED_RANGES_KG = {"fixed": (2.6, 4.3), "nullspace_gradient": (2.5, 2.8)}
+SEED_RANGES_KG = MappingProxyType({"fixed": (2.6, 4.3), "nullspace_gradient": (2.5, 2.8)})
 SEED_REDUCTION_PCT = 38.0
 
 FONT_PT = 8.0  # labels and titles; ticks and legends one half-point smaller, never below 7 pt
 SMALL_PT = 7.5
 DOUBLE_COLUMN_IN = 7.0
 SINGLE_COLUMN_IN = 3.5
-STYLE = {
+STYLE = MappingProxyType({
     "font.size": FONT_PT, "axes.labelsize": FONT_PT, "axes.titlesize": FONT_PT, "xtick.labelsize": SMALL_PT,
     "ytick.labelsize": SMALL_PT, "legend.fontsize": SMALL_PT, "axes.linewidth": 0.6, "grid.linewidth": 0.4,
     "lines.linewidth": 1.0, "pdf.fonttype": 42, "ps.fonttype": 42,
-}
+})
 BAND_COLOR = "0.86"
 SEED_COLOR = "#f3c98b"
 PANEL_ROWS = (("m_u", "$m_u$ ({}) [kg]"), ("d", "distance $d$ [m]"), ("theta_deg", r"angle $\theta$ [deg]"))
-DEFINITION_LABELS = {"khatib": "Khatib", "seed": "seed eq. 2"}
+DEFINITION_LABELS = MappingProxyType({"khatib": "Khatib", "seed": "seed eq. 2"})
 
-SUMMARY_KEYS = {  # summary.csv column → json key suffix (units in the name)
+SUMMARY_KEYS = MappingProxyType({  # summary.csv column → json key suffix (units in the name)
     "m_u_min": "m_u_min_kg", "m_u_max": "m_u_max_kg", "m_u_mean": "m_u_mean_kg",
     "m_u_reduction_vs_fixed_max_pct": "m_u_reduction_vs_fixed_max_pct",
     "m_u_reduction_vs_fixed_mean_pct": "m_u_reduction_vs_fixed_mean_pct",
@@ -95,7 +96,7 @@ SUMMARY_KEYS = {  # summary.csv column → json key suffix (units in the name)
     "generator_failures": "generator_failures", "generator_time_median_ms": "generator_time_median_ms",
     "generator_time_p99_ms": "generator_time_p99_ms", "qp_time_median_ms": "qp_time_median_ms",
     "realtime_factor": "realtime_factor",
-}
+})
 TAG_PATTERN = re.compile(r"\*\*\s*([-+]?\d+(?:\.\d+)?)(?:[^*<]*)\*\*<!--\s*([A-Za-z0-9_]+)\s*-->")
 BOLD_NUMBER_PATTERN = re.compile(r"\*\*\s*[-+]?\d+(?:\.\d+)?[^*]*\*\*(?!<!--)")
 JSON_BLOCK_PATTERN = re.compile(r"```json\n(.*?)\n```", re.DOTALL)
@@ -362,7 +363,7 @@ def definition_stats(log: EpisodeLog) -> dict[str, float]:
 def instant_reduction_max_pct(base: EpisodeLog, log: EpisodeLog) -> float:
     """Return max over common ticks of 100·(m_u_base − m_u)/m_u_base (%): the largest reduction at one instant."""
     n = min(base.n, log.n)
-    return float(np.max(100.0 * (base["m_u"][:n] - log["m_u"][:n]) / base["m_u"][:n]))
+    return float(np.max(reduction_pct(base["m_u"][:n], log["m_u"][:n])))
 
 
 def joint_limit_excess_deg(log: EpisodeLog, robot: Robot) -> float:
@@ -385,8 +386,7 @@ def paper_values(rows: Sequence[Mapping], logs: Mapping[str, EpisodeLog], bounds
     }
     for name, (lo, hi) in SEED_RANGES_KG.items():
         values[f"seed_{name}_m_u_min_kg"], values[f"seed_{name}_m_u_max_kg"] = lo, hi
-    lo, hi = SEED_RANGES_KG["fixed"][1], SEED_RANGES_KG["nullspace_gradient"][1]
-    values["seed_reduction_of_max_pct"] = 100.0 * (lo - hi) / lo
+    values["seed_reduction_of_max_pct"] = reduction_pct(SEED_RANGES_KG["fixed"][1], SEED_RANGES_KG["nullspace_gradient"][1])
     base = logs.get("fixed")
     for r in rows:
         name = r["formulation"]
@@ -596,10 +596,10 @@ def _save(fig, out: Path, stem: str) -> list[Path]:
     return paths
 
 
-FIGURE_TITLES = {
+FIGURE_TITLES = MappingProxyType({
     "fixed": "a. fixed posture (no minimisation)",
     "nullspace_gradient": "b. null-space gradient on $m_u$ (seed)",
-}
+})
 
 
 def draw_paper(out: Path, rows: Sequence[Mapping], logs: Mapping[str, EpisodeLog],
