@@ -54,8 +54,8 @@ from mpc_mass.plots import compute_ms_per_tick, plot_tradeoff, save_figure
 from mpc_mass.robots import Robot, load_robot
 from mpc_mass.scenarios import get_scenario
 
-import matplotlib.pyplot as plt  # noqa: E402  (after mpc_mass.plots chose the Agg backend)
-from matplotlib.ticker import MaxNLocator  # noqa: E402
+import matplotlib.pyplot as plt
+from matplotlib.ticker import MaxNLocator
 
 SCENARIO = "paper-circle"
 DEFINITION = "khatib"

@@ -1,4 +1,4 @@
-"""Figures (matplotlib, Agg): episode quantities against time, formulations overlaid; the oracle band; the trade-off.
+"""Figures (matplotlib): episode quantities against time, formulations overlaid; the oracle band; the trade-off.
 
 The paper figures (`plot_mass_with_bounds`, `plot_tradeoff`) are one 3.5 in column wide with 8 pt text.
 """
@@ -10,14 +10,11 @@ import tempfile
 from pathlib import Path
 from typing import Mapping
 
-import matplotlib
+import matplotlib.pyplot as plt  # headless, matplotlib picks Agg itself; in Jupyter the inline backend stays
 import numpy as np
+from matplotlib.ticker import MaxNLocator
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-from matplotlib.ticker import MaxNLocator  # noqa: E402
-
-from mpc_mass.logs import EpisodeLog, readable_mode  # noqa: E402
+from mpc_mass.logs import EpisodeLog, readable_mode
 
 PANELS = (("m_u", "reflected mass $m_u$ [kg]"), ("d", "distance $d$ [m]"), ("theta_deg", r"angle $\theta$ [deg]"))
 
