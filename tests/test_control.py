@@ -10,7 +10,6 @@ would key yet another generated solver, it uses plain cvxpy.
 from __future__ import annotations
 
 import dataclasses
-import time
 import warnings
 
 import numpy as np
@@ -282,9 +281,13 @@ def test_generated_solver_is_cached(robot, generated):
     assert generated.backend == "cvxpygen-osqp"
     folder = generated._backend.folder
     assert folder.parent == control.cache_dir() and folder.name.startswith("qp_")
-    start = time.perf_counter()
+    before = sorted(p.name for p in control.cache_dir().glob("qp_*"))
+    stamp = (folder / "cpg_solver.py").stat().st_mtime_ns
     again = TorqueQP(robot, generated.settings)
-    assert again.backend == "cvxpygen-osqp" and time.perf_counter() - start < 5.0
+    assert again.backend == "cvxpygen-osqp" and again._backend.folder == folder
+    # cached: nothing regenerated, no new solver folder
+    assert sorted(p.name for p in control.cache_dir().glob("qp_*")) == before
+    assert (folder / "cpg_solver.py").stat().st_mtime_ns == stamp
 
 
 def test_auto_falls_back_to_plain_osqp_when_generation_fails(robot, monkeypatch):
