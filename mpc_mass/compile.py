@@ -65,20 +65,10 @@ def compile_function(f: ca.Function, flags: tuple[str, ...] = CFLAGS, extra: tup
     return ca.external(f.name(), str(lib))
 
 
-def maybe_compile(f: ca.Function) -> ca.Function:
-    """Return `f` compiled when a C compiler works, else `f` itself (the CasADi VM), with a warning."""
-    try:
-        return compile_function(f)
-    except (RuntimeError, OSError) as exc:
-        warnings.warn(f"{f.name()}: falling back to the CasADi virtual machine: {exc}", RuntimeWarning, stacklevel=2)
-        return f
-
-
-def maybe_compile_library(f: ca.Function, extra: list[ca.Function]) -> ca.Function:
-    """Return `f` compiled together with `extra` (e.g. its Jacobian) when a compiler works, else `f` (VM)."""
+def maybe_compile(f: ca.Function, extra: tuple[ca.Function, ...] = ()) -> ca.Function:
+    """Return `f` compiled (with `extra`, e.g. its Jacobian, in the same library) when a compiler works, else `f` (VM)."""
     try:
         return compile_function(f, extra=tuple(extra))
     except (RuntimeError, OSError) as exc:
         warnings.warn(f"{f.name()}: falling back to the CasADi virtual machine: {exc}", RuntimeWarning, stacklevel=2)
         return f
-

@@ -38,6 +38,7 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
+from mpc_mass.compile import maybe_compile
 from mpc_mass.robots import Robot
 from mpc_mass.symbolic import MIN_DENOMINATOR, SymbolicRobot
 
@@ -185,9 +186,7 @@ class ReflectedMassOCP:
             names += [f"jac_{name}_z", f"jac_{name}_p_knot"]
         jac = ca.Function(f"jac_{knot.name()}", [z, pk] + dummies, blocks,
                           ["z", "p_knot"] + [f"out_{n}" for n in knot.name_out()], names)
-        from mpc_mass.compile import maybe_compile_library
-
-        return maybe_compile_library(knot, [jac])
+        return maybe_compile(knot, (jac,))
 
     # ---------------------------------------------------------------- the NLP
     @cached_property
@@ -284,7 +283,11 @@ class ReflectedMassOCP:
         q_lo = np.where(np.isfinite(robot.q_min), robot.q_min + margin, -big)
         q_hi = np.where(np.isfinite(robot.q_max), robot.q_max - margin, big)
         theta0 = robot.angles(q)
-        q_lo, q_hi = np.minimum(q_lo, theta0), np.maximum(q_hi, theta0)  # a state inside the margin stays feasible
+        # a state already inside the margin stays feasible, but the relaxed bound never passes the real
+        # limit less a hair (relaxing all the way would let tracking overshoot ratchet the posture outward)
+        hair = np.radians(0.5)
+        q_lo = np.minimum(q_lo, np.maximum(theta0, np.where(np.isfinite(robot.q_min), robot.q_min + hair, -big)))
+        q_hi = np.maximum(q_hi, np.minimum(theta0, np.where(np.isfinite(robot.q_max), robot.q_max - hair, big)))
         lbw, ubw = np.empty(L.n_w), np.empty(L.n_w)
         for k in range(L.N + 1):
             lbw[L.x(k)] = np.r_[q_lo, -robot.v_max]
