@@ -6,7 +6,6 @@ import argparse
 import json
 import sys
 
-import numpy as np
 
 
 def robots_table(names: list[str] | None = None, n_directions: int = 360) -> list[dict]:

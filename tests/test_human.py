@@ -13,7 +13,6 @@ from mpc_mass.human import (
     REGIONS,
     Approach,
     Capsule,
-    CapsuleSet,
     Circle,
     HumanBody,
     RandomWalk,
