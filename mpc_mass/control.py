@@ -698,10 +698,10 @@ class TorqueQP:
     def prepare(
         self, q: np.ndarray, v: np.ndarray, target_pose: pin.SE3, q_des: np.ndarray, v_des: np.ndarray,
         energy: EnergyBound | None = None, *, target_twist: np.ndarray | None = None,
-        target_acceleration: np.ndarray | None = None,
+        target_acceleration: np.ndarray | None = None, state: ControlState | None = None,
     ) -> TickData:
         """Return this tick's state, limit rows and QP parameter values (arguments as in `solve`)."""
-        state = self.state(q, v)
+        state = self.state(q, v) if state is None else state
         commanded = self.pose_task.commanded_acceleration(state, target_pose, target_twist, target_acceleration)
         values: dict[str, np.ndarray] = {}
         for task, (A, b) in (
@@ -730,22 +730,23 @@ class TorqueQP:
     def solve(
         self, q: np.ndarray, v: np.ndarray, target_pose: pin.SE3, q_des: np.ndarray, v_des: np.ndarray,
         energy: EnergyBound | None = None, *, target_twist: np.ndarray | None = None,
-        target_acceleration: np.ndarray | None = None,
+        target_acceleration: np.ndarray | None = None, state: ControlState | None = None,
     ) -> QPResult:
         """Return this tick's torque (N m) holding `target_pose` (world) and tracking (q_des, v_des).
 
         q, q_des: Pinocchio configurations (nq); v, v_des: rad/s (nv). `energy`
         needs `QPSettings.energy_constraint`. `target_twist` (6: m/s, rad/s,
         world axes) and `target_acceleration` (6, feed-forward) track a moving
-        pose. Wrong shapes raise ValueError; numerical failures never raise.
+        pose. `state`: this tick's `ControlState` when the caller computed it
+        already (the simulator does), so the kinematics run once per tick. Wrong shapes raise ValueError; numerical failures never raise.
         """
         start = time.perf_counter()
         q, v, q_des, v_des = (np.asarray(x, dtype=float) for x in (q, v, q_des, v_des))
         self._check_inputs(q, v, q_des, v_des, energy)
         tick = None
         try:
-            tick = self.prepare(q, v, target_pose, q_des, v_des, energy,
-                                target_twist=target_twist, target_acceleration=target_acceleration)
+            tick = self.prepare(q, v, target_pose, q_des, v_des, energy, target_twist=target_twist,
+                                target_acceleration=target_acceleration, state=state)
             x, status = self._backend.solve(tick.values)
             reason = self._reject(tick, x, status)
         except Exception as exc:  # a solver or numerical failure must not stop a 1 kHz loop

@@ -19,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from mpc_mass.iso15066 import energy_limit
-from mpc_mass.control import EnergyBound, QPSettings, TorqueQP
+from mpc_mass.control import ControlState, EnergyBound, QPSettings, TorqueQP
 from mpc_mass.formulations import Formulation
 from mpc_mass.geometry import RobotGeometry
 from mpc_mass.human import HumanBody, Perception, Recorded, Sensor, make_motion, perceive, perceive_points
@@ -115,18 +115,17 @@ class Episode:
         data = model.createData()
         n = int(round(self.scenario.duration_s / st.dt))
         log = EpisodeLog.allocate(n, robot.nv)
-        q, v, zero = self.q0.copy(), np.zeros(robot.nv), np.zeros(robot.nv)
+        q, v = self.q0.copy(), np.zeros(robot.nv)
         fid = robot.ee_frame_id
         reference = PostureReference(self.q0.copy(), np.zeros(robot.nv))
         arm = self.scenario.perception == "arm"
         wall0 = time.perf_counter()
         for k in self._progress(range(n)):
             t = k * st.dt
-            pin.forwardKinematics(model, data, q, v, zero)
+            # one kinematics pass per tick, shared by perception, logging and the QP
+            state = ControlState.compute(robot, data, q, v)
             pin.updateFramePlacements(model, data)
-            pin.computeJointJacobians(model, data, q)
-            M = pin.crba(model, data, q)
-            chol = np.linalg.cholesky(np.triu(M) + np.triu(M, 1).T)
+            chol = np.linalg.cholesky(state.M)
             perception, human = self._perceive(t, self.geometry.capsules(data) if arm else data.oMf[fid].translation.copy())
             u = perception.u
             ee = point_kinematics(model, data, chol, fid, None, v)
@@ -161,7 +160,7 @@ class Episode:
             if self.qp.settings.energy_constraint:
                 energy = EnergyBound(J_p=point.J_v, drift=point.drift, u=u, m_u=m_point, e_max=e_max)
             q_des, v_des = reference.at(t, robot.q_from_angles)
-            result = self.qp.solve(q, v, self.target, q_des, v_des, energy=energy)
+            result = self.qp.solve(q, v, self.target, q_des, v_des, energy=energy, state=state)
             tau = np.clip(result.tau, -robot.tau_max, robot.tau_max)
 
             dp, dR = pose_error(data.oMf[fid], self.target)
