@@ -18,11 +18,11 @@ def robots_table(names: list[str] | None = None, n_directions: int = 360) -> lis
     for name in names or sorted(registry()):
         robot = load_robot(name)
         kh = reflected_mass_directions(robot, robot.q_home, U, definition="khatib")
-        sd = reflected_mass_directions(robot, robot.q_home, U, definition="seed")
+        sd = reflected_mass_directions(robot, robot.q_home, U, definition="projected")
         rows.append({
             "name": name, "dof": robot.nv, "ee_frame": robot.ee_frame, "moving_mass_kg": robot.moving_mass,
             "m_u_khatib_min": float(kh.min()), "m_u_khatib_max": float(kh.max()),
-            "m_u_seed_min": float(sd.min()), "m_u_seed_max": float(sd.max()),
+            "m_u_projected_min": float(sd.min()), "m_u_projected_max": float(sd.max()),
         })
     return rows
 
@@ -42,7 +42,7 @@ def _cmd_robots(args: argparse.Namespace) -> int:
         ("name", "robot", "s"), ("dof", "DoF", "d"), ("ee_frame", "end-effector", "s"),
         ("moving_mass_kg", "moving mass [kg]", ".2f"),
         ("m_u_khatib_min", "m_u khatib min [kg]", ".2f"), ("m_u_khatib_max", "max [kg]", ".2f"),
-        ("m_u_seed_min", "m_u seed min [kg]", ".2f"), ("m_u_seed_max", "max [kg]", ".2f"),
+        ("m_u_projected_min", "m_u projected min [kg]", ".2f"), ("m_u_projected_max", "max [kg]", ".2f"),
     ]))
     print("\nm_u: reflected mass at the end-effector, home posture, over 360 horizontal directions u.")
     return 0
@@ -157,8 +157,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robot", help="robot name or URDF (default: the scenario's, lwr4plus)")
     p.add_argument("--scenario", default="paper-circle", help="scenario name (default: paper-circle)")
     p.add_argument("--duration", type=float, help="episode duration in s (default: the scenario's)")
-    p.add_argument("--seed", type=int, help="seed (default: the scenario's)")
-    p.add_argument("--definition", default="khatib", choices=["khatib", "seed"], help="reflected-mass definition")
+    p.add_argument("--seed", type=int, help="random seed of the episode (default: the scenario's)")
+    p.add_argument("--definition", default="khatib", choices=["khatib", "projected"], help="reflected-mass definition")
     p.add_argument("--out", help="output folder (default: a fresh folder under results/)")
     p.add_argument("--no-oracle", action="store_true", help="skip the oracle bounds along the logs (faster)")
     p.add_argument("--oracle-every", type=float, default=0.5, metavar="S", help="s between oracle samples (default 0.5)")

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 SCALARS = (
-    "t", "pos_err_mm", "ori_err_deg", "m_u", "m_u_khatib", "m_u_seed", "m_u_point", "d", "theta_deg",
+    "t", "pos_err_mm", "ori_err_deg", "m_u", "m_u_khatib", "m_u_projected", "m_u_point", "d", "theta_deg",
     "e_toward_human", "e_max", "gen_ms", "qp_ms",
 )
 VECTORS = ("q", "v", "tau", "tau_requested")  # per DoF: q in rad (one angle per DoF), v rad/s, tau N m

@@ -62,7 +62,7 @@ class OCPSettings:
     torque_limits: bool = True
     energy_limits: bool = True
     energy_points: tuple[str, ...] = ("ee", "elbow")  # "ee", "elbow" (auto-detected) or frame names
-    definition: Literal["khatib", "seed"] = "khatib"
+    definition: Literal["khatib", "projected"] = "khatib"
 
     def __post_init__(self):
         if self.horizon < 1 or not self.dt > 0:
@@ -161,7 +161,7 @@ class ReflectedMassOCP:
                 inv_m = ca.fmax(ca.dot(uj, sym.inverse_apparent_mass_expr(frame) @ uj), MIN_DENOMINATOR)
                 margins.append(vel**2 / (2 * E[j] * inv_m) - 1)
             else:
-                mj = ca.substitute(sym.reflected_mass_expr(sym.u, frame, "seed"), sym.u, uj)
+                mj = ca.substitute(sym.reflected_mass_expr(sym.u, frame, "projected"), sym.u, uj)
                 margins.append(0.5 * mj * vel**2 / E[j] - 1)
         outs = [ca.substitute(m, sym.u, u), pose_err, tau, ca.vertcat(*margins) if margins else ca.SX(0, 1)]
         outs = [ca.substitute(o, ca.vertcat(sym.q, sym.v, sym.a), ca.vertcat(sym.q_of_angles(theta), v, a)) for o in outs]

@@ -82,7 +82,7 @@ STYLE = MappingProxyType({
 BAND_COLOR = "0.86"
 SEED_COLOR = "#f3c98b"
 PANEL_ROWS = (("m_u", "$m_u$ ({}) [kg]"), ("d", "distance $d$ [m]"), ("theta_deg", r"angle $\theta$ [deg]"))
-DEFINITION_LABELS = MappingProxyType({"khatib": "Khatib", "seed": "seed eq. 2"})
+DEFINITION_LABELS = MappingProxyType({"khatib": "Khatib", "projected": "projected, seed eq. 2"})
 
 SUMMARY_KEYS = MappingProxyType({  # summary.csv column → json key suffix (units in the name)
     "m_u_min": "m_u_min_kg", "m_u_max": "m_u_max_kg", "m_u_mean": "m_u_mean_kg",
@@ -319,11 +319,11 @@ def plot_definitions(log: EpisodeLog, title: str = "fixed"):
     fig, (ax, ax_r) = plt.subplots(2, 1, figsize=(SINGLE_COLUMN_IN, 2.9), sharex=True, layout="constrained",
                                    gridspec_kw={"height_ratios": [2, 1]})
     t = log["t"]
-    ax.plot(t, log["m_u_seed"], color="C3", label="seed, eq. (2): $u^T (J M^{-1} J^T)^{-1} u$")
+    ax.plot(t, log["m_u_projected"], color="C3", label="seed, eq. (2): $u^T (J M^{-1} J^T)^{-1} u$")
     ax.plot(t, log["m_u_khatib"], color="C0", label="Khatib: $1 / (u^T J M^{-1} J^T u)$")
     ax.set_ylabel("$m_u$ [kg]")
     ax.set_title(f"{title}: the same episode, two definitions")
-    ratio = log["m_u_seed"] / log["m_u_khatib"]
+    ratio = log["m_u_projected"] / log["m_u_khatib"]
     ax_r.plot(t, ratio, color="0.2")
     pad = 0.08 * max(float(ratio.max()) - 1.0, 1e-3)
     ax_r.set_ylim(1.0 - pad, float(ratio.max()) + pad)
@@ -349,11 +349,11 @@ def speed_tables(rows: Sequence[Mapping]) -> dict[str, dict[str, dict[str, float
 
 
 def definition_stats(log: EpisodeLog) -> dict[str, float]:
-    """Return min / max / mean of both definitions (kg) along a log, their ratio seed/Khatib, and % of ticks equal to 1 %."""
-    kh, sd = log["m_u_khatib"], log["m_u_seed"]
+    """Return min / max / mean of both definitions (kg) along a log, their ratio projected/Khatib, and % of ticks equal to 1 %."""
+    kh, sd = log["m_u_khatib"], log["m_u_projected"]
     ratio = sd / kh
     out = {}
-    for name, x in (("khatib", kh), ("seed", sd)):
+    for name, x in (("khatib", kh), ("projected", sd)):
         out.update({f"{name}_min_kg": float(x.min()), f"{name}_max_kg": float(x.max()), f"{name}_mean_kg": float(x.mean())})
     out.update({"ratio_min": float(ratio.min()), "ratio_max": float(ratio.max()), "ratio_mean": float(ratio.mean()),
                 "equal_within_1pct_share_pct": float(100.0 * np.mean(ratio < 1.01))})
@@ -445,8 +445,8 @@ TIMING_TABLE = (
 )
 DEFINITION_TABLE = (
     ("khatib_min_kg", "Khatib min [kg]", ".2f"), ("khatib_max_kg", "max [kg]", ".2f"), ("khatib_mean_kg", "mean [kg]", ".2f"),
-    ("seed_min_kg", "seed min [kg]", ".2f"), ("seed_max_kg", "max [kg]", ".2f"), ("seed_mean_kg", "mean [kg]", ".2f"),
-    ("ratio_min", "seed/Khatib min", ".3f"), ("ratio_max", "max", ".3f"), ("ratio_mean", "mean", ".3f"),
+    ("projected_min_kg", "projected min [kg]", ".2f"), ("projected_max_kg", "max [kg]", ".2f"), ("projected_mean_kg", "mean [kg]", ".2f"),
+    ("ratio_min", "projected/Khatib min", ".3f"), ("ratio_max", "max", ".3f"), ("ratio_mean", "mean", ".3f"),
     ("equal_within_1pct_share_pct", "ticks within 1 % [%]", ".1f"),
 )
 
@@ -570,13 +570,13 @@ def check_tagged_numbers(paper_text: str, results_text: str) -> list[str]:
 
 
 def timeseries_csv_text(logs: Mapping[str, EpisodeLog], rate_hz: float = TIMESERIES_HZ) -> str:
-    """Return t (s) and, per formulation, m_u_khatib, m_u_seed (kg), d (m), theta_deg at `rate_hz` as CSV."""
+    """Return t (s) and, per formulation, m_u_khatib, m_u_projected (kg), d (m), theta_deg at `rate_hz` as CSV."""
     first = next(iter(logs.values()))
     dt = float(first["t"][1] - first["t"][0]) if first.n > 1 else 1.0 / rate_hz
     step = max(1, int(round(1.0 / (rate_hz * dt))))
     n = min(log.n for log in logs.values())
     idx = np.arange(0, n, step)
-    keys = ("m_u_khatib", "m_u_seed", "d", "theta_deg")
+    keys = ("m_u_khatib", "m_u_projected", "d", "theta_deg")
     buf = io.StringIO()
     writer = csv.writer(buf)
     writer.writerow(["t"] + [f"{name}_{k}" for name in logs for k in keys])

@@ -5,17 +5,17 @@ Jacobian of the point, LOCAL_WORLD_ALIGNED, Λ⁻¹ = J_v M⁻¹ J_vᵀ in 1/kg)
 
 * ``khatib`` (default): m_u = 1 / (uᵀ Λ⁻¹ u) — Khatib 1995, the mass a point
   impact along u feels;
-* ``seed``: m_u = uᵀ Λ u = uᵀ (J_v M⁻¹ J_vᵀ)⁻¹ u — the seed paper's eq. (2).
+* ``projected``: m_u = uᵀ Λ u = uᵀ (J_v M⁻¹ J_vᵀ)⁻¹ u — the seed paper's eq. (2).
 
-For unit u, seed ≥ khatib (Cauchy–Schwarz on Λ^{1/2}), with equality when u
+For unit u, projected ≥ khatib (Cauchy–Schwarz on Λ^{1/2}), with equality when u
 is an eigenvector of Λ⁻¹.
 
 Singular configurations: where uᵀ Λ⁻¹ u → 0 (u along a direction the point
 cannot move in) the Khatib value grows without bound; it is returned as
 1 / max(uᵀ Λ⁻¹ u, 1e-12), i.e. capped at 1e12 kg, never NaN, never an
-exception. The seed value is computed with the adjugate, uᵀ adj(Λ⁻¹) u /
+exception. The projected value is computed with the adjugate, uᵀ adj(Λ⁻¹) u /
 max(det Λ⁻¹, 1e-36), and never below the Khatib value (where Λ⁻¹ is rank
-deficient the seed value is unbounded: it is then reported as at least the
+deficient the projected value is unbounded: it is then reported as at least the
 Khatib cap). The symbolic functions of
 `mpc_mass.symbolic` use the same formulas, so both paths agree everywhere.
 

@@ -43,8 +43,8 @@ class SimSettings:
     def __post_init__(self):
         if not (0 < self.dt <= 0.01):
             raise ValueError(f"dt must be in (0, 0.01] s, got {self.dt}")
-        if self.definition not in ("khatib", "seed"):
-            raise ValueError(f"definition must be 'khatib' or 'seed', got {self.definition!r}")
+        if self.definition not in ("khatib", "projected"):
+            raise ValueError(f"definition must be 'khatib' or 'projected', got {self.definition!r}")
 
 
 @dataclass(frozen=True)
@@ -129,7 +129,7 @@ class Episode:
             perception, human = self._perceive(t, self.geometry.capsules(data) if arm else data.oMf[fid].translation.copy())
             u = perception.u
             ee = point_kinematics(model, data, chol, fid, None, v)
-            m_kh, m_sd = (float(reflected_mass_from_inverse(ee.lam_inv, u, d)[0]) for d in ("khatib", "seed"))
+            m_kh, m_sd = (float(reflected_mass_from_inverse(ee.lam_inv, u, d)[0]) for d in ("khatib", "projected"))
             m_u = m_kh if st.definition == "khatib" else m_sd
             # the robot point facing the human: the EE (seed), or the closest point on the arm
             if arm:
@@ -167,7 +167,7 @@ class Episode:
             log.record(
                 k, t=t, q=robot.angles(q), v=v, tau=tau, tau_requested=result.tau,
                 pos_err_mm=dp * 1e3, ori_err_deg=math.degrees(dR),
-                m_u=m_u, m_u_khatib=m_kh, m_u_seed=m_sd, m_u_point=m_point,
+                m_u=m_u, m_u_khatib=m_kh, m_u_projected=m_sd, m_u_point=m_point,
                 d=perception.d, theta_deg=math.degrees(perception.theta), u=u,
                 robot_point=perception.robot_point, human_point=perception.human_point,
                 region=perception.region, robot_link=str(perception.robot_link),

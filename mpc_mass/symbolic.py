@@ -29,7 +29,7 @@ import numpy as np
 from mpc_mass.compile import maybe_compile
 from mpc_mass.robots import CONTINUOUS, PRISMATIC, REVOLUTE, Robot, check_frame
 
-DEFINITIONS = ("khatib", "seed")
+DEFINITIONS = ("khatib", "projected")
 
 # The Khatib value 1/(uᵀ Λ⁻¹ u) is finite for every u where Jᵀu ≠ 0; where the
 # denominator vanishes (u along a singular direction) we return 1/MIN_DENOMINATOR.
@@ -312,7 +312,7 @@ class SymbolicRobot:
         return Y.T @ Dinv @ Y
 
     def reflected_mass_expr(self, u: ca.SX, frame: str | None = None, definition: str = "khatib", offset=None) -> ca.SX:
-        """Reflected mass m_u (kg) along the world unit vector u, `khatib` or `seed` definition."""
+        """Reflected mass m_u (kg) along the world unit vector u, `khatib` or `projected` definition."""
         if definition not in DEFINITIONS:
             raise ValueError(f"unknown reflected-mass definition {definition!r}; choose one of {DEFINITIONS}")
         if definition == "khatib":
@@ -324,9 +324,9 @@ class SymbolicRobot:
         A = self.inverse_apparent_mass_expr(frame, offset)
         adj = ca.vertcat(*[ca.horzcat(*[_cofactor(A, j, i) for j in range(3)]) for i in range(3)])
         det = A[0, 0] * adj[0, 0] + A[0, 1] * adj[1, 0] + A[0, 2] * adj[2, 0]
-        seed = ca.dot(u, adj @ u) / ca.fmax(det, MIN_DENOMINATOR ** 3)
-        # where Λ⁻¹ is rank deficient the seed value is unbounded; never report it below the Khatib cap
-        return ca.fmax(seed, 1 / ca.fmax(ca.dot(u, A @ u), MIN_DENOMINATOR))
+        projected = ca.dot(u, adj @ u) / ca.fmax(det, MIN_DENOMINATOR ** 3)
+        # where Λ⁻¹ is rank deficient the projected value is unbounded; never report it below the Khatib cap
+        return ca.fmax(projected, 1 / ca.fmax(ca.dot(u, A @ u), MIN_DENOMINATOR))
 
     @cached_property
     def _tangent_map(self) -> ca.SX:

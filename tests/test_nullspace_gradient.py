@@ -43,7 +43,7 @@ def test_step_changes_the_pose_only_at_second_order(lwr, projector):
         assert big / small == pytest.approx(4.0, rel=0.1)
 
 
-@pytest.mark.parametrize("definition", ["khatib", "seed"])
+@pytest.mark.parametrize("definition", ["khatib", "projected"])
 def test_small_step_does_not_increase_reflected_mass(lwr, definition):
     robot, target, q0 = lwr
     rng = np.random.default_rng(0)

@@ -77,7 +77,7 @@ def test_closed_loop_oracle_posture_holds_the_pose_and_is_no_heavier_than_the_me
     assert reflected_mass(robot, ref0.q_des, obs0.u) < reflected_mass(robot, q0, obs0.u)
 
 
-@pytest.mark.parametrize("definition", ["khatib", "seed"])
+@pytest.mark.parametrize("definition", ["khatib", "projected"])
 def test_generator_minimises_the_chosen_definition(lwr, definition):
     robot, target, q0 = lwr
     gen = OracleTracking(robot, Settings(n_starts=3, definition=definition), Context(target, q0, definition="khatib"))

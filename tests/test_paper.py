@@ -97,10 +97,10 @@ def test_log_derived_numbers_match_the_logs(paper):
     for name, log in logs.items():
         m = _column(log, "m_u")
         assert values[f"{name}_m_u_reduction_vs_fixed_instant_max_pct"] == pytest.approx(np.max(100 * (base - m) / base), abs=1e-6)  # logs: 10 digits
-        kh, sd = _column(log, "m_u_khatib"), _column(log, "m_u_seed")
+        kh, sd = _column(log, "m_u_khatib"), _column(log, "m_u_projected")
         assert np.all(sd >= kh * (1 - 1e-9))  # the seed's definition is never below Khatib's
         assert values[f"definition_{name}_khatib_max_kg"] == pytest.approx(kh.max(), rel=1e-8)
-        assert values[f"definition_{name}_seed_mean_kg"] == pytest.approx(sd.mean(), rel=1e-8)
+        assert values[f"definition_{name}_projected_mean_kg"] == pytest.approx(sd.mean(), rel=1e-8)
         assert values[f"definition_{name}_ratio_min"] >= 1 - 1e-9
         q = np.stack([_column(log, f"q_{i}") for i in range(robot.nv)], axis=1)
         excess = np.maximum(q - robot.q_max, 0) + np.maximum(robot.q_min - q, 0)

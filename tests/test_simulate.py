@@ -63,7 +63,7 @@ def test_logged_reflected_mass_and_energy_are_the_numeric_reference(fixed_runs):
     for k in range(0, log.n, 500):
         q, v, u = robot.q_from_angles(log["q"][k]), log["v"][k], log["u"][k]
         assert log["m_u"][k] == pytest.approx(reflected_mass(robot, q, u), rel=1e-10)
-        assert log["m_u_seed"][k] == pytest.approx(reflected_mass(robot, q, u, definition="seed"), rel=1e-10)
+        assert log["m_u_projected"][k] == pytest.approx(reflected_mass(robot, q, u, definition="projected"), rel=1e-10)
         J = pin.computeFrameJacobian(robot.model, data, q, robot.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)[:3]
         assert log["e_toward_human"][k] == pytest.approx(0.5 * log["m_u"][k] * float(u @ J @ v) ** 2, rel=1e-9, abs=1e-15)
         assert log["e_max"][k] == pytest.approx(iso15066.max_transferred_energy(log["region"][k]))

@@ -104,7 +104,7 @@ def test_rnea_and_aba(case):
         _close(accs[k].ravel(), pin.aba(model, data, Q[k], V[k], T[k]))
 
 
-@pytest.mark.parametrize("definition", ["khatib", "seed"])
+@pytest.mark.parametrize("definition", ["khatib", "projected"])
 def test_reflected_mass_matches_pinocchio(case, definition):
     robot, sym, frames, Q, _, _ = case
     rng = np.random.default_rng(7)
@@ -113,7 +113,7 @@ def test_reflected_mass_matches_pinocchio(case, definition):
     for frame in frames:
         ms, = _batch(sym.reflected_mass(frame, definition), Q, U)
         expected = np.array([reflected_mass(robot, q, u, frame, definition) for q, u in zip(Q, U)])
-        if definition == "seed":
+        if definition == "projected":
             # The seed value inverts Λ⁻¹: only defined where the point can move in all three directions
             # (a tip carried by one or two joints cannot); compare where Λ⁻¹ is well conditioned.
             ok = np.array([np.linalg.cond(inverse_apparent_mass(robot, q, frame)) < 1e6 for q in Q])
@@ -121,7 +121,7 @@ def test_reflected_mass_matches_pinocchio(case, definition):
         np.testing.assert_allclose(ms.ravel(), expected, rtol=RTOL)
 
 
-@pytest.mark.parametrize("definition", ["khatib", "seed"])
+@pytest.mark.parametrize("definition", ["khatib", "projected"])
 def test_reflected_mass_gradient_matches_finite_differences(case, definition):
     robot, sym, _, Q, _, _ = case
     rng = np.random.default_rng(11)
@@ -141,13 +141,13 @@ def test_seed_definition_never_below_khatib_and_equal_on_eigenvectors(case):
     U = rng.normal(size=(len(Q), 3))
     U /= np.linalg.norm(U, axis=1, keepdims=True)
     kh, = _batch(sym.reflected_mass(definition="khatib"), Q, U)
-    sd, = _batch(sym.reflected_mass(definition="seed"), Q, U)
+    sd, = _batch(sym.reflected_mass(definition="projected"), Q, U)
     assert np.all(sd.ravel() >= kh.ravel() * (1 - 1e-12))
     for q in Q[:10]:
         _, vecs = np.linalg.eigh(inverse_apparent_mass(robot, q))
         for e in vecs.T:
             a = float(sym.reflected_mass(definition="khatib")(q, e))
-            b = float(sym.reflected_mass(definition="seed")(q, e))
+            b = float(sym.reflected_mass(definition="projected")(q, e))
             assert b == pytest.approx(a, rel=1e-8)
 
 
@@ -168,7 +168,7 @@ def test_singular_direction_gives_finite_cap_not_nan():
     robot = load_robot("lwr4plus")
     sym = SymbolicRobot(robot)
     q = np.zeros(robot.nq)
-    for definition in ("khatib", "seed"):
+    for definition in ("khatib", "projected"):
         m, g = sym.reflected_mass_gradient(definition=definition)(q, [0, 0, 1])
         assert np.isfinite(float(m)) and float(m) >= 1e9
         assert np.all(np.isfinite(np.array(g)))

@@ -52,7 +52,7 @@ class Settings:
     torque_limits: bool = True
     energy_limits: bool = True
     energy_points: tuple[str, ...] = ("ee", "elbow")
-    definition: Literal["context", "khatib", "seed"] = "context"
+    definition: Literal["context", "khatib", "projected"] = "context"
     solver: Literal["ipopt", "fatrop", "sqp_rti"] = "ipopt"
     hessian: Literal["exact", "gauss-newton", "limited-memory"] = "gauss-newton"
     q_regularization: float = 2.0  # kg/rad²

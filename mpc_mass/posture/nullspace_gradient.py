@@ -41,7 +41,7 @@ class Settings:
     damping: float = 1e-3  # λ of the damped pseudo-inverse (m or rad, as J's rows)
     projector: Literal["kinematic", "dynamic"] = "kinematic"
     point: Literal["ee", "closest"] = "ee"
-    definition: Literal["context", "khatib", "seed"] = "context"  # "context": the episode's definition
+    definition: Literal["context", "khatib", "projected"] = "context"  # "context": the episode's definition
     max_step: float = 0.05  # rad, cap on ‖Δq‖ per iteration
     compiled: bool = True  # compiled C for ∇m_u (CasADi VM when False)
 

@@ -32,7 +32,7 @@ class Settings:
     """Parameters of the oracle posture search."""
 
     n_starts: int = 6  # random starts on the manifold, besides the previous optimum and the measured posture
-    definition: Literal["context", "khatib", "seed"] = "context"  # "context": the episode's definition
+    definition: Literal["context", "khatib", "projected"] = "context"  # "context": the episode's definition
     seed: int = 0  # seed of the random starts
 
     def __post_init__(self):
