@@ -8,6 +8,7 @@ from typing import Callable
 import numpy as np
 import pinocchio as pin
 
+from mpc_mass.point_kinematics import symmetric_from_upper
 from mpc_mass.robots import Robot, load_robot, registry
 from mpc_mass.symbolic import SymbolicRobot
 
@@ -30,7 +31,7 @@ def _pinocchio_mu_crba(robot: Robot, Q: np.ndarray, u: np.ndarray) -> Callable[[
         for q in Q:
             M = pin.crba(model, data, q)
             J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
-            M = np.triu(M) + np.triu(M, 1).T
+            M = symmetric_from_upper(M)
             b = J.T @ u
             1.0 / (b @ np.linalg.solve(M, b))
     return run

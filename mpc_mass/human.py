@@ -1146,6 +1146,12 @@ class Sensor:
         vx, vy = self.motion.velocity(t - self.latency)
         return np.array([vx, vy, 0.0])
 
+    def perceived(self, t: float) -> PerceivedHuman:
+        """Return what the robot perceives at time t (s): the point cloud of a point-cloud recording, else the capsules."""
+        if isinstance(self.motion, Recorded) and self.motion.kind == "points":
+            return PerceivedHuman(points=self.points(t))
+        return PerceivedHuman(capsules=self.capsules(t))
+
     def points(self, t: float) -> np.ndarray:
         """Return the perceived point cloud (N, 3) (m, world) at time t (s) for a point-cloud `Recorded` motion."""
         ts = t - self.latency
@@ -1155,8 +1161,26 @@ class Sensor:
         return pts
 
 
+@dataclass(frozen=True, eq=False)
+class PerceivedHuman:
+    """The human as the sensor delivers it at one instant: world capsules (m), or a point cloud (N, 3) (m, world)."""
+
+    capsules: CapsuleSet | None = None
+    points: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if (self.capsules is None) == (self.points is None):
+            raise ValueError("PerceivedHuman needs exactly one of capsules and points")
+
+    def closest_to(self, robot: RobotGeometry) -> Perception:
+        """Return the closest human–robot pair to a robot point, points or capsules (world, m)."""
+        if self.capsules is not None:
+            return perceive(self.capsules, robot)
+        return perceive_points(self.points, robot)
+
+
 __all__ = [
-    "Approach", "BACKENDS", "Capsule", "CapsuleSet", "Circle", "HumanBody", "Motion", "Perception",
+    "Approach", "BACKENDS", "Capsule", "CapsuleSet", "Circle", "HumanBody", "Motion", "PerceivedHuman", "Perception",
     "REGIONS", "RandomWalk", "Recorded", "RecordingError", "Sensor", "make_motion", "perceive",
     "perceive_points", "save_recording",
 ]

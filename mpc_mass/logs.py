@@ -52,6 +52,7 @@ class EpisodeLog:
     generator_failures: int = 0
     wall_time_s: float = 0.0
     qp_backend: str = ""
+    counters: dict[str, int] = field(default_factory=dict)  # the generator's named counts at the episode's end
     notes: list[str] = field(default_factory=list)
 
     @classmethod

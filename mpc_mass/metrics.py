@@ -75,10 +75,7 @@ def summarize(log: EpisodeLog, robot: Robot, *, formulation: str, scenario: str,
         "realtime_factor": log.duration_s / log.wall_time_s if log.wall_time_s > 0 else float("inf"),
         "qp_backend": log.qp_backend,
     }
-    for counter in ("mpc_failures", "mpc_late"):  # cumulative counts an MPC generator reports in its info
-        column = log.columns.get(f"gen_{counter}")
-        if column is not None and np.any(np.isfinite(column)):
-            row[counter] = int(np.nanmax(column))
+    row.update({name: int(count) for name, count in log.counters.items()})  # the generator's own counts
     if bounds is not None:
         row.update(bounds_summary(bounds))
     return row

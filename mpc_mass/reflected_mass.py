@@ -27,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from mpc_mass.point_kinematics import inverse_apparent_mass_from, offset_jacobian, symmetric_from_upper
 from mpc_mass.robots import Robot
 from mpc_mass.symbolic import DEFINITIONS, MIN_DENOMINATOR
 
@@ -57,9 +58,8 @@ def point_jacobian(robot: Robot, q: np.ndarray, frame: str | None = None, offset
     fid = robot.frame_id(frame)
     J = pin.computeFrameJacobian(model, data, np.asarray(q, dtype=float), fid, pin.LOCAL_WORLD_ALIGNED)
     if offset is not None:
-        r = data.oMf[fid].rotation @ np.asarray(offset, dtype=float)
         J = J.copy()
-        J[:3] -= pin.skew(r) @ J[3:]
+        J[:3] = offset_jacobian(J, data.oMf[fid].rotation, offset)
     return J
 
 
@@ -67,12 +67,8 @@ def inverse_apparent_mass(robot: Robot, q: np.ndarray, frame: str | None = None,
     """Return Λ⁻¹ = J_v M⁻¹ J_vᵀ (3×3, 1/kg, world axes) by CRBA + frame Jacobian + a Cholesky solve."""
     q = np.asarray(q, dtype=float)
     data = robot.model.createData()
-    M = pin.crba(robot.model, data, q)
-    M = np.triu(M) + np.triu(M, 1).T
-    Jv = point_jacobian(robot, q, frame, offset)[:3]
-    Lc = np.linalg.cholesky(M)
-    Y = np.linalg.solve(Lc, Jv.T)
-    return Y.T @ Y
+    M = symmetric_from_upper(pin.crba(robot.model, data, q))
+    return inverse_apparent_mass_from(point_jacobian(robot, q, frame, offset)[:3], np.linalg.cholesky(M))
 
 
 def _adjugate3(A: np.ndarray) -> np.ndarray:

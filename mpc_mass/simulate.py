@@ -22,9 +22,10 @@ from mpc_mass.iso15066 import energy_limit
 from mpc_mass.control import ControlState, EnergyBound, QPSettings, TorqueQP
 from mpc_mass.formulations import Formulation
 from mpc_mass.geometry import RobotGeometry
-from mpc_mass.human import HumanBody, Perception, Recorded, Sensor, make_motion, perceive, perceive_points
+from mpc_mass.human import HumanBody, PerceivedHuman, Perception, Sensor, make_motion
 from mpc_mass.kinematics import pose_error
 from mpc_mass.logs import EpisodeLog
+from mpc_mass.point_kinematics import point_kinematics
 from mpc_mass.posture import Context, Observation, PostureReference, generator_module
 from mpc_mass.reflected_mass import reflected_mass_from_inverse
 from mpc_mass.robots import Robot, load_robot
@@ -47,32 +48,6 @@ class SimSettings:
             raise ValueError(f"definition must be 'khatib' or 'projected', got {self.definition!r}")
 
 
-@dataclass(frozen=True)
-class PointKinematics:
-    """A robot point at one tick: translational Jacobian J_v (3×nv), drift J̇_v v (m/s²), Λ⁻¹ (3×3, 1/kg)."""
-
-    J_v: np.ndarray
-    drift: np.ndarray
-    lam_inv: np.ndarray
-
-
-def point_kinematics(model: pin.Model, data: pin.Data, chol_M: np.ndarray, frame_id: int, offset: np.ndarray | None, v: np.ndarray) -> PointKinematics:
-    """Return the kinematics of frame `frame_id`'s origin, or of the point at `offset` (m, frame axes).
-
-    Needs forwardKinematics(q, v, 0), updateFramePlacements and computeJointJacobians on `data`.
-    """
-    J = pin.getFrameJacobian(model, data, frame_id, pin.LOCAL_WORLD_ALIGNED)
-    acc = pin.getFrameClassicalAcceleration(model, data, frame_id, pin.LOCAL_WORLD_ALIGNED)
-    J_v, drift = J[:3].copy(), acc.linear.copy()
-    if offset is not None:
-        r = data.oMf[frame_id].rotation @ offset
-        w = J[3:] @ v
-        J_v -= pin.skew(r) @ J[3:]
-        drift += np.cross(acc.angular, r) + np.cross(w, np.cross(w, r))
-    Y = np.linalg.solve(chol_M, J_v.T)
-    return PointKinematics(J_v, drift, Y.T @ Y)
-
-
 class Episode:
     """One episode of one formulation on one scenario; `run()` returns its `EpisodeLog`."""
 
@@ -84,9 +59,8 @@ class Episode:
         self.motion = make_motion(spec.motion, **spec.params)
         self.sensor = Sensor(self.motion, HumanBody.adult(height=spec.height_m), latency=spec.latency_s, noise_std=spec.noise_std_m, seed=scenario.seed)
         self.geometry = RobotGeometry(self.robot)
-        self._point_cloud = isinstance(self.motion, Recorded) and self.motion.kind == "points"
         context = Context(target=self.target, q0=self.q0, definition=settings.definition, human_motion=self.motion,
-                          human_body=self.sensor.body, dt=settings.dt, period=1.0 / formulation.rate_hz)
+                          human_body=self.sensor.body, period_s=1.0 / formulation.rate_hz)
         self.generator = generator_module(formulation.generator).make_generator(self.robot, formulation.settings, context)
         self.qp = TorqueQP(self.robot, QPSettings(dt=settings.dt, **formulation.qp_overrides))
         self.period = max(1, int(round(1.0 / (formulation.rate_hz * settings.dt))))
@@ -101,13 +75,10 @@ class Episode:
 
         return tqdm(ticks, desc=self.formulation.name, unit="tick", mininterval=0.5, leave=False)
 
-    def _perceive(self, t: float, robot_shapes) -> tuple[Perception, object]:
+    def _perceive(self, t: float, robot_shapes) -> tuple[Perception, PerceivedHuman]:
         """Closest human–robot pair at t, and the perceived human (capsules, or a recorded cloud: region unknown)."""
-        if self._point_cloud:
-            human = self.sensor.points(t)
-            return perceive_points(human, robot_shapes), human
-        human = self.sensor.capsules(t)
-        return perceive(human, robot_shapes), human
+        human = self.sensor.perceived(t)
+        return human.closest_to(robot_shapes), human
 
     def run(self) -> EpisodeLog:
         """Simulate the episode; return its per-tick log."""
@@ -184,6 +155,7 @@ class Episode:
                 break
         log.wall_time_s = time.perf_counter() - wall0
         log.qp_backend = self.qp.backend
+        log.counters = dict(self.generator.counters())
         return log
 
 

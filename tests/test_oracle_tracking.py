@@ -9,7 +9,7 @@ from mpc_mass import load_robot, reflected_mass
 from mpc_mass.formulations import formulations_dir, load_formulation
 from mpc_mass.kinematics import frame_pose, pose_error, solve_ik
 from mpc_mass.oracle import OracleResult
-from mpc_mass.posture import Context, Observation
+from mpc_mass.posture import Context, Observation, PostureGenerator
 from mpc_mass.posture.oracle_tracking import OracleTracking, Settings
 from mpc_mass.scenarios import get_scenario
 from mpc_mass.simulate import Episode, SimSettings
@@ -24,11 +24,14 @@ def lwr():
     return robot, target, q0
 
 
-class Recorder:
+class Recorder(PostureGenerator):
     """Wraps a generator; keeps every (observation, reference) pair the simulator exchanged with it."""
 
     def __init__(self, generator):
         self.generator, self.calls = generator, []
+
+    def counters(self):
+        return self.generator.counters()
 
     def make_step(self, obs):
         ref = self.generator.make_step(obs)

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mpc_mass.posture import Context, Observation, PostureReference
+from mpc_mass.posture import Context, Observation, PostureGenerator, PostureReference
 from mpc_mass.robots import Robot
 
 
@@ -15,7 +15,7 @@ class Settings:
     """`fixed` has no parameters."""
 
 
-class Fixed:
+class Fixed(PostureGenerator):
     """Returns (q0, 0) at every step."""
 
     def __init__(self, robot: Robot, context: Context):

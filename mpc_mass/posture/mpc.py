@@ -25,11 +25,11 @@ from typing import Literal
 import numpy as np
 import pinocchio as pin
 
-from mpc_mass.human import perceive, perceive_points
+from mpc_mass.human import perceive
 from mpc_mass.iso15066 import energy_limit
 from mpc_mass.ocp import OCPSettings, ReflectedMassOCP
 from mpc_mass.ocp_solvers import OCPSolver, SolverSettings
-from mpc_mass.posture import Context, Observation, Plan, PostureReference
+from mpc_mass.posture import Context, Observation, Plan, PostureGenerator, PostureReference
 from mpc_mass.robots import Robot
 
 
@@ -87,14 +87,14 @@ def _unit(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
     return v / n if n > 1e-9 else fallback
 
 
-class MPC:
+class MPC(PostureGenerator):
     """Receding-horizon posture planner; `make_step` solves once and returns the plan as the reference."""
 
     def __init__(self, robot: Robot, settings: Settings, context: Context):
         self.robot, self.settings, self.context = robot, settings, context
         self.ocp = ReflectedMassOCP(robot, settings.ocp_settings(context.definition))
         self.solver = OCPSolver(self.ocp, settings.solver_settings())
-        self.period = context.period
+        self.period = context.period_s
         self._data = robot.model.createData()
         self._point_ids = [robot.model.getFrameId(p) for p in self.ocp.points]
         self._w: np.ndarray | None = None
@@ -112,11 +112,8 @@ class MPC:
             return np.array([p.human_point for p in found]), found[0].region
         if obs.human is None:
             closest, region = obs.human_point, obs.region
-        elif isinstance(obs.human, np.ndarray):
-            found = perceive_points(obs.human, point)
-            closest, region = found.human_point, found.region
         else:
-            found = perceive(obs.human, point)
+            found = obs.human.closest_to(point)
             closest, region = found.human_point, found.region
         velocity = obs.human_velocity if self.settings.prediction == "constant_velocity" else np.zeros(3)
         return closest + steps * velocity, region
@@ -135,6 +132,10 @@ class MPC:
             U_pts.append([_unit(h - p, obs.u) for h in human])
             E.append(energy_limit(region))
         return self.ocp.pack_params(obs.q, obs.v, self.context.target, U_mass, np.array(U_pts).reshape(len(E), -1, 3), np.array(E))
+
+    def counters(self) -> dict[str, int]:
+        """Return the failed and late solves so far (a late one is slower than the generator's period)."""
+        return {"mpc_failures": self.failures, "mpc_late": self.late}
 
     def make_step(self, obs: Observation) -> PostureReference:
         """Solve the OCP once from the measured state; return the plan (or keep the previous one, counted)."""

@@ -25,7 +25,8 @@ from typing import Literal
 import numpy as np
 import pinocchio as pin
 
-from mpc_mass.posture import Context, Observation, PostureReference
+from mpc_mass.point_kinematics import symmetric_from_upper
+from mpc_mass.posture import Context, Observation, PostureGenerator, PostureReference
 from mpc_mass.robots import Robot
 from mpc_mass.symbolic import SymbolicRobot
 
@@ -62,12 +63,12 @@ def nullspace_projector(J: np.ndarray, damping: float, Minv: np.ndarray | None =
     return np.eye(nv) - WJt @ np.linalg.solve(J @ WJt + damping**2 * np.eye(m), J)
 
 
-class NullspaceGradient:
+class NullspaceGradient(PostureGenerator):
     """The seed's generator: q_des ← q_des − α N ∇m_u Δt, iterated, held as the posture reference."""
 
     def __init__(self, robot: Robot, settings: Settings, context: Context):
         self.robot, self.settings = robot, settings
-        self.definition = context.definition if settings.definition == "context" else settings.definition
+        self.definition = context.resolve_definition(settings.definition)
         self._sym = SymbolicRobot(robot, compiled=settings.compiled)
         self._data = robot.model.createData()
         self._q_des = np.asarray(context.q0, dtype=float).copy()
@@ -84,8 +85,7 @@ class NullspaceGradient:
         J = pin.computeFrameJacobian(model, data, q, self.robot.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)
         Minv = None
         if st.projector == "dynamic":
-            Minv = pin.computeMinverse(model, data, q)
-            Minv = np.triu(Minv) + np.triu(Minv, 1).T
+            Minv = symmetric_from_upper(pin.computeMinverse(model, data, q))
         f = self._gradient_function(obs)
         if st.point == "closest" and obs.robot_link != "ee":
             offset = self._offset(q, obs)

@@ -21,7 +21,7 @@ from typing import Literal
 import numpy as np
 
 from mpc_mass.oracle import Oracle
-from mpc_mass.posture import Context, Observation, PostureReference
+from mpc_mass.posture import Context, Observation, PostureGenerator, PostureReference
 from mpc_mass.robots import Robot
 
 WARMUP_U = np.array([1.0, 0.0, 0.0])  # any direction: the warm-up only builds the NLPs and the manifold starts
@@ -40,17 +40,22 @@ class Settings:
             raise ValueError(f"n_starts must be >= 0, got {self.n_starts}")
 
 
-class OracleTracking:
+class OracleTracking(PostureGenerator):
     """q_des ← argmin of m_u along u on the task pose's self-motion manifold; the previous q_des if the search fails."""
 
     def __init__(self, robot: Robot, settings: Settings, context: Context):
-        definition = context.definition if settings.definition == "context" else settings.definition
+        definition = context.resolve_definition(settings.definition)
         self.robot, self.target = robot, context.target
         self.oracle = Oracle(robot, definition=definition, n_starts=settings.n_starts, seed=settings.seed)
         self.oracle.minimize(self.target, WARMUP_U, [context.q0])  # build the NLP and the starts outside the loop
         self._q_des = np.asarray(context.q0, dtype=float).copy()
         self._optimum: list[np.ndarray] = []
         self._zero = np.zeros(robot.nv)
+        self.failures = 0
+
+    def counters(self) -> dict[str, int]:
+        """Return the calls where no start converged on the manifold (the previous q_des was kept)."""
+        return {"oracle_search_failures": self.failures}
 
     def make_step(self, obs: Observation) -> PostureReference:
         """Return the oracle posture for obs.u (v_des = 0), or the previous q_des if no start converged."""
@@ -60,6 +65,7 @@ class OracleTracking:
             self._q_des, self._optimum = result.q.copy(), [result.q.copy()]
             info["m_u_ref"] = result.m_u
         else:
+            self.failures += 1
             info["status"] = "no start converged on the manifold: kept the previous q_des"
         return PostureReference(self._q_des.copy(), self._zero, info)
 

@@ -1,0 +1,102 @@
+"""The contract between the simulator and a posture generator (do-mpc style: they meet only at `make_step`).
+
+A generator receives an `Observation` at its own rate and returns a
+`PostureReference` for the shared QP's posture task; it reports named event
+counts through `counters()` (the summary shows them generically).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import pinocchio as pin
+
+from mpc_mass.human import HumanBody, Motion, PerceivedHuman
+
+CONTEXT_DEFINITION = "context"  # a generator setting meaning "the episode's reflected-mass definition"
+
+
+@dataclass(frozen=True)
+class Context:
+    """What a generator may know of the episode besides the state: the task and the human's motion."""
+
+    target: pin.SE3  # task pose of the end-effector, world
+    q0: np.ndarray  # starting posture (nq)
+    definition: str = "khatib"  # the episode's reflected-mass definition
+    human_motion: Motion | None = None  # the scenario's motion (perfect-knowledge prediction only)
+    human_body: HumanBody | None = None  # the scenario's body (with human_motion: the true future)
+    period_s: float = 1e-3  # how often the generator is called (1 / its rate), s
+
+    def resolve_definition(self, requested: str) -> str:
+        """Return the definition a generator minimises: `requested`, or the episode's when it is "context"."""
+        return self.definition if requested == CONTEXT_DEFINITION else requested
+
+
+@dataclass(frozen=True)
+class Observation:
+    """State and perception at one control tick (world frame, SI)."""
+
+    t: float  # s
+    q: np.ndarray  # nq
+    v: np.ndarray  # nv, rad/s
+    u: np.ndarray  # unit direction robot point → human, world
+    d: float  # human–robot distance, m
+    robot_point: np.ndarray  # closest robot point, world, m
+    human_point: np.ndarray  # closest human point, world, m
+    human_velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))  # m/s, world
+    region: str = "unknown"  # ISO/TS 15066 body region facing the robot
+    robot_link: str = "ee"  # which robot capsule/point is closest
+    human: PerceivedHuman | None = None  # the perceived human (capsules or a point cloud), world
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A planned joint trajectory from time t0 (s): per-DoF angles θ and v at N+1 knots dt apart, a on N intervals."""
+
+    t0: float
+    dt: float
+    theta: np.ndarray  # (N+1)×nv, rad
+    v: np.ndarray  # (N+1)×nv, rad/s
+    a: np.ndarray  # N×nv, rad/s²
+
+    def at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Return (θ rad, v rad/s) at time t (s), exact for the double integrator inside the horizon, at rest beyond."""
+        s = t - self.t0
+        n = len(self.a)
+        if s >= n * self.dt:
+            return self.theta[-1], np.zeros_like(self.v[-1])
+        k = max(0, min(n - 1, int(s // self.dt)))
+        r = s - k * self.dt
+        return (self.theta[k] + self.v[k] * r + 0.5 * self.a[k] * r * r, self.v[k] + self.a[k] * r)
+
+
+@dataclass(frozen=True)
+class PostureReference:
+    """A posture reference for the QP's posture task: q_des (nq) and v_des (nv, rad/s), or a plan to follow."""
+
+    q_des: np.ndarray
+    v_des: np.ndarray
+    info: dict = field(default_factory=dict)  # generator-specific diagnostics (logged when numeric)
+    plan: Plan | None = None  # when given, the reference at time t is the plan's state at t
+
+    def at(self, t: float, q_from_angles: Callable[[np.ndarray], np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """Return (q_des nq, v_des nv) at time t (s): the plan interpolated, or the fixed reference."""
+        if self.plan is None:
+            return self.q_des, self.v_des
+        theta, v = self.plan.at(t)
+        return q_from_angles(theta), v
+
+
+class PostureGenerator(ABC):
+    """A posture generator: `make_step(observation) -> PostureReference`, and the named counts it keeps."""
+
+    @abstractmethod
+    def make_step(self, obs: Observation) -> PostureReference:
+        """Return the posture reference for this observation."""
+
+    def counters(self) -> dict[str, int]:
+        """Return named event counts of the episode so far (e.g. failed solves); reported in the summary."""
+        return {}
