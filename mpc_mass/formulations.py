@@ -24,14 +24,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from mpc_mass.posture import generator_module
+from mpc_mass.shipped import shipped_dir
 
 TOP_KEYS = ("name", "description", "generator", "rate_hz", "settings", "qp")
 
 
 def formulations_dir() -> Path:
-    """Return the folder of shipped formulation files (env `MPC_MASS_FORMULATIONS`, else `formulations/`)."""
-    env = os.environ.get("MPC_MASS_FORMULATIONS")
-    return Path(env) if env else Path(__file__).resolve().parents[1] / "formulations"
+    """Return the folder of shipped formulation files (env `MPC_MASS_FORMULATIONS`, else the package's)."""
+    return shipped_dir("formulations")
 
 
 @dataclass(frozen=True)
@@ -95,12 +95,22 @@ def settings_from_table(cls: type, table: dict, where: str):
     return cls(**values)
 
 
-def load_formulation(path: str | os.PathLike) -> Formulation:
-    """Return the `Formulation` a TOML file describes; raise a clear error on bad content."""
-    path = Path(path)
-    if not path.is_file():
-        shipped = sorted(p.name for p in formulations_dir().glob("*.toml"))
-        raise FileNotFoundError(f"formulation file not found: {path}; shipped: {shipped}")
+def formulation_path(name_or_path: str | os.PathLike) -> Path:
+    """Return the file of a formulation given as a path, or as a shipped name (`fixed` or `fixed.toml`)."""
+    path = Path(name_or_path)
+    if path.is_file():
+        return path
+    shipped = {p.stem: p for p in shipped_formulations()}
+    stem = path.name.removesuffix(".toml")
+    if path.parent == Path(".") and stem in shipped:
+        return shipped[stem]
+    raise FileNotFoundError(f"formulation {os.fspath(name_or_path)!r} is neither a file nor a shipped formulation; "
+                            f"shipped: {sorted(shipped)} (in {formulations_dir()})")
+
+
+def load_formulation(name_or_path: str | os.PathLike) -> Formulation:
+    """Return the `Formulation` a TOML file (or a shipped name) describes; raise a clear error on bad content."""
+    path = formulation_path(name_or_path)
     try:
         spec = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:

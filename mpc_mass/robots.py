@@ -22,6 +22,8 @@ from typing import Iterable, Mapping
 import numpy as np
 import pinocchio as pin
 
+from mpc_mass.shipped import shipped_dir
+
 # Joint models the symbolic transcription (`mpc_mass.symbolic`) handles.
 REVOLUTE = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2, "JointModelRevoluteUnaligned": None}
 CONTINUOUS = {"JointModelRUBX": 0, "JointModelRUBY": 1, "JointModelRUBZ": 2, "JointModelRevoluteUnboundedUnaligned": None}
@@ -34,9 +36,8 @@ class RobotError(ValueError):
 
 
 def robots_dir() -> Path:
-    """Return the folder holding the robot TOMLs (env `MPC_MASS_ROBOTS`, else the project's `robots/`)."""
-    env = os.environ.get("MPC_MASS_ROBOTS")
-    return Path(env) if env else Path(__file__).resolve().parents[1] / "robots"
+    """Return the folder holding the robot TOMLs (env `MPC_MASS_ROBOTS`, else the package's `robots/`)."""
+    return shipped_dir("robots")
 
 
 def example_robot_data_dir() -> Path:

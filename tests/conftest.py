@@ -1,0 +1,37 @@
+"""Shared fixtures: the seed's robot and scenario, a static human, the shipped formulation files."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+from mpc_mass import load_robot
+from mpc_mass.formulations import shipped_formulations
+from mpc_mass.scenarios import HumanSpec, get_scenario
+
+
+@pytest.fixture(scope="session")
+def lwr4plus():
+    """The seed's robot (ISIR inertias)."""
+    return load_robot("lwr4plus")
+
+
+@pytest.fixture(scope="session")
+def paper_circle():
+    """The seed's experiment: lwr4plus holds a flange pose while the human walks a 1.2 m circle (20 s)."""
+    return get_scenario("paper-circle")
+
+
+@pytest.fixture(scope="session")
+def static_human_scenario(paper_circle):
+    """The seed's pose and start with a human standing still 1.2 m from the base at +y (0.4 s)."""
+    human = HumanSpec("circle", {"radius": 1.2, "speed": 0.0, "phase0": 1.5707963267948966})
+    return dataclasses.replace(paper_circle, name="static-human", human=human, duration_s=0.4)
+
+
+def pytest_generate_tests(metafunc):
+    """Parametrise `shipped_formulation` over every formulation file shipped with the package (by stem)."""
+    if "shipped_formulation" in metafunc.fixturenames:
+        paths = shipped_formulations()
+        metafunc.parametrize("shipped_formulation", paths, ids=[p.stem for p in paths], scope="module")

@@ -1,0 +1,109 @@
+"""Every shipped posture generator honours the same contract (rockit's style: one fixture set, every method).
+
+On the seed's pose with a human standing still: the reference has the robot's shapes, the pose is held, two
+runs give the same log, the episode survives a generator that fails on every other call (and counts it), and
+`counters()` gives named integer counts that the summary reports.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from mpc_mass.formulations import load_formulation
+from mpc_mass.kinematics import frame_pose, pose_error
+from mpc_mass.metrics import summarize
+from mpc_mass.posture import PostureGenerator
+from mpc_mass.simulate import Episode, SimSettings
+
+TIMING = ("gen_ms", "qp_ms", "gen_mpc_solve_ms", "gen_mpc_eval_ms")  # wall-clock columns: not compared
+POSE_TOL_MM = 5.0  # oracle_tracking jumps between optimal postures and loses ~3 mm doing so; the others < 0.1 mm
+
+
+class Checked(PostureGenerator):
+    """Wraps a generator: records its references, and raises instead of calling it on every `fail_every`-th call."""
+
+    def __init__(self, inner: PostureGenerator, fail_every: int = 0):
+        self.inner, self.fail_every, self.calls, self.raised, self.references = inner, fail_every, 0, 0, []
+
+    def make_step(self, obs):
+        self.calls += 1
+        if self.fail_every and self.calls % self.fail_every == 0:
+            self.raised += 1
+            raise RuntimeError("injected solver failure")
+        reference = self.inner.make_step(obs)
+        self.references.append(reference)
+        return reference
+
+    def counters(self):
+        return self.inner.counters()
+
+
+def _deterministic(formulation):
+    """The formulation with wall-clock plan dropping off (a late plan would be dropped by the machine's load)."""
+    if hasattr(formulation.settings, "drop_late"):
+        return dataclasses.replace(formulation, settings=dataclasses.replace(formulation.settings, drop_late=False))
+    return formulation
+
+
+def _run(scenario, formulation, fail_every: int = 0):
+    episode = Episode(scenario, formulation, SimSettings(progress=False))
+    episode.generator = checked = Checked(episode.generator, fail_every)
+    return episode, checked, episode.run()
+
+
+@pytest.fixture(scope="module")
+def runs(shipped_formulation, static_human_scenario):
+    formulation = _deterministic(load_formulation(shipped_formulation))
+    return {
+        "formulation": formulation,
+        "first": _run(static_human_scenario, formulation),
+        "second": _run(static_human_scenario, formulation),
+        "failing": _run(static_human_scenario, formulation, fail_every=2),
+    }
+
+
+def test_references_have_the_robot_shapes(runs):
+    episode, checked, _ = runs["first"]
+    robot = episode.robot
+    assert checked.references, "the generator was never called"
+    for reference in checked.references:
+        q_des, v_des = reference.at(0.0, robot.q_from_angles)
+        assert q_des.shape == (robot.nq,) and v_des.shape == (robot.nv,)
+        assert np.all(np.isfinite(q_des)) and np.all(np.isfinite(v_des))
+
+
+def test_pose_is_held_with_a_still_human(runs):
+    episode, _, log = runs["first"]
+    robot = episode.robot
+    for k in range(0, log.n, 50):  # re-checked from the logged joint angles with Pinocchio
+        dp, _ = pose_error(frame_pose(robot, robot.q_from_angles(log["q"][k])), episode.target)
+        assert dp * 1e3 < POSE_TOL_MM
+    assert log.n == int(round(episode.scenario.duration_s / 1e-3))
+
+
+def test_two_runs_give_identical_logs(runs):
+    (_, _, a), (_, _, b) = runs["first"], runs["second"]
+    assert set(a.columns) == set(b.columns)
+    for key in a.columns:
+        if key not in TIMING:
+            np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+
+
+def test_episode_survives_a_failing_generator_and_counts_it(runs):
+    episode, checked, log = runs["failing"]
+    assert checked.raised >= 1 and log.generator_failures == checked.raised
+    assert log.n == int(round(episode.scenario.duration_s / 1e-3))
+    assert np.max(log["pos_err_mm"]) < POSE_TOL_MM
+    assert len(log.notes) == min(checked.raised, 100) and "injected solver failure" in log.notes[0]
+
+
+def test_counters_are_named_integers_reported_in_the_summary(runs):
+    episode, checked, log = runs["first"]
+    counts = checked.inner.counters()
+    assert all(isinstance(k, str) and isinstance(v, int) and v >= 0 for k, v in counts.items())
+    row = summarize(log, episode.robot, formulation=runs["formulation"].name, scenario=episode.scenario.name,
+                    definition="khatib", seed=0)
+    assert {k: row[k] for k in counts} == counts
