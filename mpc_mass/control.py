@@ -548,6 +548,7 @@ class CodegenBackend:
         self._updated = getattr(self.module, f"{_prefix(key)}cpg_updated")()
         for name in qp.parameters:
             setattr(self._updated, name, True)
+        self._sample = sample
         self.reset()
 
     def reset(self) -> None:
@@ -558,6 +559,8 @@ class CodegenBackend:
         episode reproducible within one process. (`set_solver_default_settings` would restore
         OSQP's library defaults, not the generated settings: never called.)
         """
+        self._cold = True
+        self.solve(self._sample)
         self._cold = True
 
     def solve(self, values: dict[str, np.ndarray]) -> tuple[np.ndarray | None, str]:

@@ -1,5 +1,9 @@
 """The closed loop, 1 kHz by default: perception → posture generator → shared QP → Pinocchio ABA.
 
+Each tick runs six phases over one `TickRecord`: sense (one kinematics pass,
+perception), masses, replan (the generator, at its rate), control (the QP),
+record (the log row), integrate (ABA).
+
 Integrator: semi-implicit (symplectic) Euler on the configuration manifold,
 v⁺ = v + a dt, q⁺ = integrate(q, v⁺ dt), with a = ABA(q, v, τ) and τ saturated
 to ±τ_max first. The posture generator runs at its declared rate (its last
@@ -19,13 +23,13 @@ import numpy as np
 import pinocchio as pin
 
 from mpc_mass.iso15066 import energy_limit
-from mpc_mass.control import ControlState, EnergyBound, QPSettings, TorqueQP
+from mpc_mass.control import ControlState, EnergyBound, QPResult, QPSettings, TorqueQP
 from mpc_mass.formulations import Formulation
 from mpc_mass.geometry import RobotGeometry
 from mpc_mass.human import HumanBody, PerceivedHuman, Perception, Sensor, make_motion
 from mpc_mass.kinematics import pose_error
 from mpc_mass.logs import EpisodeLog
-from mpc_mass.point_kinematics import point_kinematics
+from mpc_mass.point_kinematics import PointKinematics, point_kinematics
 from mpc_mass.posture import Context, Observation, PostureReference, generator_module
 from mpc_mass.reflected_mass import reflected_mass_from_inverse
 from mpc_mass.robots import Robot, load_robot
@@ -46,6 +50,56 @@ class SimSettings:
             raise ValueError(f"dt must be in (0, 0.01] s, got {self.dt}")
         if self.definition not in ("khatib", "projected"):
             raise ValueError(f"definition must be 'khatib' or 'projected', got {self.definition!r}")
+
+
+@dataclass(frozen=True)
+class Sensed:
+    """Phase 1 of a tick: time (s), the control state (kinematics once), chol(M), the perception and the human."""
+
+    t: float
+    state: ControlState
+    chol_M: np.ndarray
+    perception: Perception
+    human: PerceivedHuman
+
+
+@dataclass(frozen=True)
+class Masses:
+    """Phase 2: m_u at the EE (kg, both definitions and the episode's), the facing point's kinematics, m_u, E_max (J)."""
+
+    m_u_khatib: float
+    m_u_projected: float
+    m_u: float
+    point: PointKinematics
+    m_point: float
+    e_max: float
+
+
+@dataclass(frozen=True)
+class Replanned:
+    """Phase 3: the posture reference in force, whether the generator ran this tick, its wall time (ms)."""
+
+    reference: PostureReference
+    ran: bool
+    gen_ms: float
+
+
+@dataclass(frozen=True)
+class Controlled:
+    """Phase 4: the QP's result and the applied (saturated) torque (N m)."""
+
+    result: QPResult
+    tau: np.ndarray
+
+
+@dataclass(frozen=True)
+class TickRecord:
+    """One tick, phase by phase: what the log row is made of."""
+
+    sensed: Sensed
+    masses: Masses
+    replanned: Replanned
+    controlled: Controlled
 
 
 class Episode:
@@ -80,77 +134,108 @@ class Episode:
         human = self.sensor.perceived(t)
         return human.closest_to(robot_shapes), human
 
+    # ------------------------------------------------------------------ the phases of one tick
+
+    def sense(self, t: float, q: np.ndarray, v: np.ndarray, data: pin.Data) -> Sensed:
+        """Phase 1: one kinematics pass (shared by perception, the masses, the log and the QP), then perception."""
+        model, fid = self.robot.model, self.robot.ee_frame_id
+        state = ControlState.compute(self.robot, data, q, v)
+        pin.updateFramePlacements(model, data)
+        shapes = self.geometry.capsules(data) if self.scenario.perception == "arm" else data.oMf[fid].translation.copy()
+        perception, human = self._perceive(t, shapes)
+        return Sensed(t, state, np.linalg.cholesky(state.M), perception, human)
+
+    def masses(self, sensed: Sensed, data: pin.Data) -> Masses:
+        """Phase 2: m_u at the EE (both definitions) and at the robot point facing the human, its ISO energy limit."""
+        model, st, v = self.robot.model, self.settings, sensed.state.v
+        perception, u = sensed.perception, sensed.perception.u
+        ee = point_kinematics(model, data, sensed.chol_M, self.robot.ee_frame_id, None, v)
+        m_kh, m_pr = (float(reflected_mass_from_inverse(ee.lam_inv, u, d)[0]) for d in ("khatib", "projected"))
+        m_u = m_kh if st.definition == "khatib" else m_pr
+        # the robot point facing the human: the EE (seed), or the closest point on the arm
+        if self.scenario.perception == "arm":
+            frame, offset = self.geometry.frame_and_offset(data, perception.robot_link, perception.robot_point)
+            point = point_kinematics(model, data, sensed.chol_M, model.getFrameId(frame), offset, v)
+            m_point = float(reflected_mass_from_inverse(point.lam_inv, u, st.definition)[0])
+        else:
+            point, m_point = ee, m_u
+        return Masses(m_kh, m_pr, m_u, point, m_point, energy_limit(perception.region))
+
+    def replan(self, k: int, sensed: Sensed, previous: PostureReference, log: EpisodeLog) -> Replanned:
+        """Phase 3: the generator, at its own rate; an exception keeps the previous reference and is counted."""
+        if k % self.period:
+            return Replanned(previous, False, 0.0)
+        p, state = sensed.perception, sensed.state
+        obs = Observation(
+            t=sensed.t, q=state.q, v=state.v, u=p.u, d=p.d, robot_point=p.robot_point, human_point=p.human_point,
+            human_velocity=self.sensor.velocity(sensed.t), region=p.region, robot_link=str(p.robot_link),
+            human=sensed.human,
+        )
+        reference = previous
+        t0 = time.perf_counter()
+        try:
+            reference = self.generator.make_step(obs)
+        except Exception as exc:  # noqa: BLE001 - an episode must survive its generator
+            log.generator_failures += 1
+            log.note(f"t={sensed.t:.3f}s generator failed: {exc!r}")
+        return Replanned(reference, True, (time.perf_counter() - t0) * 1e3)
+
+    def control(self, sensed: Sensed, masses: Masses, replanned: Replanned) -> Controlled:
+        """Phase 4: the shared QP at this tick's state, posture reference and (if on) ISO energy row; τ saturated."""
+        energy = None
+        if self.qp.settings.energy_constraint:
+            point = masses.point
+            energy = EnergyBound(J_p=point.J_v, drift=point.drift, u=sensed.perception.u, m_u=masses.m_point,
+                                 e_max=masses.e_max)
+        q_des, v_des = replanned.reference.at(sensed.t, self.robot.q_from_angles)
+        state = sensed.state
+        result = self.qp.solve(state.q, state.v, self.target, q_des, v_des, energy=energy, state=state)
+        return Controlled(result, np.clip(result.tau, -self.robot.tau_max, self.robot.tau_max))
+
+    def record(self, k: int, tick: TickRecord, data: pin.Data, log: EpisodeLog) -> None:
+        """Phase 5: the tick's log row."""
+        sensed, masses, replanned, controlled = tick.sensed, tick.masses, tick.replanned, tick.controlled
+        p, v, point = sensed.perception, sensed.state.v, masses.point
+        dp, dR = pose_error(data.oMf[self.robot.ee_frame_id], self.target)
+        result = controlled.result
+        log.record(
+            k, t=sensed.t, q=self.robot.angles(sensed.state.q), v=v, tau=controlled.tau, tau_requested=result.tau,
+            pos_err_mm=dp * 1e3, ori_err_deg=math.degrees(dR),
+            m_u=masses.m_u, m_u_khatib=masses.m_u_khatib, m_u_projected=masses.m_u_projected,
+            m_u_point=masses.m_point, d=p.d, theta_deg=math.degrees(p.theta), u=p.u,
+            robot_point=p.robot_point, human_point=p.human_point, region=p.region, robot_link=str(p.robot_link),
+            e_toward_human=0.5 * masses.m_point * float(p.u @ (point.J_v @ v)) ** 2, e_max=masses.e_max,
+            gen_ms=replanned.gen_ms, gen_ran=replanned.ran, qp_ms=result.solve_time_s * 1e3,
+            qp_status=result.status, qp_solver=result.backend,
+            info=replanned.reference.info if replanned.ran else None,
+        )
+
+    def integrate(self, sensed: Sensed, tau: np.ndarray, data: pin.Data) -> tuple[np.ndarray, np.ndarray]:
+        """Phase 6: forward dynamics (ABA) and semi-implicit Euler on the configuration manifold."""
+        model, dt, q, v = self.robot.model, self.settings.dt, sensed.state.q, sensed.state.v
+        a = pin.aba(model, data, q, v, tau)
+        v = v + a * dt
+        return pin.integrate(model, q, v * dt), v
+
     def run(self) -> EpisodeLog:
         """Simulate the episode; return its per-tick log."""
-        robot, model, st = self.robot, self.robot.model, self.settings
-        data = model.createData()
+        robot, st = self.robot, self.settings
+        data = robot.model.createData()
         n = int(round(self.scenario.duration_s / st.dt))
         log = EpisodeLog.allocate(n, robot.nv)
         q, v = self.q0.copy(), np.zeros(robot.nv)
-        fid = robot.ee_frame_id
         reference = PostureReference(self.q0.copy(), np.zeros(robot.nv))
-        arm = self.scenario.perception == "arm"
         wall0 = time.perf_counter()
         for k in self._progress(range(n)):
-            t = k * st.dt
-            # one kinematics pass per tick, shared by perception, logging and the QP
-            state = ControlState.compute(robot, data, q, v)
-            pin.updateFramePlacements(model, data)
-            chol = np.linalg.cholesky(state.M)
-            perception, human = self._perceive(t, self.geometry.capsules(data) if arm else data.oMf[fid].translation.copy())
-            u = perception.u
-            ee = point_kinematics(model, data, chol, fid, None, v)
-            m_kh, m_sd = (float(reflected_mass_from_inverse(ee.lam_inv, u, d)[0]) for d in ("khatib", "projected"))
-            m_u = m_kh if st.definition == "khatib" else m_sd
-            # the robot point facing the human: the EE (seed), or the closest point on the arm
-            if arm:
-                frame, offset = self.geometry.frame_and_offset(data, perception.robot_link, perception.robot_point)
-                point = point_kinematics(model, data, chol, model.getFrameId(frame), offset, v)
-                m_point = float(reflected_mass_from_inverse(point.lam_inv, u, st.definition)[0])
-            else:
-                point, m_point = ee, m_u
-            e_max = energy_limit(perception.region)
-
-            ran = k % self.period == 0
-            gen_ms = 0.0
-            if ran:
-                obs = Observation(
-                    t=t, q=q, v=v, u=u, d=perception.d, robot_point=perception.robot_point,
-                    human_point=perception.human_point, human_velocity=self.sensor.velocity(t),
-                    region=perception.region, robot_link=str(perception.robot_link), human=human,
-                )
-                t0 = time.perf_counter()
-                try:
-                    reference = self.generator.make_step(obs)
-                except Exception as exc:  # noqa: BLE001 - an episode must survive its generator
-                    log.generator_failures += 1
-                    log.note(f"t={t:.3f}s generator failed: {exc!r}")
-                gen_ms = (time.perf_counter() - t0) * 1e3
-
-            energy = None
-            if self.qp.settings.energy_constraint:
-                energy = EnergyBound(J_p=point.J_v, drift=point.drift, u=u, m_u=m_point, e_max=e_max)
-            q_des, v_des = reference.at(t, robot.q_from_angles)
-            result = self.qp.solve(q, v, self.target, q_des, v_des, energy=energy, state=state)
-            tau = np.clip(result.tau, -robot.tau_max, robot.tau_max)
-
-            dp, dR = pose_error(data.oMf[fid], self.target)
-            log.record(
-                k, t=t, q=robot.angles(q), v=v, tau=tau, tau_requested=result.tau,
-                pos_err_mm=dp * 1e3, ori_err_deg=math.degrees(dR),
-                m_u=m_u, m_u_khatib=m_kh, m_u_projected=m_sd, m_u_point=m_point,
-                d=perception.d, theta_deg=math.degrees(perception.theta), u=u,
-                robot_point=perception.robot_point, human_point=perception.human_point,
-                region=perception.region, robot_link=str(perception.robot_link),
-                e_toward_human=0.5 * m_point * float(u @ (point.J_v @ v)) ** 2, e_max=e_max,
-                gen_ms=gen_ms, gen_ran=ran, qp_ms=result.solve_time_s * 1e3, qp_status=result.status, qp_solver=result.backend,
-                info=reference.info if ran else None,
-            )
-            a = pin.aba(model, data, q, v, tau)
-            v = v + a * st.dt
-            q = pin.integrate(model, q, v * st.dt)
+            sensed = self.sense(k * st.dt, q, v, data)
+            masses = self.masses(sensed, data)
+            replanned = self.replan(k, sensed, reference, log)
+            reference = replanned.reference
+            controlled = self.control(sensed, masses, replanned)
+            self.record(k, TickRecord(sensed, masses, replanned, controlled), data, log)
+            q, v = self.integrate(sensed, controlled.tau, data)
             if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
-                log.note(f"t={t:.3f}s state diverged; episode stopped")
+                log.note(f"t={sensed.t:.3f}s state diverged; episode stopped")
                 log.truncate(k + 1)
                 break
         log.wall_time_s = time.perf_counter() - wall0

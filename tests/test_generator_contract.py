@@ -18,7 +18,7 @@ from mpc_mass.metrics import summarize
 from mpc_mass.posture import PostureGenerator
 from mpc_mass.simulate import Episode, SimSettings
 
-TIMING = ("gen_ms", "qp_ms", "gen_mpc_solve_ms", "gen_mpc_eval_ms")  # wall-clock columns: not compared
+TIMING = ("gen_ms", "qp_ms", "gen_mpc_solve_ms", "gen_mpc_eval_ms", "gen_mpc_late")  # wall-clock columns
 POSE_TOL_MM = 5.0  # oracle_tracking jumps between optimal postures and loses ~3 mm doing so; the others < 0.1 mm
 
 
