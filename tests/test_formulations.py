@@ -52,3 +52,11 @@ def test_bad_qp_override_and_bad_toml(tmp_path):
 def test_name_defaults_to_the_stem_unless_set(tmp_path):
     assert load_formulation(_write(tmp_path, 'generator = "fixed"\n')).name == "f"
     assert load_formulation(_write(tmp_path, 'name = "baseline"\ngenerator = "fixed"\n')).name == "baseline"
+
+
+def test_a_shipped_formulation_by_bare_name_or_file_name(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # away from the repository: the package's own copy is found
+    by_name, by_file = load_formulation("fixed"), load_formulation("fixed.toml")
+    assert by_name == by_file and by_name.generator == "fixed"
+    with pytest.raises(FileNotFoundError, match=r"'fixd'.*shipped: \[.*'fixed'"):
+        load_formulation("fixd")
