@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import casadi as ca
+import zlib
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -41,7 +43,7 @@ def case(request, tmp_path_factory):
     leaves = {f.name for f in model.frames if f.type == pin.FrameType.BODY and f.parentJoint > 0
               and all(model.parents[j] != f.parentJoint for j in range(1, model.njoints))}
     frames = sorted(leaves | {robot.ee_frame})
-    rng = np.random.default_rng(abs(hash(name)) % 2**32)
+    rng = np.random.default_rng(zlib.crc32(name.encode()))  # stable across processes (hash() is salted per process)
     Q = np.stack([robot.random_q(rng) for _ in range(N_CONFIGS)])
     V = rng.normal(size=(N_CONFIGS, robot.nv))
     A = rng.normal(size=(N_CONFIGS, robot.nv))
