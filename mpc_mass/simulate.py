@@ -19,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from mpc_mass.iso15066 import energy_limit
-from mpc_mass.control import ControlState, EnergyBound, QPSettings, TorqueQP
+from mpc_mass.control import ControlState, EnergyBound, QPSettings, TaskReference, TorqueQP
 from mpc_mass.formulations import Formulation
 from mpc_mass.geometry import RobotGeometry
 from mpc_mass.human import HumanBody, PerceivedHuman, Perception, Sensor, make_motion
@@ -131,7 +131,7 @@ class Episode:
             if self.qp.settings.energy_constraint:
                 energy = EnergyBound(J_p=point.J_v, drift=point.drift, u=u, m_u=m_point, e_max=e_max)
             q_des, v_des = reference.at(t, robot.q_from_angles)
-            result = self.qp.solve(q, v, self.target, q_des, v_des, energy=energy, state=state)
+            result = self.qp.solve(state, TaskReference(self.target, q_des, v_des), energy=energy)
             tau = np.clip(result.tau, -robot.tau_max, robot.tau_max)
 
             dp, dR = pose_error(data.oMf[fid], self.target)

@@ -1,0 +1,91 @@
+"""The QP's backends: one DPP problem; the generated solver agrees with plain cvxpy, is cached, coexists, degrades."""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import warnings
+
+import numpy as np
+import pytest
+from control_support import (  # noqa: F401 (fixtures)
+    ENERGY, ee_energy_bound, generated, home_pose, nearby_pose, plain, random_state, robot, solve,
+)
+
+import mpc_mass.control.codegen as codegen
+from mpc_mass.compile import cache_dir
+from mpc_mass.control import QPError, QPSettings, TaskReference, TorqueQP
+
+
+def documented_cpg_solve(qp: TorqueQP, values: dict) -> tuple[np.ndarray, str]:
+    """Return (x, status) by cvxpygen's documented route, `problem.solve(method="CPG")`, on qp's generated module."""
+    module = importlib.import_module(f"{qp._backend.folder.name}.cpg_solver")  # imported by the backend already
+    qp.qp.problem.register_solve("CPG", module.cpg_solve)
+    qp.qp.assign(values)
+    qp.qp.problem.solve(method="CPG", **qp._backend.options)
+    return qp.qp.x.value, qp.qp.problem.status
+
+
+def test_problem_is_dpp_and_a_qp(robot):
+    for settings in (QPSettings(solver="osqp"), dataclasses.replace(ENERGY, solver="osqp")):
+        problem = TorqueQP(robot, settings).qp.problem
+        assert problem.is_dpp() and problem.is_qp()
+
+
+def test_generated_and_plain_solvers_agree(robot, generated, plain):
+    """Same a, τ (1e-5) from the generated solver, its documented CPG route and plain cvxpy (Clarabel)."""
+    rng = np.random.default_rng(4)
+    for k in range(10):
+        q, v = random_state(robot, rng)
+        target = nearby_pose(robot, q, rng)
+        q_des = robot.q_from_angles(robot.angles(robot.q_home) + rng.uniform(-0.3, 0.3, robot.nv))
+        bound = ee_energy_bound(robot, q, v, rng.normal(size=3), 0.5) if k % 2 else None
+        fast = solve(generated, q, v, target, q_des, np.zeros(robot.nv), bound)
+        ref = solve(plain, q, v, target, q_des, np.zeros(robot.nv), bound)
+        assert fast.status == ref.status == "optimal", (fast.solver_status, ref.solver_status)
+        np.testing.assert_allclose(fast.a, ref.a, atol=1e-5)
+        np.testing.assert_allclose(fast.tau, ref.tau, atol=1e-5)
+        tick = generated.prepare(generated.state(q, v), TaskReference(target, q_des, np.zeros(robot.nv)), bound)
+        x, status = documented_cpg_solve(generated, tick.values)
+        assert status == "solved"
+        np.testing.assert_allclose(x[: robot.nv], ref.a, atol=1e-5)
+
+
+def test_generated_solver_is_cached(robot, generated):
+    assert generated.backend == "cvxpygen-osqp"
+    folder = generated._backend.folder
+    assert folder.parent == cache_dir() and folder.name.startswith("qp_")
+    before = sorted(p.name for p in cache_dir().glob("qp_*"))
+    stamp = (folder / "cpg_solver.py").stat().st_mtime_ns
+    again = TorqueQP(robot, generated.settings)
+    assert again.backend == "cvxpygen-osqp" and again._backend.folder == folder
+    # cached: nothing regenerated, no new solver folder
+    assert sorted(p.name for p in cache_dir().glob("qp_*")) == before
+    assert (folder / "cpg_solver.py").stat().st_mtime_ns == stamp
+
+
+def test_auto_falls_back_to_plain_osqp_when_generation_fails(robot, monkeypatch):
+    def broken(*args, **kwargs):
+        raise ImportError("no cvxpygen here")
+
+    monkeypatch.setattr(codegen, "load_generated", broken)
+    with pytest.warns(RuntimeWarning, match="no cvxpygen here"):
+        qp = TorqueQP(robot, QPSettings(solver="auto"))
+    assert qp.backend == "cvxpy-osqp"
+    result = solve(qp, robot.q_home, np.zeros(robot.nv), home_pose(robot), robot.q_home, np.zeros(robot.nv))
+    assert result.status == "optimal" and result.backend == "cvxpy-osqp"
+    with pytest.raises(QPError, match="no cvxpygen here"):
+        TorqueQP(robot, QPSettings(solver="cvxpygen"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        TorqueQP(robot, QPSettings(solver="osqp"))  # an explicit plain solver never warns
+
+
+def test_two_generated_solvers_coexist_in_one_process(robot, generated):
+    """The default problem (no energy rows) and the energy one: two generated modules, both usable."""
+    default = TorqueQP(robot, QPSettings(solver="cvxpygen"))
+    assert codegen.structure_key(default.qp) != codegen.structure_key(generated.qp)
+    for qp in (default, generated):
+        result = solve(qp, robot.q_home, np.zeros(robot.nv), home_pose(robot), robot.q_home, np.zeros(robot.nv))
+        assert result.status == "optimal" and result.backend == "cvxpygen-osqp"
+        np.testing.assert_allclose(result.a, 0.0, atol=1e-4)  # at rest on target: (nearly) hold still

@@ -1,0 +1,93 @@
+"""The QP's limits: their bounds against hand formulas, and the QP's answers re-checked against them."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from control_support import (  # noqa: F401 (fixtures)
+    acceleration_bounds, dynamics, ee_energy_bound, ee_kinematics, generated, home_pose, random_state, robot, solve,
+)
+
+from mpc_mass.control import (
+    EnergyLimit, JointPositionLimit, JointVelocityLimit, QPSettings, TorqueLimit, TorqueQP,
+)
+
+
+def test_limit_bounds_match_hand_formulas(robot):
+    """Box limits: the acceleration bounds of `acceleration_bounds` and ±tau_max; energy rows: ±dt uᵀJ_p a ≤ s ∓ free."""
+    settings = QPSettings(solver="clarabel")
+    rng = np.random.default_rng(6)
+    q, v = random_state(robot, rng, speed=1.0)
+    state = TorqueQP(robot, settings).state(q, v)
+    horizon = settings.limit_horizon_steps * settings.dt
+    lo_p, hi_p = JointPositionLimit(robot.q_min, robot.q_max, horizon).evaluate(state)
+    lo_v, hi_v = JointVelocityLimit(robot.v_max, settings.dt).evaluate(state)
+    lo, hi = acceleration_bounds(robot, settings, q, v)
+    np.testing.assert_allclose(np.maximum(lo_p, lo_v), lo, rtol=1e-12)
+    np.testing.assert_allclose(np.minimum(hi_p, hi_v), hi, rtol=1e-12)
+    lo_t, hi_t = TorqueLimit(robot.tau_max).evaluate(state)
+    np.testing.assert_array_equal(lo_t, -robot.tau_max)
+    np.testing.assert_array_equal(hi_t, robot.tau_max)
+
+    bound = ee_energy_bound(robot, q, v, [0.0, 1.0, 0.0], 0.5)
+    G, h = EnergyLimit(robot.nv, settings.dt).evaluate(state, bound)
+    _, J, _, drift = ee_kinematics(robot, q, v)
+    row = settings.dt * (bound.u @ J[:3])
+    free = bound.u @ (J[:3] @ v + drift[:3] * settings.dt)
+    s = np.sqrt(2 * 0.5 / bound.m_u)
+    np.testing.assert_allclose(G, np.block([[row, np.zeros(robot.nv)], [-row, np.zeros(robot.nv)]]), atol=1e-12)
+    np.testing.assert_allclose(h, [s - free, s + free], atol=1e-12)
+
+
+def test_energy_bound_without_energy_rows_is_a_usage_error(robot):
+    qp = TorqueQP(robot, QPSettings(solver="clarabel"))
+    bound = ee_energy_bound(robot, robot.q_home, np.zeros(robot.nv), [1, 0, 0], 1.0)
+    with pytest.raises(ValueError, match="energy_constraint=True"):
+        solve(qp, robot.q_home, np.zeros(robot.nv), home_pose(robot), robot.q_home, np.zeros(robot.nv), bound)
+
+
+def test_solution_satisfies_dynamics_and_limits(robot, generated):
+    """M a + h = τ (Pinocchio, 1e-6), |τ| ≤ tau_max, a inside the joint-limit bounds; some limit active."""
+    weak = dataclasses.replace(robot, tau_max=0.6 * robot.tau_max)  # same problem structure, tighter torques
+    qp = TorqueQP(weak, generated.settings)
+    rng = np.random.default_rng(1)
+    states = [random_state(robot, rng, speed=1.5) for _ in range(20)]
+    theta = robot.angles(robot.q_home).copy()
+    theta[1] = robot.q_max[1] - 0.01  # moving into the shoulder limit: the position bound binds
+    v_edge = np.zeros(robot.nv)
+    v_edge[1] = 1.5
+    states.append((robot.q_from_angles(theta), v_edge))
+    active = 0
+    for q, v in states:
+        result = solve(qp, q, v, home_pose(robot), robot.q_home, np.zeros(robot.nv))
+        assert result.status == "optimal", result.solver_status
+        M, h = dynamics(robot, q, v)
+        np.testing.assert_allclose(M @ result.a + h, result.tau, atol=1e-6)
+        assert np.all(np.abs(result.tau) <= weak.tau_max)
+        lo, hi = acceleration_bounds(robot, qp.settings, q, v)
+        assert np.all(result.a >= lo - 1e-9) and np.all(result.a <= hi + 1e-9)
+        active += np.any(np.abs(result.tau) > 0.99 * weak.tau_max) or np.any(result.a > hi - 1e-2 * np.abs(hi))
+    assert active >= 2, "the check should see active limits"
+
+
+def test_energy_bound_is_enforced_where_it_binds(robot, generated):
+    """The end effector tracks a target moving at 0.3 m/s along u; E_max allows 0.29 m/s: ½ m_u s⁺² ≤ E_max."""
+    q = robot.q_home
+    _, J, _, _ = ee_kinematics(robot, q, np.zeros(robot.nv))
+    u = np.array([0.0, 1.0, 0.0])
+    twist = np.concatenate([0.3 * u, np.zeros(3)])
+    v = np.linalg.pinv(J) @ twist
+    bound = ee_energy_bound(robot, q, v, u, 1.0)
+    bound = dataclasses.replace(bound, e_max=0.5 * bound.m_u * 0.29**2)
+    pose, J, ee_twist, _ = ee_kinematics(robot, q, v)
+    result = solve(generated, q, v, pose, q, v, bound, target_twist=ee_twist)
+    assert result.status == "optimal", result.solver_status
+    _, _, _, drift = ee_kinematics(robot, q, v)
+    speed = u @ (J[:3] @ (v + result.a * generated.settings.dt) + drift[:3] * generated.settings.dt)
+    energy = 0.5 * bound.m_u * speed**2
+    assert energy <= bound.e_max + 1e-9
+    assert energy > 0.99 * bound.e_max  # the bound is active: without it the speed would stay near 0.3 m/s
+    free = solve(generated, q, v, pose, q, v, None, target_twist=ee_twist)
+    assert bound.predicted_speed(v, free.a, generated.settings.dt) > 0.295
