@@ -1,4 +1,4 @@
-"""The shared torque controller: settings, closed loop on Pinocchio's ABA, fallback (see control_support for fixtures)."""
+"""The shared torque controller: settings, closed loop on Pinocchio's ABA, fallback (fixtures: control_support)."""
 
 from __future__ import annotations
 
@@ -7,11 +7,11 @@ import dataclasses
 import numpy as np
 import pinocchio as pin
 import pytest
-from control_support import (  # noqa: F401 (fixtures)
-    check_fallback, ee_energy_bound, ee_kinematics, generated, home_pose, pose_error, robot, solve,
-)
+from control_support import check_fallback, ee_energy_bound, ee_kinematics, home_pose, pose_error, solve
 
 from mpc_mass.control import QPSettings, TaskReference, TorqueQP
+
+pytest_plugins = ("control_support",)  # its fixtures: robot, generated, plain
 
 # --------------------------------------------------------------------------------------------- settings
 

@@ -8,13 +8,13 @@ import warnings
 
 import numpy as np
 import pytest
-from control_support import (  # noqa: F401 (fixtures)
-    ENERGY, ee_energy_bound, generated, home_pose, nearby_pose, plain, random_state, robot, solve,
-)
+from control_support import ENERGY, ee_energy_bound, home_pose, nearby_pose, random_state, solve
 
 import mpc_mass.control.codegen as codegen
 from mpc_mass.compile import cache_dir
 from mpc_mass.control import QPError, QPSettings, TaskReference, TorqueQP
+
+pytest_plugins = ("control_support",)  # its fixtures: robot, generated, plain
 
 
 def documented_cpg_solve(qp: TorqueQP, values: dict) -> tuple[np.ndarray, str]:

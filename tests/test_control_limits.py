@@ -6,17 +6,17 @@ import dataclasses
 
 import numpy as np
 import pytest
-from control_support import (  # noqa: F401 (fixtures)
-    acceleration_bounds, dynamics, ee_energy_bound, ee_kinematics, generated, home_pose, random_state, robot, solve,
+from control_support import (
+    acceleration_bounds, dynamics, ee_energy_bound, ee_kinematics, home_pose, random_state, solve,
 )
 
-from mpc_mass.control import (
-    EnergyLimit, JointPositionLimit, JointVelocityLimit, QPSettings, TorqueLimit, TorqueQP,
-)
+from mpc_mass.control import EnergyLimit, JointPositionLimit, JointVelocityLimit, QPSettings, TorqueLimit, TorqueQP
+
+pytest_plugins = ("control_support",)  # its fixtures: robot, generated, plain
 
 
 def test_limit_bounds_match_hand_formulas(robot):
-    """Box limits: the acceleration bounds of `acceleration_bounds` and ±tau_max; energy rows: ±dt uᵀJ_p a ≤ s ∓ free."""
+    """Box limits: `acceleration_bounds` and ±tau_max; energy rows: ±dt uᵀJ_p a ≤ s ∓ uᵀ(J_p v + J̇_p v dt)."""
     settings = QPSettings(solver="clarabel")
     rng = np.random.default_rng(6)
     q, v = random_state(robot, rng, speed=1.0)

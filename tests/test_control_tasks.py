@@ -7,9 +7,11 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
-from control_support import ee_kinematics, nearby_pose, random_state, robot, solve  # noqa: F401 (fixture)
+from control_support import ee_kinematics, nearby_pose, random_state, solve
 
 from mpc_mass.control import PoseTask, PostureTask, QPSettings, TaskReference, TorqueQP, TorqueRegularisation
+
+pytest_plugins = ("control_support",)  # its fixtures: robot, generated, plain
 
 
 def test_task_rows_match_pinocchio(robot):

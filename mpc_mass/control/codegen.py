@@ -81,20 +81,13 @@ class CodegenBackend:
         self._updated = getattr(self.module, f"{_prefix(key)}cpg_updated")()
         for name in qp.parameters:
             setattr(self._updated, name, True)
-        self.reset()
-
-    def reset(self) -> None:
-        """Start the next solve cold: a new episode owes nothing to the last one's iterates.
-
-        OSQP adapts ρ within a run and keeps it in the generated module's static workspace;
-        restoring the initial ρ (which refactors the KKT system) and starting cold makes every
-        episode reproducible within one process. (`set_solver_default_settings` would restore
-        OSQP's library defaults, not the generated settings: never called.)
-        """
+        # a new backend (one per episode) starts cold: it owes nothing to another's iterates in the shared
+        # workspace. (`set_solver_default_settings` would restore OSQP's library defaults, not the generated
+        # settings: never called.)
         self._cold = True
 
     def solve(self, values: dict[str, np.ndarray]) -> tuple[np.ndarray | None, str]:
-        """Return (x = [a; τ], solver status) for the parameter `values` (flattened column-major, as cvxpygen expects)."""
+        """Return (x = [a; τ], solver status) for the parameter `values` (passed column-major, as cvxpygen wants)."""
         for name, value in values.items():
             setattr(self._params, name, np.ravel(value, order="F").tolist())
         self.module.set_solver_eps_abs(self.options["eps_abs"])

@@ -94,10 +94,9 @@ class TorqueQP:
         self.robot, self.settings = robot, settings
         s, nv = settings, robot.nv
         self._data = robot.model.createData()
-        self.pose_task = PoseTask(s.kp_pos, s.kd_pos, s.kp_rot, s.kd_rot, s.weight_pose)
-        self.posture_task = PostureTask(robot.model, s.kp_posture, s.kd_posture, s.weight_posture)
-        self.torque_task = TorqueRegularisation(nv, s.weight_torque)
-        self.tasks = (self.pose_task, self.posture_task, self.torque_task)
+        self.tasks = (PoseTask(s.kp_pos, s.kd_pos, s.kp_rot, s.kd_rot, s.weight_pose),
+                      PostureTask(robot.model, s.kp_posture, s.kd_posture, s.weight_posture),
+                      TorqueRegularisation(nv, s.weight_torque))
         self.torque_limit = TorqueLimit(robot.tau_max)
         self.energy_limit = EnergyLimit(nv, s.dt) if s.energy_constraint else None
         self.limits = (self.torque_limit, JointPositionLimit(robot.q_min, robot.q_max, s.limit_horizon_steps * s.dt),

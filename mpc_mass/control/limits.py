@@ -116,7 +116,7 @@ class JointPositionLimit(BoxLimit):
 
 @dataclass(frozen=True, eq=False)
 class JointVelocityLimit(BoxLimit):
-    """Joint speed at the next tick, |v + a dt| ≤ v_max, as (−v_max − v)/dt ≤ a ≤ (v_max − v)/dt (rad/s²)."""
+    """Joint speed at the next tick, |v + a dt| ≤ v_max: (−v_max − v)/dt ≤ a ≤ (v_max − v)/dt, rad/s²."""
 
     name: ClassVar[str] = "velocity_limit"
     block: ClassVar[str] = "a"

@@ -100,7 +100,3 @@ class EnergyBound:
     def predicted_speed(self, v: np.ndarray, a: np.ndarray, dt: float) -> float:
         """Return uᵀ v_p⁺, m/s, with v_p⁺ = J_p (v + a dt) + J̇_p v dt the point velocity one tick ahead."""
         return float(self.u @ (self.J_p @ (v + a * dt) + self.drift * dt))
-
-    def predicted_energy(self, v: np.ndarray, a: np.ndarray, dt: float) -> float:
-        """Return ½ m_u (uᵀ v_p⁺)², J: the kinetic energy along u one tick ahead."""
-        return 0.5 * self.m_u * self.predicted_speed(v, a, dt) ** 2

@@ -1,4 +1,4 @@
-"""The QP's tasks: each returns the rows (A, b) of its weighted least-squares term ‖A y − b‖² on one block y of x.
+"""The QP's tasks: each returns the rows (A, b) of its weighted least-squares term ‖A y − b‖² on a block y of x.
 
 x = [a; τ]; `block` names the part a task acts on ("a": rad/s², "tau": N m).
 Every task reads the tick's `ControlState` and `TaskReference` and nothing else.
