@@ -23,7 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from mpc_mass.iso15066 import energy_limit
-from mpc_mass.control import ControlState, EnergyBound, QPResult, QPSettings, TorqueQP
+from mpc_mass.control import ControlState, EnergyBound, QPResult, QPSettings, TaskReference, TorqueQP
 from mpc_mass.formulations import Formulation
 from mpc_mass.geometry import RobotGeometry
 from mpc_mass.human import HumanBody, PerceivedHuman, Perception, Sensor, make_motion
@@ -189,7 +189,7 @@ class Episode:
                                  e_max=masses.e_max)
         q_des, v_des = replanned.reference.at(sensed.t, self.robot.q_from_angles)
         state = sensed.state
-        result = self.qp.solve(state.q, state.v, self.target, q_des, v_des, energy=energy, state=state)
+        result = self.qp.solve(state, TaskReference(self.target, q_des, v_des), energy=energy)
         return Controlled(result, np.clip(result.tau, -self.robot.tau_max, self.robot.tau_max))
 
     def record(self, k: int, tick: TickRecord, data: pin.Data, log: EpisodeLog) -> None:

@@ -6,9 +6,12 @@ import dataclasses
 
 import pytest
 
-from mpc_mass import load_robot
-from mpc_mass.formulations import shipped_formulations
-from mpc_mass.scenarios import HumanSpec, get_scenario
+# imported by the tests/test_control*.py files, and loaded by them as a fixture plugin: rewrite its asserts too
+pytest.register_assert_rewrite("control_support")
+
+from mpc_mass import load_robot  # noqa: E402
+from mpc_mass.formulations import shipped_formulations  # noqa: E402
+from mpc_mass.scenarios import HumanSpec, get_scenario  # noqa: E402
 
 
 @pytest.fixture(scope="session")
