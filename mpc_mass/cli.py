@@ -6,6 +6,7 @@ import argparse
 import json
 import sys
 
+from mpc_mass import columns
 
 
 def robots_table(names: list[str] | None = None, n_directions: int = 360) -> list[dict]:
@@ -102,17 +103,25 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-SUMMARY_VIEW = [
-    ("formulation", "formulation", "s"), ("m_u_min", "m_u min [kg]", ".3f"), ("m_u_max", "max [kg]", ".3f"),
-    ("m_u_mean", "mean [kg]", ".3f"), ("pose_error_max_mm", "pose err [mm]", ".3f"),
-    ("orientation_error_max_deg", "orient err [deg]", ".4f"), ("joint_limit_violations", "q lim viol", "d"),
-    ("torque_limit_violations", "tau lim viol", "d"), ("energy_violations", "E viol", "d"),
-    ("qp_failures", "QP fail", "d"), ("generator_time_median_ms", "gen med [ms]", ".3f"),
-    ("generator_time_p99_ms", "gen p99 [ms]", ".3f"), ("qp_time_median_ms", "QP med [ms]", ".3f"),
-    ("realtime_factor", "RT factor", ".2f"),
-    ("oracle_gap_mean_pct", "gap to oracle [%]", ".1f"), ("range_position_mean", "range pos", ".2f"),
-    ("m_u_reduction_vs_fixed_max_pct", "max vs fixed [%]", ".1f"), ("m_u_reduction_vs_fixed_mean_pct", "mean vs fixed [%]", ".1f"),
-]
+COMPARE_TABLE = (  # the compare table's columns; headers and formats from the registry (`mpc_mass.columns`)
+    "formulation", "m_u_min", "m_u_max", "m_u_mean", "pose_error_max_mm", "orientation_error_max_deg",
+    "joint_limit_violations", "torque_limit_violations", "energy_violations", "qp_failures",
+    "generator_time_median_ms", "generator_time_p99_ms", "qp_time_median_ms", "realtime_factor",
+    "oracle_gap_mean_pct", "range_position_mean", "m_u_reduction_vs_fixed_max_pct", "m_u_reduction_vs_fixed_mean_pct",
+)
+
+
+def counter_lines(rows: list[dict]) -> list[str]:
+    """Return one line per row with generator counters (`name: 4 failed MPC solves, …`), then what each one counts."""
+    lines, shown = [], {}
+    for row in rows:
+        names = columns.counter_names(row)
+        if names:
+            counts = ", ".join(f"{format(row[k], columns.get(k).fmt)} {columns.get(k).label}" for k in names)
+            lines.append(f"{row['formulation']}: {counts}")
+            shown.update(dict.fromkeys(names))
+    lines += [f"  {columns.get(k).label}: {columns.get(k).description}" for k in shown]
+    return lines
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
@@ -126,13 +135,13 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     rows, _, out = run_compare(request, echo=lambda line: print(line, file=sys.stderr))
     r0 = rows[0]
     print(f"{r0['robot']} / {r0['scenario']}, {r0['duration_s']:g} s, seed {r0['seed']}, m_u: {r0['definition']} definition at the end-effector along u\n")
-    print(format_table(marked_cells(rows, SUMMARY_VIEW, best_per_column(rows)), [(k, h, "s") for k, h, _ in SUMMARY_VIEW]))
-    print(f"\n* lowest of its column; gap to oracle: mean of 100 (m_u - oracle)/oracle over instants {request.oracle_every_s:g} s apart;"
-          " range pos: 0 = oracle posture, 1 = worst posture; vs fixed: reduction of max / mean m_u")
-    for row in rows:
-        if "mpc_failures" in row:
-            print(f"{row['formulation']}: {row['mpc_failures']} failed and {row['mpc_late']} late MPC solves"
-                  " (a failed one keeps the previous plan; late ones are dropped only when the formulation says so)")
+    view = columns.text_view(COMPARE_TABLE)
+    print(format_table(marked_cells(rows, view, best_per_column(rows)), [(k, h, "s") for k, h, _ in view]))
+    print(f"\n* lowest of its column; gap to oracle: mean of 100 (m_u - oracle)/oracle over instants"
+          f" {request.oracle_every_s:g} s apart; range pos: 0 = oracle posture, 1 = worst posture;"
+          " vs fixed: reduction of max / mean m_u")
+    for line in counter_lines(rows):
+        print(line)
     print(f"\nwrote {out}/summary.csv, logs/, oracle/, config.json, figures/")
     return 0
 

@@ -23,14 +23,15 @@ from pathlib import Path
 
 from mpc_mass.formulations import Formulation, load_formulation, shipped_formulations
 from mpc_mass.logs import EpisodeLog, write_atomic
-from mpc_mass.metrics import SUMMARY_COLUMNS, add_reductions, bounds_csv_text, oracle_bounds, summarize
+from mpc_mass import columns as registry
+from mpc_mass.metrics import add_reductions, bounds_csv_text, oracle_bounds, summarize
 from mpc_mass.oracle import Oracle
 from mpc_mass.plots import plot_mass_with_bounds, plot_time_series, plot_tradeoff, save_figure
 from mpc_mass.robots import load_robot
 from mpc_mass.scenarios import get_scenario
 from mpc_mass.simulate import SimSettings, run_episode
 
-BEST_COLUMNS = ("m_u_max", "m_u_mean", "oracle_gap_mean_pct", "pose_error_max_mm", "generator_time_median_ms")  # lower is better
+BEST_COLUMNS = registry.best_columns()  # the columns whose best value the table marks
 BASELINE_GENERATOR = "fixed"  # the reductions are against the formulation using this generator
 
 PACKAGES = ("mpc_mass", "casadi", "pin", "example-robot-data", "numpy", "cvxpy", "cvxpygen", "matplotlib", "coal")
@@ -81,9 +82,10 @@ def default_out_dir() -> Path:
 
 
 def summary_csv_text(rows: list[dict]) -> str:
-    """Return the summary rows as CSV (the documented columns first, then any extra ones)."""
-    extra = [k for r in rows for k in r if k not in SUMMARY_COLUMNS]
-    columns = list(SUMMARY_COLUMNS) + list(dict.fromkeys(extra))
+    """Return the summary rows as CSV (the registry's summary columns first, then the rows' counters, in order)."""
+    documented = registry.summary_columns()
+    extra = [k for r in rows for k in r if k not in documented]
+    columns = list(documented) + list(dict.fromkeys(extra))
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=columns, extrasaction="ignore")
     writer.writeheader()
@@ -91,11 +93,16 @@ def summary_csv_text(rows: list[dict]) -> str:
     return buf.getvalue()
 
 
-def best_per_column(rows: list[dict], columns: tuple[str, ...] = BEST_COLUMNS) -> dict[str, str]:
-    """Return, per column, the formulation with the lowest finite value (first one on ties; absent columns skipped)."""
+def best_per_column(rows: list[dict], columns: tuple[str, ...] | None = None) -> dict[str, str]:
+    """Return, per column (default: the registry's marked ones), the formulation with the best finite value.
+
+    Best is the lowest, or the highest for a column registered with lower_is_better False; the first row wins
+    ties; absent columns are skipped.
+    """
     best = {}
-    for column in columns:
-        values = [(float(r[column]), r["formulation"]) for r in rows if _is_finite_number(r.get(column))]
+    for column in registry.best_columns() if columns is None else columns:
+        sign = -1.0 if registry.get(column).lower_is_better is False else 1.0
+        values = [(sign * float(r[column]), r["formulation"]) for r in rows if _is_finite_number(r.get(column))]
         if values:
             best[column] = min(values, key=lambda pair: pair[0])[1]
     return best

@@ -19,22 +19,14 @@ from typing import Mapping
 import numpy as np
 import pinocchio as pin
 
+from mpc_mass.columns import summary_columns
 from mpc_mass.logs import EpisodeLog
 from mpc_mass.oracle import Oracle
 from mpc_mass.robots import Robot
 
-BOUND_COLUMNS = ("m_u_oracle_mean", "oracle_gap_mean_pct", "range_position_mean", "oracle_failures")
-REDUCTION_COLUMNS = ("m_u_reduction_vs_fixed_max_pct", "m_u_reduction_vs_fixed_mean_pct")
 BOUNDS_CSV_COLUMNS = ("t", "m_u", "m_u_oracle", "m_u_worst")  # then q_oracle_i, q_worst_i (rad), converged counts
 
-SUMMARY_COLUMNS = (
-    "formulation", "robot", "scenario", "definition", "seed", "duration_s",
-    "m_u_min", "m_u_max", "m_u_mean",
-    "pose_error_max_mm", "orientation_error_max_deg",
-    "joint_limit_violations", "torque_limit_violations", "energy_violations",
-    "qp_failures", "qp_rescues", "generator_failures",
-    "generator_time_median_ms", "generator_time_p99_ms", "qp_time_median_ms", "realtime_factor", "qp_backend",
-) + BOUND_COLUMNS + REDUCTION_COLUMNS
+SUMMARY_COLUMNS = summary_columns()  # summary.csv's documented columns, from the registry (`mpc_mass.columns`)
 
 LIMIT_TOL = 1e-9  # relative tolerance before a limit counts as violated
 
