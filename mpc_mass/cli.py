@@ -32,7 +32,8 @@ def format_table(rows: list[dict], columns: list[tuple[str, str, str]]) -> str:
     """Return rows as an aligned text table; columns are (key, header, format spec)."""
     cells = [[h for _, h, _ in columns]] + [[format(r[k], f) for k, _, f in columns] for r in rows]
     widths = [max(len(c[i]) for c in cells) for i in range(len(columns))]
-    lines = ["  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(row, widths))) for row in cells]
+    lines = ["  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(row, widths)))
+             for row in cells]
     lines.insert(1, "  ".join("-" * w for w in widths))
     return "\n".join(lines)
 
@@ -60,11 +61,14 @@ def _cmd_bench(args: argparse.Namespace) -> int:
             print(json.dumps(result))
             return 0
         print(format_table([result], [
-            ("formulation", "formulation", "s"), ("realtime_factor", "RT factor", ".2f"), ("tick_ms", "tick [ms]", ".3f"),
+            ("formulation", "formulation", "s"), ("realtime_factor", "RT factor", ".2f"),
+            ("tick_ms", "tick [ms]", ".3f"),
             ("qp_median_ms", "QP med [ms]", ".3f"), ("qp_p99_ms", "QP p99 [ms]", ".3f"),
-            ("generator_median_ms", "gen med [ms]", ".3f"), ("other_ms", "rest [ms]", ".3f"), ("qp_backend", "QP backend", "s"),
+            ("generator_median_ms", "gen med [ms]", ".3f"), ("other_ms", "rest [ms]", ".3f"),
+            ("qp_backend", "QP backend", "s"),
         ]))
-        print(f"\n{result['robot']} / {result['scenario']}, {result['duration_s']:g} s at 1 kHz; RT factor = simulated s per wall s;"
+        print(f"\n{result['robot']} / {result['scenario']}, {result['duration_s']:g} s at 1 kHz;"
+              " RT factor = simulated s per wall s;"
               " rest = perception, kinematics, logging, integration (mean per tick)")
         return 0
     if args.what == "mpc":
@@ -75,13 +79,15 @@ def _cmd_bench(args: argparse.Namespace) -> int:
             print(json.dumps(result))
             return 0
         print(format_table(result["rows"], [
-            ("solver", "solver", "s"), ("N", "N", "d"), ("solves", "solves", "d"), ("solve_median_ms", "median [ms]", ".2f"),
-            ("solve_p99_ms", "p99 [ms]", ".2f"), ("iterations_median", "iter", ".0f"), ("eval_share", "eval share", ".2f"),
-            ("failures", "fail", "d"), ("m_u_mean", "m_u mean [kg]", ".4f"), ("ratio_to_gradient_step", "x gradient step", ".0f"),
+            ("solver", "solver", "s"), ("N", "N", "d"), ("solves", "solves", "d"),
+            ("solve_median_ms", "median [ms]", ".2f"), ("solve_p99_ms", "p99 [ms]", ".2f"),
+            ("iterations_median", "iter", ".0f"), ("eval_share", "eval share", ".2f"), ("failures", "fail", "d"),
+            ("m_u_mean", "m_u mean [kg]", ".4f"), ("ratio_to_gradient_step", "x gradient step", ".0f"),
         ]))
         ref = result["converged_reference"]
-        print(f"\nclosed loop, {result['robot']} / {result['scenario']}, {result['duration_s']:g} s (fatrop: half), replanning at {result['rate_hz']:g} Hz;"
-              f" eval share = time in function evaluations / solve time; null-space gradient step: {result['gradient_step_median_ms']:.3f} ms;"
+        print(f"\nclosed loop, {result['robot']} / {result['scenario']}, {result['duration_s']:g} s (fatrop: half),"
+              f" replanning at {result['rate_hz']:g} Hz; eval share = time in function evaluations / solve time;"
+              f" null-space gradient step: {result['gradient_step_median_ms']:.3f} ms;"
               f" converged reference ({ref['solver']}, N = {ref['N']}): m_u mean {ref['m_u_mean']:.4f} kg")
         for row in result["rows"]:
             if row["N"] == 20 and row["m_u_vs_converged_pct"] is not None:
@@ -134,7 +140,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     )
     rows, _, out = run_compare(request, echo=lambda line: print(line, file=sys.stderr))
     r0 = rows[0]
-    print(f"{r0['robot']} / {r0['scenario']}, {r0['duration_s']:g} s, seed {r0['seed']}, m_u: {r0['definition']} definition at the end-effector along u\n")
+    print(f"{r0['robot']} / {r0['scenario']}, {r0['duration_s']:g} s, seed {r0['seed']},"
+          f" m_u: {r0['definition']} definition at the end-effector along u\n")
     view = columns.text_view(COMPARE_TABLE)
     print(format_table(marked_cells(rows, view, best_per_column(rows)), [(k, h, "s") for k, h, _ in view]))
     print(f"\n* lowest of its column; gap to oracle: mean of 100 (m_u - oracle)/oracle over instants"
@@ -162,7 +169,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mpc-mass", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("compare", help="run formulations side by side on one robot and scenario")
-    p.add_argument("--formulations", nargs="+", metavar="FILE", help="formulation TOML files (default: all of formulations/)")
+    p.add_argument("--formulations", nargs="+", metavar="FILE",
+                   help="formulation TOML files (default: all of formulations/)")
     p.add_argument("--robot", help="robot name or URDF (default: the scenario's, lwr4plus)")
     p.add_argument("--scenario", default="paper-circle", help="scenario name (default: paper-circle)")
     p.add_argument("--duration", type=float, help="episode duration in s (default: the scenario's)")
@@ -170,10 +178,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--definition", default="khatib", choices=["khatib", "projected"], help="reflected-mass definition")
     p.add_argument("--out", help="output folder (default: a fresh folder under results/)")
     p.add_argument("--no-oracle", action="store_true", help="skip the oracle bounds along the logs (faster)")
-    p.add_argument("--oracle-every", type=float, default=0.5, metavar="S", help="s between oracle samples (default 0.5)")
+    p.add_argument("--oracle-every", type=float, default=0.5, metavar="S",
+                   help="s between oracle samples (default 0.5)")
     p.set_defaults(func=_cmd_compare)
-    p = sub.add_parser("paper", help="regenerate the paper's figures and results.md (seed's Fig. 2, comparison, ISO speeds)")
-    p.add_argument("--out", default="paper/figures", help="figures folder (default paper/figures; results.md goes beside a folder named figures, else inside)")
+    p = sub.add_parser("paper",
+                       help="regenerate the paper's figures and results.md (seed's Fig. 2, comparison, ISO speeds)")
+    p.add_argument("--out", default="paper/figures",
+                   help="figures folder (default paper/figures;"
+                        " results.md goes beside a folder named figures, else inside)")
     p.add_argument("--fast", action="store_true", help="the tests' plan: 1.5 s episodes, no IPOPT/fatrop MPC")
     p.add_argument("--results", metavar="FILE", help="where to write results.md (default: see --out)")
     p.add_argument("--keep-logs", action="store_true", help="keep OUT/compare/logs (~15 MB per formulation)")

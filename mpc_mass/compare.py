@@ -1,4 +1,5 @@
-"""`mpc-mass compare`: every formulation on one robot and scenario with one seed → table, logs, oracle bounds, figures.
+"""`mpc-mass compare`: every formulation on one robot and scenario with one seed → table, logs, oracle bounds,
+figures.
 
 Output folder: `config.json` (resolved configuration, versions, seed), `logs/<formulation>.csv` (per tick),
 `oracle/<formulation>.csv` (the oracle's bounds at sampled instants), `figures/time_series.png`,
@@ -26,10 +27,11 @@ from mpc_mass.logs import EpisodeLog, write_atomic
 from mpc_mass import columns as registry
 from mpc_mass.metrics import add_reductions, bounds_csv_text, oracle_bounds, summarize
 from mpc_mass.oracle import Oracle
-from mpc_mass.plots import plot_mass_with_bounds, plot_time_series, plot_tradeoff, save_figure
+from mpc_mass.plots import plot_mass_with_bounds, plot_time_series, plot_tradeoff
 from mpc_mass.robots import load_robot
 from mpc_mass.scenarios import get_scenario
 from mpc_mass.simulate import SimSettings, run_episode
+from mpc_mass.style import save_figure
 
 BEST_COLUMNS = registry.best_columns()  # the columns whose best value the table marks
 BASELINE_GENERATOR = "fixed"  # the reductions are against the formulation using this generator
@@ -50,7 +52,7 @@ def package_versions() -> dict[str, str]:
 
 @dataclass(frozen=True)
 class CompareRequest:
-    """What to compare: formulation files, robot, scenario, duration (s), seed, definition, output folder, oracle bounds.
+    """What to compare: formulation files, robot, scenario, duration (s), seed, definition, output folder, oracle.
 
     `oracle`: evaluate the oracle's lower bound and the worst posture along every log, every `oracle_every_s` s.
     """
@@ -113,7 +115,7 @@ def _is_finite_number(value) -> bool:
 
 
 def marked_cells(rows: list[dict], view: list[tuple[str, str, str]], best: dict[str, str]) -> list[dict[str, str]]:
-    """Return rows as formatted strings per (key, header, format spec) of `view`; a column's best value gets a trailing `*`.
+    """Return rows as strings per (key, header, format spec) of `view`; a column's best value gets a trailing `*`.
 
     Missing values print as `-`; unmarked cells get a trailing space so the numbers stay aligned.
     """
@@ -146,7 +148,8 @@ def run_compare(request: CompareRequest, echo=print) -> tuple[list[dict], dict[s
     names = [f.name for f in formulations]
     if len(set(names)) != len(names):
         raise ValueError(f"two formulations share a name: {names}; set `name` in one of the files")
-    scenario = get_scenario(request.scenario).with_overrides(duration_s=request.duration_s, seed=request.seed, robot=request.robot)
+    scenario = get_scenario(request.scenario).with_overrides(duration_s=request.duration_s, seed=request.seed,
+                                                             robot=request.robot)
     robot = load_robot(scenario.robot)
     target, _ = scenario.task_and_start(robot)
     settings = SimSettings(definition=request.definition)
@@ -165,17 +168,20 @@ def run_compare(request: CompareRequest, echo=print) -> tuple[list[dict], dict[s
     write_atomic(out / "config.json", json.dumps(config, indent=2, default=str))
     rows, logs, bounds = [], {}, {}
     for formulation in formulations:
-        echo(f"running {formulation.name} on {robot.name} / {scenario.name} for {scenario.duration_s:g} s (seed {scenario.seed})")
+        echo(f"running {formulation.name} on {robot.name} / {scenario.name} for {scenario.duration_s:g} s"
+             f" (seed {scenario.seed})")
         log = run_episode(scenario, formulation, settings, robot)
         logs[formulation.name] = log
         log.write_csv(out / "logs" / f"{formulation.name}.csv")
         if oracle is not None:
             t0 = time.perf_counter()
-            bounds[formulation.name] = oracle_bounds(log, robot, target, request.definition, request.oracle_every_s, oracle)
+            bounds[formulation.name] = oracle_bounds(log, robot, target, request.definition, request.oracle_every_s,
+                                                     oracle)
             write_atomic(out / "oracle" / f"{formulation.name}.csv", bounds_csv_text(bounds[formulation.name]))
-            echo(f"  oracle bounds at {len(bounds[formulation.name]['t'])} instants in {time.perf_counter() - t0:.1f} s")
-        rows.append(summarize(log, robot, formulation=formulation.name, scenario=scenario.name, definition=request.definition,
-                              seed=scenario.seed, bounds=bounds.get(formulation.name)))
+            echo(f"  oracle bounds at {len(bounds[formulation.name]['t'])} instants"
+                 f" in {time.perf_counter() - t0:.1f} s")
+        rows.append(summarize(log, robot, formulation=formulation.name, scenario=scenario.name,
+                              definition=request.definition, seed=scenario.seed, bounds=bounds.get(formulation.name)))
         for line in log.notes[:5]:
             echo(f"  note: {line}")
     baseline = baseline_name(formulations)
@@ -184,7 +190,8 @@ def run_compare(request: CompareRequest, echo=print) -> tuple[list[dict], dict[s
     title = f"{robot.name}, {scenario.name}"
     save_figure(plot_time_series(logs, title=title, definition=request.definition), out / "figures" / "time_series.png")
     if bounds:
-        save_figure(plot_mass_with_bounds(logs, bounds, definition=request.definition), out / "figures" / "mass_bounds.png")
+        save_figure(plot_mass_with_bounds(logs, bounds, definition=request.definition),
+                    out / "figures" / "mass_bounds.png")
     save_figure(plot_tradeoff(rows, definition=request.definition), out / "figures" / "tradeoff.png")
     write_atomic(out / "summary.csv", summary_csv_text(rows))  # last: its presence means the run completed
     return rows, logs, out

@@ -46,7 +46,10 @@ def torque_limit_violations(log: EpisodeLog, robot: Robot) -> int:
 
 def summarize(log: EpisodeLog, robot: Robot, *, formulation: str, scenario: str, definition: str, seed: int,
               bounds: Mapping[str, np.ndarray] | None = None) -> dict:
-    """Return the summary row of one episode (masses kg, errors mm / deg, times ms; with `bounds`, the oracle columns)."""
+    """Return the summary row of one episode (masses kg, errors mm / deg, times ms; with `bounds`, oracle columns).
+
+    Its keys are `mpc_mass.columns`' summary columns, then the generator's counters (`log.counters`).
+    """
     gen = log["gen_ms"][log["gen_ran"]]
     m_u = log["m_u"]
     row = {
@@ -74,7 +77,7 @@ def summarize(log: EpisodeLog, robot: Robot, *, formulation: str, scenario: str,
 
 
 def sample_ticks(t: np.ndarray, every_s: float) -> np.ndarray:
-    """Return the tick indices nearest to 0, every_s, 2·every_s, … (s) of the time column t, first and last included."""
+    """Return the tick indices nearest to 0, every_s, 2·every_s, … (s) of the time column t, first and last too."""
     if not every_s > 0:
         raise ValueError(f"every_s must be positive, got {every_s}")
     t = np.asarray(t, dtype=float)
@@ -118,7 +121,7 @@ def oracle_bounds(log: EpisodeLog, robot: Robot, target: pin.SE3, definition: st
 
 
 def bounds_summary(bounds: Mapping[str, np.ndarray]) -> dict:
-    """Return m_u_oracle_mean (kg), oracle_gap_mean_pct (%), range_position_mean (0 best … 1 worst), oracle_failures."""
+    """Return m_u_oracle_mean (kg), oracle_gap_mean_pct (%), range_position_mean (0 best … 1 worst), failures."""
     m_u, best, worst = (np.asarray(bounds[k], dtype=float) for k in ("m_u", "m_u_oracle", "m_u_worst"))
     ok = np.isfinite(best) & np.isfinite(worst)
     span = worst - best
@@ -146,7 +149,8 @@ def add_reductions(rows: list[dict], baseline: str) -> list[dict]:
     """Return copies of rows with m_u_reduction_vs_fixed_{max,mean}_pct (%) against the row named `baseline`."""
     matches = [r for r in rows if r["formulation"] == baseline]
     if len(matches) != 1:
-        raise ValueError(f"baseline {baseline!r} must name exactly one row; formulations: {[r['formulation'] for r in rows]}")
+        names = [r["formulation"] for r in rows]
+        raise ValueError(f"baseline {baseline!r} must name exactly one row; formulations: {names}")
     base = matches[0]
     return [{**r,
              "m_u_reduction_vs_fixed_max_pct": reduction_pct(base["m_u_max"], r["m_u_max"]),
@@ -154,7 +158,7 @@ def add_reductions(rows: list[dict], baseline: str) -> list[dict]:
 
 
 def bounds_csv_text(bounds: Mapping[str, np.ndarray]) -> str:
-    """Return the bounds as CSV: t (s), m_u, m_u_oracle, m_u_worst (kg), q_oracle_i, q_worst_i (rad), converged counts."""
+    """Return the bounds as CSV: t (s), m_u, m_u_oracle, m_u_worst (kg), q_oracle_i, q_worst_i (rad), converged."""
     oracle_angles, worst_angles = (np.asarray(bounds[k]) for k in ("q_oracle", "q_worst"))
     header = list(BOUNDS_CSV_COLUMNS) + [f"q_oracle_{i}" for i in range(oracle_angles.shape[1])] \
         + [f"q_worst_{i}" for i in range(worst_angles.shape[1])] + ["converged_oracle", "converged_worst"]
@@ -163,5 +167,6 @@ def bounds_csv_text(bounds: Mapping[str, np.ndarray]) -> str:
     writer.writerow(header)
     for i in range(len(bounds["t"])):
         values = [bounds[k][i] for k in BOUNDS_CSV_COLUMNS] + list(oracle_angles[i]) + list(worst_angles[i])
-        writer.writerow([f"{float(x):.12g}" for x in values] + [int(bounds["converged_oracle"][i]), int(bounds["converged_worst"][i])])
+        converged = [int(bounds["converged_oracle"][i]), int(bounds["converged_worst"][i])]
+        writer.writerow([f"{float(x):.12g}" for x in values] + converged)
     return buf.getvalue()

@@ -1,64 +1,39 @@
 """Figures (matplotlib): episode quantities against time, formulations overlaid; the oracle band; the trade-off.
 
-The paper figures (`plot_mass_with_bounds`, `plot_tradeoff`) are one 3.5 in column wide with 8 pt text.
+The paper figures (`plot_mass_with_bounds`, `plot_tradeoff`) are one 3.5 in column wide with 8 pt text; the
+style (sizes, colours, `save_figure`) is `mpc_mass.style`'s.
 """
 
 from __future__ import annotations
 
-import os
-import tempfile
-from pathlib import Path
 from typing import Mapping
 
 import matplotlib.pyplot as plt  # headless, matplotlib picks Agg itself; in Jupyter the inline backend stays
 import numpy as np
-from matplotlib.ticker import MaxNLocator
 
-from mpc_mass.logs import EpisodeLog, readable_mode
+from mpc_mass.logs import EpisodeLog
+from mpc_mass.style import (
+    BAND_COLOR, DOUBLE_COLUMN_IN, FONT_PT, GRID_ALPHA, ORACLE_LINE, SINGLE_COLUMN_IN, formulation_colors, style_axes,
+)
 
 PANELS = (("m_u", "reflected mass $m_u$ [kg]"), ("d", "distance $d$ [m]"), ("theta_deg", r"angle $\theta$ [deg]"))
 
 
-def save_figure(fig, path: Path, dpi: int = 300) -> None:
-    """Save `fig` to `path` (format from the suffix) atomically, then close it."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=dpi, bbox_inches="tight")
-        os.chmod(tmp, readable_mode())
-        os.replace(tmp, path)
-    finally:
-        Path(tmp).unlink(missing_ok=True)
-        plt.close(fig)
-
-
 def plot_time_series(logs: Mapping[str, EpisodeLog], title: str = "", definition: str = "khatib"):
     """Return a figure: m_u, d and θ against time (s), one panel each, every formulation overlaid."""
-    fig, axes = plt.subplots(len(PANELS), 1, figsize=(7.0, 6.0), sharex=True, constrained_layout=True)
+    fig, axes = plt.subplots(len(PANELS), 1, figsize=(DOUBLE_COLUMN_IN, 6.0), sharex=True, constrained_layout=True)
+    colors = formulation_colors(list(logs))
     for name, log in logs.items():
         for ax, (key, _) in zip(axes, PANELS):
-            ax.plot(log["t"], log[key], label=name, lw=1.2)
+            ax.plot(log["t"], log[key], label=name, lw=1.2, color=colors[name])
     for ax, (key, label) in zip(axes, PANELS):
         ax.set_ylabel(label if key != "m_u" else f"$m_u$ ({definition}) [kg]")
-        ax.grid(alpha=0.3)
+        ax.grid(alpha=GRID_ALPHA)
     axes[-1].set_xlabel("time [s]")
     axes[0].legend(loc="best", fontsize=8)
     if title:
         axes[0].set_title(title, fontsize=10)
     return fig
-
-
-FONT_PT = 8  # smallest text in the paper figures (two-column width)
-PAPER_WIDTH_IN = 3.5  # one column of a two-column paper
-BAND_COLOR = "0.85"
-
-
-def _paper_axes(ax) -> None:
-    """Style an axes for a 3.5 in column: 8 pt ticks, light grid."""
-    ax.tick_params(labelsize=FONT_PT)
-    ax.grid(alpha=0.3, lw=0.5)
 
 
 def bounds_envelope(bounds: Mapping[str, Mapping]) -> tuple:
@@ -70,19 +45,20 @@ def bounds_envelope(bounds: Mapping[str, Mapping]) -> tuple:
     return t, np.min(lows, axis=0), np.max(highs, axis=0)
 
 
-def plot_mass_with_bounds(logs: Mapping[str, EpisodeLog], bounds: Mapping[str, Mapping], definition: str = "khatib", title: str = ""):
-    """Return a figure: m_u (kg) against time (s) per formulation, the oracle's lower bound and the [oracle, worst] band."""
-    fig, ax = plt.subplots(figsize=(PAPER_WIDTH_IN, 3.0), constrained_layout=True)
+def plot_mass_with_bounds(logs: Mapping[str, EpisodeLog], bounds: Mapping[str, Mapping], definition: str = "khatib",
+                          title: str = ""):
+    """Return a figure: m_u (kg) against time (s) per formulation, the oracle's lower bound, [oracle, worst] band."""
+    fig, ax = plt.subplots(figsize=(SINGLE_COLUMN_IN, 3.0), constrained_layout=True)
     t, low, high = bounds_envelope(bounds)
+    colors = formulation_colors(list(logs))
     ax.fill_between(t, low, high, color=BAND_COLOR, lw=0, label="range [oracle, worst]", zorder=0)
-    ax.plot(t, low, color="k", ls="--", lw=0.9, marker=".", ms=2.5, label="oracle (lowest)", zorder=1)
+    ax.plot(t, low, **ORACLE_LINE, label="oracle (lowest)", zorder=1)
     for name, log in logs.items():
-        ax.plot(log["t"], log[f"m_u_{definition}"], lw=1.1, label=name, zorder=2)
+        ax.plot(log["t"], log[f"m_u_{definition}"], lw=1.1, label=name, color=colors[name], zorder=2)
     ax.set_xlabel("time [s]", fontsize=FONT_PT)
     ax.set_ylabel(f"$m_u$ ({definition}) [kg]", fontsize=FONT_PT)
     ax.set_xlim(t[0], t[-1])
-    ax.xaxis.set_major_locator(MaxNLocator(nbins=5, steps=[1, 2, 5, 10]))
-    _paper_axes(ax)
+    style_axes(ax)
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, fontsize=FONT_PT, frameon=False,
               handlelength=1.8, columnspacing=1.0, borderaxespad=0.0)
     if title:
@@ -96,12 +72,13 @@ def compute_ms_per_tick(row: Mapping) -> float:
 
 
 def plot_tradeoff(rows: list[Mapping], definition: str = "khatib", title: str = ""):
-    """Return a figure: mean m_u (kg) against compute time per tick (ms, log axis), one labelled point per formulation."""
-    fig, ax = plt.subplots(figsize=(PAPER_WIDTH_IN, 2.4), constrained_layout=True)
+    """Return a figure: mean m_u (kg) against compute time per tick (ms, log axis), a labelled point per formulation."""
+    fig, ax = plt.subplots(figsize=(SINGLE_COLUMN_IN, 2.4), constrained_layout=True)
     x = np.array([compute_ms_per_tick(r) for r in rows])
     y = np.array([float(r["m_u_mean"]) for r in rows])
-    for k, (row, xi, yi) in enumerate(zip(rows, x, y)):
-        ax.plot(xi, yi, "o", ms=5, color=f"C{k}", zorder=2)
+    colors = formulation_colors([str(r["formulation"]) for r in rows])
+    for row, xi, yi in zip(rows, x, y):
+        ax.plot(xi, yi, "o", ms=5, color=colors[row["formulation"]], zorder=2)
         ax.annotate(row["formulation"], (xi, yi), xytext=(5, 3), textcoords="offset points", fontsize=FONT_PT)
     ax.set_xscale("log")
     lo, hi = x.min(), x.max()
@@ -110,7 +87,7 @@ def plot_tradeoff(rows: list[Mapping], definition: str = "khatib", title: str = 
     ax.set_ylim(y.min() - pad, y.max() + pad)
     ax.set_xlabel("compute per tick: generator + QP, medians [ms]", fontsize=FONT_PT)
     ax.set_ylabel(f"mean $m_u$ ({definition}) [kg]", fontsize=FONT_PT)
-    _paper_axes(ax)
+    style_axes(ax, locators=False)  # log x axis
     if title:
         ax.set_title(title, fontsize=FONT_PT + 1)
     return fig

@@ -33,11 +33,12 @@ def test_robots_command_prints_every_robot(capsys):
 
 
 def test_bench_dynamics_json_has_the_documented_keys():
-    out = subprocess.run([sys.executable, "-m", "mpc_mass.cli", "bench", "dynamics", "--json", "--robots", "ur5", "--batch", "50"],
-                         capture_output=True, text=True, check=True).stdout
+    command = [sys.executable, "-m", "mpc_mass.cli", "bench", "dynamics", "--json", "--robots", "ur5", "--batch", "50"]
+    out = subprocess.run(command, capture_output=True, text=True, check=True).stdout
     result = json.loads(out)
     (row,) = result["robots"]
-    assert set(row) >= {"name", "nv", "pinocchio_mu_us", "compiled_mu_grad_us", "vm_mu_grad_us", "nodes_mu_grad", "ratio"}
+    assert set(row) >= {"name", "nv", "pinocchio_mu_us", "compiled_mu_grad_us", "vm_mu_grad_us", "nodes_mu_grad",
+                        "ratio"}
     assert row["name"] == "ur5" and row["nv"] == 6
     assert row["ratio"] == pytest.approx(row["compiled_mu_grad_us"] / row["pinocchio_mu_us"], rel=1e-2)
 

@@ -26,7 +26,8 @@ PAPER_FIGURES = ("mass_bounds.png", "tradeoff.png")  # one 3.5 in column wide
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     out = tmp_path_factory.mktemp("compare")
-    rows, logs, path = run_compare(CompareRequest(formulations=FILES, duration_s=2.0, out=str(out)), echo=lambda _: None)
+    request = CompareRequest(formulations=FILES, duration_s=2.0, out=str(out))
+    rows, logs, path = run_compare(request, echo=lambda _: None)
     return rows, logs, path
 
 
@@ -92,8 +93,9 @@ def test_reductions_against_fixed_are_recomputed_from_the_logs(run):
     by_name = {r["formulation"]: r for r in rows}
     fixed, ng = logs["fixed"]["m_u"], logs["nullspace_gradient"]["m_u"]
     row = by_name["nullspace_gradient"]
-    assert row["m_u_reduction_vs_fixed_max_pct"] == pytest.approx(100 * (fixed.max() - ng.max()) / fixed.max(), rel=1e-12)
-    assert row["m_u_reduction_vs_fixed_mean_pct"] == pytest.approx(100 * (fixed.mean() - ng.mean()) / fixed.mean(), rel=1e-12)
+    max_pct, mean_pct = 100 * (fixed.max() - ng.max()) / fixed.max(), 100 * (fixed.mean() - ng.mean()) / fixed.mean()
+    assert row["m_u_reduction_vs_fixed_max_pct"] == pytest.approx(max_pct, rel=1e-12)
+    assert row["m_u_reduction_vs_fixed_mean_pct"] == pytest.approx(mean_pct, rel=1e-12)
     assert by_name["fixed"]["m_u_reduction_vs_fixed_max_pct"] == 0.0
 
 
@@ -120,7 +122,8 @@ def test_sample_ticks_include_first_and_last():
 def test_bounds_summary_by_hand():
     row = bounds_summary({"m_u": np.array([3.0, 2.0, 4.0]), "m_u_oracle": np.array([2.0, 2.0, np.nan]),
                           "m_u_worst": np.array([4.0, 3.0, 5.0])})
-    assert row == {"m_u_oracle_mean": 2.0, "oracle_gap_mean_pct": 25.0, "range_position_mean": 0.25, "oracle_failures": 1}
+    assert row == {"m_u_oracle_mean": 2.0, "oracle_gap_mean_pct": 25.0, "range_position_mean": 0.25,
+                   "oracle_failures": 1}
 
 
 def test_an_interrupted_run_leaves_no_summary(tmp_path, monkeypatch):

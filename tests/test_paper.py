@@ -96,7 +96,8 @@ def test_log_derived_numbers_match_the_logs(paper):
     robot = load_robot("lwr4plus")
     for name, log in logs.items():
         m = _column(log, "m_u")
-        assert values[f"{name}_m_u_reduction_vs_fixed_instant_max_pct"] == pytest.approx(np.max(100 * (base - m) / base), abs=1e-6)  # logs: 10 digits
+        instant = np.max(100 * (base - m) / base)
+        assert values[f"{name}_m_u_reduction_vs_fixed_instant_max_pct"] == pytest.approx(instant, abs=1e-6)  # 10 digits
         kh, sd = _column(log, "m_u_khatib"), _column(log, "m_u_projected")
         assert np.all(sd >= kh * (1 - 1e-9))  # the seed's definition is never below Khatib's
         assert values[f"definition_{name}_khatib_max_kg"] == pytest.approx(kh.max(), rel=1e-8)
@@ -143,10 +144,12 @@ def test_paper_md_numbers_are_those_of_the_committed_results():
 
 
 def test_committed_results_come_from_the_current_formulation_files():
-    """A formulation file changed since the committed full run: rerun `mpc-mass paper` and re-read paper.md's numbers."""
+    """A formulation file changed since the committed full run: rerun `mpc-mass paper`, re-read paper.md's numbers."""
     config = json.loads((ROOT / "paper" / "figures" / "compare" / "config.json").read_text(encoding="utf-8"))
     values = parse_results_json((ROOT / "paper" / "results.md").read_text(encoding="utf-8"))
     for used in config["formulations"]:
-        current = json.loads(json.dumps(load_formulation(formulations_dir() / f"{used['name']}.toml").as_dict(), default=str))
-        assert {k: v for k, v in current.items() if k != "source"} == {k: v for k, v in used.items() if k != "source"}, used["name"]
+        current = load_formulation(formulations_dir() / f"{used['name']}.toml").as_dict()
+        current = json.loads(json.dumps(current, default=str))
+        without_source = {k: v for k, v in used.items() if k != "source"}
+        assert {k: v for k, v in current.items() if k != "source"} == without_source, used["name"]
         assert values[f"{used['name']}_rate_hz"] == used["rate_hz"]
