@@ -58,11 +58,12 @@ from mpc_mass.paper_results import (  # noqa: F401  re-exported: tests, studies/
 )
 from mpc_mass.robots import load_robot
 from mpc_mass.style import (  # noqa: F401  re-exported
-    DOUBLE_COLUMN_IN, FONT_PT, PAPER_RC, SINGLE_COLUMN_IN, SMALL_PT, formulation_colors, save_figure,
+    DOUBLE_COLUMN_IN, FONT_PT, FORMULATION_ORDER, PAPER_RC, SINGLE_COLUMN_IN, SMALL_PT, formulation_colors,
+    save_figure,
 )
 
 FIG2_FORMULATIONS = ("fixed", "nullspace_gradient")
-FULL_FORMULATIONS = ("fixed", "nullspace_gradient", "oracle_tracking", "mpc", "mpc_rti", "mpc_fatrop")
+FULL_FORMULATIONS = FORMULATION_ORDER  # every shipped formulation, in its colour order
 FAST_FORMULATIONS = ("fixed", "nullspace_gradient", "oracle_tracking", "mpc_rti")
 FAST_DURATION_S = 1.5
 FAST_ORACLE_EVERY_S = 0.75
@@ -98,7 +99,6 @@ def _save(fig, out: Path, stem: str) -> list[Path]:
     for path in paths:
         save_figure(fig, path)  # closes the figure; a closed figure still saves
     return paths
-
 
 
 def draw_paper(out: Path, rows: Sequence[Mapping], logs: Mapping[str, EpisodeLog],

@@ -114,11 +114,8 @@ def plot_mass_grid(logs: Mapping[str, EpisodeLog], bounds: Mapping[str, Mapping[
 
 
 def plot_tradeoff_colored(rows: Sequence[Mapping], definition: str = DEFINITION):
-    """Return `mpc_mass.plots.plot_tradeoff` with each formulation in its paper colour (`formulation_colors`)."""
+    """Return `mpc_mass.plots.plot_tradeoff` (formulation colours) with its point labels moved apart."""
     fig = plot_tradeoff(list(rows), definition=DEFINITION_LABELS[definition])
-    colors = formulation_colors([r["formulation"] for r in rows])
-    for line, row in zip(fig.axes[0].lines, rows):  # one marker line per row, in row order
-        line.set_color(colors[row["formulation"]])
     _separate_labels(fig.axes[0])
     return fig
 

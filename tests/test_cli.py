@@ -1,10 +1,12 @@
-"""`mpc-mass robots` and `mpc-mass bench dynamics --json` from the command line."""
+"""`mpc-mass robots`, `mpc-mass bench dynamics --json` and the compare table from the command line."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
+from types import MappingProxyType
 
 import numpy as np
 import pytest
@@ -46,3 +48,25 @@ def test_bench_dynamics_json_has_the_documented_keys():
 def test_unknown_robot_is_a_clear_cli_error(capsys):
     assert main(["robots", "kuka"]) == 2
     assert "known robots" in capsys.readouterr().err
+
+
+def test_compare_table_takes_headers_formats_and_counters_from_the_registry(monkeypatch, capsys, tmp_path):
+    """A changed registry label / format shows in `mpc-mass compare`'s table; counters print generically."""
+    from mpc_mass import columns
+    from mpc_mass import compare as compare_module
+
+    base = {"robot": "lwr4plus", "scenario": "paper-circle", "duration_s": 1.0, "seed": 0, "definition": "khatib"}
+    rows = [{**base, "formulation": "fixed", "m_u_min": 2.0, "m_u_max": 3.0, "m_u_mean": 2.5},
+            {**base, "formulation": "mpc", "m_u_min": 1.5, "m_u_max": 2.123456, "m_u_mean": 2.0,
+             "mpc_failures": 12, "mpc_late": 399, "widget_resets": 2}]
+    monkeypatch.setattr(compare_module, "run_compare", lambda request, echo: (rows, {}, tmp_path))
+    changed = dataclasses.replace(columns.REGISTRY["m_u_max"], label="highest m_u [kg]", fmt=".5f")
+    monkeypatch.setattr(columns, "REGISTRY", MappingProxyType({**columns.REGISTRY, "m_u_max": changed}))
+    assert main(["compare", "--no-oracle"]) == 0
+    out = capsys.readouterr().out
+    header = next(line for line in out.splitlines() if line.startswith("formulation"))
+    assert header.split()[:6] == ["formulation", "m_u", "min", "[kg]", "highest", "m_u"]
+    assert "2.12346*" in out and "3.00000 " in out
+    assert "mpc: 12 failed MPC solves, 399 late MPC solves, 2 widget resets" in out
+    assert not any(line.startswith("fixed: ") for line in out.splitlines())  # no counters, no line
+    assert f"  late MPC solves: {columns.REGISTRY['mpc_late'].description}" in out

@@ -3,15 +3,18 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
+from types import MappingProxyType
 
 import numpy as np
 import pytest
 from matplotlib.image import imread
 
 from mpc_mass import load_robot, reflected_mass
+from mpc_mass import columns
 from mpc_mass import compare as compare_module
-from mpc_mass.compare import BEST_COLUMNS, CompareRequest, best_per_column, marked_cells, run_compare
+from mpc_mass.compare import BEST_COLUMNS, CompareRequest, best_per_column, marked_cells, run_compare, summary_csv_text
 from mpc_mass.formulations import formulations_dir
 from mpc_mass.kinematics import frame_pose, pose_error
 from mpc_mass.metrics import SUMMARY_COLUMNS, bounds_summary, sample_ticks
@@ -137,3 +140,28 @@ def test_an_interrupted_run_leaves_no_summary(tmp_path, monkeypatch):
     assert (tmp_path / "logs" / "fixed.csv").is_file() and (tmp_path / "config.json").is_file()
     assert not (tmp_path / "summary.csv").exists() and not (tmp_path / "oracle").exists()
     assert not list(tmp_path.glob("**/.*"))  # no temporary file left behind
+
+
+def test_every_summary_column_is_registered(run):
+    rows, _, out = run
+    for row in rows:
+        for key in row:
+            assert key in columns.REGISTRY or columns.is_counter(key), key
+            assert columns.get(key).kind in ("id", "measure", "counter"), key
+    assert list(_read_csv(out / "summary.csv")[0]) == list(columns.summary_columns())
+    assert set(BEST_COLUMNS) == {c.name for c in columns.COLUMNS if c.mark_best}
+    assert columns.get("widget_resets") == columns.Column("widget_resets", "", "d", "widget resets",
+                                                          "a count the posture generator reported", True,
+                                                          kind="counter")
+
+
+def test_summary_csv_and_best_marks_follow_the_registry(monkeypatch):
+    reordered = dict(columns.REGISTRY)
+    reordered = {"m_u_max": dataclasses.replace(reordered.pop("m_u_max"), lower_is_better=False), **reordered}
+    reordered["m_u_min"] = dataclasses.replace(reordered["m_u_min"], mark_best=True)
+    monkeypatch.setattr(columns, "REGISTRY", MappingProxyType(reordered))
+    rows = [{"formulation": "a", "m_u_min": 1.0, "m_u_max": 2.0, "mpc_late": 3},
+            {"formulation": "b", "m_u_min": 0.5, "m_u_max": 4.0, "mpc_late": 1}]
+    header = summary_csv_text(rows).splitlines()[0].split(",")
+    assert header[:2] == ["m_u_max", "formulation"] and header[-1] == "mpc_late"
+    assert best_per_column(rows) == {"m_u_max": "b", "m_u_min": "b"}  # m_u_max: highest, now

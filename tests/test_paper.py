@@ -4,20 +4,22 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 import re
 from pathlib import Path
+from types import MappingProxyType
 
 import numpy as np
 import pytest
 from matplotlib.image import imread
 
-from mpc_mass import iso15066, load_robot
+from mpc_mass import columns, iso15066, load_robot
 from mpc_mass.formulations import formulations_dir, load_formulation
 from mpc_mass.paper import (
     DOUBLE_COLUMN_IN, FAST_DURATION_S, FAST_FORMULATIONS, SINGLE_COLUMN_IN, SUMMARY_KEYS, check_tagged_numbers,
-    default_results_md, parse_results_json, tagged_numbers, write_paper,
+    default_results_md, parse_results_json, results_markdown, tagged_numbers, write_paper,
 )
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -153,3 +155,26 @@ def test_committed_results_come_from_the_current_formulation_files():
         without_source = {k: v for k, v in used.items() if k != "source"}
         assert {k: v for k, v in current.items() if k != "source"} == without_source, used["name"]
         assert values[f"{used['name']}_rate_hz"] == used["rate_hz"]
+
+
+def _committed_results() -> tuple[str, dict, list[str], dict[str, str]]:
+    """Return results.md's text, json values, formulation names (table order) and versions."""
+    text = (ROOT / "paper" / "results.md").read_text(encoding="utf-8")
+    names = list(dict.fromkeys(re.findall(r"^\| `([a-z_]+)` \|", text, re.M)))
+    versions = dict(p.split(" ", 1) for p in re.search(r"^Versions: (.*)\.$", text, re.M).group(1).split(", "))
+    return text, parse_results_json(text), names, versions
+
+
+def test_results_md_tables_take_headers_formats_and_keys_from_the_registry(monkeypatch):
+    text, values, names, versions = _committed_results()
+    kwargs = {"robot": "lwr4plus", "fast": False, "versions": versions, "compare_dir": "figures/compare"}
+    table_lines = [line for line in text.splitlines() if line.startswith("|")]
+    assert [line for line in results_markdown(values, names, **kwargs).splitlines() if line.startswith("|")] \
+        == table_lines  # the committed tables, regenerated from their json block
+    assert dict(SUMMARY_KEYS) == columns.summary_json_keys()
+    changed = dataclasses.replace(columns.REGISTRY["m_u_max"], paper_label="highest m_u [kg]", paper_fmt=".4f")
+    monkeypatch.setattr(columns, "REGISTRY", MappingProxyType({**columns.REGISTRY, "m_u_max": changed}))
+    regenerated = results_markdown(values, names, **kwargs)
+    assert "| formulation | m_u min [kg] | highest m_u [kg] | mean [kg] |" in regenerated
+    row = next(line for line in regenerated.splitlines() if line.startswith("| `fixed` | "))
+    assert row.split(" | ")[2] == format(values["fixed_m_u_max_kg"], ".4f")
