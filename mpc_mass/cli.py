@@ -6,6 +6,7 @@ import argparse
 import json
 import sys
 
+from mpc_mass import columns
 
 
 def robots_table(names: list[str] | None = None, n_directions: int = 360) -> list[dict]:
@@ -31,7 +32,8 @@ def format_table(rows: list[dict], columns: list[tuple[str, str, str]]) -> str:
     """Return rows as an aligned text table; columns are (key, header, format spec)."""
     cells = [[h for _, h, _ in columns]] + [[format(r[k], f) for k, _, f in columns] for r in rows]
     widths = [max(len(c[i]) for c in cells) for i in range(len(columns))]
-    lines = ["  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(row, widths))) for row in cells]
+    lines = ["  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(row, widths)))
+             for row in cells]
     lines.insert(1, "  ".join("-" * w for w in widths))
     return "\n".join(lines)
 
@@ -59,11 +61,14 @@ def _cmd_bench(args: argparse.Namespace) -> int:
             print(json.dumps(result))
             return 0
         print(format_table([result], [
-            ("formulation", "formulation", "s"), ("realtime_factor", "RT factor", ".2f"), ("tick_ms", "tick [ms]", ".3f"),
+            ("formulation", "formulation", "s"), ("realtime_factor", "RT factor", ".2f"),
+            ("tick_ms", "tick [ms]", ".3f"),
             ("qp_median_ms", "QP med [ms]", ".3f"), ("qp_p99_ms", "QP p99 [ms]", ".3f"),
-            ("generator_median_ms", "gen med [ms]", ".3f"), ("other_ms", "rest [ms]", ".3f"), ("qp_backend", "QP backend", "s"),
+            ("generator_median_ms", "gen med [ms]", ".3f"), ("other_ms", "rest [ms]", ".3f"),
+            ("qp_backend", "QP backend", "s"),
         ]))
-        print(f"\n{result['robot']} / {result['scenario']}, {result['duration_s']:g} s at 1 kHz; RT factor = simulated s per wall s;"
+        print(f"\n{result['robot']} / {result['scenario']}, {result['duration_s']:g} s at 1 kHz;"
+              " RT factor = simulated s per wall s;"
               " rest = perception, kinematics, logging, integration (mean per tick)")
         return 0
     if args.what == "mpc":
@@ -74,13 +79,15 @@ def _cmd_bench(args: argparse.Namespace) -> int:
             print(json.dumps(result))
             return 0
         print(format_table(result["rows"], [
-            ("solver", "solver", "s"), ("N", "N", "d"), ("solves", "solves", "d"), ("solve_median_ms", "median [ms]", ".2f"),
-            ("solve_p99_ms", "p99 [ms]", ".2f"), ("iterations_median", "iter", ".0f"), ("eval_share", "eval share", ".2f"),
-            ("failures", "fail", "d"), ("m_u_mean", "m_u mean [kg]", ".4f"), ("ratio_to_gradient_step", "x gradient step", ".0f"),
+            ("solver", "solver", "s"), ("N", "N", "d"), ("solves", "solves", "d"),
+            ("solve_median_ms", "median [ms]", ".2f"), ("solve_p99_ms", "p99 [ms]", ".2f"),
+            ("iterations_median", "iter", ".0f"), ("eval_share", "eval share", ".2f"), ("failures", "fail", "d"),
+            ("m_u_mean", "m_u mean [kg]", ".4f"), ("ratio_to_gradient_step", "x gradient step", ".0f"),
         ]))
         ref = result["converged_reference"]
-        print(f"\nclosed loop, {result['robot']} / {result['scenario']}, {result['duration_s']:g} s (fatrop: half), replanning at {result['rate_hz']:g} Hz;"
-              f" eval share = time in function evaluations / solve time; null-space gradient step: {result['gradient_step_median_ms']:.3f} ms;"
+        print(f"\nclosed loop, {result['robot']} / {result['scenario']}, {result['duration_s']:g} s (fatrop: half),"
+              f" replanning at {result['rate_hz']:g} Hz; eval share = time in function evaluations / solve time;"
+              f" null-space gradient step: {result['gradient_step_median_ms']:.3f} ms;"
               f" converged reference ({ref['solver']}, N = {ref['N']}): m_u mean {ref['m_u_mean']:.4f} kg")
         for row in result["rows"]:
             if row["N"] == 20 and row["m_u_vs_converged_pct"] is not None:
@@ -102,17 +109,25 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-SUMMARY_VIEW = [
-    ("formulation", "formulation", "s"), ("m_u_min", "m_u min [kg]", ".3f"), ("m_u_max", "max [kg]", ".3f"),
-    ("m_u_mean", "mean [kg]", ".3f"), ("pose_error_max_mm", "pose err [mm]", ".3f"),
-    ("orientation_error_max_deg", "orient err [deg]", ".4f"), ("joint_limit_violations", "q lim viol", "d"),
-    ("torque_limit_violations", "tau lim viol", "d"), ("energy_violations", "E viol", "d"),
-    ("qp_failures", "QP fail", "d"), ("generator_time_median_ms", "gen med [ms]", ".3f"),
-    ("generator_time_p99_ms", "gen p99 [ms]", ".3f"), ("qp_time_median_ms", "QP med [ms]", ".3f"),
-    ("realtime_factor", "RT factor", ".2f"),
-    ("oracle_gap_mean_pct", "gap to oracle [%]", ".1f"), ("range_position_mean", "range pos", ".2f"),
-    ("m_u_reduction_vs_fixed_max_pct", "max vs fixed [%]", ".1f"), ("m_u_reduction_vs_fixed_mean_pct", "mean vs fixed [%]", ".1f"),
-]
+COMPARE_TABLE = (  # the compare table's columns; headers and formats from the registry (`mpc_mass.columns`)
+    "formulation", "m_u_min", "m_u_max", "m_u_mean", "pose_error_max_mm", "orientation_error_max_deg",
+    "joint_limit_violations", "torque_limit_violations", "energy_violations", "qp_failures",
+    "generator_time_median_ms", "generator_time_p99_ms", "qp_time_median_ms", "realtime_factor",
+    "oracle_gap_mean_pct", "range_position_mean", "m_u_reduction_vs_fixed_max_pct", "m_u_reduction_vs_fixed_mean_pct",
+)
+
+
+def counter_lines(rows: list[dict]) -> list[str]:
+    """Return one line per row with generator counters (`name: 4 failed MPC solves, …`), then what each one counts."""
+    lines, shown = [], {}
+    for row in rows:
+        names = columns.counter_names(row)
+        if names:
+            counts = ", ".join(f"{format(row[k], columns.get(k).fmt)} {columns.get(k).label}" for k in names)
+            lines.append(f"{row['formulation']}: {counts}")
+            shown.update(dict.fromkeys(names))
+    lines += [f"  {columns.get(k).label}: {columns.get(k).description}" for k in shown]
+    return lines
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
@@ -125,14 +140,15 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     )
     rows, _, out = run_compare(request, echo=lambda line: print(line, file=sys.stderr))
     r0 = rows[0]
-    print(f"{r0['robot']} / {r0['scenario']}, {r0['duration_s']:g} s, seed {r0['seed']}, m_u: {r0['definition']} definition at the end-effector along u\n")
-    print(format_table(marked_cells(rows, SUMMARY_VIEW, best_per_column(rows)), [(k, h, "s") for k, h, _ in SUMMARY_VIEW]))
-    print(f"\n* lowest of its column; gap to oracle: mean of 100 (m_u - oracle)/oracle over instants {request.oracle_every_s:g} s apart;"
-          " range pos: 0 = oracle posture, 1 = worst posture; vs fixed: reduction of max / mean m_u")
-    for row in rows:
-        if "mpc_failures" in row:
-            print(f"{row['formulation']}: {row['mpc_failures']} failed and {row['mpc_late']} late MPC solves"
-                  " (a failed one keeps the previous plan; late ones are dropped only when the formulation says so)")
+    print(f"{r0['robot']} / {r0['scenario']}, {r0['duration_s']:g} s, seed {r0['seed']},"
+          f" m_u: {r0['definition']} definition at the end-effector along u\n")
+    view = columns.text_view(COMPARE_TABLE)
+    print(format_table(marked_cells(rows, view, best_per_column(rows)), [(k, h, "s") for k, h, _ in view]))
+    print(f"\n* lowest of its column; gap to oracle: mean of 100 (m_u - oracle)/oracle over instants"
+          f" {request.oracle_every_s:g} s apart; range pos: 0 = oracle posture, 1 = worst posture;"
+          " vs fixed: reduction of max / mean m_u")
+    for line in counter_lines(rows):
+        print(line)
     print(f"\nwrote {out}/summary.csv, logs/, oracle/, config.json, figures/")
     return 0
 
@@ -153,7 +169,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mpc-mass", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("compare", help="run formulations side by side on one robot and scenario")
-    p.add_argument("--formulations", nargs="+", metavar="FILE", help="formulation TOML files (default: all of formulations/)")
+    p.add_argument("--formulations", nargs="+", metavar="FILE",
+                   help="formulation TOML files (default: all of formulations/)")
     p.add_argument("--robot", help="robot name or URDF (default: the scenario's, lwr4plus)")
     p.add_argument("--scenario", default="paper-circle", help="scenario name (default: paper-circle)")
     p.add_argument("--duration", type=float, help="episode duration in s (default: the scenario's)")
@@ -161,10 +178,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--definition", default="khatib", choices=["khatib", "projected"], help="reflected-mass definition")
     p.add_argument("--out", help="output folder (default: a fresh folder under results/)")
     p.add_argument("--no-oracle", action="store_true", help="skip the oracle bounds along the logs (faster)")
-    p.add_argument("--oracle-every", type=float, default=0.5, metavar="S", help="s between oracle samples (default 0.5)")
+    p.add_argument("--oracle-every", type=float, default=0.5, metavar="S",
+                   help="s between oracle samples (default 0.5)")
     p.set_defaults(func=_cmd_compare)
-    p = sub.add_parser("paper", help="regenerate the paper's figures and results.md (seed's Fig. 2, comparison, ISO speeds)")
-    p.add_argument("--out", default="paper/figures", help="figures folder (default paper/figures; results.md goes beside a folder named figures, else inside)")
+    p = sub.add_parser("paper",
+                       help="regenerate the paper's figures and results.md (seed's Fig. 2, comparison, ISO speeds)")
+    p.add_argument("--out", default="paper/figures",
+                   help="figures folder (default paper/figures;"
+                        " results.md goes beside a folder named figures, else inside)")
     p.add_argument("--fast", action="store_true", help="the tests' plan: 1.5 s episodes, no IPOPT/fatrop MPC")
     p.add_argument("--results", metavar="FILE", help="where to write results.md (default: see --out)")
     p.add_argument("--keep-logs", action="store_true", help="keep OUT/compare/logs (~15 MB per formulation)")
