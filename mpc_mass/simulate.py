@@ -21,7 +21,7 @@ import pinocchio as pin
 from mpc_mass.iso15066 import energy_limit
 from mpc_mass.control import ControlState, EnergyBound, QPSettings, TorqueQP
 from mpc_mass.formulations import Formulation
-from mpc_mass.geometry import RobotGeometry
+from mpc_mass.link_capsules import LinkCapsules
 from mpc_mass.human import HumanBody, PerceivedHuman, Perception, Sensor, make_motion
 from mpc_mass.kinematics import pose_error
 from mpc_mass.logs import EpisodeLog
@@ -58,7 +58,7 @@ class Episode:
         spec = scenario.human
         self.motion = make_motion(spec.motion, **spec.params)
         self.sensor = Sensor(self.motion, HumanBody.adult(height=spec.height_m), latency=spec.latency_s, noise_std=spec.noise_std_m, seed=scenario.seed)
-        self.geometry = RobotGeometry(self.robot)
+        self.geometry = LinkCapsules(self.robot)
         context = Context(target=self.target, q0=self.q0, definition=settings.definition, human_motion=self.motion,
                           human_body=self.sensor.body, period_s=1.0 / formulation.rate_hz)
         self.generator = generator_module(formulation.generator).make_generator(self.robot, formulation.settings, context)

@@ -25,6 +25,7 @@ from typing import Literal
 import numpy as np
 import pinocchio as pin
 
+from mpc_mass.link_capsules import offset_in_frame
 from mpc_mass.point_kinematics import symmetric_from_upper
 from mpc_mass.posture import Context, Observation, PostureGenerator, PostureReference
 from mpc_mass.robots import Robot
@@ -102,8 +103,7 @@ class NullspaceGradient(PostureGenerator):
     def _offset(self, q: np.ndarray, obs: Observation) -> np.ndarray:
         model, data = self.robot.model, self._data
         pin.framesForwardKinematics(model, data, q)
-        M = data.oMf[model.getFrameId(obs.robot_link)]
-        return M.rotation.T @ (obs.robot_point - M.translation)
+        return offset_in_frame(data.oMf[model.getFrameId(obs.robot_link)], obs.robot_point)
 
     def make_step(self, obs: Observation) -> PostureReference:
         """Return q_des after `iterations` steps of eq. (3) along the perceived u, with v_des = 0."""

@@ -1,4 +1,4 @@
-"""The robot's link geometry for whole-arm perception: one capsule per link, joint origin to joint origin.
+"""The robot's link capsules for whole-arm perception: one capsule per link, joint origin to joint origin.
 
 A link carried by joint j is the capsule from joint j's origin to each child
 joint's origin (to the end-effector frame's origin for the last link), of a
@@ -12,10 +12,16 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 import pinocchio as pin
 
-from mpc_mass.human import CapsuleSet
+from mpc_mass.capsules import CapsuleSet
 from mpc_mass.robots import Robot
+
+
+def offset_in_frame(placement: pin.SE3, point: npt.ArrayLike) -> np.ndarray:
+    """Return the world point's offset (3,) from the frame's origin in that frame's axes (m), for placement oMf."""
+    return placement.rotation.T @ (np.asarray(point, dtype=float) - placement.translation)
 
 
 @dataclass(frozen=True)
@@ -28,7 +34,7 @@ class LinkSegment:
     radius: float
 
 
-class RobotGeometry:
+class LinkCapsules:
     """Capsules of a robot's links, placed in the world from Pinocchio frame placements."""
 
     def __init__(self, robot: Robot, radius: float = 0.06):
@@ -55,6 +61,7 @@ class RobotGeometry:
 
     def frame_and_offset(self, data: pin.Data, link: str, point: np.ndarray) -> tuple[str, np.ndarray]:
         """Return the joint frame carrying capsule `link` and `point`'s offset in that frame's axes (m)."""
-        frame = self.robot.model.getFrameId(link)
-        M = data.oMf[frame]
-        return link, M.rotation.T @ (np.asarray(point, dtype=float) - M.translation)
+        return link, offset_in_frame(data.oMf[self.robot.model.getFrameId(link)], point)
+
+
+__all__ = ["LinkCapsules", "LinkSegment", "offset_in_frame"]

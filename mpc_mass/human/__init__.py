@@ -1,0 +1,44 @@
+"""The human: a capsule body per ISO/TS 15066 region, scripted and recorded motions, perception, the sensor.
+
+Frames and units
+----------------
+SI units, radians. The world frame has the robot base at its origin, z up; the
+floor is z = 0. A human's *body frame* has its origin on the floor between the
+feet, z up, x forward (where the person faces), y to the person's left. A human
+*pose* is ``(x, y, yaw)``: the body-frame origin in world coordinates and the
+angle (rad) of the body x axis from the world x axis about z; yaw is reported
+wrapped to [-pi, pi). All motion distances (circle radius, approach distances,
+random-walk bounds) are horizontal distances of the body-frame origin from the
+world origin.
+
+Modules
+-------
+`body` (`HumanBody`, `REGIONS`), `motions` (`Circle`, `Approach`, `RandomWalk`,
+`make_motion`, the `Motion` protocol), `recordings` (`Recorded`, .npz/.csv files,
+`RecordingError`), `perception` (`perceive`, `perceive_points`, `Perception`,
+`PerceivedHuman`), `sensor` (`Sensor`). The capsules themselves (`Capsule`,
+`CapsuleSet`) and their closest-point routines are in `mpc_mass.capsules`, shared
+with the robot's link capsules. Every public name is re-exported here.
+"""
+
+from mpc_mass.capsules import Capsule, CapsuleSet, Vec3
+from mpc_mass.human.body import REFERENCE_HEIGHT, REGIONS, HumanBody
+from mpc_mass.human.common import Pose
+from mpc_mass.human.motions import Approach, Circle, Motion, RandomWalk, make_motion
+from mpc_mass.human.perception import (
+    BACKENDS,
+    UNKNOWN_REGION,
+    PerceivedHuman,
+    Perception,
+    RobotShape,
+    perceive,
+    perceive_points,
+)
+from mpc_mass.human.recordings import Recorded, RecordingError, save_recording
+from mpc_mass.human.sensor import Sensor
+
+__all__ = [
+    "Approach", "BACKENDS", "Capsule", "CapsuleSet", "Circle", "HumanBody", "Motion", "PerceivedHuman", "Perception",
+    "Pose", "REFERENCE_HEIGHT", "REGIONS", "RandomWalk", "Recorded", "RecordingError", "RobotShape", "Sensor",
+    "UNKNOWN_REGION", "Vec3", "make_motion", "perceive", "perceive_points", "save_recording",
+]
