@@ -104,14 +104,15 @@ def bench_sim(duration_s: float = 5.0, formulation: str = "fixed", scenario: str
     }
 
 
-MPC_CONFIGS = {  # name → settings overrides of formulations/mpc.toml
+MPC_CONFIGS = {  # name → solver settings overrides ([settings.solver]) of formulations/mpc.toml
     "ipopt": {"solver": "ipopt", "hessian": "gauss-newton", "compiled": True, "max_iter": 50},
     "fatrop": {"solver": "fatrop", "hessian": "exact", "compiled": False, "max_iter": 50},
     "sqp_rti": {"solver": "sqp_rti", "hessian": "gauss-newton", "compiled": True, "max_iter": 1},
 }
 
 
-def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 1.0, fatrop_duration_s: float = 0.5, rate_hz: float = 100.0) -> dict:
+def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 1.0, fatrop_duration_s: float = 0.5,
+              rate_hz: float = 100.0) -> dict:
     """Return per solver and horizon the MPC solve time per step (ms: median, p99), iterations and evaluation share.
 
     Each configuration runs closed loop on lwr4plus / paper-circle with mpc.toml's OCP, replanning at
@@ -130,11 +131,15 @@ def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 1.0,
     scenario = get_scenario("paper-circle")
     sim = SimSettings(progress=False)
 
-    def episode(overrides: dict, horizon: int, duration: float):
-        settings = dataclasses.replace(base.settings, horizon=horizon, drop_late=False, **overrides)
-        return run_episode(scenario.with_overrides(duration_s=duration), dataclasses.replace(base, rate_hz=rate_hz, settings=settings), sim)
+    def episode(solver_overrides: dict, horizon: int, duration: float):
+        s = base.settings
+        settings = dataclasses.replace(s, ocp=dataclasses.replace(s.ocp, horizon=horizon), drop_late=False,
+                                       solver=dataclasses.replace(s.solver, **solver_overrides))
+        formulation = dataclasses.replace(base, rate_hz=rate_hz, settings=settings)
+        return run_episode(scenario.with_overrides(duration_s=duration), formulation, sim)
 
-    ref = episode({"solver": "ipopt", "hessian": "gauss-newton", "compiled": True, "max_iter": 300, "tol": 1e-9}, 20, duration_s)
+    converged = {"solver": "ipopt", "hessian": "gauss-newton", "compiled": True, "max_iter": 300, "tol": 1e-9}
+    ref = episode(converged, 20, duration_s)
     ref_mean = float(np.mean(ref["m_u"]))
     g_log = run_episode(scenario.with_overrides(duration_s=duration_s), grad, sim)
     grad_ms = float(np.median(g_log["gen_ms"][g_log["gen_ran"]]))
@@ -146,14 +151,17 @@ def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 1.0,
             solve = log["gen_mpc_solve_ms"][ran]
             evals = log["gen_mpc_eval_ms"][ran]
             m_mean = float(np.mean(log["m_u"]))
+            complete = log.duration_s >= duration_s - 1e-9
             rows.append({
                 "solver": name, "N": horizon, "solves": int(ran.sum()),
-                "solve_median_ms": round(float(np.median(solve)), 3), "solve_p99_ms": round(float(np.percentile(solve, 99)), 3),
+                "solve_median_ms": round(float(np.median(solve)), 3),
+                "solve_p99_ms": round(float(np.percentile(solve, 99)), 3),
                 "iterations_median": float(np.median(log["gen_mpc_iterations"][ran])),
                 "eval_share": round(float(np.sum(evals) / np.sum(solve)), 3) if np.sum(solve) > 0 else 0.0,
                 "failures": int(np.nanmax(log["gen_mpc_failures"])), "m_u_mean": round(m_mean, 4),
-                "m_u_vs_converged_pct": round(100 * (m_mean - ref_mean) / ref_mean, 3) if log.duration_s >= duration_s - 1e-9 else None,
+                "m_u_vs_converged_pct": round(100 * (m_mean - ref_mean) / ref_mean, 3) if complete else None,
                 "ratio_to_gradient_step": round(float(np.median(solve)) / grad_ms, 1),
             })
-    return {"robot": "lwr4plus", "scenario": "paper-circle", "duration_s": duration_s, "gradient_step_median_ms": round(grad_ms, 4),
-            "rate_hz": rate_hz, "converged_reference": {"solver": "ipopt, tol 1e-9", "N": 20, "m_u_mean": round(ref_mean, 4)}, "rows": rows}
+    return {"robot": "lwr4plus", "scenario": "paper-circle", "duration_s": duration_s,
+            "gradient_step_median_ms": round(grad_ms, 4), "rate_hz": rate_hz,
+            "converged_reference": {"solver": "ipopt, tol 1e-9", "N": 20, "m_u_mean": round(ref_mean, 4)}, "rows": rows}

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import re
 import tomllib
 import types
 import typing
@@ -85,13 +86,28 @@ def _check_type(value, expected, where: str):
 
 
 def settings_from_table(cls: type, table: dict, where: str):
-    """Return `cls(**table)` after checking every key is a field and every value has the field's type."""
+    """Return `cls(**table)` after checking every key is a field and every value has the field's type.
+
+    A field that is itself a dataclass is filled from the nested table of the same name (`[settings.ocp]`).
+    `where` reads "<file>: [<table>]"; errors name the file and the dotted key (e.g. `settings.ocp.horizonn`).
+    """
     hints = typing.get_type_hints(cls)
     fields = [f.name for f in dataclasses.fields(cls)]
+    match = re.fullmatch(r"(.*)\[([^\]]+)\]", where)
     unknown = sorted(set(table) - set(fields))
     if unknown:
-        raise ValueError(f"{where}: unknown keys {unknown}; valid keys: {fields}")
-    values = {k: _check_type(v, hints[k], f"{where}.{k}") for k, v in table.items()}
+        keys = [f"{match.group(2)}.{k}" for k in unknown] if match else unknown
+        raise ValueError(f"{where}: unknown keys {unknown} ({', '.join(keys)}); valid keys: {fields}")
+    values = {}
+    for k, v in table.items():
+        hint = hints[k]
+        if dataclasses.is_dataclass(hint) and isinstance(hint, type):
+            sub = f"{match.group(1)}[{match.group(2)}.{k}]" if match else f"{where}.{k}"
+            if not isinstance(v, dict):
+                raise TypeError(f"{sub}: expected a table of {hint.__name__} settings, got {type(v).__name__} {v!r}")
+            values[k] = settings_from_table(hint, v, sub)
+        else:
+            values[k] = _check_type(v, hint, f"{where}.{k}")
     return cls(**values)
 
 

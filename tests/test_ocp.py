@@ -11,8 +11,9 @@ import pytest
 
 from mpc_mass import load_robot
 from mpc_mass.kinematics import frame_pose
-from mpc_mass.ocp import OCPSettings, ReflectedMassOCP
-from mpc_mass.ocp_solvers import OCPSolver, SolverSettings
+from mpc_mass.ocp import (
+    CostTerm, Knot, MultipleShooting, OCPSettings, OCPSolver, ReflectedMassOCP, SolverSettings, reflected_mass_problem,
+)
 from mpc_mass.oracle import Oracle
 from mpc_mass.reflected_mass import inverse_apparent_mass, point_jacobian, reflected_mass
 from mpc_mass.scenarios import get_scenario

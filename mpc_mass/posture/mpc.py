@@ -19,7 +19,7 @@ counted (`mpc_failures`, `mpc_late` in the log's generator columns).
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -27,59 +27,28 @@ import pinocchio as pin
 
 from mpc_mass.human import perceive
 from mpc_mass.iso15066 import energy_limit
-from mpc_mass.ocp import OCPSettings, ReflectedMassOCP
-from mpc_mass.ocp_solvers import OCPSolver, SolverSettings
+from mpc_mass.ocp import OCPSettings, OCPSolver, ReflectedMassOCP, SolverSettings
 from mpc_mass.posture import Context, Observation, Plan, PostureGenerator, PostureReference
 from mpc_mass.robots import Robot
 
 
 @dataclass(frozen=True)
 class Settings:
-    """The OCP (see `mpc_mass.ocp.OCPSettings`), its solver (`SolverSettings`) and the prediction."""
+    """The OCP (`[settings.ocp]`), its solver (`[settings.solver]`), the human prediction and the m_u definition."""
 
-    horizon: int = 20
-    dt: float = 0.01  # s
-    w_mass: float = 1.0
-    w_velocity: float = 0.02
-    w_acceleration: float = 1e-4
-    w_terminal_velocity: float = 0.2
-    pose: Literal["band", "equality", "slack"] = "band"
-    position_tol: float = 5e-4  # m
-    orientation_tol: float = 5e-3  # rad
-    slack_weight: float = 1e5
-    a_max: float = 20.0  # rad/s²
-    joint_margin_deg: float = 5.0  # deg inside the joint limits
-    torque_limits: bool = True
-    energy_limits: bool = True
-    energy_points: tuple[str, ...] = ("ee", "elbow")
-    definition: Literal["context", "khatib", "projected"] = "context"
-    solver: Literal["ipopt", "fatrop", "sqp_rti"] = "ipopt"
-    hessian: Literal["exact", "gauss-newton", "limited-memory"] = "gauss-newton"
-    q_regularization: float = 2.0  # kg/rad²
-    max_iter: int = 30
-    tol: float = 1e-6
-    mu_init: float = 1e-4
-    compiled: bool = True
-    qpsol: Literal["hpipm", "qrqp", "osqp"] = "hpipm"
+    ocp: OCPSettings = field(default_factory=OCPSettings)
+    solver: SolverSettings = field(default_factory=SolverSettings)
     prediction: Literal["constant_velocity", "perfect", "static"] = "constant_velocity"
     drop_late: bool = True  # a solve slower than the generator's period is not used (always counted as late)
+    definition: Literal["context", "khatib", "projected"] = "context"  # the OCP's, "context": the episode's
 
     def __post_init__(self):
-        self.ocp_settings("khatib")  # validate now, with clear errors
-        self.solver_settings()
+        if self.ocp.definition != OCPSettings.definition:
+            raise ValueError("set the reflected-mass definition as [settings] definition, not in [settings.ocp]")
 
     def ocp_settings(self, definition: str) -> OCPSettings:
-        """Return the OCP's settings (the definition resolved against the episode's)."""
-        names = {f.name for f in dataclasses.fields(OCPSettings)}
-        values = {k: v for k, v in dataclasses.asdict(self).items() if k in names}
-        values["definition"] = definition if self.definition == "context" else self.definition
-        values["energy_points"] = tuple(self.energy_points)
-        return OCPSettings(**values)
-
-    def solver_settings(self) -> SolverSettings:
-        """Return the solver's settings."""
-        names = {f.name for f in dataclasses.fields(SolverSettings)}
-        return SolverSettings(**{k: v for k, v in dataclasses.asdict(self).items() if k in names})
+        """Return the OCP's settings with the definition resolved against the episode's (`definition`)."""
+        return dataclasses.replace(self.ocp, definition=definition if self.definition == "context" else self.definition)
 
 
 def _unit(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
@@ -93,8 +62,8 @@ class MPC(PostureGenerator):
     def __init__(self, robot: Robot, settings: Settings, context: Context):
         self.robot, self.settings, self.context = robot, settings, context
         self.ocp = ReflectedMassOCP(robot, settings.ocp_settings(context.definition))
-        self.solver = OCPSolver(self.ocp, settings.solver_settings())
-        self.period = context.period_s
+        self.solver = OCPSolver(self.ocp, settings.solver)
+        self.period_s = context.period_s
         self._data = robot.model.createData()
         self._point_ids = [robot.model.getFrameId(p) for p in self.ocp.points]
         self._w: np.ndarray | None = None
@@ -104,9 +73,10 @@ class MPC(PostureGenerator):
 
     def _human_points(self, obs: Observation, point: np.ndarray) -> tuple[np.ndarray, str]:
         """Predicted closest human point to `point` at every knot ((N+1)×3, m) and the body region facing it."""
-        N, dt = self.settings.horizon, self.settings.dt
+        N, dt = self.settings.ocp.horizon, self.settings.ocp.dt
         steps = np.arange(N + 1)[:, None] * dt
-        if self.settings.prediction == "perfect" and self.context.human_motion is not None and self.context.human_body is not None:
+        perfect = self.context.human_motion is not None and self.context.human_body is not None
+        if self.settings.prediction == "perfect" and perfect:
             body, motion = self.context.human_body, self.context.human_motion
             found = [perceive(body.in_world(motion.pose(obs.t + s)), point) for s in steps.ravel()]
             return np.array([p.human_point for p in found]), found[0].region
@@ -124,14 +94,15 @@ class MPC(PostureGenerator):
         pin.framesForwardKinematics(model, data, obs.q)
         ee = self.context.target.translation
         human_ee, _ = self._human_points(obs, ee)
-        U_mass = np.array([_unit(h - ee, obs.u) for h in human_ee])
+        directions = np.array([_unit(h - ee, obs.u) for h in human_ee])
         U_pts, E = [], []
         for fid in self._point_ids:
             p = data.oMf[fid].translation.copy()
             human, region = self._human_points(obs, p)
             U_pts.append([_unit(h - p, obs.u) for h in human])
             E.append(energy_limit(region))
-        return self.ocp.pack_params(obs.q, obs.v, self.context.target, U_mass, np.array(U_pts).reshape(len(E), -1, 3), np.array(E))
+        return self.ocp.pack_params(obs.q, obs.v, self.context.target, directions,
+                                    np.array(U_pts).reshape(len(E), -1, 3), np.array(E))
 
     def counters(self) -> dict[str, int]:
         """Return the failed and late solves so far (a late one is slower than the generator's period)."""
@@ -141,23 +112,24 @@ class MPC(PostureGenerator):
         """Solve the OCP once from the measured state; return the plan (or keep the previous one, counted)."""
         params = self.parameters(obs)
         lbw, ubw = self.ocp.bounds(obs.q, obs.v)
-        w0 = self.ocp.initial_guess(obs.q, obs.v) if self._w is None else self.ocp.time_shift(self._w, self.period)
+        w0 = self.ocp.initial_guess(obs.q, obs.v) if self._w is None else self.ocp.time_shift(self._w, self.period_s)
         w0[self.ocp.layout.x(0)] = lbw[self.ocp.layout.x(0)]
         lam_g, lam_x = self._lam if self._lam is not None else (None, None)
         result = self.solver.solve(params, lbw, ubw, w0, lam_g, lam_x)
         self.solves += 1
-        late = result.solve_time_s > self.period
+        late = result.solve_time_s > self.period_s
         self.late += late
         self.failures += not result.success
-        if result.success or (self.settings.solver == "sqp_rti" and np.all(np.isfinite(result.w))):
+        if result.success or (self.settings.solver.solver == "sqp_rti" and np.all(np.isfinite(result.w))):
             # an RTI step that is not yet feasible enough to follow is still the best next linearisation point
             self._w, self._lam = result.w, (result.lam_g, result.lam_x)
         if result.success and not (late and self.settings.drop_late):
             theta, v, a = self.ocp.trajectory(result.w)
-            self._reference = PostureReference(self.robot.q_from_angles(theta[0]), v[0], plan=Plan(obs.t, self.settings.dt, theta, v, a))
+            plan = Plan(obs.t, self.settings.ocp.dt, theta, v, a)
+            self._reference = PostureReference(self.robot.q_from_angles(theta[0]), v[0], plan=plan)
         info = {"mpc_failures": self.failures, "mpc_late": self.late, "mpc_iterations": result.iterations,
                 "mpc_solve_ms": result.solve_time_s * 1e3, "mpc_eval_ms": result.eval_time_s * 1e3,
-                "mpc_cost": result.f}
+                "mpc_cost": result.f, **{f"cost_{name}": value for name, value in result.costs.items()}}
         return dataclasses.replace(self._reference, info=info)
 
 

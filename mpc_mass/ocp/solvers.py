@@ -1,4 +1,4 @@
-"""Solvers for `ReflectedMassOCP`, chosen separately from the problem: IPOPT, fatrop, SQP-RTI (sqpmethod).
+"""Solvers for a transcribed OCP (`MultipleShooting`), chosen separately from the problem: IPOPT, fatrop, SQP-RTI (sqpmethod).
 
 * `ipopt`: interior point; warm start from the shifted previous solution
   (`warm_start_init_point`, a lowered `mu_init`), iteration cap for real time.
@@ -19,13 +19,13 @@ from __future__ import annotations
 
 import functools
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import casadi as ca
 import numpy as np
 
-from mpc_mass.ocp import ReflectedMassOCP
+from mpc_mass.ocp.transcription import MultipleShooting
 
 SOLVERS = ("ipopt", "fatrop", "sqp_rti")
 _IPOPT_OK = {"Solve_Succeeded", "Solved_To_Acceptable_Level"}
@@ -49,7 +49,7 @@ class SolverSettings:
         if self.solver not in SOLVERS:
             raise ValueError(f"unknown OCP solver {self.solver!r}; choose one of {SOLVERS}")
         if self.hessian == "limited-memory" and self.solver != "ipopt":
-            raise ValueError("hessian='limited-memory' is IPOPT's; use 'gauss-newton' or 'exact' with fatrop and sqp_rti")
+            raise ValueError("hessian='limited-memory' is IPOPT's; use 'gauss-newton' or 'exact' with fatrop, sqp_rti")
         if self.hessian == "exact" and self.compiled:
             raise ValueError("hessian='exact' needs second derivatives: set compiled=false (the CasADi VM)")
         if self.solver == "fatrop" and self.hessian != "exact":
@@ -60,7 +60,8 @@ class SolverSettings:
 
 @dataclass(frozen=True)
 class OCPResult:
-    """One solve: primal w, multipliers, success, status, iterations, wall time (s) and its share in function evaluations."""
+    """One solve: primal w, multipliers, objective, success, status, iterations, wall time (s), its share in
+    function evaluations (s), and every cost term's weighted value at w (`costs`, name → value; they sum to f)."""
 
     w: np.ndarray
     lam_g: np.ndarray
@@ -71,12 +72,13 @@ class OCPResult:
     iterations: int
     solve_time_s: float
     eval_time_s: float
+    costs: dict[str, float] = field(default_factory=dict)
 
 
 class OCPSolver:
     """An `nlpsol` over the OCP, built once; `solve` takes parameters, bounds and a warm start."""
 
-    def __init__(self, ocp: ReflectedMassOCP, settings: SolverSettings = SolverSettings()):
+    def __init__(self, ocp: MultipleShooting, settings: SolverSettings = SolverSettings()):
         self.ocp, self.settings = ocp, settings
         self.nlp = ocp.build_nlp(compiled=settings.compiled)
         name, problem = f"{ocp.robot.name}_{settings.solver}", {k: self.nlp[k] for k in "xpfg"}
@@ -110,7 +112,8 @@ class OCPSolver:
         else:
             qp_opts = {"error_on_fail": False}
             if s.qpsol == "hpipm":
-                qp_opts["hpipm"] = {"iter_max": 100, "res_g_max": 1e-8, "res_b_max": 1e-8, "res_d_max": 1e-8, "res_m_max": 1e-8}
+                qp_opts["hpipm"] = {"iter_max": 100, "res_g_max": 1e-8, "res_b_max": 1e-8, "res_d_max": 1e-8,
+                                    "res_m_max": 1e-8}
             elif s.qpsol == "qrqp":
                 qp_opts.update({"print_iter": False, "print_header": False})
             else:
@@ -133,7 +136,8 @@ class OCPSolver:
             sol = self.solver(**args)
         except RuntimeError as exc:  # an evaluation error inside the solver: a failed solve, not a crash
             return OCPResult(np.asarray(w0), np.zeros(len(self.nlp["lbg"])), np.zeros(len(w0)), float("nan"), False,
-                             f"exception: {exc}"[:200], 0, time.perf_counter() - t0, 0.0)
+                             f"exception: {exc}"[:200], 0, time.perf_counter() - t0, 0.0,
+                             dict.fromkeys(self.nlp["cost_names"], float("nan")))
         elapsed = time.perf_counter() - t0
         stats = self.solver.stats()
         w = np.array(sol["x"]).ravel()
@@ -141,14 +145,24 @@ class OCPSolver:
         iterations = int(stats.get("iter_count", 0))
         if self.settings.solver == "sqp_rti":
             # a real-time iteration always "fails" by its iteration cap: judge the step by its feasibility
-            success = status == "Solve_Succeeded" or (
-                np.all(np.isfinite(w)) and self.constraint_violation(w, params, lbw, ubw) <= self.settings.accept_violation)
+            success = status == "Solve_Succeeded" or (np.all(np.isfinite(w)) and self.constraint_violation(
+                w, params, lbw, ubw) <= self.settings.accept_violation)
         else:
             success = bool(stats.get("success", False)) or status in _IPOPT_OK
         success = bool(success and np.all(np.isfinite(w)))
-        evals = sum(v for k, v in stats.items() if k.startswith("t_wall_nlp_") or k.startswith("t_wall_hess") or k == "t_wall_convexify")
+        evals = sum(v for k, v in stats.items()
+                    if k.startswith("t_wall_nlp_") or k.startswith("t_wall_hess") or k == "t_wall_convexify")
         return OCPResult(w, np.array(sol["lam_g"]).ravel(), np.array(sol["lam_x"]).ravel(), float(sol["f"]), success,
-                         status, iterations, elapsed, float(evals))
+                         status, iterations, elapsed, float(evals), self.cost_values(w, params))
+
+    @functools.cached_property
+    def _costs(self) -> ca.Function:
+        return ca.Function("costs", [self.nlp["x"], self.nlp["p"]], [self.nlp["costs"]])
+
+    def cost_values(self, w: np.ndarray, params: np.ndarray) -> dict[str, float]:
+        """Return every cost term's weighted value at w (name → value, in the objective's units)."""
+        values = np.array(self._costs(w, params)).ravel()
+        return {name: float(v) for name, v in zip(self.nlp["cost_names"], values)}
 
     @functools.cached_property
     def _g(self) -> ca.Function:
