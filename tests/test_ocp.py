@@ -12,7 +12,7 @@ import pytest
 from mpc_mass import load_robot
 from mpc_mass.kinematics import frame_pose
 from mpc_mass.ocp import (
-    CostTerm, Knot, MultipleShooting, OCPSettings, OCPSolver, ReflectedMassOCP, SolverSettings, reflected_mass_problem,
+    MultipleShooting, OCPSettings, OCPSolver, PostureCost, ReflectedMassOCP, SolverSettings, reflected_mass_problem,
 )
 from mpc_mass.oracle import Oracle
 from mpc_mass.reflected_mass import inverse_apparent_mass, point_jacobian, reflected_mass
@@ -141,8 +141,10 @@ def test_an_active_energy_bound_is_respected(lwr):
     _check_plan(ocp, target, result.w, E_max=1e-5)
     # the bound is active: without it the plan moves faster toward the human than 1e-5 J allows
     theta, v, _ = free.trajectory(unconstrained.w)
-    energies = [0.5 * reflected_mass(robot, robot.q_from_angles(theta[k]), U, frame=ocp.points[-1])
-                * float(U @ point_jacobian(robot, robot.q_from_angles(theta[k]), ocp.points[-1])[:3] @ v[k]) ** 2 for k in range(1, N + 1)]
+    elbow = ocp.points[-1]
+    energies = [0.5 * reflected_mass(robot, robot.q_from_angles(theta[k]), U, frame=elbow)
+                * float(U @ point_jacobian(robot, robot.q_from_angles(theta[k]), elbow)[:3] @ v[k]) ** 2
+                for k in range(1, N + 1)]
     assert max(energies) > 1e-5
     assert result.f > unconstrained.f
 
@@ -171,3 +173,88 @@ def test_inverse_apparent_mass_matches_between_paths(lwr):
     elbow = ocp.points[-1]
     f = ca.Function("lam", [ocp.sym.q], [ocp.sym.inverse_apparent_mass_expr(elbow)])
     np.testing.assert_allclose(np.array(f(q0)), inverse_apparent_mass(robot, q0, elbow), rtol=1e-10)
+
+
+def _hand_written_gauss_newton_diagonal(ocp: ReflectedMassOCP, q_regularization: float) -> np.ndarray:
+    """The Hessian diagonal the OCP used to write by hand (band/equality pose: no slack)."""
+    st, L, nv = ocp.settings, ocp.layout, ocp.robot.nv
+    diag = np.zeros(L.n_w)
+    for k in range(L.N + 1):
+        x = L.x(k)
+        diag[x.start:x.start + nv] = q_regularization if k >= 1 else 0.0
+        diag[x.start + nv:x.stop] = 2 * st.w_velocity * (k >= 1) + (2 * st.w_terminal_velocity if k == L.N else 0.0)
+        if k < L.N:
+            diag[L.control(k)] = 2 * st.w_acceleration
+    return np.maximum(diag, 1e-9)
+
+
+def test_generic_gauss_newton_hessian_is_that_of_the_squared_residuals(lwr):
+    """Equal to the former hand-written matrix, and to ca.hessian of the cost without m_u plus ρ_q I on θ_k, k ≥ 1."""
+    robot, target, q0 = lwr
+    rho = 2.0
+    ocp = ReflectedMassOCP(robot, OCPSettings(horizon=N, w_velocity=0.1))
+    params, *_ = _problem(ocp, target, q0)
+    rng = np.random.default_rng(3)
+    w = ocp.initial_guess(q0, np.zeros(robot.nv)) + 0.1 * rng.standard_normal(ocp.layout.n_w)
+    H = np.array(ocp.gauss_newton_hessian(rho)(w, params, 1.0, np.zeros(ocp.n_g)))
+    np.testing.assert_array_equal(H, np.diag(_hand_written_gauss_newton_diagonal(ocp, rho)))
+    # independently: the exact Hessian of the cost with the mass term removed (every other term a sum of squares)
+    for pose in ("band", "slack"):
+        free = ReflectedMassOCP(robot, OCPSettings(horizon=N, w_mass=0.0, pose=pose, w_velocity=0.1))
+        nlp = free.build_nlp(compiled=False)
+        exact = ca.Function("h", [nlp["x"], nlp["p"]], [ca.hessian(nlp["f"], nlp["x"])[0]])
+        wf = free.initial_guess(q0, np.zeros(robot.nv)) + 0.1 * rng.standard_normal(free.layout.n_w)
+        pf = _problem(free, target, q0)[0]
+        prox = np.zeros(free.layout.n_w)
+        for k in range(1, N + 1):
+            prox[free.layout.x(k).start:free.layout.x(k).start + robot.nv] = rho
+        expected = np.array(exact(wf, pf)) + np.diag(prox)
+        expected[np.diag_indices_from(expected)] = np.maximum(np.diag(expected), 1e-9)
+        np.testing.assert_allclose(np.array(free.gauss_newton_hessian(rho)(wf, pf, 1.0, np.zeros(free.n_g))),
+                                   expected, rtol=1e-14, atol=0)
+
+
+@pytest.mark.parametrize("settings", [OCPSettings(horizon=N), OCPSettings(horizon=3, pose="slack", torque_limits=False),
+                                      OCPSettings(horizon=4, energy_limits=False, pose="equality")])
+def test_derived_constraint_count_is_the_nlp_size(lwr, settings):
+    ocp = ReflectedMassOCP(lwr[0], settings)
+    nlp = ocp.build_nlp(compiled=False)
+    assert ocp.n_g == nlp["g"].numel() == len(nlp["lbg"]) == len(nlp["ubg"]) == len(nlp["equality"])
+
+
+def test_logged_cost_terms_sum_to_the_objective(solutions):
+    ocp, params, *_, out = solutions
+    for name, (solver, result) in out.items():
+        assert set(result.costs) == {"acceleration", "mass", "velocity", "terminal_velocity"}, name
+        assert sum(result.costs.values()) == pytest.approx(result.f, rel=1e-12, abs=1e-14), (name, result.costs)
+        assert result.costs["mass"] > 0
+
+
+def test_adding_a_cost_term_is_one_entry(lwr):
+    """One `add_cost` line: the objective, the Gauss–Newton Hessian and the logged costs follow; g is unchanged."""
+    robot, target, q0 = lwr
+    settings = OCPSettings(horizon=N)
+    ocp = ReflectedMassOCP(robot, settings)
+    problem = reflected_mass_problem(robot, settings)
+    problem.add_cost("posture", PostureCost(), weight=0.5)
+    extended = MultipleShooting(problem)
+    L, zeros = ocp.layout, np.zeros(ocp.n_g)
+    assert extended.n_g == ocp.n_g
+    H = np.array(extended.gauss_newton_hessian(2.0)(np.zeros(L.n_w), np.zeros(ocp.n_params), 1.0, zeros))
+    base = np.array(ocp.gauss_newton_hessian(2.0)(np.zeros(L.n_w), np.zeros(ocp.n_params), 1.0, zeros))
+    added = np.zeros(L.n_w)
+    for k in range(1, N + 1):
+        added[L.x(k).start:L.x(k).start + robot.nv] = 2 * 0.5
+    np.testing.assert_array_equal(np.diag(H), np.diag(base) + added)
+    params, lbw, ubw, w0 = _problem(ocp, target, q0)
+    w = w0 + 0.01
+    value = {}
+    for name, transcription in (("base", ocp), ("extended", extended)):
+        nlp = transcription.build_nlp(compiled=False)
+        value[name] = float(ca.Function("f", [nlp["x"], nlp["p"]], [nlp["f"]])(w, params))
+    theta = ocp.trajectory(w)[0]
+    assert value["extended"] == pytest.approx(value["base"] + 0.5 * np.sum((theta[1:] - robot.angles(q0)) ** 2),
+                                              rel=1e-12)
+    result = OCPSolver(extended, SOLVERS["ipopt-gn-compiled"]).solve(params, lbw, ubw, w0)
+    assert result.success and list(result.costs)[-1] == "posture"
+    assert sum(result.costs.values()) == pytest.approx(result.f, rel=1e-12)

@@ -155,7 +155,8 @@ class OCPProblem:
         point_directions = np.asarray(point_directions, dtype=float).reshape(npts, N + 1, 3)
         E = np.asarray(energy_max, dtype=float).reshape(npts)
         pose = np.r_[target.translation, target.rotation.reshape(-1, order="F")]
-        knots = [np.r_[directions[k], point_directions[:, k, :].T.reshape(-1, order="F"), E, pose] for k in range(N + 1)]
+        knots = [np.r_[directions[k], point_directions[:, k, :].T.reshape(-1, order="F"), E, pose]
+                 for k in range(N + 1)]
         return np.concatenate([self.robot.angles(q), np.asarray(v, dtype=float)] + knots)
 
     # ---------------------------------------------------------------- the knot function

@@ -1,4 +1,4 @@
-"""Solvers for a transcribed OCP (`MultipleShooting`), chosen separately from the problem: IPOPT, fatrop, SQP-RTI (sqpmethod).
+"""Solvers for a transcribed OCP (`MultipleShooting`), chosen apart from the problem: IPOPT, fatrop, SQP-RTI.
 
 * `ipopt`: interior point; warm start from the shifted previous solution
   (`warm_start_init_point`, a lowered `mu_init`), iteration cap for real time.

@@ -53,6 +53,7 @@ class Knot:
     slack: ca.MX | None
     x_next: ca.MX | None
     out: dict
+    theta_measured: ca.MX | None = None  # θ of the measured state (rad), a parameter
 
 
 @dataclass(frozen=True)
@@ -131,6 +132,14 @@ class AccelerationCost(CostTerm):
 
     def residual(self, knot: Knot) -> ca.MX:
         return knot.a
+
+
+@dataclass(frozen=True)
+class PostureCost(CostTerm):
+    """‖θ_k − θ_measured‖² (rad²): stay near the measured posture (not in the default problem)."""
+
+    def residual(self, knot: Knot) -> ca.MX:
+        return knot.theta - knot.theta_measured
 
 
 @dataclass(frozen=True)

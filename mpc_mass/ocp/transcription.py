@@ -97,7 +97,7 @@ class MultipleShooting:
         mapped = knot.map(N + 1)(Z, PK)
         return dict(zip(knot.name_out(), [mapped] if knot.n_out() == 1 else mapped))
 
-    def _knots(self, w: ca.MX, outs: dict[str, ca.MX]) -> list[Knot]:
+    def _knots(self, w: ca.MX, P: ca.MX, outs: dict[str, ca.MX]) -> list[Knot]:
         """Return per-knot views of w and of the mapped outputs (fresh slices: each term reads its own)."""
         L, nv, N = self.layout, self.robot.nv, self.layout.N
         knots = []
@@ -106,7 +106,7 @@ class MultipleShooting:
             ck = w[L.control(k)] if k < N else None
             knots.append(Knot(k, xk[:nv], xk[nv:], ck[:nv] if k < N else None,
                               ck[nv:] if k < N and L.nslack else None, w[L.x(k + 1)] if k < N else None,
-                              {name: out[:, k] for name, out in outs.items()}))
+                              {name: out[:, k] for name, out in outs.items()}, P[:nv]))
         return knots
 
     def build_nlp(self, compiled: bool = False) -> dict:
@@ -114,11 +114,11 @@ class MultipleShooting:
         L, problem = self.layout, self.problem
         w, P = ca.MX.sym("w", L.n_w), ca.MX.sym("P", problem.n_params)
         outs = self._mapped(w, P, compiled)
-        knots = self._knots(w, outs)
+        knots = self._knots(w, P, outs)
         # each term reads its own slices of w, as the hand-written cost did (the MX gradient's summation order)
         parts = {}
         for c in problem.costs:
-            views = self._knots(w, outs)
+            views = self._knots(w, P, outs)
             parts[c.name] = {k: c.weight * c.term.value(views[k]) for k in knots_of(c.term.span, L.N)}
         # terms sharing a span are summed before joining f: the hand-written cost's order, kept bit for bit
         groups = [[c.name for c in g] for _, g in itertools.groupby(problem.costs, key=lambda c: c.term.span)]
@@ -129,7 +129,8 @@ class MultipleShooting:
                 if k in knots_of(block.span, L.N):
                     expr = block.expr(knots[k])
                     if expr.numel() != block.size:
-                        raise ValueError(f"constraint {name!r}: {expr.numel()} rows at knot {k}, bounds give {block.size}")
+                        raise ValueError(f"constraint {name!r}: {expr.numel()} rows at knot {k}, "
+                                         f"its bounds {block.size}")
                     g.append(expr)
                     lbg.extend(block.lower)
                     ubg.extend(block.upper)
@@ -151,7 +152,7 @@ class MultipleShooting:
         """
         L, problem = self.layout, self.problem
         w, P = ca.MX.sym("x", L.n_w), ca.MX.sym("p", problem.n_params)
-        knots = self._knots(w, self._mapped(w, P, compiled=False))
+        knots = self._knots(w, P, self._mapped(w, P, compiled=False))
         residuals, weights, proximal = [], [], []
         for c in problem.costs:
             for k in knots_of(c.term.span, L.N):
