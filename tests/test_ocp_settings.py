@@ -1,0 +1,54 @@
+"""The MPC's nested settings: `[settings.ocp]` and `[settings.solver]` tables, with errors naming the dotted key."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+from mpc_mass.formulations import formulations_dir, load_formulation
+from mpc_mass.ocp import OCPSettings, SolverSettings
+from mpc_mass.posture.mpc import Settings
+
+
+def _write(tmp_path, text: str):
+    path = tmp_path / "m.toml"
+    path.write_text('generator = "mpc"\n' + text)
+    return path
+
+
+def test_shipped_mpc_files_fill_the_nested_settings():
+    s = load_formulation(formulations_dir() / "mpc.toml").settings
+    assert s.ocp == OCPSettings(horizon=20, dt=0.05, w_velocity=0.1)
+    assert s.solver == SolverSettings(solver="ipopt", hessian="gauss-newton", compiled=True, max_iter=50)
+    assert (s.prediction, s.drop_late, s.definition) == ("constant_velocity", False, "context")
+    assert load_formulation(formulations_dir() / "mpc_fatrop.toml").settings.solver.solver == "fatrop"
+    assert load_formulation(formulations_dir() / "mpc_rti.toml").settings.solver.max_iter == 1
+
+
+def test_unknown_nested_key_names_the_file_the_dotted_key_and_the_valid_keys(tmp_path):
+    path = _write(tmp_path, "[settings.ocp]\nhorizonn = 5\n")
+    with pytest.raises(ValueError, match=r"m\.toml: \[settings\.ocp\]: unknown keys \['horizonn'\] "
+                                         r"\(settings\.ocp\.horizonn\); valid keys: \['horizon', 'dt'"):
+        load_formulation(path)
+    with pytest.raises(TypeError, match=r"\[settings\.solver\]\.max_iter: expected int"):
+        load_formulation(_write(tmp_path, '[settings.solver]\nmax_iter = "many"\n'))
+    with pytest.raises(TypeError, match=r"\[settings\.ocp\]: expected a table of OCPSettings"):
+        load_formulation(_write(tmp_path, "[settings]\nocp = 3\n"))
+    with pytest.raises(ValueError, match=r"unknown keys \['horizon'\].*valid keys: \['ocp', 'solver'"):
+        load_formulation(_write(tmp_path, "[settings]\nhorizon = 20\n"))  # the flat layout of before
+
+
+def test_the_definition_lives_in_settings_not_in_the_ocp_table(tmp_path):
+    with pytest.raises(ValueError, match=r"\[settings\] definition"):
+        load_formulation(_write(tmp_path, '[settings.ocp]\ndefinition = "projected"\n'))
+    s = Settings(definition="context")
+    assert s.ocp_settings("projected").definition == "projected"
+    assert Settings(definition="khatib").ocp_settings("projected").definition == "khatib"
+
+
+def test_variants_are_built_by_replacing_the_nested_settings():
+    base = load_formulation(formulations_dir() / "mpc.toml").settings
+    s = dataclasses.replace(base, ocp=dataclasses.replace(base.ocp, horizon=10),
+                            solver=dataclasses.replace(base.solver, solver="sqp_rti", max_iter=1))
+    assert (s.ocp.horizon, s.ocp.dt, s.solver.solver, s.solver.hessian) == (10, 0.05, "sqp_rti", "gauss-newton")
