@@ -139,6 +139,7 @@ class MultipleShooting:
                 active = [parts[name][k] for name in group if k in parts[name]]
                 if active:
                     f = f + sum(active[1:], active[0])
+        f = f if isinstance(f, ca.MX) else ca.MX(f)  # no cost term at all
         costs = [sum(list(p.values())[1:], list(p.values())[0]) if p else ca.MX(0) for p in parts.values()]
         return {"x": w, "p": P, "f": f, "g": ca.vertcat(*g), "lbg": np.array(lbg), "ubg": np.array(ubg),
                 "equality": eq, "costs": ca.vertcat(*costs), "cost_names": [c.name for c in problem.costs]}
