@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 import pinocchio as pin
@@ -66,8 +66,8 @@ def bench_dynamics(robot_names: list[str] | None = None, batch: int = 2000, seed
         vm_f = SymbolicRobot(robot).reflected_mass_gradient()
         cc_f = SymbolicRobot(robot, compiled=True).reflected_mass_gradient()
         vm_map, cc_map = vm_f.map(batch), cc_f.map(batch)
-        vm = median_time_us(lambda: vm_map(Qt, U), batch, repeats=5)
-        cc = median_time_us(lambda: cc_map(Qt, U), batch)
+        vm = median_time_us(lambda: vm_map(Qt, U), batch, repeats=5)  # noqa: B023 - timed within this iteration
+        cc = median_time_us(lambda: cc_map(Qt, U), batch)  # noqa: B023
         pin_best = min(pin_crba, pin_aba)
         rows.append({
             "name": name, "nv": robot.nv,

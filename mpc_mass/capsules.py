@@ -14,8 +14,9 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Iterator, Sequence
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -68,7 +69,7 @@ class CapsuleSet:
     radius: np.ndarray
     back_regions: tuple[str | None, ...]
     forward: np.ndarray = field(default_factory=lambda: _EX.copy())
-    coal_shapes: "CoalShapes | None" = field(default=None, repr=False)
+    coal_shapes: CoalShapes | None = field(default=None, repr=False)
     axis: np.ndarray = field(init=False, repr=False)
     axis_sq: np.ndarray = field(init=False, repr=False)
     inv_axis_sq: np.ndarray = field(init=False, repr=False)
@@ -91,7 +92,7 @@ class CapsuleSet:
         object.__setattr__(self, "inv_axis_sq", inv)
 
     @classmethod
-    def of(cls, items: "CapsuleSet | Sequence[Capsule | tuple]") -> "CapsuleSet":
+    def of(cls, items: CapsuleSet | Sequence[Capsule | tuple]) -> CapsuleSet:
         """Return a set from Capsules or (name, p0, p1, radius) tuples (region "robot"); a CapsuleSet as is."""
         if isinstance(items, CapsuleSet):
             return items
@@ -115,7 +116,7 @@ class CapsuleSet:
         return cls(names, regions, p0, p1, radius, back)
 
     @classmethod
-    def points(cls, points: npt.ArrayLike, radius: float = 0.0) -> "CapsuleSet":
+    def points(cls, points: npt.ArrayLike, radius: float = 0.0) -> CapsuleSet:
         """Return the (M, 3) points (m) as zero-length capsules named 0..M-1 (spheres of `radius`)."""
         pts = np.array(points, dtype=float).reshape(-1, 3)
         m = len(pts)
@@ -133,7 +134,7 @@ class CapsuleSet:
     def __iter__(self) -> Iterator[Capsule]:
         return (self[i] for i in range(len(self)))
 
-    def transformed(self, rotation: np.ndarray, translation: npt.ArrayLike) -> "CapsuleSet":
+    def transformed(self, rotation: np.ndarray, translation: npt.ArrayLike) -> CapsuleSet:
         """Return the set moved by x -> rotation @ x + translation (same names, radii, coal shapes)."""
         t = np.asarray(translation, dtype=float)
         return CapsuleSet(
@@ -166,7 +167,9 @@ class CoalShapes:
         if self._shapes is None:
             import coal
 
-            self._shapes = tuple(coal.Capsule(r, l) if l > 1e-9 else coal.Sphere(r) for r, l in self._sizes)
+            self._shapes = tuple(
+                coal.Capsule(r, length) if length > 1e-9 else coal.Sphere(r) for r, length in self._sizes
+            )
         return self._shapes
 
 

@@ -12,9 +12,10 @@ not a summary.csv column).
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Iterable, Literal, Mapping
+from typing import Literal
 
 Kind = Literal["id", "measure", "counter", "paper"]
 UNIT_SUFFIXES = MappingProxyType({"kg": "_kg", "mm": "_mm", "deg": "_deg", "ms": "_ms", "%": "_pct", "s": "_s"})

@@ -22,9 +22,9 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from mpc_mass import columns as registry
 from mpc_mass.formulations import Formulation, load_formulation, shipped_formulations
 from mpc_mass.logs import EpisodeLog, write_atomic
-from mpc_mass import columns as registry
 from mpc_mass.metrics import add_reductions, bounds_csv_text, oracle_bounds, summarize
 from mpc_mass.oracle import Oracle
 from mpc_mass.plots import plot_mass_with_bounds, plot_time_series, plot_tradeoff
@@ -74,7 +74,7 @@ class CompareRequest:
 
 def default_out_dir() -> Path:
     """Return a fresh folder name under results/ (UTC timestamp)."""
-    stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%d-%H%M%S")
+    stamp = _dt.datetime.now(_dt.UTC).strftime("%Y%m%d-%H%M%S")
     path = Path("results") / f"compare-{stamp}"
     k = 1
     while path.exists():
@@ -163,7 +163,7 @@ def run_compare(request: CompareRequest, echo=print) -> tuple[list[dict], dict[s
         "oracle": {"enabled": request.oracle, "every_s": request.oracle_every_s,
                    "n_starts": oracle.n_starts if oracle else None, "seed": oracle.seed if oracle else None},
         "versions": package_versions(),
-        "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "created_utc": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
     }
     write_atomic(out / "config.json", json.dumps(config, indent=2, default=str))
     rows, logs, bounds = [], {}, {}

@@ -36,7 +36,9 @@ def compiler() -> str | None:
     return shutil.which(os.environ.get("CC", "cc"))
 
 
-def compile_function(f: ca.Function, flags: tuple[str, ...] = CFLAGS, extra: tuple[ca.Function, ...] = ()) -> ca.Function:
+def compile_function(
+    f: ca.Function, flags: tuple[str, ...] = CFLAGS, extra: tuple[ca.Function, ...] = ()
+) -> ca.Function:
     """Return `f` compiled to a shared library (cached by hash), with `extra` functions in the same library.
 
     `extra` carries derivatives by CasADi's naming convention (e.g. `jac_<name>`), which
@@ -58,7 +60,9 @@ def compile_function(f: ca.Function, flags: tuple[str, ...] = CFLAGS, extra: tup
                 gen.add(g)
             gen.generate(tmp + os.sep)
             tmp_lib = Path(tmp) / lib.name
-            result = subprocess.run([cc, *flags, src, "-o", str(tmp_lib), "-lm"], cwd=tmp, capture_output=True, text=True)
+            result = subprocess.run(
+                [cc, *flags, src, "-o", str(tmp_lib), "-lm"], cwd=tmp, capture_output=True, text=True
+            )
             if result.returncode != 0:
                 raise RuntimeError(f"compiling {f.name()} failed:\n{result.stderr[-2000:]}")
             os.replace(tmp_lib, lib)  # atomic: concurrent builders never see half a library
@@ -66,7 +70,7 @@ def compile_function(f: ca.Function, flags: tuple[str, ...] = CFLAGS, extra: tup
 
 
 def maybe_compile(f: ca.Function, extra: tuple[ca.Function, ...] = ()) -> ca.Function:
-    """Return `f` compiled (with `extra`, e.g. its Jacobian, in the same library) when a compiler works, else `f` (VM)."""
+    """Return `f` compiled (with `extra`, e.g. its Jacobian, in one library) when a compiler works, else `f` (VM)."""
     try:
         return compile_function(f, extra=tuple(extra))
     except (RuntimeError, OSError) as exc:

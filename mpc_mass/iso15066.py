@@ -156,7 +156,7 @@ __all__ = (
 
 
 def energy_limit(region: str, contact: str = "transient") -> float:
-    """Return the transferable energy (J) of `region`; for an unknown region ("unknown": a point cloud), the strictest one's."""
+    """Return the transferable energy (J) of `region`; for an unknown region (a point cloud), the strictest one's."""
     if region in body_regions():
         return max_transferred_energy(region, contact)
     return min(max_transferred_energy(r, contact) for r in body_regions())

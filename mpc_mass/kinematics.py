@@ -23,8 +23,13 @@ def pose_error(current: pin.SE3, target: pin.SE3) -> tuple[float, float]:
 
 
 def solve_ik(
-    robot: Robot, target: pin.SE3, q_guess: np.ndarray, frame: str | None = None,
-    tol: float = 1e-12, max_iter: int = 100, damping: float = 1e-10,
+    robot: Robot,
+    target: pin.SE3,
+    q_guess: np.ndarray,
+    frame: str | None = None,
+    tol: float = 1e-12,
+    max_iter: int = 100,
+    damping: float = 1e-10,
 ) -> np.ndarray:
     """Return q near `q_guess` whose frame placement is `target` (Newton on log6, damped least squares).
 
@@ -42,4 +47,6 @@ def solve_ik(
         J = -pin.Jlog6(iMd.inverse()) @ pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL)
         dq = -J.T @ np.linalg.solve(J @ J.T + damping * np.eye(6), err)
         q = pin.integrate(model, q, dq)
-    raise ValueError(f"inverse kinematics did not reach the target pose (residual {np.linalg.norm(err):.2e}) from {q_guess}")
+    raise ValueError(
+        f"inverse kinematics did not reach the target pose (residual {np.linalg.norm(err):.2e}) from {q_guess}"
+    )

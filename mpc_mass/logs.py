@@ -56,7 +56,7 @@ class EpisodeLog:
     notes: list[str] = field(default_factory=list)
 
     @classmethod
-    def allocate(cls, n: int, nv: int) -> "EpisodeLog":
+    def allocate(cls, n: int, nv: int) -> EpisodeLog:
         """Return an empty log for n ticks of a robot with nv DoF."""
         cols: dict[str, np.ndarray] = {k: np.full(n, np.nan) for k in SCALARS}
         cols.update({k: np.full((n, nv), np.nan) for k in VECTORS})

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import csv
 import io
-from typing import Mapping
+from collections.abc import Mapping
 
 import numpy as np
 import pinocchio as pin

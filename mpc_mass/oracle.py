@@ -48,12 +48,27 @@ class OracleResult:
 class Oracle:
     """Extremes of m_u over the self-motion manifold of one robot (NLPs built once, reused for any T, u)."""
 
-    def __init__(self, robot: Robot, *, definition: str = "khatib", frame: str | None = None,
-                 n_starts: int = 12, seed: int = 0, ipopt_options: dict | None = None):
+    def __init__(
+        self,
+        robot: Robot,
+        *,
+        definition: str = "khatib",
+        frame: str | None = None,
+        n_starts: int = 12,
+        seed: int = 0,
+        ipopt_options: dict | None = None,
+    ):
         self.robot, self.definition, self.frame = robot, check_definition(definition), frame
         self.n_starts, self.seed = n_starts, seed
-        self._ipopt = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-12,
-                       "ipopt.constr_viol_tol": 1e-11, "ipopt.max_iter": 300, **(ipopt_options or {})}
+        self._ipopt = {
+            "ipopt.print_level": 0,
+            "print_time": False,
+            "ipopt.sb": "yes",
+            "ipopt.tol": 1e-12,
+            "ipopt.constr_viol_tol": 1e-11,
+            "ipopt.max_iter": 300,
+            **(ipopt_options or {}),
+        }
         self._starts_cache: dict[bytes, list[np.ndarray]] = {}
 
     @cached_property
@@ -62,15 +77,24 @@ class Oracle:
         theta = ca.SX.sym("theta", self.robot.nv)
         u, p_T, R_T = ca.SX.sym("u", 3), ca.SX.sym("p_T", 3), ca.SX.sym("R_T", 3, 3)
         q = sym.q_of_angles(theta)
-        m = ca.substitute(sym.reflected_mass_expr(sym.u, self.frame, self.definition), ca.vertcat(sym.q, sym.u), ca.vertcat(q, u))
+        m = ca.substitute(
+            sym.reflected_mass_expr(sym.u, self.frame, self.definition), ca.vertcat(sym.q, sym.u), ca.vertcat(q, u)
+        )
         R, p = sym.frame_placement_expr(self.frame)
         R, p = ca.substitute(R, sym.q, q), ca.substitute(p, sym.q, q)
         E = R_T.T @ R
         orient = 0.5 * ca.vertcat(E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1])
         g = ca.vertcat(p - p_T, orient)
         params = ca.vertcat(u, p_T, ca.vec(R_T))
-        solvers = {sign: ca.nlpsol(f"oracle_{'min' if sign > 0 else 'max'}", "ipopt",
-                                   {"x": theta, "p": params, "f": sign * m, "g": g}, self._ipopt) for sign in (1.0, -1.0)}
+        solvers = {
+            sign: ca.nlpsol(
+                f"oracle_{'min' if sign > 0 else 'max'}",
+                "ipopt",
+                {"x": theta, "p": params, "f": sign * m, "g": g},
+                self._ipopt,
+            )
+            for sign in (1.0, -1.0)
+        }
         return {"solvers": solvers, "m": ca.Function("m", [theta, u], [m])}
 
     def _bounds(self) -> tuple[np.ndarray, np.ndarray]:
@@ -116,7 +140,9 @@ class Oracle:
             if float(sol["f"]) < best_val:
                 best, best_val = q, float(sol["f"])
         if best is None:
-            return OracleResult(np.asarray(hints[0] if hints else self.robot.q_home, dtype=float), float("nan"), 0, len(starts))
+            return OracleResult(
+                np.asarray(hints[0] if hints else self.robot.q_home, dtype=float), float("nan"), 0, len(starts)
+            )
         return OracleResult(best, sign * best_val, converged, len(starts))
 
     def minimize(self, target: pin.SE3, u, hints: list[np.ndarray] = ()) -> OracleResult:
@@ -128,7 +154,9 @@ class Oracle:
         return self._solve(-1.0, target, u, list(hints))
 
 
-def scan_self_motion(robot: Robot, q_start: np.ndarray, frame: str | None = None, step: float = 0.02, max_steps: int = 2000) -> np.ndarray:
+def scan_self_motion(
+    robot: Robot, q_start: np.ndarray, frame: str | None = None, step: float = 0.02, max_steps: int = 2000
+) -> np.ndarray:
     """Return postures (k×nq) along the 1-D self-motion manifold through q_start, both ways, within limits.
 
     Continuation: a step of `step` rad along the null-space direction of the 6×nv Jacobian, re-projected
@@ -136,7 +164,9 @@ def scan_self_motion(robot: Robot, q_start: np.ndarray, frame: str | None = None
     """
     model, data, fid = robot.model, robot.model.createData(), robot.frame_id(frame)
     if robot.nv - 6 != 1:
-        raise ValueError(f"the manifold scan needs one degree of redundancy for a 6-D pose; {robot.name} has {robot.nv - 6}")
+        raise ValueError(
+            f"the manifold scan needs one degree of redundancy for a 6-D pose; {robot.name} has {robot.nv - 6}"
+        )
     target = frame_pose(robot, q_start, frame)
     branches = []
     for direction in (1.0, -1.0):

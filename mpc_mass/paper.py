@@ -36,9 +36,9 @@ from __future__ import annotations
 
 import json
 import shutil
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Mapping, Sequence
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -47,18 +47,45 @@ from mpc_mass.compare import CompareRequest, package_versions, run_compare
 from mpc_mass.formulations import formulations_dir
 from mpc_mass.logs import EpisodeLog, write_atomic
 from mpc_mass.paper_figures import (  # noqa: F401  re-exported
-    DEFINITION_LABELS, FIGURE_TITLES, PANEL_ROWS, plot_allowed_speed, plot_definitions, plot_episode_panels,
-    plot_mass_grid, plot_tradeoff_colored,
+    DEFINITION_LABELS,
+    FIGURE_TITLES,
+    PANEL_ROWS,
+    plot_allowed_speed,
+    plot_definitions,
+    plot_episode_panels,
+    plot_mass_grid,
+    plot_tradeoff_colored,
 )
 from mpc_mass.paper_results import (  # noqa: F401  re-exported: tests, studies/*.ipynb
-    DEFINITION, DEFINITION_SENTENCE, SCENARIO, SEED_RANGES_KG, SEED_REDUCTION_PCT, SUMMARY_KEYS, TIMESERIES_HZ,
-    check_tagged_numbers, definition_stats, instant_reduction_max_pct, joint_limit_excess_deg, markdown_table,
-    paper_values, parse_results_json, read_bounds_csv, results_markdown, speed_tables, tagged_numbers,
+    DEFINITION,
+    DEFINITION_SENTENCE,
+    SCENARIO,
+    SEED_RANGES_KG,
+    SEED_REDUCTION_PCT,
+    SUMMARY_KEYS,
+    TIMESERIES_HZ,
+    check_tagged_numbers,
+    definition_stats,
+    instant_reduction_max_pct,
+    joint_limit_excess_deg,
+    markdown_table,
+    paper_values,
+    parse_results_json,
+    read_bounds_csv,
+    results_markdown,
+    speed_tables,
+    tagged_numbers,
     timeseries_csv_text,
 )
 from mpc_mass.robots import load_robot
 from mpc_mass.style import (  # noqa: F401  re-exported
-    DOUBLE_COLUMN_IN, FONT_PT, FORMULATION_ORDER, PAPER_RC, SINGLE_COLUMN_IN, SMALL_PT, formulation_colors,
+    DOUBLE_COLUMN_IN,
+    FONT_PT,
+    FORMULATION_ORDER,
+    PAPER_RC,
+    SINGLE_COLUMN_IN,
+    SMALL_PT,
+    formulation_colors,
     save_figure,
 )
 
@@ -79,7 +106,7 @@ class PaperPlan:
     oracle_every_s: float
 
     @classmethod
-    def of(cls, fast: bool) -> "PaperPlan":
+    def of(cls, fast: bool) -> PaperPlan:
         """Return the fast plan (tests) or the full one (the paper)."""
         if fast:
             return cls(FAST_FORMULATIONS, FAST_DURATION_S, FAST_ORACLE_EVERY_S)

@@ -7,8 +7,8 @@ the trade-off, the ISO/TS 15066 allowed speeds and the two definitions of m_u.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from types import MappingProxyType
-from typing import Mapping, Sequence
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -18,7 +18,13 @@ from mpc_mass.logs import EpisodeLog
 from mpc_mass.paper_results import DEFINITION
 from mpc_mass.plots import plot_tradeoff
 from mpc_mass.style import (
-    BAND_COLOR, DOUBLE_COLUMN_IN, ORACLE_LINE, SEED_COLOR, SINGLE_COLUMN_IN, formulation_colors, style_axes,
+    BAND_COLOR,
+    DOUBLE_COLUMN_IN,
+    ORACLE_LINE,
+    SEED_COLOR,
+    SINGLE_COLUMN_IN,
+    formulation_colors,
+    style_axes,
 )
 
 PANEL_ROWS = (("m_u", "$m_u$ ({}) [kg]"), ("d", "distance $d$ [m]"), ("theta_deg", r"angle $\theta$ [deg]"))

@@ -6,14 +6,21 @@ style (sizes, colours, `save_figure`) is `mpc_mass.style`'s.
 
 from __future__ import annotations
 
-from typing import Mapping
+from collections.abc import Mapping
 
 import matplotlib.pyplot as plt  # headless, matplotlib picks Agg itself; in Jupyter the inline backend stays
 import numpy as np
 
 from mpc_mass.logs import EpisodeLog
 from mpc_mass.style import (
-    BAND_COLOR, DOUBLE_COLUMN_IN, FONT_PT, GRID_ALPHA, ORACLE_LINE, SINGLE_COLUMN_IN, formulation_colors, style_axes,
+    BAND_COLOR,
+    DOUBLE_COLUMN_IN,
+    FONT_PT,
+    GRID_ALPHA,
+    ORACLE_LINE,
+    SINGLE_COLUMN_IN,
+    formulation_colors,
+    style_axes,
 )
 
 PANELS = (("m_u", "reflected mass $m_u$ [kg]"), ("d", "distance $d$ [m]"), ("theta_deg", r"angle $\theta$ [deg]"))

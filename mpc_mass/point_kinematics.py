@@ -20,7 +20,7 @@ def symmetric_from_upper(A: np.ndarray) -> np.ndarray:
 
 
 def offset_jacobian(J: np.ndarray, rotation: np.ndarray, offset: np.ndarray | None) -> np.ndarray:
-    """Return the 3×nv translational Jacobian (world axes) of the point at `offset` (m, frame axes) from a frame's 6×nv J."""
+    """Return the 3×nv translational Jacobian (world axes) of the point at `offset` (m, frame axes) from frame J."""
     if offset is None:
         return J[:3].copy()
     r = rotation @ np.asarray(offset, dtype=float)
@@ -42,8 +42,9 @@ class PointKinematics:
     lam_inv: np.ndarray
 
 
-def point_kinematics(model: pin.Model, data: pin.Data, chol_M: np.ndarray, frame_id: int, offset: np.ndarray | None,
-                     v: np.ndarray) -> PointKinematics:
+def point_kinematics(
+    model: pin.Model, data: pin.Data, chol_M: np.ndarray, frame_id: int, offset: np.ndarray | None, v: np.ndarray
+) -> PointKinematics:
     """Return the kinematics of frame `frame_id`'s origin, or of the point at `offset` (m, frame axes).
 
     Needs forwardKinematics(q, v, 0), updateFramePlacements and computeJointJacobians on `data`.

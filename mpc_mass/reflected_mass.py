@@ -72,11 +72,25 @@ def inverse_apparent_mass(robot: Robot, q: np.ndarray, frame: str | None = None,
 
 
 def _adjugate3(A: np.ndarray) -> np.ndarray:
-    return np.array([
-        [A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1], A[0, 2] * A[2, 1] - A[0, 1] * A[2, 2], A[0, 1] * A[1, 2] - A[0, 2] * A[1, 1]],
-        [A[1, 2] * A[2, 0] - A[1, 0] * A[2, 2], A[0, 0] * A[2, 2] - A[0, 2] * A[2, 0], A[0, 2] * A[1, 0] - A[0, 0] * A[1, 2]],
-        [A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0], A[0, 1] * A[2, 0] - A[0, 0] * A[2, 1], A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]],
-    ])
+    return np.array(
+        [
+            [
+                A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1],
+                A[0, 2] * A[2, 1] - A[0, 1] * A[2, 2],
+                A[0, 1] * A[1, 2] - A[0, 2] * A[1, 1],
+            ],
+            [
+                A[1, 2] * A[2, 0] - A[1, 0] * A[2, 2],
+                A[0, 0] * A[2, 2] - A[0, 2] * A[2, 0],
+                A[0, 2] * A[1, 0] - A[0, 0] * A[1, 2],
+            ],
+            [
+                A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0],
+                A[0, 1] * A[2, 0] - A[0, 0] * A[2, 1],
+                A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0],
+            ],
+        ]
+    )
 
 
 def reflected_mass_from_inverse(Lambda_inv: np.ndarray, U: np.ndarray, definition: str = "khatib") -> np.ndarray:
@@ -91,13 +105,17 @@ def reflected_mass_from_inverse(Lambda_inv: np.ndarray, U: np.ndarray, definitio
     return np.maximum(np.einsum("ki,ij,kj->k", U, adj, U) / max(det, MIN_DENOMINATOR**3), khatib)
 
 
-def reflected_mass(robot: Robot, q: np.ndarray, u, frame: str | None = None, definition: str = "khatib", offset=None) -> float:
+def reflected_mass(
+    robot: Robot, q: np.ndarray, u, frame: str | None = None, definition: str = "khatib", offset=None
+) -> float:
     """Return the reflected mass m_u (kg) of a frame (default end-effector) or attached point along world u."""
     u = check_direction(u)
     return float(reflected_mass_from_inverse(inverse_apparent_mass(robot, q, frame, offset), u, definition)[0])
 
 
-def reflected_mass_directions(robot: Robot, q: np.ndarray, U, frame: str | None = None, definition: str = "khatib", offset=None) -> np.ndarray:
+def reflected_mass_directions(
+    robot: Robot, q: np.ndarray, U, frame: str | None = None, definition: str = "khatib", offset=None
+) -> np.ndarray:
     """Return m_u (kg) along each row of U (k×3, world), with Λ⁻¹ computed once."""
     return reflected_mass_from_inverse(inverse_apparent_mass(robot, q, frame, offset), check_direction(U), definition)
 
@@ -109,7 +127,13 @@ def horizontal_directions(n: int = 360) -> np.ndarray:
 
 
 def reflected_mass_gradient_fd(
-    robot: Robot, q: np.ndarray, u, frame: str | None = None, definition: str = "khatib", step: float = 1e-6, offset=None
+    robot: Robot,
+    q: np.ndarray,
+    u,
+    frame: str | None = None,
+    definition: str = "khatib",
+    step: float = 1e-6,
+    offset=None,
 ) -> np.ndarray:
     """Return ∇_q m_u (kg/rad, tangent space nv) by central finite differences through `pin.integrate`."""
     q = np.asarray(q, dtype=float)

@@ -15,9 +15,9 @@ import importlib.metadata
 import math
 import os
 import tomllib
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Mapping
 
 import numpy as np
 import pinocchio as pin
@@ -26,7 +26,12 @@ from mpc_mass.shipped import shipped_dir
 
 # Joint models the symbolic transcription (`mpc_mass.symbolic`) handles.
 REVOLUTE = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2, "JointModelRevoluteUnaligned": None}
-CONTINUOUS = {"JointModelRUBX": 0, "JointModelRUBY": 1, "JointModelRUBZ": 2, "JointModelRevoluteUnboundedUnaligned": None}
+CONTINUOUS = {
+    "JointModelRUBX": 0,
+    "JointModelRUBY": 1,
+    "JointModelRUBZ": 2,
+    "JointModelRevoluteUnboundedUnaligned": None,
+}
 PRISMATIC = {"JointModelPX": 0, "JointModelPY": 1, "JointModelPZ": 2, "JointModelPrismaticUnaligned": None}
 SUPPORTED_JOINTS = {**REVOLUTE, **CONTINUOUS, **PRISMATIC}
 
@@ -158,8 +163,7 @@ def _per_dof(values, model: pin.Model, what: str, scale: float = 1.0) -> np.ndar
     arr = np.asarray(values, dtype=float).reshape(-1) * scale
     if arr.size != model.nv:
         raise RobotError(
-            f"{what} has {arr.size} values but the model has {model.nv} degrees of freedom "
-            f"({list(model.names[1:])})"
+            f"{what} has {arr.size} values but the model has {model.nv} degrees of freedom ({list(model.names[1:])})"
         )
     return arr
 
@@ -221,17 +225,29 @@ def build_robot(
     for arr in (q_min, q_max, v_max, tau_max, home):
         arr.setflags(write=False)
     return Robot(
-        name=name, model=model, ee_frame=ee, q_home=home, q_min=q_min, q_max=q_max,
-        v_max=v_max, tau_max=tau_max, urdf_path=urdf_path, description=description,
+        name=name,
+        model=model,
+        ee_frame=ee,
+        q_home=home,
+        q_min=q_min,
+        q_max=q_max,
+        v_max=v_max,
+        tau_max=tau_max,
+        urdf_path=urdf_path,
+        description=description,
         locked_joints=locked,
     )
 
 
 _LIMIT_KEYS = {  # TOML key → (Robot field, scale to SI)
-    "q_min_deg": ("q_min", math.pi / 180), "q_max_deg": ("q_max", math.pi / 180),
-    "q_min": ("q_min", 1.0), "q_max": ("q_max", 1.0),
-    "v_max_deg_s": ("v_max", math.pi / 180), "v_max": ("v_max", 1.0),
-    "tau_max_Nm": ("tau_max", 1.0), "tau_max": ("tau_max", 1.0),
+    "q_min_deg": ("q_min", math.pi / 180),
+    "q_max_deg": ("q_max", math.pi / 180),
+    "q_min": ("q_min", 1.0),
+    "q_max": ("q_max", 1.0),
+    "v_max_deg_s": ("v_max", math.pi / 180),
+    "v_max": ("v_max", 1.0),
+    "tau_max_Nm": ("tau_max", 1.0),
+    "tau_max": ("tau_max", 1.0),
 }
 _TOML_KEYS = {"name", "description", "urdf", "ee_frame", "locked_joints", "q_home_deg", "q_home", "limits"}
 

@@ -24,9 +24,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Mapping
 
 import numpy as np
 import pinocchio as pin
@@ -66,7 +66,9 @@ class Scenario:
         if not self.duration_s > 0:
             raise ValueError(f"scenario {self.name!r}: duration_s must be positive, got {self.duration_s}")
 
-    def with_overrides(self, *, duration_s: float | None = None, seed: int | None = None, robot: str | None = None) -> "Scenario":
+    def with_overrides(
+        self, *, duration_s: float | None = None, seed: int | None = None, robot: str | None = None
+    ) -> Scenario:
         """Return a copy with another duration, seed or robot (another robot holds its own home pose)."""
         changes: dict = {}
         if duration_s is not None:
@@ -87,28 +89,39 @@ class Scenario:
 
 
 CIRCLE_RADIUS_M = 1.2
-SCENARIOS: Mapping[str, Scenario] = MappingProxyType({
-    "paper-circle": Scenario(
-        name="paper-circle",
-        robot="lwr4plus",
-        duration_s=20.0,
-        seed=0,
-        human=HumanSpec("circle", {"radius": CIRCLE_RADIUS_M, "speed": 2 * math.pi * CIRCLE_RADIUS_M / 20.0, "phase0": math.pi / 2}),
-        task_q_deg=(0, 45, 0, -90, 0, 45, 0),
-        start_q_deg=(43.0, 79.0, -79.0, -90.0, 79.0, 80.0, -45.0),
-        description="seed Fig. 2: LWR 4+ holds a flange pose, elbow swivelled; the human walks a 1.2 m circle around the base",
-    ),
-    "approach": Scenario(
-        name="approach",
-        robot="lwr4plus",
-        duration_s=15.0,
-        seed=0,
-        human=HumanSpec("approach", {"start_distance": 2.2, "stop_distance": 0.9, "speed": 0.5, "dwell": 2.0, "bearing": math.pi / 2}),
-        task_q_deg=(0, 45, 0, -90, 0, 45, 0),
-        start_q_deg=(43.0, 79.0, -79.0, -90.0, 79.0, 80.0, -45.0),
-        description="the human walks toward the robot from +y, stops 0.9 m from the base, walks back",
-    ),
-})
+SCENARIOS: Mapping[str, Scenario] = MappingProxyType(
+    {
+        "paper-circle": Scenario(
+            name="paper-circle",
+            robot="lwr4plus",
+            duration_s=20.0,
+            seed=0,
+            human=HumanSpec(
+                "circle",
+                {"radius": CIRCLE_RADIUS_M, "speed": 2 * math.pi * CIRCLE_RADIUS_M / 20.0, "phase0": math.pi / 2},
+            ),
+            task_q_deg=(0, 45, 0, -90, 0, 45, 0),
+            start_q_deg=(43.0, 79.0, -79.0, -90.0, 79.0, 80.0, -45.0),
+            description=(
+                "seed Fig. 2: LWR 4+ holds a flange pose, elbow swivelled; "
+                "the human walks a 1.2 m circle around the base"
+            ),
+        ),
+        "approach": Scenario(
+            name="approach",
+            robot="lwr4plus",
+            duration_s=15.0,
+            seed=0,
+            human=HumanSpec(
+                "approach",
+                {"start_distance": 2.2, "stop_distance": 0.9, "speed": 0.5, "dwell": 2.0, "bearing": math.pi / 2},
+            ),
+            task_q_deg=(0, 45, 0, -90, 0, 45, 0),
+            start_q_deg=(43.0, 79.0, -79.0, -90.0, 79.0, 80.0, -45.0),
+            description="the human walks toward the robot from +y, stops 0.9 m from the base, walks back",
+        ),
+    }
+)
 
 
 def get_scenario(name: str) -> Scenario:

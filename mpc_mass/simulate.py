@@ -22,19 +22,18 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from mpc_mass.iso15066 import energy_limit
 from mpc_mass.control import ControlState, EnergyBound, QPResult, QPSettings, TaskReference, TorqueQP
 from mpc_mass.formulations import Formulation
-from mpc_mass.link_capsules import LinkCapsules
 from mpc_mass.human import HumanBody, PerceivedHuman, Perception, Sensor, make_motion
+from mpc_mass.iso15066 import energy_limit
 from mpc_mass.kinematics import pose_error
+from mpc_mass.link_capsules import LinkCapsules
 from mpc_mass.logs import EpisodeLog
 from mpc_mass.point_kinematics import PointKinematics, point_kinematics
 from mpc_mass.posture import Context, Observation, PostureReference, generator_module
 from mpc_mass.reflected_mass import reflected_mass_from_inverse
 from mpc_mass.robots import Robot, load_robot
 from mpc_mass.scenarios import Scenario
-
 
 
 @dataclass(frozen=True)
@@ -65,7 +64,7 @@ class Sensed:
 
 @dataclass(frozen=True)
 class Masses:
-    """Phase 2: m_u at the EE (kg, both definitions and the episode's), the facing point's kinematics, m_u, E_max (J)."""
+    """Phase 2: m_u at the EE (kg: both definitions, the episode's); the facing point's kinematics, m_u; E_max (J)."""
 
     m_u_khatib: float
     m_u_projected: float
@@ -105,17 +104,37 @@ class TickRecord:
 class Episode:
     """One episode of one formulation on one scenario; `run()` returns its `EpisodeLog`."""
 
-    def __init__(self, scenario: Scenario, formulation: Formulation, settings: SimSettings = SimSettings(), robot: Robot | None = None):
+    def __init__(
+        self,
+        scenario: Scenario,
+        formulation: Formulation,
+        settings: SimSettings = SimSettings(),
+        robot: Robot | None = None,
+    ):
         self.scenario, self.formulation, self.settings = scenario, formulation, settings
         self.robot = robot or load_robot(scenario.robot)
         self.target, self.q0 = scenario.task_and_start(self.robot)
         spec = scenario.human
         self.motion = make_motion(spec.motion, **spec.params)
-        self.sensor = Sensor(self.motion, HumanBody.adult(height=spec.height_m), latency=spec.latency_s, noise_std=spec.noise_std_m, seed=scenario.seed)
+        self.sensor = Sensor(
+            self.motion,
+            HumanBody.adult(height=spec.height_m),
+            latency=spec.latency_s,
+            noise_std=spec.noise_std_m,
+            seed=scenario.seed,
+        )
         self.geometry = LinkCapsules(self.robot)
-        context = Context(target=self.target, q0=self.q0, definition=settings.definition, human_motion=self.motion,
-                          human_body=self.sensor.body, period_s=1.0 / formulation.rate_hz)
-        self.generator = generator_module(formulation.generator).make_generator(self.robot, formulation.settings, context)
+        context = Context(
+            target=self.target,
+            q0=self.q0,
+            definition=settings.definition,
+            human_motion=self.motion,
+            human_body=self.sensor.body,
+            period_s=1.0 / formulation.rate_hz,
+        )
+        self.generator = generator_module(formulation.generator).make_generator(
+            self.robot, formulation.settings, context
+        )
         self.qp = TorqueQP(self.robot, QPSettings(dt=settings.dt, **formulation.qp_overrides))
         self.period = max(1, int(round(1.0 / (formulation.rate_hz * settings.dt))))
 
@@ -167,8 +186,16 @@ class Episode:
             return Replanned(previous, False, 0.0)
         p, state = sensed.perception, sensed.state
         obs = Observation(
-            t=sensed.t, q=state.q, v=state.v, u=p.u, d=p.d, robot_point=p.robot_point, human_point=p.human_point,
-            human_velocity=self.sensor.velocity(sensed.t), region=p.region, robot_link=str(p.robot_link),
+            t=sensed.t,
+            q=state.q,
+            v=state.v,
+            u=p.u,
+            d=p.d,
+            robot_point=p.robot_point,
+            human_point=p.human_point,
+            human_velocity=self.sensor.velocity(sensed.t),
+            region=p.region,
+            robot_link=str(p.robot_link),
             human=sensed.human,
         )
         reference = previous
@@ -185,8 +212,9 @@ class Episode:
         energy = None
         if self.qp.settings.energy_constraint:
             point = masses.point
-            energy = EnergyBound(J_p=point.J_v, drift=point.drift, u=sensed.perception.u, m_u=masses.m_point,
-                                 e_max=masses.e_max)
+            energy = EnergyBound(
+                J_p=point.J_v, drift=point.drift, u=sensed.perception.u, m_u=masses.m_point, e_max=masses.e_max
+            )
         q_des, v_des = replanned.reference.at(sensed.t, self.robot.q_from_angles)
         state = sensed.state
         result = self.qp.solve(state, TaskReference(self.target, q_des, v_des), energy=energy)
@@ -199,14 +227,32 @@ class Episode:
         dp, dR = pose_error(data.oMf[self.robot.ee_frame_id], self.target)
         result = controlled.result
         log.record(
-            k, t=sensed.t, q=self.robot.angles(sensed.state.q), v=v, tau=controlled.tau, tau_requested=result.tau,
-            pos_err_mm=dp * 1e3, ori_err_deg=math.degrees(dR),
-            m_u=masses.m_u, m_u_khatib=masses.m_u_khatib, m_u_projected=masses.m_u_projected,
-            m_u_point=masses.m_point, d=p.d, theta_deg=math.degrees(p.theta), u=p.u,
-            robot_point=p.robot_point, human_point=p.human_point, region=p.region, robot_link=str(p.robot_link),
-            e_toward_human=0.5 * masses.m_point * float(p.u @ (point.J_v @ v)) ** 2, e_max=masses.e_max,
-            gen_ms=replanned.gen_ms, gen_ran=replanned.ran, qp_ms=result.solve_time_s * 1e3,
-            qp_status=result.status, qp_solver=result.backend,
+            k,
+            t=sensed.t,
+            q=self.robot.angles(sensed.state.q),
+            v=v,
+            tau=controlled.tau,
+            tau_requested=result.tau,
+            pos_err_mm=dp * 1e3,
+            ori_err_deg=math.degrees(dR),
+            m_u=masses.m_u,
+            m_u_khatib=masses.m_u_khatib,
+            m_u_projected=masses.m_u_projected,
+            m_u_point=masses.m_point,
+            d=p.d,
+            theta_deg=math.degrees(p.theta),
+            u=p.u,
+            robot_point=p.robot_point,
+            human_point=p.human_point,
+            region=p.region,
+            robot_link=str(p.robot_link),
+            e_toward_human=0.5 * masses.m_point * float(p.u @ (point.J_v @ v)) ** 2,
+            e_max=masses.e_max,
+            gen_ms=replanned.gen_ms,
+            gen_ran=replanned.ran,
+            qp_ms=result.solve_time_s * 1e3,
+            qp_status=result.status,
+            qp_solver=result.backend,
             info=replanned.reference.info if replanned.ran else None,
         )
 
@@ -244,6 +290,8 @@ class Episode:
         return log
 
 
-def run_episode(scenario: Scenario, formulation: Formulation, settings: SimSettings = SimSettings(), robot: Robot | None = None) -> EpisodeLog:
+def run_episode(
+    scenario: Scenario, formulation: Formulation, settings: SimSettings = SimSettings(), robot: Robot | None = None
+) -> EpisodeLog:
     """Return the log of one episode of `formulation` on `scenario`."""
     return Episode(scenario, formulation, settings, robot).run()

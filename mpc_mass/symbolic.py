@@ -76,9 +76,15 @@ def _joint_table(model) -> list[_Joint | None]:
         jd = jm.createData()
         jm.calc(jd, np.array([1.0, 0.0]) if jm.nq == 2 else np.zeros(jm.nq))
         S = np.array(jd.S).reshape(6)
-        for kinds, kind, vec in ((REVOLUTE, "revolute", S[3:]), (CONTINUOUS, "continuous", S[3:]), (PRISMATIC, "prismatic", S[:3])):
+        for kinds, kind, vec in (
+            (REVOLUTE, "revolute", S[3:]),
+            (CONTINUOUS, "continuous", S[3:]),
+            (PRISMATIC, "prismatic", S[:3]),
+        ):
             if name in kinds:
-                table.append(_Joint(kind, vec / np.linalg.norm(vec), kinds[name], jm.idx_q, jm.idx_v, model.parents[jid]))
+                table.append(
+                    _Joint(kind, vec / np.linalg.norm(vec), kinds[name], jm.idx_q, jm.idx_v, model.parents[jid])
+                )
                 break
         else:  # load_robot already refuses these; guard for raw models
             raise ValueError(f"joint {model.names[jid]!r} of type {name} is not supported by the transcription")
@@ -298,7 +304,9 @@ class SymbolicRobot:
         for jid in range(model.njoints - 1, 0, -1):
             jt = self._joints[jid]
             Sv, Sw = Ss[jid]
-            tau[jt.idx_v] = ca.dot(Sv, Fs[jid][0]) + ca.dot(Sw, Fs[jid][1]) + float(model.armature[jt.idx_v]) * q_ddot[jt.idx_v]
+            tau[jt.idx_v] = (
+                ca.dot(Sv, Fs[jid][0]) + ca.dot(Sw, Fs[jid][1]) + float(model.armature[jt.idx_v]) * q_ddot[jt.idx_v]
+            )
             if jt.parent > 0:
                 Fs[jt.parent] = (Fs[jt.parent][0] + Fs[jid][0], Fs[jt.parent][1] + Fs[jid][1])
         return tau
@@ -324,7 +332,7 @@ class SymbolicRobot:
         A = self.inverse_apparent_mass_expr(frame, offset)
         adj = ca.vertcat(*[ca.horzcat(*[_cofactor(A, j, i) for j in range(3)]) for i in range(3)])
         det = A[0, 0] * adj[0, 0] + A[0, 1] * adj[1, 0] + A[0, 2] * adj[2, 0]
-        projected = ca.dot(u, adj @ u) / ca.fmax(det, MIN_DENOMINATOR ** 3)
+        projected = ca.dot(u, adj @ u) / ca.fmax(det, MIN_DENOMINATOR**3)
         # where Λ⁻¹ is rank deficient the projected value is unbounded; never report it below the Khatib cap
         return ca.fmax(projected, 1 / ca.fmax(ca.dot(u, A @ u), MIN_DENOMINATOR))
 
@@ -365,39 +373,58 @@ class SymbolicRobot:
 
     def frame_placement(self, frame: str | None = None) -> ca.Function:
         """Function q → (R 3×3, p 3×1 m): world placement of `frame` (default: end-effector)."""
+
         def build():
             R, p = self.frame_placement_expr(frame)
             return ca.Function(self._name("placement", frame), [self.q], [R, p], ["q"], ["R", "p"])
+
         return self._function(("placement", frame), build)
 
     def frame_jacobian(self, frame: str | None = None) -> ca.Function:
         """Function q → J (6×nv), LOCAL_WORLD_ALIGNED, rows [linear m/s; angular rad/s]."""
+
         def build():
             J = self.frame_jacobian_expr(frame)
             return ca.Function(self._name("jacobian", frame), [self.q], [J], ["q"], ["J"])
+
         return self._function(("jacobian", frame), build)
 
     def mass_matrix(self) -> ca.Function:
         """Function q → M(q) (nv×nv, kg m²), joint-space inertia by CRBA."""
-        return self._function(("M",), lambda: ca.Function(
-            f"{self.robot.name}_M", [self.q], [self._mass_matrix_expr], ["q"], ["M"]))
+        return self._function(
+            ("M",), lambda: ca.Function(f"{self.robot.name}_M", [self.q], [self._mass_matrix_expr], ["q"], ["M"])
+        )
 
     def mass_matrix_inverse(self) -> ca.Function:
         """Function q → M(q)⁻¹ (nv×nv) through the Lᵀ D L factors."""
-        return self._function(("Minv",), lambda: ca.Function(
-            f"{self.robot.name}_Minv", [self.q], [self.solve_mass_expr(ca.SX.eye(self.model.nv))], ["q"], ["Minv"]))
+        return self._function(
+            ("Minv",),
+            lambda: ca.Function(
+                f"{self.robot.name}_Minv", [self.q], [self.solve_mass_expr(ca.SX.eye(self.model.nv))], ["q"], ["Minv"]
+            ),
+        )
 
     def rnea(self) -> ca.Function:
         """Function (q, v, a) → τ (N m): inverse dynamics with gravity."""
-        return self._function(("rnea",), lambda: ca.Function(
-            f"{self.robot.name}_rnea", [self.q, self.v, self.a], [self.rnea_expr(self.a, self.v)], ["q", "v", "a"], ["tau"]))
+        return self._function(
+            ("rnea",),
+            lambda: ca.Function(
+                f"{self.robot.name}_rnea",
+                [self.q, self.v, self.a],
+                [self.rnea_expr(self.a, self.v)],
+                ["q", "v", "a"],
+                ["tau"],
+            ),
+        )
 
     def aba(self) -> ca.Function:
         """Function (q, v, τ) → a (rad/s²): forward dynamics, M⁻¹ (τ − h(q, v)) with the Lᵀ D L factors."""
+
         def build():
             h = self.rnea_expr(ca.SX.zeros(self.model.nv), self.v)
             acc = self.solve_mass_expr(self.tau - h)
             return ca.Function(f"{self.robot.name}_aba", [self.q, self.v, self.tau], [acc], ["q", "v", "tau"], ["a"])
+
         return self._function(("aba",), build)
 
     def reflected_mass(self, frame: str | None = None, definition: str = "khatib", offset=None) -> ca.Function:
@@ -407,6 +434,7 @@ class SymbolicRobot:
         def build():
             m = self.reflected_mass_expr(self.u, frame, definition, offset)
             return ca.Function(self._name(f"mu_{definition}", frame), [self.q, self.u], [m], ["q", "u"], ["m_u"])
+
         return self._function(("mu", frame, definition, key), build)
 
     def reflected_mass_gradient(self, frame: str | None = None, definition: str = "khatib", offset=None) -> ca.Function:
@@ -416,16 +444,26 @@ class SymbolicRobot:
         def build():
             m = self.reflected_mass_expr(self.u, frame, definition, offset)
             g = self.tangent_gradient_expr(m)
-            return ca.Function(self._name(f"mu_grad_{definition}", frame), [self.q, self.u], [m, g], ["q", "u"], ["m_u", "grad"])
+            return ca.Function(
+                self._name(f"mu_grad_{definition}", frame), [self.q, self.u], [m, g], ["q", "u"], ["m_u", "grad"]
+            )
+
         return self._function(("mu_grad", frame, definition, key), build)
 
     def reflected_mass_gradient_at_point(self, frame: str, definition: str = "khatib") -> ca.Function:
         """Function (q, u, offset) → (m_u kg, ∇_q m_u kg/rad) at the point `offset` (m, `frame` axes) of a link."""
+
         def build():
             offset = ca.SX.sym("offset", 3)
             m = self.reflected_mass_expr(self.u, frame, definition, offset)
-            return ca.Function(self._name(f"mu_grad_point_{definition}", frame), [self.q, self.u, offset],
-                               [m, self.tangent_gradient_expr(m)], ["q", "u", "offset"], ["m_u", "grad"])
+            return ca.Function(
+                self._name(f"mu_grad_point_{definition}", frame),
+                [self.q, self.u, offset],
+                [m, self.tangent_gradient_expr(m)],
+                ["q", "u", "offset"],
+                ["m_u", "grad"],
+            )
+
         return self._function(("mu_grad_point", frame, definition), build)
 
 

@@ -54,7 +54,8 @@ def lwr_urdf(reference: dict, variant: str = "isir") -> str:
             f'    <child link="{joint["child"]}"/>',
             f'    <origin xyz="{_fmt(joint["origin_xyz"])}" rpy="0 0 0"/>',
             f'    <axis xyz="{_fmt(joint["axis"])}"/>',
-            f'    <limit lower="{-lim!r}" upper="{lim!r}" effort="{float(joint["torque_limit_Nm"])!r}" velocity="{vel!r}"/>',
+            f'    <limit lower="{-lim!r}" upper="{lim!r}" effort="{float(joint["torque_limit_Nm"])!r}" '
+            f'velocity="{vel!r}"/>',
             "  </joint>",
         ]
     lines.append("</robot>")

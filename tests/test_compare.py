@@ -11,8 +11,7 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
-from mpc_mass import load_robot, reflected_mass
-from mpc_mass import columns
+from mpc_mass import columns, load_robot, reflected_mass
 from mpc_mass import compare as compare_module
 from mpc_mass.compare import BEST_COLUMNS, CompareRequest, best_per_column, marked_cells, run_compare, summary_csv_text
 from mpc_mass.formulations import formulations_dir

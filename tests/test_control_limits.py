@@ -7,7 +7,13 @@ import dataclasses
 import numpy as np
 import pytest
 from control_support import (
-    acceleration_bounds, dynamics, ee_energy_bound, ee_kinematics, home_pose, random_state, solve,
+    acceleration_bounds,
+    dynamics,
+    ee_energy_bound,
+    ee_kinematics,
+    home_pose,
+    random_state,
+    solve,
 )
 
 from mpc_mass.control import EnergyLimit, JointPositionLimit, JointVelocityLimit, QPSettings, TorqueLimit, TorqueQP

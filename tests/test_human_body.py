@@ -6,12 +6,11 @@ import math
 
 import numpy as np
 import pytest
+from human_reference import R_PELVIS, H, caps_by_name
 
 import mpc_mass.human
 from mpc_mass import iso15066
 from mpc_mass.human import REGIONS, Capsule, HumanBody
-
-from human_reference import H, R_PELVIS, caps_by_name
 
 
 def test_regions_are_the_iso_data_file_regions():

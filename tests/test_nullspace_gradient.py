@@ -35,7 +35,11 @@ def test_step_changes_the_pose_only_at_second_order(lwr, projector):
     u = np.array([0.0, 1.0, 0.0])
     changes = []
     for alpha in (40.0, 20.0, 10.0):
-        gen = NullspaceGradient(robot, Settings(alpha=alpha, damping=0.0, projector=projector, max_step=10.0, compiled=False), Context(target, q0))
+        gen = NullspaceGradient(
+            robot,
+            Settings(alpha=alpha, damping=0.0, projector=projector, max_step=10.0, compiled=False),
+            Context(target, q0),
+        )
         q1, _ = gen.step(q0, u, _obs(q0, u))
         changes.append(_pose_change(robot, q0, q1))
         assert np.linalg.norm(pin.difference(robot.model, q0, q1)) > 1e-4  # the step is not trivially small

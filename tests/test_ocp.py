@@ -12,7 +12,13 @@ import pytest
 from mpc_mass import load_robot
 from mpc_mass.kinematics import frame_pose
 from mpc_mass.ocp import (
-    MultipleShooting, OCPSettings, OCPSolver, PostureCost, ReflectedMassOCP, SolverSettings, reflected_mass_problem,
+    MultipleShooting,
+    OCPSettings,
+    OCPSolver,
+    PostureCost,
+    ReflectedMassOCP,
+    SolverSettings,
+    reflected_mass_problem,
 )
 from mpc_mass.oracle import Oracle
 from mpc_mass.reflected_mass import inverse_apparent_mass, point_jacobian, reflected_mass
@@ -92,7 +98,7 @@ def test_every_solver_returns_a_plan_satisfying_every_constraint(solutions, lwr,
 def test_every_solver_reaches_the_same_optimum(solutions):
     costs = {name: result.f for name, (_, result) in solutions[-1].items()}
     ref = costs["ipopt-exact-vm"]
-    for name, f in costs.items():
+    for f in costs.values():
         assert f == pytest.approx(ref, rel=1e-6), costs
 
 
@@ -224,7 +230,7 @@ def test_derived_constraint_count_is_the_nlp_size(lwr, settings):
 
 def test_logged_cost_terms_sum_to_the_objective(solutions):
     ocp, params, *_, out = solutions
-    for name, (solver, result) in out.items():
+    for name, (_solver, result) in out.items():
         assert set(result.costs) == {"acceleration", "mass", "velocity", "terminal_velocity"}, name
         assert sum(result.costs.values()) == pytest.approx(result.f, rel=1e-12, abs=1e-14), (name, result.costs)
         assert result.costs["mass"] > 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from mpc_mass import SymbolicRobot, load_robot, reflected_mass
@@ -10,7 +11,6 @@ from mpc_mass.kinematics import frame_pose, pose_error
 from mpc_mass.oracle import Oracle, scan_self_motion
 from mpc_mass.posture.nullspace_gradient import nullspace_projector
 from mpc_mass.scenarios import get_scenario
-import pinocchio as pin
 
 DIRECTIONS_DEG = (0.0, 60.0, 135.0, 250.0)
 
@@ -39,7 +39,9 @@ def test_oracle_holds_the_pose_and_its_projected_gradient_vanishes(setup, deg):
     margin = np.minimum(theta - robot.q_min, robot.q_max - theta)
     if np.all(margin > 1e-4):  # interior optimum: the gradient has no component along the self-motion
         m, g = SymbolicRobot(robot).reflected_mass_gradient()(res.q, u)
-        J = pin.computeFrameJacobian(robot.model, robot.model.createData(), res.q, robot.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)
+        J = pin.computeFrameJacobian(
+            robot.model, robot.model.createData(), res.q, robot.ee_frame_id, pin.LOCAL_WORLD_ALIGNED
+        )
         g = np.array(g).ravel()
         assert np.linalg.norm(nullspace_projector(J, 0.0) @ g) <= 1e-6 * max(1.0, np.linalg.norm(g))
     assert res.m_u == pytest.approx(reflected_mass(robot, res.q, u), rel=1e-10)

@@ -18,8 +18,17 @@ from matplotlib.image import imread
 from mpc_mass import columns, iso15066, load_robot
 from mpc_mass.formulations import formulations_dir, load_formulation
 from mpc_mass.paper import (
-    DOUBLE_COLUMN_IN, FAST_DURATION_S, FAST_FORMULATIONS, SINGLE_COLUMN_IN, SUMMARY_KEYS, check_tagged_numbers,
-    default_results_md, parse_results_json, results_markdown, tagged_numbers, write_paper,
+    DOUBLE_COLUMN_IN,
+    FAST_DURATION_S,
+    FAST_FORMULATIONS,
+    SINGLE_COLUMN_IN,
+    SUMMARY_KEYS,
+    check_tagged_numbers,
+    default_results_md,
+    parse_results_json,
+    results_markdown,
+    tagged_numbers,
+    write_paper,
 )
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -6,10 +6,9 @@ import math
 
 import numpy as np
 import pytest
+from human_reference import FACING_ORIGIN_FROM_PLUS_X, R_CHEST, R_HEAD, R_PELVIS, H
 
 from mpc_mass.human import HumanBody, perceive
-
-from human_reference import FACING_ORIGIN_FROM_PLUS_X, H, R_CHEST, R_HEAD, R_PELVIS
 
 
 def test_end_effector_in_front_of_the_hips_sees_the_pelvis():

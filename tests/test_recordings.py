@@ -7,10 +7,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from human_reference import DATA
 
 from mpc_mass.human import HumanBody, Recorded, RecordingError, perceive_points, save_recording
-
-from human_reference import DATA
 
 
 @pytest.mark.parametrize("suffix", [".npz", ".csv"])

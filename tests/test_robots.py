@@ -9,11 +9,11 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from random_urdf import random_urdf
 
 from mpc_mass import RobotError, load_robot, registry
 from mpc_mass.robots import robots_dir
 from mpc_mass.urdf_writer import lwr_urdf
-from random_urdf import random_urdf
 
 REFERENCE = tomllib.loads((robots_dir() / "reference" / "kuka_lwr4plus.toml").read_text())
 
@@ -22,7 +22,9 @@ def test_registry_ships_the_six_robots():
     assert set(registry()) >= {"lwr4plus", "lwr4plus_cad", "panda", "xarm7", "jaco2", "ur5"}
 
 
-@pytest.mark.parametrize("name,dof", [("lwr4plus", 7), ("lwr4plus_cad", 7), ("panda", 7), ("xarm7", 7), ("jaco2", 6), ("ur5", 6)])
+@pytest.mark.parametrize(
+    "name,dof", [("lwr4plus", 7), ("lwr4plus_cad", 7), ("panda", 7), ("xarm7", 7), ("jaco2", 6), ("ur5", 6)]
+)
 def test_shipped_robot_loads_with_consistent_limits(name, dof):
     robot = load_robot(name)
     assert robot.nv == dof
@@ -120,7 +122,11 @@ def test_limits_of_the_wrong_length_are_refused(tmp_path):
     path.write_text(spec)
     with pytest.raises(RobotError, match="6 degrees of freedom"):
         load_robot(path)
-    spec = (robots_dir() / "ur5.toml").read_text().replace("tau_max_Nm = [150, 150, 150, 28, 28, 28]", "tau_max_Nm = [150, 150]")
+    spec = (
+        (robots_dir() / "ur5.toml")
+        .read_text()
+        .replace("tau_max_Nm = [150, 150, 150, 28, 28, 28]", "tau_max_Nm = [150, 150]")
+    )
     path.write_text(spec)
     with pytest.raises(RobotError, match="tau_max"):
         load_robot(path)
@@ -139,6 +145,13 @@ def test_random_trees_cover_every_supported_joint_type(tmp_path):
         path = Path(tmp_path) / f"r{seed}.urdf"
         path.write_text(random_urdf(seed, n_links=8, branching=seed > 1))
         kinds |= {j.shortname() for j in load_robot(path).model.joints[1:]}
-    assert {"JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned", "JointModelRevoluteUnboundedUnaligned"} <= kinds
+    assert {
+        "JointModelRevoluteUnaligned",
+        "JointModelPrismaticUnaligned",
+        "JointModelRevoluteUnboundedUnaligned",
+    } <= kinds
     assert any(k in kinds for k in ("JointModelRX", "JointModelRY", "JointModelRZ"))
-    assert any(k in kinds for k in ("JointModelPX", "JointModelPY", "JointModelPZ", "JointModelRUBX", "JointModelRUBY", "JointModelRUBZ"))
+    assert any(
+        k in kinds
+        for k in ("JointModelPX", "JointModelPY", "JointModelPZ", "JointModelRUBX", "JointModelRUBY", "JointModelRUBZ")
+    )

@@ -9,14 +9,13 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from mpc_mass import load_robot
-from mpc_mass.formulations import load_formulation, formulations_dir
+from mpc_mass import iso15066, load_robot
+from mpc_mass.formulations import formulations_dir, load_formulation
 from mpc_mass.human import save_recording
 from mpc_mass.kinematics import frame_pose, pose_error
 from mpc_mass.metrics import summarize
 from mpc_mass.scenarios import HumanSpec, get_scenario
 from mpc_mass.simulate import SimSettings, energy_limit, run_episode
-from mpc_mass import iso15066
 
 FIXED = formulations_dir() / "fixed.toml"
 
@@ -65,7 +64,9 @@ def test_logged_reflected_mass_and_energy_are_the_numeric_reference(fixed_runs):
         assert log["m_u"][k] == pytest.approx(reflected_mass(robot, q, u), rel=1e-10)
         assert log["m_u_projected"][k] == pytest.approx(reflected_mass(robot, q, u, definition="projected"), rel=1e-10)
         J = pin.computeFrameJacobian(robot.model, data, q, robot.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)[:3]
-        assert log["e_toward_human"][k] == pytest.approx(0.5 * log["m_u"][k] * float(u @ J @ v) ** 2, rel=1e-9, abs=1e-15)
+        assert log["e_toward_human"][k] == pytest.approx(
+            0.5 * log["m_u"][k] * float(u @ J @ v) ** 2, rel=1e-9, abs=1e-15
+        )
         assert log["e_max"][k] == pytest.approx(iso15066.max_transferred_energy(log["region"][k]))
         # θ is the angle between u and the world y axis
         assert log["theta_deg"][k] == pytest.approx(math.degrees(math.acos(u[1])), abs=1e-9)
@@ -94,5 +95,7 @@ def test_whole_arm_perception_finds_the_closest_link():
     scenario = dataclasses.replace(get_scenario("paper-circle"), duration_s=0.02, perception="arm")
     log = run_episode(scenario, load_formulation(FIXED), SimSettings(progress=False))
     assert log["robot_link"][0] in load_robot("lwr4plus").model.names
-    ee_only = run_episode(dataclasses.replace(scenario, perception="ee"), load_formulation(FIXED), SimSettings(progress=False))
+    ee_only = run_episode(
+        dataclasses.replace(scenario, perception="ee"), load_formulation(FIXED), SimSettings(progress=False)
+    )
     assert log["d"][0] <= ee_only["d"][0] + 1e-12  # the whole arm is never farther than its flange

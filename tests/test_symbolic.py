@@ -2,16 +2,16 @@
 
 from __future__ import annotations
 
-import casadi as ca
 import zlib
 
+import casadi as ca
 import numpy as np
 import pinocchio as pin
 import pytest
+from random_urdf import random_urdf, two_arm_torso_urdf
 
 from mpc_mass import SymbolicRobot, load_robot, registry
 from mpc_mass.reflected_mass import inverse_apparent_mass, reflected_mass, reflected_mass_gradient_fd
-from random_urdf import random_urdf, two_arm_torso_urdf
 
 N_CONFIGS = 50
 RTOL = 1e-9
@@ -40,8 +40,13 @@ def case(request, tmp_path_factory):
         robot = load_robot(name)
     model = robot.model
     # every leaf body frame (tree tips) plus the end-effector
-    leaves = {f.name for f in model.frames if f.type == pin.FrameType.BODY and f.parentJoint > 0
-              and all(model.parents[j] != f.parentJoint for j in range(1, model.njoints))}
+    leaves = {
+        f.name
+        for f in model.frames
+        if f.type == pin.FrameType.BODY
+        and f.parentJoint > 0
+        and all(model.parents[j] != f.parentJoint for j in range(1, model.njoints))
+    }
     frames = sorted(leaves | {robot.ee_frame})
     rng = np.random.default_rng(zlib.crc32(name.encode()))  # stable across processes (hash() is salted per process)
     Q = np.stack([robot.random_q(rng) for _ in range(N_CONFIGS)])
@@ -73,7 +78,7 @@ def test_frame_placement_and_jacobian(case):
     for frame in frames:
         fid = model.getFrameId(frame)
         Rs, ps = _batch(sym.frame_placement(frame), Q)
-        Js, = _batch(sym.frame_jacobian(frame), Q)
+        (Js,) = _batch(sym.frame_jacobian(frame), Q)
         for k, q in enumerate(Q):
             J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
             _close(Rs[k], data.oMf[fid].rotation)
@@ -84,8 +89,8 @@ def test_frame_placement_and_jacobian(case):
 def test_mass_matrix_and_inverse(case):
     robot, sym, _, Q, _, _ = case
     model, data = robot.model, robot.model.createData()
-    Ms, = _batch(sym.mass_matrix(), Q)
-    Minvs, = _batch(sym.mass_matrix_inverse(), Q)
+    (Ms,) = _batch(sym.mass_matrix(), Q)
+    (Minvs,) = _batch(sym.mass_matrix_inverse(), Q)
     for k, q in enumerate(Q):
         M = pin.crba(model, data, q)
         M = np.triu(M) + np.triu(M, 1).T
@@ -98,9 +103,9 @@ def test_mass_matrix_and_inverse(case):
 def test_rnea_and_aba(case):
     robot, sym, _, Q, V, A = case
     model, data = robot.model, robot.model.createData()
-    taus, = _batch(sym.rnea(), Q, V, A)
+    (taus,) = _batch(sym.rnea(), Q, V, A)
     T = np.stack([pin.rnea(model, data, q, v, a) for q, v, a in zip(Q, V, A)])
-    accs, = _batch(sym.aba(), Q, V, T)
+    (accs,) = _batch(sym.aba(), Q, V, T)
     for k in range(len(Q)):
         _close(taus[k].ravel(), T[k])
         _close(accs[k].ravel(), pin.aba(model, data, Q[k], V[k], T[k]))
@@ -113,7 +118,7 @@ def test_reflected_mass_matches_pinocchio(case, definition):
     U = rng.normal(size=(len(Q), 3))
     U /= np.linalg.norm(U, axis=1, keepdims=True)
     for frame in frames:
-        ms, = _batch(sym.reflected_mass(frame, definition), Q, U)
+        (ms,) = _batch(sym.reflected_mass(frame, definition), Q, U)
         expected = np.array([reflected_mass(robot, q, u, frame, definition) for q, u in zip(Q, U)])
         if definition == "projected":
             # The seed value inverts Λ⁻¹: only defined where the point can move in all three directions
@@ -142,8 +147,8 @@ def test_seed_definition_never_below_khatib_and_equal_on_eigenvectors(case):
     rng = np.random.default_rng(3)
     U = rng.normal(size=(len(Q), 3))
     U /= np.linalg.norm(U, axis=1, keepdims=True)
-    kh, = _batch(sym.reflected_mass(definition="khatib"), Q, U)
-    sd, = _batch(sym.reflected_mass(definition="projected"), Q, U)
+    (kh,) = _batch(sym.reflected_mass(definition="khatib"), Q, U)
+    (sd,) = _batch(sym.reflected_mass(definition="projected"), Q, U)
     assert np.all(sd.ravel() >= kh.ravel() * (1 - 1e-12))
     for q in Q[:10]:
         _, vecs = np.linalg.eigh(inverse_apparent_mass(robot, q))
@@ -188,7 +193,10 @@ def test_continuous_joint_gradient_is_in_the_tangent_space():
     for i in range(robot.nv):
         e = np.zeros(robot.nv)
         e[i] = h
-        fd = (reflected_mass(robot, robot.q_from_angles(theta + e), u) - reflected_mass(robot, robot.q_from_angles(theta - e), u)) / (2 * h)
+        fd = (
+            reflected_mass(robot, robot.q_from_angles(theta + e), u)
+            - reflected_mass(robot, robot.q_from_angles(theta - e), u)
+        ) / (2 * h)
         assert float(g[i]) == pytest.approx(fd, rel=1e-6, abs=1e-8)
 
 

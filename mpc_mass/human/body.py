@@ -89,7 +89,7 @@ class HumanBody:
         check_positive(self, "height")
 
     @classmethod
-    def adult(cls, height: float = REFERENCE_HEIGHT, face: bool = True) -> "HumanBody":
+    def adult(cls, height: float = REFERENCE_HEIGHT, face: bool = True) -> HumanBody:
         """Return a standing adult of `height` (m), body frame, from Drillis & Contini / Winter ratios (module doc)."""
         h = float(height)
         if not (math.isfinite(h) and h > 0.0):

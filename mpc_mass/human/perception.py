@@ -23,8 +23,9 @@ routines are in `mpc_mass.capsules`.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence, Union
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -55,7 +56,7 @@ class Perception:
 
 
 # What the robot is for perception (world, m): a point (3,), points (M, 3), or capsules.
-RobotShape = Union[npt.ArrayLike, CapsuleSet, Sequence[Union[Capsule, tuple]]]
+RobotShape = npt.ArrayLike | CapsuleSet | Sequence[Capsule | tuple]
 
 
 def _robot_set(robot: RobotShape) -> CapsuleSet:

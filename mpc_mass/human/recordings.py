@@ -36,14 +36,16 @@ from __future__ import annotations
 
 import csv
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from mpc_mass.human.common import Pose, wrap
+
 
 class RecordingError(ValueError):
     """A recording file or array that cannot be used (the message names the file and the key or line)."""
@@ -152,7 +154,7 @@ class Recorded:
         return "pose" if self.poses is not None else "keypoints" if self.keypoints is not None else "points"
 
     @classmethod
-    def from_file(cls, path: str | Path) -> "Recorded":
+    def from_file(cls, path: str | Path) -> Recorded:
         """Return the recording read from a .npz or .csv file (formats in the module docstring)."""
         p = Path(path)
         if p.suffix.lower() == ".npz":

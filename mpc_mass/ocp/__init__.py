@@ -11,8 +11,21 @@ its log column (`gen_cost_posture`) and its share of the objective follow.
 from mpc_mass.ocp.problem import OCPProblem, OCPSettings, elbow_frame, energy_point_frames, reflected_mass_problem
 from mpc_mass.ocp.solvers import SOLVERS, OCPResult, OCPSolver, SolverSettings
 from mpc_mass.ocp.terms import (
-    AccelerationCost, ConstraintBlock, ContinuityBlock, CostTerm, EnergyBlock, JointBounds, Knot, KnotSymbols,
-    PoseBlock, PoseSlackCost, PostureCost, ReflectedMassCost, TorqueBlock, VelocityCost, knots_of,
+    AccelerationCost,
+    ConstraintBlock,
+    ContinuityBlock,
+    CostTerm,
+    EnergyBlock,
+    JointBounds,
+    Knot,
+    KnotSymbols,
+    PoseBlock,
+    PoseSlackCost,
+    PostureCost,
+    ReflectedMassCost,
+    TorqueBlock,
+    VelocityCost,
+    knots_of,
 )
 from mpc_mass.ocp.transcription import Layout, MultipleShooting, ReflectedMassOCP
 

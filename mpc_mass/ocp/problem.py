@@ -37,8 +37,18 @@ import pinocchio as pin
 
 from mpc_mass.compile import maybe_compile
 from mpc_mass.ocp.terms import (
-    AccelerationCost, ConstraintBlock, ContinuityBlock, CostTerm, EnergyBlock, JointBounds, KnotSymbols, PoseBlock,
-    PoseSlackCost, ReflectedMassCost, TorqueBlock, VelocityCost,
+    AccelerationCost,
+    ConstraintBlock,
+    ContinuityBlock,
+    CostTerm,
+    EnergyBlock,
+    JointBounds,
+    KnotSymbols,
+    PoseBlock,
+    PoseSlackCost,
+    ReflectedMassCost,
+    TorqueBlock,
+    VelocityCost,
 )
 from mpc_mass.robots import Robot
 from mpc_mass.symbolic import SymbolicRobot

@@ -19,7 +19,12 @@ import pkgutil
 from types import ModuleType
 
 from mpc_mass.posture.base import (
-    CONTEXT_DEFINITION, Context, Observation, Plan, PostureGenerator, PostureReference,
+    CONTEXT_DEFINITION,
+    Context,
+    Observation,
+    Plan,
+    PostureGenerator,
+    PostureReference,
 )
 
 NOT_GENERATORS = frozenset({"base"})  # modules of this package that are not formulations
@@ -27,7 +32,13 @@ NOT_GENERATORS = frozenset({"base"})  # modules of this package that are not for
 
 def available() -> tuple[str, ...]:
     """Return the names of the generator modules shipped in `mpc_mass.posture`."""
-    return tuple(sorted(m.name for m in pkgutil.iter_modules(__path__) if not m.name.startswith("_") and m.name not in NOT_GENERATORS))
+    return tuple(
+        sorted(
+            m.name
+            for m in pkgutil.iter_modules(__path__)
+            if not m.name.startswith("_") and m.name not in NOT_GENERATORS
+        )
+    )
 
 
 def generator_module(name: str) -> ModuleType:
@@ -38,6 +49,12 @@ def generator_module(name: str) -> ModuleType:
 
 
 __all__ = [
-    "CONTEXT_DEFINITION", "Context", "Observation", "Plan", "PostureGenerator", "PostureReference",
-    "available", "generator_module",
+    "CONTEXT_DEFINITION",
+    "Context",
+    "Observation",
+    "Plan",
+    "PostureGenerator",
+    "PostureReference",
+    "available",
+    "generator_module",
 ]
