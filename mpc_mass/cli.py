@@ -144,12 +144,14 @@ def _cmd_compare(args: argparse.Namespace) -> int:
           f" m_u: {r0['definition']} definition at the end-effector along u\n")
     view = columns.text_view(COMPARE_TABLE)
     print(format_table(marked_cells(rows, view, best_per_column(rows)), [(k, h, "s") for k, h, _ in view]))
-    print(f"\n* lowest of its column; gap to oracle: mean of 100 (m_u - oracle)/oracle over instants"
-          f" {request.oracle_every_s:g} s apart; range pos: 0 = oracle posture, 1 = worst posture;"
-          " vs fixed: reduction of max / mean m_u")
+    marks = "* lowest of its column; " if len(rows) > 1 else ""
+    print(f"\n{marks}gap to oracle: mean over instants {request.oracle_every_s:g} s apart of (m_u - oracle)/oracle,"
+          " in %; range pos: 0 = oracle posture, 1 = worst posture; vs fixed: reduction of max / mean m_u")
     for line in counter_lines(rows):
         print(line)
-    print(f"\nwrote {out}/summary.csv, logs/, oracle/, config.json, figures/")
+    oracle = ["oracle/"] if request.oracle else []
+    written = ", ".join(["summary.csv", "logs/", *oracle, "config.json", "figures/"])
+    print(f"\nwrote {out}/{written}")
     return 0
 
 

@@ -99,9 +99,11 @@ def best_per_column(rows: list[dict], columns: tuple[str, ...] | None = None) ->
     """Return, per column (default: the registry's marked ones), the formulation with the best finite value.
 
     Best is the lowest, or the highest for a column registered with lower_is_better False; the first row wins
-    ties; absent columns are skipped.
+    ties; absent columns are skipped. With fewer than two rows there is nothing to compare: no marks.
     """
-    best = {}
+    best: dict[str, str] = {}
+    if len(rows) < 2:
+        return best
     for column in registry.best_columns() if columns is None else columns:
         sign = -1.0 if registry.get(column).lower_is_better is False else 1.0
         values = [(sign * float(r[column]), r["formulation"]) for r in rows if _is_finite_number(r.get(column))]

@@ -111,6 +111,15 @@ def settings_from_table(cls: type, table: dict, where: str):
     return cls(**values)
 
 
+def display_path(path: str | os.PathLike) -> str:
+    """Return `path` as recorded in results: relative to the working directory, or to the shipped folder's parent."""
+    resolved = Path(path).resolve()
+    for base in (Path.cwd().resolve(), formulations_dir().resolve().parent):
+        if resolved.is_relative_to(base):
+            return resolved.relative_to(base).as_posix()
+    return resolved.as_posix()
+
+
 def formulation_path(name_or_path: str | os.PathLike) -> Path:
     """Return the file of a formulation given as a path, or as a shipped name (`fixed` or `fixed.toml`)."""
     path = Path(name_or_path)
@@ -147,7 +156,8 @@ def load_formulation(name_or_path: str | os.PathLike) -> Formulation:
     settings_from_table(QPSettings, qp, f"{path}: [qp]")
     return Formulation(
         name=_check_type(spec.get("name", path.stem), str, f"{path}: name"), generator=spec["generator"],
-        rate_hz=rate, settings=settings, qp_overrides=qp, description=spec.get("description", ""), source=str(path),
+        rate_hz=rate, settings=settings, qp_overrides=qp, description=spec.get("description", ""),
+        source=display_path(path),
     )
 
 

@@ -70,3 +70,17 @@ def test_compare_table_takes_headers_formats_and_counters_from_the_registry(monk
     assert "mpc: 12 failed MPC solves, 399 late MPC solves, 2 widget resets" in out
     assert not any(line.startswith("fixed: ") for line in out.splitlines())  # no counters, no line
     assert f"  late MPC solves: {columns.REGISTRY['mpc_late'].description}" in out
+
+
+def test_compare_by_bare_name_without_oracle_writes_relative_paths(tmp_path, monkeypatch, capsys):
+    """`--formulations fixed.toml` (a shipped file name) and `--no-oracle`: the message and config.json say so."""
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "run"
+    assert main(["compare", "--formulations", "fixed.toml", "--duration", "0.2", "--no-oracle", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    wrote = next(line for line in printed.splitlines() if line.startswith("wrote "))
+    assert "oracle/" not in wrote and "summary.csv" in wrote and not (out / "oracle").exists()
+    assert "*" not in printed.split("\n\n")[1]  # one formulation: no "best of its column" marks
+    assert "lowest of its column" not in printed
+    config = (out / "config.json").read_text(encoding="utf-8")
+    assert str(tmp_path) not in config and '"source": "formulations/fixed.toml"' in config
