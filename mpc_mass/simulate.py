@@ -148,11 +148,6 @@ class Episode:
 
         return tqdm(ticks, desc=self.formulation.name, unit="tick", mininterval=0.5, leave=False)
 
-    def _perceive(self, t: float, robot_shapes) -> tuple[Perception, PerceivedHuman]:
-        """Closest human–robot pair at t, and the perceived human (capsules, or a recorded cloud: region unknown)."""
-        human = self.sensor.perceived(t)
-        return human.closest_to(robot_shapes), human
-
     # ------------------------------------------------------------------ the phases of one tick
 
     def sense(self, t: float, q: np.ndarray, v: np.ndarray, data: pin.Data) -> Sensed:
@@ -161,7 +156,8 @@ class Episode:
         state = ControlState.compute(self.robot, data, q, v)
         pin.updateFramePlacements(model, data)
         shapes = self.geometry.capsules(data) if self.scenario.perception == "arm" else data.oMf[fid].translation.copy()
-        perception, human = self._perceive(t, shapes)
+        human = self.sensor.perceived(t)  # capsules, or a recorded cloud (region unknown)
+        perception = human.closest_to(shapes)
         return Sensed(t, state, np.linalg.cholesky(state.M), perception, human)
 
     def masses(self, sensed: Sensed, data: pin.Data) -> Masses:
