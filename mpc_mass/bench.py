@@ -116,7 +116,7 @@ def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 1.0,
     """Return per solver and horizon the MPC solve time per step (ms: median, p99), iterations and evaluation share.
 
     Each configuration runs closed loop on lwr4plus / paper-circle with mpc.toml's OCP, replanning at
-    `rate_hz` (late solves used, so every solver plans the same episode), warm-started as in the episode.
+    `rate_hz` (latency 0: every solver plans the same episode), warm-started as in the episode.
     The converged reference is IPOPT run to 1e-9 at N = 20 (the same optimum as the exact Hessian: see
     tests/test_ocp.py); `m_u_vs_converged_pct` compares episode means.
     """
@@ -133,9 +133,9 @@ def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 1.0,
 
     def episode(solver_overrides: dict, horizon: int, duration: float):
         s = base.settings
-        settings = dataclasses.replace(s, ocp=dataclasses.replace(s.ocp, horizon=horizon), drop_late=False,
+        settings = dataclasses.replace(s, ocp=dataclasses.replace(s.ocp, horizon=horizon),
                                        solver=dataclasses.replace(s.solver, **solver_overrides))
-        formulation = dataclasses.replace(base, rate_hz=rate_hz, settings=settings)
+        formulation = dataclasses.replace(base, rate_hz=rate_hz, latency_s=0.0, settings=settings)
         return run_episode(scenario.with_overrides(duration_s=duration), formulation, sim)
 
     converged = {"solver": "ipopt", "hessian": "gauss-newton", "compiled": True, "max_iter": 300, "tol": 1e-9}

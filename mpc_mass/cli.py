@@ -112,7 +112,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 COMPARE_TABLE = (  # the compare table's columns; headers and formats from the registry (`mpc_mass.columns`)
     "formulation", "m_u_min", "m_u_max", "m_u_mean", "pose_error_max_mm", "orientation_error_max_deg",
     "joint_limit_violations", "torque_limit_violations", "energy_violations", "qp_failures",
-    "generator_time_median_ms", "generator_time_p99_ms", "qp_time_median_ms", "realtime_factor",
+    "generator_time_median_ms", "generator_time_p99_ms", "latency_s", "budget_misses", "realtime_ok",
+    "qp_time_median_ms", "realtime_factor",
     "oracle_gap_mean_pct", "range_position_mean", "m_u_reduction_vs_fixed_max_pct", "m_u_reduction_vs_fixed_mean_pct",
 )
 
@@ -130,13 +131,26 @@ def counter_lines(rows: list[dict]) -> list[str]:
     return lines
 
 
+def realtime_warnings(rows: list[dict], wall_clock: bool) -> list[str]:
+    """Return a warning per formulation that was not real time on this machine (more than 1 % of calls late)."""
+    effect = ("its references took effect late, and the results depend on this machine" if wall_clock else
+              "the results do not depend on it: its latency is simulated")
+    lines = []
+    for r in rows:
+        if not r.get("realtime_ok", True):
+            budget = "its period" if wall_clock else f"its declared latency of {r['latency_s']:g} s"
+            lines.append(f"warning: {r['formulation']} was not real time here: {r['budget_misses']} calls took"
+                         f" longer than {budget}; {effect}")
+    return lines
+
+
 def _cmd_compare(args: argparse.Namespace) -> int:
     from mpc_mass.compare import CompareRequest, best_per_column, marked_cells, run_compare
 
     request = CompareRequest(
         formulations=tuple(args.formulations or ()), robot=args.robot, scenario=args.scenario,
         duration_s=args.duration, seed=args.seed, definition=args.definition, out=args.out,
-        oracle=not args.no_oracle, oracle_every_s=args.oracle_every,
+        oracle=not args.no_oracle, oracle_every_s=args.oracle_every, wall_clock=args.wall_clock,
     )
     rows, _, out = run_compare(request, echo=lambda line: print(line, file=sys.stderr))
     r0 = rows[0]
@@ -148,6 +162,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     print(f"\n{marks}gap to oracle: mean over instants {request.oracle_every_s:g} s apart of (m_u - oracle)/oracle,"
           " in %; range pos: 0 = oracle posture, 1 = worst posture; vs fixed: reduction of max / mean m_u")
     for line in counter_lines(rows):
+        print(line)
+    for line in realtime_warnings(rows, args.wall_clock):
         print(line)
     oracle = ["oracle/"] if request.oracle else []
     written = ", ".join(["summary.csv", "logs/", *oracle, "config.json", "figures/"])
@@ -180,6 +196,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--definition", default="khatib", choices=["khatib", "projected"], help="reflected-mass definition")
     p.add_argument("--out", help="output folder (default: a fresh folder under results/)")
     p.add_argument("--no-oracle", action="store_true", help="skip the oracle bounds along the logs (faster)")
+    p.add_argument("--wall-clock", action="store_true",
+                   help="real-time experiment: a reference takes effect after its measured compute time, not the"
+                        " declared latency (results then depend on this machine and its load)")
     p.add_argument("--oracle-every", type=float, default=0.5, metavar="S",
                    help="s between oracle samples (default 0.5)")
     p.set_defaults(func=_cmd_compare)

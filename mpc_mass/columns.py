@@ -100,6 +100,11 @@ COLUMNS: tuple[Column, ...] = (  # in summary.csv's order; counters follow, in t
            True, True, paper_label="generator median [ms]"),
     Column("generator_time_p99_ms", "ms", ".3f", "gen p99 [ms]", "99th percentile of a posture generator call",
            True, paper_label="generator p99 [ms]"),
+    Column("latency_s", "s", "g", "latency [s]", "declared compute latency: a reference takes effect this much"
+           " simulated time after its observation", kind="id"),
+    Column("budget_misses", "calls", "d", "budget miss", "generator calls whose wall time exceeded the declared"
+           " latency (at least one control period)", True, paper_label="budget misses [calls]", paper_fmt=".0f"),
+    _id("realtime_ok", "real time", "at most 1 % of the generator calls missed their budget on this machine", ""),
     Column("qp_time_median_ms", "ms", ".3f", "QP med [ms]", "median time of the torque QP", True,
            paper_label="QP median [ms]"),
     Column("realtime_factor", "", ".2f", "RT factor", "simulated s per wall-clock s of the closed loop", False,
@@ -118,8 +123,6 @@ COLUMNS: tuple[Column, ...] = (  # in summary.csv's order; counters follow, in t
     Column("m_u_reduction_vs_fixed_mean_pct", "%", ".1f", "mean vs fixed [%]", "reduction of mean m_u against fixed",
            False),
     _counter("mpc_failures", "failed MPC solves", "a failed solve keeps the previous plan"),
-    _counter("mpc_late", "late MPC solves", "slower than the generator's period; dropped only when the formulation"
-             " says so"),
     _counter("oracle_search_failures", "failed oracle searches", "no start converged; the previous q_des is kept"),
     Column("m_u_reduction_vs_fixed_instant_max_pct", "%", ".1f", "instant. max vs fixed [%]",
            "largest reduction of m_u against fixed at one tick", False, kind="paper"),

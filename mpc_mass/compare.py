@@ -55,6 +55,8 @@ class CompareRequest:
     """What to compare: formulation files, robot, scenario, duration (s), seed, definition, output folder, oracle.
 
     `oracle`: evaluate the oracle's lower bound and the worst posture along every log, every `oracle_every_s` s.
+    `wall_clock`: references take effect after the measured compute time instead of the declared latency
+    (results then depend on the machine; see `mpc_mass.simulate.SimSettings`).
     """
 
     formulations: tuple[str, ...] = ()
@@ -66,6 +68,7 @@ class CompareRequest:
     out: str | None = None
     oracle: bool = True
     oracle_every_s: float = 0.5
+    wall_clock: bool = False
 
     def __post_init__(self):
         if not self.oracle_every_s > 0:
@@ -154,7 +157,7 @@ def run_compare(request: CompareRequest, echo=print) -> tuple[list[dict], dict[s
                                                              robot=request.robot)
     robot = load_robot(scenario.robot)
     target, _ = scenario.task_and_start(robot)
-    settings = SimSettings(definition=request.definition)
+    settings = SimSettings(definition=request.definition, timing="wall-clock" if request.wall_clock else "simulated")
     oracle = Oracle(robot, definition=request.definition, seed=scenario.seed) if request.oracle else None
     out = Path(request.out) if request.out else default_out_dir()
     out.mkdir(parents=True, exist_ok=True)

@@ -6,6 +6,8 @@ Format::
     description = "..."       # optional
     generator = "fixed"       # a module of mpc_mass.posture
     rate_hz = 1000.0          # how often the generator runs (the QP always runs at the control rate)
+    latency_s = 0.0           # s, or "period": a reference computed at t takes effect at t + latency_s
+                              # (simulated time: results never depend on the machine's speed)
 
     [settings]                # the generator's Settings dataclass fields
     [qp]                      # optional overrides of the shared QP's settings (e.g. energy_constraint = true)
@@ -27,7 +29,8 @@ from pathlib import Path
 from mpc_mass.posture import generator_module
 from mpc_mass.shipped import shipped_dir
 
-TOP_KEYS = ("name", "description", "generator", "rate_hz", "settings", "qp")
+TOP_KEYS = ("name", "description", "generator", "rate_hz", "latency_s", "settings", "qp")
+PERIOD = "period"  # latency_s = "period": one generator period (1 / rate_hz)
 
 
 def formulations_dir() -> Path:
@@ -46,11 +49,12 @@ class Formulation:
     qp_overrides: dict
     description: str = ""
     source: str = ""
+    latency_s: float = 0.0  # s, the simulated compute latency of the generator (resolved from "period")
 
     def as_dict(self) -> dict:
         """Return a JSON-ready description (for the run's resolved configuration)."""
         return {
-            "name": self.name, "generator": self.generator, "rate_hz": self.rate_hz,
+            "name": self.name, "generator": self.generator, "rate_hz": self.rate_hz, "latency_s": self.latency_s,
             "settings": dataclasses.asdict(self.settings), "qp": dict(self.qp_overrides),
             "description": self.description, "source": self.source,
         }
@@ -149,6 +153,7 @@ def load_formulation(name_or_path: str | os.PathLike) -> Formulation:
     rate = _check_type(spec.get("rate_hz", 1000.0), float, f"{path}: rate_hz")
     if not rate > 0:
         raise ValueError(f"{path}: rate_hz must be positive, got {rate}")
+    latency = _latency(spec.get("latency_s", 0.0), rate, path)
     settings = settings_from_table(module.Settings, spec.get("settings", {}), f"{path}: [settings]")
     from mpc_mass.control import QPSettings  # the shared QP's settings validate the overrides
 
@@ -157,8 +162,17 @@ def load_formulation(name_or_path: str | os.PathLike) -> Formulation:
     return Formulation(
         name=_check_type(spec.get("name", path.stem), str, f"{path}: name"), generator=spec["generator"],
         rate_hz=rate, settings=settings, qp_overrides=qp, description=spec.get("description", ""),
-        source=display_path(path),
+        source=display_path(path), latency_s=latency,
     )
+
+
+def _latency(value: object, rate_hz: float, path: Path) -> float:
+    """Return the declared latency in s: a number >= 0, or one generator period for "period"."""
+    if value == PERIOD:
+        return 1.0 / rate_hz
+    if isinstance(value, bool) or not isinstance(value, int | float) or not value >= 0:
+        raise ValueError(f"{path}: latency_s must be a number of seconds >= 0 or {PERIOD!r}, got {value!r}")
+    return float(value)
 
 
 def shipped_formulations() -> list[Path]:

@@ -53,6 +53,9 @@ class EpisodeLog:
     wall_time_s: float = 0.0
     qp_backend: str = ""
     counters: dict[str, int] = field(default_factory=dict)  # the generator's named counts at the episode's end
+    timing: str = "simulated"  # how compute latency was modelled: "simulated" or "wall-clock" (`SimSettings`)
+    latency_s: float = 0.0  # the formulation's declared latency, s
+    budget_s: float = float("inf")  # wall time a generator call may take to be real time, s
     notes: list[str] = field(default_factory=list)
 
     @classmethod

@@ -44,6 +44,16 @@ def torque_limit_violations(log: EpisodeLog, robot: Robot) -> int:
     return int(np.sum(np.any(np.abs(log["tau_requested"]) > robot.tau_max * (1 + LIMIT_TOL), axis=1)))
 
 
+REALTIME_MISS_SHARE = 0.01  # a formulation is real time on this machine when at most 1 % of its calls miss
+
+
+def realtime_columns(gen_ms: np.ndarray, latency_s: float, budget_s: float) -> dict:
+    """Return latency_s (declared, s), budget_misses (calls slower than budget_s) and realtime_ok (≤ 1 % missed)."""
+    misses = int(np.sum(gen_ms > budget_s * 1e3))
+    return {"latency_s": latency_s, "budget_misses": misses,
+            "realtime_ok": bool(misses <= REALTIME_MISS_SHARE * gen_ms.size)}
+
+
 def summarize(log: EpisodeLog, robot: Robot, *, formulation: str, scenario: str, definition: str, seed: int,
               bounds: Mapping[str, np.ndarray] | None = None) -> dict:
     """Return the summary row of one episode (masses kg, errors mm / deg, times ms; with `bounds`, oracle columns).
@@ -66,6 +76,7 @@ def summarize(log: EpisodeLog, robot: Robot, *, formulation: str, scenario: str,
         "generator_failures": log.generator_failures,
         "generator_time_median_ms": float(np.median(gen)) if gen.size else 0.0,
         "generator_time_p99_ms": float(np.percentile(gen, 99)) if gen.size else 0.0,
+        **realtime_columns(gen, log.latency_s, log.budget_s),
         "qp_time_median_ms": float(np.median(log["qp_ms"])),
         "realtime_factor": log.duration_s / log.wall_time_s if log.wall_time_s > 0 else float("inf"),
         "qp_backend": log.qp_backend,

@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,20 +36,31 @@ from mpc_mass.reflected_mass import reflected_mass_from_inverse
 from mpc_mass.robots import Robot, load_robot
 from mpc_mass.scenarios import Scenario
 
+TIMINGS = ("simulated", "wall-clock")
+
 
 @dataclass(frozen=True)
 class SimSettings:
-    """Simulator settings: control period (s), reflected-mass definition, progress bar."""
+    """Simulator settings: control period (s), reflected-mass definition, timing mode, progress bar.
+
+    timing "simulated" (default): a generator's reference takes effect its formulation's declared `latency_s`
+    after the observation it was computed from, in simulated time: results never depend on the machine.
+    "wall-clock": it takes effect after the measured wall time of the call instead (real-time experiments;
+    results then depend on the machine and its load).
+    """
 
     dt: float = 1e-3  # s, control and integration period
     definition: str = "khatib"  # the definition the generator minimises and `m_u` reports
     progress: bool | None = None  # None: a bar only when stderr is a terminal and the episode is > 3 s
+    timing: str = "simulated"  # or "wall-clock"
 
     def __post_init__(self):
         if not (0 < self.dt <= 0.01):
             raise ValueError(f"dt must be in (0, 0.01] s, got {self.dt}")
         if self.definition not in ("khatib", "projected"):
             raise ValueError(f"definition must be 'khatib' or 'projected', got {self.definition!r}")
+        if self.timing not in TIMINGS:
+            raise ValueError(f"timing must be one of {TIMINGS}, got {self.timing!r}")
 
 
 @dataclass(frozen=True)
@@ -81,6 +93,7 @@ class Replanned:
     reference: PostureReference
     ran: bool
     gen_ms: float
+    info: dict | None = None  # the diagnostics of the reference computed this tick (it may take effect later)
 
 
 @dataclass(frozen=True)
@@ -137,6 +150,7 @@ class Episode:
         )
         self.qp = TorqueQP(self.robot, QPSettings(dt=settings.dt, **formulation.qp_overrides))
         self.period = max(1, int(round(1.0 / (formulation.rate_hz * settings.dt))))
+        self._pending: deque[tuple[int, PostureReference]] = deque()  # (tick it takes effect, reference)
 
     def _progress(self, ticks: range):
         show = self.settings.progress
@@ -177,9 +191,25 @@ class Episode:
         return Masses(m_kh, m_pr, m_u, point, m_point, energy_limit(perception.region))
 
     def replan(self, k: int, sensed: Sensed, previous: PostureReference, log: EpisodeLog) -> Replanned:
-        """Phase 3: the generator, at its own rate; an exception keeps the previous reference and is counted."""
-        if k % self.period:
-            return Replanned(previous, False, 0.0)
+        """Phase 3: the generator at its own rate; its reference takes effect `latency` later (see `SimSettings`).
+
+        An exception keeps the references already computed and is counted.
+        """
+        computed = self._call_generator(k, sensed, log) if k % self.period == 0 else None
+        reference = previous
+        while self._pending and self._pending[0][0] <= k:
+            reference = self._pending.popleft()[1]
+        if computed is None:
+            return Replanned(reference, False, 0.0)
+        return Replanned(reference, True, computed[0], computed[1])
+
+    def _delay_ticks(self, gen_ms: float) -> int:
+        """Return after how many ticks a reference computed now takes effect (0: this tick)."""
+        latency = self.formulation.latency_s if self.settings.timing == "simulated" else gen_ms * 1e-3
+        return math.ceil(latency / self.settings.dt - 1e-9)
+
+    def _call_generator(self, k: int, sensed: Sensed, log: EpisodeLog) -> tuple[float, dict] | None:
+        """Call the generator at tick k and queue its reference; return (wall ms, its info), None if it raised."""
         p, state = sensed.perception, sensed.state
         obs = Observation(
             t=sensed.t,
@@ -194,14 +224,16 @@ class Episode:
             robot_link=str(p.robot_link),
             human=sensed.human,
         )
-        reference = previous
         t0 = time.perf_counter()
         try:
             reference = self.generator.make_step(obs)
         except Exception as exc:  # noqa: BLE001 - an episode must survive its generator
             log.generator_failures += 1
             log.note(f"t={sensed.t:.3f}s generator failed: {exc!r}")
-        return Replanned(reference, True, (time.perf_counter() - t0) * 1e3)
+            return (time.perf_counter() - t0) * 1e3, {}
+        gen_ms = (time.perf_counter() - t0) * 1e3
+        self._pending.append((k + self._delay_ticks(gen_ms), reference))
+        return gen_ms, reference.info
 
     def control(self, sensed: Sensed, masses: Masses, replanned: Replanned) -> Controlled:
         """Phase 4: the shared QP at this tick's state, posture reference and (if on) ISO energy row; τ saturated."""
@@ -249,7 +281,7 @@ class Episode:
             qp_ms=result.solve_time_s * 1e3,
             qp_status=result.status,
             qp_solver=result.backend,
-            info=replanned.reference.info if replanned.ran else None,
+            info=replanned.info,
         )
 
     def integrate(self, sensed: Sensed, tau: np.ndarray, data: pin.Data) -> tuple[np.ndarray, np.ndarray]:
@@ -267,6 +299,7 @@ class Episode:
         log = EpisodeLog.allocate(n, robot.nv)
         q, v = self.q0.copy(), np.zeros(robot.nv)
         reference = PostureReference(self.q0.copy(), np.zeros(robot.nv))
+        self._pending.clear()
         wall0 = time.perf_counter()
         for k in self._progress(range(n)):
             sensed = self.sense(k * st.dt, q, v, data)
@@ -283,6 +316,10 @@ class Episode:
         log.wall_time_s = time.perf_counter() - wall0
         log.qp_backend = self.qp.backend
         log.counters = dict(self.generator.counters())
+        log.timing, log.latency_s = st.timing, self.formulation.latency_s
+        # a call's wall-time budget: its declared latency (simulated) or its period (wall-clock), at least a tick
+        declared = self.formulation.latency_s if st.timing == "simulated" else 1.0 / self.formulation.rate_hz
+        log.budget_s = max(declared, st.dt)
         return log
 
 

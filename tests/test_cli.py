@@ -58,7 +58,7 @@ def test_compare_table_takes_headers_formats_and_counters_from_the_registry(monk
     base = {"robot": "lwr4plus", "scenario": "paper-circle", "duration_s": 1.0, "seed": 0, "definition": "khatib"}
     rows = [{**base, "formulation": "fixed", "m_u_min": 2.0, "m_u_max": 3.0, "m_u_mean": 2.5},
             {**base, "formulation": "mpc", "m_u_min": 1.5, "m_u_max": 2.123456, "m_u_mean": 2.0,
-             "mpc_failures": 12, "mpc_late": 399, "widget_resets": 2}]
+             "mpc_failures": 12, "oracle_search_failures": 399, "widget_resets": 2}]
     monkeypatch.setattr(compare_module, "run_compare", lambda request, echo: (rows, {}, tmp_path))
     changed = dataclasses.replace(columns.REGISTRY["m_u_max"], label="highest m_u [kg]", fmt=".5f")
     monkeypatch.setattr(columns, "REGISTRY", MappingProxyType({**columns.REGISTRY, "m_u_max": changed}))
@@ -67,9 +67,9 @@ def test_compare_table_takes_headers_formats_and_counters_from_the_registry(monk
     header = next(line for line in out.splitlines() if line.startswith("formulation"))
     assert header.split()[:6] == ["formulation", "m_u", "min", "[kg]", "highest", "m_u"]
     assert "2.12346*" in out and "3.00000 " in out
-    assert "mpc: 12 failed MPC solves, 399 late MPC solves, 2 widget resets" in out
+    assert "mpc: 12 failed MPC solves, 399 failed oracle searches, 2 widget resets" in out
     assert not any(line.startswith("fixed: ") for line in out.splitlines())  # no counters, no line
-    assert f"  late MPC solves: {columns.REGISTRY['mpc_late'].description}" in out
+    assert f"  failed oracle searches: {columns.REGISTRY['oracle_search_failures'].description}" in out
 
 
 def test_compare_by_bare_name_without_oracle_writes_relative_paths(tmp_path, monkeypatch, capsys):

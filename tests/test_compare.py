@@ -159,8 +159,8 @@ def test_summary_csv_and_best_marks_follow_the_registry(monkeypatch):
     reordered = {"m_u_max": dataclasses.replace(reordered.pop("m_u_max"), lower_is_better=False), **reordered}
     reordered["m_u_min"] = dataclasses.replace(reordered["m_u_min"], mark_best=True)
     monkeypatch.setattr(columns, "REGISTRY", MappingProxyType(reordered))
-    rows = [{"formulation": "a", "m_u_min": 1.0, "m_u_max": 2.0, "mpc_late": 3},
-            {"formulation": "b", "m_u_min": 0.5, "m_u_max": 4.0, "mpc_late": 1}]
+    rows = [{"formulation": "a", "m_u_min": 1.0, "m_u_max": 2.0, "mpc_failures": 3},
+            {"formulation": "b", "m_u_min": 0.5, "m_u_max": 4.0, "mpc_failures": 1}]
     header = summary_csv_text(rows).splitlines()[0].split(",")
-    assert header[:2] == ["m_u_max", "formulation"] and header[-1] == "mpc_late"
+    assert header[:2] == ["m_u_max", "formulation"] and header[-1] == "mpc_failures"
     assert best_per_column(rows) == {"m_u_max": "b", "m_u_min": "b"}  # m_u_max: highest, now

@@ -7,8 +7,6 @@ runs give the same log, the episode survives a generator that fails on every oth
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 
@@ -18,19 +16,19 @@ from mpc_mass.metrics import summarize
 from mpc_mass.posture import PostureGenerator
 from mpc_mass.simulate import Episode, SimSettings
 
-TIMING = ("gen_ms", "qp_ms", "gen_mpc_solve_ms", "gen_mpc_eval_ms", "gen_mpc_late")  # wall-clock columns
+TIMING = ("gen_ms", "qp_ms", "gen_mpc_solve_ms", "gen_mpc_eval_ms")  # wall-clock columns: not compared
 POSE_TOL_MM = 5.0  # oracle_tracking jumps between optimal postures and loses ~3 mm doing so; the others < 0.1 mm
 
 
 class Checked(PostureGenerator):
-    """Wraps a generator: records its references, and raises instead of calling it on every `fail_every`-th call."""
+    """Wraps a generator: records its references; with fail_every = n, calls 1, n + 1, 2n + 1, … raise instead."""
 
     def __init__(self, inner: PostureGenerator, fail_every: int = 0):
         self.inner, self.fail_every, self.calls, self.raised, self.references = inner, fail_every, 0, 0, []
 
     def make_step(self, obs):
         self.calls += 1
-        if self.fail_every and self.calls % self.fail_every == 0:
+        if self.fail_every and self.calls % self.fail_every == 1 % self.fail_every:
             self.raised += 1
             raise RuntimeError("injected solver failure")
         reference = self.inner.make_step(obs)
@@ -41,13 +39,6 @@ class Checked(PostureGenerator):
         return self.inner.counters()
 
 
-def _deterministic(formulation):
-    """The formulation with wall-clock plan dropping off (a late plan would be dropped by the machine's load)."""
-    if hasattr(formulation.settings, "drop_late"):
-        return dataclasses.replace(formulation, settings=dataclasses.replace(formulation.settings, drop_late=False))
-    return formulation
-
-
 def _run(scenario, formulation, fail_every: int = 0):
     episode = Episode(scenario, formulation, SimSettings(progress=False))
     episode.generator = checked = Checked(episode.generator, fail_every)
@@ -56,7 +47,7 @@ def _run(scenario, formulation, fail_every: int = 0):
 
 @pytest.fixture(scope="module")
 def runs(shipped_formulation, static_human_scenario):
-    formulation = _deterministic(load_formulation(shipped_formulation))
+    formulation = load_formulation(shipped_formulation)
     return {
         "formulation": formulation,
         "first": _run(static_human_scenario, formulation),

@@ -10,10 +10,12 @@ whole intervals), and hand its plan to the QP: the posture
 reference at time t is the plan's state at t (exact for the double
 integrator), so between calls the QP follows the plan.
 
-Failure is never fatal: on a failed solve, or a late one (slower than the
-generator's period, when `drop_late`), the previous plan keeps being
+Failure is never fatal: on a failed solve the previous plan keeps being
 followed (it is already shifted, being a function of time) and the event is
-counted (`mpc_failures`, `mpc_late` in the log's generator columns).
+counted (`mpc_failures`). How long a solve takes does not change what is
+applied: the simulator applies each plan after the formulation's declared
+`latency_s` of simulated time, and reports the solves slower than that
+(`budget_misses`) beside the results.
 """
 
 from __future__ import annotations
@@ -39,7 +41,6 @@ class Settings:
     ocp: OCPSettings = field(default_factory=OCPSettings)
     solver: SolverSettings = field(default_factory=SolverSettings)
     prediction: Literal["constant_velocity", "perfect", "static"] = "constant_velocity"
-    drop_late: bool = True  # a solve slower than the generator's period is not used (always counted as late)
     definition: Literal["context", "khatib", "projected"] = "context"  # the OCP's, "context": the episode's
 
     def __post_init__(self):
@@ -69,7 +70,7 @@ class MPC(PostureGenerator):
         self._w: np.ndarray | None = None
         self._lam: tuple[np.ndarray, np.ndarray] | None = None
         self._reference = PostureReference(np.asarray(context.q0, dtype=float).copy(), np.zeros(robot.nv))
-        self.failures = self.late = self.solves = 0
+        self.failures = self.solves = 0
 
     def _human_points(self, obs: Observation, point: np.ndarray) -> tuple[np.ndarray, str]:
         """Predicted closest human point to `point` at every knot ((N+1)×3, m) and the body region facing it."""
@@ -105,8 +106,8 @@ class MPC(PostureGenerator):
                                     np.array(U_pts).reshape(len(E), -1, 3), np.array(E))
 
     def counters(self) -> dict[str, int]:
-        """Return the failed and late solves so far (a late one is slower than the generator's period)."""
-        return {"mpc_failures": self.failures, "mpc_late": self.late}
+        """Return the failed solves so far (their plan is not used; the previous one is followed)."""
+        return {"mpc_failures": self.failures}
 
     def make_step(self, obs: Observation) -> PostureReference:
         """Solve the OCP once from the measured state; return the plan (or keep the previous one, counted)."""
@@ -117,17 +118,15 @@ class MPC(PostureGenerator):
         lam_g, lam_x = self._lam if self._lam is not None else (None, None)
         result = self.solver.solve(params, lbw, ubw, w0, lam_g, lam_x)
         self.solves += 1
-        late = result.solve_time_s > self.period_s
-        self.late += late
         self.failures += not result.success
         if result.success or (self.settings.solver.solver == "sqp_rti" and np.all(np.isfinite(result.w))):
             # an RTI step that is not yet feasible enough to follow is still the best next linearisation point
             self._w, self._lam = result.w, (result.lam_g, result.lam_x)
-        if result.success and not (late and self.settings.drop_late):
+        if result.success:
             theta, v, a = self.ocp.trajectory(result.w)
             plan = Plan(obs.t, self.settings.ocp.dt, theta, v, a)
             self._reference = PostureReference(self.robot.q_from_angles(theta[0]), v[0], plan=plan)
-        info = {"mpc_failures": self.failures, "mpc_late": self.late, "mpc_iterations": result.iterations,
+        info = {"mpc_failures": self.failures, "mpc_iterations": result.iterations,
                 "mpc_solve_ms": result.solve_time_s * 1e3, "mpc_eval_ms": result.eval_time_s * 1e3,
                 "mpc_cost": result.f, **{f"cost_{name}": value for name, value in result.costs.items()}}
         return dataclasses.replace(self._reference, info=info)
