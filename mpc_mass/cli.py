@@ -138,7 +138,8 @@ def realtime_warnings(rows: list[dict], wall_clock: bool) -> list[str]:
     lines = []
     for r in rows:
         if not r.get("realtime_ok", True):
-            budget = "its period" if wall_clock else f"its declared latency of {r['latency_s']:g} s"
+            why = "" if wall_clock else " (its declared latency, at least a tick)"
+            budget = f"its budget of {r['budget_s']:g} s{why}"
             lines.append(f"warning: {r['formulation']} was not real time here: {r['budget_misses']} calls took"
                          f" longer than {budget}; {effect}")
     return lines

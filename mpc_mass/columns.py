@@ -102,6 +102,8 @@ COLUMNS: tuple[Column, ...] = (  # in summary.csv's order; counters follow, in t
            True, paper_label="generator p99 [ms]"),
     Column("latency_s", "s", "g", "latency [s]", "declared compute latency: a reference takes effect this much"
            " simulated time after its observation", kind="id"),
+    Column("budget_s", "s", "g", "budget [s]", "wall time a generator call may take: the declared latency, at least"
+           " one control tick (wall-clock mode: one generator period)", kind="id"),
     Column("budget_misses", "calls", "d", "budget miss", "generator calls whose wall time exceeded the declared"
            " latency (at least one control period)", True, paper_label="budget misses [calls]", paper_fmt=".0f"),
     _id("realtime_ok", "real time", "at most 1 % of the generator calls missed their budget on this machine", ""),

@@ -48,9 +48,9 @@ REALTIME_MISS_SHARE = 0.01  # a formulation is real time on this machine when at
 
 
 def realtime_columns(gen_ms: np.ndarray, latency_s: float, budget_s: float) -> dict:
-    """Return latency_s (declared, s), budget_misses (calls slower than budget_s) and realtime_ok (≤ 1 % missed)."""
+    """Return latency_s (declared, s), budget_s, budget_misses (calls slower than budget_s), realtime_ok (≤ 1 %)."""
     misses = int(np.sum(gen_ms > budget_s * 1e3))
-    return {"latency_s": latency_s, "budget_misses": misses,
+    return {"latency_s": latency_s, "budget_s": budget_s, "budget_misses": misses,
             "realtime_ok": bool(misses <= REALTIME_MISS_SHARE * gen_ms.size)}
 
 

@@ -96,7 +96,8 @@ def test_wall_clock_mode_applies_a_reference_after_its_measured_time(static_huma
 
 def test_budget_misses_and_realtime_ok_count_the_calls_slower_than_the_latency():
     gen_ms = np.array([1.0, 9.9, 10.0, 10.1, 30.0, 50.0] + [2.0] * 194)  # 3 of 200 calls slower than 10 ms
-    assert realtime_columns(gen_ms, 0.01, 0.01) == {"latency_s": 0.01, "budget_misses": 3, "realtime_ok": False}
+    assert realtime_columns(gen_ms, 0.01, 0.01) == {"latency_s": 0.01, "budget_s": 0.01, "budget_misses": 3,
+                                                     "realtime_ok": False}
     assert realtime_columns(gen_ms[:-1], 0.01, 0.01)["budget_misses"] == 3  # 3 of 199: still above 1 %
     assert realtime_columns(np.r_[gen_ms, [2.0] * 100], 0.01, 0.01)["realtime_ok"]  # 3 of 300: within 1 %
 
