@@ -11,7 +11,12 @@ import pytest
 from random_urdf import random_urdf, two_arm_torso_urdf
 
 from mpc_mass import SymbolicRobot, load_robot, registry
-from mpc_mass.reflected_mass import inverse_apparent_mass, reflected_mass, reflected_mass_gradient_fd
+from mpc_mass.reflected_mass import (
+    inverse_apparent_mass,
+    reflected_mass,
+    reflected_mass_from_inverse,
+    reflected_mass_gradient_fd,
+)
 
 N_CONFIGS = 50
 RTOL = 1e-9
@@ -111,21 +116,50 @@ def test_rnea_and_aba(case):
         _close(accs[k].ravel(), pin.aba(model, data, Q[k], V[k], T[k]))
 
 
+def _full_rank_frames(robot, frames, Q) -> list[str]:
+    """The frames whose J_v (Pinocchio) has rank 3 at the first configuration: the point can move in 3 directions."""
+    model, data = robot.model, robot.model.createData()
+    return [
+        frame
+        for frame in frames
+        if np.linalg.matrix_rank(
+            pin.computeFrameJacobian(model, data, Q[0], model.getFrameId(frame), pin.LOCAL_WORLD_ALIGNED)[:3], tol=1e-9
+        )
+        == 3
+    ]
+
+
+# cases where no body is carried by joints that can move it in three directions (checked in the test)
+NO_FULL_RANK_POINT = {"random_tree_b"}
+
+
 @pytest.mark.parametrize("definition", ["khatib", "projected"])
 def test_reflected_mass_matches_pinocchio(case, definition):
     robot, sym, frames, Q, _, _ = case
     rng = np.random.default_rng(7)
     U = rng.normal(size=(len(Q), 3))
     U /= np.linalg.norm(U, axis=1, keepdims=True)
+    if definition == "projected":
+        # The seed value inverts Λ⁻¹: only defined where the point can move in all three directions
+        # (a tip carried by one or two joints cannot); compare on the frames where J_v has rank 3.
+        full = _full_rank_frames(robot, frames, Q)
+        if robot.name in NO_FULL_RANK_POINT:
+            assert not full
+            pytest.skip("no body of this tree can move in three directions: the projected value is unbounded")
+        assert full, "no frame with a full-rank Λ⁻¹ to compare the projected definition on"
+        frames = full
+    compared = 0
     for frame in frames:
         (ms,) = _batch(sym.reflected_mass(frame, definition), Q, U)
         expected = np.array([reflected_mass(robot, q, u, frame, definition) for q, u in zip(Q, U)])
+        ms = ms.ravel()
         if definition == "projected":
-            # The seed value inverts Λ⁻¹: only defined where the point can move in all three directions
-            # (a tip carried by one or two joints cannot); compare where Λ⁻¹ is well conditioned.
             ok = np.array([np.linalg.cond(inverse_apparent_mass(robot, q, frame)) < 1e6 for q in Q])
-            ms, expected = ms.ravel()[ok], expected[ok]
-        np.testing.assert_allclose(ms.ravel(), expected, rtol=RTOL)
+            assert ok.sum() >= 0.9 * len(Q), (frame, int(ok.sum()))  # random configurations are rarely singular
+            ms, expected = ms[ok], expected[ok]
+        np.testing.assert_allclose(ms, expected, rtol=RTOL)
+        compared += len(ms)
+    assert compared >= 0.9 * len(Q) * len(frames) >= 45
 
 
 @pytest.mark.parametrize("definition", ["khatib", "projected"])
@@ -156,6 +190,105 @@ def test_seed_definition_never_below_khatib_and_equal_on_eigenvectors(case):
             a = float(sym.reflected_mass(definition="khatib")(q, e))
             b = float(sym.reflected_mass(definition="projected")(q, e))
             assert b == pytest.approx(a, rel=1e-8)
+
+
+def _pinocchio_inverse_mass(robot, q, frame):
+    """Λ⁻¹ = J M⁻¹ Jᵀ from Pinocchio's CRBA and frame Jacobian, by numpy (no Cholesky, no clamp)."""
+    model, data = robot.model, robot.model.createData()
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    J = pin.computeFrameJacobian(model, data, q, model.getFrameId(frame), pin.LOCAL_WORLD_ALIGNED)[:3]
+    return J @ np.linalg.solve(M, J.T)
+
+
+def _unclamped_definitions(robot, q, frame, U):
+    """(projected, khatib, Λ⁻¹) with no cap: uᵀ(J M⁻¹ Jᵀ)⁻¹u and 1/(uᵀ J M⁻¹ Jᵀ u)."""
+    A = _pinocchio_inverse_mass(robot, q, frame)
+    return np.einsum("ki,ij,kj->k", U, np.linalg.inv(A), U), 1 / np.einsum("ki,ij,kj->k", U, A, U), A
+
+
+def test_projected_at_least_khatib_on_unclamped_values_and_the_clamp_does_not_act(case):
+    """Cauchy–Schwarz on the raw values, (uᵀA⁻¹u)(uᵀAu) ≥ 1, and the library's (clamped) values equal the raw ones."""
+    robot, sym, frames, Q, _, _ = case
+    rng = np.random.default_rng(13)
+    U = rng.normal(size=(len(Q), 3))
+    U /= np.linalg.norm(U, axis=1, keepdims=True)
+    checked = 0
+    for frame in _full_rank_frames(robot, frames, Q):
+        (sd,) = _batch(sym.reflected_mass(frame, "projected"), Q, U)
+        (kh,) = _batch(sym.reflected_mass(frame, "khatib"), Q, U)
+        for k, q in enumerate(Q):
+            proj, khat, A = _unclamped_definitions(robot, q, frame, U[k : k + 1])
+            if np.linalg.cond(A) > 1e6:
+                continue
+            assert proj[0] * (U[k] @ A @ U[k]) >= 1 - 1e-9  # Cauchy–Schwarz, no clamp involved
+            assert proj[0] >= khat[0] * (1 - 1e-9)
+            # regular configuration: the clamp does not act, both paths give the raw values
+            assert float(sd[k].ravel()[0]) == pytest.approx(proj[0], rel=1e-8)
+            assert float(kh[k].ravel()[0]) == pytest.approx(khat[0], rel=1e-9)
+            assert reflected_mass_from_inverse(A, U[k], "projected")[0] == pytest.approx(proj[0], rel=1e-8)
+            assert reflected_mass_from_inverse(A, U[k], "khatib")[0] == pytest.approx(khat[0], rel=1e-12)
+            checked += 1
+    if robot.name in NO_FULL_RANK_POINT:
+        assert checked == 0
+    else:
+        assert checked >= 45
+
+
+def test_clamp_acts_only_on_a_rank_deficient_inverse_mass():
+    """Λ⁻¹ = R diag(a, b, c) Rᵀ by hand: regular → the exact values; c = 0 → the Khatib cap and the projected floor."""
+    rng = np.random.default_rng(17)
+    R, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    a, b, c = 0.4, 0.15, 0.05  # 1/kg
+    regular = R @ np.diag([a, b, c]) @ R.T
+    U = rng.normal(size=(20, 3))
+    U /= np.linalg.norm(U, axis=1, keepdims=True)
+    W = U @ R  # u in the eigenbasis
+    np.testing.assert_allclose(reflected_mass_from_inverse(regular, U, "khatib"), 1 / (W**2 @ [a, b, c]), rtol=1e-12)
+    np.testing.assert_allclose(
+        reflected_mass_from_inverse(regular, U, "projected"), W**2 @ [1 / a, 1 / b, 1 / c], rtol=1e-10
+    )
+    singular = np.diag([a, b, 0.0])  # the point cannot move along z
+    z, in_plane = np.array([0.0, 0.0, 1.0]), np.array([0.6, 0.8, 0.0])
+    assert reflected_mass_from_inverse(singular, z, "khatib")[0] == pytest.approx(1e12, rel=1e-12)
+    assert reflected_mass_from_inverse(singular, z, "projected")[0] >= 1e12
+    # in the range of a rank-deficient Λ⁻¹ the adjugate quotient is 0/0: the clamp returns the Khatib value
+    assert reflected_mass_from_inverse(singular, in_plane, "projected")[0] == pytest.approx(
+        1 / (0.36 * a + 0.64 * b), rel=1e-12
+    )
+
+
+PLANAR_ARM = """<robot name="planar">
+  <link name="base"/>
+  <link name="l1"><inertial><origin xyz="0.2 0 0"/><mass value="2"/>
+    <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.02" iyz="0" izz="0.02"/></inertial></link>
+  <link name="l2"><inertial><origin xyz="0.15 0 0"/><mass value="1"/>
+    <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><origin xyz="0 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-2.5" upper="2.5" effort="50" velocity="3"/></joint>
+  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0.4 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-2.5" upper="2.5" effort="50" velocity="3"/></joint>
+  <link name="tip"/>
+  <joint name="tool" type="fixed"><parent link="l2"/><child link="tip"/><origin xyz="0.3 0 0"/></joint>
+</robot>
+"""
+
+
+def test_symbolic_clamp_acts_on_a_planar_arm(tmp_path):
+    """Two z joints: Λ⁻¹ has rank 2 everywhere; along z the Khatib cap, in the plane the projected = the 2-D Khatib."""
+    path = tmp_path / "planar.urdf"
+    path.write_text(PLANAR_ARM)
+    robot = load_robot(str(path), ee_frame="tip")
+    sym = SymbolicRobot(robot)
+    khatib, projected = sym.reflected_mass("tip", "khatib"), sym.reflected_mass("tip", "projected")
+    q = np.array([0.3, 1.1])
+    A = _pinocchio_inverse_mass(robot, q, "tip")
+    assert np.all(A[2] == 0) and np.linalg.matrix_rank(A) == 2
+    u = np.array([0.6, 0.8, 0.0])
+    assert float(khatib(q, [0, 0, 1])) == pytest.approx(1e12, rel=1e-12)
+    assert float(projected(q, [0, 0, 1])) >= 1e12
+    assert float(projected(q, u)) == pytest.approx(1 / (u @ A @ u), rel=1e-9)
+    assert float(khatib(q, u)) == pytest.approx(1 / (u @ A @ u), rel=1e-9)
 
 
 def test_reflected_mass_at_attached_point_matches_pinocchio():
