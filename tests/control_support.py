@@ -28,12 +28,30 @@ def robot():
 
 
 @pytest.fixture(scope="module")
-def generated(robot):
-    """The QP with the generated solver; skipped, with the reason, only where cvxpygen cannot build here."""
+def generated_or_reason(robot):
+    """(the QP with the generated solver, "") or (None, why cvxpygen cannot build it on this machine)."""
     try:
-        return TorqueQP(robot, dataclasses.replace(ENERGY, solver="cvxpygen"))
+        return TorqueQP(robot, dataclasses.replace(ENERGY, solver="cvxpygen")), ""
     except QPError as exc:  # pragma: no cover - depends on the machine
-        pytest.skip(f"cvxpygen solver cannot be generated on this machine: {exc}")
+        return None, f"cvxpygen solver cannot be generated on this machine: {exc}"
+
+
+@pytest.fixture(scope="module")
+def generated(generated_or_reason):
+    """The QP with the generated solver, for the tests of that solver only: skipped, with the reason, where
+    cvxpygen cannot build here (every other test uses `closed_loop`, which never skips)."""
+    qp, reason = generated_or_reason
+    if qp is None:  # pragma: no cover - depends on the machine
+        pytest.skip(reason)
+    return qp
+
+
+@pytest.fixture(scope="module")
+def closed_loop(robot, generated_or_reason):
+    """The energy-enabled QP the closed-loop and limit tests run on: the generated solver where cvxpygen builds,
+    else plain cvxpy + OSQP on the same problem (QPSettings(solver="osqp")), so these tests never skip."""
+    qp, _ = generated_or_reason
+    return qp if qp is not None else TorqueQP(robot, dataclasses.replace(ENERGY, solver="osqp"))
 
 
 @pytest.fixture(scope="module")

@@ -11,7 +11,7 @@ from control_support import check_fallback, ee_energy_bound, ee_kinematics, home
 
 from mpc_mass.control import QPSettings, TaskReference, TorqueQP
 
-pytest_plugins = ("control_support",)  # its fixtures: robot, generated, plain
+pytest_plugins = ("control_support",)  # its fixtures: robot, generated, closed_loop, plain
 
 # --------------------------------------------------------------------------------------------- settings
 
@@ -39,15 +39,15 @@ def test_wrong_shapes_are_usage_errors(robot):
 # ------------------------------------------------------------------------------------------ closed loop
 
 
-def test_closed_loop_holds_the_home_pose(robot, generated):
+def test_closed_loop_holds_the_home_pose(robot, closed_loop):
     """1 kHz, ABA + semi-implicit Euler, 0.8 s from a velocity kick: pose error < 1 mm and 0.01 rad."""
-    model, data, dt = robot.model, robot.model.createData(), generated.settings.dt
+    model, data, dt = robot.model, robot.model.createData(), closed_loop.settings.dt
     target = home_pose(robot)
     reference = TaskReference(target, robot.q_home, np.zeros(robot.nv))
     q, v = robot.q_home.copy(), np.random.default_rng(3).uniform(-0.3, 0.3, robot.nv)
     worst = 0.0
     for _ in range(800):
-        result = generated.solve(generated.state(q, v), reference)
+        result = closed_loop.solve(closed_loop.state(q, v), reference)
         assert result.status == "optimal", result.solver_status
         v = v + dt * pin.aba(model, data, q, v, result.tau)
         q = pin.integrate(model, q, v * dt)
@@ -60,14 +60,14 @@ def test_closed_loop_holds_the_home_pose(robot, generated):
 # -------------------------------------------------------------------------------------------- fallback
 
 
-def test_conflicting_energy_bound_falls_back(robot, generated):
+def test_conflicting_energy_bound_falls_back(robot, closed_loop):
     """Moving at 0.5 m/s toward the human with E_max = 0: stopping in one tick exceeds the torques."""
     q = robot.q_home
     _, J, _, _ = ee_kinematics(robot, q, np.zeros(robot.nv))
     v = np.linalg.pinv(J) @ np.array([0.0, 0.5, 0.0, 0.0, 0.0, 0.0])
     bound = ee_energy_bound(robot, q, v, [0.0, 1.0, 0.0], 0.0)
-    result = solve(generated, q, v, home_pose(robot), q, np.zeros(robot.nv), bound)
-    check_fallback(generated, robot, result, q, v)
+    result = solve(closed_loop, q, v, home_pose(robot), q, np.zeros(robot.nv), bound)
+    check_fallback(closed_loop, robot, result, q, v)
     assert "infeasible" in result.solver_status or "violated" in result.solver_status
 
 
@@ -84,8 +84,8 @@ def test_tiny_torques_at_a_joint_limit_fall_back(robot, solver):
     check_fallback(qp, robot, solve(qp, q, v, home_pose(robot), robot.q_home, np.zeros(robot.nv)), q, v)
 
 
-def test_non_finite_state_falls_back_without_raising(robot, generated):
+def test_non_finite_state_falls_back_without_raising(robot, closed_loop):
     q = robot.q_home.copy()
     q[2] = np.nan
-    result = solve(generated, q, np.zeros(robot.nv), home_pose(robot), robot.q_home, np.zeros(robot.nv))
+    result = solve(closed_loop, q, np.zeros(robot.nv), home_pose(robot), robot.q_home, np.zeros(robot.nv))
     assert result.status == "fallback" and np.all(np.isfinite(result.tau))

@@ -14,7 +14,7 @@ import mpc_mass.control.codegen as codegen
 from mpc_mass.compile import cache_dir
 from mpc_mass.control import QPError, QPSettings, TaskReference, TorqueQP
 
-pytest_plugins = ("control_support",)  # its fixtures: robot, generated, plain
+pytest_plugins = ("control_support",)  # its fixtures: robot, generated, closed_loop, plain
 
 
 def documented_cpg_solve(qp: TorqueQP, values: dict) -> tuple[np.ndarray, str]:

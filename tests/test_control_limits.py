@@ -18,7 +18,7 @@ from control_support import (
 
 from mpc_mass.control import EnergyLimit, JointPositionLimit, JointVelocityLimit, QPSettings, TorqueLimit, TorqueQP
 
-pytest_plugins = ("control_support",)  # its fixtures: robot, generated, plain
+pytest_plugins = ("control_support",)  # its fixtures: robot, generated, closed_loop, plain
 
 
 def test_limit_bounds_match_hand_formulas(robot):
@@ -54,10 +54,10 @@ def test_energy_bound_without_energy_rows_is_a_usage_error(robot):
         solve(qp, robot.q_home, np.zeros(robot.nv), home_pose(robot), robot.q_home, np.zeros(robot.nv), bound)
 
 
-def test_solution_satisfies_dynamics_and_limits(robot, generated):
+def test_solution_satisfies_dynamics_and_limits(robot, closed_loop):
     """M a + h = τ (Pinocchio, 1e-6), |τ| ≤ tau_max, a inside the joint-limit bounds; some limit active."""
     weak = dataclasses.replace(robot, tau_max=0.6 * robot.tau_max)  # same problem structure, tighter torques
-    qp = TorqueQP(weak, generated.settings)
+    qp = TorqueQP(weak, closed_loop.settings)
     rng = np.random.default_rng(1)
     states = [random_state(robot, rng, speed=1.5) for _ in range(20)]
     theta = robot.angles(robot.q_home).copy()
@@ -78,7 +78,7 @@ def test_solution_satisfies_dynamics_and_limits(robot, generated):
     assert active >= 2, "the check should see active limits"
 
 
-def test_energy_bound_is_enforced_where_it_binds(robot, generated):
+def test_energy_bound_is_enforced_where_it_binds(robot, closed_loop):
     """The end effector tracks a target moving at 0.3 m/s along u; E_max allows 0.29 m/s: ½ m_u s⁺² ≤ E_max."""
     q = robot.q_home
     _, J, _, _ = ee_kinematics(robot, q, np.zeros(robot.nv))
@@ -88,12 +88,12 @@ def test_energy_bound_is_enforced_where_it_binds(robot, generated):
     bound = ee_energy_bound(robot, q, v, u, 1.0)
     bound = dataclasses.replace(bound, e_max=0.5 * bound.m_u * 0.29**2)
     pose, J, ee_twist, _ = ee_kinematics(robot, q, v)
-    result = solve(generated, q, v, pose, q, v, bound, target_twist=ee_twist)
+    result = solve(closed_loop, q, v, pose, q, v, bound, target_twist=ee_twist)
     assert result.status == "optimal", result.solver_status
     _, _, _, drift = ee_kinematics(robot, q, v)
-    speed = u @ (J[:3] @ (v + result.a * generated.settings.dt) + drift[:3] * generated.settings.dt)
+    speed = u @ (J[:3] @ (v + result.a * closed_loop.settings.dt) + drift[:3] * closed_loop.settings.dt)
     energy = 0.5 * bound.m_u * speed**2
     assert energy <= bound.e_max + 1e-9
     assert energy > 0.99 * bound.e_max  # the bound is active: without it the speed would stay near 0.3 m/s
-    free = solve(generated, q, v, pose, q, v, None, target_twist=ee_twist)
-    assert bound.predicted_speed(v, free.a, generated.settings.dt) > 0.295
+    free = solve(closed_loop, q, v, pose, q, v, None, target_twist=ee_twist)
+    assert bound.predicted_speed(v, free.a, closed_loop.settings.dt) > 0.295

@@ -11,7 +11,7 @@ from control_support import ee_kinematics, nearby_pose, random_state, solve
 
 from mpc_mass.control import PoseTask, PostureTask, QPSettings, TaskReference, TorqueQP, TorqueRegularisation
 
-pytest_plugins = ("control_support",)  # its fixtures: robot, generated, plain
+pytest_plugins = ("control_support",)  # its fixtures: robot, generated, closed_loop, plain
 
 
 def test_task_rows_match_pinocchio(robot):
