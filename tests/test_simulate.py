@@ -37,7 +37,9 @@ def test_fixed_holds_the_pose_within_limits(fixed_runs):
         dp, dR = pose_error(frame_pose(robot, robot.q_from_angles(log["q"][k])), target)
         assert dp < 1e-3 and dR < 0.01
     assert np.max(log["pos_err_mm"]) < 1.0 and np.max(log["ori_err_deg"]) < math.degrees(0.01)
-    assert np.all(np.abs(log["tau"]) <= robot.tau_max + 1e-9)
+    # the QP's request, not the clipped torque the plant receives, stays within ±τ_max; the applied one is its clip
+    assert np.all(np.abs(log["tau_requested"]) <= robot.tau_max * (1 + 1e-9))
+    np.testing.assert_array_equal(log["tau"], np.clip(log["tau_requested"], -robot.tau_max, robot.tau_max))
     assert np.all(log["q"] >= robot.q_min) and np.all(log["q"] <= robot.q_max)
     row = summarize(log, robot, formulation="fixed", scenario=scenario.name, definition="khatib", seed=0)
     assert row["joint_limit_violations"] == 0 and row["torque_limit_violations"] == 0 and row["qp_failures"] == 0
