@@ -101,3 +101,24 @@ def test_whole_arm_perception_finds_the_closest_link():
         dataclasses.replace(scenario, perception="ee"), load_formulation(FIXED), SimSettings(progress=False)
     )
     assert log["d"][0] <= ee_only["d"][0] + 1e-12  # the whole arm is never farther than its flange
+
+
+def test_sensor_noise_is_seeded():
+    """With sensor noise on: the same seed twice gives identical logs, another seed other human points."""
+    base = get_scenario("paper-circle")
+    noisy = dataclasses.replace(base, human=dataclasses.replace(base.human, noise_std_m=0.01), duration_s=0.3)
+    formulation, settings = load_formulation(FIXED), SimSettings(progress=False)
+    a, b = run_episode(noisy, formulation, settings), run_episode(noisy, formulation, settings)
+    other = run_episode(noisy.with_overrides(seed=1), formulation, settings)
+    clean = run_episode(dataclasses.replace(noisy, human=base.human), formulation, settings)
+    for key in a.columns:
+        if key in ("gen_ms", "qp_ms"):  # wall-clock timings
+            continue
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+    # the noise is on (std 0.01 m on the body's x and y): the perceived point moves off the noise-free one
+    offset = a["human_point"][:, :2] - clean["human_point"][:, :2]
+    assert 0.003 < float(np.sqrt(np.mean(offset**2))) < 0.03
+    # another seed, other samples of the same size
+    between = a["human_point"][:, :2] - other["human_point"][:, :2]
+    assert 0.003 < float(np.sqrt(np.mean(between**2))) < 0.05
+    assert not np.array_equal(a["u"], other["u"]) and not np.array_equal(a["d"], other["d"])
