@@ -72,3 +72,20 @@ def test_projectors_annihilate_the_task_jacobian(lwr):
     N = nullspace_projector(J, 0.0)
     np.testing.assert_allclose(N, N.T, atol=1e-12)  # the kinematic one is orthogonal
     np.testing.assert_allclose(N, np.eye(7) - np.linalg.pinv(J) @ J, atol=1e-10)  # = I − J⁺J (Moore–Penrose)
+
+
+def test_closed_loop_lowers_the_maximum_mass_against_fixed():
+    """paper-circle, 3 s: the null-space descent's largest m_u, recomputed with Pinocchio from the logged q and u,
+    is at least 15 % below `fixed`'s (measured: 3.18 vs 4.24 kg, -25 %), while the pose is held (< 5 mm)."""
+    from mpc_mass.formulations import formulations_dir, load_formulation
+    from mpc_mass.simulate import SimSettings, run_episode
+
+    robot = load_robot("lwr4plus")
+    scenario = get_scenario("paper-circle").with_overrides(duration_s=3.0)
+    worst = {}
+    for name in ("fixed", "nullspace_gradient"):
+        log = run_episode(scenario, load_formulation(formulations_dir() / f"{name}.toml"), SimSettings(progress=False))
+        ticks = np.unique(np.r_[np.arange(0, log.n, 20), log.n - 1])
+        worst[name] = max(reflected_mass(robot, robot.q_from_angles(log["q"][k]), log["u"][k]) for k in ticks)
+        assert np.max(log["pos_err_mm"]) < 5.0
+    assert worst["nullspace_gradient"] < 0.85 * worst["fixed"], worst
