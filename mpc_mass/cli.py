@@ -212,7 +212,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ValueError, FileNotFoundError) as exc:
+    except (ValueError, OSError) as exc:  # usage errors and unwritable outputs (FileNotFoundError is an OSError)
         print(f"mpc-mass: error: {exc}", file=sys.stderr)
         return 2
 

@@ -172,6 +172,12 @@ def write_paper(out: Path = Path("paper/figures"), fast: bool = False, results_m
     """
     out = Path(out)
     results_md = Path(results_md) if results_md is not None else default_results_md(out)
+    # checked before the episodes run (minutes), not when the files are written at the end
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"the figures' folder {out} is an existing file")
+    if results_md.is_dir():
+        raise ValueError(f"results file {results_md} is a folder; give the path of the results.md to write")
+    out.mkdir(parents=True, exist_ok=True)  # an unwritable place fails here (OSError), not after the episodes
     plan = PaperPlan.of(fast)
     files = tuple(str(formulations_dir() / f"{name}.toml") for name in plan.formulations)
     compare_dir = out / "compare"

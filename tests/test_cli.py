@@ -84,3 +84,58 @@ def test_compare_by_bare_name_without_oracle_writes_relative_paths(tmp_path, mon
     assert "lowest of its column" not in printed
     config = (out / "config.json").read_text(encoding="utf-8")
     assert str(tmp_path) not in config and '"source": "formulations/fixed.toml"' in config
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["compare", "--formulations", "no_such_formulation.toml", "--no-oracle"], "neither a file nor a shipped"),
+        (["compare", "--formulations", "fixed.toml", "--scenario", "no-such-scenario", "--no-oracle"],
+         "unknown scenario 'no-such-scenario'; known scenarios"),
+        (["compare", "--formulations", "fixed.toml", "--robot", "kuka", "--no-oracle"], "known robots"),
+        (["compare", "--formulations", "fixed.toml", "--duration", "-1", "--no-oracle"], "duration_s must be positive"),
+        (["bench", "sim", "--formulation", "no_such", "--duration", "0.01"], "neither a file nor a shipped"),
+        (["bench", "dynamics", "--robots", "kuka", "--batch", "10"], "known robots"),
+        (["bench", "mpc", "--horizons", "0", "--duration", "0.01"], "horizon must be >= 1"),
+    ],
+    ids=["compare-formulation", "compare-scenario", "compare-robot", "compare-duration", "bench-sim-formulation",
+         "bench-dynamics-robot", "bench-mpc-horizon"],
+)
+def test_unknown_names_and_bad_values_exit_2_with_a_message(argv, message, tmp_path, capsys):
+    out = tmp_path / "out"
+    argv = argv + (["--out", str(out)] if argv[0] == "compare" else [])
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("mpc-mass: error: ") and message in err, err
+    assert "Traceback" not in err and not out.exists()  # nothing ran, nothing written
+
+
+@pytest.mark.parametrize("argv", [["compare", "--definition", "seed"], ["bench", "nosuch"],
+                                  ["compare", "--duration", "soon"], ["paper", "--unknown-flag"]])
+def test_bad_choices_are_argparse_usage_errors(argv, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "usage: mpc-mass" in err and "error:" in err
+
+
+def test_paper_output_errors_exit_2_before_running(tmp_path, capsys, monkeypatch):
+    """An existing file as the figures' folder, a folder as results.md, an unwritable folder: exit 2, no episode."""
+    import mpc_mass.paper
+
+    def no_episodes(*args, **kwargs):
+        raise AssertionError("the paper's episodes ran before the output paths were checked")
+
+    monkeypatch.setattr(mpc_mass.paper, "run_compare", no_episodes)
+    a_file = tmp_path / "file.txt"
+    a_file.write_text("x")
+    for argv, message in [
+        (["paper", "--fast", "--out", str(a_file)], "is an existing file"),
+        (["paper", "--fast", "--out", str(tmp_path / "figs"), "--results", str(tmp_path)], "is a folder"),
+        (["paper", "--fast", "--out", str(a_file / "below")], "Not a directory"),
+    ]:
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert err.startswith("mpc-mass: error: ") and message in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file.txt"]  # no compare/ folder, no figure
