@@ -34,8 +34,15 @@ TIMESERIES_HZ = 50.0
 SEED_RANGES_KG = MappingProxyType({"fixed": (2.6, 4.3), "nullspace_gradient": (2.5, 2.8)})
 SEED_REDUCTION_PCT = 38.0
 SUMMARY_KEYS = MappingProxyType(registry.summary_json_keys())  # summary.csv column → json key suffix (with units)
-TAG_PATTERN = re.compile(r"\*\*\s*([-+]?\d+(?:\.\d+)?)(?:[^*<]*)\*\*<!--\s*([A-Za-z0-9_]+)\s*-->")
-BOLD_NUMBER_PATTERN = re.compile(r"\*\*\s*[-+]?\d+(?:\.\d+)?[^*]*\*\*(?!<!--)")
+# A quoted number: `**[≈|~|about ]<sign><digits> <unit>**<!--json_key-->`; the sign may be U+2212 (typeset minus).
+_APPROX = r"(?:≈|~|≃|about\s)?"
+_NUMBER = r"[-+\u2212]?\d+(?:\.\d+)?"
+TAG_PATTERN = re.compile(r"\*\*([^*]*?)\*\*<!--\s*([A-Za-z0-9_]+)\s*-->")  # any bold text followed by a tag
+QUOTED_NUMBER_PATTERN = re.compile(rf"^\s*{_APPROX}\s*({_NUMBER})\s*(.*?)\s*$")
+BOLD_NUMBER_PATTERN = re.compile(rf"\*\*\s*{_APPROX}\s*{_NUMBER}[^*]*\*\*(?!<!--)")
+# the unit a quoted number must carry, by the json key's suffix (longest first); keys with none: a bare number
+KEY_UNITS = (("_m_s", ("m/s",)), ("_kg", ("kg",)), ("_pct", ("%",)), ("_mm", ("mm",)), ("_ms", ("ms",)),
+             ("_deg", ("°", "deg")), ("_hz", ("Hz",)), ("_J", ("J",)), ("_s", ("s",)), ("_m", ("m",)))
 JSON_BLOCK_PATTERN = re.compile(r"```json\n(.*?)\n```", re.DOTALL)
 
 # results.md's per-formulation tables: registry column names (json key, header and format from the registry)
@@ -267,23 +274,52 @@ def parse_results_json(text: str) -> dict[str, float]:
     return json.loads(match.group(1))
 
 
+def key_units(key: str) -> tuple[str, ...]:
+    """Return the units a number quoted for json `key` may be written in ("" alone: a bare number)."""
+    for suffix, units in KEY_UNITS:
+        if key.endswith(suffix):
+            return units
+    return ("",)
+
+
+def _quoted(content: str) -> tuple[str, str] | None:
+    """Return (number as written, ASCII minus; unit) of a bold text, or None if it does not start with a number."""
+    match = QUOTED_NUMBER_PATTERN.match(content)
+    return (match.group(1).replace("\u2212", "-"), match.group(2)) if match else None
+
+
 def tagged_numbers(text: str) -> list[tuple[str, str]]:
-    """Return (quoted number as written, json key) for every `**<number> [unit]**<!--key-->` of a markdown text."""
-    return [(m.group(1), m.group(2)) for m in TAG_PATTERN.finditer(text)]
+    """Return (quoted number as written, json key) for every `**<number> [unit]**<!--key-->` of a markdown text.
+
+    The number's sign is returned as an ASCII minus (a U+2212 minus sign reads the same); an approximation mark
+    (≈, ~, about) before it is allowed.
+    """
+    return [(q[0], m.group(2)) for m in TAG_PATTERN.finditer(text) if (q := _quoted(m.group(1))) is not None]
 
 
 def check_tagged_numbers(paper_text: str, results_text: str) -> list[str]:
-    """Return what is wrong with the paper's quoted numbers: unknown keys, values off once rounded, untagged bold."""
+    """Return what is wrong with the paper's quoted numbers: unknown keys, unreadable numbers, wrong units,
+    values off once rounded to the quoted digits, untagged bold numbers."""
     values = parse_results_json(results_text)
     problems = []
-    for quoted, key in tagged_numbers(paper_text):
-        if key not in values:
-            problems.append(f"{quoted}: unknown key {key!r}")
+    for m in TAG_PATTERN.finditer(paper_text):
+        content, key = m.group(1), m.group(2)
+        quoted = _quoted(content)
+        if quoted is None:
+            problems.append(f"{m.group(0)!r}: no number to check (write **<number> <unit>**<!--key-->)")
             continue
-        decimals = len(quoted.split(".")[1]) if "." in quoted else 0
+        number, unit = quoted
+        if key not in values:
+            problems.append(f"{number}: unknown key {key!r}")
+            continue
+        units = key_units(key)
+        if unit not in units:
+            problems.append(f"{content.strip()}<!--{key}-->: unit {unit!r}, the key's value is in "
+                            f"{' or '.join(map(repr, units))}")
+        decimals = len(number.split(".")[1]) if "." in number else 0
         expected = format(float(values[key]), f".{decimals}f")
-        if float(expected) != float(quoted):
-            problems.append(f"{quoted}<!--{key}-->: results.md says {values[key]!r}, i.e. {expected}")
+        if float(expected) != float(number):
+            problems.append(f"{content.strip()}<!--{key}-->: results.md says {values[key]!r}, i.e. {expected}")
     problems += [f"bold number without a tag: {m.group(0)!r}" for m in BOLD_NUMBER_PATTERN.finditer(paper_text)]
     return problems
 

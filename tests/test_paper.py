@@ -142,6 +142,40 @@ def test_tagged_number_checker_finds_wrong_missing_and_untagged_numbers():
     assert tagged_numbers("**-1.5 %**<!--x-->") == [("-1.5", "x")]
 
 
+CRAFTED_RESULTS = "```json\n" + json.dumps({"a_kg": 2.6149, "gain_pct": -1.5, "loss_pct": 1.5, "v_m_s": 0.377,
+                                               "t_ms": 83.7, "n_violations": 17.0}) + "\n```"
+
+
+@pytest.mark.parametrize("text", [
+    "**2.61 kg**<!--a_kg--> **−1.5 %**<!--gain_pct--> **-1.5 %**<!--gain_pct--> **+1.5 %**<!--loss_pct-->",
+    "**0.377 m/s**<!--v_m_s--> **84 ms**<!--t_ms--> **17**<!--n_violations--> **≈2.6 kg**<!--a_kg-->",
+    "**~3 kg**<!--a_kg--> **about 0.38 m/s**<!--v_m_s-->",
+])
+def test_tagged_number_checker_accepts_right_units_signs_and_roundings(text):
+    assert check_tagged_numbers(text, CRAFTED_RESULTS) == []
+
+
+@pytest.mark.parametrize("text, needle", [
+    ("**2.61 g**<!--a_kg-->", "unit 'g'"),  # wrong unit
+    ("**2.61 %**<!--a_kg-->", "unit '%'"),
+    ("**2.61**<!--a_kg-->", "unit ''"),  # unit missing
+    ("**0.377 m**<!--v_m_s-->", "unit 'm'"),
+    ("**83.7 s**<!--t_ms-->", "unit 's'"),
+    ("**17 kg**<!--n_violations-->", "unit 'kg'"),  # a count has no unit
+    ("**−1.5 %**<!--loss_pct-->", "results.md says 1.5"),  # a Unicode minus on a positive value
+    ("**1.5 %**<!--gain_pct-->", "results.md says -1.5"),
+    ("the loss is **−1.5 %** alone", "without a tag"),  # an untagged number with a Unicode minus
+    ("**≈2.7 kg**<!--a_kg-->", "results.md says 2.6149"),  # marked rounded, rounded wrong
+    ("**~4 kg**<!--a_kg-->", "i.e. 3"),
+    ("**2.6 kg**<!--a_kg--> **2.62 kg**<!--a_kg-->", "i.e. 2.61"),  # rounded up at 2 digits
+    ("about **≈ 2.6 kg** alone", "without a tag"),
+    ("**roughly two kg**<!--a_kg-->", "no number to check"),  # a tag on a number the check cannot read
+])
+def test_tagged_number_checker_catches_units_unicode_minus_and_roundings(text, needle):
+    problems = check_tagged_numbers(text, CRAFTED_RESULTS)
+    assert len(problems) == 1 and needle in problems[0], problems
+
+
 def test_paper_md_numbers_are_those_of_the_committed_results():
     paper_md, results_md = ROOT / "paper" / "paper.md", ROOT / "paper" / "results.md"
     text, results = paper_md.read_text(encoding="utf-8"), results_md.read_text(encoding="utf-8")
