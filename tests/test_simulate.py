@@ -37,7 +37,9 @@ def test_fixed_holds_the_pose_within_limits(fixed_runs):
         dp, dR = pose_error(frame_pose(robot, robot.q_from_angles(log["q"][k])), target)
         assert dp < 1e-3 and dR < 0.01
     assert np.max(log["pos_err_mm"]) < 1.0 and np.max(log["ori_err_deg"]) < math.degrees(0.01)
-    assert np.all(np.abs(log["tau"]) <= robot.tau_max + 1e-9)
+    # the QP's request, not the clipped torque the plant receives, stays within ±τ_max; the applied one is its clip
+    assert np.all(np.abs(log["tau_requested"]) <= robot.tau_max * (1 + 1e-9))
+    np.testing.assert_array_equal(log["tau"], np.clip(log["tau_requested"], -robot.tau_max, robot.tau_max))
     assert np.all(log["q"] >= robot.q_min) and np.all(log["q"] <= robot.q_max)
     row = summarize(log, robot, formulation="fixed", scenario=scenario.name, definition="khatib", seed=0)
     assert row["joint_limit_violations"] == 0 and row["torque_limit_violations"] == 0 and row["qp_failures"] == 0
@@ -99,3 +101,24 @@ def test_whole_arm_perception_finds_the_closest_link():
         dataclasses.replace(scenario, perception="ee"), load_formulation(FIXED), SimSettings(progress=False)
     )
     assert log["d"][0] <= ee_only["d"][0] + 1e-12  # the whole arm is never farther than its flange
+
+
+def test_sensor_noise_is_seeded():
+    """With sensor noise on: the same seed twice gives identical logs, another seed other human points."""
+    base = get_scenario("paper-circle")
+    noisy = dataclasses.replace(base, human=dataclasses.replace(base.human, noise_std_m=0.01), duration_s=0.3)
+    formulation, settings = load_formulation(FIXED), SimSettings(progress=False)
+    a, b = run_episode(noisy, formulation, settings), run_episode(noisy, formulation, settings)
+    other = run_episode(noisy.with_overrides(seed=1), formulation, settings)
+    clean = run_episode(dataclasses.replace(noisy, human=base.human), formulation, settings)
+    for key in a.columns:
+        if key in ("gen_ms", "qp_ms"):  # wall-clock timings
+            continue
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+    # the noise is on (std 0.01 m on the body's x and y): the perceived point moves off the noise-free one
+    offset = a["human_point"][:, :2] - clean["human_point"][:, :2]
+    assert 0.003 < float(np.sqrt(np.mean(offset**2))) < 0.03
+    # another seed, other samples of the same size
+    between = a["human_point"][:, :2] - other["human_point"][:, :2]
+    assert 0.003 < float(np.sqrt(np.mean(between**2))) < 0.05
+    assert not np.array_equal(a["u"], other["u"]) and not np.array_equal(a["d"], other["d"])
