@@ -1,4 +1,4 @@
-"""The `mpc` generator: human prediction modes, late/failed accounting, the time-shifted warm start, `Plan.at`."""
+"""The `mpc` generator: human prediction modes, failed-solve accounting, the time-shifted warm start, `Plan.at`."""
 
 from __future__ import annotations
 
@@ -86,9 +86,10 @@ def fake_result(gen: MPC, w: np.ndarray, *, success=True, solve_time_s=1e-4) -> 
                      success=success, status="fake", iterations=3, solve_time_s=solve_time_s, eval_time_s=0.0)
 
 
-def test_late_and_failed_solves_are_counted_and_the_plan_kept(setup, monkeypatch):
+def test_failed_solves_are_counted_and_the_plan_kept_whatever_the_solve_time(setup, monkeypatch):
+    """A failed solve keeps the previous plan; a slow one is used like a fast one (latency is the simulator's)."""
     robot = setup[0]
-    gen = make(setup)  # drop_late = True by default
+    gen = make(setup)
     plan_w = gen.ocp.pack_trajectory(
         np.tile(robot.angles(setup[2]), (N + 1, 1)) + 0.01 * np.arange(N + 1)[:, None],
         np.full((N + 1, robot.nv), 0.2), np.zeros((N, robot.nv)),
@@ -98,26 +99,18 @@ def test_late_and_failed_solves_are_counted_and_the_plan_kept(setup, monkeypatch
     monkeypatch.setattr(gen.solver, "solve", lambda *args: fake_result(gen, plan_w.copy(), **next(outcomes)))
     obs = observation(setup)
     first = gen.make_step(obs)
-    assert gen.counters() == {"mpc_failures": 0, "mpc_late": 0} and first.plan is not None
-    late = gen.make_step(dataclasses.replace(obs, t=obs.t + PERIOD))
-    assert gen.counters() == {"mpc_failures": 0, "mpc_late": 1}
-    assert late.plan is first.plan  # a late solve is dropped: the previous plan is followed
+    assert gen.counters() == {"mpc_failures": 0} and first.plan is not None
+    slow = gen.make_step(dataclasses.replace(obs, t=obs.t + PERIOD))
+    assert gen.counters() == {"mpc_failures": 0}
+    assert slow.plan is not first.plan and slow.plan.t0 == pytest.approx(obs.t + PERIOD)  # used: not wall-clock
     failed = gen.make_step(dataclasses.replace(obs, t=obs.t + 2 * PERIOD))
-    assert gen.counters() == {"mpc_failures": 1, "mpc_late": 1} and failed.plan is first.plan
+    assert gen.counters() == {"mpc_failures": 1} and failed.plan is slow.plan
     both = gen.make_step(dataclasses.replace(obs, t=obs.t + 3 * PERIOD))
-    assert gen.counters() == {"mpc_failures": 2, "mpc_late": 2} and both.plan is first.plan
-    assert (both.info["mpc_failures"], both.info["mpc_late"]) == (2, 2)
+    assert gen.counters() == {"mpc_failures": 2} and both.plan is slow.plan
+    assert both.info["mpc_failures"] == 2
     fresh = gen.make_step(dataclasses.replace(obs, t=obs.t + 4 * PERIOD))
-    assert fresh.plan is not first.plan and fresh.plan.t0 == pytest.approx(obs.t + 4 * PERIOD)
-    assert gen.counters() == {"mpc_failures": 2, "mpc_late": 2}
-
-
-def test_late_solve_is_used_when_drop_late_is_off(setup, monkeypatch):
-    gen = make(setup, drop_late=False)
-    w = gen.ocp.initial_guess(setup[2], np.zeros(setup[0].nv))
-    monkeypatch.setattr(gen.solver, "solve", lambda *args: fake_result(gen, w, solve_time_s=2 * PERIOD))
-    ref = gen.make_step(observation(setup))
-    assert gen.counters() == {"mpc_failures": 0, "mpc_late": 1} and ref.plan is not None
+    assert fresh.plan is not slow.plan and fresh.plan.t0 == pytest.approx(obs.t + 4 * PERIOD)
+    assert gen.counters() == {"mpc_failures": 2}
 
 
 def test_warm_start_is_the_previous_solution_shifted_by_one_period_with_its_multipliers(setup, monkeypatch):
