@@ -72,3 +72,63 @@ def test_projectors_annihilate_the_task_jacobian(lwr):
     N = nullspace_projector(J, 0.0)
     np.testing.assert_allclose(N, N.T, atol=1e-12)  # the kinematic one is orthogonal
     np.testing.assert_allclose(N, np.eye(7) - np.linalg.pinv(J) @ J, atol=1e-10)  # = I − J⁺J (Moore–Penrose)
+
+
+def _numeric_gradient(robot, q: np.ndarray, u: np.ndarray, h: float = 1e-6) -> np.ndarray:
+    """Return ∇_q m_u (kg/rad, tangent space) by central differences of Pinocchio's numeric m_u."""
+    g = np.zeros(robot.nv)
+    for i in range(robot.nv):
+        e = np.zeros(robot.nv)
+        e[i] = h
+        plus, minus = pin.integrate(robot.model, q, e), pin.integrate(robot.model, q, -e)
+        g[i] = (reflected_mass(robot, plus, u) - reflected_mass(robot, minus, u)) / (2 * h)
+    return g
+
+
+def _postures(robot, q0: np.ndarray, count: int, seed: int) -> list[np.ndarray]:
+    """Return q0 and `count - 1` random postures within 0.4 rad of it, inside the joint limits."""
+    rng = np.random.default_rng(seed)
+    lo, hi = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
+    return [q0] + [np.clip(q0 + rng.uniform(-0.4, 0.4, robot.nq), lo, hi) for _ in range(count - 1)]
+
+
+def test_dynamic_step_is_the_kinetic_energy_steepest_descent_in_the_null_space(lwr):
+    """Δq descends m_u (finite-difference gradient), keeps J Δq = 0, lowers m_u, and solves the KKT system.
+
+    Reference: argmin gᵀΔq + ΔqᵀMΔq / (2 α Δt) s.t. J Δq = 0, from Pinocchio's CRBA and frame Jacobian.
+    """
+    robot, target, q0 = lwr
+    data = robot.model.createData()
+    rng = np.random.default_rng(3)
+    st = Settings(alpha=1e-3, step_dt=1.0, damping=0.0, projector="dynamic", max_step=10.0, compiled=False)
+    gen = NullspaceGradient(robot, st, Context(target, q0))
+    for q in _postures(robot, q0, 4, seed=1):
+        J = pin.computeFrameJacobian(robot.model, data, q, robot.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)
+        M = pin.crba(robot.model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        for _ in range(6):
+            u = rng.normal(size=3)
+            u /= np.linalg.norm(u)
+            q1, m0 = gen.step(q, u, _obs(q, u))
+            dq = pin.difference(robot.model, q, q1)
+            g = _numeric_gradient(robot, q, u)
+            assert g @ dq < 0.0  # a descent direction
+            assert np.linalg.norm(J @ dq) <= 1e-9 * np.linalg.norm(dq)  # the pose is held to first order
+            assert reflected_mass(robot, q1, u) < m0  # and m_u does go down
+            kkt = np.block([[M / (st.alpha * st.step_dt), J.T], [J, np.zeros((6, 6))]])
+            expected = np.linalg.solve(kkt, np.concatenate([-g, np.zeros(6)]))[: robot.nv]
+            np.testing.assert_allclose(dq, expected, rtol=0, atol=1e-5 * np.linalg.norm(expected))
+
+
+def test_dynamic_descent_direction_is_a_descent_for_every_direction_with_damping(lwr):
+    """With λ > 0 (the shipped damping) the dynamic direction still descends: gᵀΔq < 0."""
+    robot, target, q0 = lwr
+    rng = np.random.default_rng(5)
+    gen = NullspaceGradient(robot, Settings(alpha=1e-3, damping=1e-3, projector="dynamic", compiled=False),
+                            Context(target, q0))
+    for q in _postures(robot, q0, 3, seed=2):
+        for _ in range(8):
+            u = rng.normal(size=3)
+            u /= np.linalg.norm(u)
+            q1, _ = gen.step(q, u, _obs(q, u))
+            assert _numeric_gradient(robot, q, u) @ pin.difference(robot.model, q, q1) < 0.0

@@ -12,9 +12,27 @@ Eq. (4): the QP's posture task turns q_des into τ = kp (q_des − q) − kd v
 Options: `start` — iterate from the measured posture (`measured`) or from the
 previous q_des (`previous`, default: the reference integrates the descent over
 time); the reflected-mass `definition`; the `point` where m_u is taken (the
-end-effector, as the seed, or the robot point closest to the human); the
-`projector`: the seed's kinematic I − J⁺J or the dynamically consistent
-I − J⁺_M J with J⁺_M = M⁻¹Jᵀ(J M⁻¹ Jᵀ)⁻¹ (both satisfy J Δq = 0 up to λ).
+end-effector, as the seed, or the robot point closest to the human: under
+end-effector perception that point is the end-effector, `Observation.robot_link
+== "ee"`); the `projector` (below).
+
+Projectors. g = ∇m_u is a covector (kg/rad), Δq a displacement (rad); a step
+must satisfy J Δq = 0 (the pose is held to first order) and gᵀ Δq < 0 (m_u
+decreases to first order).
+
+* `kinematic` (the seed): Δq = −α N g Δt, N = I − J⁺J. N is symmetric
+  positive semi-definite and J N = 0, so both hold (up to λ).
+* `dynamic`: N_M = I − J⁺_M J with J⁺_M = M⁻¹Jᵀ(J M⁻¹ Jᵀ + λ² I)⁻¹ projects
+  velocities (J N_M = 0); its transpose N_Mᵀ = I − Jᵀ J⁺_Mᵀ projects covectors.
+  Neither −N_M g (N_M is not symmetric, gᵀ N_M g is indefinite: it can climb)
+  nor −N_Mᵀ g (a covector: J N_Mᵀ g ≠ 0, the pose moves) is a valid step. The
+  step is the covector projected by N_Mᵀ, then mapped to a displacement by M⁻¹:
+  Δq = −α M⁻¹ N_Mᵀ g Δt = −α N_M M⁻¹ g Δt. Then J Δq = 0 (J N_M = 0), and with
+  A = M^(−½) Jᵀ, N_M M⁻¹ = M^(−½) (I − A (AᵀA + λ² I)⁻¹ Aᵀ) M^(−½) is symmetric
+  positive semi-definite, so gᵀ Δq ≤ 0 (< 0 unless g lies in the span of Jᵀ).
+  It is the steepest descent in the kinetic-energy metric:
+  argmin gᵀΔq + ΔqᵀMΔq / (2 α Δt) subject to J Δq = 0. Here α multiplies M⁻¹
+  (kg⁻¹ m⁻²), so its scale differs from the kinematic α by the robot's inertia.
 """
 
 from __future__ import annotations
@@ -64,6 +82,14 @@ def nullspace_projector(J: np.ndarray, damping: float, Minv: np.ndarray | None =
     return np.eye(nv) - WJt @ np.linalg.solve(J @ WJt + damping**2 * np.eye(m), J)
 
 
+def nullspace_descent(J: np.ndarray, g: np.ndarray, damping: float, Minv: np.ndarray | None = None) -> np.ndarray:
+    """Return the null-space descent direction (nv, rad per unit α Δt): −N g (kinematic) or −N_M M⁻¹ g (dynamic)."""
+    g = np.asarray(g, dtype=float).ravel()
+    if Minv is None:
+        return -(nullspace_projector(J, damping) @ g)
+    return -(nullspace_projector(J, damping, Minv) @ (Minv @ g))  # = −M⁻¹ N_Mᵀ g, see the module docstring
+
+
 class NullspaceGradient(PostureGenerator):
     """The seed's generator: q_des ← q_des − α N ∇m_u Δt, iterated, held as the posture reference."""
 
@@ -93,8 +119,7 @@ class NullspaceGradient(PostureGenerator):
             m, g = f(q, u, offset)
         else:
             m, g = f(q, u)
-        N = nullspace_projector(J, st.damping, Minv)
-        dq = -st.alpha * (N @ np.asarray(g).ravel()) * st.step_dt
+        dq = st.alpha * nullspace_descent(J, g, st.damping, Minv) * st.step_dt
         norm = np.linalg.norm(dq)
         if norm > st.max_step:
             dq *= st.max_step / norm
