@@ -191,7 +191,8 @@ class Episode:
             human_point=p.human_point,
             human_velocity=self.sensor.velocity(sensed.t),
             region=p.region,
-            robot_link=str(p.robot_link),
+            # under EE perception the closest robot point is the end-effector ("ee" in the generator contract)
+            robot_link=str(p.robot_link) if self.scenario.perception == "arm" else "ee",
             human=sensed.human,
         )
         reference = previous

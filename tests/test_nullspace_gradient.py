@@ -2,15 +2,19 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pinocchio as pin
 import pytest
 
 from mpc_mass import load_robot, reflected_mass
+from mpc_mass.formulations import load_formulation
 from mpc_mass.kinematics import frame_pose
 from mpc_mass.posture import Context, Observation
 from mpc_mass.posture.nullspace_gradient import NullspaceGradient, Settings, nullspace_projector
 from mpc_mass.scenarios import get_scenario
+from mpc_mass.simulate import SimSettings, run_episode
 
 
 @pytest.fixture(scope="module")
@@ -132,3 +136,19 @@ def test_dynamic_descent_direction_is_a_descent_for_every_direction_with_damping
             u /= np.linalg.norm(u)
             q1, _ = gen.step(q, u, _obs(q, u))
             assert _numeric_gradient(robot, q, u) @ pin.difference(robot.model, q, q1) < 0.0
+
+
+def test_closest_point_under_end_effector_perception_is_the_end_effector():
+    """Under EE perception `point = "closest"` never fails and moves the posture exactly as `point = "ee"` does."""
+    scenario = get_scenario("paper-circle").with_overrides(duration_s=0.3)
+    assert scenario.perception == "ee"
+    formulation = load_formulation("nullspace_gradient")
+    logs = {}
+    for point in ("ee", "closest"):
+        settings = dataclasses.replace(formulation.settings, point=point)
+        logs[point] = run_episode(scenario, dataclasses.replace(formulation, settings=settings),
+                                  SimSettings(progress=False))
+    assert logs["closest"].generator_failures == 0 and not logs["closest"].notes
+    moved = np.linalg.norm(logs["ee"]["q"][-1] - logs["ee"]["q"][0])
+    assert moved > 1e-2  # the reference point run does move the posture (the fixed reference moves < 1e-5 rad)
+    np.testing.assert_allclose(logs["closest"]["q"], logs["ee"]["q"], rtol=0, atol=1e-12)

@@ -48,7 +48,7 @@ class Observation:
     human_point: np.ndarray  # closest human point, world, m
     human_velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))  # m/s, world
     region: str = "unknown"  # ISO/TS 15066 body region facing the robot
-    robot_link: str = "ee"  # which robot capsule/point is closest
+    robot_link: str = "ee"  # the closest robot point's frame: "ee" (end-effector perception), else its joint frame
     human: PerceivedHuman | None = None  # the perceived human (capsules or a point cloud), world
 
 
