@@ -9,7 +9,11 @@ v⁺ = v + a dt, q⁺ = integrate(q, v⁺ dt), with a = ABA(q, v, τ) and τ sat
 to ±τ_max first. The posture generator runs at its declared rate (its last
 reference is held in between); the QP runs every tick. Every tick is logged
 in an `EpisodeLog`. A generator exception keeps the last reference and is
-counted; a QP failure is handled inside the QP (its fallback torque, counted).
+counted; a generator that fails on most of its calls (more than
+`GENERATOR_FAILURE_FRACTION` of at least `GENERATOR_FAILURE_MIN_CALLS` calls)
+stops the episode with a RuntimeError instead, since its episode would quietly
+be the held reference's (`fixed`'s). A QP failure is handled inside the QP (its
+fallback torque, counted).
 """
 
 from __future__ import annotations
@@ -34,6 +38,11 @@ from mpc_mass.posture import Context, Observation, PostureReference, generator_m
 from mpc_mass.reflected_mass import reflected_mass_from_inverse
 from mpc_mass.robots import Robot, load_robot
 from mpc_mass.scenarios import Scenario
+
+# A generator failing on more than this fraction of its calls, once it has been called this often, stops the
+# episode: an occasional failure (up to every other call) is survived and counted.
+GENERATOR_FAILURE_FRACTION = 0.8
+GENERATOR_FAILURE_MIN_CALLS = 20
 
 
 @dataclass(frozen=True)
@@ -137,6 +146,7 @@ class Episode:
         )
         self.qp = TorqueQP(self.robot, QPSettings(dt=settings.dt, **formulation.qp_overrides))
         self.period = max(1, int(round(1.0 / (formulation.rate_hz * settings.dt))))
+        self._generator_calls, self._first_failure = 0, ""
 
     def _progress(self, ticks: range):
         show = self.settings.progress
@@ -177,7 +187,11 @@ class Episode:
         return Masses(m_kh, m_pr, m_u, point, m_point, energy_limit(perception.region))
 
     def replan(self, k: int, sensed: Sensed, previous: PostureReference, log: EpisodeLog) -> Replanned:
-        """Phase 3: the generator, at its own rate; an exception keeps the previous reference and is counted."""
+        """Phase 3: the generator, at its own rate; an exception keeps the previous reference and is counted.
+
+        Raise RuntimeError when more than GENERATOR_FAILURE_FRACTION of at least GENERATOR_FAILURE_MIN_CALLS
+        calls have failed.
+        """
         if k % self.period:
             return Replanned(previous, False, 0.0)
         p, state = sensed.perception, sensed.state
@@ -197,12 +211,26 @@ class Episode:
         )
         reference = previous
         t0 = time.perf_counter()
+        self._generator_calls += 1
         try:
             reference = self.generator.make_step(obs)
-        except Exception as exc:  # noqa: BLE001 - an episode must survive its generator
+        except Exception as exc:  # noqa: BLE001 - an episode must survive an occasional generator failure
             log.generator_failures += 1
-            log.note(f"t={sensed.t:.3f}s generator failed: {exc!r}")
+            failure = f"t={sensed.t:.3f}s generator failed: {exc!r}"
+            log.note(failure)
+            self._first_failure = self._first_failure or failure
+            self._check_failures(log.generator_failures, exc)
         return Replanned(reference, True, (time.perf_counter() - t0) * 1e3)
+
+    def _check_failures(self, failures: int, exc: Exception) -> None:
+        """Raise RuntimeError (naming the formulation, the counts, the first error) if the generator mostly fails."""
+        calls = self._generator_calls
+        if calls >= GENERATOR_FAILURE_MIN_CALLS and failures > GENERATOR_FAILURE_FRACTION * calls:
+            raise RuntimeError(
+                f"formulation {self.formulation.name!r} ({self.formulation.generator}): the posture generator failed "
+                f"on {failures} of its {calls} calls (more than {GENERATOR_FAILURE_FRACTION:.0%} of at least "
+                f"{GENERATOR_FAILURE_MIN_CALLS}); episode stopped. First failure: {self._first_failure}"
+            ) from exc
 
     def control(self, sensed: Sensed, masses: Masses, replanned: Replanned) -> Controlled:
         """Phase 4: the shared QP at this tick's state, posture reference and (if on) ISO energy row; τ saturated."""
@@ -266,6 +294,7 @@ class Episode:
         data = robot.model.createData()
         n = int(round(self.scenario.duration_s / st.dt))
         log = EpisodeLog.allocate(n, robot.nv)
+        self._generator_calls, self._first_failure = 0, ""
         q, v = self.q0.copy(), np.zeros(robot.nv)
         reference = PostureReference(self.q0.copy(), np.zeros(robot.nv))
         wall0 = time.perf_counter()

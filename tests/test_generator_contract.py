@@ -2,7 +2,8 @@
 
 On the seed's pose with a human standing still: the reference has the robot's shapes, the pose is held, two
 runs give the same log, the episode survives a generator that fails on every other call (and counts it), and
-`counters()` gives named integer counts that the summary reports.
+`counters()` gives named integer counts that the summary reports. A generator that fails on more than 80 % of at
+least 20 calls stops the episode with a RuntimeError; 75 % is survived.
 """
 
 from __future__ import annotations
@@ -107,3 +108,36 @@ def test_counters_are_named_integers_reported_in_the_summary(runs):
     row = summarize(log, episode.robot, formulation=runs["formulation"].name, scenario=episode.scenario.name,
                     definition="khatib", seed=0)
     assert {k: row[k] for k in counts} == counts
+
+
+class MostlyFailing(PostureGenerator):
+    """Wraps a generator: raises on every call except each `succeed_every`-th (never succeeds when 0)."""
+
+    def __init__(self, inner: PostureGenerator, succeed_every: int):
+        self.inner, self.succeed_every, self.calls = inner, succeed_every, 0
+
+    def make_step(self, obs):
+        self.calls += 1
+        if self.succeed_every and self.calls % self.succeed_every == 0:
+            return self.inner.make_step(obs)
+        raise RuntimeError(f"injected failure {self.calls}")
+
+
+def _mostly_failing(scenario, succeed_every: int):
+    episode = Episode(scenario, load_formulation("fixed"), SimSettings(progress=False))
+    episode.generator = wrapped = MostlyFailing(episode.generator, succeed_every)
+    return episode, wrapped
+
+
+def test_a_generator_that_always_fails_stops_the_episode_with_a_clear_error(static_human_scenario):
+    episode, wrapped = _mostly_failing(static_human_scenario, succeed_every=0)
+    with pytest.raises(RuntimeError, match=r"'fixed'.*failed on 20 of its 20 calls.*injected failure 1'\)") as err:
+        episode.run()
+    assert wrapped.calls == 20  # stopped as soon as the threshold is crossed (20 calls, 100 % > 80 %)
+    assert "more than 80%" in str(err.value) and isinstance(err.value.__cause__, RuntimeError)
+
+
+def test_a_generator_failing_on_three_calls_in_four_is_survived_and_counted(static_human_scenario):
+    episode, wrapped = _mostly_failing(static_human_scenario, succeed_every=4)  # 75 % of calls fail: below 80 %
+    log = episode.run()
+    assert log.n == wrapped.calls == 400 and log.generator_failures == 300
