@@ -10,7 +10,8 @@ Format::
     [settings]                # the generator's Settings dataclass fields
     [qp]                      # optional overrides of the shared QP's settings (e.g. energy_constraint = true)
 
-Unknown keys and wrong types are errors that name the file, the key and the valid choices.
+Unknown keys and wrong types are errors that name the file, the key and the valid choices. `[qp] dt` is refused:
+the control period belongs to the simulator (`SimSettings.dt`), which passes it to the QP itself.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from mpc_mass.posture import generator_module
 from mpc_mass.shipped import shipped_dir
 
 TOP_KEYS = ("name", "description", "generator", "rate_hz", "settings", "qp")
+SIMULATOR_QP_KEYS = {"dt": "the control period belongs to the simulator (SimSettings.dt), which sets it for the QP"}
 
 
 def formulations_dir() -> Path:
@@ -153,6 +155,10 @@ def load_formulation(name_or_path: str | os.PathLike) -> Formulation:
     from mpc_mass.control import QPSettings  # the shared QP's settings validate the overrides
 
     qp = spec.get("qp", {})
+    owned = sorted(set(qp) & set(SIMULATOR_QP_KEYS)) if isinstance(qp, dict) else []
+    if owned:
+        reasons = "; ".join(f"qp.{k}: {SIMULATOR_QP_KEYS[k]}" for k in owned)
+        raise ValueError(f"{path}: [qp]: keys {owned} cannot be set in a formulation ({reasons})")
     settings_from_table(QPSettings, qp, f"{path}: [qp]")
     return Formulation(
         name=_check_type(spec.get("name", path.stem), str, f"{path}: name"), generator=spec["generator"],

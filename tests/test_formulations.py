@@ -60,3 +60,13 @@ def test_a_shipped_formulation_by_bare_name_or_file_name(tmp_path, monkeypatch):
     assert by_name == by_file and by_name.generator == "fixed"
     with pytest.raises(FileNotFoundError, match=r"'fixd'.*shipped: \[.*'fixed'"):
         load_formulation("fixd")
+
+
+def test_qp_dt_is_refused_naming_the_file_the_key_and_why(tmp_path):
+    """The control period is the simulator's (it passes dt to the QP): a formulation's `[qp] dt` is an error."""
+    path = _write(tmp_path, 'generator = "fixed"\n[qp]\ndt = 0.002\nenergy_constraint = true\n')
+    with pytest.raises(ValueError, match=r"f\.toml: \[qp\]: keys \['dt'\].*qp\.dt: the control period belongs to "
+                                         r"the simulator \(SimSettings\.dt\)"):
+        load_formulation(path)
+    path.write_text('generator = "fixed"\n[qp]\nenergy_constraint = true\n')  # the other QP keys stay allowed
+    assert load_formulation(path).qp_overrides == {"energy_constraint": True}
