@@ -152,3 +152,22 @@ def test_closest_point_under_end_effector_perception_is_the_end_effector():
     moved = np.linalg.norm(logs["ee"]["q"][-1] - logs["ee"]["q"][0])
     assert moved > 1e-2  # the reference point run does move the posture (the fixed reference moves < 1e-5 rad)
     np.testing.assert_allclose(logs["closest"]["q"], logs["ee"]["q"], rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("robot_name", ["lwr4plus", "panda"])
+def test_normalized_step_has_length_alpha_dt_along_the_same_direction(robot_name):
+    """`normalize`: ‖Δq‖ = α Δt on any robot, along the unnormalized step's direction."""
+    robot = load_robot(robot_name)
+    target, q0 = get_scenario("paper-circle").with_overrides(robot=robot_name).task_and_start(robot)
+    rng = np.random.default_rng(7)
+    for projector in ("kinematic", "dynamic"):
+        plain = NullspaceGradient(robot, Settings(alpha=0.5, projector=projector, compiled=False), Context(target, q0))
+        unit = NullspaceGradient(robot, Settings(alpha=0.3, projector=projector, normalize=True, compiled=False),
+                                 Context(target, q0))
+        for _ in range(3):
+            u = rng.normal(size=3)
+            u /= np.linalg.norm(u)
+            a = pin.difference(robot.model, q0, plain.step(q0, u, _obs(q0, u))[0])
+            b = pin.difference(robot.model, q0, unit.step(q0, u, _obs(q0, u))[0])
+            assert np.linalg.norm(b) == pytest.approx(0.3 * 1e-3, rel=1e-6)
+            np.testing.assert_allclose(b / np.linalg.norm(b), a / np.linalg.norm(a), atol=1e-6)

@@ -14,7 +14,7 @@ previous q_des (`previous`, default: the reference integrates the descent over
 time); the reflected-mass `definition`; the `point` where m_u is taken (the
 end-effector, as the seed, or the robot point closest to the human: under
 end-effector perception that point is the end-effector, `Observation.robot_link
-== "ee"`); the `projector` (below).
+== "ee"`); the `projector` and `normalize` (below).
 
 Projectors. g = ∇m_u is a covector (kg/rad), Δq a displacement (rad); a step
 must satisfy J Δq = 0 (the pose is held to first order) and gᵀ Δq < 0 (m_u
@@ -33,6 +33,13 @@ decreases to first order).
   It is the steepest descent in the kinetic-energy metric:
   argmin gᵀΔq + ΔqᵀMΔq / (2 α Δt) subject to J Δq = 0. Here α multiplies M⁻¹
   (kg⁻¹ m⁻²), so its scale differs from the kinematic α by the robot's inertia.
+
+Step size. Eq. (3)'s step scales with ‖N g‖, which depends on the robot and
+its posture (where m_u is flat along the self-motion, ‖N g‖ is small): an α
+tuned on the LWR moves another arm's posture little. `normalize = true` takes
+Δq = α Δt d / ‖d‖ instead, d the descent direction above (α in rad/s: the
+self-motion speed of the reference, the same on every robot; the direction is
+unchanged). Every step is capped at ‖Δq‖ ≤ `max_step`.
 """
 
 from __future__ import annotations
@@ -54,7 +61,7 @@ from mpc_mass.symbolic import SymbolicRobot
 class Settings:
     """Parameters of eq. (3)."""
 
-    alpha: float = 0.5  # step size α (seed: α < 1), rad² kg⁻¹ s⁻¹ per unit Δt
+    alpha: float = 0.5  # step size α (seed: α < 1), rad² kg⁻¹ s⁻¹ per unit Δt (rad/s when `normalize`)
     step_dt: float = 1e-3  # Δt of eq. (3), s
     iterations: int = 1  # gradient iterations per generator call
     start: Literal["previous", "measured"] = "previous"
@@ -63,6 +70,7 @@ class Settings:
     point: Literal["ee", "closest"] = "ee"
     definition: Literal["context", "khatib", "projected"] = "context"  # "context": the episode's definition
     max_step: float = 0.05  # rad, cap on ‖Δq‖ per iteration
+    normalize: bool = False  # True: ‖Δq‖ = α Δt along the descent direction, whatever ‖∇m_u‖ (robot-independent)
     compiled: bool = True  # compiled C for ∇m_u (CasADi VM when False)
 
     def __post_init__(self):
@@ -119,7 +127,11 @@ class NullspaceGradient(PostureGenerator):
             m, g = f(q, u, offset)
         else:
             m, g = f(q, u)
-        dq = st.alpha * nullspace_descent(J, g, st.damping, Minv) * st.step_dt
+        direction = nullspace_descent(J, g, st.damping, Minv)
+        if st.normalize:
+            size = np.linalg.norm(direction)
+            direction = direction / size if size > 0 else direction
+        dq = st.alpha * direction * st.step_dt
         norm = np.linalg.norm(dq)
         if norm > st.max_step:
             dq *= st.max_step / norm
