@@ -43,6 +43,10 @@ BOLD_NUMBER_PATTERN = re.compile(rf"\*\*\s*{_APPROX}\s*{_NUMBER}[^*]*\*\*(?!<!--
 # the unit a quoted number must carry, by the json key's suffix (longest first); keys with none: a bare number
 KEY_UNITS = (("_m_s", ("m/s",)), ("_kg", ("kg",)), ("_pct", ("%",)), ("_mm", ("mm",)), ("_ms", ("ms",)),
              ("_deg", ("°", "deg")), ("_hz", ("Hz",)), ("_J", ("J",)), ("_s", ("s",)), ("_m", ("m",)))
+SOURCES_PATTERN = re.compile(r"^Sources: sha256 ([0-9a-f]{64})", re.MULTILINE)
+# modules that only report (their change cannot change a number): left out of the sources digest
+REPORTING_MODULES = frozenset({"paper.py", "paper_figures.py", "paper_results.py", "plots.py", "style.py", "cli.py",
+                               "bench.py", "columns.py", "__init__.py"})
 JSON_BLOCK_PATTERN = re.compile(r"```json\n(.*?)\n```", re.DOTALL)
 
 # results.md's per-formulation tables: registry column names (json key, header and format from the registry)
@@ -238,6 +242,7 @@ def results_markdown(values: Mapping[str, float], names: Sequence[str], *, robot
         f"of each formulation's own log. This is a {plan}. "
         f"Raw run: `{compare_dir}/` (summary.csv, config.json, oracle/).\n",
         f"Versions: {versions_text}.\n",
+        f"Sources: sha256 {sources_digest()} (the simulation-relevant modules and data files that produced it).\n",
         "## The seed's Fig. 2 against this reproduction (`fig2_seed`)\n",
         markdown_table(["", "seed (LWR 4+, real)", "this toolkit (lwr4plus, simulated)"], seed_rows, "lrr") + "\n",
         "## Reflected mass per formulation (`formulation_<name>`, `formulations_mass`)\n",
@@ -286,6 +291,32 @@ def _quoted(content: str) -> tuple[str, str] | None:
     """Return (number as written, ASCII minus; unit) of a bold text, or None if it does not start with a number."""
     match = QUOTED_NUMBER_PATTERN.match(content)
     return (match.group(1).replace("\u2212", "-"), match.group(2)) if match else None
+
+
+def sources_digest() -> str:
+    """Return the sha256 of the simulation-relevant sources: the library's modules (not the reporting ones), the
+    shipped formulations and robots, the ISO data; results.md records it, and a test compares it with the code's."""
+    import hashlib
+
+    from mpc_mass.shipped import shipped_dir
+
+    package = Path(__file__).resolve().parent
+    files = [p for p in package.rglob("*.py") if p.name not in REPORTING_MODULES or p.parent != package]
+    files += list((package / "data").glob("*.toml"))
+    files += [p for kind in ("formulations", "robots") for p in shipped_dir(kind).rglob("*") if p.suffix in
+              (".toml", ".urdf")]
+    digest = hashlib.sha256()
+    for path in sorted(files, key=lambda p: p.resolve().as_posix()):
+        name = path.resolve().relative_to(package.parent).as_posix() if path.resolve().is_relative_to(
+            package.parent) else path.name
+        digest.update(name.encode() + b"\0" + path.read_bytes() + b"\0")
+    return digest.hexdigest()
+
+
+def recorded_sources_digest(results_text: str) -> str | None:
+    """Return the sources digest a results.md records, None if it records none."""
+    match = SOURCES_PATTERN.search(results_text)
+    return match.group(1) if match else None
 
 
 def tagged_numbers(text: str) -> list[tuple[str, str]]:

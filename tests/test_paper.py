@@ -221,3 +221,29 @@ def test_results_md_tables_take_headers_formats_and_keys_from_the_registry(monke
     assert "| formulation | m_u min [kg] | highest m_u [kg] | mean [kg] |" in regenerated
     row = next(line for line in regenerated.splitlines() if line.startswith("| `fixed` | "))
     assert row.split(" | ")[2] == format(values["fixed_m_u_max_kg"], ".4f")
+
+
+def test_committed_results_come_from_the_current_simulation_code():
+    """results.md records a digest of the sources that produced it: a change to them means rerunning the paper."""
+    from mpc_mass.paper_results import recorded_sources_digest, sources_digest
+
+    recorded = recorded_sources_digest((ROOT / "paper" / "results.md").read_text(encoding="utf-8"))
+    assert recorded is not None, "paper/results.md records no sources digest: rerun `mpc-mass paper`"
+    assert recorded == sources_digest(), "the simulation code changed since paper/results.md: rerun `mpc-mass paper`"
+
+
+def test_sources_digest_follows_a_simulation_module_but_not_a_reporting_one(tmp_path, monkeypatch):
+    import shutil
+
+    import mpc_mass
+    from mpc_mass import paper_results
+
+    package = Path(mpc_mass.__file__).resolve().parent
+    copy = tmp_path / "mpc_mass"
+    shutil.copytree(package, copy, symlinks=True, ignore=shutil.ignore_patterns("__pycache__"))
+    monkeypatch.setattr(paper_results, "__file__", str(copy / "paper_results.py"))
+    before = paper_results.sources_digest()
+    (copy / "plots.py").write_text((copy / "plots.py").read_text() + "\n# a reporting change\n")
+    assert paper_results.sources_digest() == before
+    (copy / "simulate.py").write_text((copy / "simulate.py").read_text() + "\n# a simulation change\n")
+    assert paper_results.sources_digest() != before
