@@ -111,7 +111,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 COMPARE_TABLE = (  # the compare table's columns; headers and formats from the registry (`mpc_mass.columns`)
     "formulation", "m_u_min", "m_u_max", "m_u_mean", "pose_error_max_mm", "orientation_error_max_deg",
-    "joint_limit_violations", "torque_limit_violations", "energy_violations", "qp_failures",
+    "joint_limit_violations", "torque_limit_violations", "energy_violations", "qp_failures", "failed_calls_pct",
     "generator_time_median_ms", "generator_time_p99_ms", "latency_s", "budget_misses", "realtime_ok",
     "qp_time_median_ms", "realtime_factor",
     "oracle_gap_mean_pct", "range_position_mean", "m_u_reduction_vs_fixed_max_pct", "m_u_reduction_vs_fixed_mean_pct",
@@ -135,7 +135,8 @@ def realtime_warnings(rows: list[dict], wall_clock: bool) -> list[str]:
     """Return a warning per formulation that was not real time on this machine (more than 1 % of calls late)."""
     effect = ("its references took effect late, and the results depend on this machine" if wall_clock else
               "the results do not depend on it: its latency is simulated")
-    lines = []
+    lines = [f"flagged: {r['formulation']} failed on {r['failed_calls_pct']:.1f} % of its {r['generator_calls']}"
+             " generator calls (more than 5 %)" for r in rows if r.get("failed_calls_flag")]
     for r in rows:
         if not r.get("realtime_ok", True):
             why = "" if wall_clock else " (its declared latency, at least a tick)"

@@ -94,6 +94,10 @@ COLUMNS: tuple[Column, ...] = (  # in summary.csv's order; counters follow, in t
            "ticks where the energy toward the human exceeded its ISO/TS 15066 limit"),
     _ticks("qp_failures", "QP fail", "QP fail [ticks]", "ticks where no QP solver returned optimal"),
     _ticks("qp_rescues", "QP rescues", "QP rescues [ticks]", "ticks solved by a fallback QP solver"),
+    Column("generator_calls", "calls", "d", "gen calls", "posture generator calls", kind="id"),
+    Column("failed_calls_pct", "%", ".1f", "failed calls [%]", "generator calls that raised or reported a failed"
+           " solve, % of its calls", True, paper_label="failed calls [%]"),
+    _id("failed_calls_flag", "flag >5 % fail", "more than 5 % of the generator's calls failed", ""),
     Column("generator_failures", "", "d", "gen fail", "posture generator calls that raised", True,
            paper_label="gen. fail", paper_fmt=".0f"),
     Column("generator_time_median_ms", "ms", ".3f", "gen med [ms]", "median time of a posture generator call",

@@ -54,6 +54,17 @@ def realtime_columns(gen_ms: np.ndarray, latency_s: float, budget_s: float) -> d
             "realtime_ok": bool(misses <= REALTIME_MISS_SHARE * gen_ms.size)}
 
 
+FAILED_CALLS_FLAG_PCT = 5.0  # a run whose generator failed (raised or reported a failed solve) more often is flagged
+
+
+def failure_columns(calls: int, raised: int, counters: Mapping[str, int]) -> dict:
+    """Return generator_calls, failed_calls_pct (raised or a counter ending in `_failures`, % of calls) and its flag."""
+    failed = raised + sum(int(v) for k, v in counters.items() if k.endswith("_failures"))
+    pct = 100.0 * failed / calls if calls else 0.0
+    return {"generator_calls": int(calls), "failed_calls_pct": pct,
+            "failed_calls_flag": bool(pct > FAILED_CALLS_FLAG_PCT)}
+
+
 def summarize(log: EpisodeLog, robot: Robot, *, formulation: str, scenario: str, definition: str, seed: int,
               bounds: Mapping[str, np.ndarray] | None = None) -> dict:
     """Return the summary row of one episode (masses kg, errors mm / deg, times ms; with `bounds`, oracle columns).
@@ -82,6 +93,7 @@ def summarize(log: EpisodeLog, robot: Robot, *, formulation: str, scenario: str,
         "qp_backend": log.qp_backend,
     }
     row.update({name: int(count) for name, count in log.counters.items()})  # the generator's own counts
+    row.update(failure_columns(gen.size, log.generator_failures, log.counters))
     if bounds is not None:
         row.update(bounds_summary(bounds))
     return row

@@ -107,3 +107,13 @@ def test_energy_violations_and_qp_rescues_and_failures(robot):
     assert row["qp_rescues"] == 2
     assert row["qp_failures"] == 2
     assert row["joint_limit_violations"] == 0 and row["torque_limit_violations"] == 0
+
+
+def test_failed_calls_are_a_share_of_the_calls_and_flagged_above_5_percent():
+    from mpc_mass.metrics import failure_columns
+
+    # by hand: 3 raised + 4 failed solves of 100 calls = 7 % (flagged); 2 + 3 of 100 = 5 % (not above 5 %)
+    assert failure_columns(100, 3, {"mpc_failures": 4, "mpc_iterations": 50}) == {
+        "generator_calls": 100, "failed_calls_pct": 7.0, "failed_calls_flag": True}
+    assert failure_columns(100, 2, {"oracle_search_failures": 3})["failed_calls_flag"] is False
+    assert failure_columns(0, 0, {})["failed_calls_pct"] == 0.0
