@@ -1,0 +1,121 @@
+"""Run a sweep's cells: serially in this process, on a local Dask cluster, or on a running Dask scheduler."""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime as _dt
+import hashlib
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from mpc_mass.sweep.cell import run_cell
+from mpc_mass.sweep.spec import Cell, SweepSpec, load_sweep
+from mpc_mass.sweep.storage import WALL_CLOCK_COLUMNS, done_ids, read_cell, write_json, write_summary
+
+SERIAL = "serial"
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """What a sweep produced: output folder, summary rows (in cell order), the ids run now and those skipped."""
+
+    out: Path
+    rows: tuple[dict, ...]
+    ran: tuple[str, ...]  # ids of the cells run by this call
+    skipped: tuple[str, ...]  # ids of the cells found done (resume)
+    wall_time_s: float = 0.0  # s, wall time of the run (not a result)
+
+
+def _bar(total: int, progress: bool):
+    """Return a tqdm bar over finished cells (disabled when `progress` is false)."""
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc="cells", unit="cell", disable=not progress, file=sys.stderr)
+
+
+def _run_serial(cells: list[Cell], out: str, progress: bool) -> list[str]:
+    """Run the cells one after the other in this process; return the ids of the failed ones."""
+    with _bar(len(cells), progress) as bar:
+        for cell in cells:
+            run_cell(cell, out)
+            bar.update()
+    return []
+
+
+def _run_dask(client, cells: list[Cell], out: str, progress: bool) -> list[str]:
+    """Map the cells over the client's workers (pure tasks, 2 retries); return 'id: error' of the failed ones."""
+    from distributed import as_completed
+
+    salt = hashlib.sha256(out.encode()).hexdigest()[:8]  # the same cell for another folder is another task
+    keys = [f"run_cell-{c.id}-{salt}" for c in cells]
+    futures = client.map(run_cell, cells, [out] * len(cells), key=keys, pure=True, retries=2)
+    failed = []
+    with _bar(len(cells), progress) as bar:
+        for future in as_completed(futures):
+            if future.status == "error":
+                failed.append(f"{future.key}: {future.exception()!r}")
+            bar.update()
+    return failed
+
+
+def _client(scheduler: str | None, workers: int | None):
+    """Return (client, cluster or None): a new LocalCluster by default, else a Client of the scheduler address."""
+    from distributed import Client, LocalCluster
+
+    if scheduler is None:
+        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                               dashboard_address=None)
+        return Client(cluster), cluster
+    return Client(scheduler), None
+
+
+def run_sweep(spec: SweepSpec | str | os.PathLike, out: str | os.PathLike, scheduler: str | None = None,
+              workers: int | None = None, resume: bool = False, progress: bool = True) -> SweepResult:
+    """Run every cell of `spec` (with `resume`, only those without `cells/<id>.json`); write the summary; return it.
+
+    scheduler: None, a new `distributed.LocalCluster` (`workers` processes, default one per core, one thread each);
+    "tcp://host:port", the Dask scheduler there (its workers must import this `mpc_mass`); "serial", this process.
+    """
+    import time
+
+    t0 = time.perf_counter()
+    if not isinstance(spec, SweepSpec):
+        spec = load_sweep(spec)
+    out = Path(out).resolve()
+    cells = spec.cells()
+    done = done_ids(out) if resume else set()
+    todo = [c for c in cells if c.id not in done]
+    from mpc_mass.compare import package_versions
+
+    write_json(out / "sweep.json", {
+        "sweep": spec.as_dict(), "cells": [{"id": c.id, "variant": c.variant, **c.describe()} for c in cells],
+        "wall_clock_columns": list(WALL_CLOCK_COLUMNS), "versions": package_versions(),
+        "execution": {"scheduler": scheduler or "local", "workers": workers, "resume": resume},
+        "created_utc": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+    })
+    if todo and scheduler == SERIAL:
+        failed = _run_serial(todo, str(out), progress)
+    elif todo:
+        client, cluster = _client(scheduler, workers)
+        try:
+            failed = _run_dask(client, todo, str(out), progress)
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    else:
+        failed = []
+    if failed:
+        raise RuntimeError(f"{len(failed)} of {len(todo)} cells failed (their files are missing; rerun with"
+                           f" resume=True): " + "; ".join(failed[:5]))
+    rows = tuple(read_cell(out, c.id)["row"] for c in cells)
+    write_summary(out, list(rows))
+    return SweepResult(out=out, rows=rows, ran=tuple(c.id for c in todo),
+                       skipped=tuple(c.id for c in cells if c.id in done), wall_time_s=time.perf_counter() - t0)
+
+
+def replace_spec(spec: SweepSpec, **changes) -> SweepSpec:
+    """Return `spec` with some fields changed (e.g. fewer seeds for a quick check)."""
+    return dataclasses.replace(spec, **changes)
