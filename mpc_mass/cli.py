@@ -1,4 +1,4 @@
-"""`mpc-mass` command line: compare | paper | robots | bench."""
+"""`mpc-mass` command line: compare | paper | robots | bench | sweep."""
 
 from __future__ import annotations
 
@@ -183,6 +183,19 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from mpc_mass.sweep import load_sweep, run_sweep
+
+    spec = load_sweep(args.sweep)
+    out = Path(args.out) if args.out else Path("results") / f"sweep-{spec.name}"
+    result = run_sweep(spec, out, scheduler=args.scheduler, workers=args.workers, resume=args.resume)
+    print(f"{len(result.rows)} cells ({len(result.ran)} run, {len(result.skipped)} already done)"
+          f" in {result.wall_time_s:.1f} s; wrote {result.out}/summary.csv, summary.parquet, sweep.json, cells/")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the `mpc-mass` argument parser."""
     parser = argparse.ArgumentParser(prog="mpc-mass", description=__doc__)
@@ -224,6 +237,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--formulation", default="fixed", help="sim: formulation stem in formulations/ (default fixed)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_bench)
+    p = sub.add_parser("sweep", help="run a sweep file's cells (robots x scenarios x formulations x seeds) on Dask")
+    p.add_argument("sweep", metavar="SWEEP.toml", help="sweep file (e.g. studies/sweeps/smoke.toml)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="tcp://host:port of a running Dask scheduler, or 'serial' (default: a local cluster)")
+    p.add_argument("--workers", type=int, help="local cluster: worker processes (default: one per core)")
+    p.add_argument("--out", help="output folder (default results/sweep-<name>)")
+    p.add_argument("--resume", action="store_true", help="run only the cells whose cells/<id>.json is missing")
+    p.set_defaults(func=_cmd_sweep)
     return parser
 
 
