@@ -1,0 +1,196 @@
+"""Sweeps on Dask: a real scheduler and workers, a LocalCluster and a serial run give the same summary values;
+a worker killed mid-sweep loses no cell; a resumed sweep runs only the missing cells; bad sweep files are named."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+
+from mpc_mass.sweep import SweepFileError, comparable, load_sweep, run_sweep, sweep_from_dict
+from mpc_mass.sweep.storage import WALL_CLOCK_LOG_COLUMNS, cell_json_path, cell_log_path, done_ids
+
+ROOT = Path(__file__).resolve().parents[1]
+DASK = Path(sys.executable).with_name("dask")
+SPEC = {  # 2 formulations x 4 seeds of 0.3 s: 8 cells
+    "name": "test", "scenarios": ["paper-circle"], "formulations": ["fixed", "nullspace_gradient"],
+    "seeds": {"start": 0, "count": 4}, "duration_s": 0.3,
+}
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _env() -> dict:
+    """The environment of the Dask processes: this checkout of mpc_mass first on the path."""
+    return {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+
+
+def _start(args: list[str]) -> subprocess.Popen:
+    return subprocess.Popen([str(DASK), *args], env=_env(), cwd=ROOT, start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def _kill(proc: subprocess.Popen) -> None:
+    """Kill the process and its children (a worker's nanny runs the worker in a child process)."""
+    if proc.poll() is None:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    proc.wait(timeout=30)
+
+
+class DaskCluster:
+    """A `dask scheduler` and `dask worker` processes on localhost, on free ports."""
+
+    def __init__(self, n_workers: int = 2):
+        self.address = f"tcp://127.0.0.1:{_free_port()}"
+        port = self.address.rsplit(":", 1)[1]
+        self.scheduler = _start(["scheduler", "--host", "127.0.0.1", "--port", port, "--no-dashboard"])
+        self.workers = [_start(["worker", self.address, "--nthreads", "1", "--nworkers", "1", "--no-dashboard",
+                                "--host", "127.0.0.1"]) for _ in range(n_workers)]
+        from distributed import Client
+
+        with Client(self.address, timeout="60s") as client:
+            client.wait_for_workers(n_workers, timeout=120)
+
+    def close(self) -> None:
+        for proc in [*self.workers, self.scheduler]:
+            _kill(proc)
+
+
+@pytest.fixture
+def dask_cluster():
+    """A scheduler and two single-threaded workers, torn down after the test."""
+    cluster = DaskCluster(2)
+    yield cluster
+    cluster.close()
+
+
+@pytest.fixture(scope="module")
+def spec():
+    return sweep_from_dict(SPEC, "test.toml")
+
+
+@pytest.fixture(scope="module")
+def serial(spec, tmp_path_factory):
+    """The reference: every cell run in this process."""
+    return run_sweep(spec, tmp_path_factory.mktemp("serial"), scheduler="serial", progress=False)
+
+
+def _values(result) -> list[dict]:
+    return [comparable(r) for r in result.rows]
+
+
+def _log(out: Path, cell_id: str) -> dict:
+    table = pq.read_table(cell_log_path(out, cell_id))
+    return {k: v for k, v in table.to_pydict().items() if k not in WALL_CLOCK_LOG_COLUMNS}
+
+
+def test_cells_are_distinct_and_stable(spec):
+    cells = spec.cells()
+    assert len(cells) == 8 and len({c.id for c in cells}) == 8
+    assert [c.id for c in sweep_from_dict(SPEC, "elsewhere/other.toml").cells()] == [c.id for c in cells]
+
+
+def test_scheduler_local_cluster_and_serial_agree(spec, serial, dask_cluster, tmp_path):
+    remote = run_sweep(spec, tmp_path / "remote", scheduler=dask_cluster.address, progress=False)
+    local = run_sweep(spec, tmp_path / "local", workers=2, progress=False)
+    assert len(serial.rows) == 8 and sorted(remote.ran) == sorted(local.ran) == sorted(c.id for c in spec.cells())
+    assert _values(remote) == _values(serial) == _values(local)  # every non-wall-clock column, exactly
+    assert {r["seed"] for r in serial.rows} == {0, 1, 2, 3}
+    cell = spec.cells()[-1].id
+    assert _log(remote.out, cell) == _log(serial.out, cell)  # the per-tick logs too
+    summary = pq.read_table(remote.out / "summary.parquet").to_pylist()
+    assert [comparable(r) for r in summary] == _values(serial)
+    config = json.loads((remote.out / "sweep.json").read_text())
+    assert [c["id"] for c in config["cells"]] == [c.id for c in spec.cells()] and "casadi" in config["versions"]
+
+
+def test_killed_worker_loses_no_cell(spec, serial, dask_cluster, tmp_path):
+    out = tmp_path / "killed"
+    state = {}
+
+    def kill_after_first_result():
+        deadline = time.monotonic() + 120
+        while not done_ids(out) and time.monotonic() < deadline:
+            time.sleep(0.02)
+        state["done_at_kill"] = len(done_ids(out))
+        _kill(dask_cluster.workers[0])
+
+    killer = threading.Thread(target=kill_after_first_result)
+    killer.start()
+    result = run_sweep(spec, out, scheduler=dask_cluster.address, progress=False)
+    killer.join()
+    assert dask_cluster.workers[0].poll() is not None and state["done_at_kill"] < len(spec.cells())
+    assert done_ids(out) == {c.id for c in spec.cells()}
+    assert _values(result) == _values(serial)
+
+
+def test_resume_runs_only_the_missing_cells(spec, serial, tmp_path):
+    out = tmp_path / "resumed"
+    run_sweep(spec, out, scheduler="serial", progress=False)
+    missing = [c.id for c in spec.cells()[1::3]]
+    for cell_id in missing:  # an interrupted sweep: these cells never finished
+        cell_json_path(out, cell_id).unlink()
+    kept = {k: cell_json_path(out, k).stat().st_mtime_ns for k in done_ids(out)}
+    result = run_sweep(spec, out, scheduler="serial", resume=True, progress=False)
+    assert sorted(result.ran) == sorted(missing) and len(result.skipped) == 8 - len(missing)
+    assert {k: cell_json_path(out, k).stat().st_mtime_ns for k in kept} == kept  # not rerun
+    assert _values(result) == _values(serial)
+    again = run_sweep(spec, out, scheduler="serial", resume=True, progress=False)
+    assert again.ran == () and _values(again) == _values(serial)
+
+
+def test_override_grid_expands_where_the_field_exists():
+    spec = sweep_from_dict({**SPEC, "seeds": [0], "overrides": {"settings": {"alpha": [0.25, 1.0]}}}, "grid.toml")
+    cells = spec.cells()
+    assert [c.variant for c in cells] == ["fixed", "nullspace_gradient[settings.alpha=0.25]",
+                                          "nullspace_gradient[settings.alpha=1.0]"]
+    assert [c.formulation.settings.alpha for c in cells[1:]] == [0.25, 1.0]
+
+
+GOOD = 'scenarios = ["paper-circle"]\nformulations = ["fixed", "nullspace_gradient"]\nduration_s = 0.3\n'
+
+
+@pytest.mark.parametrize("text, words", [
+    (GOOD + "seed = [0]\n", ["unknown keys ['seed']", "valid keys", "seeds"]),
+    (GOOD.replace("paper-circle", "paper-circel") + "seeds = [0]\n", ["scenarios", "paper-circel", "paper-circle"]),
+    (GOOD.replace('"fixed"', '"fixd"') + "seeds = [0]\n", ["formulations", "fixd", "nullspace_gradient"]),
+    (GOOD + "seeds = [0]\n[overrides]\nsettings.alpah = [0.1]\n", ["overrides.settings.alpah", "settings.alpha"]),
+    (GOOD + "seeds = [0]\n[overrides]\nsettings.alpha = ['big']\n", ["overrides.settings.alpha", "float"]),
+    (GOOD + "seeds = { start = 0, cnt = 3 }\n", ["seeds", "cnt", "count"]),
+    (GOOD, ["missing key 'seeds'"]),
+])
+def test_bad_sweep_file_names_file_key_and_choices(tmp_path, text, words):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(SweepFileError) as info:
+        load_sweep(path)
+    message = str(info.value)
+    assert str(path) in message
+    for word in words:
+        assert word in message
+
+
+def test_cli_reports_a_bad_sweep_file(tmp_path, capsys):
+    from mpc_mass.cli import main
+
+    path = tmp_path / "bad.toml"
+    path.write_text('scenarios = ["paper-circle"]\nformulations = ["fixed"]\nseeds = [0]\nrobot = ["lwr4plus"]\n')
+    assert main(["sweep", str(path), "--scheduler", "serial"]) == 2
+    err = capsys.readouterr().err
+    assert str(path) in err and "unknown keys ['robot']" in err and "robots" in err
