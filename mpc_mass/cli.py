@@ -192,7 +192,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("results") / f"sweep-{spec.name}"
     result = run_sweep(spec, out, scheduler=args.scheduler, workers=args.workers, resume=args.resume)
     print(f"{len(result.rows)} cells ({len(result.ran)} run, {len(result.skipped)} already done)"
-          f" in {result.wall_time_s:.1f} s; wrote {result.out}/summary.csv, summary.parquet, sweep.json, cells/")
+          f" in {result.wall_time_s:.1f} s; wrote {result.out}/: summary.csv, summary.parquet, stats.csv, sweep.json,"
+          " cells/")
     return 0
 
 

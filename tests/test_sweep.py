@@ -13,6 +13,7 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
@@ -194,3 +195,21 @@ def test_cli_reports_a_bad_sweep_file(tmp_path, capsys):
     assert main(["sweep", str(path), "--scheduler", "serial"]) == 2
     err = capsys.readouterr().err
     assert str(path) in err and "unknown keys ['robot']" in err and "robots" in err
+
+
+def test_stats_paired_against_fixed_are_seeded_and_signed():
+    from mpc_mass.sweep.stats import sweep_stats
+
+    rows = [{"variant": v, "robot": "r", "scenario": "s", "duration_s": 1.0, "seed": s,
+             "m_u_mean": 3.0 + 0.1 * s - (0.5 if v == "ng" else 0.0) + (0.01 * s if v == "ng" else 0.0),
+             "m_u_max": 4.0 + s}
+            for v in ("fixed", "ng") for s in range(8)]
+    stats = sweep_stats(rows)
+    assert repr(stats) == repr(sweep_stats(rows))  # the bootstrap is seeded (repr: nan equals nan)
+    paired = {r["metric"]: r for r in stats if r["kind"] == "paired_vs_baseline"}
+    mean = paired["m_u_mean"]
+    assert mean["n"] == 8 and mean["win_rate"] == 1.0 and mean["ci_low"] <= mean["mean"] <= mean["ci_high"] < 0
+    assert mean["wilcoxon_p"] == pytest.approx(2 / 2**8)  # all 8 differences negative: exact two-sided p
+    assert np.isnan(paired["m_u_max"]["wilcoxon_p"]) and paired["m_u_max"]["win_rate"] == 0.0  # no difference
+    fixed = next(r for r in stats if r["variant"] == "fixed" and r["metric"] == "m_u_max")
+    assert (fixed["median"], fixed["iqr"], fixed["mean"]) == (7.5, 3.5, 7.5)

@@ -2,16 +2,17 @@
 
 from __future__ import annotations
 
-import dataclasses
 import datetime as _dt
 import hashlib
 import os
 import sys
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 from mpc_mass.sweep.cell import run_cell
 from mpc_mass.sweep.spec import Cell, SweepSpec, load_sweep
+from mpc_mass.sweep.stats import write_stats
 from mpc_mass.sweep.storage import WALL_CLOCK_COLUMNS, done_ids, read_cell, write_json, write_summary
 
 SERIAL = "serial"
@@ -65,8 +66,10 @@ def _client(scheduler: str | None, workers: int | None):
     from distributed import Client, LocalCluster
 
     if scheduler is None:
-        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                               dashboard_address=None)
+        with warnings.catch_warnings():  # "port 8787 in use": the HTTP server moves to another port
+            warnings.filterwarnings("ignore", message="Port .* is already in use")
+            cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
         return Client(cluster), cluster
     return Client(scheduler), None
 
@@ -112,10 +115,8 @@ def run_sweep(spec: SweepSpec | str | os.PathLike, out: str | os.PathLike, sched
                            f" resume=True): " + "; ".join(failed[:5]))
     rows = tuple(read_cell(out, c.id)["row"] for c in cells)
     write_summary(out, list(rows))
+    write_stats(out, list(rows))
     return SweepResult(out=out, rows=rows, ran=tuple(c.id for c in todo),
                        skipped=tuple(c.id for c in cells if c.id in done), wall_time_s=time.perf_counter() - t0)
 
 
-def replace_spec(spec: SweepSpec, **changes) -> SweepSpec:
-    """Return `spec` with some fields changed (e.g. fewer seeds for a quick check)."""
-    return dataclasses.replace(spec, **changes)
