@@ -156,12 +156,34 @@ def test_resume_runs_only_the_missing_cells(spec, serial, tmp_path):
     assert again.ran == () and _values(again) == _values(serial)
 
 
+def test_shipped_smoke_sweep_has_eight_short_cells():
+    spec = load_sweep(ROOT / "studies" / "sweeps" / "smoke.toml")
+    cells = spec.cells()
+    assert len(cells) >= 8 and len({c.id for c in cells}) == len(cells) and all(c.duration_s <= 1 for c in cells)
+
+
+def test_cli_runs_a_sweep_serially(tmp_path, capsys):
+    from mpc_mass.cli import main
+
+    path = tmp_path / "two.toml"
+    path.write_text('scenarios = ["paper-circle"]\nformulations = ["fixed"]\nseeds = [0, 1]\nduration_s = 0.3\n')
+    assert main(["sweep", str(path), "--scheduler", "serial", "--out", str(tmp_path / "out")]) == 0
+    assert "2 cells (2 run, 0 already done)" in capsys.readouterr().out
+    assert main(["sweep", str(path), "--scheduler", "serial", "--out", str(tmp_path / "out"), "--resume"]) == 0
+    assert "2 cells (0 run, 2 already done)" in capsys.readouterr().out
+    assert {p.name for p in (tmp_path / "out").iterdir()} >= {"summary.csv", "summary.parquet", "stats.csv",
+                                                            "sweep.json", "cells"}
+
+
 def test_override_grid_expands_where_the_field_exists():
     spec = sweep_from_dict({**SPEC, "seeds": [0], "overrides": {"settings": {"alpha": [0.25, 1.0]}}}, "grid.toml")
     cells = spec.cells()
     assert [c.variant for c in cells] == ["fixed", "nullspace_gradient[settings.alpha=0.25]",
                                           "nullspace_gradient[settings.alpha=1.0]"]
     assert [c.formulation.settings.alpha for c in cells[1:]] == [0.25, 1.0]
+    nested = sweep_from_dict({**SPEC, "formulations": ["mpc"], "seeds": [0],
+                              "overrides": {"settings": {"ocp": {"horizon": [5, 10]}}}}, "nested.toml").cells()
+    assert [c.formulation.settings.ocp.horizon for c in nested] == [5, 10] and nested[0].id != nested[1].id
 
 
 GOOD = 'scenarios = ["paper-circle"]\nformulations = ["fixed", "nullspace_gradient"]\nduration_s = 0.3\n'
@@ -175,6 +197,7 @@ GOOD = 'scenarios = ["paper-circle"]\nformulations = ["fixed", "nullspace_gradie
     (GOOD + "seeds = [0]\n[overrides]\nsettings.alpha = ['big']\n", ["overrides.settings.alpha", "float"]),
     (GOOD + "seeds = { start = 0, cnt = 3 }\n", ["seeds", "cnt", "count"]),
     (GOOD, ["missing key 'seeds'"]),
+    (GOOD + "seeds = [0]\n[overrides]\nqp.dt = [0.002]\n", ["overrides.qp.dt", "simulator"]),
 ])
 def test_bad_sweep_file_names_file_key_and_choices(tmp_path, text, words):
     path = tmp_path / "bad.toml"

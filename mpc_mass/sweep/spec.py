@@ -32,7 +32,7 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from mpc_mass.formulations import Formulation, load_formulation, settings_from_table
+from mpc_mass.formulations import SIMULATOR_QP_KEYS, Formulation, load_formulation, settings_from_table
 from mpc_mass.robots import RobotError, load_robot
 from mpc_mass.scenarios import get_scenario
 
@@ -125,7 +125,7 @@ def _has_field(formulation: Formulation, key: str) -> bool:
     if head == "qp":
         from mpc_mass.control import QPSettings
 
-        return rest in {f.name for f in dataclasses.fields(QPSettings)}
+        return rest in {f.name for f in dataclasses.fields(QPSettings)} - set(SIMULATOR_QP_KEYS)
     if head != "settings":
         return not rest and head in FORMULATION_FIELDS
     obj = formulation.settings
@@ -273,6 +273,8 @@ def sweep_from_dict(spec: dict, where: str = "<sweep>", base: Path = Path(".")) 
         values = values if isinstance(values, list) else [values]
         if not values:
             raise SweepFileError(f"{where}: overrides.{key}: empty list of values")
+        if key.startswith("qp.") and key[3:] in SIMULATOR_QP_KEYS:
+            raise SweepFileError(f"{where}: overrides.{key}: cannot be swept: {SIMULATOR_QP_KEYS[key[3:]]}")
         if not any(_has_field(f, key) for f in formulations):
             fields = sorted({k for f in formulations for k in _field_names(f)})
             raise SweepFileError(f"{where}: overrides.{key}: no formulation of the sweep ({names}) has this field;"
@@ -305,7 +307,7 @@ def _field_names(formulation: Formulation) -> list[str]:
         return out
 
     return [*FORMULATION_FIELDS, *walk(formulation.settings, "settings."),
-            *(f"qp.{f.name}" for f in dataclasses.fields(QPSettings))]
+            *(f"qp.{f.name}" for f in dataclasses.fields(QPSettings) if f.name not in SIMULATOR_QP_KEYS)]
 
 
 def load_sweep(path: str | os.PathLike) -> SweepSpec:
