@@ -79,7 +79,8 @@ def run_sweep(spec: SweepSpec | str | os.PathLike, out: str | os.PathLike, sched
     """Run every cell of `spec` (with `resume`, only those without `cells/<id>.json`); write the summary; return it.
 
     scheduler: None, a new `distributed.LocalCluster` (`workers` processes, default one per core, one thread each);
-    "tcp://host:port", the Dask scheduler there (its workers must import this `mpc_mass`); "serial", this process.
+    "tcp://host:port", the Dask scheduler there (its workers must import this `mpc_mass`; `workers` is ignored);
+    "serial", this process. A script starting a local cluster needs the `if __name__ == "__main__":` guard (spawn).
     """
     import time
 
