@@ -7,6 +7,7 @@ import json
 import sys
 
 from mpc_mass import columns
+from mpc_mass.shipped import shipped_dir
 
 
 def robots_table(names: list[str] | None = None, n_directions: int = 360) -> list[dict]:
@@ -191,7 +192,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--formulations", nargs="+", metavar="FILE",
                    help="formulation TOML files (default: all of formulations/)")
     p.add_argument("--robot", help="robot name or URDF (default: the scenario's, lwr4plus)")
-    p.add_argument("--scenario", default="paper-circle", help="scenario name (default: paper-circle)")
+    p.add_argument("--scenario", default="paper-circle", metavar="NAME_OR_FILE",
+                   help="shipped scenario name ("
+                   + ", ".join(sorted(f.stem for f in shipped_dir("scenarios").glob("*.toml")))
+                   + ") or a scenario TOML file (default: paper-circle)")
     p.add_argument("--duration", type=float, help="episode duration in s (default: the scenario's)")
     p.add_argument("--seed", type=int, help="random seed of the episode (default: the scenario's)")
     p.add_argument("--definition", default="khatib", choices=["khatib", "projected"], help="reflected-mass definition")

@@ -28,7 +28,6 @@ from mpc_mass.logs import EpisodeLog, write_atomic
 from mpc_mass.metrics import add_reductions, bounds_csv_text, oracle_bounds, summarize
 from mpc_mass.oracle import Oracle
 from mpc_mass.plots import plot_mass_with_bounds, plot_time_series, plot_tradeoff
-from mpc_mass.robots import load_robot
 from mpc_mass.scenarios import get_scenario
 from mpc_mass.simulate import SimSettings, run_episode
 from mpc_mass.style import save_figure
@@ -155,7 +154,7 @@ def run_compare(request: CompareRequest, echo=print) -> tuple[list[dict], dict[s
         raise ValueError(f"two formulations share a name: {names}; set `name` in one of the files")
     scenario = get_scenario(request.scenario).with_overrides(duration_s=request.duration_s, seed=request.seed,
                                                              robot=request.robot)
-    robot = load_robot(scenario.robot)
+    robot = scenario.load_robot()  # with the scenario's payload, if any
     target, _ = scenario.task_and_start(robot)
     settings = SimSettings(definition=request.definition, timing="wall-clock" if request.wall_clock else "simulated")
     oracle = Oracle(robot, definition=request.definition, seed=scenario.seed) if request.oracle else None

@@ -10,6 +10,7 @@ are per degree of freedom (length nv, ±inf for continuous joints);
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import importlib.metadata
 import math
@@ -121,6 +122,33 @@ class Robot:
         lo = np.where(np.isfinite(self.q_min), self.q_min, -math.pi)
         hi = np.where(np.isfinite(self.q_max), self.q_max, math.pi)
         return self.q_from_angles(rng.uniform(lo, hi))
+
+
+@dataclass(frozen=True)
+class Payload:
+    """A rigid body carried at the end-effector: mass (kg), CoM (m) and inertia about the CoM (kg m²), EE frame."""
+
+    mass_kg: float
+    com_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    inertia_kg_m2: tuple[tuple[float, float, float], ...] = ((0.0, 0.0, 0.0),) * 3
+
+    def inertia(self) -> pin.Inertia:
+        """Return the payload's spatial inertia, expressed in the EE frame."""
+        return pin.Inertia(float(self.mass_kg), np.asarray(self.com_m, dtype=float),
+                           np.asarray(self.inertia_kg_m2, dtype=float))
+
+
+def with_payload(robot: Robot, payload: Payload) -> Robot:
+    """Return a new `Robot` whose model carries `payload` rigidly at the end-effector frame.
+
+    The payload's inertia is appended to the EE frame's parent joint at the EE frame's placement
+    (`pin.Model.appendBodyToJoint`), so every quantity computed from the model (M, m_u, RNEA, ABA, and the
+    symbolic transcription of `mpc_mass.symbolic`) includes it. The original robot is unchanged.
+    """
+    model = pin.Model(robot.model)
+    frame = model.frames[robot.ee_frame_id]
+    model.appendBodyToJoint(frame.parentJoint, payload.inertia(), frame.placement)
+    return dataclasses.replace(robot, model=model)
 
 
 def q_from_angles(model: pin.Model, theta: np.ndarray) -> np.ndarray:

@@ -37,7 +37,7 @@ from mpc_mass.logs import EpisodeLog
 from mpc_mass.point_kinematics import PointKinematics, point_kinematics
 from mpc_mass.posture import Context, Observation, PostureReference, generator_module
 from mpc_mass.reflected_mass import reflected_mass_from_inverse
-from mpc_mass.robots import Robot, load_robot
+from mpc_mass.robots import Robot
 from mpc_mass.scenarios import Scenario
 
 TIMINGS = ("simulated", "wall-clock")
@@ -133,7 +133,7 @@ class Episode:
         robot: Robot | None = None,
     ):
         self.scenario, self.formulation, self.settings = scenario, formulation, settings
-        self.robot = robot or load_robot(scenario.robot)
+        self.robot = robot or scenario.load_robot()  # with the scenario's payload, if any
         self.target, self.q0 = scenario.task_and_start(self.robot)
         spec = scenario.human
         self.motion = make_motion(spec.motion, **spec.params)
