@@ -295,7 +295,8 @@ def _quoted(content: str) -> tuple[str, str] | None:
 
 def sources_digest() -> str:
     """Return the sha256 of the simulation-relevant sources: the library's modules (not the reporting ones), the
-    shipped formulations and robots, the ISO data; results.md records it, and a test compares it with the code's."""
+    shipped formulations, robots and scenarios, the ISO data; results.md records it, and a test compares it with the
+    code's."""
     import hashlib
 
     from mpc_mass.shipped import shipped_dir
@@ -303,7 +304,7 @@ def sources_digest() -> str:
     package = Path(__file__).resolve().parent
     files = [p for p in package.rglob("*.py") if p.name not in REPORTING_MODULES or p.parent != package]
     files += list((package / "data").glob("*.toml"))
-    files += [p for kind in ("formulations", "robots") for p in shipped_dir(kind).rglob("*") if p.suffix in
+    files += [p for kind in ("formulations", "robots", "scenarios") for p in shipped_dir(kind).rglob("*") if p.suffix in
               (".toml", ".urdf")]
     digest = hashlib.sha256()
     for path in sorted(files, key=lambda p: p.resolve().as_posix()):

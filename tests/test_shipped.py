@@ -11,7 +11,7 @@ from mpc_mass.shipped import shipped_dir
 ROOT = Path(__file__).resolve().parents[1]
 
 
-@pytest.mark.parametrize("kind", ["robots", "formulations"])
+@pytest.mark.parametrize("kind", ["robots", "formulations", "scenarios"])
 def test_shipped_folder_holds_the_repository_files(kind):
     shipped = {p.name: p.read_bytes() for p in shipped_dir(kind).glob("*.toml")}
     assert shipped, f"no {kind} found through importlib.resources"
