@@ -262,3 +262,10 @@ def test_payload_matches_pinocchios_own_model_of_the_same_body(tmp_path):
                                    atol=1e-10)
         for u in rng.normal(size=(3, 3)):
             assert reflected_mass(ours, q, u) == pytest.approx(reflected_mass(reference, q, u), abs=1e-10)
+
+
+def test_the_readme_example_loads(tmp_path):
+    text = (ROOT / "scenarios" / "README.md").read_text(encoding="utf-8")
+    example = re.search(r"```toml\n(.*?)```", text, re.DOTALL).group(1)
+    s = load_scenario(write(tmp_path, example))
+    assert s.name == "carry" and s.payload.mass_kg == 1.5 and s.payload.inertia_kg_m2[2][2] == 0.002
