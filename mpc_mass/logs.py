@@ -14,9 +14,10 @@ import numpy as np
 SCALARS = (
     "t", "pos_err_mm", "ori_err_deg", "m_u", "m_u_khatib", "m_u_projected", "m_u_point", "d", "theta_deg",
     "e_toward_human", "e_max", "gen_ms", "qp_ms",
+    "m_u_true", "d_true",  # against the true human (m_u: the episode's definition, at the EE, along u_true)
 )
 VECTORS = ("q", "v", "tau", "tau_requested")  # per DoF: q in rad (one angle per DoF), v rad/s, tau N m
-POINTS = ("u", "robot_point", "human_point")  # world 3-vectors: unit direction, points in m
+POINTS = ("u", "robot_point", "human_point", "u_true")  # world 3-vectors: unit directions, points in m
 STRINGS = ("region", "robot_link", "qp_status", "qp_solver")
 FLAGS = ("gen_ran",)
 

@@ -44,6 +44,8 @@ class HumanSpec:
     height_m: float = 1.75
     latency_s: float = 0.0
     noise_std_m: float = 0.0
+    dropout_rate_hz: float = 0.0  # mean dropouts per s of sensed time (`mpc_mass.human.Sensor`)
+    dropout_max_s: float = 0.0  # the longest dropout, s (durations uniform in (0, max], at most 0.5 s)
 
 
 @dataclass(frozen=True)

@@ -4,6 +4,12 @@ Each tick runs six phases over one `TickRecord`: sense (one kinematics pass,
 perception), masses, replan (the generator, at its rate), control (the QP),
 record (the log row), integrate (ABA).
 
+The generator and the QP see the perceived human (the `Sensor`'s: latency, noise,
+dropouts); the true human (`HumanBody.in_world(motion.pose(t))`, or the recorded
+cloud at t) is perceived too against the same robot shape, and logged as
+`m_u_true`, `d_true`, `u_true`, which the metrics score. With perfect perception
+the true pair is the perceived one (no second query).
+
 Integrator: semi-implicit (symplectic) Euler on the configuration manifold,
 v⁺ = v + a dt, q⁺ = integrate(q, v⁺ dt), with a = ABA(q, v, τ) and τ saturated
 to ±τ_max first. The posture generator runs at its declared rate (its last
@@ -73,18 +79,25 @@ class SimSettings:
 
 @dataclass(frozen=True)
 class Sensed:
-    """Phase 1 of a tick: time (s), the control state (kinematics once), chol(M), the perception and the human."""
+    """Phase 1 of a tick: time (s), the control state (kinematics once), chol(M), the perception and the human.
+
+    `truth` is the closest pair to the true human (the perceived `perception` itself under perfect perception).
+    """
 
     t: float
     state: ControlState
     chol_M: np.ndarray
     perception: Perception
     human: PerceivedHuman
+    truth: Perception
 
 
 @dataclass(frozen=True)
 class Masses:
-    """Phase 2: m_u at the EE (kg: both definitions, the episode's); the facing point's kinematics, m_u; E_max (J)."""
+    """Phase 2: m_u at the EE (kg: both definitions, the episode's); the facing point's kinematics, m_u; E_max (J).
+
+    m_u_true: the episode's m_u at the EE along the true direction u (kg), what the metrics score.
+    """
 
     m_u_khatib: float
     m_u_projected: float
@@ -92,6 +105,7 @@ class Masses:
     point: PointKinematics
     m_point: float
     e_max: float
+    m_u_true: float
 
 
 @dataclass(frozen=True)
@@ -143,7 +157,12 @@ class Episode:
             latency=spec.latency_s,
             noise_std=spec.noise_std_m,
             seed=scenario.seed,
+            dropout_rate_hz=spec.dropout_rate_hz,
+            dropout_max_s=spec.dropout_max_s,
         )
+        # the true human: the same motion and body, perceived without latency, noise or dropouts
+        self.truth = Sensor(self.motion, self.sensor.body)
+        self.perfect = self.sensor.perfect
         self.geometry = LinkCapsules(self.robot)
         context = Context(
             target=self.target,
@@ -181,7 +200,8 @@ class Episode:
         shapes = self.geometry.capsules(data) if self.scenario.perception == "arm" else data.oMf[fid].translation.copy()
         human = self.sensor.perceived(t)  # capsules, or a recorded cloud (region unknown)
         perception = human.closest_to(shapes)
-        return Sensed(t, state, np.linalg.cholesky(state.M), perception, human)
+        truth = perception if self.perfect else self.truth.perceived(t).closest_to(shapes)
+        return Sensed(t, state, np.linalg.cholesky(state.M), perception, human, truth)
 
     def masses(self, sensed: Sensed, data: pin.Data) -> Masses:
         """Phase 2: m_u at the EE (both definitions) and at the robot point facing the human, its ISO energy limit."""
@@ -190,6 +210,9 @@ class Episode:
         ee = point_kinematics(model, data, sensed.chol_M, self.robot.ee_frame_id, None, v)
         m_kh, m_pr = (float(reflected_mass_from_inverse(ee.lam_inv, u, d)[0]) for d in ("khatib", "projected"))
         m_u = m_kh if st.definition == "khatib" else m_pr
+        truth = sensed.truth
+        m_true = m_u if truth is perception else float(
+            reflected_mass_from_inverse(ee.lam_inv, truth.u, st.definition)[0])
         # the robot point facing the human: the EE (seed), or the closest point on the arm
         if self.scenario.perception == "arm":
             frame, offset = self.geometry.frame_and_offset(data, perception.robot_link, perception.robot_point)
@@ -197,7 +220,7 @@ class Episode:
             m_point = float(reflected_mass_from_inverse(point.lam_inv, u, st.definition)[0])
         else:
             point, m_point = ee, m_u
-        return Masses(m_kh, m_pr, m_u, point, m_point, energy_limit(perception.region))
+        return Masses(m_kh, m_pr, m_u, point, m_point, energy_limit(perception.region), m_true)
 
     def replan(self, k: int, sensed: Sensed, previous: PostureReference, log: EpisodeLog) -> Replanned:
         """Phase 3: the generator at its own rate; its reference takes effect `latency` later (see `SimSettings`).
@@ -292,7 +315,10 @@ class Episode:
             m_u_khatib=masses.m_u_khatib,
             m_u_projected=masses.m_u_projected,
             m_u_point=masses.m_point,
+            m_u_true=masses.m_u_true,
             d=p.d,
+            d_true=sensed.truth.d,
+            u_true=sensed.truth.u,
             theta_deg=math.degrees(p.theta),
             u=p.u,
             robot_point=p.robot_point,

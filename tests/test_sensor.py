@@ -1,4 +1,4 @@
-"""Tests for mpc_mass.human.sensor: latency and seeded noise."""
+"""Tests for mpc_mass.human.sensor: latency, seeded noise, dropouts."""
 
 from __future__ import annotations
 
@@ -39,3 +39,79 @@ def test_sensor_on_a_recorded_point_cloud():
     noisy = Sensor(rec, noise_std=0.01, seed=3)
     np.testing.assert_array_equal(noisy.points(0.2), noisy.points(0.2))
     assert 0 < np.abs(noisy.points(0.2) - rec.points_at(0.2)).max() < 0.1
+
+
+def test_a_scripted_dropout_holds_the_frame_of_its_start_then_resumes():
+    m = Circle()
+    s = Sensor(m, latency=0.05, noise_std=0.01, yaw_noise_std=0.02, seed=4, dropout_gaps=((0.3, 0.5),))
+    live = Sensor(m, latency=0.05, noise_std=0.01, yaw_noise_std=0.02, seed=4)  # the same sensor, no dropout
+    held = Sensor(m, noise_std=0.01, yaw_noise_std=0.02, seed=4).pose(0.3)  # the frame of sensed time 0.3
+    assert held == live.pose(0.35) and held != live.pose(0.45)  # the human moves
+    for t in np.arange(0.35, 0.55 - 1e-9, 1e-3):  # sensed times [0.3, 0.5)
+        assert s.pose(t) == held
+        assert s.velocity(t).tolist() == [*m.velocity(0.3), 0.0]
+        np.testing.assert_array_equal(s.capsules(t).p0, live.capsules(0.35).p0)
+    for t in (0.0, 0.2, 0.3499, 0.55, 0.6, 1.0):  # before and after the gap: the live frame
+        assert s.pose(t) == live.pose(t)
+        np.testing.assert_array_equal(s.velocity(t), live.velocity(t))
+    assert s.pose(0.55) != held  # it resumed
+    assert s.dropouts(0.0, 2.0) == [(0.3, 0.5)]
+
+
+def test_overlapping_dropouts_make_one_gap_held_from_its_first_start():
+    s = Sensor(Approach(), dropout_gaps=((0.4, 0.6), (0.1, 0.3), (0.25, 0.45)))
+    assert s.dropouts(0.0, 1.0) == [(0.1, 0.6)]
+    assert {s.sensed_time(t) for t in np.arange(0.1, 0.6, 1e-3)} == {0.1}
+    assert s.sensed_time(0.6) == 0.6 and s.sensed_time(0.0999) == 0.0999
+
+
+def test_dropouts_on_a_recorded_point_cloud_hold_the_cloud():
+    rec = Recorded(t=[0.0, 0.1, 0.2], points=np.array([[1.0, 0, 1], [2.0, 0, 1], [3.0, 0, 1]]), counts=[1, 1, 1])
+    s = Sensor(rec, dropout_gaps=((0.05, 0.25),))
+    assert s.points(0.22).tolist() == rec.points_at(0.05).tolist() == [[1.0, 0, 1]]
+    assert s.points(0.25).tolist() == rec.points_at(0.25).tolist()
+
+
+def test_random_dropouts_are_seeded_bounded_and_held():
+    m = Circle()
+    s = Sensor(m, dropout_rate_hz=2.0, dropout_max_s=0.3, seed=1)
+    gaps = s.dropouts(0.0, 60.0)
+    assert gaps == Sensor(m, dropout_rate_hz=2.0, dropout_max_s=0.3, seed=1).dropouts(0.0, 60.0)
+    assert gaps != Sensor(m, dropout_rate_hz=2.0, dropout_max_s=0.3, seed=2).dropouts(0.0, 60.0)
+    assert 60 < len(gaps) < 180  # about 2 Hz · 60 s, fewer once overlapping ones merge
+    starts, ends = np.array(gaps).T
+    assert np.all(ends > starts) and np.all(starts[1:] >= ends[:-1])
+    # the schedule is a pure function of sensed time: a window's gaps are those of the long listing
+    assert s.dropouts(10.0, 12.0) == [g for g in gaps if g[1] > 10.0 and g[0] < 12.0]
+    a, b = gaps[3]
+    for t in np.linspace(a, b, 20, endpoint=False):
+        assert s.pose(t) == m.pose(a) and s.velocity(t).tolist() == [*m.velocity(a), 0.0]
+    assert s.pose(b) == m.pose(b)
+    # held time never runs ahead: sensed_time(t) <= t, and at most the longest gap behind
+    times = np.arange(0.0, 20.0, 1e-3)
+    lag = times - np.array([s.sensed_time(t) for t in times])
+    assert lag.min() >= 0.0 and lag.max() < max(e - s0 for s0, e in gaps) + 1e-12
+    assert 0.05 < np.mean(lag > 0) < 0.6  # a share of the ticks is held
+
+
+def test_dropouts_off_by_default_change_nothing():
+    m = Approach()
+    times = np.arange(0.0, 2.0, 1e-3)
+    on = Sensor(m, noise_std=0.01, seed=1)
+    off = Sensor(m, noise_std=0.01, seed=1, dropout_rate_hz=0.0, dropout_max_s=0.4)  # rate 0: off
+    assert [on.pose(t) for t in times] == [off.pose(t) for t in times] and on.perfect is off.perfect is False
+    assert Sensor(m).perfect and not Sensor(m, dropout_gaps=((0.1, 0.2),)).perfect
+    assert Sensor(m).dropouts(0.0, 10.0) == []
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    ({"dropout_rate_hz": -1.0, "dropout_max_s": 0.1}, "dropout_rate_hz must be finite and >= 0"),
+    ({"dropout_rate_hz": float("inf"), "dropout_max_s": 0.1}, "dropout_rate_hz must be finite"),
+    ({"dropout_rate_hz": 1.0, "dropout_max_s": 0.6}, "dropout_max_s must be at most 0.5"),
+    ({"dropout_rate_hz": 1.0, "dropout_max_s": -0.1}, "dropout_max_s must be finite and >= 0"),
+    ({"dropout_rate_hz": 1.0}, "dropout_max_s is 0"),
+    ({"dropout_gaps": ((0.2, 0.1),)}, "end > start"),
+])
+def test_dropout_settings_are_validated(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        Sensor(Circle(), **kwargs)
