@@ -83,6 +83,10 @@ COLUMNS: tuple[Column, ...] = (  # in summary.csv's order; counters follow, in t
            paper_fmt=".2f"),
     Column("m_u_mean", "kg", ".3f", "mean [kg]", "mean reflected mass along u over the ticks", True, True,
            paper_fmt=".2f"),
+    Column("m_u_true_max", "kg", ".3f", "true max [kg]", "highest reflected mass along the direction to the true"
+           " human (m_u scores the perceived one; equal under perfect perception)", True, paper_fmt=".2f"),
+    Column("m_u_true_mean", "kg", ".3f", "true mean [kg]", "mean reflected mass along the direction to the true"
+           " human over the ticks", True, paper_fmt=".2f"),
     Column("pose_error_max_mm", "mm", ".3f", "pose err [mm]", "largest end-effector position error", True, True,
            paper_label="pose err max [mm]"),
     Column("orientation_error_max_deg", "deg", ".4f", "orient err [deg]", "largest end-effector orientation error",

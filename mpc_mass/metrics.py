@@ -62,10 +62,12 @@ def summarize(log: EpisodeLog, robot: Robot, *, formulation: str, scenario: str,
     """
     gen = log["gen_ms"][log["gen_ran"]]
     m_u = log["m_u"]
+    m_u_true = log["m_u_true"]  # along the direction to the true human: what perception faults are scored on
     row = {
         "formulation": formulation, "robot": robot.name, "scenario": scenario, "definition": definition, "seed": seed,
         "duration_s": round(log.duration_s, 6),
         "m_u_min": float(np.min(m_u)), "m_u_max": float(np.max(m_u)), "m_u_mean": float(np.mean(m_u)),
+        "m_u_true_max": float(np.max(m_u_true)), "m_u_true_mean": float(np.mean(m_u_true)),
         "pose_error_max_mm": float(np.max(log["pos_err_mm"])),
         "orientation_error_max_deg": float(np.max(log["ori_err_deg"])),
         "joint_limit_violations": joint_limit_violations(log, robot),
