@@ -13,7 +13,7 @@ from mpc_mass.human import HumanBody, make_motion, perceive
 from mpc_mass.kinematics import frame_pose
 from mpc_mass.metrics import summarize
 from mpc_mass.reflected_mass import reflected_mass
-from mpc_mass.scenarios import SCENARIOS, get_scenario
+from mpc_mass.scenarios import get_scenario, scenario_names
 from mpc_mass.simulate import Episode, SimSettings, run_episode
 
 SETTINGS = SimSettings(progress=False)
@@ -24,7 +24,7 @@ def _with_human(scenario, duration_s, **human):
     return dataclasses.replace(scenario, duration_s=duration_s, human=dataclasses.replace(scenario.human, **human))
 
 
-@pytest.mark.parametrize("name", sorted(SCENARIOS))
+@pytest.mark.parametrize("name", scenario_names())
 def test_perfect_perception_scores_the_perceived_human(name):
     """Every shipped scenario perceives perfectly: the true pair is the perceived one, bit for bit."""
     log = run_episode(get_scenario(name).with_overrides(duration_s=0.05), load_formulation("fixed"), SETTINGS)
