@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from mpc_mass.posture import generator_module
-from mpc_mass.shipped import shipped_dir
+from mpc_mass.shipped import find_file, shipped_dir, shipped_files
 
 TOP_KEYS = ("name", "description", "generator", "rate_hz", "latency_s", "settings", "qp")
 PERIOD = "period"  # latency_s = "period": one generator period (1 / rate_hz)
@@ -128,15 +128,11 @@ def display_path(path: str | os.PathLike) -> str:
 
 def formulation_path(name_or_path: str | os.PathLike) -> Path:
     """Return the file of a formulation given as a path, or as a shipped name (`fixed` or `fixed.toml`)."""
-    path = Path(name_or_path)
-    if path.is_file():
-        return path
-    shipped = {p.stem: p for p in shipped_formulations()}
-    stem = path.name.removesuffix(".toml")
-    if path.parent == Path(".") and stem in shipped:
-        return shipped[stem]
-    raise FileNotFoundError(f"formulation {os.fspath(name_or_path)!r} is neither a file nor a shipped formulation; "
-                            f"shipped: {sorted(shipped)} (in {formulations_dir()})")
+    path = find_file("formulations", name_or_path)
+    if path is None:
+        raise FileNotFoundError(f"formulation {os.fspath(name_or_path)!r} is neither a file nor a shipped formulation;"
+                                f" shipped: {sorted(shipped_files('formulations'))} (in {formulations_dir()})")
+    return path
 
 
 def load_formulation(name_or_path: str | os.PathLike) -> Formulation:
@@ -183,4 +179,4 @@ def _latency(value: object, rate_hz: float, path: Path) -> float:
 
 def shipped_formulations() -> list[Path]:
     """Return the formulation files shipped in `formulations/`, sorted."""
-    return sorted(formulations_dir().glob("*.toml"))
+    return list(shipped_files("formulations").values())

@@ -29,7 +29,7 @@ import pinocchio as pin
 from mpc_mass.formulations import _check_type, display_path
 from mpc_mass.kinematics import frame_pose, solve_ik
 from mpc_mass.robots import Payload, Robot, load_robot, registry, with_payload
-from mpc_mass.shipped import shipped_dir
+from mpc_mass.shipped import find_file, shipped_dir, shipped_files
 
 PERCEPTIONS = ("ee", "arm")
 TASK_KINDS = ("hold", "path")
@@ -163,7 +163,7 @@ def scenarios_dir() -> Path:
 
 def shipped_scenarios() -> list[Path]:
     """Return the scenario files shipped in `scenarios/`, sorted."""
-    return sorted(scenarios_dir().glob("*.toml"))
+    return list(shipped_files("scenarios").values())
 
 
 def scenario_names() -> list[str]:
@@ -173,15 +173,12 @@ def scenario_names() -> list[str]:
 
 def scenario_path(name_or_path: str | os.PathLike) -> Path:
     """Return the file of a scenario given as a path, or as a shipped name (`approach` or `approach.toml`)."""
-    path = Path(name_or_path)
-    if path.is_file():
-        return path
-    shipped = {p.stem: p for p in shipped_scenarios()}
-    stem = path.name.removesuffix(".toml")
-    if path.parent == Path(".") and stem in shipped:
-        return shipped[stem]
-    raise ScenarioError(f"unknown scenario {os.fspath(name_or_path)!r}; known scenarios: {sorted(shipped)} "
-                        f"(in {scenarios_dir()}), or a path to a scenario .toml file")
+    path = find_file("scenarios", name_or_path)
+    if path is None:
+        raise ScenarioError(f"unknown scenario {os.fspath(name_or_path)!r}; known scenarios: "
+                            f"{sorted(shipped_files('scenarios'))} (in {scenarios_dir()}), or a path to a scenario"
+                            " .toml file")
+    return path
 
 
 def get_scenario(name_or_path: str | os.PathLike) -> Scenario:

@@ -241,8 +241,8 @@ class Episode:
         latency = self.formulation.latency_s if self.settings.timing == "simulated" else gen_ms * 1e-3
         return math.ceil(latency / self.settings.dt - 1e-9)
 
-    def _call_generator(self, k: int, sensed: Sensed, log: EpisodeLog) -> tuple[float, dict] | None:
-        """Call the generator at tick k and queue its reference; return (wall ms, its info), None if it raised."""
+    def _call_generator(self, k: int, sensed: Sensed, log: EpisodeLog) -> tuple[float, dict]:
+        """Call the generator at tick k and queue its reference; return (wall ms, its info; {} if it raised)."""
         p, state = sensed.perception, sensed.state
         obs = Observation(
             t=sensed.t,

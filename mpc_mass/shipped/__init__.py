@@ -24,3 +24,21 @@ def shipped_dir(kind: str) -> Path:
     if env:
         return Path(env)
     return Path(str(importlib.resources.files(__name__).joinpath(kind)))
+
+
+def shipped_files(kind: str) -> dict[str, Path]:
+    """Return the shipped `kind` TOML files by name (file stem), sorted by name."""
+    return {p.stem: p for p in sorted(shipped_dir(kind).glob("*.toml"))}
+
+
+def find_file(kind: str, name_or_path: str | os.PathLike) -> Path | None:
+    """Return the file `name_or_path` names: an existing path, or a shipped `kind` file by bare name (`x`, `x.toml`).
+
+    None when it is neither (the caller raises its own error, listing `shipped_files(kind)`).
+    """
+    path = Path(name_or_path)
+    if path.is_file():
+        return path
+    shipped = shipped_files(kind)
+    stem = path.name.removesuffix(".toml")
+    return shipped[stem] if path.parent == Path(".") and stem in shipped else None
