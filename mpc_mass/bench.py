@@ -165,3 +165,42 @@ def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 1.0,
     return {"robot": "lwr4plus", "scenario": "paper-circle", "duration_s": duration_s,
             "gradient_step_median_ms": round(grad_ms, 4), "rate_hz": rate_hz,
             "converged_reference": {"solver": "ipopt, tol 1e-9", "N": 20, "m_u_mean": round(ref_mean, 4)}, "rows": rows}
+
+
+def bench_sweep(sweep_file: str | None = None, workers: tuple[int, ...] = (1, 2)) -> dict:
+    """Return the throughput (cells per wall second) of a sweep on LocalClusters of `workers` processes, side by side.
+
+    Each cluster is started, warmed with one cell and only then timed (start-up and first imports excluded); every
+    run writes to a fresh temporary folder. `same_values` says whether the runs' summary values (wall-clock columns
+    aside) agree.
+    """
+    import tempfile
+    from pathlib import Path
+
+    from distributed import Client, LocalCluster
+
+    from mpc_mass.sweep.run import run_sweep
+    from mpc_mass.sweep.spec import load_sweep
+    from mpc_mass.sweep.storage import comparable
+
+    path = Path(sweep_file) if sweep_file else Path(__file__).resolve().parents[1] / "studies" / "sweeps" / "smoke.toml"
+    if not path.is_file():
+        raise FileNotFoundError(f"sweep file not found: {path} (the default lives in a clone's studies/sweeps/; "
+                                "give one with --sweep)")
+    spec = load_sweep(path)
+    rows, runs = {}, []
+    for n in workers:
+        with (tempfile.TemporaryDirectory() as tmp, LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                                                 dashboard_address=None) as cluster,
+              Client(cluster)):
+            run_sweep(spec, Path(tmp) / "warm", scheduler=cluster.scheduler_address, progress=False)  # warm-up
+            t0 = time.perf_counter()
+            result = run_sweep(spec, Path(tmp) / "timed", scheduler=cluster.scheduler_address, progress=False)
+            wall = time.perf_counter() - t0
+        rows[n] = [comparable(r) for r in result.rows]
+        runs.append({"workers": n, "cells": len(result.rows), "wall_s": wall, "cells_per_s": len(result.rows) / wall})
+    base = runs[0]["cells_per_s"]
+    for run in runs:
+        run["speedup"] = run["cells_per_s"] / base
+    values = list(rows.values())
+    return {"sweep": str(path), "runs": runs, "same_values": all(v == values[0] for v in values)}

@@ -94,6 +94,20 @@ def _cmd_bench(args: argparse.Namespace) -> int:
             if row["N"] == 20 and row["m_u_vs_converged_pct"] is not None:
                 print(f"  {row['solver']}, N = 20: m_u mean {row['m_u_vs_converged_pct']:+.2f} % vs converged")
         return 0
+    if args.what == "sweep":
+        from mpc_mass.bench import bench_sweep
+
+        result = bench_sweep(args.sweep, tuple(args.workers))
+        if args.json:
+            print(json.dumps(result))
+            return 0
+        print(format_table(result["runs"], [
+            ("workers", "workers", "d"), ("cells", "cells", "d"), ("wall_s", "wall [s]", ".2f"),
+            ("cells_per_s", "cells/s", ".3f"), ("speedup", "x 1st", ".2f"),
+        ]))
+        print(f"\n{result['sweep']}; LocalCluster of single-threaded worker processes, started and warmed before"
+              f" timing; same summary values: {result['same_values']}")
+        return 0
     if args.what == "dynamics":
         result = bench_dynamics(args.robots or None, batch=args.batch)
         if args.json:
@@ -235,7 +249,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("names", nargs="*", help="robot names (default: all)")
     p.set_defaults(func=_cmd_robots)
     p = sub.add_parser("bench", help="benchmarks (medians and ratios measured in one run)")
-    p.add_argument("what", choices=["dynamics", "sim", "mpc"], help="what to benchmark")
+    p.add_argument("what", choices=["dynamics", "sim", "mpc", "sweep"], help="what to benchmark")
+    p.add_argument("--sweep", help="sweep: a sweep file (default studies/sweeps/smoke.toml)")
+    p.add_argument("--workers", nargs="+", type=int, default=[1, 2], help="sweep: worker counts (default 1 2)")
     p.add_argument("--horizons", nargs="+", type=int, default=[10, 20, 40], help="mpc: horizons N (default 10 20 40)")
     p.add_argument("--robots", nargs="*", help="robot names (default: all)")
     p.add_argument("--batch", type=int, default=2000, help="configurations per batch (default 2000)")
