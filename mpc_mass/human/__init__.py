@@ -16,7 +16,9 @@ Modules
 `body` (`HumanBody`, `REGIONS`), `motions` (`Circle`, `Approach`, `RandomWalk`,
 `make_motion`, the `Motion` protocol), `recordings` (`Recorded`, .npz/.csv files,
 `RecordingError`), `perception` (`perceive`, `perceive_points`, `Perception`,
-`PerceivedHuman`), `sensor` (`Sensor`). The capsules themselves (`Capsule`,
+`PerceivedHuman`), `sensor` (`Sensor`), `posing` (`body_at`: the true human's
+capsules at t, limbs posed for articulated motions; `end_velocities`: the world
+velocities of every capsule's end points). The capsules themselves (`Capsule`,
 `CapsuleSet`) and their closest-point routines are in `mpc_mass.capsules`, shared
 with the robot's link capsules. Every public name is re-exported here.
 """
@@ -34,11 +36,13 @@ from mpc_mass.human.perception import (
     perceive,
     perceive_points,
 )
+from mpc_mass.human.posing import body_at, end_velocities, is_articulated, point_velocity
 from mpc_mass.human.recordings import Recorded, RecordingError, save_recording
 from mpc_mass.human.sensor import Sensor
 
 __all__ = [
     "Approach", "BACKENDS", "Capsule", "CapsuleSet", "Circle", "HumanBody", "Motion", "PerceivedHuman", "Perception",
     "Pose", "REFERENCE_HEIGHT", "REGIONS", "RandomWalk", "Recorded", "RecordingError", "RobotShape", "Sensor",
-    "UNKNOWN_REGION", "Vec3", "make_motion", "perceive", "perceive_points", "save_recording",
+    "UNKNOWN_REGION", "Vec3", "body_at", "end_velocities", "is_articulated", "make_motion", "perceive",
+    "perceive_points", "point_velocity", "save_recording",
 ]

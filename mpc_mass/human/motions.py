@@ -61,6 +61,10 @@ class Circle:
         w = self.angular_speed * self.radius
         return (-w * math.sin(phi), w * math.cos(phi))
 
+    def yaw_rate(self, t: float) -> float:
+        """Return the yaw rate (rad/s) about world z at time t (s): the angular speed (it faces the base)."""
+        return self.angular_speed
+
 
 @dataclass(frozen=True)
 class Approach:
@@ -108,6 +112,10 @@ class Approach:
         """Return the world velocity (vx, vy) in m/s at time t (s)."""
         _, v = self._radial(t)
         return (v * math.cos(self.bearing), v * math.sin(self.bearing))
+
+    def yaw_rate(self, t: float) -> float:
+        """Return the yaw rate (rad/s) at time t (s): 0, it always faces the base along its bearing."""
+        return 0.0
 
 
 @dataclass(frozen=True)

@@ -16,6 +16,7 @@ from mpc_mass.human.body import HumanBody
 from mpc_mass.human.common import Pose, check_positive, check_seed, wrap
 from mpc_mass.human.motions import Motion
 from mpc_mass.human.perception import PerceivedHuman
+from mpc_mass.human.posing import body_at, is_articulated
 from mpc_mass.human.recordings import Recorded
 
 
@@ -153,8 +154,23 @@ class Sensor:
         return (float(x), float(y), float(yaw))
 
     def capsules(self, t: float) -> CapsuleSet:
-        """Return the perceived human capsules (world frame, m) at time t (s)."""
-        return self.body.in_world(self.pose(t))
+        """Return the perceived human capsules (world frame, m) at time t (s): `body_at` the sensed time, noisy.
+
+        Rigid motions: exactly ``body.in_world(self.pose(t))``. Articulated motions: the posed body at the sensed
+        time, moved rigidly by the pose noise (turned by the yaw noise about the body-frame origin, then shifted).
+        """
+        if not is_articulated(self.motion):
+            return self.body.in_world(self.pose(t))
+        ts = self.sensed_time(t)
+        caps = body_at(self.body, self.motion, ts)
+        if self.noise_std > 0.0 or self.yaw_noise_std > 0.0:
+            n = _standard_normal(self.seed, self._tick(ts), 3)
+            x, y, _ = self.motion.pose(ts)
+            c, s = math.cos(self.yaw_noise_std * n[2]), math.sin(self.yaw_noise_std * n[2])
+            rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+            origin = np.array([x, y, 0.0])
+            caps = caps.transformed(rot, origin + self.noise_std * np.array([n[0], n[1], 0.0]) - rot @ origin)
+        return caps
 
     def velocity(self, t: float) -> np.ndarray:
         """Return the perceived body velocity (3,) (m/s, world, horizontal) at time t (s), without noise (held in a

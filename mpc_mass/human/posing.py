@@ -1,0 +1,73 @@
+"""The true human at time t: `body_at` (its capsules, world frame) and `end_velocities` (their end points' velocities).
+
+Rigid motions (`Circle`, `Approach`, `RandomWalk`, pose and point-cloud recordings) move the whole body:
+``body_at(body, motion, t)`` is exactly ``body.in_world(motion.pose(t))``. Articulated motions (see
+`is_articulated`) pose the limbs too.
+
+Velocities (world frame, m/s) of the two end points of every capsule: for a rigid motion analytic,
+v = v_o + omega z x (p - o), with o the body-frame origin, v_o = ``motion.velocity(t)`` and omega the yaw rate
+(``motion.yaw_rate(t)`` where the motion has it, else a central difference of the wrapped yaw over +-1e-6 s).
+For an articulated motion a central difference of `body_at` over +-`FD_STEP` s. A point on a capsule at segment
+parameter lambda moves at (1 - lambda) v_a + lambda v_b (the segment moves affinely).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mpc_mass.capsules import CapsuleSet
+from mpc_mass.human.body import HumanBody
+from mpc_mass.human.common import wrap
+from mpc_mass.human.motions import Motion
+
+FD_STEP = 1e-5  # s, the half step of the central differences of articulated motions
+_YAW_STEP = 1e-6  # s, the half step of the yaw-rate central difference of rigid motions without yaw_rate
+
+
+def is_articulated(motion: Motion) -> bool:
+    """Return whether `motion` poses the limbs (it has ``local_keypoints(t)`` or ``world_keypoints(t)``)."""
+    return callable(getattr(motion, "local_keypoints", None)) or callable(getattr(motion, "world_keypoints", None))
+
+
+def body_at(body: HumanBody, motion: Motion, t: float) -> CapsuleSet:
+    """Return the true human's capsules (world frame, m) at time t (s): rigid motions exactly body.in_world(pose(t))."""
+    if is_articulated(motion):
+        from mpc_mass.human.skeleton import skeleton_of
+
+        return skeleton_of(body).posed(motion, t)
+    return body.in_world(motion.pose(t))
+
+
+def yaw_rate(motion: Motion, t: float) -> float:
+    """Return the yaw rate (rad/s) of the body frame at t (s): motion.yaw_rate(t), else a central difference."""
+    rate = getattr(motion, "yaw_rate", None)
+    if callable(rate):
+        return float(rate(t))
+    return wrap(motion.pose(t + _YAW_STEP)[2] - motion.pose(t - _YAW_STEP)[2]) / (2.0 * _YAW_STEP)
+
+
+def end_velocities(body: HumanBody, motion: Motion, t: float) -> np.ndarray:
+    """Return (n_capsules, 2, 3): the world velocity (m/s) of each capsule's p0 and p1 at t (s) (module docstring)."""
+    if is_articulated(motion):
+        before, after = body_at(body, motion, t - FD_STEP), body_at(body, motion, t + FD_STEP)
+        ends = np.stack((after.p0 - before.p0, after.p1 - before.p1), axis=1)
+        return ends / (2.0 * FD_STEP)
+    x, y, _ = motion.pose(t)
+    vx, vy = motion.velocity(t)
+    w = yaw_rate(motion, t)
+    caps = body.in_world(motion.pose(t))
+    ends = np.stack((caps.p0, caps.p1), axis=1)  # (K, 2, 3)
+    out = np.empty_like(ends)
+    out[..., 0] = vx - w * (ends[..., 1] - y)  # omega z x (p - o) = omega (-(p_y - o_y), p_x - o_x, 0)
+    out[..., 1] = vy + w * (ends[..., 0] - x)
+    out[..., 2] = 0.0
+    return out
+
+
+def point_velocity(v_ends: np.ndarray, k: int, lam: float) -> np.ndarray:
+    """Return the world velocity (3,) (m/s) of the point at segment parameter lam of capsule k, from end_velocities."""
+    if not (math.isfinite(lam) and 0.0 <= lam <= 1.0):
+        raise ValueError(f"segment parameter must be in [0, 1], got {lam!r}")
+    return (1.0 - lam) * v_ends[k, 0] + lam * v_ends[k, 1]
