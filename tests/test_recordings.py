@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from human_reference import DATA
 
-from mpc_mass.human import HumanBody, Recorded, RecordingError, perceive_points, save_recording
+from mpc_mass.human import REQUIRED_KEYPOINTS, HumanBody, Recorded, RecordingError, perceive_points, save_recording
 
 
 @pytest.mark.parametrize("suffix", [".npz", ".csv"])
@@ -34,10 +34,11 @@ def test_recorded_yaw_turns_the_short_way():
 
 @pytest.mark.parametrize("suffix", [".npz", ".csv"])
 def test_recorded_keypoints(tmp_path, suffix):
-    names = ["left_hip", "right_hip", "head"]
-    # person at (1.0, 0.5) facing -x (yaw pi): their left (+y body) is world -y
-    kp0 = [[1.0, 0.4, 0.9], [1.0, 0.6, 0.9], [1.0, 0.5, 1.7]]
-    kp1 = [[2.0, 0.4, 0.9], [2.0, 0.6, 0.9], [2.0, 0.5, 1.7]]
+    others = [n for n in REQUIRED_KEYPOINTS if n not in ("left_hip", "right_hip", "head")]
+    names = ["left_hip", "right_hip", "head"] + others
+    # person at (1.0, 0.5) facing -x (yaw pi): their left (+y body) is world -y; the other keypoints at the waist
+    kp0 = [[1.0, 0.4, 0.9], [1.0, 0.6, 0.9], [1.0, 0.5, 1.7]] + [[1.0, 0.5, 1.0]] * len(others)
+    kp1 = [[2.0, 0.4, 0.9], [2.0, 0.6, 0.9], [2.0, 0.5, 1.7]] + [[2.0, 0.5, 1.0]] * len(others)
     path = save_recording(tmp_path / f"kp{suffix}", [0.0, 2.0], keypoints=[kp0, kp1], keypoint_names=names)
     rec = Recorded.from_file(path)
     assert rec.kind == "keypoints" and rec.keypoint_names == tuple(names)

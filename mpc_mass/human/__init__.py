@@ -14,8 +14,10 @@ world origin.
 Modules
 -------
 `body` (`HumanBody`, `REGIONS`), `motions` (`Circle`, `Approach`, `RandomWalk`,
-`make_motion`, the `Motion` protocol), `recordings` (`Recorded`, .npz/.csv files,
-`RecordingError`), `perception` (`perceive`, `perceive_points`, `Perception`,
+`make_motion`, the `Motion` protocol), `shared_work` (`StandAndReach`, `WalkPast`:
+articulated), `skeleton` (`Skeleton`: the capsules posed from named keypoints or
+limb angles; `KEYPOINTS`, `REQUIRED_KEYPOINTS`, `OPTIONAL_KEYPOINTS`, `CHAINS`),
+`recordings` (`Recorded`, .npz/.csv files, `RecordingError`), `perception` (`perceive`, `perceive_points`, `Perception`,
 `PerceivedHuman`), `sensor` (`Sensor`), `posing` (`body_at`: the true human's
 capsules at t, limbs posed for articulated motions; `end_velocities`: the world
 velocities of every capsule's end points). The capsules themselves (`Capsule`,
@@ -39,8 +41,11 @@ from mpc_mass.human.perception import (
 from mpc_mass.human.posing import body_at, end_velocities, is_articulated, point_velocity
 from mpc_mass.human.recordings import Recorded, RecordingError, save_recording
 from mpc_mass.human.sensor import Sensor
+from mpc_mass.human.shared_work import StandAndReach, WalkPast
+from mpc_mass.human.skeleton import CHAINS, KEYPOINTS, OPTIONAL_KEYPOINTS, REQUIRED_KEYPOINTS, Skeleton
 
 __all__ = [
+    "CHAINS", "KEYPOINTS", "OPTIONAL_KEYPOINTS", "REQUIRED_KEYPOINTS", "Skeleton", "StandAndReach", "WalkPast",
     "Approach", "BACKENDS", "Capsule", "CapsuleSet", "Circle", "HumanBody", "Motion", "PerceivedHuman", "Perception",
     "Pose", "REFERENCE_HEIGHT", "REGIONS", "RandomWalk", "Recorded", "RecordingError", "RobotShape", "Sensor",
     "UNKNOWN_REGION", "Vec3", "body_at", "end_velocities", "is_articulated", "make_motion", "perceive",

@@ -37,11 +37,15 @@ import dataclasses
 import functools
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from mpc_mass.capsules import Capsule, CapsuleSet, CoalShapes
 from mpc_mass.human.common import Pose, check_positive
+
+if TYPE_CHECKING:
+    from mpc_mass.human.skeleton import Skeleton
 
 # ISO/TS 15066 body-region names (the same as mpc_mass/data/iso_ts_15066_body_regions.toml).
 REGIONS: tuple[str, ...] = (
@@ -135,6 +139,13 @@ class HumanBody:
         """Return the capsules in the body frame as a CapsuleSet (m), with coal shapes built on first use."""
         base = CapsuleSet.of(self.capsules)
         return dataclasses.replace(base, coal_shapes=CoalShapes(base.radius, np.sqrt(base.axis_sq)))
+
+    @functools.cached_property
+    def skeleton(self) -> Skeleton:
+        """Return the articulated form of this body (`mpc_mass.human.skeleton`; built on first use)."""
+        from mpc_mass.human.skeleton import Skeleton
+
+        return Skeleton.from_body(self)
 
     def in_world(self, pose: Pose) -> CapsuleSet:
         """Return the capsules in the world frame (m) for a body pose (x m, y m, yaw rad) on the floor z = 0."""

@@ -28,3 +28,12 @@ def check_seed(obj: object) -> None:
     """Raise ValueError unless `obj.seed` is a non-negative int."""
     if not isinstance(obj.seed, (int, np.integer)) or isinstance(obj.seed, bool) or obj.seed < 0:
         raise ValueError(f"{type(obj).__name__}.seed must be a non-negative int, got {obj.seed!r}")
+
+# Keypoint names of the articulated body (`mpc_mass.human.skeleton`), in the skeleton's order.
+REQUIRED_KEYPOINTS: tuple[str, ...] = (
+    "neck", "head",
+    "left_shoulder", "left_elbow", "left_wrist", "right_shoulder", "right_elbow", "right_wrist",
+    "left_hip", "left_knee", "left_ankle", "right_hip", "right_knee", "right_ankle",
+)
+OPTIONAL_KEYPOINTS: tuple[str, ...] = ("pelvis", "left_hand", "right_hand")
+KEYPOINTS: tuple[str, ...] = REQUIRED_KEYPOINTS + OPTIONAL_KEYPOINTS

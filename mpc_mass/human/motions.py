@@ -1,4 +1,5 @@
-"""Scripted human motions (`Circle`, `Approach`, `RandomWalk`) and `make_motion`, which also builds `Recorded`.
+"""Scripted human motions (`Circle`, `Approach`, `RandomWalk`) and `make_motion`, which also builds the
+shared-work motions (`StandAndReach`, `WalkPast`, articulated: `mpc_mass.human.shared_work`) and `Recorded`.
 
 Every motion is a frozen dataclass with ``pose(t) -> (x, y, yaw)`` and
 ``velocity(t) -> (vx, vy)`` (world, m, rad, m/s), a pure function of t and the
@@ -22,6 +23,7 @@ import numpy as np
 
 from mpc_mass.human.common import Pose, check_positive, check_seed, wrap
 from mpc_mass.human.recordings import Recorded
+from mpc_mass.human.shared_work import StandAndReach, WalkPast
 
 
 class Motion(Protocol):
@@ -213,12 +215,14 @@ _MOTIONS: Mapping[str, Any] = MappingProxyType({
     "circle": Circle,
     "approach": Approach,
     "random_walk": RandomWalk,
+    "stand_and_reach": StandAndReach,
+    "walk_past": WalkPast,
     "recorded": Recorded.from_file,
 })
 
 
 def make_motion(kind: str, **params: Any) -> Motion:
-    """Return the motion of `kind` (circle, approach, random_walk, recorded(path=...)) built from `params`."""
+    """Return the motion of `kind` (circle, approach, random_walk, stand_and_reach, walk_past, recorded(path=...))."""
     if kind not in _MOTIONS:
         raise ValueError(f"unknown motion kind {kind!r}; valid kinds: {', '.join(_MOTIONS)}")
     factory = _MOTIONS[kind]

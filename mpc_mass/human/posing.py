@@ -27,16 +27,14 @@ _YAW_STEP = 1e-6  # s, the half step of the yaw-rate central difference of rigid
 
 
 def is_articulated(motion: Motion) -> bool:
-    """Return whether `motion` poses the limbs (it has ``local_keypoints(t)`` or ``world_keypoints(t)``)."""
-    return callable(getattr(motion, "local_keypoints", None)) or callable(getattr(motion, "world_keypoints", None))
+    """Return whether `motion` poses the limbs: its ``articulated`` is true (limb angles or keypoints over time)."""
+    return bool(getattr(motion, "articulated", False))
 
 
 def body_at(body: HumanBody, motion: Motion, t: float) -> CapsuleSet:
     """Return the true human's capsules (world frame, m) at time t (s): rigid motions exactly body.in_world(pose(t))."""
     if is_articulated(motion):
-        from mpc_mass.human.skeleton import skeleton_of
-
-        return skeleton_of(body).posed(motion, t)
+        return body.skeleton.posed(motion, t)
     return body.in_world(motion.pose(t))
 
 

@@ -6,7 +6,9 @@ Positions are metres and yaw radians, world frame.
 ``.npz`` (``numpy.savez``), one of three kinds, chosen by the keys present:
 
 * poses:      ``t`` (T,), ``pose`` (T, 3) rows ``x, y, yaw``;
-* keypoints:  ``t`` (T,), ``keypoints`` (T, K, 3), ``keypoint_names`` (K,) str;
+* keypoints:  ``t`` (T,), ``keypoints`` (T, K, 3), ``keypoint_names`` (K,) str: every required name of
+  `mpc_mass.human.skeleton` (neck, head, left/right shoulder, elbow, wrist, hip, knee, ankle), optionally
+  pelvis, left_hand, right_hand, no other;
 * point cloud: ``t`` (T,), ``points`` (P, 3) all frames concatenated in time
   order, ``counts`` (T,) int >= 1 points per frame, ``sum(counts) == P``.
 
@@ -20,7 +22,7 @@ columns in any order, extra columns ignored, ``#`` lines and blank lines skipped
 
 A bad file raises `RecordingError` naming the file and the npz key or csv line
 at fault (missing key or column, non-increasing t, wrong shape or field count,
-non-finite or unparsable number).
+non-finite or unparsable number, a missing or unknown keypoint name: the message lists the valid names).
 
 Sampling: poses and keypoints are interpolated linearly in t (yaw unwrapped
 first, so it turns the short way); a point cloud is sample-and-hold (the latest
@@ -28,7 +30,8 @@ frame at or before t). Before the first timestamp the first sample is used,
 after the last the last one (velocity zero outside). A keypoint recording's
 pose is the mid-hip point (``left_hip``/``right_hip``, else the mean of all
 keypoints) with yaw from the hip (else shoulder) line, else facing the robot
-base; a point-cloud recording's pose is the held frame's centroid, facing the
+base. A keypoint recording is articulated: `mpc_mass.human.body_at` poses every limb capsule between its
+keypoints (`mpc_mass.human.skeleton`); a point-cloud recording's pose is the held frame's centroid, facing the
 robot base, with velocity the centroid's finite difference to the previous frame.
 """
 
@@ -44,11 +47,26 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from mpc_mass.human.common import Pose, wrap
+from mpc_mass.human.common import KEYPOINTS, OPTIONAL_KEYPOINTS, REQUIRED_KEYPOINTS, Pose, wrap
 
 
 class RecordingError(ValueError):
     """A recording file or array that cannot be used (the message names the file and the key or line)."""
+
+
+def _check_keypoint_names(where: str, names: tuple[str, ...]) -> None:
+    """Raise RecordingError at `where` unless `names` has every required keypoint and only known ones."""
+    missing = [n for n in REQUIRED_KEYPOINTS if n not in names]
+    unknown = [n for n in names if n not in KEYPOINTS]
+    if missing or unknown:
+        found = "; ".join(
+            part for part in (f"missing {', '.join(missing)}" if missing else "",
+                              f"unknown {', '.join(unknown)}" if unknown else "") if part
+        )
+        raise RecordingError(
+            f"{where}: {found}; valid keypoint names: required {', '.join(REQUIRED_KEYPOINTS)}; "
+            f"optional {', '.join(OPTIONAL_KEYPOINTS)}"
+        )
 
 
 def _keypoint_pose(names: tuple[str, ...], kp: np.ndarray) -> np.ndarray:
@@ -120,6 +138,7 @@ class Recorded:
                     f"{src}: key 'keypoint_names' must hold {kp.shape[1]} unique names (keypoints is {kp.shape}),"
                     f" got {names}"
                 )
+            _check_keypoint_names(f"{src}: key 'keypoint_names'", names)
             track = _keypoint_pose(names, kp)
             object.__setattr__(self, "keypoints", kp)
             object.__setattr__(self, "keypoint_names", names)
@@ -147,6 +166,11 @@ class Recorded:
         object.__setattr__(self, "t", t)
         object.__setattr__(self, "track", track)
         object.__setattr__(self, "offsets", offsets)
+
+    @property
+    def articulated(self) -> bool:
+        """Return whether the recording poses the limbs (a keypoint recording; see `mpc_mass.human.skeleton`)."""
+        return self.keypoints is not None
 
     @property
     def kind(self) -> str:
@@ -310,6 +334,9 @@ def _read_csv(path: Path) -> Recorded:
                     kind, need = _csv_kind(header)
                 except RecordingError as exc:
                     raise RecordingError(f"{path}: line {line}: {exc}") from None
+                if kind == "keypoints":
+                    stems = tuple(need[i][:-2] for i in range(1, len(need), 3))
+                    _check_keypoint_names(f"{path}: line {line} (header) keypoint columns", stems)
                 index = [header.index(c) for c in need]
                 continue
             if len(row) != len(header):
