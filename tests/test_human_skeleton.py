@@ -9,7 +9,14 @@ import pytest
 from human_reference import R_HAND, arm_lengths, shoulder
 
 from mpc_mass.human import (
-    KEYPOINTS, OPTIONAL_KEYPOINTS, REQUIRED_KEYPOINTS, HumanBody, Recorded, RecordingError, body_at, perceive,
+    KEYPOINTS,
+    OPTIONAL_KEYPOINTS,
+    REQUIRED_KEYPOINTS,
+    HumanBody,
+    Recorded,
+    RecordingError,
+    body_at,
+    perceive,
     save_recording,
 )
 
@@ -49,7 +56,7 @@ def _moving_recording(body: HumanBody, names: tuple[str, ...], seed: int = 4) ->
     rng = np.random.default_rng(seed)
     t = np.array([0.0, 0.4, 1.0, 1.7])
     frames = []
-    for k, tk in enumerate(t):
+    for tk in t:
         pose = (1.0 + 0.3 * tk, -0.5 + 0.2 * tk, 2.5 + 0.4 * tk)
         kp = _rest_world_keypoints(body, pose) + rng.uniform(-0.08, 0.08, (len(KEYPOINTS), 3))
         frames.append(kp[[KEYPOINTS.index(n) for n in names]])
@@ -72,7 +79,7 @@ def test_a_keypoint_recording_puts_every_limb_capsule_on_its_keypoints(tmp_path,
         for side in ("left", "right"):
             if f"{side}_hand" not in idx:  # the documented default: in line with the forearm, rest proportion
                 wr, el = want[idx[f"{side}_wrist"]], want[idx[f"{side}_elbow"]]
-                lu, lf, lh = arm_lengths(1.8)
+                _, lf, lh = arm_lengths(1.8)
                 want_hand = wr + (lh / lf) * (wr - el)
             else:
                 want_hand = want[idx[f"{side}_hand"]]

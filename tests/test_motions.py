@@ -75,7 +75,8 @@ def test_make_motion_factory(tmp_path):
     assert make_motion("random_walk", seed=5) == RandomWalk(seed=5)
     path = save_recording(tmp_path / "p.npz", [0.0, 1.0], pose=[[1, 0, 0], [2, 0, 0]])
     assert make_motion("recorded", path=path).pose(0.5) == pytest.approx((1.5, 0.0, 0.0))
-    with pytest.raises(ValueError, match="valid kinds: circle, approach, random_walk, recorded"):
+    valid = "valid kinds: circle, approach, random_walk, stand_and_reach, walk_past, recorded"
+    with pytest.raises(ValueError, match=valid):
         make_motion("spiral")
     with pytest.raises(ValueError, match="no parameter.*radius.*its parameters: start_distance"):
         make_motion("approach", radius=1.0)
