@@ -43,7 +43,7 @@ rest elbow), and for a leg positive bends the knee backward (knee flexion).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -61,6 +61,7 @@ _CHAIN_POINTS = (
 )
 _BEND_SIGN = np.array([1.0, 1.0, -1.0, -1.0])  # knee flexion bends backward
 _KP = {n: i for i, n in enumerate(KEYPOINTS)}
+_CHAIN_INDEX = np.array([[_KP[n] for n in chain] for chain in _CHAIN_POINTS])
 _LIMBS = {
     "upper_arm": ("shoulder", "elbow"), "lower_arm": ("elbow", "wrist"), "hand": ("wrist", "hand"),
     "thigh": ("hip", "knee"), "lower_leg": ("knee", "ankle"),
@@ -104,6 +105,16 @@ class Skeleton:
     rest_keypoints: np.ndarray  # (n_kp, 3)
     weights: np.ndarray  # (2K, n_kp)
     hand_ratio: float
+    chain_rest: np.ndarray = field(init=False, repr=False)  # (4, 4, 3): each chain's root, mid, end, tip at rest
+    chain_segments: np.ndarray = field(init=False, repr=False)  # (4, 3, 3): root-mid, mid-end, end-tip vectors
+
+    def __post_init__(self) -> None:
+        rest = self.rest_keypoints[_CHAIN_INDEX]
+        seg = rest[:, 1:] - rest[:, :-1]
+        for arr in (rest, seg):
+            arr.setflags(write=False)
+        object.__setattr__(self, "chain_rest", rest)
+        object.__setattr__(self, "chain_segments", seg)
 
     @classmethod
     def from_body(cls, body: HumanBody) -> Skeleton:
@@ -145,20 +156,26 @@ class Skeleton:
     def chain_keypoints(self, angles: np.ndarray) -> np.ndarray:
         """Return the (n_kp, 3) keypoints (body frame, m) for (4, 3) limb angles (rad; module docstring)."""
         a = np.asarray(angles, dtype=float)
-        az, fl, bend = a[:, 0], a[:, 1], a[:, 2] * _BEND_SIGN
-        ca, sa, cf, sf, cb, sb = np.cos(az), np.sin(az), np.cos(fl), np.sin(fl), np.cos(bend), np.sin(bend)
-        zero, one = np.zeros(4), np.ones(4)
-        # R1 = Rz(az) Ry(-fl); R2 = R1 Ry(-bend)
-        r1 = np.stack((np.stack((ca * cf, -sa, -ca * sf), -1), np.stack((sa * cf, ca, -sa * sf), -1),
-                       np.stack((sf, zero, cf), -1)), -2)
-        ry = np.stack((np.stack((cb, zero, -sb), -1), np.stack((zero, one, zero), -1),
-                       np.stack((sb, zero, cb), -1)), -2)
-        eye = np.eye(3)
-        d1, d2 = r1 - eye, r1 @ ry - eye  # exactly zero at rest
-        rest = self.rest_keypoints[_CHAIN_INDEX]  # (4, 4, 3): root, mid, end, tip
-        mid = rest[:, 1] + np.einsum("cij,cj->ci", d1, rest[:, 1] - rest[:, 0])
-        end = rest[:, 2] + (mid - rest[:, 1]) + np.einsum("cij,cj->ci", d2, rest[:, 2] - rest[:, 1])
-        tip = rest[:, 3] + (end - rest[:, 2]) + np.einsum("cij,cj->ci", d2, rest[:, 3] - rest[:, 2])
+        c, s = np.cos(a), np.sin(a)  # (4, 3): azimuth, flexion, bend
+        ca, sa, cf, sf = c[:, 0], s[:, 0], c[:, 1], s[:, 1]
+        cb, sb = c[:, 2], s[:, 2] * _BEND_SIGN
+        # R1 = Rz(az) Ry(-fl) and R2 = R1 Ry(-bend), minus the identity: exactly zero at rest
+        d1 = np.empty((4, 3, 3))
+        d1[:, 0, 0], d1[:, 0, 1], d1[:, 0, 2] = ca * cf - 1.0, -sa, -ca * sf
+        d1[:, 1, 0], d1[:, 1, 1], d1[:, 1, 2] = sa * cf, ca - 1.0, -sa * sf
+        d1[:, 2, 0], d1[:, 2, 1], d1[:, 2, 2] = sf, 0.0, cf - 1.0
+        r1 = d1 + _EYE
+        # R1 Ry(-b): columns 0 and 2 mix, column 1 is kept
+        d2 = np.empty((4, 3, 3))
+        d2[:, :, 0] = r1[:, :, 0] * cb[:, None] + r1[:, :, 2] * sb[:, None]
+        d2[:, :, 1] = r1[:, :, 1]
+        d2[:, :, 2] = r1[:, :, 2] * cb[:, None] - r1[:, :, 0] * sb[:, None]
+        d2 -= _EYE
+        rest, seg = self.chain_rest, self.chain_segments
+        mid = rest[:, 1] + (d1 @ seg[:, 0, :, None])[..., 0]
+        turned = (d2 @ seg[:, 1:].transpose(0, 2, 1)).transpose(0, 2, 1)  # (4, 2, 3)
+        end = rest[:, 2] + (mid - rest[:, 1]) + turned[:, 0]
+        tip = rest[:, 3] + (end - rest[:, 2]) + turned[:, 1]
         out = self.rest_keypoints.copy()
         out[_CHAIN_INDEX[:, 1]], out[_CHAIN_INDEX[:2, 2]], out[_CHAIN_INDEX[:2, 3]] = mid, end[:2], tip[:2]
         out[_CHAIN_INDEX[2:, 2]] = end[2:]
@@ -202,8 +219,8 @@ class Skeleton:
         return self.from_world(pose, motion.keypoint_names, motion.keypoints_at(t))
 
 
-_CHAIN_INDEX = np.array([[_KP[n] for n in chain] for chain in _CHAIN_POINTS])
 _EX = np.array([1.0, 0.0, 0.0])
+_EYE = np.eye(3)
 
 
 __all__ = ["CHAINS", "KEYPOINTS", "OPTIONAL_KEYPOINTS", "REQUIRED_KEYPOINTS", "Skeleton"]
