@@ -27,6 +27,9 @@ nearest surface wins. The chest and abdomen capsules carry
 ``back_region="back_shoulders"``: a closest point on their back half (the robot
 is behind the person, ``u . forward > 0``) is reported as back_shoulders.
 
+`HumanBody.skeleton` is the same body articulated (`mpc_mass.human.skeleton`): its capsules posed from named
+keypoints or limb angles, the rest posture giving exactly these capsules.
+
 Frames: the body frame has its origin on the floor between the feet, z up,
 x forward (where the person faces), y to the person's left (see `mpc_mass.human`).
 """

@@ -2,12 +2,14 @@
 
 Rigid motions (`Circle`, `Approach`, `RandomWalk`, pose and point-cloud recordings) move the whole body:
 ``body_at(body, motion, t)`` is exactly ``body.in_world(motion.pose(t))``. Articulated motions (see
-`is_articulated`) pose the limbs too.
+`is_articulated`: `StandAndReach`, `WalkPast` with ``swing > 0``, keypoint recordings) pose the limbs too, through
+``body.skeleton`` (`mpc_mass.human.skeleton`).
 
 Velocities (world frame, m/s) of the two end points of every capsule: for a rigid motion analytic,
 v = v_o + omega z x (p - o), with o the body-frame origin, v_o = ``motion.velocity(t)`` and omega the yaw rate
 (``motion.yaw_rate(t)`` where the motion has it, else a central difference of the wrapped yaw over +-1e-6 s).
-For an articulated motion a central difference of `body_at` over +-`FD_STEP` s. A point on a capsule at segment
+For an articulated motion a central difference of `body_at` over +-`FD_STEP` s (at a kink of the motion, e.g. a
+recording's frame time or the end of a reach, it averages the two sides). A point on a capsule at segment
 parameter lambda moves at (1 - lambda) v_a + lambda v_b (the segment moves affinely).
 """
 
