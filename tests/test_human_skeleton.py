@@ -16,6 +16,7 @@ from mpc_mass.human import (
     Recorded,
     RecordingError,
     body_at,
+    end_velocities,
     perceive,
     save_recording,
 )
@@ -151,3 +152,19 @@ def test_articulation_needs_the_adult_capsules():
     odd = HumanBody((Capsule("blob", "chest", (0, 0, 0.5), (0, 0, 1.5), 0.2),))
     with pytest.raises(ValueError, match="need a HumanBody.adult body.*missing"):
         _ = odd.skeleton
+
+
+def test_keypoint_recording_end_velocities_match_a_five_point_stencil_of_body_at():
+    body = HumanBody.adult(1.8)
+    t, kp = _moving_recording(body, KEYPOINTS[:-1])  # right_hand from its default
+    rec = Recorded(t=t, keypoints=kp, keypoint_names=KEYPOINTS[:-1])
+    h = 1e-4
+
+    def ends(tk):
+        c = body_at(body, rec, tk)
+        return np.stack((c.p0, c.p1), axis=1)
+
+    for tq in (0.2, 0.81, 1.5):  # inside frames (the interpolation is linear there)
+        fd = (-ends(tq + 2 * h) + 8 * ends(tq + h) - 8 * ends(tq - h) + ends(tq - 2 * h)) / (12 * h)
+        np.testing.assert_allclose(end_velocities(body, rec, tq), fd, atol=1e-6)
+    assert not end_velocities(body, rec, 5.0).any()  # held after the last frame

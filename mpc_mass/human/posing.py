@@ -8,8 +8,10 @@ Rigid motions (`Circle`, `Approach`, `RandomWalk`, pose and point-cloud recordin
 Velocities (world frame, m/s) of the two end points of every capsule: for a rigid motion analytic,
 v = v_o + omega z x (p - o), with o the body-frame origin, v_o = ``motion.velocity(t)`` and omega the yaw rate
 (``motion.yaw_rate(t)`` where the motion has it, else a central difference of the wrapped yaw over +-1e-6 s).
-For an articulated motion a central difference of `body_at` over +-`FD_STEP` s (at a kink of the motion, e.g. a
-recording's frame time or the end of a reach, it averages the two sides). A point on a capsule at segment
+For an articulated motion (`Skeleton.end_velocities`): the same rigid part plus the limbs' motion in the body
+frame, a central difference of the limb kinematics over +-`FD_STEP` s for scripted motions (at a kink, e.g. the
+end of a reach, it averages the two sides); for a keypoint recording the keypoints' interpolation slope
+(analytic, zero outside the recording). A point on a capsule at segment
 parameter lambda moves at (1 - lambda) v_a + lambda v_b (the segment moves affinely).
 """
 
@@ -51,9 +53,7 @@ def yaw_rate(motion: Motion, t: float) -> float:
 def end_velocities(body: HumanBody, motion: Motion, t: float) -> np.ndarray:
     """Return (n_capsules, 2, 3): the world velocity (m/s) of each capsule's p0 and p1 at t (s) (module docstring)."""
     if is_articulated(motion):
-        before, after = body_at(body, motion, t - FD_STEP), body_at(body, motion, t + FD_STEP)
-        ends = np.stack((after.p0 - before.p0, after.p1 - before.p1), axis=1)
-        return ends / (2.0 * FD_STEP)
+        return body.skeleton.end_velocities(motion, t, FD_STEP)
     x, y, _ = motion.pose(t)
     vx, vy = motion.velocity(t)
     w = yaw_rate(motion, t)

@@ -226,6 +226,22 @@ class Recorded:
         v = (self.track[j + 1, :2] - self.track[j, :2]) / (self.t[j + 1] - self.t[j])
         return (float(v[0]), float(v[1]))
 
+    def yaw_rate(self, t: float) -> float:
+        """Return the yaw rate (rad/s) at t: the interpolation slope (0 for point clouds, outside the recording)."""
+        if self.kind == "points" or len(self.t) == 1 or t < self.t[0] or t > self.t[-1]:
+            return 0.0
+        j = min(int(np.searchsorted(self.t, t, side="right")) - 1, len(self.t) - 2)
+        return float((self.track[j + 1, 2] - self.track[j, 2]) / (self.t[j + 1] - self.t[j]))
+
+    def keypoint_velocities(self, t: float) -> np.ndarray:
+        """Return the (K, 3) keypoint velocities (m/s, world) at t (s): the interpolation's slope, 0 outside."""
+        if self.keypoints is None:
+            raise RecordingError(f"{self.source}: a {self.kind} recording has no keypoints")
+        if len(self.t) == 1 or t < self.t[0] or t > self.t[-1]:
+            return np.zeros(self.keypoints.shape[1:])
+        j = min(int(np.searchsorted(self.t, t, side="right")) - 1, len(self.t) - 2)
+        return (self.keypoints[j + 1] - self.keypoints[j]) / (self.t[j + 1] - self.t[j])
+
     def keypoints_at(self, t: float) -> np.ndarray:
         """Return the (K, 3) keypoints (m, world) interpolated at t (s)."""
         if self.keypoints is None:

@@ -211,6 +211,32 @@ class Skeleton:
         rot, t = _rot_z(float(pose[2])), np.array((float(pose[0]), float(pose[1]), 0.0))
         return self.in_world(pose, (full - t) @ rot)
 
+    def end_velocities(self, motion: Any, t: float, step: float) -> np.ndarray:
+        """Return (K, 2, 3): world velocities (m/s) of the capsule ends of an articulated motion at t (s).
+
+        The ends are W K + R(yaw) c + o in the world (c: the rest offsets not carried by keypoints, the face's), so
+        v = W dK/dt + omega z x (R c) for world keypoints (a recording's interpolation slope, analytic), and
+        v = v_o + R W dK_local/dt + omega z x (R e_local) for limb angles, with dK_local/dt a central difference
+        of the limb kinematics over +-`step` s and the body-frame motion (v_o, omega) the motion's own.
+        """
+        x, y, yaw = motion.pose(t)
+        vx, vy = motion.velocity(t)
+        w = float(motion.yaw_rate(t))
+        rot = _rot_z(float(yaw))
+        if callable(getattr(motion, "limb_angles", None)):
+            k_dot = (self.chain_keypoints(motion.limb_angles(t + step))
+                     - self.chain_keypoints(motion.limb_angles(t - step))) / (2.0 * step)
+            local = self.rest_ends + self.weights @ (self.chain_keypoints(motion.limb_angles(t)) - self.rest_keypoints)
+            v, arm = (self.weights @ k_dot) @ rot.T, local @ rot.T
+            v[:, 0] += vx
+            v[:, 1] += vy
+        else:
+            v = self.weights @ self.complete(motion.keypoint_names, motion.keypoint_velocities(t))
+            arm = (self.rest_ends - self.weights @ self.rest_keypoints) @ rot.T
+        v[:, 0] -= w * arm[:, 1]
+        v[:, 1] += w * arm[:, 0]
+        return v.reshape(-1, 2, 3)
+
     def posed(self, motion: Any, t: float) -> CapsuleSet:
         """Return the capsules (world frame, m) of an articulated motion at t (s): limb angles or world keypoints."""
         pose = motion.pose(t)
