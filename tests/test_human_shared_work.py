@@ -173,6 +173,7 @@ def _five_point(motion, t: float, h: float = 1e-3) -> np.ndarray:
     (StandAndReach(x=1.0, y=0.3, arm="right"), 1.5),
     (WalkPast(closest_distance=0.8, bearing=1.0, swing=0.4), 0.77),
     (WalkPast(closest_distance=0.8, mode="repeat"), 2.1),
+    (WalkPast(closest_distance=0.8, swing=0.4), 4.37),  # turning round at the far end
 ])
 def test_end_velocities_match_a_five_point_stencil_of_body_at(motion, t):
     np.testing.assert_allclose(end_velocities(BODY, motion, t), _five_point(motion, t), atol=1e-6)
