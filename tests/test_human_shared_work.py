@@ -18,6 +18,7 @@ from mpc_mass.human import (
     end_velocities,
     make_motion,
     perceive,
+    reach_toward,
 )
 
 BODY = HumanBody.adult()
@@ -217,3 +218,18 @@ def test_bad_shared_work_parameters_name_the_parameter_and_the_choices():
         make_motion("walk_past", mode="loop")
     with pytest.raises(ValueError, match="no parameter.*speed.*its parameters: x, y, yaw, arm"):
         make_motion("stand_and_reach", speed=1.0)
+
+
+def test_reach_toward_aims_the_straight_arm_at_a_target():
+    target = (0.45, -0.25, 1.1)
+    az, el = reach_toward(target, x=1.0, y=0.1, arm="left", height=1.75)
+    m = StandAndReach(x=1.0, y=0.1, arm="left", azimuth=az, elevation=el)
+    caps = {c.name: c for c in body_at(BODY, m, m.reach_time + 0.1)}
+    s = np.array(caps["left_upper_arm"].p0)
+    tip = np.array(caps["left_hand"].p1)
+    to_target = np.array(target) - s
+    # the full reach lies on the shoulder-target line, toward the target, an arm's length out
+    np.testing.assert_allclose(np.cross(tip - s, to_target), 0.0, atol=1e-12)
+    assert (tip - s) @ to_target > 0 and np.linalg.norm(tip - s) == pytest.approx(sum(arm_lengths()))
+    with pytest.raises(ValueError, match="arm must be one of left, right"):
+        reach_toward(target, 1.0, 0.0, arm="both")

@@ -41,7 +41,7 @@ from mpc_mass.human.perception import (
 from mpc_mass.human.posing import body_at, end_velocities, is_articulated, point_velocity
 from mpc_mass.human.recordings import Recorded, RecordingError, save_recording
 from mpc_mass.human.sensor import Sensor
-from mpc_mass.human.shared_work import StandAndReach, WalkPast
+from mpc_mass.human.shared_work import StandAndReach, WalkPast, reach_toward
 from mpc_mass.human.skeleton import CHAINS, KEYPOINTS, OPTIONAL_KEYPOINTS, REQUIRED_KEYPOINTS, Skeleton
 
 __all__ = [
@@ -49,5 +49,5 @@ __all__ = [
     "Approach", "BACKENDS", "Capsule", "CapsuleSet", "Circle", "HumanBody", "Motion", "PerceivedHuman", "Perception",
     "Pose", "REFERENCE_HEIGHT", "REGIONS", "RandomWalk", "Recorded", "RecordingError", "RobotShape", "Sensor",
     "UNKNOWN_REGION", "Vec3", "body_at", "end_velocities", "is_articulated", "make_motion", "perceive",
-    "perceive_points", "point_velocity", "save_recording",
+    "perceive_points", "point_velocity", "reach_toward", "save_recording",
 ]

@@ -3,7 +3,8 @@
 Both are frozen dataclasses with ``pose(t)``, ``velocity(t)``, ``yaw_rate(t)`` (the body frame: world m, rad,
 m/s, rad/s) and ``limb_angles(t)``, the (4, 3) limb angles of `mpc_mass.human.skeleton` (rad; rows left_arm,
 right_arm, left_leg, right_leg; columns azimuth, flexion, bend), pure functions of t and the parameters.
-`mpc_mass.human.body_at` poses the body from them. Angles in rad, lengths in m, times in s.
+`mpc_mass.human.body_at` poses the body from them. Angles in rad, lengths in m, times in s. `reach_toward`
+gives the (azimuth, elevation) that aim a reach at a world point.
 """
 
 from __future__ import annotations
@@ -13,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mpc_mass.human.body import _FOREARM_TILT
-from mpc_mass.human.common import Pose, check_positive, wrap
+from mpc_mass.human.body import _FOREARM_TILT, REFERENCE_HEIGHT, HumanBody
+from mpc_mass.human.common import KEYPOINTS, Pose, check_positive, wrap
 
 _ARMS = {"left": 0, "right": 1}
 MODES = ("back_and_forth", "repeat")
@@ -101,6 +102,27 @@ class StandAndReach:
         angles = np.zeros((4, 3))
         angles[_ARMS[self.arm]] = (r * self.azimuth, r * (0.5 * math.pi + self.elevation), -r * _FOREARM_TILT)
         return angles
+
+
+def reach_toward(target: tuple[float, float, float], x: float, y: float, yaw: float | None = None,
+                 arm: str = "right", height: float = REFERENCE_HEIGHT) -> tuple[float, float]:
+    """Return (azimuth, elevation) (rad) that point a `StandAndReach` arm from its shoulder at a world `target` (m).
+
+    The shoulder is `HumanBody.adult(height)`'s, the person standing at (x, y) facing `yaw` (None: the base). At
+    full reach the straight arm points along the returned direction; the hand reaches the target only if it is
+    within the arm's length (about 0.40 height from the shoulder to the hand capsule's axis end).
+    """
+    if arm not in _ARMS:
+        raise ValueError(f"arm must be one of {', '.join(_ARMS)}, got {arm!r}")
+    heading = math.atan2(-y, -x) if yaw is None else yaw
+    c, s = math.cos(heading), math.sin(heading)
+    sk = HumanBody.adult(height).skeleton
+    sh = sk.rest_keypoints[KEYPOINTS.index(f"{arm}_shoulder")]
+    dx, dy = float(target[0]) - x, float(target[1]) - y  # to the body frame
+    d = np.array([c * dx + s * dy, -s * dx + c * dy, float(target[2])]) - sh
+    if float(np.hypot(d[0], d[1])) < 1e-9:
+        raise ValueError(f"target {tuple(target)} is straight above or below the shoulder: no reach direction")
+    return math.atan2(d[1], d[0]), math.atan2(d[2], math.hypot(d[0], d[1]))
 
 
 @dataclass(frozen=True)
@@ -192,4 +214,4 @@ class WalkPast:
         return angles
 
 
-__all__ = ["MODES", "StandAndReach", "WalkPast"]
+__all__ = ["MODES", "StandAndReach", "WalkPast", "reach_toward"]
