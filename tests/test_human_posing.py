@@ -15,7 +15,9 @@ from mpc_mass.human import (
     Recorded,
     body_at,
     end_velocities,
+    human_point_velocity,
     make_motion,
+    perceive,
     point_velocity,
 )
 
@@ -72,3 +74,19 @@ def test_point_velocity_interpolates_the_end_velocities():
     with pytest.raises(ValueError, match="segment parameter"):
         point_velocity(v, k, 1.5)
     assert math.isfinite(float(v.sum()))
+
+
+def test_the_closing_speed_at_the_closest_point_is_the_rigid_bodys():
+    # a circle walker turns rigidly about world z: every material point moves at w z x p, so the normal speed at
+    # the closest surface point must equal u . (w z x point), whatever the capsule
+    m = Circle(radius=1.1, speed=0.5, phase0=0.2)
+    w = 0.5 / 1.1
+    caps, v = body_at(BODY, m, 0.6), end_velocities(BODY, m, 0.6)
+    for robot in (np.array([0.3, 0.2, 1.25]), np.array([0.0, 0.5, 0.7]), np.array([0.4, 0.0, 1.55])):
+        p = perceive(caps, robot)
+        vel, k, lam = human_point_velocity(caps, v, p.human_point)
+        assert caps.regions[k] == p.region
+        exact = w * np.array([-p.human_point[1], p.human_point[0], 0.0])
+        assert p.u @ vel == pytest.approx(p.u @ exact, abs=1e-12)
+        q = caps.p0[k] + lam * caps.axis[k]  # the axis point it reports moves rigidly too
+        np.testing.assert_allclose(vel, w * np.array([-q[1], q[0], 0.0]), atol=1e-12)

@@ -16,6 +16,7 @@ from mpc_mass.human import (
     WalkPast,
     body_at,
     end_velocities,
+    human_point_velocity,
     make_motion,
     perceive,
     reach_toward,
@@ -233,3 +234,17 @@ def test_reach_toward_aims_the_straight_arm_at_a_target():
     assert (tip - s) @ to_target > 0 and np.linalg.norm(tip - s) == pytest.approx(sum(arm_lengths()))
     with pytest.raises(ValueError, match="arm must be one of left, right"):
         reach_toward(target, 1.0, 0.0, arm="both")
+
+
+def test_the_closing_speed_of_the_reaching_hand_is_the_rate_of_change_of_the_distance():
+    # a fixed robot point: d(t) = |P - q(t)| - r, so dd/dt = u . v_q by the envelope theorem (u: robot -> human)
+    m = StandAndReach(x=1.0, y=0.2, arm="right", azimuth=0.2, elevation=0.1, reach_time=0.6)
+    robot = np.array([0.35, 0.25, 1.3])
+    h = 1e-5
+    for t in (0.2, 0.3, 0.45, 1.2, 1.4):  # out and back (held from 0.6 to 1.0 s)
+        caps = body_at(BODY, m, t)
+        p = perceive(caps, robot)
+        vel, k, _ = human_point_velocity(caps, end_velocities(BODY, m, t), p.human_point)
+        rate = (perceive(body_at(BODY, m, t + h), robot).d - perceive(body_at(BODY, m, t - h), robot).d) / (2 * h)
+        assert p.u @ vel == pytest.approx(rate, abs=1e-6), t
+        assert abs(rate) > 0.05 and caps.regions[k] == p.region

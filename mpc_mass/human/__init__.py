@@ -38,7 +38,7 @@ from mpc_mass.human.perception import (
     perceive,
     perceive_points,
 )
-from mpc_mass.human.posing import body_at, end_velocities, is_articulated, point_velocity
+from mpc_mass.human.posing import body_at, end_velocities, human_point_velocity, is_articulated, point_velocity
 from mpc_mass.human.recordings import Recorded, RecordingError, save_recording
 from mpc_mass.human.sensor import Sensor
 from mpc_mass.human.shared_work import StandAndReach, WalkPast, reach_toward
@@ -48,6 +48,6 @@ __all__ = [
     "CHAINS", "KEYPOINTS", "OPTIONAL_KEYPOINTS", "REQUIRED_KEYPOINTS", "Skeleton", "StandAndReach", "WalkPast",
     "Approach", "BACKENDS", "Capsule", "CapsuleSet", "Circle", "HumanBody", "Motion", "PerceivedHuman", "Perception",
     "Pose", "REFERENCE_HEIGHT", "REGIONS", "RandomWalk", "Recorded", "RecordingError", "RobotShape", "Sensor",
-    "UNKNOWN_REGION", "Vec3", "body_at", "end_velocities", "is_articulated", "make_motion", "perceive",
-    "perceive_points", "point_velocity", "reach_toward", "save_recording",
+    "UNKNOWN_REGION", "Vec3", "body_at", "end_velocities", "human_point_velocity", "is_articulated", "make_motion",
+    "perceive", "perceive_points", "point_velocity", "reach_toward", "save_recording",
 ]

@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from mpc_mass.capsules import CapsuleSet
+from mpc_mass.capsules import CapsuleSet, point_to_segments
 from mpc_mass.human.body import HumanBody
 from mpc_mass.human.common import wrap
 from mpc_mass.human.motions import Motion
@@ -64,6 +64,20 @@ def end_velocities(body: HumanBody, motion: Motion, t: float) -> np.ndarray:
     out[..., 1] = vy + w * (ends[..., 0] - x)
     out[..., 2] = 0.0
     return out
+
+
+def human_point_velocity(caps: CapsuleSet, v_ends: np.ndarray, point: np.ndarray) -> tuple[np.ndarray, int, float]:
+    """Return (velocity (3,) m/s, capsule k, lambda) of the body at a world point on or near its surface.
+
+    k is the capsule whose surface is nearest `point` (m, world), lambda the segment parameter of the point's
+    projection on its axis, and the velocity that of that axis point, (1 - lambda) v_a + lambda v_b. The surface
+    point itself moves by that plus omega x (point - axis point), with omega the axis's turn rate; that term is
+    perpendicular to point - axis point, the contact normal, so the closing speed along the normal
+    (u . v for u parallel to it, as `mpc_mass.human.perceive` returns) is the same for both.
+    """
+    lam, dist = point_to_segments(np.asarray(point, dtype=float), caps)
+    k = int(np.argmin(dist - caps.radius))
+    return point_velocity(v_ends, k, float(lam[k])), k, float(lam[k])
 
 
 def point_velocity(v_ends: np.ndarray, k: int, lam: float) -> np.ndarray:
