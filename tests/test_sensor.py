@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mpc_mass.human import Approach, Circle, Recorded, Sensor
+from mpc_mass.human import Approach, Circle, HumanBody, Recorded, Sensor, StandAndReach, end_velocities
 
 
 def test_sensor_latency_returns_the_delayed_pose():
@@ -115,3 +115,12 @@ def test_dropouts_off_by_default_change_nothing():
 def test_dropout_settings_are_validated(kwargs, match):
     with pytest.raises(ValueError, match=match):
         Sensor(Circle(), **kwargs)
+
+
+def test_the_sensor_reports_the_end_velocities_of_the_frame_it_delivers():
+    body = HumanBody.adult()
+    m = StandAndReach(x=1.0, y=0.0, arm="left", reach_time=0.6)
+    late = Sensor(m, body, latency=0.05, dropout_gaps=((0.3, 0.4),))
+    np.testing.assert_array_equal(late.end_velocities(0.25), end_velocities(body, m, 0.2))
+    np.testing.assert_array_equal(late.end_velocities(0.42), end_velocities(body, m, 0.3))  # held from 0.3 s
+    assert np.abs(late.end_velocities(0.25)).max() > 0.1

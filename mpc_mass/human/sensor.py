@@ -16,7 +16,7 @@ from mpc_mass.human.body import HumanBody
 from mpc_mass.human.common import Pose, check_positive, check_seed, wrap
 from mpc_mass.human.motions import Motion
 from mpc_mass.human.perception import PerceivedHuman
-from mpc_mass.human.posing import body_at, is_articulated
+from mpc_mass.human.posing import body_at, end_velocities, is_articulated
 from mpc_mass.human.recordings import Recorded
 
 
@@ -177,6 +177,11 @@ class Sensor:
         dropout: the held frame's)."""
         vx, vy = self.motion.velocity(self.sensed_time(t))
         return np.array([vx, vy, 0.0])
+
+    def end_velocities(self, t: float) -> np.ndarray:
+        """Return the perceived (K, 2, 3) capsule end velocities (m/s, world) at t (s): `end_velocities` of the
+        frame at the sensed time, without noise (held in a dropout: the held frame's)."""
+        return end_velocities(self.body, self.motion, self.sensed_time(t))
 
     def perceived(self, t: float) -> PerceivedHuman:
         """Return what the robot perceives at time t (s): a point-cloud recording's cloud, else the capsules."""
