@@ -156,6 +156,8 @@ class Skeleton:
     def chain_keypoints(self, angles: np.ndarray) -> np.ndarray:
         """Return the (n_kp, 3) keypoints (body frame, m) for (4, 3) limb angles (rad; module docstring)."""
         a = np.asarray(angles, dtype=float)
+        if not a.any():  # at rest (a hanging arm between reaches): nothing to turn
+            return self.rest_keypoints.copy()
         c, s = np.cos(a), np.sin(a)  # (4, 3): azimuth, flexion, bend
         ca, sa, cf, sf = c[:, 0], s[:, 0], c[:, 1], s[:, 1]
         cb, sb = c[:, 2], s[:, 2] * _BEND_SIGN
