@@ -1,4 +1,4 @@
-"""`mpc-mass` command line: compare | paper | robots | bench | sweep."""
+"""`mpc-mass` command line: compare | paper | robots | bench | sweep | view | animate."""
 
 from __future__ import annotations
 
@@ -267,6 +267,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="output folder (default results/sweep-<name>)")
     p.add_argument("--resume", action="store_true", help="run only the cells whose cells/<id>.json is missing")
     p.set_defaults(func=_cmd_sweep)
+    from mpc_mass.viewer.commands import add_view_commands
+
+    add_view_commands(sub)  # view, animate
     return parser
 
 

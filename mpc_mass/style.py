@@ -38,8 +38,29 @@ FORMULATION_ORDER = ("fixed", "nullspace_gradient", "oracle_tracking", "mpc", "m
 
 def formulation_colors(names: Sequence[str]) -> dict[str, str]:
     """Return one matplotlib colour per formulation, by its place in FORMULATION_ORDER (others after, in order)."""
-    order = list(FORMULATION_ORDER) + [n for n in names if n not in FORMULATION_ORDER]
+    order = _order(names)
     return {n: f"C{order.index(n) % 10}" for n in names}
+
+
+# one line style and marker per formulation (same order as the colours), so coinciding curves stay visible
+LINESTYLES = ("-", "--", "-.", ":", (0, (5, 1, 1, 1)), (0, (3, 1, 1, 1, 1, 1)))
+MARKERS = ("o", "s", "^", "D", "v", "x")
+MARK_EVERY = 0.12  # a marker every 12 % of the axes' data span, shifted per formulation
+
+
+def _order(names: Sequence[str]) -> list[str]:
+    return list(FORMULATION_ORDER) + [n for n in names if n not in FORMULATION_ORDER]
+
+
+def formulation_styles(names: Sequence[str]) -> dict[str, dict]:
+    """Return per formulation the matplotlib line keywords (ls, marker, markevery, ms) of its place in the order."""
+    order = _order(names)
+    out = {}
+    for n in names:
+        k = order.index(n)
+        out[n] = {"ls": LINESTYLES[k % len(LINESTYLES)], "marker": MARKERS[k % len(MARKERS)], "ms": 3.0,
+                  "markevery": (round(0.02 * (k % 6), 2), MARK_EVERY), "mfc": "none"}
+    return out
 
 
 def style_axes(ax, locators: bool = True) -> None:

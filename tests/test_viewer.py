@@ -1,0 +1,154 @@
+"""The episode viewer: the replay read back against Pinocchio, and the viewer in a real headless Chromium.
+
+The run folder is a real 1 s `compare` of `fixed` without oracle, made here. The browser test fails (it does not
+skip) without Chromium: `apt-get install chromium`.
+"""
+
+from __future__ import annotations
+
+import socket
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from PIL import Image
+
+from mpc_mass.cli import main
+from mpc_mass.human import HumanBody
+from mpc_mass.robots import load_robot
+from mpc_mass.viewer.browser import MOUNTED_JS, SCENE_TREE_JS, BrowserError, Chromium, find_chromium
+from mpc_mass.viewer.geometry import link_names, link_placements, robot_parts, visual_parts
+from mpc_mass.viewer.replay import load_replay
+from mpc_mass.viewer.tracks import make_tracks
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("view") / "run"
+    assert main(["compare", "--formulations", "fixed", "--duration", "1", "--no-oracle", "--out", str(out)]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def replay(run_dir):
+    return load_replay(run_dir)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_replayed_robot_point_and_speeds_match_pinocchio_at_the_logged_state(replay):
+    """Pinocchio's EE position and u·J v at the logged q, v reproduce the logged point and the derived speeds."""
+    robot, ep = replay.robot, replay.episodes[0]
+    model, data = robot.model, robot.model.createData()
+    rows = np.argsort(ep.speed_along_u)[-12:]  # a held pose barely moves: compare where it moves most
+    assert ep.speed_along_u[rows].min() > 0
+    for k in rows:
+        q, v = robot.q_from_angles(ep.log["q"][k]), ep.log["v"][k]
+        pin.computeJointJacobians(model, data, q)
+        pin.framesForwardKinematics(model, data, q)
+        J = pin.getFrameJacobian(model, data, robot.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)[:3]
+        np.testing.assert_allclose(data.oMf[robot.ee_frame_id].translation, ep.log["robot_point"][k], atol=1e-8)
+        assert ep.speed_along_u[k] == pytest.approx(abs(ep.log["u"][k] @ J @ v), rel=1e-5, abs=0)
+        # allowed speed: E_max = ½ m v_max² with the ISO energy limit of the logged region
+        assert 0.5 * ep.log["m_u_point"][k] * ep.allowed_speed[k] ** 2 == pytest.approx(ep.log["e_max"][k], rel=1e-9)
+
+
+def test_replayed_human_carries_the_logged_closest_point_on_its_surface(replay):
+    """The human replayed at the logged times has the logged closest point on one capsule's surface."""
+    tracks = make_tracks(replay, fps=10.0)
+    body = HumanBody.adult(height=replay.scenario.human.height_m)
+    tr = tracks[0]
+    for frame in range(len(tr.times)):
+        x, y, yaw = tr.human[frame]
+        capsules = body.in_world((x, y, yaw))
+        p = tr.episode.log["human_point"][tr.rows[frame]]
+        a, b = capsules.p0, capsules.p1
+        s = np.clip(np.einsum("ij,ij->i", p - a, b - a) / np.maximum(np.einsum("ij,ij->i", b - a, b - a), 1e-12), 0, 1)
+        gap = np.linalg.norm(p - (a + s[:, None] * (b - a)), axis=1) - capsules.radius
+        assert np.min(np.abs(gap)) < 1e-6
+
+
+def test_panda_meshes_sit_where_pinocchio_places_its_visual_geometry():
+    """Link-frame meshes placed by the link's frame equal Pinocchio's updateGeometryPlacements of the raw mesh."""
+    robot = load_robot("panda")
+    parts = visual_parts(robot)
+    assert parts is not None and set(parts) <= set(link_names(robot))
+    from mpc_mass.robots import example_robot_data_dir
+
+    erd = example_robot_data_dir()
+    geom = pin.buildGeomFromUrdf(robot.model, str(robot.urdf_path), pin.GeometryType.VISUAL,
+                                 package_dirs=[str(erd.parent.parent)])
+    gdata = geom.createData()
+    q = robot.random_q(np.random.default_rng(3))
+    data = robot.model.createData()
+    pin.updateGeometryPlacements(robot.model, data, geom, gdata, q)
+    placements = dict(zip(link_names(robot), link_placements(robot, q)))
+    for i, obj in enumerate(geom.geometryObjects):
+        part = next(p for p in parts[robot.model.frames[obj.parentFrame].name] if p.name == obj.name)
+        raw = np.array(obj.geometry.vertices())[:50]
+        expected = raw @ gdata.oMg[i].rotation.T + gdata.oMg[i].translation
+        xyz, wxyz = placements[robot.model.frames[obj.parentFrame].name][:3], placements[
+            robot.model.frames[obj.parentFrame].name][3:]
+        R = pin.Quaternion(*wxyz).matrix()  # (w, x, y, z) constructor
+        np.testing.assert_allclose(part.vertices[:50] @ R.T + xyz, expected, atol=1e-5)
+
+
+def test_unknown_formulation_is_refused_naming_the_valid_ones(run_dir):
+    with pytest.raises(ValueError, match="valid: fixed"):
+        load_replay(run_dir, ["mpc"])
+
+
+def _scene_pixels(path: Path) -> np.ndarray:
+    """Return the 3D scene's part of the screenshot (left of the GUI panel, below the notification), RGB."""
+    img = np.asarray(Image.open(path).convert("RGB")).astype(int)
+    h, w, _ = img.shape
+    return img[int(0.25 * h): int(0.95 * h), int(0.25 * w): int(0.72 * w)]
+
+
+def test_view_in_headless_chromium(replay, tmp_path):
+    """The viewer in a real browser: its scene tree holds Pinocchio's links and the human's capsules, nothing
+    is fetched from outside 127.0.0.1, and the screenshot shows coloured geometry, not a blank page."""
+    try:
+        find_chromium()
+    except BrowserError as exc:
+        pytest.fail(str(exc))
+    from mpc_mass.viewer.server import Viewer
+
+    port = _free_port()
+    viewer = Viewer(replay, host="127.0.0.1", port=port)
+    body = HumanBody.adult(height=replay.scenario.human.height_m)
+    robot_nodes = sorted(f"/fixed/robot/{name}" for name in link_names(replay.robot))
+    human_nodes = sorted(f"/fixed/human/{c.name}" for c in body.capsules)
+    shot = tmp_path / "view.png"
+    try:
+        with Chromium(tmp_path, width=1280, height=800, timeout_s=60.0) as browser:
+            blank = browser.screenshot(tmp_path / "blank.png")
+            browser.goto(viewer.url)
+            tree = browser.wait_for(SCENE_TREE_JS, lambda t: bool(t) and "/fixed/human" in t and len(
+                t.get("/fixed/human", [])) == len(human_nodes), timeout_s=120.0)
+            parts, _ = robot_parts(replay.robot)
+            meshes = [f"/fixed/robot/{link}/{p.name}" for link, ps in parts.items() for p in ps]
+            browser.wait_for(MOUNTED_JS, lambda m: bool(m) and set(meshes + human_nodes) <= set(m), timeout_s=120.0)
+            browser.evaluate("new Promise(r => setTimeout(r, 3000))")  # let the meshes fade in and render
+            browser.screenshot(shot)
+            requests, errors = list(browser.requests), list(browser.errors)
+    finally:
+        viewer.stop()
+    print(f"screenshot: {shot}")
+    assert sorted(tree["/fixed/robot"]) == robot_nodes
+    assert sorted(tree["/fixed/human"]) == human_nodes
+    local = (f"http://127.0.0.1:{port}", f"ws://127.0.0.1:{port}", "data:", "blob:")
+    outside = [u[:120] for u in requests if not u.startswith(local)]
+    assert requests and not outside, outside
+    assert not errors, errors
+    scene, empty = _scene_pixels(shot), _scene_pixels(blank)
+    background = np.median(scene.reshape(-1, 3), axis=0)
+    differs = np.mean(np.abs(scene - background).sum(axis=2) > 30)
+    saturated = np.mean(scene.max(axis=2) - scene.min(axis=2) > 60)  # the grid is grey: colour is robot or human
+    assert empty.std() < 1.0  # the blank page is uniform
+    assert differs > 0.01 and saturated > 0.002, (differs, saturated)
