@@ -152,3 +152,30 @@ def test_view_in_headless_chromium(replay, tmp_path):
     saturated = np.mean(scene.max(axis=2) - scene.min(axis=2) > 60)  # the grid is grey: colour is robot or human
     assert empty.std() < 1.0  # the blank page is uniform
     assert differs > 0.01 and saturated > 0.002, (differs, saturated)
+
+
+def test_animate_writes_a_gif_of_the_expected_frames_and_size(run_dir, tmp_path):
+    """1 s at 4 frames/s of simulated time: frames at t = 0, .25, .5, .75 (the log ends at 0.999 s), 480x416 px
+    (a 6 x 5.2 in figure at 80 dpi); the human walks, so the first and last frames differ."""
+    out = tmp_path / "replay.gif"
+    assert main(["animate", str(run_dir), "--out", str(out), "--fps", "4"]) == 0
+    with Image.open(out) as im:
+        assert (im.n_frames, im.size) == (4, (480, 416))
+        im.seek(0)
+        first = np.asarray(im.convert("RGB")).astype(int)
+        im.seek(3)
+        last = np.asarray(im.convert("RGB")).astype(int)
+    assert np.abs(first - last).sum(axis=2).astype(bool).mean() > 0.001
+
+
+def test_animate_mp4_frame_count(run_dir, tmp_path):
+    """Twice real time at 4 frames/s: frames at t = 0, .5 → 2 frames in the mp4 (counted by ffmpeg)."""
+    import imageio_ffmpeg  # in the dev and video extras
+    out = tmp_path / "replay.mp4"
+    assert main(["animate", str(run_dir), "--out", str(out), "--fps", "4", "--speed", "2"]) == 0
+    assert imageio_ffmpeg.count_frames_and_secs(str(out))[0] == 2
+
+
+def test_animate_refuses_an_unknown_suffix(run_dir, tmp_path, capsys):
+    assert main(["animate", str(run_dir), "--out", str(tmp_path / "replay.avi")]) == 2
+    assert ".gif or .mp4" in capsys.readouterr().err
