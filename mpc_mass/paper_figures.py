@@ -16,7 +16,7 @@ import numpy as np
 from mpc_mass import iso15066
 from mpc_mass.logs import EpisodeLog
 from mpc_mass.paper_results import DEFINITION
-from mpc_mass.plots import plot_tradeoff
+from mpc_mass.plots import SWITCH_LINE, THETA_LABEL, mark_region_switches, plot_tradeoff, region_switch_times
 from mpc_mass.style import (
     BAND_COLOR,
     DOUBLE_COLUMN_IN,
@@ -24,10 +24,11 @@ from mpc_mass.style import (
     SEED_COLOR,
     SINGLE_COLUMN_IN,
     formulation_colors,
+    formulation_styles,
     style_axes,
 )
 
-PANEL_ROWS = (("m_u", "$m_u$ ({}) [kg]"), ("d", "distance $d$ [m]"), ("theta_deg", r"angle $\theta$ [deg]"))
+PANEL_ROWS = (("m_u", "$m_u$ ({}) [kg]"), ("d", "distance $d$ [m]"), ("theta_deg", THETA_LABEL))
 DEFINITION_LABELS = MappingProxyType({"khatib": "Khatib", "projected": "projected, seed eq. 2"})
 FIGURE_TITLES = MappingProxyType({  # the seed's Fig. 2 panels
     "fixed": "a. fixed posture (no minimisation)",
@@ -51,7 +52,7 @@ def plot_episode_panels(logs: Mapping[str, EpisodeLog], titles: Mapping[str, str
     `bounds` adds each column's oracle lower bound and [oracle, worst] band; `seed_ranges` shades the seed's m_u range.
     """
     names = list(titles)
-    colors = formulation_colors(names)
+    colors, styles = formulation_colors(names), formulation_styles(names)
     height = 3.9 if len(names) > 1 else 3.7
     fig, axes = plt.subplots(len(PANEL_ROWS), len(names), figsize=(width_in, height), sharex=True, sharey="row",
                              squeeze=False, layout="constrained")
@@ -64,7 +65,12 @@ def plot_episode_panels(logs: Mapping[str, EpisodeLog], titles: Mapping[str, str
                 ax.axhspan(lo, hi, color=SEED_COLOR, alpha=0.55, lw=0, zorder=0, label="seed's range (its Fig. 2)")
             if key == "m_u" and bounds and name in bounds:
                 _draw_bounds(ax, bounds[name])
-            ax.plot(log["t"], log[key], color=colors[name] if key == "m_u" else "0.2", zorder=2)
+            if key == "m_u":
+                ax.plot(log["t"], log[key], color=colors[name], zorder=2, **styles[name])
+            else:
+                ax.plot(log["t"], log[key], color="0.2", zorder=2)
+            if key == "theta_deg":
+                mark_region_switches(ax, log, "0.45")
             style_axes(ax)
             if j == 0:
                 ax.set_ylabel(label.format(DEFINITION_LABELS[definition]))
@@ -75,6 +81,9 @@ def plot_episode_panels(logs: Mapping[str, EpisodeLog], titles: Mapping[str, str
     axes[-1, 0].set_ylim(0, 180)
     axes[-1, 0].yaxis.set_major_locator(plt.FixedLocator([0, 45, 90, 135, 180]))
     handles, labels = _unique_legend(axes[0, :])
+    if any(len(region_switch_times(logs[n])) for n in names):
+        handles.append(plt.Line2D([], [], color="0.45", **SWITCH_LINE))
+        labels.append("closest body region changes ($\\theta$ jumps)")
     if labels:
         fig.legend(handles, labels, loc="outside upper center", ncol=min(len(labels), 3 if width_in > 5 else 2),
                    frameon=False, handlelength=1.8, columnspacing=1.2)
@@ -95,7 +104,7 @@ def plot_mass_grid(logs: Mapping[str, EpisodeLog], bounds: Mapping[str, Mapping[
     """Return every formulation's m_u (kg) against time (s), one panel each (shared axes), with its oracle bounds."""
     names = list(logs)
     ncols = 3 if len(names) > 4 else 2
-    colors = formulation_colors(names)
+    colors, styles = formulation_colors(names), formulation_styles(names)
     nrows = math.ceil(len(names) / ncols)
     fig, axes = plt.subplots(nrows, ncols, figsize=(DOUBLE_COLUMN_IN, 0.5 + 1.75 * nrows), sharex=True, sharey=True,
                              squeeze=False, layout="constrained")
@@ -105,7 +114,7 @@ def plot_mass_grid(logs: Mapping[str, EpisodeLog], bounds: Mapping[str, Mapping[
             continue
         name = names[k]
         _draw_bounds(ax, bounds[name])
-        ax.plot(logs[name]["t"], logs[name]["m_u"], color=colors[name], zorder=2)
+        ax.plot(logs[name]["t"], logs[name]["m_u"], color=colors[name], zorder=2, **styles[name])
         ax.set_title(name)
         style_axes(ax)
         if k % ncols == 0:
@@ -115,13 +124,15 @@ def plot_mass_grid(logs: Mapping[str, EpisodeLog], bounds: Mapping[str, Mapping[
             ax.xaxis.set_tick_params(labelbottom=True)
         ax.set_xlim(logs[name]["t"][0], logs[name]["t"][0] + logs[name].duration_s)
     handles, labels = _unique_legend(axes.flat[: len(names)])
-    fig.legend(handles, labels, loc="outside upper center", ncol=2, frameon=False)
+    fig.legend(handles, labels, loc="outside lower center", ncol=2, frameon=False)
+    fig.suptitle(f"$m_u$ ({DEFINITION_LABELS[definition]}) per formulation, with its oracle's bounds")
     return fig
 
 
 def plot_tradeoff_colored(rows: Sequence[Mapping], definition: str = DEFINITION):
     """Return `mpc_mass.plots.plot_tradeoff` (formulation colours) with its point labels moved apart."""
-    fig = plot_tradeoff(list(rows), definition=DEFINITION_LABELS[definition])
+    fig = plot_tradeoff(list(rows), definition=DEFINITION_LABELS[definition],
+                        title="mean $m_u$ against compute per tick")
     _separate_labels(fig.axes[0])
     return fig
 
@@ -169,6 +180,7 @@ def plot_allowed_speed(speeds: Mapping[str, Mapping[str, Mapping[str, float]]]):
     ax.set_yticks(y, [_region_label(r) for r in regions])
     ax.set_ylim(-0.6, len(regions) - 0.4)
     ax.set_xlabel("allowed relative speed, transient contact [m/s]")
+    ax.set_title("ISO/TS 15066 allowed speed per body region")
     ax.grid(axis="x", alpha=0.35)
     ax.tick_params(axis="y", length=0)
     mean_marker = plt.Line2D([], [], ls="none", marker="o", ms=3.2, mfc="white", mec="0.3", label="at mean $m_u$")

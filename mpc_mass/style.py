@@ -43,7 +43,8 @@ def formulation_colors(names: Sequence[str]) -> dict[str, str]:
 
 
 # one line style and marker per formulation (same order as the colours), so coinciding curves stay visible
-LINESTYLES = ("-", "--", "-.", ":", (0, (5, 1, 1, 1)), (0, (3, 1, 1, 1, 1, 1)))
+# no pure dotted line: dotted verticals mark events (`mpc_mass.plots.SWITCH_LINE`)
+LINESTYLES = ("-", "--", "-.", (0, (6, 1.5, 1, 1.5, 1, 1.5)), (0, (9, 2)), (0, (3, 1, 1, 1)))
 MARKERS = ("o", "s", "^", "D", "v", "x")
 MARK_EVERY = 0.12  # a marker every 12 % of the axes' data span, shifted per formulation
 
