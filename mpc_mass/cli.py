@@ -161,6 +161,28 @@ def realtime_warnings(rows: list[dict], wall_clock: bool) -> list[str]:
     return lines
 
 
+# rough wall s per simulated s on this 2-core machine (1 / the RT factors of the README's 20 s run), and per oracle
+# instant (one search per formulation and instant): the estimate `compare` prints when it starts
+WALL_PER_SIM_S = {"fixed": 0.6, "nullspace_gradient": 1.0, "oracle_tracking": 1.2, "mpc": 1.5, "mpc_rti": 2.0,
+                  "mpc_fatrop": 2.3}
+WALL_PER_ORACLE_INSTANT_S = 0.6
+
+
+def expected_duration_s(request) -> float:
+    """Return a rough estimate of a compare request's wall time (s) on a 2-core machine, from its plan alone."""
+    from mpc_mass.formulations import load_formulation, shipped_formulations
+    from mpc_mass.scenarios import get_scenario
+
+    files = request.formulations or tuple(str(p) for p in shipped_formulations())
+    duration = get_scenario(request.scenario).with_overrides(duration_s=request.duration_s).duration_s
+    total = 0.0
+    for f in (load_formulation(f) for f in files):
+        total += duration * WALL_PER_SIM_S.get(f.name, WALL_PER_SIM_S.get(f.generator, 2.0))
+        if request.oracle:
+            total += (int(duration / request.oracle_every_s) + 1) * WALL_PER_ORACLE_INSTANT_S
+    return total
+
+
 def _cmd_compare(args: argparse.Namespace) -> int:
     from mpc_mass.compare import CompareRequest, best_per_column, marked_cells, run_compare
 
@@ -169,6 +191,10 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         duration_s=args.duration, seed=args.seed, definition=args.definition, out=args.out,
         oracle=not args.no_oracle, oracle_every_s=args.oracle_every, wall_clock=args.wall_clock,
     )
+    wall = expected_duration_s(request)
+    amount = f"{wall / 60:.0f} min" if wall > 120 else f"{wall:.0f} s" if wall >= 10 else f"{wall:.1f} s"
+    print(f"expected duration: roughly {amount} (an estimate for a 2-core machine; a first run also compiles"
+          " solvers)", file=sys.stderr)
     rows, _, out = run_compare(request, echo=lambda line: print(line, file=sys.stderr))
     r0 = rows[0]
     print(f"{r0['robot']} / {r0['scenario']}, {r0['duration_s']:g} s, seed {r0['seed']},"

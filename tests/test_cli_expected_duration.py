@@ -1,0 +1,27 @@
+"""`mpc-mass compare` prints a rough expected duration before it starts (issue 10, CLI items)."""
+
+from __future__ import annotations
+
+import pytest
+
+from mpc_mass.cli import WALL_PER_ORACLE_INSTANT_S, WALL_PER_SIM_S, expected_duration_s, main
+from mpc_mass.compare import CompareRequest
+
+
+def test_the_expected_duration_is_printed_first_and_adds_up_by_hand(tmp_path, capsys):
+    """Bare formulation names, 0.2 s, no oracle: 0.2 x (fixed's + the gradient's wall per sim s), printed first."""
+    out = tmp_path / "run"
+    assert main(["compare", "--formulations", "fixed", "nullspace_gradient", "--duration", "0.2", "--no-oracle",
+                 "--out", str(out)]) == 0
+    err = capsys.readouterr().err.splitlines()
+    by_hand = 0.2 * (0.6 + 1.0)
+    assert (WALL_PER_SIM_S["fixed"], WALL_PER_SIM_S["nullspace_gradient"]) == (0.6, 1.0)
+    assert err[0].startswith(f"expected duration: roughly {by_hand:.1f} s")
+    assert err[1].startswith("running fixed")
+
+
+def test_the_oracle_instants_count_per_formulation():
+    """2 s with an oracle sample every 0.5 s: 5 instants (0, .5, 1, 1.5, 2) per formulation, 0.6 s each."""
+    request = CompareRequest(formulations=("fixed", "mpc_rti"), duration_s=2.0, oracle=True, oracle_every_s=0.5)
+    assert WALL_PER_ORACLE_INSTANT_S == 0.6
+    assert expected_duration_s(request) == pytest.approx(2.0 * (0.6 + 2.0) + 2 * 5 * 0.6)
