@@ -179,3 +179,23 @@ def test_animate_mp4_frame_count(run_dir, tmp_path):
 def test_animate_refuses_an_unknown_suffix(run_dir, tmp_path, capsys):
     assert main(["animate", str(run_dir), "--out", str(tmp_path / "replay.avi")]) == 2
     assert ".gif or .mp4" in capsys.readouterr().err
+
+
+def test_viewer_readouts_and_slider_follow_the_shown_frame(replay):
+    """At frame k (25 frames/s) the slider reads k/25 s and the read-out shows the log's row at that time."""
+    from mpc_mass.viewer.server import Viewer
+
+    viewer = Viewer(replay, host="127.0.0.1", port=_free_port())
+    try:
+        log = replay.episodes[0].log
+        for k in (0, 7, 24):
+            viewer.show(k)
+            row = int(round(k / 25.0 / 0.001))  # 1 kHz log rows
+            assert viewer.slider.value == pytest.approx(k / 25.0)
+            text = viewer.readouts["fixed"].content
+            assert f"m_u: {log['m_u'][row]:.3f} kg" in text and f"d: {log['d'][row]:.3f} m" in text
+            pose = viewer._handles["fixed"]["robot"]["link_7"].position
+            np.testing.assert_allclose(pose, link_placements(replay.robot, replay.robot.q_from_angles(
+                log["q"][row]))[-1, :3], atol=1e-9)
+    finally:
+        viewer.stop()

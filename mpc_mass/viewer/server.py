@@ -59,6 +59,7 @@ class Viewer:
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.server.scene.set_up_direction("+z")
         self._handles: dict[str, dict] = {}
+        self._syncing = False  # True while show() moves the slider itself
         self._build_scene()
         self._build_gui()
         self._stop = threading.Event()
@@ -118,7 +119,8 @@ class Viewer:
             if len(path) > 1:
                 scene.add_line_segments(f"/{name}/ee_path", np.stack([path[:-1], path[1:]], axis=1), color,
                                         thickness=0.008)
-            scene.add_label(f"/{name}/label", name, position=(0.0, 0.0, 1.5))
+            k = len(self._handles)
+            scene.add_label(f"/{name}/label", name, position=(0.0, 0.0, 1.5 + (0.15 * k if overlay else 0.0)))
             self._handles[name] = h
         self.server.initial_camera.position = (3.2, 0.0, 1.8) if overlay else (2.5 + 1.6 * len(self.tracks), 0.0, 2.0)
         self.server.initial_camera.look_at = (0.0, 0.0, 0.6)
@@ -139,13 +141,21 @@ class Viewer:
 
         @self.slider.on_update
         def _(_event) -> None:
-            self.show(int(round(self.slider.value / dt)))
+            if not self._syncing:
+                self.show(int(round(self.slider.value / dt)))
 
     # ------------------------------------------------------------------------------------------- playback
     def show(self, frame: int) -> None:
         """Pose the scene at display frame `frame` (clipped to the replay) and update the read-outs."""
         frame = int(np.clip(frame, 0, self.n_frames - 1))
         self._frame = frame
+        t = float(self.tracks[0].times[frame])
+        if abs(self.slider.value - t) > 1e-9:
+            self._syncing = True
+            try:
+                self.slider.value = t
+            finally:
+                self._syncing = False
         with self.server.atomic():
             for tr in self.tracks:
                 h = self._handles[tr.name]
@@ -173,7 +183,6 @@ class Viewer:
                 continue
             position = (position + float(self.speed.value)) % self.n_frames  # `speed` frames per frame time
             if int(position) != self._frame:
-                self.slider.value = float(self.tracks[0].times[int(position)])
                 self.show(int(position))
 
     def stop(self) -> None:
