@@ -174,7 +174,9 @@ def expected_duration_s(request) -> float:
     from mpc_mass.scenarios import get_scenario
 
     files = request.formulations or tuple(str(p) for p in shipped_formulations())
-    duration = get_scenario(request.scenario).with_overrides(duration_s=request.duration_s).duration_s
+    scenario = get_scenario(request.scenario).with_overrides(duration_s=request.duration_s, robot=request.robot)
+    scenario.load_robot()  # a bad robot fails here, before anything is printed
+    duration = scenario.duration_s
     total = 0.0
     for f in (load_formulation(f) for f in files):
         total += duration * WALL_PER_SIM_S.get(f.name, WALL_PER_SIM_S.get(f.generator, 2.0))
