@@ -83,7 +83,7 @@ def plot_episode_panels(logs: Mapping[str, EpisodeLog], titles: Mapping[str, str
     handles, labels = _unique_legend(axes[0, :])
     if any(len(region_switch_times(logs[n])) for n in names):
         handles.append(plt.Line2D([], [], color="0.45", **SWITCH_LINE))
-        labels.append("closest body region changes ($\\theta$ jumps)")
+        labels.append("region switch ($\\theta$ jumps)")
     if labels:
         fig.legend(handles, labels, loc="outside upper center", ncol=min(len(labels), 3 if width_in > 5 else 2),
                    frameon=False, handlelength=1.8, columnspacing=1.2)
