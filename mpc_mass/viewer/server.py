@@ -15,7 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 from mpc_mass.style import formulation_colors
-from mpc_mass.viewer.geometry import GHOST_RGB, human_parts, robot_parts
+from mpc_mass.viewer.geometry import GHOST_RGB, human_parts, link_names, robot_parts
 from mpc_mass.viewer.replay import Replay
 from mpc_mass.viewer.tracks import Track, human_body, make_tracks, readout
 
@@ -80,8 +80,6 @@ class Viewer:
     def _add_robot(self, root: str, tint: tuple[int, int, int] | None, opacity: float | None) -> dict:
         scene, robot = self.server.scene, self.replay.robot
         parts, _ = robot_parts(robot)
-        from mpc_mass.viewer.geometry import link_names
-
         frames = {}
         for link in link_names(robot):
             frames[link] = scene.add_frame(f"{root}/{link}", show_axes=False)
