@@ -162,6 +162,13 @@ def draw_paper(out: Path, rows: Sequence[Mapping], logs: Mapping[str, EpisodeLog
             "compare_dir": compare_dir, "values": values, "rows": list(rows)}
 
 
+# the seed's experiment replayed (`mpc-mass animate`'s scene): fixed beside the seed's gradient
+REPLAY_FILE = "seed_replay.gif"
+REPLAY_FORMULATIONS = ("fixed", "nullspace_gradient")
+REPLAY_FPS = 5.0
+REPLAY_SPEED = 2.0
+
+
 def write_paper(out: Path = Path("paper/figures"), fast: bool = False, results_md: Path | None = None,
                 echo: Callable[[str], None] = print, keep_logs: bool = False) -> dict:
     """Run the comparison into `out/compare/`, then every paper figure (PNG + PDF) into `out` and results.md.
@@ -188,6 +195,18 @@ def write_paper(out: Path = Path("paper/figures"), fast: bool = False, results_m
     echo("drawing the figures")
     result = draw_paper(out, rows, logs, bounds, fast=fast, oracle_every_s=plan.oracle_every_s, results_md=results_md,
                         compare_dir=compare_dir, echo=echo)
+    result["replay"] = write_seed_replay(compare_dir, out / REPLAY_FILE, echo=echo)
     if not keep_logs:
         shutil.rmtree(compare_dir / "logs", ignore_errors=True)
     return result
+
+
+def write_seed_replay(compare_dir: Path, path: Path, echo: Callable[[str], None] = print) -> Path:
+    """Write the seed experiment's animation (`fixed` beside `nullspace_gradient`, `REPLAY_FPS` frames/s at
+    `REPLAY_SPEED` times real time) from the comparison's logs to `path` (.gif); return the path."""
+    from mpc_mass.viewer.animate import write_animation
+    from mpc_mass.viewer.replay import load_replay
+
+    echo(f"animating {', '.join(REPLAY_FORMULATIONS)} into {path.name}")
+    replay = load_replay(compare_dir, REPLAY_FORMULATIONS)
+    return write_animation(replay, path, fps=REPLAY_FPS, speed=REPLAY_SPEED)

@@ -70,6 +70,20 @@ def test_every_file_is_written_and_non_empty(paper):
     assert [r["formulation"] for r in _read_csv(out / "compare" / "summary.csv")] == list(FAST_FORMULATIONS)
 
 
+def test_the_seed_replay_gif_has_a_frame_per_fifth_of_a_second_at_twice_real_time(paper):
+    from PIL import Image
+
+    from mpc_mass.paper import FAST_DURATION_S, REPLAY_FILE, REPLAY_FPS, REPLAY_SPEED
+
+    with Image.open(paper[0]["out"] / REPLAY_FILE) as gif:
+        frames = gif.n_frames
+        duration_ms = gif.info["duration"]
+    # by hand: 1.5 s of episode at 2x real time and 5 frames/s is 0.75 s of animation, 3.75 frames (first and last)
+    expected = FAST_DURATION_S / REPLAY_SPEED * REPLAY_FPS
+    assert math.floor(expected) <= frames <= math.ceil(expected) + 1, frames
+    assert duration_ms == pytest.approx(1000 / REPLAY_FPS, abs=10)
+
+
 def test_pngs_are_300_dpi_at_the_paper_widths(paper):
     result, _, _ = paper
     for stem, width_in in FIGURE_WIDTHS_IN.items():
