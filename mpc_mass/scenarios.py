@@ -53,6 +53,8 @@ class HumanSpec:
     noise_std_m: float = 0.0
     dropout_rate_hz: float = 0.0  # mean dropouts per s of sensed time (`mpc_mass.human.Sensor`)
     dropout_max_s: float = 0.0  # the longest dropout, s (durations uniform in (0, max], at most 0.5 s)
+    # `[human.random]`: distributions of `params` keys, drawn per seed only when asked (`mpc_mass.randomise`)
+    random: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -254,9 +256,10 @@ def _human(table, path: Path) -> HumanSpec:
     """Return the `HumanSpec` of `[human]`: every field of the dataclass is a key, checked against its type."""
     from mpc_mass.human import make_motion
 
-    table = _table(table, path, "human")
+    table = dict(_table(table, path, "human"))
     fields = {f.name: f for f in dataclasses.fields(HumanSpec)}
     _unknown(table, fields, path, "human.")
+    random = table.pop("random", {})
     hints = typing.get_type_hints(HumanSpec)
     values = {k: _typed(v, hints[k], path, f"human.{k}") for k, v in table.items()}
     if "params" in values:
@@ -272,6 +275,14 @@ def _human(table, path: Path) -> HumanSpec:
         raise ScenarioError(f"{path}: {key}: {exc}") from None
     except TypeError as exc:
         raise ScenarioError(f"{path}: human.params: {exc}") from None
+    if random:
+        from mpc_mass.randomise import DistributionError, check_random
+
+        try:
+            random = check_random(random, spec.motion, spec.params, f"{path}: human.random")
+        except DistributionError as exc:
+            raise ScenarioError(str(exc)) from None
+        spec = dataclasses.replace(spec, random=random)
     for key in ("height_m",):
         if not getattr(spec, key) > 0:
             raise ScenarioError(f"{path}: human.{key}: must be positive, got {getattr(spec, key)}")

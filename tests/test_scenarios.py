@@ -84,14 +84,15 @@ def test_paper_circle_has_the_values_it_had_as_a_python_literal():
     """The literal of mpc_mass/scenarios.py before the move to TOML, compared exactly."""
     import math
 
-    s = get_scenario("paper-circle")
+    s, a = get_scenario("paper-circle"), get_scenario("approach.toml")
     assert s == dataclasses.replace(s, robot="lwr4plus", duration_s=20.0, seed=0, perception="ee", payload=None)
-    assert s.human == HumanSpec("circle", {"radius": 1.2, "speed": 2 * math.pi * 1.2 / 20.0, "phase0": math.pi / 2})
+    assert s.human.random and a.human.random  # the per-seed distributions, used only when asked (test_randomise)
+    assert dataclasses.replace(s.human, random={}) == HumanSpec(
+        "circle", {"radius": 1.2, "speed": 2 * math.pi * 1.2 / 20.0, "phase0": math.pi / 2})
     assert s.task == HoldTask(q_deg=(0, 45, 0, -90, 0, 45, 0))
     assert s.start_q_deg == (43.0, 79.0, -79.0, -90.0, 79.0, 80.0, -45.0)
-    a = get_scenario("approach.toml")
-    assert a.human == HumanSpec("approach", {"start_distance": 2.2, "stop_distance": 0.9, "speed": 0.5, "dwell": 2.0,
-                                             "bearing": math.pi / 2})
+    assert dataclasses.replace(a.human, random={}) == HumanSpec(
+        "approach", {"start_distance": 2.2, "stop_distance": 0.9, "speed": 0.5, "dwell": 2.0, "bearing": math.pi / 2})
     assert (a.duration_s, a.task, a.start_q_deg) == (15.0, s.task, s.start_q_deg)
 
 

@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DASK = Path(sys.executable).with_name("dask")
 SPEC = {  # 2 formulations x 4 seeds of 0.3 s: 8 cells
     "name": "test", "scenarios": ["paper-circle"], "formulations": ["fixed", "nullspace_gradient"],
-    "seeds": {"start": 0, "count": 4}, "duration_s": 0.3,
+    "seeds": {"start": 0, "count": 4}, "duration_s": 0.3, "randomise": True,  # each seed its own human
 }
 
 
@@ -113,6 +113,7 @@ def test_scheduler_local_cluster_and_serial_agree(spec, serial, dask_cluster, tm
     assert len(serial.rows) == 8 and sorted(remote.ran) == sorted(local.ran) == sorted(c.id for c in spec.cells())
     assert _values(remote) == _values(serial) == _values(local)  # every non-wall-clock column, exactly
     assert {r["seed"] for r in serial.rows} == {0, 1, 2, 3}
+    assert len({r["m_u_mean"] for r in serial.rows}) == 8  # randomised humans: every cell its own episode
     cell = spec.cells()[-1].id
     assert _log(remote.out, cell) == _log(serial.out, cell)  # the per-tick logs too
     summary = pq.read_table(remote.out / "summary.parquet").to_pylist()

@@ -21,22 +21,29 @@ def _robot(name: str):
 def run_cell(cell: Cell, out: str) -> dict:
     """Run `cell`'s episode, write `cells/<id>.parquet` and `cells/<id>.json` under `out`; return its summary row.
 
-    Deterministic: the row depends only on the cell (simulated latency), not on the process or what ran before,
-    apart from the wall-clock columns (`storage.WALL_CLOCK_COLUMNS`).
+    With `cell.randomise`, the human's `[human.random]` parameters are drawn from the seed (`mpc_mass.randomise`)
+    and reported as columns `human_<key>`. Deterministic: the row depends only on the cell (simulated latency),
+    not on the process or what ran before, apart from the wall-clock columns (`storage.WALL_CLOCK_COLUMNS`).
     """
     from mpc_mass.metrics import summarize
+    from mpc_mass.randomise import randomised
     from mpc_mass.scenarios import get_scenario
     from mpc_mass.simulate import SimSettings, run_episode
 
     scenario = get_scenario(cell.scenario).with_overrides(duration_s=cell.duration_s, seed=cell.seed,
                                                           robot=cell.robot)
+    drawn = {}
+    if cell.randomise:
+        scenario, drawn = randomised(scenario)
     robot = _robot(scenario.robot)
     log = run_episode(scenario, cell.formulation, SimSettings(definition=cell.definition, progress=False), robot)
     summary = summarize(log, robot, formulation=cell.formulation.name, scenario=scenario.name,
                         definition=cell.definition, seed=scenario.seed)
     row = {"cell_id": cell.id, "variant": cell.variant,
            "overrides": json.dumps(dict(cell.overrides), sort_keys=True),
-           **summary, "generator_notes": len(log.notes), "wall_time_s": log.wall_time_s}
-    record = {"id": cell.id, "cell": cell.describe(), "row": row, "notes": list(log.notes)}
+           **summary, **{f"human_{k}": v for k, v in drawn.items()},
+           "generator_notes": len(log.notes), "wall_time_s": log.wall_time_s}
+    record = {"id": cell.id, "cell": cell.describe(), "human_params": scenario.human.params, "row": row,
+              "notes": list(log.notes)}
     write_cell(Path(out), cell.id, record, log)
     return row

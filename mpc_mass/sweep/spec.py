@@ -10,6 +10,7 @@ Format::
     seeds = [0, 1, 2, 3]               # or { start = 0, count = 4 }
     duration_s = 1.0                   # s, a number or a list of them; optional (default: the scenario's)
     definition = "khatib"              # reflected-mass definition, optional
+    randomise = true                   # draw each seed's human from the scenario's [human.random]; default false
 
     [overrides]                        # grids of formulation fields, every combination is a variant
     settings.alpha = [0.25, 0.5, 1.0]  # dataclasses.replace on the settings (nested: settings.ocp.horizon)
@@ -19,6 +20,10 @@ Format::
 An override applies to the formulations that have the field (others run once, unchanged); a key no formulation
 of the sweep has is an error. A cell = (robot, scenario, seed, duration, formulation, overrides); its id is a hash
 of its resolved content, so the same cell keeps its id (and its result files) across runs and files.
+
+`randomise = true` draws the human's `[human.random]` parameters of each cell from its seed
+(`mpc_mass.randomise`); the drawn values are columns `human_<key>` of the cell's row. Without it (the default)
+every seed runs the scenario's declared human, and a seed only seeds the sensor's noise.
 """
 
 from __future__ import annotations
@@ -37,7 +42,7 @@ from mpc_mass.robots import RobotError, load_robot
 from mpc_mass.scenarios import get_scenario
 
 TOP_KEYS = ("name", "description", "robots", "scenarios", "formulations", "seeds", "duration_s", "definition",
-            "overrides")
+            "randomise", "overrides")
 DEFINITIONS = ("khatib", "projected")
 FORMULATION_FIELDS = ("latency_s", "rate_hz")  # top-level formulation fields an override may set
 
@@ -57,15 +62,19 @@ class Cell:
     formulation: Formulation  # with the overrides applied
     overrides: tuple[tuple[str, object], ...] = ()  # (dotted key, value) applied to the formulation
     definition: str = "khatib"
+    randomise: bool = False  # draw the human's [human.random] parameters from the seed
 
     def describe(self) -> dict:
         """Return the JSON-ready resolved content of the cell (what its id hashes)."""
         f = self.formulation.as_dict()
         f.pop("source", None)  # where the file lay does not change the episode
         f.pop("description", None)
-        return {"robot": self.robot, "scenario": self.scenario, "seed": self.seed, "duration_s": self.duration_s,
-                "definition": self.definition, "overrides": {k: v for k, v in self.overrides},
-                "formulation": f}
+        out = {"robot": self.robot, "scenario": self.scenario, "seed": self.seed, "duration_s": self.duration_s,
+               "definition": self.definition, "overrides": {k: v for k, v in self.overrides},
+               "formulation": f}
+        if self.randomise:  # only when set, so that the ids of unrandomised cells stay what they were
+            out["randomise"] = True
+        return out
 
     @property
     def id(self) -> str:
@@ -95,6 +104,7 @@ class SweepSpec:
     definition: str = "khatib"
     description: str = ""
     source: str = ""
+    randomise: bool = False
 
     def cells(self) -> list[Cell]:
         """Return every cell of the sweep, in a fixed order (robot, scenario, formulation, variant, duration, seed)."""
@@ -104,7 +114,8 @@ class SweepSpec:
             for robot, formulation in itertools.product(robots, self.formulations):
                 for variant, applied in variants(formulation, self.overrides):
                     for duration, seed in itertools.product(self.durations_s, self.seeds):
-                        cell = Cell(robot, scenario, seed, duration, variant, applied, self.definition)
+                        cell = Cell(robot, scenario, seed, duration, variant, applied, self.definition,
+                                    self.randomise)
                         if cell.id not in seen:
                             seen.add(cell.id)
                             cells.append(cell)
@@ -115,7 +126,7 @@ class SweepSpec:
         return {"name": self.name, "description": self.description, "source": self.source,
                 "robots": list(self.robots), "scenarios": list(self.scenarios),
                 "formulations": [f.as_dict() for f in self.formulations], "seeds": list(self.seeds),
-                "durations_s": list(self.durations_s), "definition": self.definition,
+                "durations_s": list(self.durations_s), "definition": self.definition, "randomise": self.randomise,
                 "overrides": {k: list(v) for k, v in self.overrides}}
 
 
@@ -265,6 +276,14 @@ def sweep_from_dict(spec: dict, where: str = "<sweep>", base: Path = Path(".")) 
     definition = spec.get("definition", "khatib")
     if definition not in DEFINITIONS:
         raise SweepFileError(f"{where}: definition: {definition!r} is not one of {list(DEFINITIONS)}")
+    randomise = spec.get("randomise", False)
+    if not isinstance(randomise, bool):
+        raise SweepFileError(f"{where}: randomise: expected true or false, got {randomise!r}")
+    if randomise:
+        bare = [s for s in scenarios if not get_scenario(s).human.random]
+        if bare:
+            raise SweepFileError(f"{where}: randomise = true, but scenario(s) {bare} declare no [human.random]"
+                                 " distributions (see scenarios/README.md)")
     table = spec.get("overrides", {})
     if not isinstance(table, dict):
         raise SweepFileError(f"{where}: overrides: expected a table of dotted keys, got {table!r}")
@@ -291,7 +310,7 @@ def sweep_from_dict(spec: dict, where: str = "<sweep>", base: Path = Path(".")) 
         name=str(spec.get("name", Path(where).stem)), robots=robots, scenarios=scenarios, formulations=formulations,
         seeds=_seeds(spec["seeds"], where), durations_s=_durations(spec.get("duration_s"), where),
         overrides=tuple(overrides), definition=definition, description=str(spec.get("description", "")),
-        source=where,
+        source=where, randomise=randomise,
     )
 
 
