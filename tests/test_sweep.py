@@ -237,3 +237,32 @@ def test_stats_paired_against_fixed_are_seeded_and_signed():
     assert np.isnan(paired["m_u_max"]["wilcoxon_p"]) and paired["m_u_max"]["win_rate"] == 0.0  # no difference
     fixed = next(r for r in stats if r["variant"] == "fixed" and r["metric"] == "m_u_max")
     assert (fixed["median"], fixed["iqr"], fixed["mean"]) == (7.5, 3.5, 7.5)
+
+
+def test_figures_show_the_values_of_stats_csv(serial):
+    from mpc_mass.sweep.figures import box_figure, forest_figure, read_stats, read_summary
+
+    assert {p.name for p in (serial.out / "figures").iterdir()} == {"box.png", "cdf.png", "forest.png"}
+    stats = read_stats(serial.out)
+    per = {(s["variant"], s["metric"]): s for s in stats if s["kind"] == "per_variant"}
+    fig = box_figure(read_summary(serial.out))
+    for ax, metric in zip(fig.axes, ("m_u_mean", "m_u_max")):
+        labels = [t.get_text() for t in ax.get_xticklabels()]
+        assert labels == ["fixed", "nullspace_gradient"]
+        medians = [line.get_ydata()[0] for line in ax.lines if line.get_gid() == "median"]
+        boxes = [(min(line.get_ydata()), max(line.get_ydata())) for line in ax.lines if line.get_gid() == "box"]
+        assert len(medians) == len(boxes) == 2
+        for v, median, (q25, q75) in zip(labels, medians, boxes):
+            s = per[(v, metric)]
+            assert (median, q25, q75) == pytest.approx((s["median"], s["q25"], s["q75"]), rel=1e-12)
+    paired = [s for s in stats if s["kind"] == "paired_vs_baseline"]
+    assert [s["variant"] for s in paired] == ["nullspace_gradient"] * 2
+    forest = forest_figure(stats).axes[0]
+    segments = forest.collections[0].get_segments()
+    points = forest.lines[0].get_xdata()
+    rows = read_summary(serial.out)
+    for s, seg, x in zip(paired, segments, points):
+        assert (seg[0][0], seg[1][0], x) == pytest.approx((s["ci_low"], s["ci_high"], s["mean"]), rel=1e-12)
+        d = [r[s["metric"]] - b[s["metric"]] for r in rows for b in rows  # the paired mean, recomputed by hand
+             if r["variant"] == "nullspace_gradient" and b["variant"] == "fixed" and r["seed"] == b["seed"]]
+        assert x == pytest.approx(np.mean(d), rel=1e-12) and len(d) == 4

@@ -75,8 +75,11 @@ def _client(scheduler: str | None, workers: int | None):
 
 
 def run_sweep(spec: SweepSpec | str | os.PathLike, out: str | os.PathLike, scheduler: str | None = None,
-              workers: int | None = None, resume: bool = False, progress: bool = True) -> SweepResult:
+              workers: int | None = None, resume: bool = False, progress: bool = True, figures: bool = True
+              ) -> SweepResult:
     """Run every cell of `spec` (with `resume`, only those without `cells/<id>.json`); write the summary; return it.
+
+    Writes `summary.*`, `stats.csv` and, with `figures`, `figures/{box,cdf,forest}.png` (`sweep.figures`).
 
     scheduler: None, a new `distributed.LocalCluster` (`workers` processes, default one per core, one thread each);
     "tcp://host:port", the Dask scheduler there (its workers must import this `mpc_mass`; `workers` is ignored);
@@ -117,6 +120,10 @@ def run_sweep(spec: SweepSpec | str | os.PathLike, out: str | os.PathLike, sched
     rows = tuple(read_cell(out, c.id)["row"] for c in cells)
     write_summary(out, list(rows))
     write_stats(out, list(rows))
+    if figures:
+        from mpc_mass.sweep.figures import sweep_figures
+
+        sweep_figures(out)
     return SweepResult(out=out, rows=rows, ran=tuple(c.id for c in todo),
                        skipped=tuple(c.id for c in cells if c.id in done), wall_time_s=time.perf_counter() - t0)
 
