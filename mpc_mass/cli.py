@@ -1,4 +1,4 @@
-"""`mpc-mass` command line: compare | paper | robots | bench | sweep."""
+"""`mpc-mass` command line: compare | paper | robots | bench | sweep | tune."""
 
 from __future__ import annotations
 
@@ -213,6 +213,22 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_tune(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from mpc_mass.sweep.tune import load_tune, run_tune
+
+    spec = load_tune(args.tune)
+    out = Path(args.out) if args.out else Path("results") / f"tune-{spec.name}"
+    records = run_tune(spec, out, scheduler=args.scheduler, workers=args.workers, resume=args.resume)
+    for name, r in records.items():
+        print(f"{name}: chose {r['chosen'] or 'the declared values'} from {len(r['candidates'])} candidates"
+              f" ({r['train_episodes']} training episodes); {r['metric']}: train {r['train_score']:.4f},"
+              f" test {r['test_score']:.4f} (untuned: test {r['untuned_test_score']:.4f}); wrote {r['tuned_file']}")
+    print(f"wrote {Path(out).resolve()}/tune.json")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the `mpc-mass` argument parser."""
     parser = argparse.ArgumentParser(prog="mpc-mass", description=__doc__)
@@ -267,6 +283,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="output folder (default results/sweep-<name>)")
     p.add_argument("--resume", action="store_true", help="run only the cells whose cells/<id>.json is missing")
     p.set_defaults(func=_cmd_sweep)
+    p = sub.add_parser("tune", help="tune formulations' parameters with one episode budget on train seeds; report"
+                                     " on test seeds")
+    p.add_argument("tune", metavar="TUNE.toml", help="tune file (e.g. studies/sweeps/tune_nullspace_gradient.toml)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="tcp://host:port of a running Dask scheduler, or 'serial' (default: a local cluster)")
+    p.add_argument("--workers", type=int, help="local cluster: worker processes (default: one per core)")
+    p.add_argument("--out", help="output folder (default results/tune-<name>)")
+    p.add_argument("--resume", action="store_true", help="reuse the episodes already in OUT/cells/")
+    p.set_defaults(func=_cmd_tune)
     return parser
 
 

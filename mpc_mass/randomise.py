@@ -7,6 +7,7 @@ A scenario declares them in `[human.random]`, one key of `[human.params]` per li
     speed = { normal = [0.38, 0.05], clip = [0.25, 0.5] }  # m/s, Gaussian (mean, std), optionally clipped
     phase0 = { uniform = [0.0, 6.283185307179586] }        # rad
     dwell = { choice = [1.0, 2.0, 3.0] }                   # one of the values, equally likely
+    # also { log_uniform = [low, high] } (0 < low < high): log-uniform on [low, high)
 
 Randomisation applies only when asked (`randomised(scenario)`; a sweep with `randomise = true`): a scenario run
 as it is keeps its declared `[human.params]`, so the shipped experiments are unchanged. The draws are a pure
@@ -23,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-KINDS = ("uniform", "normal", "choice")
+KINDS = ("uniform", "log_uniform", "normal", "choice")
 HUMAN_STREAM = 0x4855  # "HU": the human's own seed-sequence key, not the sensor's (seed, tick) / (seed, w, 0xD809)
 
 
@@ -33,16 +34,18 @@ class DistributionError(ValueError):
 
 @dataclass(frozen=True)
 class Distribution:
-    """One parameter's distribution: `kind` (uniform, normal, choice) with its `args` and an optional `clip`."""
+    """One parameter's distribution: `kind` (`KINDS`) with its `args` and an optional `clip`."""
 
     kind: str
-    args: tuple[float, ...]  # uniform: (low, high); normal: (mean, std); choice: the values
+    args: tuple[float, ...]  # uniform, log_uniform: (low, high); normal: (mean, std); choice: the values
     clip: tuple[float, float] | None = None  # normal only: (low, high)
 
     def draw(self, rng: np.random.Generator) -> float:
         """Return one sample (the parameter's unit)."""
         if self.kind == "uniform":
             return float(rng.uniform(*self.args))
+        if self.kind == "log_uniform":
+            return float(np.exp(rng.uniform(*np.log(self.args))))
         if self.kind == "normal":
             value = float(rng.normal(*self.args))
             return value if self.clip is None else float(np.clip(value, *self.clip))
@@ -50,7 +53,7 @@ class Distribution:
 
     def support(self) -> tuple[float, float]:
         """Return the (low, high) bounds a sample lies in (normal without clip: (-inf, inf))."""
-        if self.kind == "uniform":
+        if self.kind in ("uniform", "log_uniform"):
             return self.args[0], self.args[1]
         if self.kind == "normal":
             return self.clip if self.clip is not None else (-math.inf, math.inf)
@@ -85,8 +88,10 @@ def parse_distribution(table, where: str) -> Distribution:
         clip = _numbers(table["clip"], f"{where}.clip")
         if len(clip) != 2 or not clip[0] < clip[1]:
             raise DistributionError(f"{where}.clip: expected [low, high] with low < high, got {table['clip']!r}")
-    if kind == "uniform" and (len(args) != 2 or not args[0] < args[1]):
-        raise DistributionError(f"{where}.uniform: expected [low, high] with low < high, got {table[kind]!r}")
+    if kind in ("uniform", "log_uniform") and (len(args) != 2 or not args[0] < args[1]):
+        raise DistributionError(f"{where}.{kind}: expected [low, high] with low < high, got {table[kind]!r}")
+    if kind == "log_uniform" and not args[0] > 0:
+        raise DistributionError(f"{where}.log_uniform: expected 0 < low, got {table[kind]!r}")
     if kind == "normal" and (len(args) != 2 or not args[1] > 0):
         raise DistributionError(f"{where}.normal: expected [mean, std] with std > 0, got {table[kind]!r}")
     return Distribution(kind, args, clip)

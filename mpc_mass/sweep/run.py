@@ -74,34 +74,15 @@ def _client(scheduler: str | None, workers: int | None):
     return Client(scheduler), None
 
 
-def run_sweep(spec: SweepSpec | str | os.PathLike, out: str | os.PathLike, scheduler: str | None = None,
-              workers: int | None = None, resume: bool = False, progress: bool = True, figures: bool = True
-              ) -> SweepResult:
-    """Run every cell of `spec` (with `resume`, only those without `cells/<id>.json`); write the summary; return it.
+def run_cells(cells: list[Cell], out: str | os.PathLike, scheduler: str | None = None, workers: int | None = None,
+              resume: bool = False, progress: bool = True) -> tuple[tuple[dict, ...], tuple[str, ...], tuple[str, ...]]:
+    """Run `cells` into `out/cells/` (with `resume`, only those without `cells/<id>.json`).
 
-    Writes `summary.*`, `stats.csv` and, with `figures`, `figures/{box,cdf,forest}.png` (`sweep.figures`).
-
-    scheduler: None, a new `distributed.LocalCluster` (`workers` processes, default one per core, one thread each);
-    "tcp://host:port", the Dask scheduler there (its workers must import this `mpc_mass`; `workers` is ignored);
-    "serial", this process. A script starting a local cluster needs the `if __name__ == "__main__":` guard (spawn).
+    Return (their summary rows in the given order, the ids run now, the ids found done). `scheduler` as `run_sweep`.
     """
-    import time
-
-    t0 = time.perf_counter()
-    if not isinstance(spec, SweepSpec):
-        spec = load_sweep(spec)
     out = Path(out).resolve()
-    cells = spec.cells()
     done = done_ids(out) if resume else set()
     todo = [c for c in cells if c.id not in done]
-    from mpc_mass.compare import package_versions
-
-    write_json(out / "sweep.json", {
-        "sweep": spec.as_dict(), "cells": [{"id": c.id, "variant": c.variant, **c.describe()} for c in cells],
-        "wall_clock_columns": list(WALL_CLOCK_COLUMNS), "versions": package_versions(),
-        "execution": {"scheduler": scheduler or "local", "workers": workers, "resume": resume},
-        "created_utc": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
-    })
     if todo and scheduler == SERIAL:
         failed = _run_serial(todo, str(out), progress)
     elif todo:
@@ -118,13 +99,45 @@ def run_sweep(spec: SweepSpec | str | os.PathLike, out: str | os.PathLike, sched
         raise RuntimeError(f"{len(failed)} of {len(todo)} cells failed (their files are missing; rerun with"
                            f" resume=True): " + "; ".join(failed[:5]))
     rows = tuple(read_cell(out, c.id)["row"] for c in cells)
+    return rows, tuple(c.id for c in todo), tuple(c.id for c in cells if c.id in done)
+
+
+def run_sweep(spec: SweepSpec | str | os.PathLike, out: str | os.PathLike, scheduler: str | None = None,
+              workers: int | None = None, resume: bool = False, progress: bool = True, figures: bool = True
+              ) -> SweepResult:
+    """Run every cell of `spec` (with `resume`, only those without `cells/<id>.json`); write the summary; return it.
+
+    Writes `summary.*`, `stats.csv` and, with `figures`, `figures/{box,cdf,forest}.png` (`sweep.figures`).
+    scheduler: None, a new `distributed.LocalCluster` (`workers` processes, default one per core, one thread each);
+    "tcp://host:port", the Dask scheduler there (its workers must import this `mpc_mass`; `workers` is ignored);
+    "serial", this process. A script starting a local cluster needs the `if __name__ == "__main__":` guard (spawn).
+    """
+    import time
+
+    t0 = time.perf_counter()
+    if not isinstance(spec, SweepSpec):
+        spec = load_sweep(spec)
+    out = Path(out).resolve()
+    cells = spec.cells()
+    write_config(out / "sweep.json", {"sweep": spec.as_dict()}, cells, scheduler, workers, resume)
+    rows, ran, skipped = run_cells(cells, out, scheduler, workers, resume, progress)
     write_summary(out, list(rows))
     write_stats(out, list(rows))
     if figures:
         from mpc_mass.sweep.figures import sweep_figures
 
         sweep_figures(out)
-    return SweepResult(out=out, rows=rows, ran=tuple(c.id for c in todo),
-                       skipped=tuple(c.id for c in cells if c.id in done), wall_time_s=time.perf_counter() - t0)
+    return SweepResult(out=out, rows=rows, ran=ran, skipped=skipped, wall_time_s=time.perf_counter() - t0)
 
 
+def write_config(path: Path, head: dict, cells: list[Cell], scheduler: str | None, workers: int | None,
+                 resume: bool) -> None:
+    """Write the resolved configuration: `head`, every cell's id and content, wall-clock columns, versions."""
+    from mpc_mass.compare import package_versions
+
+    write_json(path, {
+        **head, "cells": [{"id": c.id, "variant": c.variant, **c.describe()} for c in cells],
+        "wall_clock_columns": list(WALL_CLOCK_COLUMNS), "versions": package_versions(),
+        "execution": {"scheduler": scheduler or "local", "workers": workers, "resume": resume},
+        "created_utc": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+    })
