@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
 from mpc_mass import columns
@@ -168,6 +169,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         formulations=tuple(args.formulations or ()), robot=args.robot, scenario=args.scenario,
         duration_s=args.duration, seed=args.seed, definition=args.definition, out=args.out,
         oracle=not args.no_oracle, oracle_every_s=args.oracle_every, wall_clock=args.wall_clock,
+        workers=args.workers,
     )
     rows, _, out = run_compare(request, echo=lambda line: print(line, file=sys.stderr))
     r0 = rows[0]
@@ -251,6 +253,9 @@ def build_parser() -> argparse.ArgumentParser:
                         " declared latency (results then depend on this machine and its load)")
     p.add_argument("--oracle-every", type=float, default=0.5, metavar="S",
                    help="s between oracle samples (default 0.5)")
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, metavar="N",
+                   help="run the formulations as parallel tasks on N local processes (default: the core count;"
+                        " 1: one after the other in this process); the summary values do not depend on N")
     p.set_defaults(func=_cmd_compare)
     p = sub.add_parser("paper",
                        help="regenerate the paper's figures and results.md (seed's Fig. 2, comparison, ISO speeds)")

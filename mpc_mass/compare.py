@@ -12,6 +12,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import datetime as _dt
+import functools
 import importlib.metadata
 import io
 import json
@@ -68,10 +69,14 @@ class CompareRequest:
     oracle: bool = True
     oracle_every_s: float = 0.5
     wall_clock: bool = False
+    workers: int | None = 1  # formulations run in parallel on this many local processes (None: one per core)
 
     def __post_init__(self):
         if not self.oracle_every_s > 0:
             raise ValueError(f"oracle_every_s must be positive, got {self.oracle_every_s}")
+        if self.workers is not None and (isinstance(self.workers, bool) or not isinstance(self.workers, int)
+                                         or self.workers < 1):
+            raise ValueError(f"workers must be an integer >= 1 or None (one per core), got {self.workers!r}")
 
 
 def default_out_dir() -> Path:
@@ -141,11 +146,46 @@ def baseline_name(formulations: list[Formulation]) -> str | None:
     return next((f.name for f in formulations if f.generator == BASELINE_GENERATOR), None)
 
 
+@functools.lru_cache(maxsize=4)
+def _robot_and_oracle(scenario_robot: str, payload, definition: str, seed: int, oracle: bool):
+    """Return (the robot with its payload, its Oracle or None), built once per process."""
+    from mpc_mass.robots import load_robot, with_payload
+
+    robot = load_robot(scenario_robot)
+    robot = robot if payload is None else with_payload(robot, payload)
+    return robot, Oracle(robot, definition=definition, seed=seed) if oracle else None
+
+
+def run_formulation(scenario, formulation: Formulation, settings: SimSettings, out: str,
+                    oracle_every_s: float | None) -> tuple[dict, EpisodeLog, dict | None, float]:
+    """Run one formulation of a compare (a task of `run_tasks`): write its log (and oracle bounds) under `out`.
+
+    Return (its summary row, its log, its oracle bounds or None, the oracle's wall time in s). The row depends only
+    on the arguments, not on the process (the oracle's starts are seeded).
+    """
+    robot, oracle = _robot_and_oracle(scenario.robot, scenario.payload, settings.definition, scenario.seed,
+                                      oracle_every_s is not None)
+    target, _ = scenario.task_and_start(robot)
+    log = run_episode(scenario, formulation, settings, robot)
+    log.write_csv(Path(out) / "logs" / f"{formulation.name}.csv")
+    bounds, oracle_s = None, 0.0
+    if oracle is not None:
+        t0 = time.perf_counter()
+        bounds = oracle_bounds(log, robot, target, settings.definition, oracle_every_s, oracle)
+        oracle_s = time.perf_counter() - t0
+        write_atomic(Path(out) / "oracle" / f"{formulation.name}.csv", bounds_csv_text(bounds))
+    row = summarize(log, robot, formulation=formulation.name, scenario=scenario.name,
+                    definition=settings.definition, seed=scenario.seed, bounds=bounds)
+    return row, log, bounds, oracle_s
+
+
 def run_compare(request: CompareRequest, echo=print) -> tuple[list[dict], dict[str, EpisodeLog], Path]:
     """Run every formulation of `request`; write logs, oracle/, config.json, figures, then summary.csv; return them.
 
-    The oracle bounds are computed per formulation on its own logged u (see `mpc_mass.metrics`), with one
-    `Oracle` (its NLPs built once) for all of them.
+    The formulations are tasks of `mpc_mass.sweep.run.run_tasks` (`request.workers` local processes; 1: in this
+    process, one after the other), each writing its own log and oracle files; the summary values do not depend on
+    the number of workers. The oracle bounds are computed per formulation on its own logged u (see
+    `mpc_mass.metrics`), with one `Oracle` per process (its NLPs built once).
     """
     files = request.formulations or tuple(str(p) for p in shipped_formulations())
     formulations: list[Formulation] = [load_formulation(f) for f in files]
@@ -155,7 +195,6 @@ def run_compare(request: CompareRequest, echo=print) -> tuple[list[dict], dict[s
     scenario = get_scenario(request.scenario).with_overrides(duration_s=request.duration_s, seed=request.seed,
                                                              robot=request.robot)
     robot = scenario.load_robot()  # with the scenario's payload, if any
-    target, _ = scenario.task_and_start(robot)
     settings = SimSettings(definition=request.definition, timing="wall-clock" if request.wall_clock else "simulated")
     oracle = Oracle(robot, definition=request.definition, seed=scenario.seed) if request.oracle else None
     out = Path(request.out) if request.out else default_out_dir()
@@ -170,22 +209,21 @@ def run_compare(request: CompareRequest, echo=print) -> tuple[list[dict], dict[s
         "created_utc": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
     }
     write_atomic(out / "config.json", json.dumps(config, indent=2, default=str))
+    from mpc_mass.sweep.run import run_tasks
+
+    echo(f"running {', '.join(names)} on {robot.name} / {scenario.name} for {scenario.duration_s:g} s"
+         f" (seed {scenario.seed}), workers: {request.workers or 'one per core'}")
+    every = request.oracle_every_s if request.oracle else None
+    results = run_tasks(run_formulation, [(scenario, f, settings, str(out), every) for f in formulations],
+                        workers=request.workers)
     rows, logs, bounds = [], {}, {}
-    for formulation in formulations:
-        echo(f"running {formulation.name} on {robot.name} / {scenario.name} for {scenario.duration_s:g} s"
-             f" (seed {scenario.seed})")
-        log = run_episode(scenario, formulation, settings, robot)
+    for formulation, (row, log, bound, oracle_s) in zip(formulations, results):
+        echo(f"{formulation.name}: done")
         logs[formulation.name] = log
-        log.write_csv(out / "logs" / f"{formulation.name}.csv")
-        if oracle is not None:
-            t0 = time.perf_counter()
-            bounds[formulation.name] = oracle_bounds(log, robot, target, request.definition, request.oracle_every_s,
-                                                     oracle)
-            write_atomic(out / "oracle" / f"{formulation.name}.csv", bounds_csv_text(bounds[formulation.name]))
-            echo(f"  oracle bounds at {len(bounds[formulation.name]['t'])} instants"
-                 f" in {time.perf_counter() - t0:.1f} s")
-        rows.append(summarize(log, robot, formulation=formulation.name, scenario=scenario.name,
-                              definition=request.definition, seed=scenario.seed, bounds=bounds.get(formulation.name)))
+        rows.append(row)
+        if bound is not None:
+            bounds[formulation.name] = bound
+            echo(f"  oracle bounds at {len(bound['t'])} instants in {oracle_s:.1f} s")
         for line in log.notes[:5]:
             echo(f"  note: {line}")
     baseline = baseline_name(formulations)

@@ -74,6 +74,26 @@ def _client(scheduler: str | None, workers: int | None):
     return Client(scheduler), None
 
 
+def run_tasks(fn, args: list[tuple], workers: int | None = None, scheduler: str | None = None) -> list:
+    """Return `[fn(*a) for a in args]`, in order: in this process when `workers` is 1, `scheduler` is "serial" or
+    there is one task; else as Dask tasks (retried twice) on a new LocalCluster of `workers` single-threaded
+    processes (default one per core, at most one per task) or on the scheduler at `scheduler`.
+
+    `fn` must be importable by the workers (a module-level function) and its arguments and result picklable.
+    """
+    n = workers or os.cpu_count() or 1
+    if scheduler == SERIAL or (scheduler is None and n == 1) or len(args) <= 1:
+        return [fn(*a) for a in args]
+    client, cluster = _client(scheduler, min(n, len(args)))
+    try:
+        futures = client.map(fn, *zip(*args), pure=False, retries=2)
+        return client.gather(futures)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
 def run_cells(cells: list[Cell], out: str | os.PathLike, scheduler: str | None = None, workers: int | None = None,
               resume: bool = False, progress: bool = True) -> tuple[tuple[dict, ...], tuple[str, ...], tuple[str, ...]]:
     """Run `cells` into `out/cells/` (with `resume`, only those without `cells/<id>.json`).
