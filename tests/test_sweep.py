@@ -266,3 +266,17 @@ def test_figures_show_the_values_of_stats_csv(serial):
         d = [r[s["metric"]] - b[s["metric"]] for r in rows for b in rows  # the paired mean, recomputed by hand
              if r["variant"] == "nullspace_gradient" and b["variant"] == "fixed" and r["seed"] == b["seed"]]
         assert x == pytest.approx(np.mean(d), rel=1e-12) and len(d) == 4
+
+
+def test_shipped_study_sweeps_randomise_and_nest_in_the_1000_human_file():
+    from mpc_mass.sweep.tune import load_tune
+
+    folder = ROOT / "studies" / "sweeps"
+    big = {c.id for c in load_sweep(folder / "paper_1000.toml").cells()}
+    tune = load_tune(folder / "tune_nullspace_gradient.toml")
+    for name, humans in (("lwr4plus", 100), ("lwr4plus_cad", 20), ("panda", 20)):
+        spec = load_sweep(folder / f"{name}.toml")
+        assert spec.randomise and len(spec.seeds) >= humans and spec.robots == (name,)
+        assert {c.id for c in spec.cells()} <= big  # a --resume into the big sweep's folder reuses these cells
+        assert set(spec.seeds).isdisjoint(tune.test_seeds)  # the tuning's held-out humans stay held out
+    assert len(load_sweep(folder / "paper_1000.toml").seeds) == 1000
