@@ -280,3 +280,23 @@ def test_shipped_study_sweeps_randomise_and_nest_in_the_1000_human_file():
         assert {c.id for c in spec.cells()} <= big  # a --resume into the big sweep's folder reuses these cells
         assert set(spec.seeds).isdisjoint(tune.test_seeds)  # the tuning's held-out humans stay held out
     assert len(load_sweep(folder / "paper_1000.toml").seeds) == 1000
+
+
+def test_paper_section_values_are_the_stats_and_the_rows(serial):
+    from mpc_mass.paper_results import key_units
+    from mpc_mass.sweep.report import sweep_section
+
+    section = sweep_section(serial.out)
+    values = section["values"]
+    rows = [r for r in serial.rows if r["variant"] == "fixed"]
+    assert (values["sweep_test_cells"], values["sweep_test_humans"], values["sweep_test_duration_s"]) == (8, 4, 0.3)
+    assert values["sweep_test_fixed_m_u_mean_median_kg"] == pytest.approx(np.median([r["m_u_mean"] for r in rows]),
+                                                                          rel=1e-12)
+    assert values["sweep_test_fixed_m_u_max_mean_kg"] == pytest.approx(np.mean([r["m_u_max"] for r in rows]), rel=1e-12)
+    key = "sweep_test_nullspace_gradient_vs_fixed_m_u_mean"
+    d = [n["m_u_mean"] - f["m_u_mean"] for n in serial.rows for f in rows
+         if n["variant"] == "nullspace_gradient" and n["seed"] == f["seed"]]
+    assert values[f"{key}_mean_kg"] == pytest.approx(np.mean(d), rel=1e-12) and values[f"{key}_n"] == 4
+    assert values[f"{key}_win_rate_pct"] == pytest.approx(100 * np.mean(np.array(d) < 0))
+    assert all(key_units(k) != ("",) or k.endswith(("_cells", "_humans", "_p", "_n")) for k in values)
+    assert "## Sweep `test` (8 episodes)" in section["markdown"] and "4 randomised humans" in section["markdown"]
