@@ -231,6 +231,15 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     return 0
 
 
+def _engine_arguments(p: argparse.ArgumentParser, kind: str, resume_help: str) -> None:
+    """Add the sweep engine's options (--scheduler, --workers, --out, --resume) to a subcommand's parser."""
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="tcp://host:port of a running Dask scheduler, or 'serial' (default: a local cluster)")
+    p.add_argument("--workers", type=int, help="local cluster: worker processes (default: one per core)")
+    p.add_argument("--out", help=f"output folder (default results/{kind}-<name>)")
+    p.add_argument("--resume", action="store_true", help=resume_help)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the `mpc-mass` argument parser."""
     parser = argparse.ArgumentParser(prog="mpc-mass", description=__doc__)
@@ -282,20 +291,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_bench)
     p = sub.add_parser("sweep", help="run a sweep file's cells (robots x scenarios x formulations x seeds) on Dask")
     p.add_argument("sweep", metavar="SWEEP.toml", help="sweep file (e.g. studies/sweeps/smoke.toml)")
-    p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="tcp://host:port of a running Dask scheduler, or 'serial' (default: a local cluster)")
-    p.add_argument("--workers", type=int, help="local cluster: worker processes (default: one per core)")
-    p.add_argument("--out", help="output folder (default results/sweep-<name>)")
-    p.add_argument("--resume", action="store_true", help="run only the cells whose cells/<id>.json is missing")
+    _engine_arguments(p, "sweep", "run only the cells whose cells/<id>.json is missing")
     p.set_defaults(func=_cmd_sweep)
     p = sub.add_parser("tune", help="tune formulations' parameters with one episode budget on train seeds; report"
                                      " on test seeds")
     p.add_argument("tune", metavar="TUNE.toml", help="tune file (e.g. studies/sweeps/tune_nullspace_gradient.toml)")
-    p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="tcp://host:port of a running Dask scheduler, or 'serial' (default: a local cluster)")
-    p.add_argument("--workers", type=int, help="local cluster: worker processes (default: one per core)")
-    p.add_argument("--out", help="output folder (default results/tune-<name>)")
-    p.add_argument("--resume", action="store_true", help="reuse the episodes already in OUT/cells/")
+    _engine_arguments(p, "tune", "reuse the episodes already in OUT/cells/")
     p.set_defaults(func=_cmd_tune)
     return parser
 

@@ -329,13 +329,17 @@ def _field_names(formulation: Formulation) -> list[str]:
             *(f"qp.{f.name}" for f in dataclasses.fields(QPSettings) if f.name not in SIMULATOR_QP_KEYS)]
 
 
+def read_toml(path: Path, kind: str) -> dict:
+    """Return the table of the `kind` ("sweep", "tune") TOML file `path`; raise `SweepFileError` naming it."""
+    try:
+        return tomllib.loads(Path(path).read_text())
+    except FileNotFoundError as exc:
+        raise SweepFileError(f"{path}: no such {kind} file") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise SweepFileError(f"{path}: not valid TOML: {exc}") from exc
+
+
 def load_sweep(path: str | os.PathLike) -> SweepSpec:
     """Return the `SweepSpec` of a sweep TOML file; raise `SweepFileError` naming the file and the key."""
     path = Path(path)
-    try:
-        spec = tomllib.loads(path.read_text())
-    except FileNotFoundError as exc:
-        raise SweepFileError(f"{path}: no such sweep file") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise SweepFileError(f"{path}: not valid TOML: {exc}") from exc
-    return sweep_from_dict(spec, str(path), path.parent)
+    return sweep_from_dict(read_toml(path, "sweep"), str(path), path.parent)

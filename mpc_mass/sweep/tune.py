@@ -34,7 +34,6 @@ import itertools
 import json
 import math
 import os
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -51,6 +50,7 @@ from mpc_mass.sweep.spec import (
     _has_field,
     _seeds,
     apply_override,
+    read_toml,
 )
 from mpc_mass.sweep.storage import write_json
 
@@ -208,13 +208,7 @@ def tune_from_dict(spec: dict, where: str = "<tune>", base: Path = Path(".")) ->
 def load_tune(path: str | os.PathLike) -> TuneSpec:
     """Return the `TuneSpec` of a tune TOML file; raise `SweepFileError` naming the file and the key."""
     path = Path(path)
-    try:
-        spec = tomllib.loads(path.read_text())
-    except FileNotFoundError as exc:
-        raise SweepFileError(f"{path}: no such tune file") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise SweepFileError(f"{path}: not valid TOML: {exc}") from exc
-    return tune_from_dict(spec, str(path), path.parent)
+    return tune_from_dict(read_toml(path, "tune"), str(path), path.parent)
 
 
 def candidates(spec: TuneSpec, index: int) -> list[tuple[tuple[str, object], ...]]:
