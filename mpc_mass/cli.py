@@ -1,9 +1,10 @@
-"""`mpc-mass` command line: compare | paper | robots | bench | sweep | view | animate."""
+"""`mpc-mass` command line: compare | paper | robots | bench | sweep | tune | view | animate."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
 from mpc_mass import columns
@@ -192,6 +193,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         formulations=tuple(args.formulations or ()), robot=args.robot, scenario=args.scenario,
         duration_s=args.duration, seed=args.seed, definition=args.definition, out=args.out,
         oracle=not args.no_oracle, oracle_every_s=args.oracle_every, wall_clock=args.wall_clock,
+        workers=args.workers,
     )
     wall = expected_duration_s(request)
     amount = f"{wall / 60:.0f} min" if wall > 120 else f"{wall:.0f} s" if wall >= 10 else f"{wall:.1f} s"
@@ -241,6 +243,31 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_tune(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from mpc_mass.sweep.tune import load_tune, run_tune
+
+    spec = load_tune(args.tune)
+    out = Path(args.out) if args.out else Path("results") / f"tune-{spec.name}"
+    records = run_tune(spec, out, scheduler=args.scheduler, workers=args.workers, resume=args.resume)
+    for name, r in records.items():
+        print(f"{name}: chose {r['chosen'] or 'the declared values'} from {len(r['candidates'])} candidates"
+              f" ({r['train_episodes']} training episodes); {r['metric']}: train {r['train_score']:.4f},"
+              f" test {r['test_score']:.4f} (untuned: test {r['untuned_test_score']:.4f}); wrote {r['tuned_file']}")
+    print(f"wrote {Path(out).resolve()}/tune.json")
+    return 0
+
+
+def _engine_arguments(p: argparse.ArgumentParser, kind: str, resume_help: str) -> None:
+    """Add the sweep engine's options (--scheduler, --workers, --out, --resume) to a subcommand's parser."""
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="tcp://host:port of a running Dask scheduler, or 'serial' (default: a local cluster)")
+    p.add_argument("--workers", type=int, help="local cluster: worker processes (default: one per core)")
+    p.add_argument("--out", help=f"output folder (default results/{kind}-<name>)")
+    p.add_argument("--resume", action="store_true", help=resume_help)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the `mpc-mass` argument parser."""
     parser = argparse.ArgumentParser(prog="mpc-mass", description=__doc__)
@@ -263,6 +290,9 @@ def build_parser() -> argparse.ArgumentParser:
                         " declared latency (results then depend on this machine and its load)")
     p.add_argument("--oracle-every", type=float, default=0.5, metavar="S",
                    help="s between oracle samples (default 0.5)")
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, metavar="N",
+                   help="run the formulations as parallel tasks on N local processes (default: the core count;"
+                        " 1: one after the other in this process); the summary values do not depend on N")
     p.set_defaults(func=_cmd_compare)
     p = sub.add_parser("paper",
                        help="regenerate the paper's figures and results.md (seed's Fig. 2, comparison, ISO speeds)")
@@ -289,12 +319,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_bench)
     p = sub.add_parser("sweep", help="run a sweep file's cells (robots x scenarios x formulations x seeds) on Dask")
     p.add_argument("sweep", metavar="SWEEP.toml", help="sweep file (e.g. studies/sweeps/smoke.toml)")
-    p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="tcp://host:port of a running Dask scheduler, or 'serial' (default: a local cluster)")
-    p.add_argument("--workers", type=int, help="local cluster: worker processes (default: one per core)")
-    p.add_argument("--out", help="output folder (default results/sweep-<name>)")
-    p.add_argument("--resume", action="store_true", help="run only the cells whose cells/<id>.json is missing")
+    _engine_arguments(p, "sweep", "run only the cells whose cells/<id>.json is missing")
     p.set_defaults(func=_cmd_sweep)
+    p = sub.add_parser("tune", help="tune formulations' parameters with one episode budget on train seeds; report"
+                                     " on test seeds")
+    p.add_argument("tune", metavar="TUNE.toml", help="tune file (e.g. studies/sweeps/tune_nullspace_gradient.toml)")
+    _engine_arguments(p, "tune", "reuse the episodes already in OUT/cells/")
+    p.set_defaults(func=_cmd_tune)
+
     from mpc_mass.viewer.commands import add_view_commands
 
     add_view_commands(sub)  # view, animate

@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DASK = Path(sys.executable).with_name("dask")
 SPEC = {  # 2 formulations x 4 seeds of 0.3 s: 8 cells
     "name": "test", "scenarios": ["paper-circle"], "formulations": ["fixed", "nullspace_gradient"],
-    "seeds": {"start": 0, "count": 4}, "duration_s": 0.3,
+    "seeds": {"start": 0, "count": 4}, "duration_s": 0.3, "randomise": True,  # each seed its own human
 }
 
 
@@ -113,6 +113,7 @@ def test_scheduler_local_cluster_and_serial_agree(spec, serial, dask_cluster, tm
     assert len(serial.rows) == 8 and sorted(remote.ran) == sorted(local.ran) == sorted(c.id for c in spec.cells())
     assert _values(remote) == _values(serial) == _values(local)  # every non-wall-clock column, exactly
     assert {r["seed"] for r in serial.rows} == {0, 1, 2, 3}
+    assert len({r["m_u_mean"] for r in serial.rows}) == 8  # randomised humans: every cell its own episode
     cell = spec.cells()[-1].id
     assert _log(remote.out, cell) == _log(serial.out, cell)  # the per-tick logs too
     summary = pq.read_table(remote.out / "summary.parquet").to_pylist()
@@ -236,3 +237,66 @@ def test_stats_paired_against_fixed_are_seeded_and_signed():
     assert np.isnan(paired["m_u_max"]["wilcoxon_p"]) and paired["m_u_max"]["win_rate"] == 0.0  # no difference
     fixed = next(r for r in stats if r["variant"] == "fixed" and r["metric"] == "m_u_max")
     assert (fixed["median"], fixed["iqr"], fixed["mean"]) == (7.5, 3.5, 7.5)
+
+
+def test_figures_show_the_values_of_stats_csv(serial):
+    from mpc_mass.sweep.figures import box_figure, forest_figure, read_stats, read_summary
+
+    assert {p.name for p in (serial.out / "figures").iterdir()} == {"box.png", "cdf.png", "forest.png"}
+    stats = read_stats(serial.out)
+    per = {(s["variant"], s["metric"]): s for s in stats if s["kind"] == "per_variant"}
+    fig = box_figure(read_summary(serial.out))
+    for ax, metric in zip(fig.axes, ("m_u_mean", "m_u_max")):
+        labels = [t.get_text() for t in ax.get_xticklabels()]
+        assert labels == ["fixed", "nullspace_gradient"]
+        medians = [line.get_ydata()[0] for line in ax.lines if line.get_gid() == "median"]
+        boxes = [(min(line.get_ydata()), max(line.get_ydata())) for line in ax.lines if line.get_gid() == "box"]
+        assert len(medians) == len(boxes) == 2
+        for v, median, (q25, q75) in zip(labels, medians, boxes):
+            s = per[(v, metric)]
+            assert (median, q25, q75) == pytest.approx((s["median"], s["q25"], s["q75"]), rel=1e-12)
+    paired = [s for s in stats if s["kind"] == "paired_vs_baseline"]
+    assert [s["variant"] for s in paired] == ["nullspace_gradient"] * 2
+    forest = forest_figure(stats).axes[0]
+    segments = forest.collections[0].get_segments()
+    points = forest.lines[0].get_xdata()
+    rows = read_summary(serial.out)
+    for s, seg, x in zip(paired, segments, points):
+        assert (seg[0][0], seg[1][0], x) == pytest.approx((s["ci_low"], s["ci_high"], s["mean"]), rel=1e-12)
+        d = [r[s["metric"]] - b[s["metric"]] for r in rows for b in rows  # the paired mean, recomputed by hand
+             if r["variant"] == "nullspace_gradient" and b["variant"] == "fixed" and r["seed"] == b["seed"]]
+        assert x == pytest.approx(np.mean(d), rel=1e-12) and len(d) == 4
+
+
+def test_shipped_study_sweeps_randomise_and_nest_in_the_1000_human_file():
+    from mpc_mass.sweep.tune import load_tune
+
+    folder = ROOT / "studies" / "sweeps"
+    big = {c.id for c in load_sweep(folder / "paper_1000.toml").cells()}
+    tune = load_tune(folder / "tune_nullspace_gradient.toml")
+    for name, humans in (("lwr4plus", 100), ("lwr4plus_cad", 20), ("panda", 20)):
+        spec = load_sweep(folder / f"{name}.toml")
+        assert spec.randomise and len(spec.seeds) >= humans and spec.robots == (name,)
+        assert {c.id for c in spec.cells()} <= big  # a --resume into the big sweep's folder reuses these cells
+        assert set(spec.seeds).isdisjoint(tune.test_seeds)  # the tuning's held-out humans stay held out
+    assert len(load_sweep(folder / "paper_1000.toml").seeds) == 1000
+
+
+def test_paper_section_values_are_the_stats_and_the_rows(serial):
+    from mpc_mass.paper_results import key_units
+    from mpc_mass.sweep.report import sweep_section
+
+    section = sweep_section(serial.out)
+    values = section["values"]
+    rows = [r for r in serial.rows if r["variant"] == "fixed"]
+    assert (values["sweep_test_cells"], values["sweep_test_humans"], values["sweep_test_duration_s"]) == (8, 4, 0.3)
+    assert values["sweep_test_fixed_m_u_mean_median_kg"] == pytest.approx(np.median([r["m_u_mean"] for r in rows]),
+                                                                          rel=1e-12)
+    assert values["sweep_test_fixed_m_u_max_mean_kg"] == pytest.approx(np.mean([r["m_u_max"] for r in rows]), rel=1e-12)
+    key = "sweep_test_nullspace_gradient_vs_fixed_m_u_mean"
+    d = [n["m_u_mean"] - f["m_u_mean"] for n in serial.rows for f in rows
+         if n["variant"] == "nullspace_gradient" and n["seed"] == f["seed"]]
+    assert values[f"{key}_mean_kg"] == pytest.approx(np.mean(d), rel=1e-12) and values[f"{key}_n"] == 4
+    assert values[f"{key}_win_rate_pct"] == pytest.approx(100 * np.mean(np.array(d) < 0))
+    assert all(key_units(k) != ("",) or k.endswith(("_cells", "_humans", "_p", "_n")) for k in values)
+    assert "## Sweep `test` (8 episodes)" in section["markdown"] and "4 randomised humans" in section["markdown"]
