@@ -1,4 +1,4 @@
-"""`mpc-mass` command line: compare | paper | robots | bench | sweep."""
+"""`mpc-mass` command line: compare | paper | robots | bench | sweep | clairvoyant."""
 
 from __future__ import annotations
 
@@ -213,6 +213,12 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_clairvoyant(args: argparse.Namespace) -> int:
+    from mpc_mass.clairvoyant_run import run_cli
+
+    return run_cli(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the `mpc-mass` argument parser."""
     parser = argparse.ArgumentParser(prog="mpc-mass", description=__doc__)
@@ -267,6 +273,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="output folder (default results/sweep-<name>)")
     p.add_argument("--resume", action="store_true", help="run only the cells whose cells/<id>.json is missing")
     p.set_defaults(func=_cmd_sweep)
+    from mpc_mass.clairvoyant_run import add_arguments
+
+    p = sub.add_parser("clairvoyant", help="the clairvoyant bound: one offline OCP over the episode, human known")
+    add_arguments(p)
+    p.set_defaults(func=_cmd_clairvoyant)
     return parser
 
 

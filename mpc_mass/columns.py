@@ -128,6 +128,10 @@ COLUMNS: tuple[Column, ...] = (  # in summary.csv's order; counters follow, in t
            True, paper_label="range pos [0–1]"),
     Column("oracle_failures", "samples", "d", "oracle fail", "oracle samples where no start converged", True,
            paper_label="oracle fail [samples]", paper_fmt=".0f"),
+    Column("m_u_clairvoyant_mean", "kg", ".3f", "clairvoyant mean [kg]", "the clairvoyant bound's mean m_u over its"
+           " knots (`mpc-mass clairvoyant RUN_DIR`)", True),
+    Column("gap_to_clairvoyant_pct", "%", ".1f", "gap to clairvoyant [%]", "100 (mean m_u_true at the bound's knots -"
+           " bound)/bound", True),
     Column("m_u_reduction_vs_fixed_max_pct", "%", ".1f", "max vs fixed [%]", "reduction of max m_u against fixed",
            False),
     Column("m_u_reduction_vs_fixed_mean_pct", "%", ".1f", "mean vs fixed [%]", "reduction of mean m_u against fixed",
