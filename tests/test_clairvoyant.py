@@ -68,26 +68,34 @@ def test_directions_are_the_closed_loop_true_directions(episode, closed_loop):
 
 
 def test_plan_rechecked_with_pinocchio_at_the_knots(episode, lwr4plus):
-    """Pose at every knot, joint and velocity limits, pin.rnea torques within the limits; start at rest at q0."""
+    """Pose at every knot, joint and velocity limits, pin.rnea torques within the limits; start at rest at q0.
+
+    The torque limits are also cut to 18 % (gravity at q0 takes 94 % of joint 2's) so that they bind in the
+    transient (with the real ones the transient is velocity-limited, which the same checks see)."""
     scenario, target, q0, bound = episode
-    assert bound.success, bound.status
-    robot, model = lwr4plus, lwr4plus.model
-    data = model.createData()
-    assert np.allclose(bound.theta[0], robot.angles(q0)) and np.allclose(bound.v[0], 0.0)
-    for k in range(1, len(bound.t)):
-        dp, dR = pose_error(frame_pose(robot, robot.q_from_angles(bound.theta[k])), target)
-        assert dp < 1e-8 and dR < 1e-8
-    assert np.all(bound.theta >= robot.q_min - 1e-8) and np.all(bound.theta <= robot.q_max + 1e-8)
-    assert np.all(np.abs(bound.v) <= robot.v_max * (1 + 1e-8))
-    for k in range(len(bound.t) - 1):
-        tau = pin.rnea(model, data, robot.q_from_angles(bound.theta[k]), bound.v[k], bound.a[k])
+    weak = dataclasses.replace(lwr4plus, tau_max=0.18 * lwr4plus.tau_max)
+    weak_bound = clairvoyant_bound(scenario, weak, ClairvoyantSettings(knot_dt=KNOT_DT))
+    for robot, plan in ((lwr4plus, bound), (weak, weak_bound)):
+        assert plan.success, plan.status
+        model = robot.model
+        data = model.createData()
+        assert np.allclose(plan.theta[0], robot.angles(q0)) and np.allclose(plan.v[0], 0.0)
+        for k in range(1, len(plan.t)):
+            dp, dR = pose_error(frame_pose(robot, robot.q_from_angles(plan.theta[k])), target)
+            assert dp < 1e-8 and dR < 1e-8
+        assert np.all(plan.theta >= robot.q_min - 1e-8) and np.all(plan.theta <= robot.q_max + 1e-8)
+        assert np.all(np.abs(plan.v) <= robot.v_max * (1 + 1e-8))
+        tau = np.array([pin.rnea(model, data, robot.q_from_angles(plan.theta[k]), plan.v[k], plan.a[k])
+                        for k in range(len(plan.t) - 1)])
         assert np.all(np.abs(tau) <= robot.tau_max * (1 + 1e-6))
-    # the plan moves: the double integrator joins the knots (θ_{k+1} from θ_k, v_k, a_k), checked by re-integration
-    for k in range(len(bound.t) - 1):
-        th = bound.theta[k] + bound.v[k] * KNOT_DT + 0.5 * bound.a[k] * KNOT_DT**2
-        assert np.allclose(th, bound.theta[k + 1], atol=1e-7)
-    check = check_plan(bound, robot, target, step_s=0.05, scenario=scenario)
-    assert check.knot_pose_m < 1e-8 and check.knot_torque_ratio <= 1 + 1e-6
+        # the double integrator joins the knots: θ_{k+1} re-integrated from θ_k, v_k, a_k
+        th = plan.theta[:-1] + plan.v[:-1] * KNOT_DT + 0.5 * plan.a * KNOT_DT**2
+        assert np.allclose(th, plan.theta[1:], atol=1e-7)
+    assert np.max(np.abs(bound.v) / lwr4plus.v_max) > 0.99  # the velocity limit binds in the transient
+    assert np.max(np.abs(tau) / weak.tau_max) > 0.99  # and the cut torque limit binds too
+    assert weak_bound.mean > bound.mean  # a weaker robot cannot do better
+    check = check_plan(bound, lwr4plus, target, step_s=0.05, scenario=scenario)
+    assert check.knot_pose_m < 1e-8 and check.knot_velocity_ratio <= 1 + 1e-8
     assert check.fine_pose_m >= check.knot_pose_m  # the finer grid contains the knots
     assert np.isfinite(check.m_u_fine_mean)
 
@@ -123,8 +131,8 @@ def test_gap_columns_in_a_compare_run(tmp_path, episode):
     """`mpc-mass clairvoyant RUN_DIR` adds the gap to summary.csv, equal to a hand computation from the log."""
     out = tmp_path / "run"
     fixed = next(p for p in shipped_formulations() if p.stem == "fixed")
-    assert main(["compare", "--formulations", str(fixed), "--duration", "1", "--no-oracle", "--out", str(out)]) == 0
-    assert main(["clairvoyant", str(out), "--knot-dt", "0.25"]) == 0
+    assert main(["compare", "--formulations", str(fixed), "--duration", "0.5", "--no-oracle", "--out", str(out)]) == 0
+    assert main(["clairvoyant", str(out), "--knot-dt", "0.125"]) == 0
     with open(out / "summary.csv", newline="") as fh:
         row = next(csv.DictReader(fh))
     bound = read_result(out / "clairvoyant.csv")
@@ -132,7 +140,7 @@ def test_gap_columns_in_a_compare_run(tmp_path, episode):
     with open(out / "logs" / "fixed.csv", newline="") as fh:
         log = [(float(r["t"]), float(r["m_u_true"])) for r in csv.DictReader(fh)]
     t, m = np.array(log).T
-    at = [m[np.argmin(np.abs(t - tk))] for tk in (0.25, 0.5, 0.75)] + [m[-1]]  # the last knot (1 s) takes the last tick
+    at = [m[np.argmin(np.abs(t - tk))] for tk in (0.125, 0.25, 0.375)] + [m[-1]]  # the last knot takes the last tick
     expected = 100 * (np.mean(at) - bound.mean) / bound.mean
     assert float(row["gap_to_clairvoyant_pct"]) == pytest.approx(expected, rel=1e-3)
     assert float(row["m_u_clairvoyant_mean"]) == pytest.approx(bound.mean, rel=1e-9)
