@@ -1,27 +1,33 @@
 """The clairvoyant bound: one offline OCP over the whole episode, knowing the true human motion in advance.
 
-The MPC's problem (`mpc_mass.ocp`) stated once over the full episode on a coarse grid of N knots
-t_k = k·dt (k = 0…N, dt = `knot_dt`), solved once by IPOPT with the compiled knot function:
+The MPC's problem (`mpc_mass.ocp` blocks) stated once over the full episode on a coarse grid of N knots
+t_k = k·dt (k = 0…N, dt = `knot_dt`), solved once by IPOPT with the exact Hessian (the knot function in
+the CasADi VM, not expanded: its derivatives are built once and mapped over the knots; IPOPT's L-BFGS on
+the compiled first-order knot ended in restoration failures):
 
 * variables: per knot θ_k (rad), v_k (rad/s), and a_k (rad/s², k < N), the exact double integrator
   between knots (piecewise-constant joint acceleration); x₀ = (θ₀, 0) the episode's starting state at rest;
 * the true human direction u_k at every knot, known in advance: the unit vector from the held EE position to
-  the closest point of the true human body (`Sensor(motion, body)` without latency, noise or dropouts, exactly
-  what the closed loop logs as `u_true` when it holds the pose);
+  the closest point of the true human body (`Sensor(motion, body)` without latency, noise or dropouts, which
+  is what the closed loop logs as `u_true` while it holds the pose);
 * cost `mean`: (1/N) Σ_{k=1..N} m_u(θ_k, u_k); or `max`: an epigraph variable s, min s with m_u(θ_k, u_k) ≤ s;
 * constraints: the task pose held exactly at every knot k ≥ 1 (equality), θ within the joint limits (no margin),
-  |v_k| ≤ v_max, |τ_k| ≤ τ_max with τ_k = RNEA(θ_k, v_k, a_k) at k < N. No ISO energy rows (the closed loop's QP
-  may add them): leaving a constraint out can only lower the optimum.
+  |v_k| ≤ v_max, |a_k| ≤ a_max, |τ_k| ≤ τ_max with τ_k = RNEA(θ_k, v_k, a_k) at k < N. No ISO energy rows.
 
-What it bounds, honestly: the lowest mean (or max) m_u over the knots that any trajectory of this class
-(piecewise-constant acceleration on the knot grid) reaches while meeting these constraints *at the knots*.
-Between knots the pose, the limits and the torques are not constrained; `check_plan` re-checks them along the
-plan with Pinocchio on a finer grid and reports how far they are off. It is a local optimum of a non-convex
-NLP (IPOPT, from the held starting posture, or from the instantaneous oracle's postures): a lower value
-found from another start would lower the bound. A causal controller scored on the same knots cannot beat the
-global optimum of this problem if its trajectory satisfies the same constraints at the knots; it can differ
-from this local optimum either way only through the discretisation (finer trajectories than the knot class)
-and the non-convexity.
+What the number is: the lowest mean (or max) m_u at the knots over trajectories of piecewise-constant joint
+acceleration on the knot grid that meet these constraints at the knots, as found by IPOPT. It is not a
+strict lower bound on every controller, for three reasons that pull both ways: (1) restricting trajectories
+to the knot class can only raise the optimum (a continuous-time trajectory's knot states need not be joined
+by one constant acceleration); (2) imposing the pose, the limits and the torques at the knots only, and
+dropping the energy rows and the MPC's joint margin, can only lower it (`check_plan` re-checks the plan with
+Pinocchio on a finer grid and reports how far it is off between knots); (3) it is a local optimum of a
+non-convex NLP (from the held starting posture, or from the oracle's postures): a better one would lower it.
+The closed loop is scored against it on the same knots (`m_u_true` there).
+
+Unlike the instantaneous oracle, the plan moves continuously while holding the pose, so it stays on the
+branch of the self-motion manifold through the start: with the human standing still it settles at the
+lowest m_u of that branch, and the oracle's minimum may lie lower, on a branch no motion holding the pose
+reaches (on paper-circle's pose and the human at +y: 2.2228 kg against the oracle's 2.2195 kg).
 """
 
 from __future__ import annotations

@@ -132,6 +132,10 @@ COLUMNS: tuple[Column, ...] = (  # in summary.csv's order; counters follow, in t
            " knots (`mpc-mass clairvoyant RUN_DIR`)", True),
     Column("gap_to_clairvoyant_pct", "%", ".1f", "gap to clairvoyant [%]", "100 (mean m_u_true at the bound's knots -"
            " bound)/bound", True),
+    Column("m_u_clairvoyant_max", "kg", ".3f", "clairvoyant max [kg]", "the max-m_u clairvoyant bound over its knots"
+           " (`mpc-mass clairvoyant RUN_DIR --objective max`)", True),
+    Column("gap_to_clairvoyant_max_pct", "%", ".1f", "max gap to clairvoyant [%]", "100 (max m_u_true at the bound's"
+           " knots - bound)/bound", True),
     Column("m_u_reduction_vs_fixed_max_pct", "%", ".1f", "max vs fixed [%]", "reduction of max m_u against fixed",
            False),
     Column("m_u_reduction_vs_fixed_mean_pct", "%", ".1f", "mean vs fixed [%]", "reduction of mean m_u against fixed",
