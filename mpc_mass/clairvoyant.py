@@ -62,6 +62,7 @@ from mpc_mass.scenarios import Scenario
 CSV_NAME = "clairvoyant.csv"  # the plan of the mean objective in a compare run folder
 CSV_COLUMNS = ("t", "m_u", "u_x", "u_y", "u_z")  # then q_i (rad, per-DoF angles)
 _IPOPT_OK = {"Solve_Succeeded", "Solved_To_Acceptable_Level"}
+MU_INIT_ATTEMPTS = (0.1, 1e-4)  # IPOPT's initial barrier, in the order tried (see `ClairvoyantProblem.solve`)
 
 
 @dataclass(frozen=True)
@@ -166,15 +167,22 @@ class ClairvoyantProblem:
             rows = self._ceiling_rows()
             g = g - ca.DM(rows.astype(float)) * s
             x, f = ca.vertcat(x, s), s
-        opts = {"print_time": False, "error_on_fail": False, "expand": False,
-                "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.max_iter": settings.max_iter,
-                "ipopt.tol": settings.tol, "ipopt.constr_viol_tol": 1e-9, "ipopt.acceptable_tol": 1e-6,
-                "ipopt.acceptable_constr_viol_tol": 1e-8, "ipopt.acceptable_iter": 15,
-                # the start (the held posture at rest) is feasible: a small barrier keeps IPOPT near it; the
-                # default mu_init = 0.1 took 1e3-rad steps on 0.2 s knots and ended "locally infeasible"
-                "ipopt.mu_init": 1e-4, "ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6}
-        self.solver = ca.nlpsol(f"{robot.name}_clairvoyant_{settings.objective}", "ipopt",
-                                {"x": x, "p": nlp["p"], "f": f, "g": g}, opts)
+        self._nlp = {"x": x, "p": nlp["p"], "f": f, "g": g}
+        self._solvers: dict[float, ca.Function] = {}
+
+    def solver(self, mu_init: float) -> ca.Function:
+        """Return the IPOPT solver with initial barrier mu_init (built on first use)."""
+        if mu_init not in self._solvers:
+            st = self.settings
+            opts = {"print_time": False, "error_on_fail": False, "expand": False,
+                    "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.max_iter": st.max_iter,
+                    "ipopt.tol": st.tol, "ipopt.constr_viol_tol": 1e-9, "ipopt.acceptable_tol": 1e-6,
+                    "ipopt.acceptable_constr_viol_tol": 1e-8, "ipopt.acceptable_iter": 15, "ipopt.mu_init": mu_init}
+            if mu_init < 0.1:  # near the feasible start: keep the first iterates close to it
+                opts.update({"ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6})
+            self._solvers[mu_init] = ca.nlpsol(f"{self.robot.name}_clairvoyant_{st.objective}", "ipopt", self._nlp,
+                                               opts)
+        return self._solvers[mu_init]
 
     def _ceiling_rows(self) -> np.ndarray:
         """Return the mask of g's rows that belong to the mass ceiling (stage-wise block order of `build_nlp`)."""
@@ -195,11 +203,24 @@ class ClairvoyantProblem:
             m0 = max(reflected_mass(self.robot, self.robot.q_from_angles(th), u, definition=self.settings.definition)
                      for th, u in zip(theta[1:], directions[1:]))
             w0, lbw, ubw = np.r_[w0, m0], np.r_[lbw, 0.0], np.r_[ubw, np.inf]
-        try:
-            sol = self.solver(x0=w0, p=params, lbx=lbw, ubx=ubw, lbg=self.lbg, ubg=self.ubg)
-        except RuntimeError as exc:  # an evaluation error: a failed solve, reported
-            return {"x": np.asarray(w0)}, {"return_status": f"exception: {exc}"[:200], "iter_count": 0}
-        return {"x": np.array(sol["x"]).ravel()}, self.solver.stats()
+        # IPOPT's default barrier (0.1) solved the 20 s / 0.1 s problem in 37 iterations but ended "locally
+        # infeasible" on 0.2 s knots after 1e3-rad steps; a small one (1e-4) solved those and failed on 10 s:
+        # the second is tried when the first fails, both attempts reported
+        tried, iterations = [], 0
+        for mu_init in MU_INIT_ATTEMPTS:
+            solver = self.solver(mu_init)
+            try:
+                sol = solver(x0=w0, p=params, lbx=lbw, ubx=ubw, lbg=self.lbg, ubg=self.ubg)
+                stats, x = dict(solver.stats()), np.array(sol["x"]).ravel()
+            except RuntimeError as exc:  # an evaluation error: a failed attempt, reported
+                stats, x = {"return_status": f"exception: {exc}"[:200], "iter_count": 0}, np.asarray(w0)
+            iterations += int(stats.get("iter_count", 0))
+            tried.append(f"{stats.get('return_status', '')} (mu_init {mu_init:g})")
+            ok = stats.get("success", False) or stats.get("return_status") in _IPOPT_OK
+            if ok and np.all(np.isfinite(x)):
+                break
+        stats.update(return_status=stats.get("return_status", ""), attempts="; ".join(tried), iter_count=iterations)
+        return {"x": x}, stats
 
 
 def oracle_guess(robot: Robot, target: pin.SE3, q0: np.ndarray, directions: np.ndarray, dt: float,
@@ -250,8 +271,9 @@ def clairvoyant_bound(scenario: Scenario, robot: Robot | None = None,
     theta, v, a = ocp.trajectory(sol["x"][: ocp.layout.n_w])
     m_u = np.array([reflected_mass(robot, robot.q_from_angles(th), u, definition=settings.definition)
                     for th, u in zip(theta, directions)])
-    status = str(stats.get("return_status", ""))
-    success = bool((stats.get("success", False) or status in _IPOPT_OK) and np.all(np.isfinite(sol["x"])))
+    status = str(stats.get("attempts", stats.get("return_status", "")))
+    success = bool((stats.get("success", False) or stats.get("return_status") in _IPOPT_OK)
+                   and np.all(np.isfinite(sol["x"])))
     return ClairvoyantResult(times, theta, v, a, directions, m_u, float(np.mean(m_u[1:])), float(np.max(m_u[1:])),
                              settings.objective, settings.definition, success, status,
                              int(stats.get("iter_count", 0)), wall)

@@ -119,7 +119,9 @@ def _log_series(path: Path, names: tuple[str, ...]) -> list[np.ndarray]:
 
 
 def add_gaps_to_run(run_dir: Path) -> list[dict]:
-    """Rewrite a compare run's summary.csv with the clairvoyant columns of every bound file present; return rows."""
+    """Rewrite a compare run's summary.csv with the clairvoyant columns of every bound file present; return rows.
+
+    A bound whose solve failed gives NaN columns."""
     from mpc_mass.compare import summary_csv_text  # the run folder's writer, imported late (it loads the simulator)
 
     run_dir = Path(run_dir)
@@ -132,7 +134,8 @@ def add_gaps_to_run(run_dir: Path) -> list[dict]:
             if bound.definition != row["definition"]:
                 raise ValueError(f"{run_dir}: the bound minimises the {bound.definition!r} m_u, "
                                  f"the run scores {row['definition']!r}")
-            row.update(clairvoyant_gap(bound, t, m))
+            gaps = clairvoyant_gap(bound, t, m)
+            row.update(gaps if bound.success else dict.fromkeys(gaps, float("nan")))  # a failed solve bounds nothing
     write_atomic(run_dir / "summary.csv", summary_csv_text(rows))
     return rows
 
