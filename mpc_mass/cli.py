@@ -1,4 +1,4 @@
-"""`mpc-mass` command line: compare | paper | robots | bench | sweep | tune | view | animate."""
+"""`mpc-mass` command line: compare | paper | robots | bench | sweep | tune | clairvoyant | view | animate."""
 
 from __future__ import annotations
 
@@ -268,6 +268,12 @@ def _engine_arguments(p: argparse.ArgumentParser, kind: str, resume_help: str) -
     p.add_argument("--resume", action="store_true", help=resume_help)
 
 
+def _cmd_clairvoyant(args: argparse.Namespace) -> int:
+    from mpc_mass.clairvoyant_run import run_cli
+
+    return run_cli(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the `mpc-mass` argument parser."""
     parser = argparse.ArgumentParser(prog="mpc-mass", description=__doc__)
@@ -326,6 +332,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("tune", metavar="TUNE.toml", help="tune file (e.g. studies/sweeps/tune_nullspace_gradient.toml)")
     _engine_arguments(p, "tune", "reuse the episodes already in OUT/cells/")
     p.set_defaults(func=_cmd_tune)
+
+    from mpc_mass.clairvoyant_run import add_arguments
+
+    p = sub.add_parser("clairvoyant", help="the clairvoyant bound: one offline OCP over the episode, human known")
+    add_arguments(p)
+    p.set_defaults(func=_cmd_clairvoyant)
 
     from mpc_mass.viewer.commands import add_view_commands
 
