@@ -16,6 +16,11 @@ SCALARS = (
     "e_toward_human", "e_max", "gen_ms", "qp_ms",
     "m_u_true", "d_true",  # against the true human (m_u: the episode's definition, at the EE, along u_true)
 )
+# moving tasks (`mpc_mass.safety`): path progress (m, m/s), the cap (m/s), the worst pair's μ (kg), v_rel (m/s),
+# E / E_allowed of the worst perceived and true pairs, the closest true pair's distance (m); NaN for hold tasks
+PATH_SCALARS = ("path_s", "path_sdot", "path_cap", "mu", "v_rel", "e_ratio", "e_ratio_true", "d_contact")
+PATH_POINTS = ("human_velocity", "target_position")
+PATH_FLAGS = ("speed_limited",)
 VECTORS = ("q", "v", "tau", "tau_requested")  # per DoF: q in rad (one angle per DoF), v rad/s, tau N m
 POINTS = ("u", "robot_point", "human_point", "u_true")  # world 3-vectors: unit directions, points in m
 STRINGS = ("region", "robot_link", "qp_status", "qp_solver")
@@ -58,15 +63,20 @@ class EpisodeLog:
     latency_s: float = 0.0  # the formulation's declared latency, s
     budget_s: float = float("inf")  # wall time a generator call may take to be real time, s
     notes: list[str] = field(default_factory=list)
+    task: dict = field(default_factory=dict)  # a path task's finish time (s, None if unfinished), length (m), …
 
     @classmethod
-    def allocate(cls, n: int, nv: int) -> EpisodeLog:
-        """Return an empty log for n ticks of a robot with nv DoF."""
+    def allocate(cls, n: int, nv: int, moving: bool = False) -> EpisodeLog:
+        """Return an empty log for n ticks of a robot with nv DoF (with the moving-task columns if `moving`)."""
         cols: dict[str, np.ndarray] = {k: np.full(n, np.nan) for k in SCALARS}
         cols.update({k: np.full((n, nv), np.nan) for k in VECTORS})
         cols.update({k: np.full((n, 3), np.nan) for k in POINTS})
         cols.update({k: np.empty(n, dtype=object) for k in STRINGS})
         cols.update({k: np.zeros(n, dtype=bool) for k in FLAGS})
+        if moving:
+            cols.update({k: np.full(n, np.nan) for k in PATH_SCALARS})
+            cols.update({k: np.full((n, 3), np.nan) for k in PATH_POINTS})
+            cols.update({k: np.zeros(n, dtype=bool) for k in PATH_FLAGS})
         return cls(columns=cols, n=n)
 
     def record(self, k: int, info: dict | None = None, **values) -> None:

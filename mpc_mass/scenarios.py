@@ -8,8 +8,8 @@ A scenario's optional `[payload]` (a rigid body carried at the end-effector) is 
 model by `Scenario.load_robot()` (see `mpc_mass.robots.with_payload`), so the mass matrix, m_u, RNEA and the
 symbolic transcription all include it.
 
-`[task] kind = "path"` (waypoints the end-effector follows) is parsed and validated, but not simulated yet:
-`Scenario.task_and_start` raises `NotImplementedError` for it.
+`[task] kind = "path"` (waypoints the end-effector follows) is run by `mpc_mass.path`; `[safety]`
+(`mpc_mass.safety.SafetySettings`) configures the ISO/TS 15066 safety layer (on for path tasks by default).
 """
 
 from __future__ import annotations
@@ -29,13 +29,14 @@ import pinocchio as pin
 from mpc_mass.formulations import _check_type, display_path
 from mpc_mass.kinematics import frame_pose, solve_ik
 from mpc_mass.robots import Payload, Robot, load_robot, registry, with_payload
+from mpc_mass.safety import SafetySettings
 from mpc_mass.shipped import find_file, shipped_dir, shipped_files
 
 PERCEPTIONS = ("ee", "arm")
 TASK_KINDS = ("hold", "path")
 PATH_MODES = ("back_and_forth", "loop")
 TOP_KEYS = ("name", "description", "robot", "duration_s", "seed", "perception", "task", "start_q_deg", "human",
-            "payload")
+            "payload", "safety")
 
 
 class ScenarioError(ValueError):
@@ -80,7 +81,7 @@ class PathTask:
     """Follow `waypoints` with a trapezoidal speed profile (peak speed, acceleration limit) for `cycles` cycles.
 
     `mode = "back_and_forth"` runs first → last → first; `"loop"` runs first → last → first along the closing
-    segment. Parsed and validated; the simulator does not run paths yet.
+    segment. `mpc_mass.path` runs it.
     """
 
     waypoints: tuple[Waypoint, ...]
@@ -109,6 +110,7 @@ class Scenario:
     description: str = ""
     payload: Payload | None = None  # a rigid body carried at the end-effector
     source: str = ""  # the file it was loaded from (relative to the working directory when inside it)
+    safety: SafetySettings = SafetySettings()  # the ISO/TS 15066 safety layer (`[safety]`)
 
     def __post_init__(self):
         if self.perception not in PERCEPTIONS:
@@ -143,16 +145,31 @@ class Scenario:
 
     def task_and_start(self, robot: Robot) -> tuple[pin.SE3, np.ndarray]:
         """Return the task pose (world placement of the EE) and the starting posture q0 (nq) that holds it."""
-        if not isinstance(self.task, HoldTask):
-            raise NotImplementedError(
-                f"scenario {self.name!r} ({self.source or 'no file'}): task kind {self.task.kind!r} is parsed but "
-                "not simulated yet; only kind = 'hold' runs"
-            )
+        if isinstance(self.task, PathTask):
+            return self._path_start(robot)
         task_q = robot.q_home if self.task.q_deg is None else robot.q_from_angles(np.radians(self.task.q_deg))
         target = frame_pose(robot, task_q)
         if self.start_q_deg is None:
             return target, task_q.copy()
         return target, solve_ik(robot, target, robot.q_from_angles(np.radians(self.start_q_deg)))
+
+
+    def _path_start(self, robot: Robot) -> tuple[pin.SE3, np.ndarray]:
+        """Return the first waypoint's placement and the IK posture reaching it nearest to `start_q_deg` (or home)."""
+        first = self.task.waypoints[0].placement()
+        guess = robot.q_home if self.start_q_deg is None else robot.q_from_angles(np.radians(self.start_q_deg))
+        try:
+            q0 = solve_ik(robot, first, guess)
+        except ValueError as exc:
+            raise ScenarioError(f"scenario {self.name!r} ({self.source or 'no file'}): task.waypoints[0] "
+                                f"{list(self.task.waypoints[0].position_m)} is not reachable by {robot.name} from "
+                                f"start_q_deg: {exc}") from None
+        theta = robot.angles(q0)
+        if np.any(theta < robot.q_min - 1e-9) or np.any(theta > robot.q_max + 1e-9):
+            raise ScenarioError(f"scenario {self.name!r} ({self.source or 'no file'}): the posture reaching "
+                                f"task.waypoints[0] nearest to start_q_deg leaves the joint limits "
+                                f"({np.round(np.degrees(theta), 1).tolist()} deg)")
+        return first, q0
 
 
 # ---------------------------------------------------------------------------------------------------- loading
@@ -213,7 +230,21 @@ def load_scenario(path: str | os.PathLike) -> Scenario:
         seed=get("seed", int, 0), human=_human(spec["human"], path), task=_task(spec.get("task", {}), path),
         start_q_deg=start, perception=perception, description=get("description", str, ""),
         payload=_payload(spec["payload"], path) if "payload" in spec else None, source=display_path(path),
+        safety=_safety(spec.get("safety", {}), path),
     )
+
+
+def _safety(table, path: Path) -> SafetySettings:
+    """Return the `[safety]` settings: every field of `SafetySettings` is a key, checked against its type."""
+    table = _table(table, path, "safety")
+    fields = [f.name for f in dataclasses.fields(SafetySettings)]
+    _unknown(table, fields, path, "safety.")
+    hints = typing.get_type_hints(SafetySettings)
+    values = {k: _typed(v, hints[k], path, f"safety.{k}") for k, v in table.items()}
+    try:
+        return SafetySettings(**values)
+    except ValueError as exc:
+        raise ScenarioError(f"{path}: safety.{exc}") from None
 
 
 def _typed(value, expected, path: Path, key: str):

@@ -1,8 +1,10 @@
 """The closed loop, 1 kHz by default: perception → posture generator → shared QP → Pinocchio ABA.
 
-Each tick runs six phases over one `TickRecord`: sense (one kinematics pass,
-perception), masses, replan (the generator, at its rate), control (the QP),
-record (the log row), integrate (ABA).
+Each tick runs seven phases over one `TickRecord`: sense (one kinematics pass,
+perception), masses, safety (moving tasks: the ISO/TS 15066 contact pairs, the
+path-speed cap and the path's next speed; `mpc_mass.safety`, `mpc_mass.path`),
+replan (the generator, at its rate), control (the QP), record (the log row),
+integrate (ABA).
 
 The generator and the QP see the perceived human (the `Sensor`'s: latency, noise,
 dropouts); the true human (`HumanBody.in_world(motion.pose(t))`, or the recorded
@@ -33,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from mpc_mass import safety as iso_safety
 from mpc_mass.control import ControlState, EnergyBound, QPResult, QPSettings, TaskReference, TorqueQP
 from mpc_mass.formulations import Formulation
 from mpc_mass.human import HumanBody, PerceivedHuman, Perception, Sensor, make_motion
@@ -40,11 +43,12 @@ from mpc_mass.iso15066 import energy_limit
 from mpc_mass.kinematics import pose_error
 from mpc_mass.link_capsules import LinkCapsules
 from mpc_mass.logs import EpisodeLog
+from mpc_mass.path import PathProgress, PathState, TaskTarget
 from mpc_mass.point_kinematics import PointKinematics, point_kinematics
 from mpc_mass.posture import Context, Observation, PostureReference, generator_module
 from mpc_mass.reflected_mass import reflected_mass_from_inverse
 from mpc_mass.robots import Robot
-from mpc_mass.scenarios import Scenario
+from mpc_mass.scenarios import PathTask, Scenario
 
 TIMINGS = ("simulated", "wall-clock")
 # A generator failing on more than this fraction of its calls, once it has been called this often, stops the
@@ -127,6 +131,23 @@ class Controlled:
 
 
 @dataclass(frozen=True)
+class Safe:
+    """Phase 3 (moving tasks): the tick's pose target, next path speed (m/s), cap (m/s), contact pairs.
+
+    `pairs` are against the perceived human, `true_pairs` against the true one (the same object under perfect
+    perception); `limited`: the cap cut the next speed below what the profile alone allowed.
+    """
+
+    target: TaskTarget
+    sdot_next: float
+    cap: float
+    limited: bool
+    pairs: iso_safety.Pairs | None
+    true_pairs: iso_safety.Pairs | None
+    rows: iso_safety.EnergyRowsBound | None
+
+
+@dataclass(frozen=True)
 class TickRecord:
     """One tick, phase by phase: what the log row is made of."""
 
@@ -134,6 +155,7 @@ class TickRecord:
     masses: Masses
     replanned: Replanned
     controlled: Controlled
+    safe: Safe | None = None
 
 
 class Episode:
@@ -149,6 +171,9 @@ class Episode:
         self.scenario, self.formulation, self.settings = scenario, formulation, settings
         self.robot = robot or scenario.load_robot()  # with the scenario's payload, if any
         self.target, self.q0 = scenario.task_and_start(self.robot)
+        self.task_kind = scenario.task.kind
+        self.path = PathProgress(scenario.task, settings.dt) if isinstance(scenario.task, PathTask) else None
+        self.safety = scenario.safety.resolved(self.task_kind)
         spec = scenario.human
         self.motion = make_motion(spec.motion, **spec.params)
         self.sensor = Sensor(
@@ -171,11 +196,14 @@ class Episode:
             human_motion=self.motion,
             human_body=self.sensor.body,
             period_s=1.0 / formulation.rate_hz,
+            task_kind=self.task_kind,
         )
         self.generator = generator_module(formulation.generator).make_generator(
             self.robot, formulation.settings, context
         )
-        self.qp = TorqueQP(self.robot, QPSettings(dt=settings.dt, **formulation.qp_overrides))
+        rows = {"energy_rows": self.safety.rows} if self.safety.qp_rows else {}
+        self.qp = TorqueQP(self.robot, QPSettings(dt=settings.dt, **{**rows, **formulation.qp_overrides}))
+        self._link_frames = tuple(self.robot.model.getFrameId(seg.joint) for seg in self.geometry.segments)
         self.period = max(1, int(round(1.0 / (formulation.rate_hz * settings.dt))))
         self._pending: deque[tuple[int, PostureReference]] = deque()  # (tick it takes effect, reference)
         self._generator_calls, self._first_failure = 0, ""
@@ -222,13 +250,49 @@ class Episode:
             point, m_point = ee, m_u
         return Masses(m_kh, m_pr, m_u, point, m_point, energy_limit(perception.region), m_true)
 
-    def replan(self, k: int, sensed: Sensed, previous: PostureReference, log: EpisodeLog) -> Replanned:
+    def safe(self, sensed: Sensed, path: PathState, data: pin.Data) -> Safe | None:
+        """Phase 3: the contact pairs (perceived and true human), the path-speed cap and the next path speed."""
+        if self.path is None and not (self.safety.speed_scaling or self.safety.qp_rows):
+            return None
+        st, v = sensed.state, sensed.state.v
+        model = self.robot.model
+        links = self.geometry.capsules(data) if self.scenario.perception == "arm" else None
+        bodies = iso_safety.robot_bodies(model, data, v, self.robot.ee_frame_id, links,
+                                         self._link_frames if links is not None else ())
+        pairs = true_pairs = None
+        if sensed.human.capsules is not None:
+            velocities = iso_safety.end_velocities_fd(self.sensor.capsules, sensed.t)
+            pairs = iso_safety.contact_pairs(bodies, sensed.chol_M, v, sensed.human.capsules, velocities, self.safety)
+            true_pairs = pairs
+            if not self.perfect:
+                true_velocities = iso_safety.end_velocities_fd(self.truth.capsules, sensed.t)
+                true_pairs = iso_safety.contact_pairs(bodies, sensed.chol_M, v, self.truth.capsules(sensed.t),
+                                                      true_velocities, self.safety)
+        if self.path is None:
+            target = TaskTarget(self.target, np.zeros(6), np.zeros(6), np.zeros(6))
+            sdot_next, cap, limited = 0.0, math.inf, False
+        else:
+            tangent = self.path.segment(path).tangent
+            cap = math.inf
+            if self.safety.speed_scaling and pairs is not None and not self.path.finished(path):
+                cap = iso_safety.speed_cap(pairs, st.J, v, tangent, self.safety)
+            free = self.path.next_speed(path)
+            sdot_next = self.path.next_speed(path, cap)
+            limited = sdot_next < free - 1e-12
+            target = self.path.target(path, sdot_next)
+        rows = None
+        if self.safety.qp_rows and pairs is not None:
+            rows = iso_safety.qp_rows(pairs, v, self.settings.dt, self.safety)
+        return Safe(target, sdot_next, cap, limited, pairs, true_pairs, rows)
+
+    def replan(self, k: int, sensed: Sensed, previous: PostureReference, log: EpisodeLog,
+               safe: Safe | None = None) -> Replanned:
         """Phase 3: the generator at its own rate; its reference takes effect `latency` later (see `SimSettings`).
 
         An exception keeps the references already computed and is counted; more than
         GENERATOR_FAILURE_FRACTION of at least GENERATOR_FAILURE_MIN_CALLS calls failing raises RuntimeError.
         """
-        computed = self._call_generator(k, sensed, log) if k % self.period == 0 else None
+        computed = self._call_generator(k, sensed, log, safe) if k % self.period == 0 else None
         reference = previous
         while self._pending and self._pending[0][0] <= k:
             reference = self._pending.popleft()[1]
@@ -241,7 +305,8 @@ class Episode:
         latency = self.formulation.latency_s if self.settings.timing == "simulated" else gen_ms * 1e-3
         return math.ceil(latency / self.settings.dt - 1e-9)
 
-    def _call_generator(self, k: int, sensed: Sensed, log: EpisodeLog) -> tuple[float, dict]:
+    def _call_generator(self, k: int, sensed: Sensed, log: EpisodeLog, safe: Safe | None = None
+                        ) -> tuple[float, dict]:
         """Call the generator at tick k and queue its reference; return (wall ms, its info; {} if it raised)."""
         p, state = sensed.perception, sensed.state
         obs = Observation(
@@ -257,6 +322,8 @@ class Episode:
             # under EE perception the closest robot point is the end-effector ("ee" in the generator contract)
             robot_link=str(p.robot_link) if self.scenario.perception == "arm" else "ee",
             human=sensed.human,
+            target=safe.target.placement if safe is not None else None,
+            motion_direction=safe.target.tangent[:3] if safe is not None and self.path is not None else None,
         )
         t0 = time.perf_counter()
         self._generator_calls += 1
@@ -283,24 +350,32 @@ class Episode:
                 f"{GENERATOR_FAILURE_MIN_CALLS}); episode stopped. First failure: {self._first_failure}"
             ) from exc
 
-    def control(self, sensed: Sensed, masses: Masses, replanned: Replanned) -> Controlled:
-        """Phase 4: the shared QP at this tick's state, posture reference and (if on) ISO energy row; τ saturated."""
+    def control(self, sensed: Sensed, masses: Masses, replanned: Replanned, safe: Safe | None = None) -> Controlled:
+        """Phase 5: the shared QP at this tick's state, posture reference and (if on) ISO energy rows; τ saturated."""
         energy = None
-        if self.qp.settings.energy_constraint:
+        if safe is not None and safe.rows is not None:
+            energy = safe.rows
+        elif self.qp.settings.energy_constraint:
             point = masses.point
             energy = EnergyBound(
                 J_p=point.J_v, drift=point.drift, u=sensed.perception.u, m_u=masses.m_point, e_max=masses.e_max
             )
         q_des, v_des = replanned.reference.at(sensed.t, self.robot.q_from_angles)
         state = sensed.state
-        result = self.qp.solve(state, TaskReference(self.target, q_des, v_des), energy=energy)
+        if safe is not None:
+            reference = TaskReference(safe.target.placement, q_des, v_des, safe.target.twist, safe.target.acceleration)
+        else:
+            reference = TaskReference(self.target, q_des, v_des)
+        result = self.qp.solve(state, reference, energy=energy)
         return Controlled(result, np.clip(result.tau, -self.robot.tau_max, self.robot.tau_max))
 
-    def record(self, k: int, tick: TickRecord, data: pin.Data, log: EpisodeLog) -> None:
-        """Phase 5: the tick's log row."""
+    def record(self, k: int, tick: TickRecord, data: pin.Data, log: EpisodeLog, path: PathState | None = None
+               ) -> None:
+        """Phase 6: the tick's log row."""
         sensed, masses, replanned, controlled = tick.sensed, tick.masses, tick.replanned, tick.controlled
         p, v, point = sensed.perception, sensed.state.v, masses.point
-        dp, dR = pose_error(data.oMf[self.robot.ee_frame_id], self.target)
+        target = tick.safe.target.placement if tick.safe is not None else self.target
+        dp, dR = pose_error(data.oMf[self.robot.ee_frame_id], target)
         result = controlled.result
         log.record(
             k,
@@ -334,6 +409,28 @@ class Episode:
             qp_solver=result.backend,
             info=replanned.info,
         )
+        if tick.safe is not None:
+            self._record_safety(k, tick.safe, target, path, log)
+
+    def _record_safety(self, k: int, safe: Safe, target: pin.SE3, path: PathState | None, log: EpisodeLog) -> None:
+        """Log the moving-task columns: path progress, the worst contact pair (perceived), the true worst ratio."""
+        values = {"target_position": target.translation, "path_cap": min(safe.cap, 1e9),
+                  "speed_limited": safe.limited}
+        if path is not None:
+            values.update(path_s=self.path.progress(path), path_sdot=path.sdot)
+        pairs = safe.pairs
+        if pairs is not None:
+            i = pairs.worst()
+            values.update(
+                mu=pairs.mu[i], v_rel=pairs.v_rel[i], e_toward_human=pairs.energy[i], e_max=pairs.e_allowed[i],
+                m_u_point=pairs.m_robot[i], region=pairs.region[i], robot_point=pairs.robot_point[i],
+                human_point=pairs.human_point[i], human_velocity=pairs.human_velocity[i],
+                robot_link="tool" if pairs.body[i] == 0 else str(self.geometry.segments[pairs.body[i] - 1].joint),
+                e_ratio=float(np.max(pairs.energy / pairs.e_allowed)),
+                e_ratio_true=float(np.max(safe.true_pairs.energy / safe.true_pairs.e_allowed)),
+                d_contact=float(np.min(safe.true_pairs.d)),
+            )
+        log.record(k, **values)
 
     def integrate(self, sensed: Sensed, tau: np.ndarray, data: pin.Data) -> tuple[np.ndarray, np.ndarray]:
         """Phase 6: forward dynamics (ABA) and semi-implicit Euler on the configuration manifold."""
@@ -347,20 +444,24 @@ class Episode:
         robot, st = self.robot, self.settings
         data = robot.model.createData()
         n = int(round(self.scenario.duration_s / st.dt))
-        log = EpisodeLog.allocate(n, robot.nv)
+        log = EpisodeLog.allocate(n, robot.nv, moving=self.path is not None or self.safety.speed_scaling or self.safety.qp_rows)
         self._generator_calls, self._first_failure = 0, ""
         q, v = self.q0.copy(), np.zeros(robot.nv)
         reference = PostureReference(self.q0.copy(), np.zeros(robot.nv))
         self._pending.clear()
+        path = PathState() if self.path is not None else None
         wall0 = time.perf_counter()
         for k in self._progress(range(n)):
             sensed = self.sense(k * st.dt, q, v, data)
             masses = self.masses(sensed, data)
-            replanned = self.replan(k, sensed, reference, log)
+            safe = self.safe(sensed, path, data)
+            replanned = self.replan(k, sensed, reference, log, safe)
             reference = replanned.reference
-            controlled = self.control(sensed, masses, replanned)
-            self.record(k, TickRecord(sensed, masses, replanned, controlled), data, log)
+            controlled = self.control(sensed, masses, replanned, safe)
+            self.record(k, TickRecord(sensed, masses, replanned, controlled, safe), data, log, path)
             q, v = self.integrate(sensed, controlled.tau, data)
+            if path is not None:
+                path = self.path.advance(path, safe.sdot_next, (k + 1) * st.dt)
             if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
                 log.note(f"t={sensed.t:.3f}s state diverged; episode stopped")
                 log.truncate(k + 1)
@@ -372,6 +473,9 @@ class Episode:
         # a call's wall-time budget: its declared latency (simulated) or its period (wall-clock), at least a tick
         declared = self.formulation.latency_s if st.timing == "simulated" else 1.0 / self.formulation.rate_hz
         log.budget_s = max(declared, st.dt)
+        if path is not None:
+            log.task = {"kind": "path", "finished_at_s": path.finished_at, "total_length_m": self.path.total_length,
+                        "covered_m": self.path.progress(path), "hard_brakes": path.hard_brakes}
         return log
 
 

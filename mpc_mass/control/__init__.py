@@ -46,12 +46,12 @@ for numerical reasons.
 
 from mpc_mass.control.backends import QPError
 from mpc_mass.control.controller import QP_BACKENDS, QPResult, QPSettings, TorqueQP
-from mpc_mass.control.limits import EnergyLimit, JointPositionLimit, JointVelocityLimit, TorqueLimit
+from mpc_mass.control.limits import EnergyLimit, EnergyRows, JointPositionLimit, JointVelocityLimit, TorqueLimit
 from mpc_mass.control.state import ControlState, EnergyBound, TaskReference
 from mpc_mass.control.tasks import PoseTask, PostureTask, TorqueRegularisation
 
 __all__ = [
-    "QP_BACKENDS", "ControlState", "EnergyBound", "EnergyLimit", "JointPositionLimit", "JointVelocityLimit",
+    "QP_BACKENDS", "ControlState", "EnergyBound", "EnergyLimit", "EnergyRows", "JointPositionLimit", "JointVelocityLimit",
     "PoseTask", "PostureTask", "QPError", "QPResult", "QPSettings", "TaskReference", "TorqueLimit", "TorqueQP",
     "TorqueRegularisation",
 ]

@@ -13,7 +13,7 @@ import pinocchio as pin
 
 from mpc_mass.control.backends import SOLVED_STATUSES, CvxpyBackend, QPError
 from mpc_mass.control.codegen import CodegenBackend, structure_key
-from mpc_mass.control.limits import BoxLimit, EnergyLimit, JointPositionLimit, JointVelocityLimit, TorqueLimit
+from mpc_mass.control.limits import BoxLimit, EnergyLimit, EnergyRows, JointPositionLimit, JointVelocityLimit, TorqueLimit
 from mpc_mass.control.problem import QPProblem
 from mpc_mass.control.state import ControlState, EnergyBound, TaskReference
 from mpc_mass.control.tasks import PoseTask, PostureTask, TorqueRegularisation
@@ -38,6 +38,7 @@ class QPSettings:
     dt: float = 1e-3  # s, control period: turns joint position / velocity limits into acceleration bounds
     limit_horizon_steps: int = 10  # position-limit look-ahead T = limit_horizon_steps · dt
     energy_constraint: bool = False  # add the ISO/TS 15066 energy rows (then pass `energy=` to solve)
+    energy_rows: int = 0  # > 0: that many one-sided contact-pair energy rows (`EnergyRows`, moving tasks)
     solver: str = "auto"  # one of QP_BACKENDS
     tolerance: float = 1e-8  # OSQP eps_abs = eps_rel (generated and plain)
     max_iter: int = 10000  # OSQP iteration cap (~10 ms generated, reached only near saturation; then fallback)
@@ -54,6 +55,8 @@ class QPSettings:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"QPSettings.{name} must be an integer >= 1, got {value!r}")
+        if isinstance(self.energy_rows, bool) or not isinstance(self.energy_rows, int) or self.energy_rows < 0:
+            raise ValueError(f"QPSettings.energy_rows must be an integer >= 0, got {self.energy_rows!r}")
         if not isinstance(self.energy_constraint, bool):
             raise ValueError(f"QPSettings.energy_constraint must be True or False, got {self.energy_constraint!r}")
         if self.solver not in QP_BACKENDS:
@@ -99,8 +102,10 @@ class TorqueQP:
                       TorqueRegularisation(nv, s.weight_torque))
         self.torque_limit = TorqueLimit(robot.tau_max)
         self.energy_limit = EnergyLimit(nv, s.dt) if s.energy_constraint else None
+        self.energy_rows = EnergyRows(nv, s.energy_rows) if s.energy_rows else None
         self.limits = (self.torque_limit, JointPositionLimit(robot.q_min, robot.q_max, s.limit_horizon_steps * s.dt),
-                       JointVelocityLimit(robot.v_max, s.dt)) + ((self.energy_limit,) if self.energy_limit else ())
+                       JointVelocityLimit(robot.v_max, s.dt)) + ((self.energy_limit,) if self.energy_limit else ()) \
+            + ((self.energy_rows,) if self.energy_rows else ())
         self.qp = QPProblem(nv, self.tasks, self.limits)
         self._backend = self._make_backend()
 
@@ -201,7 +206,12 @@ class TorqueQP:
                            ("q_des", reference.q_des, nq), ("v_des", reference.v_des, nv)):
             if np.shape(x) != (n,):
                 raise ValueError(f"TorqueQP.solve: {name} must have shape ({n},), got {np.shape(x)}")
-        if energy is not None:
+        if energy is not None and not isinstance(energy, EnergyBound):
+            if self.energy_rows is None:
+                raise ValueError("TorqueQP.solve: contact-pair energy rows need QPSettings(energy_rows > 0)")
+            if np.shape(energy.G_a) != (len(energy.h), nv) or len(energy.h) > self.energy_rows.rows:
+                raise ValueError(f"energy rows: G_a must be r x {nv} with r <= {self.energy_rows.rows}")
+        elif energy is not None:
             if self.energy_limit is None:
                 raise ValueError("TorqueQP.solve: an energy bound needs QPSettings(energy_constraint=True)")
             if np.shape(energy.J_p) != (3, nv):

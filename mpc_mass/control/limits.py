@@ -155,13 +155,42 @@ class EnergyLimit:
     def evaluate(self, state: ControlState, energy: EnergyBound | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Return this tick's (G, h) of G x ≤ h (2 × 2nv, 2), m/s."""
         G = np.zeros((2, 2 * self.nv))
-        if energy is None:
+        if not isinstance(energy, EnergyBound):
             return G, np.full(2, QP_NO_BOUND)
         row = self.dt * (energy.u @ energy.J_p)
         G[0, : self.nv], G[1, : self.nv] = row, -row
         free = float(energy.u @ (energy.J_p @ state.v + energy.drift * self.dt))
         s = energy.speed_limit
         return G, np.array([s - free, s + free])
+
+    @staticmethod
+    def excess(evaluated: tuple[np.ndarray, np.ndarray], x: np.ndarray) -> float:
+        """Return the largest violation max(G x − h) (≤ 0 when the rows hold), m/s."""
+        G, h = evaluated
+        return float(np.max(G @ x - h))
+
+
+@dataclass(frozen=True)
+class EnergyRows:
+    """ISO/TS 15066 energy at the worst contact pairs of a moving task: `rows` one-sided rows G_a a ≤ h, m/s.
+
+    Row i is dt w_i a ≤ h_i with w_i = u_iᵀ J_p,i: the predicted closing speed of pair i one tick ahead stays
+    within its allowed speed (`mpc_mass.safety.qp_rows` builds them). Unused rows read 0 ≤ QP_NO_BOUND.
+    The bound is passed as `energy` (an object with `G_a` (r, nv) and `h` (r,), r ≤ rows).
+    """
+
+    name: ClassVar[str] = "energy_rows"
+    nv: int
+    rows: int
+
+    def evaluate(self, state: ControlState, energy=None) -> tuple[np.ndarray, np.ndarray]:
+        """Return this tick's (G, h) of G x ≤ h (rows × 2nv, rows), m/s."""
+        G, h = np.zeros((self.rows, 2 * self.nv)), np.full(self.rows, QP_NO_BOUND)
+        if energy is None or not hasattr(energy, "G_a"):
+            return G, h
+        n = len(energy.h)
+        G[:n, : self.nv], h[:n] = energy.G_a, energy.h
+        return G, h
 
     @staticmethod
     def excess(evaluated: tuple[np.ndarray, np.ndarray], x: np.ndarray) -> float:

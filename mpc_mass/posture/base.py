@@ -29,6 +29,7 @@ class Context:
     human_motion: Motion | None = None  # the scenario's motion (perfect-knowledge prediction only)
     human_body: HumanBody | None = None  # the scenario's body (with human_motion: the true future)
     period_s: float = 1e-3  # how often the generator is called (1 / its rate), s
+    task_kind: str = "hold"  # the scenario's task: "hold" (target fixed) or "path" (target moves: Observation.target)
 
     def resolve_definition(self, requested: str) -> str:
         """Return the definition a generator minimises: `requested`, or the episode's when it is "context"."""
@@ -50,6 +51,8 @@ class Observation:
     region: str = "unknown"  # ISO/TS 15066 body region facing the robot
     robot_link: str = "ee"  # the closest robot point's frame: "ee" (end-effector perception), else its joint frame
     human: PerceivedHuman | None = None  # the perceived human (capsules or a point cloud), world
+    target: pin.SE3 | None = None  # a path task's pose target at this tick (None: hold, the context's target)
+    motion_direction: np.ndarray | None = None  # a path task's unit direction of motion of the EE, world (None: hold)
 
 
 @dataclass(frozen=True)
