@@ -1,4 +1,5 @@
-"""Scripted human motions (`Circle`, `Approach`, `RandomWalk`) and `make_motion`, which also builds `Recorded`.
+"""Scripted human motions (`Circle`, `Approach`, `RandomWalk`) and `make_motion`, which also builds the
+shared-work motions (`StandAndReach`, `WalkPast`, articulated: `mpc_mass.human.shared_work`) and `Recorded`.
 
 Every motion is a frozen dataclass with ``pose(t) -> (x, y, yaw)`` and
 ``velocity(t) -> (vx, vy)`` (world, m, rad, m/s), a pure function of t and the
@@ -22,6 +23,7 @@ import numpy as np
 
 from mpc_mass.human.common import Pose, check_positive, check_seed, wrap
 from mpc_mass.human.recordings import Recorded
+from mpc_mass.human.shared_work import StandAndReach, WalkPast
 
 
 class Motion(Protocol):
@@ -60,6 +62,10 @@ class Circle:
         phi = self.phase0 + self.angular_speed * t
         w = self.angular_speed * self.radius
         return (-w * math.sin(phi), w * math.cos(phi))
+
+    def yaw_rate(self, t: float) -> float:
+        """Return the yaw rate (rad/s) about world z at time t (s): the angular speed (it faces the base)."""
+        return self.angular_speed
 
 
 @dataclass(frozen=True)
@@ -108,6 +114,10 @@ class Approach:
         """Return the world velocity (vx, vy) in m/s at time t (s)."""
         _, v = self._radial(t)
         return (v * math.cos(self.bearing), v * math.sin(self.bearing))
+
+    def yaw_rate(self, t: float) -> float:
+        """Return the yaw rate (rad/s) at time t (s): 0, it always faces the base along its bearing."""
+        return 0.0
 
 
 @dataclass(frozen=True)
@@ -205,12 +215,14 @@ _MOTIONS: Mapping[str, Any] = MappingProxyType({
     "circle": Circle,
     "approach": Approach,
     "random_walk": RandomWalk,
+    "stand_and_reach": StandAndReach,
+    "walk_past": WalkPast,
     "recorded": Recorded.from_file,
 })
 
 
 def make_motion(kind: str, **params: Any) -> Motion:
-    """Return the motion of `kind` (circle, approach, random_walk, recorded(path=...)) built from `params`."""
+    """Return the motion of `kind` (circle, approach, random_walk, stand_and_reach, walk_past, recorded(path=...))."""
     if kind not in _MOTIONS:
         raise ValueError(f"unknown motion kind {kind!r}; valid kinds: {', '.join(_MOTIONS)}")
     factory = _MOTIONS[kind]
