@@ -178,6 +178,10 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     marks = "* lowest of its column; " if len(rows) > 1 else ""
     print(f"\n{marks}gap to oracle: mean over instants {request.oracle_every_s:g} s apart of (m_u - oracle)/oracle,"
           " in %; range pos: 0 = oracle posture, 1 = worst posture; vs fixed: reduction of max / mean m_u")
+    if "task_time_s" in r0:  # a path task: the moving-task table
+        path_view = columns.text_view(columns.path_columns())
+        print("\nmoving task (ISO/TS 15066 safety layer; energies against the true human):\n")
+        print(format_table(marked_cells(rows, path_view, best_per_column(rows)), [(k, h, "s") for k, h, _ in path_view]))
     for line in counter_lines(rows):
         print(line)
     for line in realtime_warnings(rows, args.wall_clock):

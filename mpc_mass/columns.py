@@ -18,7 +18,8 @@ from types import MappingProxyType
 from typing import Literal
 
 Kind = Literal["id", "measure", "counter", "paper"]
-UNIT_SUFFIXES = MappingProxyType({"kg": "_kg", "mm": "_mm", "deg": "_deg", "ms": "_ms", "%": "_pct", "s": "_s"})
+UNIT_SUFFIXES = MappingProxyType({"kg": "_kg", "mm": "_mm", "deg": "_deg", "ms": "_ms", "%": "_pct", "s": "_s",
+                                  "m": "_m", "m/s": "_m_s"})
 
 
 @dataclass(frozen=True)
@@ -132,6 +133,23 @@ COLUMNS: tuple[Column, ...] = (  # in summary.csv's order; counters follow, in t
            False),
     Column("m_u_reduction_vs_fixed_mean_pct", "%", ".1f", "mean vs fixed [%]", "reduction of mean m_u against fixed",
            False),
+    # moving tasks (path scenarios only; absent from a hold task's row)
+    Column("task_time_s", "s", ".2f", "task time [s]", "time to finish the scenario's cycles (extrapolated from the"
+           " progress when unfinished: see task_unfinished)", True, True),
+    _id("task_unfinished", "unfinished", "the cycles were not finished within the duration: task_time_s is"
+        " extrapolated (duration × length / covered length)", ""),
+    Column("path_speed_mean", "m/s", ".3f", "path speed [m/s]", "mean path speed ṡ until the task ended", False),
+    Column("speed_limited_fraction", "", ".3f", "limited", "share of the ticks until the task ended where the"
+           " safety layer cut the path speed below what the profile allowed", True),
+    Column("energy_margin_min", "", ".3f", "E margin min", "lowest 1 − E/E_allowed over the ticks and contact pairs,"
+           " against the true human", False),
+    Column("energy_violations_true", "ticks", "d", "E viol (true)", "ticks where some contact pair's energy exceeded"
+           " its allowed energy, recomputed against the true human", True, paper_label="energy viol. true [ticks]",
+           paper_fmt=".0f"),
+    Column("path_error_max_mm", "mm", ".2f", "path err [mm]", "largest distance of the end-effector from the path's"
+           " target", True),
+    Column("min_distance_m", "m", ".3f", "min dist [m]", "smallest surface distance between the robot's candidate"
+           " bodies and the true human", False),
     _counter("mpc_failures", "failed MPC solves", "a failed solve keeps the previous plan"),
     _counter("oracle_search_failures", "failed oracle searches", "no start converged; the previous q_des is kept"),
     Column("m_u_reduction_vs_fixed_instant_max_pct", "%", ".1f", "instant. max vs fixed [%]",
@@ -171,6 +189,15 @@ def is_counter(name: str) -> bool:
 def summary_columns() -> tuple[str, ...]:
     """Return summary.csv's documented columns, in order (identifiers and measures; counters follow per run)."""
     return tuple(c.name for c in REGISTRY.values() if c.kind in ("id", "measure"))
+
+
+PATH_COLUMNS = ("formulation", "task_time_s", "task_unfinished", "path_speed_mean", "speed_limited_fraction",
+                "energy_margin_min", "energy_violations_true", "path_error_max_mm", "min_distance_m", "m_u_mean")
+
+
+def path_columns() -> tuple[str, ...]:
+    """Return the columns of the moving-task table (`mpc-mass compare` on a path scenario)."""
+    return PATH_COLUMNS
 
 
 def best_columns() -> tuple[str, ...]:

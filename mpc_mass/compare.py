@@ -141,6 +141,22 @@ def baseline_name(formulations: list[Formulation]) -> str | None:
     return next((f.name for f in formulations if f.generator == BASELINE_GENERATOR), None)
 
 
+def applying_formulations(formulations: list[Formulation], task_kind: str, named: bool, echo=print
+                          ) -> list[Formulation]:
+    """Return the formulations that apply to `task_kind` (their `tasks`); a non-applying one is skipped with a line,
+    or, when the formulations were named explicitly, refused with a ValueError naming it and its tasks."""
+    wrong = [f for f in formulations if not f.applies_to(task_kind)]
+    if wrong and named:
+        listed = ", ".join(f"{f.name} ({f.source}: tasks = {list(f.tasks)})" for f in wrong)
+        raise ValueError(f"formulation(s) {listed} do not apply to a {task_kind!r} task; their `tasks` key lists the"
+                         " task kinds they run on")
+    for f in wrong:
+        echo(f"skipping {f.name}: it applies to {list(f.tasks)} tasks, the scenario's is {task_kind!r}")
+    if len(wrong) == len(formulations):
+        raise ValueError(f"no formulation applies to a {task_kind!r} task")
+    return [f for f in formulations if f.applies_to(task_kind)]
+
+
 def run_compare(request: CompareRequest, echo=print) -> tuple[list[dict], dict[str, EpisodeLog], Path]:
     """Run every formulation of `request`; write logs, oracle/, config.json, figures, then summary.csv; return them.
 
@@ -154,6 +170,10 @@ def run_compare(request: CompareRequest, echo=print) -> tuple[list[dict], dict[s
         raise ValueError(f"two formulations share a name: {names}; set `name` in one of the files")
     scenario = get_scenario(request.scenario).with_overrides(duration_s=request.duration_s, seed=request.seed,
                                                              robot=request.robot)
+    formulations = applying_formulations(formulations, scenario.task.kind, bool(request.formulations), echo)
+    if scenario.task.kind == "path" and request.oracle:
+        echo("the oracle's bounds need a fixed task pose: skipped on a path task")
+        request = dataclasses.replace(request, oracle=False)
     robot = scenario.load_robot()  # with the scenario's payload, if any
     target, _ = scenario.task_and_start(robot)
     settings = SimSettings(definition=request.definition, timing="wall-clock" if request.wall_clock else "simulated")

@@ -11,6 +11,7 @@ Format::
 
     [settings]                # the generator's Settings dataclass fields
     [qp]                      # optional overrides of the shared QP's settings (e.g. energy_constraint = true)
+    tasks = ["hold", "path"]  # optional (default ["hold"]): the scenario task kinds the formulation applies to
 
 Unknown keys and wrong types are errors that name the file, the key and the valid choices. `[qp] dt` is refused:
 the control period belongs to the simulator (`SimSettings.dt`), which passes it to the QP itself.
@@ -30,7 +31,8 @@ from pathlib import Path
 from mpc_mass.posture import generator_module
 from mpc_mass.shipped import find_file, shipped_dir, shipped_files
 
-TOP_KEYS = ("name", "description", "generator", "rate_hz", "latency_s", "settings", "qp")
+TOP_KEYS = ("name", "description", "generator", "rate_hz", "latency_s", "settings", "qp", "tasks")
+TASK_KINDS = ("hold", "path")  # `mpc_mass.scenarios.TASK_KINDS`
 PERIOD = "period"  # latency_s = "period": one generator period (1 / rate_hz)
 SIMULATOR_QP_KEYS = {"dt": "the control period belongs to the simulator (SimSettings.dt), which sets it for the QP"}
 
@@ -52,13 +54,18 @@ class Formulation:
     description: str = ""
     source: str = ""
     latency_s: float = 0.0  # s, the simulated compute latency of the generator (resolved from "period")
+    tasks: tuple[str, ...] = ("hold",)  # the scenario task kinds it applies to
+
+    def applies_to(self, task_kind: str) -> bool:
+        """Return whether the formulation runs on a scenario whose task is `task_kind` ("hold" or "path")."""
+        return task_kind in self.tasks
 
     def as_dict(self) -> dict:
         """Return a JSON-ready description (for the run's resolved configuration)."""
         return {
             "name": self.name, "generator": self.generator, "rate_hz": self.rate_hz, "latency_s": self.latency_s,
             "settings": dataclasses.asdict(self.settings), "qp": dict(self.qp_overrides),
-            "description": self.description, "source": self.source,
+            "description": self.description, "source": self.source, "tasks": list(self.tasks),
         }
 
 
@@ -161,10 +168,14 @@ def load_formulation(name_or_path: str | os.PathLike) -> Formulation:
         reasons = "; ".join(f"qp.{k}: {SIMULATOR_QP_KEYS[k]}" for k in owned)
         raise ValueError(f"{path}: [qp]: keys {owned} cannot be set in a formulation ({reasons})")
     settings_from_table(QPSettings, qp, f"{path}: [qp]")
+    tasks = _check_type(spec.get("tasks", ["hold"]), tuple[str, ...], f"{path}: tasks")
+    bad = sorted(set(tasks) - set(TASK_KINDS))
+    if bad or not tasks:
+        raise ValueError(f"{path}: tasks: {list(tasks)} must be a non-empty list of {list(TASK_KINDS)}")
     return Formulation(
         name=_check_type(spec.get("name", path.stem), str, f"{path}: name"), generator=spec["generator"],
         rate_hz=rate, settings=settings, qp_overrides=qp, description=spec.get("description", ""),
-        source=display_path(path), latency_s=latency,
+        source=display_path(path), latency_s=latency, tasks=tasks,
     )
 
 

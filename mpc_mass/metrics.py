@@ -98,7 +98,35 @@ def summarize(log: EpisodeLog, robot: Robot, *, formulation: str, scenario: str,
     row.update(failure_columns(gen.size, log.generator_failures, log.counters))
     if bounds is not None:
         row.update(bounds_summary(bounds))
+    if log.task.get("kind") == "path":
+        row.update(path_summary(log))
     return row
+
+
+def path_summary(log: EpisodeLog) -> dict:
+    """Return the moving-task columns of a path episode's log (`mpc_mass.columns`): times s, speeds m/s, mm, m.
+
+    The ticks until the task ended count for the speed columns; the energy columns use the log's `e_ratio_true`
+    (the worst pair's E / E_allowed against the true human) over the whole episode.
+    """
+    task = log.task
+    finished = task["finished_at_s"]
+    if finished is None:
+        covered = max(task["covered_m"], 1e-12)
+        task_time, end = log.duration_s * task["total_length_m"] / covered, log.n
+    else:
+        task_time = float(finished)
+        end = min(log.n, int(np.searchsorted(log["t"], finished - 1e-9)))
+    ratio = log["e_ratio_true"]
+    return {
+        "task_time_s": float(task_time), "task_unfinished": finished is None,
+        "path_speed_mean": float(np.mean(log["path_sdot"][:end])) if end else 0.0,
+        "speed_limited_fraction": float(np.mean(log["speed_limited"][:end])) if end else 0.0,
+        "energy_margin_min": float(np.nanmin(1.0 - ratio)),
+        "energy_violations_true": int(np.sum(ratio > 1.0 + LIMIT_TOL)),
+        "path_error_max_mm": float(np.max(log["pos_err_mm"])),
+        "min_distance_m": float(np.nanmin(log["d_contact"])),
+    }
 
 
 def sample_ticks(t: np.ndarray, every_s: float) -> np.ndarray:

@@ -11,7 +11,8 @@ Order. `back_and_forth`: w0 → … → wn → … → w0 per cycle; `loop`: w0 
 Progress (`PathProgress.advance`, one call per control tick of length dt): each segment runs rest to rest. The next
 speed is ṡ⁺ = min(ṡ + a dt, v_nom, v_brake, cap), where v_brake = sqrt((a dt/2)² + 2a(L − s)) − a dt/2 is the largest
 speed from which braking by a dt per tick (s⁺ = s + ṡ⁺ dt, semi-implicit) still stops at L, and `cap` is the
-safety layer's speed cap (m/s; `mpc_mass.safety`). The profile never decelerates faster than a dt per tick
+safety layer's speed cap (m/s; `mpc_mass.safety`). A segment ends when s⁺ reaches L; the speed then drops to 0
+from the last one, which the discrete bound keeps at most 2 a dt (the one step that may exceed a dt). The profile never decelerates faster than a dt per tick
 except when the cap asks for it: then safety wins and the tick is counted in `PathState.hard_brakes`.
 """
 

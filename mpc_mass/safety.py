@@ -34,7 +34,8 @@ Mechanisms (both on for path tasks by default, off for hold tasks):
   velocity becomes ṡ⁺ ξ, the null-space velocity stays); the cap is the largest ṡ⁺ keeping it within the allowed
   speed at every pair;
 * the QP's energy rows (`qp_rows`): on the `rows` pairs with the least slack, one-sided,
-  dt w a ≤ (1 − qp_margin) v_allowed + u·v_h − w v − dt u·(J̇_p v) (m/s), `mpc_mass.control.EnergyRows`.
+  dt w a ≤ (1 − qp_margin) v_allowed + u·v_h − w v − dt u·(J̇_p v) (m/s), passed divided by dt
+  (`mpc_mass.control.EnergyRows`).
 """
 
 from __future__ import annotations
@@ -84,6 +85,12 @@ class SafetySettings:
         return SafetySettings(**{**self.__dict__,
                                  "speed_scaling": on if self.speed_scaling is None else self.speed_scaling,
                                  "qp_rows": on if self.qp_rows is None else self.qp_rows})
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Return the row-wise cross products of (P, 3) arrays (np.cross without its axis handling)."""
+    return np.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1], a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+                     a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], axis=1)
 
 
 @functools.lru_cache(maxsize=64)
@@ -201,10 +208,10 @@ def contact_pairs(bodies: RobotBodies, chol_M: np.ndarray, v: np.ndarray, human:
     human_point = q_axis - human.radius[capsule][:, None] * u
     r = robot_point - bodies.origin[body]
     W = (np.einsum("pj,pjn->pn", u, bodies.J_lin[body])
-         - np.einsum("pj,pjn->pn", np.cross(u, r), bodies.J_ang[body]))
+         - np.einsum("pj,pjn->pn", _cross(u, r), bodies.J_ang[body]))
     om = bodies.omega[body]
-    drift = bodies.acc_lin[body] + np.cross(bodies.acc_ang[body], r) + np.cross(om, np.cross(om, r))
-    Z = np.linalg.solve(chol_M, W.T)
+    drift = bodies.acc_lin[body] + _cross(bodies.acc_ang[body], r) + _cross(om, _cross(om, r))
+    Z = np.linalg.inv(chol_M) @ W.T  # L⁻¹ wᵀ: w M⁻¹ wᵀ = ‖L⁻¹ wᵀ‖² (one 7×7 inverse beats a solve per call)
     m_robot = 1.0 / np.maximum(np.einsum("np,np->p", Z, Z), 1e-12)
     vh = (1.0 - t)[:, None] * end_velocities[capsule, 0] + t[:, None] * end_velocities[capsule, 1]
     behind = u @ human.forward > 0.0
@@ -244,7 +251,7 @@ def speed_cap(pairs: Pairs, J: np.ndarray, v: np.ndarray, tangent: np.ndarray, s
 
 @dataclass(frozen=True, eq=False)
 class EnergyRowsBound:
-    """The QP's one-sided energy rows of one tick: G_a a ≤ h (m/s), G_a (r, nv), h (r,)."""
+    """The QP's one-sided energy rows of one tick: G_a a ≤ h (m/s²), G_a (r, nv), h (r,): the rows over dt."""
 
     G_a: np.ndarray
     h: np.ndarray
@@ -257,18 +264,8 @@ def qp_rows(pairs: Pairs, v: np.ndarray, dt: float, settings: SafetySettings) ->
     free = pairs.W @ v + dt * pairs.drift_u - vh_u  # predicted closing speed with a = 0
     slack = limit - free
     pick = np.argsort(slack, kind="stable")[: settings.rows]
-    return EnergyRowsBound(dt * pairs.W[pick], slack[pick])
+    return EnergyRowsBound(pairs.W[pick], slack[pick] / dt)
 
 
-FD_STEP_S = 1e-4  # s, half-step of the central differences of the human's capsule end points
-
-
-def end_velocities_fd(capsules_at, t: float, h: float = FD_STEP_S) -> np.ndarray:
-    """Return (K, 2, 3) world velocities (m/s) of the capsule end points, by central differences of
-    `capsules_at(t)` (a callable returning the human's world `CapsuleSet` at time t, s)."""
-    a, b = capsules_at(t - h), capsules_at(t + h)
-    return np.stack([(b.p0 - a.p0) / (2 * h), (b.p1 - a.p1) / (2 * h)], axis=1)
-
-
-__all__ = ["end_velocities_fd", "CONTACTS", "EnergyRowsBound", "Pairs", "RobotBodies", "SafetySettings", "contact_pairs", "qp_rows",
+__all__ = ["CONTACTS", "EnergyRowsBound", "Pairs", "RobotBodies", "SafetySettings", "contact_pairs", "qp_rows",
            "region_data", "robot_bodies", "speed_cap"]

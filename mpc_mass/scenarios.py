@@ -36,7 +36,7 @@ PERCEPTIONS = ("ee", "arm")
 TASK_KINDS = ("hold", "path")
 PATH_MODES = ("back_and_forth", "loop")
 TOP_KEYS = ("name", "description", "robot", "duration_s", "seed", "perception", "task", "start_q_deg", "human",
-            "payload", "safety")
+            "payload", "safety", "base_position_m")
 
 
 class ScenarioError(ValueError):
@@ -111,6 +111,7 @@ class Scenario:
     payload: Payload | None = None  # a rigid body carried at the end-effector
     source: str = ""  # the file it was loaded from (relative to the working directory when inside it)
     safety: SafetySettings = SafetySettings()  # the ISO/TS 15066 safety layer (`[safety]`)
+    base_position_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the robot base in the world (e.g. on a bench)
 
     def __post_init__(self):
         if self.perception not in PERCEPTIONS:
@@ -141,7 +142,8 @@ class Scenario:
     def load_robot(self) -> Robot:
         """Return the scenario's robot, carrying the payload if the scenario has one."""
         robot = load_robot(self.robot)
-        return robot if self.payload is None else with_payload(robot, self.payload)
+        robot = robot if self.payload is None else with_payload(robot, self.payload)
+        return robot if not any(self.base_position_m) else with_base(robot, self.base_position_m)
 
     def task_and_start(self, robot: Robot) -> tuple[pin.SE3, np.ndarray]:
         """Return the task pose (world placement of the EE) and the starting posture q0 (nq) that holds it."""
@@ -170,6 +172,18 @@ class Scenario:
                                 f"task.waypoints[0] nearest to start_q_deg leaves the joint limits "
                                 f"({np.round(np.degrees(theta), 1).tolist()} deg)")
         return first, q0
+
+
+def with_base(robot: Robot, position_m) -> Robot:
+    """Return a copy of `robot` whose base stands at `position_m` (m, world; no rotation): every root joint's
+    placement in the universe is translated (frames fixed to the universe stay where they are)."""
+    model = pin.Model(robot.model)
+    for jid in range(1, model.njoints):
+        if model.parents[jid] == 0:
+            placement = model.jointPlacements[jid].copy()
+            placement.translation = placement.translation + np.asarray(position_m, dtype=float)
+            model.jointPlacements[jid] = placement
+    return dataclasses.replace(robot, model=model)
 
 
 # ---------------------------------------------------------------------------------------------------- loading
@@ -231,6 +245,7 @@ def load_scenario(path: str | os.PathLike) -> Scenario:
         start_q_deg=start, perception=perception, description=get("description", str, ""),
         payload=_payload(spec["payload"], path) if "payload" in spec else None, source=display_path(path),
         safety=_safety(spec.get("safety", {}), path),
+        base_position_m=_vector(spec.get("base_position_m", [0.0, 0.0, 0.0]), 3, path, "base_position_m"),
     )
 
 

@@ -38,7 +38,7 @@ import pinocchio as pin
 from mpc_mass import safety as iso_safety
 from mpc_mass.control import ControlState, EnergyBound, QPResult, QPSettings, TaskReference, TorqueQP
 from mpc_mass.formulations import Formulation
-from mpc_mass.human import HumanBody, PerceivedHuman, Perception, Sensor, make_motion
+from mpc_mass.human import HumanBody, body_at, end_velocities, PerceivedHuman, Perception, Sensor, make_motion
 from mpc_mass.iso15066 import energy_limit
 from mpc_mass.kinematics import pose_error
 from mpc_mass.link_capsules import LinkCapsules
@@ -261,13 +261,14 @@ class Episode:
                                          self._link_frames if links is not None else ())
         pairs = true_pairs = None
         if sensed.human.capsules is not None:
-            velocities = iso_safety.end_velocities_fd(self.sensor.capsules, sensed.t)
+            # the perceived capsules' end-point velocities: the motion's at the sensed time (noise has none)
+            body = self.sensor.body
+            velocities = end_velocities(body, self.motion, self.sensor.sensed_time(sensed.t))
             pairs = iso_safety.contact_pairs(bodies, sensed.chol_M, v, sensed.human.capsules, velocities, self.safety)
             true_pairs = pairs
             if not self.perfect:
-                true_velocities = iso_safety.end_velocities_fd(self.truth.capsules, sensed.t)
-                true_pairs = iso_safety.contact_pairs(bodies, sensed.chol_M, v, self.truth.capsules(sensed.t),
-                                                      true_velocities, self.safety)
+                true_pairs = iso_safety.contact_pairs(bodies, sensed.chol_M, v, body_at(body, self.motion, sensed.t),
+                                                      end_velocities(body, self.motion, sensed.t), self.safety)
         if self.path is None:
             target = TaskTarget(self.target, np.zeros(6), np.zeros(6), np.zeros(6))
             sdot_next, cap, limited = 0.0, math.inf, False

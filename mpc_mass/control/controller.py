@@ -5,6 +5,7 @@ from __future__ import annotations
 import functools
 import math
 import time
+import types
 import warnings
 from dataclasses import dataclass
 
@@ -115,11 +116,17 @@ class TorqueQP:
         if s.solver in ("osqp", "clarabel"):
             return CvxpyBackend(self.qp, s.solver, s.tolerance, s.max_iter)
         # the generated solver's scaling comes from this sample: key it by robot and weights too
-        key = structure_key(self.qp, "OSQP", self.robot.name, s.weight_pose, s.weight_posture, s.weight_torque, s.dt)
+        extra = ("pair-rows-sample-1",) if self.energy_rows else ()  # the rows' sample below shapes the scaling
+        key = structure_key(self.qp, "OSQP", self.robot.name, s.weight_pose, s.weight_posture, s.weight_torque, s.dt,
+                            *extra)
         home, rest = self.robot.q_home, np.zeros(self.robot.nv)
         try:
             state = self.state(home, rest)
-            sample = self.prepare(state, TaskReference(state.placement, home, rest)).values
+            sample_energy = None
+            if self.energy_rows:  # representative rows (u along the world axes at the EE), not all-zero ones
+                rows = np.array([state.J[i % 3] for i in range(self.energy_rows.rows)])
+                sample_energy = types.SimpleNamespace(G_a=rows, h=np.ones(self.energy_rows.rows))
+            sample = self.prepare(state, TaskReference(state.placement, home, rest), sample_energy).values
             return CodegenBackend(self.qp, sample, key, s.tolerance, s.max_iter)
         except Exception as exc:  # no cvxpygen, no compiler, build or import failure: all mean "not here"
             if s.solver == "cvxpygen":

@@ -165,17 +165,18 @@ class EnergyLimit:
 
     @staticmethod
     def excess(evaluated: tuple[np.ndarray, np.ndarray], x: np.ndarray) -> float:
-        """Return the largest violation max(G x − h) (≤ 0 when the rows hold), m/s."""
+        """Return the largest violation max(G x − h) (≤ 0 when the rows hold), m/s²."""
         G, h = evaluated
         return float(np.max(G @ x - h))
 
 
 @dataclass(frozen=True)
 class EnergyRows:
-    """ISO/TS 15066 energy at the worst contact pairs of a moving task: `rows` one-sided rows G_a a ≤ h, m/s.
+    """ISO/TS 15066 energy at the worst contact pairs of a moving task: `rows` one-sided rows G_a a ≤ h, m/s².
 
-    Row i is dt w_i a ≤ h_i with w_i = u_iᵀ J_p,i: the predicted closing speed of pair i one tick ahead stays
-    within its allowed speed (`mpc_mass.safety.qp_rows` builds them). Unused rows read 0 ≤ QP_NO_BOUND.
+    Row i is w_i a ≤ h_i with w_i = u_iᵀ J_p,i: the predicted closing speed of pair i one tick ahead stays
+    within its allowed speed (`mpc_mass.safety.qp_rows` builds them; the rows are divided by dt so that their
+    scale is the other rows' one). Unused rows read 0 ≤ QP_NO_BOUND.
     The bound is passed as `energy` (an object with `G_a` (r, nv) and `h` (r,), r ≤ rows).
     """
 
@@ -184,7 +185,7 @@ class EnergyRows:
     rows: int
 
     def evaluate(self, state: ControlState, energy=None) -> tuple[np.ndarray, np.ndarray]:
-        """Return this tick's (G, h) of G x ≤ h (rows × 2nv, rows), m/s."""
+        """Return this tick's (G, h) of G x ≤ h (rows × 2nv, rows), m/s²."""
         G, h = np.zeros((self.rows, 2 * self.nv)), np.full(self.rows, QP_NO_BOUND)
         if energy is None or not hasattr(energy, "G_a"):
             return G, h
@@ -194,6 +195,6 @@ class EnergyRows:
 
     @staticmethod
     def excess(evaluated: tuple[np.ndarray, np.ndarray], x: np.ndarray) -> float:
-        """Return the largest violation max(G x − h) (≤ 0 when the rows hold), m/s."""
+        """Return the largest violation max(G x − h) (≤ 0 when the rows hold), m/s²."""
         G, h = evaluated
         return float(np.max(G @ x - h))

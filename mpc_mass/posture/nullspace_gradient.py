@@ -34,6 +34,12 @@ decreases to first order).
   argmin gᵀΔq + ΔqᵀMΔq / (2 α Δt) subject to J Δq = 0. Here α multiplies M⁻¹
   (kg⁻¹ m⁻²), so its scale differs from the kinematic α by the robot's inertia.
 
+Moving tasks (`Observation.target` given). `direction = "motion"` minimises m_u along the end-effector's
+direction of motion on the path (`Observation.motion_direction`, the choice of Mansfeld et al. [7]) instead of
+u toward the human. With `start = "previous"` and `follow_target`, each call first moves q_des onto the
+current target by one damped Gauss–Newton step q_des ← q_des ⊕ J⁺ log6(T(q_des)⁻¹ T*) (LOCAL), so that the
+descent integrates along the path's poses rather than on the first waypoint's self-motion.
+
 Step size. Eq. (3)'s step scales with ‖N g‖, which depends on the robot and
 its posture (where m_u is flat along the self-motion, ‖N g‖ is small): an α
 tuned on the LWR moves another arm's posture little. `normalize = true` takes
@@ -72,6 +78,8 @@ class Settings:
     max_step: float = 0.05  # rad, cap on ‖Δq‖ per iteration
     normalize: bool = False  # True: ‖Δq‖ = α Δt along the descent direction, whatever ‖∇m_u‖ (robot-independent)
     compiled: bool = True  # compiled C for ∇m_u (CasADi VM when False)
+    direction: Literal["human", "motion"] = "human"  # m_u along u toward the human, or along the path's motion
+    follow_target: bool = True  # path tasks, start "previous": first move q_des onto the moving target (one step)
 
     def __post_init__(self):
         if not self.alpha > 0 or not self.step_dt > 0:
@@ -142,12 +150,27 @@ class NullspaceGradient(PostureGenerator):
         pin.framesForwardKinematics(model, data, q)
         return offset_in_frame(data.oMf[model.getFrameId(obs.robot_link)], obs.robot_point)
 
+    def _onto_target(self, q: np.ndarray, target: pin.SE3) -> np.ndarray:
+        """Return q moved by one damped Gauss–Newton step toward the EE placement `target` (world)."""
+        model, data, fid = self.robot.model, self._data, self.robot.ee_frame_id
+        pin.framesForwardKinematics(model, data, q)
+        err = pin.log6(data.oMf[fid].actInv(target)).vector
+        J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL)
+        dq = J.T @ np.linalg.solve(J @ J.T + self.settings.damping**2 * np.eye(6), err)
+        return pin.integrate(model, q, dq)
+
     def make_step(self, obs: Observation) -> PostureReference:
-        """Return q_des after `iterations` steps of eq. (3) along the perceived u, with v_des = 0."""
-        q = obs.q.copy() if self.settings.start == "measured" else self._q_des
+        """Return q_des after `iterations` steps of eq. (3) along the perceived u (or the motion), v_des = 0."""
+        st = self.settings
+        q = obs.q.copy() if st.start == "measured" else self._q_des
+        if obs.target is not None and st.start == "previous" and st.follow_target:
+            q = self._onto_target(q, obs.target)
+        u = obs.u
+        if st.direction == "motion" and obs.motion_direction is not None:
+            u = np.asarray(obs.motion_direction, dtype=float)
         m = float("nan")
-        for _ in range(self.settings.iterations):
-            q, m = self.step(q, obs.u, obs)
+        for _ in range(st.iterations):
+            q, m = self.step(q, u, obs)
         self._q_des = q
         return PostureReference(q.copy(), self._zero, {"m_u_ref": m})
 

@@ -59,7 +59,8 @@ class OracleTracking(PostureGenerator):
 
     def make_step(self, obs: Observation) -> PostureReference:
         """Return the oracle posture for obs.u (v_des = 0), or the previous q_des if no start converged."""
-        result = self.oracle.minimize(self.target, obs.u, self._optimum + [np.asarray(obs.q, dtype=float)])
+        target = self.target if obs.target is None else obs.target  # a path task's current target
+        result = self.oracle.minimize(target, obs.u, self._optimum + [np.asarray(obs.q, dtype=float)])
         info = {"converged": result.converged, "starts": result.starts, "oracle_failed": int(not result.success)}
         if result.success:
             self._q_des, self._optimum = result.q.copy(), [result.q.copy()]
