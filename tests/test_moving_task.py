@@ -1,0 +1,101 @@
+"""Closed-loop moving tasks: the safety layer binds on `fixed` and E ≤ E_allowed when recomputed from the logs.
+
+The recomputation uses nothing of `mpc_mass.safety`: Pinocchio's M and frame Jacobian at the logged q, the logged v,
+the scenario's true human capsules (`mpc_mass.human.body_at`) with finite-difference velocities of their end points,
+each capsule's closest axis point found here, the ISO table (`mpc_mass.iso15066`) and the braking credit's formula
+as `scenarios/README.md` states it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from mpc_mass.formulations import load_formulation
+from mpc_mass.human import HumanBody, body_at, make_motion
+from mpc_mass.iso15066 import body_region, max_transferred_energy
+from mpc_mass.metrics import summarize
+from mpc_mass.scenarios import get_scenario
+from mpc_mass.simulate import run_episode
+
+H = 1e-5  # s, central-difference step of the human's end points
+
+
+def recomputed_ratios(scenario, log) -> tuple[np.ndarray, np.ndarray]:
+    """Return per tick the worst E / E_allowed over the tool point × every human capsule, and the worst E (J)."""
+    robot = scenario.load_robot()
+    model, data, fid = robot.model, robot.model.createData(), robot.ee_frame_id
+    body = HumanBody.adult(height=scenario.human.height_m)
+    motion = make_motion(scenario.human.motion, **scenario.human.params)
+    safety = scenario.safety
+    ratios, energies = np.zeros(log.n), np.zeros(log.n)
+    for k in range(log.n):
+        t = log["t"][k]
+        q, v = robot.q_from_angles(log["q"][k]), log["v"][k]
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+        M = pin.crba(model, data, q)
+        Minv = np.linalg.inv(np.triu(M) + np.triu(M, 1).T)
+        x = data.oMf[fid].translation
+        caps = body_at(body, motion, t)
+        before, after = body_at(body, motion, t - H), body_at(body, motion, t + H)
+        rows = []
+        for i in range(len(caps)):
+            a, b = caps.p0[i], caps.p1[i]
+            ab = b - a
+            s = 0.0 if ab @ ab < 1e-18 else float(np.clip((x - a) @ ab / (ab @ ab), 0.0, 1.0))
+            c = a + s * ab
+            dist = np.linalg.norm(c - x)
+            u = (c - x) / dist
+            va = (after.p0[i] - before.p0[i]) / (2 * H)
+            vb = (after.p1[i] - before.p1[i]) / (2 * H)
+            vh = (1 - s) * va + s * vb
+            region = caps.regions[i]
+            if caps.back_regions[i] is not None and u @ caps.forward > 0:
+                region = caps.back_regions[i]
+            m_r = 1.0 / (u @ J @ Minv @ J.T @ u)
+            mu = 1.0 / (1.0 / body_region(region).effective_mass_kg + 1.0 / m_r)
+            v_rel = u @ (J @ v) - u @ vh
+            energy = 0.5 * mu * max(v_rel, 0.0) ** 2
+            rows.append((dist - caps.radius[i], mu, energy, max_transferred_energy(region, safety.contact)))
+        d = np.array([r[0] for r in rows])
+        mu, energy, e_max = (np.array([r[j] for r in rows]) for j in (1, 2, 3))
+        allowed = e_max + mu * safety.braking_decel_m_s2 * (d - d.min())
+        ratios[k], energies[k] = np.max(energy / allowed), energy[np.argmax(energy / allowed)]
+    return ratios, energies
+
+
+@pytest.fixture(scope="module")
+def fixed_episode():
+    scenario = get_scenario("pick-place").with_overrides(duration_s=2.0)
+    formulation = load_formulation("fixed")
+    return scenario, formulation, run_episode(scenario, formulation)
+
+
+def test_fixed_is_speed_limited_on_a_fifth_of_the_ticks_with_no_violation(fixed_episode):
+    scenario, _, log = fixed_episode
+    robot = scenario.load_robot()
+    row = summarize(log, robot, formulation="fixed", scenario=scenario.name, definition="khatib", seed=0)
+    assert np.mean(log["speed_limited"]) >= 0.2
+    assert row["speed_limited_fraction"] >= 0.2
+    ratio, _ = recomputed_ratios(scenario, log)
+    assert np.max(ratio) <= 1.0 + 1e-9
+    assert row["energy_violations_true"] == 0 and row["energy_violations"] == 0
+    # the layer logged what an independent computation gives (the worst pair's ratio), and it came near the limit
+    np.testing.assert_allclose(log["e_ratio_true"], ratio, rtol=1e-6, atol=1e-9)
+    assert np.max(ratio) > 0.9
+
+
+def test_the_qp_energy_rows_alone_hold_where_they_bind():
+    base = get_scenario("pick-place").with_overrides(duration_s=1.5)
+    scenario = dataclasses.replace(base, safety=dataclasses.replace(base.safety, speed_scaling=False))
+    log = run_episode(scenario, load_formulation("fixed"))
+    ratio, _ = recomputed_ratios(scenario, log)
+    binding = ratio > 0.95
+    assert np.sum(binding) >= 50  # without the cap the path runs at its nominal speed: the rows bind
+    assert np.max(ratio) <= 1.0 + 1e-9
+    assert np.all(log["qp_status"] == "optimal")
