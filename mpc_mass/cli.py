@@ -181,7 +181,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     if "task_time_s" in r0:  # a path task: the moving-task table
         path_view = columns.text_view(columns.path_columns())
         print("\nmoving task (ISO/TS 15066 safety layer; energies against the true human):\n")
-        print(format_table(marked_cells(rows, path_view, best_per_column(rows)), [(k, h, "s") for k, h, _ in path_view]))
+        cells = marked_cells(rows, path_view, best_per_column(rows))
+        print(format_table(cells, [(k, h, "s") for k, h, _ in path_view]))
     for line in counter_lines(rows):
         print(line)
     for line in realtime_warnings(rows, args.wall_clock):

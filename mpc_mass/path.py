@@ -12,8 +12,9 @@ Progress (`PathProgress.advance`, one call per control tick of length dt): each 
 speed is ṡ⁺ = min(ṡ + a dt, v_nom, v_brake, cap), where v_brake = sqrt((a dt/2)² + 2a(L − s)) − a dt/2 is the largest
 speed from which braking by a dt per tick (s⁺ = s + ṡ⁺ dt, semi-implicit) still stops at L, and `cap` is the
 safety layer's speed cap (m/s; `mpc_mass.safety`). A segment ends when s⁺ reaches L; the speed then drops to 0
-from the last one, which the discrete bound keeps at most 2 a dt (the one step that may exceed a dt). The profile never decelerates faster than a dt per tick
-except when the cap asks for it: then safety wins and the tick is counted in `PathState.hard_brakes`.
+from the last one, which the discrete bound keeps at most 2 a dt (the one step that may exceed a dt). Otherwise the
+profile never decelerates faster than a dt per tick except when the cap asks for it: then safety wins and the tick
+is counted in `PathState.hard_brakes`.
 """
 
 from __future__ import annotations

@@ -47,7 +47,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from mpc_mass.capsules import CapsuleSet, TINY, point_to_segments, segment_pairs
+from mpc_mass.capsules import TINY, CapsuleSet, point_to_segments, segment_pairs
 from mpc_mass.iso15066 import CONTACT_TYPES, body_region, body_regions, max_transferred_energy
 
 CONTACTS = CONTACT_TYPES

@@ -38,7 +38,7 @@ import pinocchio as pin
 from mpc_mass import safety as iso_safety
 from mpc_mass.control import ControlState, EnergyBound, QPResult, QPSettings, TaskReference, TorqueQP
 from mpc_mass.formulations import Formulation
-from mpc_mass.human import HumanBody, body_at, end_velocities, PerceivedHuman, Perception, Sensor, make_motion
+from mpc_mass.human import HumanBody, PerceivedHuman, Perception, Sensor, body_at, end_velocities, make_motion
 from mpc_mass.iso15066 import energy_limit
 from mpc_mass.kinematics import pose_error
 from mpc_mass.link_capsules import LinkCapsules
@@ -445,7 +445,8 @@ class Episode:
         robot, st = self.robot, self.settings
         data = robot.model.createData()
         n = int(round(self.scenario.duration_s / st.dt))
-        log = EpisodeLog.allocate(n, robot.nv, moving=self.path is not None or self.safety.speed_scaling or self.safety.qp_rows)
+        moving = self.path is not None or bool(self.safety.speed_scaling or self.safety.qp_rows)
+        log = EpisodeLog.allocate(n, robot.nv, moving=moving)
         self._generator_calls, self._first_failure = 0, ""
         q, v = self.q0.copy(), np.zeros(robot.nv)
         reference = PostureReference(self.q0.copy(), np.zeros(robot.nv))

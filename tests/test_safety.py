@@ -148,3 +148,26 @@ def test_a_wrong_safety_key_is_named(tmp_path):
     path.write_text(src.read_text().replace('contact = "quasi_static"', 'contact = "soft"'))
     with pytest.raises(ScenarioError, match=r"bad.toml: safety.contact: 'soft' is not one of"):
         get_scenario(path)
+
+
+def test_compare_skips_or_refuses_formulations_that_do_not_apply():
+    from mpc_mass.compare import applying_formulations
+    from mpc_mass.formulations import load_formulation
+
+    fixed, mpc = load_formulation("fixed"), load_formulation("mpc")
+    assert fixed.tasks == ("hold", "path") and mpc.tasks == ("hold",)
+    lines = []
+    assert applying_formulations([fixed, mpc], "path", named=False, echo=lines.append) == [fixed]
+    assert lines == ["skipping mpc: it applies to ['hold'] tasks, the scenario's is 'path'"]
+    with pytest.raises(ValueError, match=r"formulation\(s\) mpc \(.*mpc.toml: tasks = \['hold'\]\) do not apply to a"
+                                         r" 'path' task"):
+        applying_formulations([fixed, mpc], "path", named=True)
+
+
+def test_a_bad_tasks_key_in_a_formulation_is_named(tmp_path):
+    from mpc_mass.formulations import load_formulation
+
+    path = tmp_path / "f.toml"
+    path.write_text('generator = "fixed"\ntasks = ["walk"]\n')
+    with pytest.raises(ValueError, match=r"f.toml: tasks: \['walk'\] must be a non-empty list of \['hold', 'path'\]"):
+        load_formulation(path)

@@ -74,7 +74,7 @@ def write(tmp_path: Path, text: str, name: str = "s.toml") -> Path:
 
 # ------------------------------------------------------------------------------------------------ shipped files
 def test_shipped_scenarios_are_the_repository_files():
-    assert scenario_names() == ["approach", "paper-circle"]
+    assert set(scenario_names()) == {"approach", "paper-circle", "pick-place", "pick-place-panda", "pick-place-walk"}
     assert {p.name: p.read_bytes() for p in shipped_scenarios()} == {
         p.name: p.read_bytes() for p in (ROOT / "scenarios").glob("*.toml")}
     assert (ROOT / "mpc_mass" / "shipped" / "scenarios").is_symlink()
@@ -117,10 +117,13 @@ def test_path_task_is_parsed_into_a_frozen_dataclass(tmp_path):
         s.task.cycles = 3  # type: ignore[misc]
 
 
-def test_simulating_a_path_task_raises_naming_the_scenario(tmp_path):
+def test_a_path_task_starts_on_its_first_waypoint(tmp_path):
     s = load_scenario(write(tmp_path, PATH_TASK, "walk.toml"))
-    with pytest.raises(NotImplementedError, match=r"scenario 'walk'.*task kind 'path' is parsed but not simulated"):
-        run_episode(s, load_formulation("fixed"), SimSettings())
+    robot = s.load_robot()
+    target, q0 = s.task_and_start(robot)
+    assert np.allclose(target.homogeneous, s.task.waypoints[0].placement().homogeneous)
+    log = run_episode(dataclasses.replace(s, duration_s=0.02), load_formulation("fixed"), SimSettings())
+    assert log["path_sdot"][-1] > 0 and log.task["kind"] == "path"
 
 
 # ------------------------------------------------------------------------------------------------ errors

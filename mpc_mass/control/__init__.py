@@ -51,7 +51,8 @@ from mpc_mass.control.state import ControlState, EnergyBound, TaskReference
 from mpc_mass.control.tasks import PoseTask, PostureTask, TorqueRegularisation
 
 __all__ = [
-    "QP_BACKENDS", "ControlState", "EnergyBound", "EnergyLimit", "EnergyRows", "JointPositionLimit", "JointVelocityLimit",
-    "PoseTask", "PostureTask", "QPError", "QPResult", "QPSettings", "TaskReference", "TorqueLimit", "TorqueQP",
+    "QP_BACKENDS", "ControlState", "EnergyBound", "EnergyLimit", "EnergyRows", "JointPositionLimit",
+    "JointVelocityLimit", "PoseTask", "PostureTask", "QPError", "QPResult", "QPSettings", "TaskReference",
+    "TorqueLimit", "TorqueQP",
     "TorqueRegularisation",
 ]

@@ -14,7 +14,14 @@ import pinocchio as pin
 
 from mpc_mass.control.backends import SOLVED_STATUSES, CvxpyBackend, QPError
 from mpc_mass.control.codegen import CodegenBackend, structure_key
-from mpc_mass.control.limits import BoxLimit, EnergyLimit, EnergyRows, JointPositionLimit, JointVelocityLimit, TorqueLimit
+from mpc_mass.control.limits import (
+    BoxLimit,
+    EnergyLimit,
+    EnergyRows,
+    JointPositionLimit,
+    JointVelocityLimit,
+    TorqueLimit,
+)
 from mpc_mass.control.problem import QPProblem
 from mpc_mass.control.state import ControlState, EnergyBound, TaskReference
 from mpc_mass.control.tasks import PoseTask, PostureTask, TorqueRegularisation
