@@ -104,7 +104,7 @@ def test_reductions_against_fixed_are_recomputed_from_the_logs(run):
 def test_best_per_column_picks_the_minimum(run):
     rows, _, _ = run
     best = best_per_column(rows)
-    assert set(best) == set(BEST_COLUMNS)
+    assert set(best) == {c for c in BEST_COLUMNS if c in rows[0]}  # a hold task has no path columns
     for column, name in best.items():
         assert name == min(rows, key=lambda r: r[column])["formulation"]
     synthetic = [{"formulation": "a", "x": 2.0, "y": float("nan")}, {"formulation": "b", "x": 1.0, "y": 3.0},
