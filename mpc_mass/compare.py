@@ -29,7 +29,7 @@ from mpc_mass.logs import EpisodeLog, write_atomic
 from mpc_mass.metrics import add_reductions, bounds_csv_text, oracle_bounds, summarize
 from mpc_mass.oracle import Oracle
 from mpc_mass.plots import plot_mass_with_bounds, plot_time_series, plot_tradeoff
-from mpc_mass.scenarios import get_scenario
+from mpc_mass.scenarios import build_robot, get_scenario
 from mpc_mass.simulate import SimSettings, run_episode
 from mpc_mass.style import save_figure
 
@@ -147,13 +147,16 @@ def baseline_name(formulations: list[Formulation]) -> str | None:
 
 
 @functools.lru_cache(maxsize=4)
-def _robot_and_oracle(scenario_robot: str, payload, definition: str, seed: int, oracle: bool):
-    """Return (the robot with its payload, its Oracle or None), built once per process."""
-    from mpc_mass.robots import load_robot, with_payload
-
-    robot = load_robot(scenario_robot)
-    robot = robot if payload is None else with_payload(robot, payload)
+def _robot_and_oracle(robot_key: tuple, definition: str, seed: int, oracle: bool):
+    """Return (the scenario's robot, with its payload and base, and its Oracle or None), built once per process;
+    `robot_key` is `_robot_key(scenario)`."""
+    robot = build_robot(*robot_key)
     return robot, Oracle(robot, definition=definition, seed=seed) if oracle else None
+
+
+def _robot_key(scenario) -> tuple:
+    """Return what of a scenario defines its robot (name, payload, base position), hashable."""
+    return scenario.robot, scenario.payload, tuple(scenario.base_position_m)
 
 
 def run_formulation(scenario, formulation: Formulation, settings: SimSettings, out: str,
@@ -163,7 +166,7 @@ def run_formulation(scenario, formulation: Formulation, settings: SimSettings, o
     Return (its summary row, its log, its oracle bounds or None, the oracle's wall time in s). The row depends only
     on the arguments, not on the process (the oracle's starts are seeded).
     """
-    robot, oracle = _robot_and_oracle(scenario.robot, scenario.payload, settings.definition, scenario.seed,
+    robot, oracle = _robot_and_oracle(_robot_key(scenario), settings.definition, scenario.seed,
                                       oracle_every_s is not None)
     target, _ = scenario.task_and_start(robot)
     log = run_episode(scenario, formulation, settings, robot)
@@ -177,6 +180,22 @@ def run_formulation(scenario, formulation: Formulation, settings: SimSettings, o
     row = summarize(log, robot, formulation=formulation.name, scenario=scenario.name,
                     definition=settings.definition, seed=scenario.seed, bounds=bounds)
     return row, log, bounds, oracle_s
+
+
+def applying_formulations(formulations: list[Formulation], task_kind: str, named: bool, echo=print
+                          ) -> list[Formulation]:
+    """Return the formulations that apply to `task_kind` (their `tasks`); a non-applying one is skipped with a line,
+    or, when the formulations were named explicitly, refused with a ValueError naming it and its tasks."""
+    wrong = [f for f in formulations if not f.applies_to(task_kind)]
+    if wrong and named:
+        listed = ", ".join(f"{f.name} ({f.source}: tasks = {list(f.tasks)})" for f in wrong)
+        raise ValueError(f"formulation(s) {listed} do not apply to a {task_kind!r} task; their `tasks` key lists the"
+                         " task kinds they run on")
+    for f in wrong:
+        echo(f"skipping {f.name}: it applies to {list(f.tasks)} tasks, the scenario's is {task_kind!r}")
+    if len(wrong) == len(formulations):
+        raise ValueError(f"no formulation applies to a {task_kind!r} task")
+    return [f for f in formulations if f.applies_to(task_kind)]
 
 
 def run_compare(request: CompareRequest, echo=print) -> tuple[list[dict], dict[str, EpisodeLog], Path]:
@@ -194,6 +213,10 @@ def run_compare(request: CompareRequest, echo=print) -> tuple[list[dict], dict[s
         raise ValueError(f"two formulations share a name: {names}; set `name` in one of the files")
     scenario = get_scenario(request.scenario).with_overrides(duration_s=request.duration_s, seed=request.seed,
                                                              robot=request.robot)
+    formulations = applying_formulations(formulations, scenario.task.kind, bool(request.formulations), echo)
+    if scenario.task.kind == "path" and request.oracle:
+        echo("the oracle's bounds need a fixed task pose: skipped on a path task")
+        request = dataclasses.replace(request, oracle=False)
     robot = scenario.load_robot()  # with the scenario's payload, if any
     settings = SimSettings(definition=request.definition, timing="wall-clock" if request.wall_clock else "simulated")
     oracle = Oracle(robot, definition=request.definition, seed=scenario.seed) if request.oracle else None
