@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import types
 import warnings
 
 import numpy as np
@@ -64,21 +65,20 @@ def test_generated_solver_is_cached(robot, generated):
     assert (folder / "cpg_solver.py").stat().st_mtime_ns == stamp
 
 
-def test_auto_falls_back_to_plain_osqp_when_generation_fails(robot, monkeypatch):
+def test_auto_is_the_dense_backend_and_a_failed_generation_is_an_error(robot, monkeypatch):
     def broken(*args, **kwargs):
         raise ImportError("no cvxpygen here")
 
     monkeypatch.setattr(codegen, "load_generated", broken)
-    with pytest.warns(RuntimeWarning, match="no cvxpygen here"):
-        qp = TorqueQP(robot, QPSettings(solver="auto"))
-    assert qp.backend == "cvxpy-osqp"
-    result = solve(qp, robot.q_home, np.zeros(robot.nv), home_pose(robot), robot.q_home, np.zeros(robot.nv))
-    assert result.status == "optimal" and result.backend == "cvxpy-osqp"
-    with pytest.raises(QPError, match="no cvxpygen here"):
-        TorqueQP(robot, QPSettings(solver="cvxpygen"))
     with warnings.catch_warnings():
         warnings.simplefilter("error")
+        qp = TorqueQP(robot, QPSettings(solver="auto"))
         TorqueQP(robot, QPSettings(solver="osqp"))  # an explicit plain solver never warns
+    assert qp.backend == "daqp"
+    result = solve(qp, robot.q_home, np.zeros(robot.nv), home_pose(robot), robot.q_home, np.zeros(robot.nv))
+    assert result.status == "optimal" and result.backend == "daqp"
+    with pytest.raises(QPError, match="no cvxpygen here"):
+        TorqueQP(robot, QPSettings(solver="cvxpygen"))
 
 
 def test_two_generated_solvers_coexist_in_one_process(robot, generated):
@@ -89,3 +89,48 @@ def test_two_generated_solvers_coexist_in_one_process(robot, generated):
         result = solve(qp, robot.q_home, np.zeros(robot.nv), home_pose(robot), robot.q_home, np.zeros(robot.nv))
         assert result.status == "optimal" and result.backend == "cvxpygen-osqp"
         np.testing.assert_allclose(result.a, 0.0, atol=1e-4)  # at rest on target: (nearly) hold still
+
+
+def test_dense_daqp_backend_agrees_with_clarabel_with_energy_and_contact_rows(robot, plain):
+    """The condensed QP on a (DAQP) gives Clarabel's a and τ on the full [a; τ] problem (1e-6), with the EE energy
+    row on every other tick, and with contact-pair energy rows that bind (checked: their slack is ~0)."""
+    dense = TorqueQP(robot, dataclasses.replace(ENERGY, solver="daqp"))
+    assert dense.backend == "daqp" and TorqueQP(robot).backend == "daqp"  # "auto" is the dense backend
+    rng = np.random.default_rng(11)
+    for k in range(10):
+        q, v = random_state(robot, rng)
+        target = nearby_pose(robot, q, rng)
+        q_des = robot.q_from_angles(robot.angles(robot.q_home) + rng.uniform(-0.3, 0.3, robot.nv))
+        bound = ee_energy_bound(robot, q, v, rng.normal(size=3), 0.5) if k % 2 else None
+        fast = solve(dense, q, v, target, q_des, np.zeros(robot.nv), bound)
+        ref = solve(plain, q, v, target, q_des, np.zeros(robot.nv), bound)
+        assert fast.status == ref.status == "optimal", (fast.solver_status, ref.solver_status)
+        np.testing.assert_allclose(fast.a, ref.a, atol=1e-6)
+        np.testing.assert_allclose(fast.tau, ref.tau, atol=1e-6)
+    rows = dataclasses.replace(QPSettings(energy_rows=2), solver="daqp"), dataclasses.replace(
+        QPSettings(energy_rows=2), solver="clarabel")
+    dense, reference = (TorqueQP(robot, s) for s in rows)
+    bound_rows = 0
+    for _ in range(10):
+        q, v = random_state(robot, rng)
+        target = nearby_pose(robot, q, rng)
+        state = dense.state(q, v)
+        G_a = rng.normal(size=(2, robot.nv))
+        # an upper bound below the unconstrained optimum's G_a a, so the rows bind
+        free = solve(TorqueQP(robot, QPSettings(solver="clarabel")), q, v, target, q, np.zeros(robot.nv))
+        rows_bound = types.SimpleNamespace(G_a=G_a, h=G_a @ free.a - 0.5)
+        fast = dense.solve(state, TaskReference(target, q, np.zeros(robot.nv)), rows_bound)
+        ref = reference.solve(reference.state(q, v), TaskReference(target, q, np.zeros(robot.nv)), rows_bound)
+        assert fast.status == ref.status == "optimal", (fast.solver_status, ref.solver_status)
+        # Clarabel's interior point ends ~1e-6 relative from a binding face; the active set is exact: as close,
+        # and its objective (the one QP's, evaluated by cvxpy) no higher
+        np.testing.assert_allclose(fast.a, ref.a, rtol=1e-5, atol=1e-6)
+        assert objective(reference, fast) <= objective(reference, ref) * (1 + 1e-9)
+        bound_rows += int(np.min(rows_bound.h - G_a @ fast.a) < 1e-3 * (1 + np.max(np.abs(rows_bound.h))))
+    assert bound_rows >= 8
+
+
+def objective(qp: TorqueQP, result) -> float:
+    """Return the QP's objective (cvxpy's expression, parameters as last assigned) at the result's [a; τ]."""
+    qp.qp.x.value = np.concatenate([result.a, result.tau])
+    return float(qp.qp.problem.objective.value)

@@ -6,7 +6,6 @@ import functools
 import math
 import time
 import types
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -14,6 +13,7 @@ import pinocchio as pin
 
 from mpc_mass.control.backends import SOLVED_STATUSES, CvxpyBackend, QPError
 from mpc_mass.control.codegen import CodegenBackend, structure_key
+from mpc_mass.control.dense import DenseBackend
 from mpc_mass.control.limits import (
     BoxLimit,
     EnergyLimit,
@@ -27,7 +27,7 @@ from mpc_mass.control.state import ControlState, EnergyBound, TaskReference
 from mpc_mass.control.tasks import PoseTask, PostureTask, TorqueRegularisation
 from mpc_mass.robots import Robot
 
-QP_BACKENDS = ("auto", "cvxpygen", "osqp", "clarabel")  # the values of QPSettings.solver
+QP_BACKENDS = ("auto", "daqp", "cvxpygen", "osqp", "clarabel")  # the values of QPSettings.solver; auto: daqp
 
 
 @dataclass(frozen=True)
@@ -85,7 +85,7 @@ class QPResult:
     a: np.ndarray  # (nv,) rad/s², accelerations the QP planned (fallback: M⁻¹ (τ − h), or 0)
     status: str  # "optimal" or "fallback"
     solve_time_s: float  # s, wall time of the `TorqueQP.solve` call (QP + checks; the state is the caller's)
-    backend: str  # "cvxpygen-osqp", "cvxpy-osqp" or "cvxpy-clarabel"
+    backend: str  # "daqp", "cvxpygen-osqp", "cvxpy-osqp" or "cvxpy-clarabel"
     solver_status: str = ""  # the solver's own status word, or why the fallback was used
 
 
@@ -117,9 +117,12 @@ class TorqueQP:
         self.qp = QPProblem(nv, self.tasks, self.limits)
         self._backend = self._make_backend()
 
-    def _make_backend(self) -> CvxpyBackend | CodegenBackend:
-        """Return the backend the settings ask for ("auto": generated if possible, else OSQP with a warning)."""
+    def _make_backend(self) -> CvxpyBackend | CodegenBackend | DenseBackend:
+        """Return the backend the settings ask for ("auto": the dense DAQP one; "cvxpygen": the generated OSQP,
+        a QPError where it cannot be built)."""
         s = self.settings
+        if s.solver in ("auto", "daqp"):
+            return DenseBackend(self.qp, self.tasks, self.limits)
         if s.solver in ("osqp", "clarabel"):
             return CvxpyBackend(self.qp, s.solver, s.tolerance, s.max_iter)
         # the generated solver's scaling comes from this sample: key it by robot and weights too
@@ -136,17 +139,11 @@ class TorqueQP:
             sample = self.prepare(state, TaskReference(state.placement, home, rest), sample_energy).values
             return CodegenBackend(self.qp, sample, key, s.tolerance, s.max_iter)
         except Exception as exc:  # no cvxpygen, no compiler, build or import failure: all mean "not here"
-            if s.solver == "cvxpygen":
-                raise QPError(f"cannot generate the QP solver with cvxpygen: {type(exc).__name__}: {exc}") from exc
-            warnings.warn(
-                f"mpc_mass.control: generated QP solver unavailable ({type(exc).__name__}: {exc}); "
-                "using plain cvxpy + OSQP (about 10x slower per tick)", RuntimeWarning, stacklevel=3,
-            )
-            return CvxpyBackend(self.qp, "osqp", s.tolerance, s.max_iter)
+            raise QPError(f"cannot generate the QP solver with cvxpygen: {type(exc).__name__}: {exc}") from exc
 
     @property
     def backend(self) -> str:
-        """Return the name of the solver in use ("cvxpygen-osqp", "cvxpy-osqp" or "cvxpy-clarabel")."""
+        """Return the name of the solver in use ("daqp", "cvxpygen-osqp", "cvxpy-osqp" or "cvxpy-clarabel")."""
         return self._backend.name
 
     def state(self, q: np.ndarray, v: np.ndarray) -> ControlState:
@@ -193,8 +190,9 @@ class TorqueQP:
         except Exception as exc:  # a solver or numerical failure must not stop a 1 kHz loop
             x, reason = None, f"{type(exc).__name__}: {exc}"
         backend = self.backend
-        if reason is not None and tick is not None and isinstance(self._backend, CodegenBackend):
-            # the generated first-order solver gave up (hard, saturated states): the same QP, by interior point
+        if reason is not None and tick is not None and isinstance(self._backend, (CodegenBackend, DenseBackend)):
+            # the generated first-order solver or the active set gave up (hard, saturated states): the same QP, by
+            # interior point
             try:
                 x, status = self._rescue.solve(tick.values)
                 reason, backend = self._reject(tick, x, status), self._rescue.name
