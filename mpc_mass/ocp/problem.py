@@ -174,16 +174,21 @@ class OCPProblem:
         """Return the terms and blocks with a knot-function output (costs first, in registration order)."""
         return [c.term for c in self.costs if c.term.output] + [b for b in self.constraints.values() if b.output]
 
+    def knot_symbols(self, pk: ca.SX) -> KnotSymbols:
+        """Return the knot's symbols with the per-knot parameters read from `pk` (the layout of `pack_params`)."""
+        npts = len(self.points)
+        return KnotSymbols(self.sym, self.definition, self.points, direction=pk[:3],
+                           point_directions=ca.reshape(pk[3:3 + 3 * npts], 3, npts),
+                           energy_max=pk[3 + 3 * npts:3 + 4 * npts], p_T=pk[3 + 4 * npts:6 + 4 * npts],
+                           R_T=ca.reshape(pk[6 + 4 * npts:], 3, 3))
+
     @cached_property
     def knot(self) -> ca.Function:
         """Return (z = [θ; v; a] (3nv), p_knot) → every term's and block's knot output (m_u kg, pose m/rad, τ N m…)."""
-        sym, nv, npts = self.sym, self.robot.nv, len(self.points)
+        sym, nv = self.sym, self.robot.nv
         z, pk = ca.SX.sym("z", 3 * nv), ca.SX.sym("p_knot", self.n_knot_params)
         theta, v, a = z[:nv], z[nv:2 * nv], z[2 * nv:]
-        ks = KnotSymbols(sym, self.definition, self.points, direction=pk[:3],
-                         point_directions=ca.reshape(pk[3:3 + 3 * npts], 3, npts),
-                         energy_max=pk[3 + 3 * npts:3 + 4 * npts], p_T=pk[3 + 4 * npts:6 + 4 * npts],
-                         R_T=ca.reshape(pk[6 + 4 * npts:], 3, 3))
+        ks = self.knot_symbols(pk)
         owners = self._knot_outputs()
         names = [o.output for o in owners]
         if len(set(names)) != len(names):

@@ -1,0 +1,90 @@
+"""`mpc_reduced`: the receding-horizon MPC on the null-space-reduced OCP (`mpc_mass.ocp.nullspace`).
+
+The same prediction, parameters and plan hand-over as `mpc`; the controls are the
+self-motion speeds z_k of a 7-DoF arm holding its 6-D task pose (one per interval), and
+the solver is the dense SQP (`mpc_mass.ocp.dense_sqp`: compiled linearisation + DAQP),
+one iteration per call (RTI, `max_iter = 1`) or several (until converged).
+
+Warm start: the previous plan moved one generator period ahead along itself (states by the
+plan's interpolation, controls held per interval, at rest after its horizon). The reference
+self-motion direction n̄ is the null vector at the measured posture, signed like the previous
+one, so that z keeps its meaning from call to call.
+
+Failure is never fatal: a failed solve keeps the previous plan (counted, `mpc_failures`).
+The plan is piecewise linear in θ (the interval velocities V_k, no acceleration), at rest
+after the horizon; the shared QP follows it and keeps the task.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mpc_mass.ocp.dense_sqp import DenseSQP, DenseSQPSettings
+from mpc_mass.ocp.nullspace import NullspaceOCP
+from mpc_mass.posture import Context, Observation, Plan, PostureReference, mpc
+from mpc_mass.robots import Robot
+
+
+@dataclass(frozen=True)
+class Settings(mpc.Settings):
+    """As `mpc.Settings`, with the dense SQP's settings as `[settings.solver]`."""
+
+    solver: DenseSQPSettings = field(default_factory=DenseSQPSettings)
+
+
+class ReducedMPC(mpc.MPC):
+    """Receding-horizon planner on the reduced OCP; `make_step` runs the dense SQP once and returns its plan."""
+
+    def __init__(self, robot: Robot, settings: Settings, context: Context):
+        self.robot, self.settings, self.context = robot, settings, context
+        self.ocp = NullspaceOCP(robot, settings.ocp_settings(context.definition))
+        self.solver = DenseSQP(self.ocp, settings.solver)
+        self.period_s = context.period_s
+        self._data = robot.model.createData()
+        self._point_ids = [robot.model.getFrameId(p) for p in self.ocp.points]
+        self._plan: Plan | None = None
+        self._z = np.zeros(self.ocp.N)
+        self._nbar: np.ndarray | None = None
+        self._reference = PostureReference(np.asarray(context.q0, dtype=float).copy(), np.zeros(robot.nv))
+        self.failures = self.solves = 0
+
+    def _warm_start(self, t: float, theta0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Return (θ̄ (N+1)×nv rad, z̄ (N) rad/s): the previous plan from time t on, or rest at θ₀."""
+        N, dt = self.ocp.N, self.ocp.dt
+        if self._plan is None:
+            return np.tile(theta0, (N + 1, 1)), np.zeros(N)
+        shift = t - self._plan.t0
+        theta = np.array([self._plan.at(t + k * dt)[0] for k in range(N + 1)])
+        idx = np.floor((shift + np.arange(N) * dt) / dt + 1e-9).astype(int)
+        z = np.where(idx < N, self._z[np.minimum(idx, N - 1)], 0.0)
+        return theta, z
+
+    def make_step(self, obs: Observation) -> PostureReference:
+        """Solve the reduced OCP from the measured state; return the plan (or keep the previous one, counted)."""
+        params = self.parameters(obs)
+        theta0 = self.robot.angles(obs.q)
+        nbar = self.ocp.reference_direction(theta0)
+        if self._nbar is not None and nbar @ self._nbar < 0:
+            nbar = -nbar
+        theta_bar, z_bar = self._warm_start(obs.t, theta0)
+        result = self.solver.solve(params, theta_bar, z_bar, nbar)
+        self.solves += 1
+        self.failures += not result.success
+        if result.success:
+            self._nbar, self._z = nbar, result.z
+            nv = self.robot.nv
+            plan = Plan(obs.t, self.ocp.dt, result.theta, np.vstack([result.V, np.zeros(nv)]),
+                        np.zeros((self.ocp.N, nv)))
+            self._plan = plan
+            self._reference = PostureReference(self.robot.q_from_angles(result.theta[0]), result.V[0], plan=plan)
+        info = {"mpc_failures": self.failures, "mpc_iterations": result.iterations,
+                "mpc_solve_ms": result.solve_time_s * 1e3, "mpc_cost": result.cost}
+        return dataclasses.replace(self._reference, info=info)
+
+
+def make_generator(robot: Robot, settings: Settings, context: Context) -> ReducedMPC:
+    """Return the null-space-reduced MPC posture generator."""
+    return ReducedMPC(robot, settings, context)
