@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
 
@@ -109,16 +110,23 @@ MPC_CONFIGS = {  # name → solver settings overrides ([settings.solver]) of for
     "fatrop": {"solver": "fatrop", "hessian": "exact", "compiled": False, "max_iter": 50},
     "sqp_rti": {"solver": "sqp_rti", "hessian": "gauss-newton", "compiled": True, "max_iter": 1},
 }
+REDUCED_CONFIGS = {  # name → the shipped formulation of the null-space-reduced MPC it runs
+    "reduced_rti": "mpc_rti_fast",
+    "reduced_sqp": "mpc_fast",
+}
+RTI, CONVERGED = "reduced_rti", "reduced_sqp"  # the rows the issue's goals are stated on (N = 20)
 
 
 def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 1.0, fatrop_duration_s: float = 0.5,
-              rate_hz: float = 100.0) -> dict:
+              rate_hz: float = 100.0, solvers: tuple[str, ...] | None = None) -> dict:
     """Return per solver and horizon the MPC solve time per step (ms: median, p99), iterations and evaluation share.
 
-    Each configuration runs closed loop on lwr4plus / paper-circle with mpc.toml's OCP, replanning at
-    `rate_hz` (latency 0: every solver plans the same episode), warm-started as in the episode.
-    The converged reference is IPOPT run to 1e-9 at N = 20 (the same optimum as the exact Hessian: see
-    tests/test_ocp.py); `m_u_vs_converged_pct` compares episode means.
+    Each configuration runs closed loop on lwr4plus / paper-circle with mpc.toml's OCP (the reduced rows: their
+    formulation's), replanning at `rate_hz` (latency 0: every solver plans the same episode), warm-started as in
+    the episode. The converged reference is IPOPT run to 1e-9 at N = 20 on the full OCP (the same optimum as the
+    exact Hessian: see tests/test_ocp.py); `m_u_vs_converged_pct` compares episode means. `goals` holds the
+    issue's figures at N = 20: the RTI and converged rows' median solve time over the median null-space gradient
+    step of the same run, and their m_u means against the reference.
     """
     import dataclasses
 
@@ -130,26 +138,31 @@ def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 1.0,
     grad = load_formulation(formulations_dir() / "nullspace_gradient.toml")
     scenario = get_scenario("paper-circle")
     sim = SimSettings(progress=False)
+    names = tuple(solvers) if solvers else (*MPC_CONFIGS, *REDUCED_CONFIGS)
+    unknown = sorted(set(names) - set(MPC_CONFIGS) - set(REDUCED_CONFIGS))
+    if unknown:
+        raise ValueError(f"unknown MPC solvers {unknown}; choose among {[*MPC_CONFIGS, *REDUCED_CONFIGS]}")
 
-    def episode(solver_overrides: dict, horizon: int, duration: float):
-        s = base.settings
-        settings = dataclasses.replace(s, ocp=dataclasses.replace(s.ocp, horizon=horizon),
-                                       solver=dataclasses.replace(s.solver, **solver_overrides))
-        formulation = dataclasses.replace(base, rate_hz=rate_hz, latency_s=0.0, settings=settings)
+    def episode(name: str, horizon: int, duration: float, solver_overrides: dict | None = None):
+        f = load_formulation(formulations_dir() / f"{REDUCED_CONFIGS[name]}.toml") if name in REDUCED_CONFIGS else base
+        s = f.settings
+        solver = dataclasses.replace(s.solver, **(solver_overrides or MPC_CONFIGS.get(name, {})))
+        settings = dataclasses.replace(s, ocp=dataclasses.replace(s.ocp, horizon=horizon), solver=solver)
+        formulation = dataclasses.replace(f, rate_hz=rate_hz, latency_s=0.0, settings=settings)
         return run_episode(scenario.with_overrides(duration_s=duration), formulation, sim)
 
     converged = {"solver": "ipopt", "hessian": "gauss-newton", "compiled": True, "max_iter": 300, "tol": 1e-9}
-    ref = episode(converged, 20, duration_s)
+    ref = episode("ipopt", 20, duration_s, converged)
     ref_mean = float(np.mean(ref["m_u"]))
     g_log = run_episode(scenario.with_overrides(duration_s=duration_s), grad, sim)
     grad_ms = float(np.median(g_log["gen_ms"][g_log["gen_ran"]]))
     rows = []
-    for name, overrides in MPC_CONFIGS.items():
+    for name in names:
         for horizon in horizons:
-            log = episode(overrides, horizon, fatrop_duration_s if name == "fatrop" else duration_s)
+            log = episode(name, horizon, fatrop_duration_s if name == "fatrop" else duration_s)
             ran = log["gen_ran"]
             solve = log["gen_mpc_solve_ms"][ran]
-            evals = log["gen_mpc_eval_ms"][ran]
+            evals = log["gen_mpc_eval_ms"][ran] if "gen_mpc_eval_ms" in log.columns else None
             m_mean = float(np.mean(log["m_u"]))
             complete = log.duration_s >= duration_s - 1e-9
             rows.append({
@@ -157,14 +170,22 @@ def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 1.0,
                 "solve_median_ms": round(float(np.median(solve)), 3),
                 "solve_p99_ms": round(float(np.percentile(solve, 99)), 3),
                 "iterations_median": float(np.median(log["gen_mpc_iterations"][ran])),
-                "eval_share": round(float(np.sum(evals) / np.sum(solve)), 3) if np.sum(solve) > 0 else 0.0,
+                "eval_share": (round(float(np.sum(evals) / np.sum(solve)), 3) if evals is not None
+                               and np.sum(solve) > 0 else None),
                 "failures": int(np.nanmax(log["gen_mpc_failures"])), "m_u_mean": round(m_mean, 4),
                 "m_u_vs_converged_pct": round(100 * (m_mean - ref_mean) / ref_mean, 3) if complete else None,
-                "ratio_to_gradient_step": round(float(np.median(solve)) / grad_ms, 1),
+                "ratio_to_gradient_step": round(float(np.median(solve)) / grad_ms, 2),
             })
+    goals = {}
+    for key, name, limit in (("rti", RTI, 8.0), ("converged", CONVERGED, 25.0)):
+        row = next((r for r in rows if r["solver"] == name and r["N"] == 20), None)
+        if row is not None:
+            goals[key] = {"solver": name, "ratio_to_gradient_step": row["ratio_to_gradient_step"], "goal_ratio": limit,
+                          "m_u_vs_converged_pct": row["m_u_vs_converged_pct"], "goal_pct": 1.0}
     return {"robot": "lwr4plus", "scenario": "paper-circle", "duration_s": duration_s,
             "gradient_step_median_ms": round(grad_ms, 4), "rate_hz": rate_hz,
-            "converged_reference": {"solver": "ipopt, tol 1e-9", "N": 20, "m_u_mean": round(ref_mean, 4)}, "rows": rows}
+            "converged_reference": {"solver": "ipopt, tol 1e-9", "N": 20, "m_u_mean": round(ref_mean, 4)},
+            "goals": goals, "rows": rows}
 
 
 def bench_sweep(sweep_file: str | None = None, workers: tuple[int, ...] = (1, 2)) -> dict:
@@ -204,3 +225,141 @@ def bench_sweep(sweep_file: str | None = None, workers: tuple[int, ...] = (1, 2)
         run["speedup"] = run["cells_per_s"] / base
     values = list(rows.values())
     return {"sweep": str(path), "runs": runs, "same_values": all(v == values[0] for v in values)}
+
+
+def machine() -> dict:
+    """Return the machine's description: CPU model, logical cores, OS, date (UTC), Python and package versions."""
+    import datetime
+    import platform
+    from importlib import metadata
+    from pathlib import Path
+
+    cpu = platform.processor() or platform.machine()
+    cpuinfo = Path("/proc/cpuinfo")
+    if cpuinfo.is_file():
+        models = [line.split(":", 1)[1].strip() for line in cpuinfo.read_text().splitlines()
+                  if line.startswith("model name")]
+        cpu = models[0] if models else cpu
+    versions = {}
+    for package in ("mpc_mass", "casadi", "pin", "numpy", "scipy", "cvxpy", "dask", "distributed"):
+        try:
+            versions[package] = metadata.version(package)
+        except metadata.PackageNotFoundError:
+            versions[package] = None
+    return {"cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
+            "date_utc": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M"),
+            "load_average": [round(x, 2) for x in os.getloadavg()] if hasattr(os, "getloadavg") else None,
+            "packages": versions}
+
+
+def ratios(result: dict) -> dict[str, float]:
+    """Return every ratio of a `bench_all` result, flat (`<bench>.<row>.<ratio>` → value)."""
+    out = {}
+    for row in result.get("dynamics", {}).get("robots", []):
+        out[f"dynamics.{row['name']}.compiled_mu_grad_over_pinocchio_mu"] = row["ratio"]
+    if "sim" in result and "error" not in result["sim"]:
+        out["sim.fixed.realtime_factor"] = result["sim"]["realtime_factor"]
+    for row in result.get("mpc", {}).get("rows", []):
+        out[f"mpc.{row['solver']}.N{row['N']}.ratio_to_gradient_step"] = row["ratio_to_gradient_step"]
+    for run in result.get("sweep", {}).get("runs", []):
+        out[f"sweep.workers{run['workers']}.speedup"] = run["speedup"]
+    return out
+
+
+def bench_all(horizons: tuple[int, ...] = (20,), robots: list[str] | None = None, batch: int = 2000,
+              sim_duration_s: float = 5.0, mpc_duration_s: float = 1.0, sweep_file: str | None = None) -> dict:
+    """Return every benchmark of one run (dynamics, sim, mpc, sweep), their ratios and the machine's description.
+
+    A benchmark that cannot run here (e.g. the sweep without a clone's studies/ folder) is recorded as
+    {"error": message} instead of stopping the others.
+    """
+    result: dict = {"machine": machine()}
+    runs = {
+        "dynamics": lambda: bench_dynamics(robots, batch=batch),
+        "sim": lambda: bench_sim(sim_duration_s),
+        "mpc": lambda: bench_mpc(horizons, duration_s=mpc_duration_s),
+        "sweep": lambda: bench_sweep(sweep_file),
+    }
+    for name, run in runs.items():
+        t0 = time.perf_counter()
+        try:
+            result[name] = run()
+        except (OSError, RuntimeError, ValueError) as exc:
+            result[name] = {"error": f"{type(exc).__name__}: {exc}"}
+        result[name]["bench_wall_s"] = round(time.perf_counter() - t0, 1)
+    result["ratios"] = ratios(result)
+    return result
+
+
+def write_json(result: dict, path: str) -> None:
+    """Write a benchmark result as JSON to `path` atomically (a temporary file in the same folder, then renamed)."""
+    import json
+    import tempfile
+    from pathlib import Path
+
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.NamedTemporaryFile("w", dir=target.parent, suffix=".tmp", delete=False) as tmp:
+        json.dump(result, tmp, indent=1)
+    os.replace(tmp.name, target)
+
+
+def _md(rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(rows[0]) + " |", "|" + "|".join("---" for _ in rows[0]) + "|"]
+    return "\n".join(lines + ["| " + " | ".join(r) + " |" for r in rows[1:]])
+
+
+def _fmt(value, spec: str) -> str:
+    return "–" if value is None else format(value, spec)
+
+
+def markdown_tables(result: dict) -> str:
+    """Return the README's benchmark tables (Markdown) generated from a `bench all --json` result."""
+    m = result["machine"]
+    parts = [f"Measured {m['date_utc']} UTC on {m['cpu']} ({m['cores']} logical cores, load average "
+             f"{', '.join(str(x) for x in m['load_average'] or [])} at the start), casadi {m['packages']['casadi']},"
+             f" pin {m['packages']['pin']}; `mpc-mass bench all --json --out FILE`, then "
+             "`python -m mpc_mass.bench FILE`. Ratios are measured side by side in the same run."]
+    mpc = result.get("mpc", {})
+    if mpc.get("rows"):
+        ref = mpc["converged_reference"]
+        rows = [["solver", "N", "median [ms]", "p99 [ms]", "iterations", "× gradient step", "m_u mean [kg]",
+                 "vs converged IPOPT"]]
+        rows += [[r["solver"], str(r["N"]), _fmt(r["solve_median_ms"], ".2f"), _fmt(r["solve_p99_ms"], ".2f"),
+                  _fmt(r["iterations_median"], ".0f"), _fmt(r["ratio_to_gradient_step"], ".1f"),
+                  _fmt(r["m_u_mean"], ".4f"), _fmt(r["m_u_vs_converged_pct"], "+.2f") + " %"] for r in mpc["rows"]]
+        parts.append(f"**MPC** (`bench mpc`, {mpc['robot']} / {mpc['scenario']}, {mpc['duration_s']:g} s closed loop,"
+                     f" replanning at {mpc['rate_hz']:g} Hz; null-space gradient step "
+                     f"{mpc['gradient_step_median_ms']:.3f} ms; converged reference {ref['solver']}, N = {ref['N']}:"
+                     f" m_u mean {ref['m_u_mean']:.4f} kg)\n\n" + _md(rows))
+    dyn = result.get("dynamics", {})
+    if dyn.get("robots"):
+        rows = [["robot", "nv", "Pinocchio m_u [µs]", "compiled m_u + gradient [µs]", "ratio"]]
+        rows += [[r["name"], str(r["nv"]), _fmt(r["pinocchio_mu_us"], ".2f"), _fmt(r["compiled_mu_grad_us"], ".3f"),
+                  _fmt(r["ratio"], ".3f")] for r in dyn["robots"]]
+        parts.append("**Symbolic dynamics** (`bench dynamics`: compiled m_u + gradient over Pinocchio's numeric m_u,"
+                     " best of CRBA and ABA)\n\n" + _md(rows))
+    sim = result.get("sim", {})
+    if "tick_ms" in sim:
+        rows = [["formulation", "RT factor", "tick [ms]", "QP median [ms]", "rest [ms]"],
+                [sim["formulation"], _fmt(sim["realtime_factor"], ".2f"), _fmt(sim["tick_ms"], ".3f"),
+                 _fmt(sim["qp_median_ms"], ".3f"), _fmt(sim["other_ms"], ".3f")]]
+        parts.append(f"**Closed loop** (`bench sim`, {sim['robot']} / {sim['scenario']}, {sim['duration_s']:g} s at"
+                     " 1 kHz)\n\n" + _md(rows))
+    sweep = result.get("sweep", {})
+    if sweep.get("runs"):
+        rows = [["workers", "cells", "wall [s]", "cells/s", "speed-up"]]
+        rows += [[str(r["workers"]), str(r["cells"]), _fmt(r["wall_s"], ".2f"), _fmt(r["cells_per_s"], ".3f"),
+                  _fmt(r["speedup"], ".2f")] for r in sweep["runs"]]
+        parts.append("**Sweep** (`bench sweep`, LocalCluster workers)\n\n" + _md(rows))
+    return "\n\n".join(parts) + "\n"
+
+
+if __name__ == "__main__":
+    import json
+    import sys
+
+    if len(sys.argv) != 2:
+        raise SystemExit("usage: python -m mpc_mass.bench RESULT.json  (from `mpc-mass bench all --json --out FILE`)")
+    with open(sys.argv[1]) as fh:
+        print(markdown_tables(json.load(fh)), end="")

@@ -52,7 +52,16 @@ def _cmd_robots(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from mpc_mass.bench import bench_dynamics
+    from mpc_mass.bench import bench_dynamics, write_json
+
+    if args.what == "all":
+        from mpc_mass.bench import bench_all, markdown_tables
+
+        result = bench_all(tuple(args.horizons or [20]), args.robots or None, args.batch, sweep_file=args.sweep)
+        if args.out:
+            write_json(result, args.out)
+        print(json.dumps(result) if args.json else markdown_tables(result))
+        return 0
 
     if args.what == "sim":
         from mpc_mass.bench import bench_sim
@@ -75,11 +84,15 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     if args.what == "mpc":
         from mpc_mass.bench import bench_mpc
 
-        result = bench_mpc(tuple(args.horizons), duration_s=args.duration if args.duration != 5.0 else 1.0)
+        duration = args.duration if args.duration != 5.0 else 1.0
+        result = bench_mpc(tuple(args.horizons or [10, 20, 40]), duration_s=duration,
+                           solvers=tuple(args.solvers) if args.solvers else None)
+        if args.out:
+            write_json(result, args.out)
         if args.json:
             print(json.dumps(result))
             return 0
-        print(format_table(result["rows"], [
+        print(format_table([{k: float("nan") if v is None else v for k, v in r.items()} for r in result["rows"]], [
             ("solver", "solver", "s"), ("N", "N", "d"), ("solves", "solves", "d"),
             ("solve_median_ms", "median [ms]", ".2f"), ("solve_p99_ms", "p99 [ms]", ".2f"),
             ("iterations_median", "iter", ".0f"), ("eval_share", "eval share", ".2f"), ("failures", "fail", "d"),
@@ -93,6 +106,10 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         for row in result["rows"]:
             if row["N"] == 20 and row["m_u_vs_converged_pct"] is not None:
                 print(f"  {row['solver']}, N = 20: m_u mean {row['m_u_vs_converged_pct']:+.2f} % vs converged")
+        for key, goal in result["goals"].items():
+            print(f"  goal {key} ({goal['solver']}): {goal['ratio_to_gradient_step']:.1f} x gradient step"
+                  f" (goal <= {goal['goal_ratio']:g}), m_u mean {goal['m_u_vs_converged_pct']:+.2f} %"
+                  f" (goal within {goal['goal_pct']:g} %)")
         return 0
     if args.what == "sweep":
         from mpc_mass.bench import bench_sweep
@@ -249,10 +266,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("names", nargs="*", help="robot names (default: all)")
     p.set_defaults(func=_cmd_robots)
     p = sub.add_parser("bench", help="benchmarks (medians and ratios measured in one run)")
-    p.add_argument("what", choices=["dynamics", "sim", "mpc", "sweep"], help="what to benchmark")
+    p.add_argument("what", choices=["dynamics", "sim", "mpc", "sweep", "all"],
+                   help="what to benchmark (all: every benchmark, one JSON with the machine's description)")
+    p.add_argument("--out", help="mpc, all: also write the JSON result to this file (atomically)")
+    p.add_argument("--solvers", nargs="+", help="mpc: solver rows (default: all)")
     p.add_argument("--sweep", help="sweep: a sweep file (default studies/sweeps/smoke.toml)")
     p.add_argument("--workers", nargs="+", type=int, default=[1, 2], help="sweep: worker counts (default 1 2)")
-    p.add_argument("--horizons", nargs="+", type=int, default=[10, 20, 40], help="mpc: horizons N (default 10 20 40)")
+    p.add_argument("--horizons", nargs="+", type=int, help="mpc: horizons N (default 10 20 40; all: 20)")
     p.add_argument("--robots", nargs="*", help="robot names (default: all)")
     p.add_argument("--batch", type=int, default=2000, help="configurations per batch (default 2000)")
     p.add_argument("--duration", type=float, default=5.0, help="sim: episode length in s (default 5; mpc: 1)")

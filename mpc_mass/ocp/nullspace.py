@@ -23,8 +23,9 @@ rows of `EnergyBlock` at 1 ≤ k < N with V_k, and the gravity torques |g(θ_k)|
 k ≥ 1 (the plan is slow: the velocity and acceleration parts of τ are left to the shared QP).
 
 `NullspaceOCP.knot_sx` is the function of a knot returning F, its Jacobians and every cost
-and constraint value with its first derivatives; `linearisation` maps it over the N + 1 knots
-and condenses the result into a dense QP in the N controls, all in one compiled function.
+and constraint value with its first derivatives, compiled to C once per robot and dt;
+`linearisation` maps it over the N + 1 knots (one call) and condenses the result into a dense
+QP in the N controls (a few large matrix operations in CasADi's MX virtual machine).
 `nlp` states the same problem by single shooting for a reference solver (IPOPT).
 """
 
@@ -112,10 +113,18 @@ class NullspaceOCP:
         F = theta + dt * z * n - Je.T @ X[:, 1]
         V = (F - theta) / dt
         m = at(ReflectedMassCost().knot_expr(ks))
-        energy = at(EnergyBlock.of(len(problem.points)).knot_expr(ks), V) if problem.points else ca.SX(0, 1)
+        F_theta, F_z = ca.jacobian(F, theta), ca.jacobian(F, z)
+        # the energy rows as a function of (θ, V), chained through V = (F − θ)/dt: one reverse sweep per row
+        # for the explicit θ-dependence instead of forward sweeps through F
+        Vs = ca.SX.sym("V", nv)
+        energy = at(EnergyBlock.of(len(problem.points)).knot_expr(ks), Vs) if problem.points else ca.SX(0, 1)
+        e_V = ca.jacobian(energy, Vs)
+        energy_theta = ca.jacobian(energy, theta) + e_V @ (F_theta - ca.SX.eye(nv)) / dt
+        energy_z = e_V @ F_z / dt
+        energy, energy_theta, energy_z = (ca.substitute(x, Vs, V) for x in (energy, energy_theta, energy_z))
         tau_g = at(TorqueBlock.of(self.robot.tau_max).knot_expr(ks))
-        outs = [F, ca.jacobian(F, theta), ca.jacobian(F, z), m, ca.gradient(m, theta), energy,
-                ca.jacobian(energy, theta), ca.jacobian(energy, z), tau_g, ca.jacobian(tau_g, theta)]
+        outs = [F, F_theta, F_z, m, ca.gradient(m, theta), energy, energy_theta, energy_z, tau_g,
+                ca.jacobian(tau_g, theta)]
         names = ["F", "F_theta", "F_z", "m_u", "m_u_theta", "energy", "energy_theta", "energy_z", "tau_g",
                  "tau_g_theta"]
         return ca.Function(f"{self.robot.name}_nullspace_knot", [theta, z, pk, nbar], outs,
@@ -159,64 +168,57 @@ class NullspaceOCP:
         rows = 3 * N * nv + (N * nv if self.settings.torque_limits else 0)
         return rows + (len(self.points) * (N - 1) if self.points and N > 1 else 0)
 
-    def _condense(self, outs: list, TB, P, nbar, lo, hi, rho) -> list:
-        """Return [H, g, A, lb, ub, θ (nv×(N+1)), S ((N+1)nv×N), cost, gap] of the knot outputs (SX or MX)."""
+    def _condense(self, outs: list, TB: ca.MX, P: ca.MX, lo: ca.MX, hi: ca.MX, rho: ca.MX) -> list:
+        """Return [H, g, A, lb, ub, θ (nv×(N+1)), S ((N+1)nv×N), cost, gap] of the mapped knot outputs (MX).
+
+        Few matrix-level operations on stacked blocks (the C is small; the flops are the condensing's own).
+        """
         N, nv, dt = self.N, self.nv, self.dt
         F, F_th, F_z, m, gm, en, en_th, en_z, tau, tau_th = outs
         theta_m, v_m = P[:nv], P[nv:2 * nv]
-        X = type(TB)  # SX or MX: the same statements build either graph
-        zero = X.zeros(nv, N)
-        S, s = [zero], [theta_m - TB[:, 0]]
-        gaps = []
+        S, s, gaps = [ca.MX.zeros(nv, N)], [theta_m - TB[:, 0]], F[:, :N] - TB[:, 1:]
         for k in range(N):
             Ak = F_th[:, k * nv:(k + 1) * nv]
-            unit = X.zeros(1, N)
+            unit = ca.MX.zeros(1, N)
             unit[k] = 1
             S.append(Ak @ S[k] + F_z[:, k] @ unit)
-            gaps.append(F[:, k] - TB[:, k + 1])
-            s.append(Ak @ s[k] + gaps[-1])
-        theta = [TB[:, k] + s[k] for k in range(N + 1)]
-        Vc = [(theta[k + 1] - theta[k]) / dt for k in range(N)]
-        VG = [(S[k + 1] - S[k]) / dt for k in range(N)]
-        Ac = [(Vc[0] - v_m) / dt] + [(Vc[k] - Vc[k - 1]) / dt for k in range(1, N)]
-        AG = [VG[0] / dt] + [(VG[k] - VG[k - 1]) / dt for k in range(1, N)]
+            s.append(Ak @ s[k] + gaps[:, k])
+        Sall, sall = ca.vertcat(*S), ca.vertcat(*s)
+        Sf, sf = Sall[nv:, :], sall[nv:]
+        th = ca.vec(TB) + sall  # θ_k at δz = 0, stacked
+        thf = th[nv:]
+        VG = (Sf - Sall[:-nv, :]) / dt
+        Vc = (thf - th[:-nv]) / dt
+        AG = (VG - ca.vertcat(ca.MX.zeros(nv, N), VG[:-nv, :])) / dt
+        Ac = (Vc - ca.vertcat(v_m, Vc[:-nv])) / dt
         w_m, w_v, w_a, w_vN = self._weights()
-        Sf, VGf, AGf = ca.vertcat(*S[1:]), ca.vertcat(*VG), ca.vertcat(*AG)
-        Vcf, Acf = ca.vertcat(*Vc), ca.vertcat(*Ac)
-        H = 2 * (w_v * VGf.T @ VGf + w_a * AGf.T @ AGf + w_vN * VG[-1].T @ VG[-1]) + rho * Sf.T @ Sf
-        H = H + 1e-9 * X.eye(N)
+        # ½ δzᵀ H δz + gᵀ δz of the least-squares terms = ½ ‖Z δz + r‖² (+ ½ ρ ‖S δz‖², the proximal term)
+        a_v, a_a, a_N = np.sqrt(2 * w_v), np.sqrt(2 * w_a), np.sqrt(2 * w_vN)
+        Z = ca.vertcat(a_v * VG, a_a * AG, a_N * VG[-nv:, :], ca.sqrt(rho) * Sf)
+        r = ca.vertcat(a_v * Vc, a_a * Ac, a_N * Vc[-nv:])
+        H = Z.T @ Z + 1e-9 * ca.MX.eye(N)
         gmf = ca.vec(gm[:, 1:])
-        g = w_m * Sf.T @ gmf + 2 * (w_v * VGf.T @ Vcf + w_a * AGf.T @ Acf + w_vN * VG[-1].T @ Vc[-1])
-        sf = ca.vertcat(*s[1:])
-        cost = (w_m * (ca.sum2(m[:, 1:]) + ca.dot(gmf, sf)) + w_v * ca.sumsqr(Vcf) + w_a * ca.sumsqr(Acf)
-                + w_vN * ca.sumsqr(Vc[-1]))
-        thf = ca.vertcat(*theta[1:])
+        g = w_m * (Sf.T @ gmf) + Z[:r.numel(), :].T @ r
+        cost = w_m * (ca.sum2(m[:, 1:]) + ca.dot(gmf, sf)) + 0.5 * ca.sumsqr(r)
         v_max, a_max = ca.DM(self.robot.v_max), self.settings.a_max
         rows = [(Sf, ca.repmat(lo, N, 1) - thf, ca.repmat(hi, N, 1) - thf),
-                (VGf, ca.repmat(-v_max, N, 1) - Vcf, ca.repmat(v_max, N, 1) - Vcf),
-                (AGf, -a_max - Acf, a_max - Acf)]
+                (VG, ca.repmat(-v_max, N, 1) - Vc, ca.repmat(v_max, N, 1) - Vc),
+                (AG, -a_max - Ac, a_max - Ac)]
         if self.settings.torque_limits:
             # g(θ̄_k) + ∂g/∂θ (s_k + S_k δz) within ±τ_max at k ≥ 1
             tmax = ca.DM(self.robot.tau_max)
-            G = [tau_th[:, k * nv:(k + 1) * nv] for k in range(1, N + 1)]
-            tc = ca.vertcat(*[tau[:, k] + G[k - 1] @ s[k] for k in range(1, N + 1)])
-            rows.append((ca.vertcat(*[G[k - 1] @ S[k] for k in range(1, N + 1)]),
-                         ca.repmat(-tmax, N, 1) - tc, ca.repmat(tmax, N, 1) - tc))
+            G = ca.diagcat(*[tau_th[:, k * nv:(k + 1) * nv] for k in range(1, N + 1)])
+            tc = ca.vec(tau[:, 1:]) + G @ sf
+            rows.append((G @ Sf, ca.repmat(-tmax, N, 1) - tc, ca.repmat(tmax, N, 1) - tc))
         npts = len(self.points)
         if npts and N > 1:
-            E = [en_th[:, k * nv:(k + 1) * nv] for k in range(N + 1)]
-            ec, EG = [], []
-            for k in range(1, N):
-                unit = X.zeros(1, N)
-                unit[k] = 1
-                ec.append(en[:, k] + E[k] @ s[k])
-                EG.append(E[k] @ S[k] + en_z[:, k] @ unit)
-            ecf = ca.vertcat(*ec)
-            rows.append((ca.vertcat(*EG), -np.inf * ca.DM.ones(ecf.shape), -ecf))
-        A = ca.vertcat(*[r[0] for r in rows])
-        gap = ca.mmax(ca.fabs(ca.horzcat(*gaps)))
-        return [H, g, A, ca.vertcat(*[r[1] for r in rows]), ca.vertcat(*[r[2] for r in rows]),
-                ca.horzcat(*theta), ca.vertcat(*S), cost, gap]
+            E = ca.diagcat(*[en_th[:, k * nv:(k + 1) * nv] for k in range(1, N)])
+            Ez = ca.horzcat(ca.MX.zeros((N - 1) * npts, 1), ca.diagcat(*[en_z[:, k] for k in range(1, N)]))
+            ec = ca.vec(en[:, 1:N]) + E @ sf[:(N - 1) * nv]
+            rows.append((E @ Sf[:(N - 1) * nv, :] + Ez, -np.inf * ca.DM.ones(ec.shape), -ec))
+        A = ca.vertcat(*[r_[0] for r_ in rows])
+        return [H, g, A, ca.vertcat(*[r_[1] for r_ in rows]), ca.vertcat(*[r_[2] for r_ in rows]),
+                ca.reshape(th, nv, N + 1), Sall, cost, ca.mmax(ca.fabs(gaps))]
 
     @cached_property
     def linearisation_mx(self) -> ca.Function:
@@ -226,22 +228,27 @@ class NullspaceOCP:
         the gaps carried forward), S ((N+1)nv × N: ∂θ/∂δz), the model cost and the largest gap |F_k − θ̄_{k+1}|.
         """
         N, nv = self.N, self.nv
-        knot = self.knot_sx
-        # matrix-level MX for the condensing (small C, compiled in seconds); the knots stay one SX function
+        # matrix-level MX for the condensing, evaluated in the MX VM (its operations are few and large: measured
+        # as fast as compiled); the knots are one compiled SX function, shared by every horizon and weight
         TBm, Zm = ca.MX.sym("theta_bar", nv, N + 1), ca.MX.sym("z_bar", N)
         Pm, nbm = ca.MX.sym("params", self.problem.n_params), ca.MX.sym("nbar", nv)
         lom, him, rhom = ca.MX.sym("lo", nv), ca.MX.sym("hi", nv), ca.MX.sym("rho")
         PK = ca.reshape(Pm[2 * nv:], self.problem.n_knot_params, N + 1)
-        outs = knot.map(N + 1)(TBm, ca.horzcat(Zm.T, 0), PK, ca.repmat(nbm, 1, N + 1))
-        res = self._condense(outs, TBm, Pm, nbm, lom, him, rhom)
+        outs = self.knot.map(N + 1)(TBm, ca.horzcat(Zm.T, 0), PK, ca.repmat(nbm, 1, N + 1))
+        res = self._condense(outs, TBm, Pm, lom, him, rhom)
         return ca.Function(f"{self.robot.name}_nullspace_lin_{N}", [TBm, Zm, Pm, nbm, lom, him, rhom], res,
                            ["theta_bar", "z_bar", "params", "nbar", "lo", "hi", "rho"],
                            ["H", "g", "A", "lb", "ub", "theta", "S", "cost", "gap"])
 
     @cached_property
+    def knot(self) -> ca.Function:
+        """Return `knot_sx` compiled to C (the CasADi VM without a compiler)."""
+        return maybe_compile(self.knot_sx)
+
+    @property
     def linearisation(self) -> ca.Function:
-        """Return `linearisation_mx` compiled to C (one library: the mapped knots and the condensing)."""
-        return maybe_compile(self.linearisation_mx)
+        """Return the linearisation (`linearisation_mx`)."""
+        return self.linearisation_mx
 
     def linearise(self, theta_bar: np.ndarray, z_bar: np.ndarray, params: np.ndarray, nbar: np.ndarray,
                   rho: float) -> Linearisation:
