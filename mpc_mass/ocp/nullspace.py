@@ -260,8 +260,8 @@ class NullspaceOCP:
         H, g, A, lb, ub, th, S, cost, gap = (np.array(o) for o in self.linearisation(
             theta_bar.T, z_bar, params, nbar, lo, hi, rho))
         N, nv = self.N, self.nv
-        return Linearisation(H, g.ravel(), A, lb.ravel(), ub.ravel(), th.T, S.reshape(N + 1, nv, N), float(cost),
-                             float(gap))
+        return Linearisation(H, g.ravel(), A, lb.ravel(), ub.ravel(), th.T, S.reshape(N + 1, nv, N), cost.item(),
+                             gap.item())
 
     # ---------------------------------------------------------------- the reference NLP
     def nlp(self) -> dict:
