@@ -1,4 +1,4 @@
-"""The null-space-reduced OCP and its dense SQP: same optimum as IPOPT on the same NLP, plans re-checked with Pinocchio."""
+"""The null-space-reduced OCP and its dense SQP: IPOPT's optimum on the same NLP, plans re-checked with Pinocchio."""
 
 from __future__ import annotations
 

@@ -1,0 +1,51 @@
+"""`bench all`'s JSON plumbing: machine description, flat ratios, README tables (no timing asserted)."""
+
+from __future__ import annotations
+
+import json
+import os
+
+from mpc_mass.bench import machine, markdown_tables, ratios, write_json
+
+RESULT = {  # the shape `bench_all` returns, with hand-written values
+    "machine": {"cpu": "Test CPU 9000", "cores": 2, "date_utc": "2026-12-17 18:00", "load_average": [1.0, 2.0, 3.0],
+                "packages": {"casadi": "3.8.2", "pin": "4.1"}},
+    "dynamics": {"batch": 10, "robots": [{"name": "panda", "nv": 7, "pinocchio_mu_us": 10.0,
+                                          "compiled_mu_grad_us": 2.5, "ratio": 0.25}]},
+    "sim": {"error": "RuntimeError: not here"},
+    "mpc": {"robot": "lwr4plus", "scenario": "paper-circle", "duration_s": 1.0, "rate_hz": 100.0,
+            "gradient_step_median_ms": 0.2,
+            "converged_reference": {"solver": "ipopt, tol 1e-9", "N": 20, "m_u_mean": 2.4},
+            "rows": [{"solver": "reduced_rti", "N": 20, "solve_median_ms": 1.4, "solve_p99_ms": 2.0,
+                      "iterations_median": 1.0, "ratio_to_gradient_step": 7.0, "m_u_mean": 2.41,
+                      "m_u_vs_converged_pct": 0.42}]},
+    "sweep": {"runs": [{"workers": 1, "cells": 4, "wall_s": 2.0, "cells_per_s": 2.0, "speedup": 1.0},
+                       {"workers": 2, "cells": 4, "wall_s": 1.25, "cells_per_s": 3.2, "speedup": 1.6}]},
+}
+
+
+def test_ratios_are_flat_and_complete():
+    assert ratios(RESULT) == {
+        "dynamics.panda.compiled_mu_grad_over_pinocchio_mu": 0.25,
+        "mpc.reduced_rti.N20.ratio_to_gradient_step": 7.0,
+        "sweep.workers1.speedup": 1.0,
+        "sweep.workers2.speedup": 1.6,
+    }
+
+
+def test_markdown_tables_carry_the_values_the_date_and_the_cpu():
+    text = markdown_tables(RESULT)
+    assert "2026-12-17 18:00 UTC on Test CPU 9000 (2 logical cores" in text
+    assert "| reduced_rti | 20 | 1.40 | 2.00 | 1 | 7.0 | 2.4100 | +0.42 % |" in text
+    assert "| panda | 7 | 10.00 | 2.500 | 0.250 |" in text
+    assert "| 2 | 4 | 1.25 | 3.200 | 1.60 |" in text
+    assert "Closed loop" not in text  # the benchmark that failed has no table
+
+
+def test_machine_description_and_atomic_json(tmp_path):
+    m = machine()
+    assert m["cores"] == os.cpu_count() and m["cpu"] and m["packages"]["casadi"]
+    path = tmp_path / "sub" / "bench.json"
+    write_json({"machine": m}, str(path))
+    assert json.loads(path.read_text()) == {"machine": m}
+    assert [p.name for p in path.parent.iterdir()] == ["bench.json"]  # no temporary file left
