@@ -62,8 +62,7 @@ class MPC(PostureGenerator):
 
     def __init__(self, robot: Robot, settings: Settings, context: Context):
         self.robot, self.settings, self.context = robot, settings, context
-        self.ocp = ReflectedMassOCP(robot, settings.ocp_settings(context.definition))
-        self.solver = OCPSolver(self.ocp, settings.solver)
+        self.ocp, self.solver = self._transcribe()
         self.period_s = context.period_s
         self._data = robot.model.createData()
         self._point_ids = [robot.model.getFrameId(p) for p in self.ocp.points]
@@ -71,6 +70,11 @@ class MPC(PostureGenerator):
         self._lam: tuple[np.ndarray, np.ndarray] | None = None
         self._reference = PostureReference(np.asarray(context.q0, dtype=float).copy(), np.zeros(robot.nv))
         self.failures = self.solves = 0
+
+    def _transcribe(self):
+        """Return the OCP and its solver (built once; a subclass may transcribe another OCP)."""
+        ocp = ReflectedMassOCP(self.robot, self.settings.ocp_settings(self.context.definition))
+        return ocp, OCPSolver(ocp, self.settings.solver)
 
     def _human_points(self, obs: Observation, point: np.ndarray) -> tuple[np.ndarray, str]:
         """Predicted closest human point to `point` at every knot ((N+1)×3, m) and the body region facing it."""

@@ -39,17 +39,15 @@ class ReducedMPC(mpc.MPC):
     """Receding-horizon planner on the reduced OCP; `make_step` runs the dense SQP once and returns its plan."""
 
     def __init__(self, robot: Robot, settings: Settings, context: Context):
-        self.robot, self.settings, self.context = robot, settings, context
-        self.ocp = NullspaceOCP(robot, settings.ocp_settings(context.definition))
-        self.solver = DenseSQP(self.ocp, settings.solver)
-        self.period_s = context.period_s
-        self._data = robot.model.createData()
-        self._point_ids = [robot.model.getFrameId(p) for p in self.ocp.points]
+        super().__init__(robot, settings, context)
         self._plan: Plan | None = None
         self._z = np.zeros(self.ocp.N)
         self._nbar: np.ndarray | None = None
-        self._reference = PostureReference(np.asarray(context.q0, dtype=float).copy(), np.zeros(robot.nv))
-        self.failures = self.solves = 0
+
+    def _transcribe(self) -> tuple[NullspaceOCP, DenseSQP]:
+        """Return the reduced OCP and its dense SQP."""
+        ocp = NullspaceOCP(self.robot, self.settings.ocp_settings(self.context.definition))
+        return ocp, DenseSQP(ocp, self.settings.solver)
 
     def _warm_start(self, t: float, theta0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Return (θ̄ (N+1)×nv rad, z̄ (N) rad/s): the previous plan from time t on, or rest at θ₀."""
