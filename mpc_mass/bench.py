@@ -270,8 +270,8 @@ def bench_all(horizons: tuple[int, ...] = (20,), robots: list[str] | None = None
               sim_duration_s: float = 5.0, mpc_duration_s: float = 1.0, sweep_file: str | None = None) -> dict:
     """Return every benchmark of one run (dynamics, sim, mpc, sweep), their ratios and the machine's description.
 
-    A benchmark that cannot run here (e.g. the sweep without a clone's studies/ folder) is recorded as
-    {"error": message} instead of stopping the others.
+    A benchmark that fails or cannot run here (e.g. the sweep without a clone's studies/ folder) is recorded as
+    {"error": "<exception type>: message"} instead of stopping the others.
     """
     result: dict = {"machine": machine()}
     runs = {
@@ -284,7 +284,7 @@ def bench_all(horizons: tuple[int, ...] = (20,), robots: list[str] | None = None
         t0 = time.perf_counter()
         try:
             result[name] = run()
-        except (OSError, RuntimeError, ValueError) as exc:
+        except Exception as exc:  # noqa: BLE001 - one failing benchmark is recorded, the others still run
             result[name] = {"error": f"{type(exc).__name__}: {exc}"}
         result[name]["bench_wall_s"] = round(time.perf_counter() - t0, 1)
     result["ratios"] = ratios(result)
