@@ -313,6 +313,10 @@ def _fmt(value, spec: str) -> str:
     return "–" if value is None else format(value, spec)
 
 
+def _pct(value) -> str:
+    return "–" if value is None else f"{value:+.2f} %"
+
+
 def markdown_tables(result: dict) -> str:
     """Return the README's benchmark tables (Markdown) generated from a `bench all --json` result."""
     m = result["machine"]
@@ -327,7 +331,7 @@ def markdown_tables(result: dict) -> str:
                  "vs converged IPOPT"]]
         rows += [[r["solver"], str(r["N"]), _fmt(r["solve_median_ms"], ".2f"), _fmt(r["solve_p99_ms"], ".2f"),
                   _fmt(r["iterations_median"], ".0f"), _fmt(r["ratio_to_gradient_step"], ".1f"),
-                  _fmt(r["m_u_mean"], ".4f"), _fmt(r["m_u_vs_converged_pct"], "+.2f") + " %"] for r in mpc["rows"]]
+                  _fmt(r["m_u_mean"], ".4f"), _pct(r["m_u_vs_converged_pct"])] for r in mpc["rows"]]
         parts.append(f"**MPC** (`bench mpc`, {mpc['robot']} / {mpc['scenario']}, {mpc['duration_s']:g} s closed loop,"
                      f" replanning at {mpc['rate_hz']:g} Hz; null-space gradient step "
                      f"{mpc['gradient_step_median_ms']:.3f} ms; converged reference {ref['solver']}, N = {ref['N']}:"
