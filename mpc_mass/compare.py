@@ -182,6 +182,22 @@ def run_formulation(scenario, formulation: Formulation, settings: SimSettings, o
     return row, log, bounds, oracle_s
 
 
+def supporting_formulations(formulations: list[Formulation], robot, echo=print) -> list[Formulation]:
+    """Return the formulations whose generator runs on `robot` (a generator module's optional
+    `unsupported(robot) -> reason | None`); the others are skipped with a line giving the reason."""
+    from mpc_mass.posture import generator_module
+
+    kept = []
+    for f in formulations:
+        check = getattr(generator_module(f.generator), "unsupported", None)
+        reason = check(robot) if check is not None else None
+        if reason is None:
+            kept.append(f)
+        else:
+            echo(f"skipping {f.name}: {reason}")
+    return kept
+
+
 def applying_formulations(formulations: list[Formulation], task_kind: str, named: bool, echo=print
                           ) -> list[Formulation]:
     """Return the formulations that apply to `task_kind` (their `tasks`); a non-applying one is skipped with a line,
@@ -214,10 +230,12 @@ def run_compare(request: CompareRequest, echo=print) -> tuple[list[dict], dict[s
     scenario = get_scenario(request.scenario).with_overrides(duration_s=request.duration_s, seed=request.seed,
                                                              robot=request.robot)
     formulations = applying_formulations(formulations, scenario.task.kind, bool(request.formulations), echo)
+    robot = scenario.load_robot()  # with the scenario's payload, if any
+    if not request.formulations:  # a formulation named explicitly fails with its own error instead
+        formulations = supporting_formulations(formulations, robot, echo)
     if scenario.task.kind == "path" and request.oracle:
         echo("the oracle's bounds need a fixed task pose: skipped on a path task")
         request = dataclasses.replace(request, oracle=False)
-    robot = scenario.load_robot()  # with the scenario's payload, if any
     settings = SimSettings(definition=request.definition, timing="wall-clock" if request.wall_clock else "simulated")
     oracle = Oracle(robot, definition=request.definition, seed=scenario.seed) if request.oracle else None
     out = Path(request.out) if request.out else default_out_dir()

@@ -164,3 +164,17 @@ def test_summary_csv_and_best_marks_follow_the_registry(monkeypatch):
     header = summary_csv_text(rows).splitlines()[0].split(",")
     assert header[:2] == ["m_u_max", "formulation"] and header[-1] == "mpc_failures"
     assert best_per_column(rows) == {"m_u_max": "b", "m_u_min": "b"}  # m_u_max: highest, now
+
+
+def test_a_default_compare_skips_the_formulations_whose_generator_cannot_run_on_the_robot():
+    from mpc_mass import load_robot
+    from mpc_mass.compare import supporting_formulations
+    from mpc_mass.formulations import load_formulation
+
+    both = [load_formulation("fixed"), load_formulation("mpc_rti_fast")]
+    lines: list[str] = []
+    assert [f.name for f in supporting_formulations(both, load_robot("ur5"), lines.append)] == ["fixed"]
+    assert lines == ["skipping mpc_rti_fast: the null-space-reduced MPC needs 7 DoF (a 6-D pose and one self-motion),"
+                     " ur5 has 6"]
+    assert [f.name for f in supporting_formulations(both, load_robot("lwr4plus"), lines.append)] == [
+        "fixed", "mpc_rti_fast"]

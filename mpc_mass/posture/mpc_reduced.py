@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mpc_mass.ocp.dense_sqp import DenseSQP, DenseSQPSettings
-from mpc_mass.ocp.nullspace import NullspaceOCP
+from mpc_mass.ocp.nullspace import TASK_DIM, NullspaceOCP
 from mpc_mass.posture import Context, Observation, Plan, PostureReference, mpc
 from mpc_mass.robots import Robot
 
@@ -81,6 +81,14 @@ class ReducedMPC(mpc.MPC):
         info = {"mpc_failures": self.failures, "mpc_iterations": result.iterations,
                 "mpc_solve_ms": result.solve_time_s * 1e3, "mpc_cost": result.cost}
         return dataclasses.replace(self._reference, info=info)
+
+
+def unsupported(robot: Robot) -> str | None:
+    """Return why this generator cannot run on `robot` (None when it can): it needs one self-motion, 7 DoF."""
+    if robot.nv != TASK_DIM + 1:
+        return (f"the null-space-reduced MPC needs {TASK_DIM + 1} DoF (a 6-D pose and one self-motion), "
+                f"{robot.name} has {robot.nv}")
+    return None
 
 
 def make_generator(robot: Robot, settings: Settings, context: Context) -> ReducedMPC:
