@@ -65,6 +65,9 @@ class SafetySettings:
     rows: int = 4  # QP rows: the pairs with the least slack
     braking_decel_m_s2: float = 1.0  # a_b of the braking credit of farther pairs
     contact_range_m: float = math.inf  # pairs farther than this are not candidate contacts
+    latency_margin: bool = False  # widen the pairs for the perception's age (`mpc_mass.safety_margin`)
+    human_speed_max_m_s: float = 1.6  # v_h,max of the margin: ISO 13855's whole-body approach speed
+    human_accel_max_m_s2: float = math.inf  # a_h,max of the margin: how fast the human's velocity can change
 
     def __post_init__(self):
         if self.contact not in CONTACTS:
@@ -78,6 +81,9 @@ class SafetySettings:
             raise ValueError(f"braking_decel_m_s2: must be >= 0, got {self.braking_decel_m_s2}")
         if not self.contact_range_m > 0:
             raise ValueError(f"contact_range_m: must be > 0, got {self.contact_range_m}")
+        for name in ("human_speed_max_m_s", "human_accel_max_m_s2"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name}: must be > 0, got {getattr(self, name)}")
 
     def resolved(self, task_kind: str) -> SafetySettings:
         """Return the settings with the defaults of a task kind filled in (on for "path", off for "hold")."""

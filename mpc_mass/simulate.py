@@ -36,6 +36,7 @@ import numpy as np
 import pinocchio as pin
 
 from mpc_mass import safety as iso_safety
+from mpc_mass.safety_margin import perception_age, widen_pairs
 from mpc_mass.control import ControlState, EnergyBound, QPResult, QPSettings, TaskReference, TorqueQP
 from mpc_mass.formulations import Formulation
 from mpc_mass.human import HumanBody, PerceivedHuman, Perception, Sensor, body_at, end_velocities, make_motion
@@ -174,6 +175,8 @@ class Episode:
         self.task_kind = scenario.task.kind
         self.path = PathProgress(scenario.task, settings.dt) if isinstance(scenario.task, PathTask) else None
         self.safety = scenario.safety.resolved(self.task_kind)
+        self._perception_age = perception_age(scenario.human.latency_s, scenario.human.dropout_rate_hz,
+                                              scenario.human.dropout_max_s, settings.dt)
         spec = scenario.human
         self.motion = make_motion(spec.motion, **spec.params)
         self.sensor = Sensor(
@@ -266,6 +269,8 @@ class Episode:
             velocities = end_velocities(body, self.motion, self.sensor.sensed_time(sensed.t))
             pairs = iso_safety.contact_pairs(bodies, sensed.chol_M, v, sensed.human.capsules, velocities, self.safety)
             true_pairs = pairs
+            if self.safety.latency_margin:
+                pairs = widen_pairs(pairs, sensed.human.capsules, self._perception_age, self.safety)
             if not self.perfect:
                 true_pairs = iso_safety.contact_pairs(bodies, sensed.chol_M, v, body_at(body, self.motion, sensed.t),
                                                       end_velocities(body, self.motion, sensed.t), self.safety)
