@@ -36,7 +36,6 @@ import numpy as np
 import pinocchio as pin
 
 from mpc_mass import safety as iso_safety
-from mpc_mass.safety_margin import perception_age, widen_pairs
 from mpc_mass.control import ControlState, EnergyBound, QPResult, QPSettings, TaskReference, TorqueQP
 from mpc_mass.formulations import Formulation
 from mpc_mass.human import HumanBody, PerceivedHuman, Perception, Sensor, body_at, end_velocities, make_motion
@@ -49,6 +48,7 @@ from mpc_mass.point_kinematics import PointKinematics, point_kinematics
 from mpc_mass.posture import Context, Observation, PostureReference, generator_module
 from mpc_mass.reflected_mass import reflected_mass_from_inverse
 from mpc_mass.robots import Robot
+from mpc_mass.safety_margin import perception_age, widen_pairs
 from mpc_mass.scenarios import PathTask, Scenario
 
 TIMINGS = ("simulated", "wall-clock")
