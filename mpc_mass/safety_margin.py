@@ -20,9 +20,9 @@ widened (`widen_pairs`), and the path-speed cap and the QP rows then run on the 
   replaced by one whose closing component is the smaller of the two bounds (never less than the perceived one).
 
 With the speed bound alone (a_h,max = inf) the human's closing speed counts as v_h,max: where the allowed closing
-speed sqrt(2 E_allowed / μ) is below v_h,max (every region under quasi-static limits), the cap is 0 and the path
-stops, as ISO's protective stop would. A finite a_h,max lets the path move; it is an assumption about the person
-that the scenario's motion must satisfy (the tests check it on theirs).
+speed sqrt(2 E_allowed / μ) is below v_h,max (0.72 m/s for a hand against a 2 kg m_R, quasi-static), the cap is 0
+and the path stops, as ISO's protective stop would. A finite a_h,max lets the path move; it is an assumption about
+the person that the scenario's motion must satisfy (the tests check it on theirs).
 
 What this does not bound: the direction u of a pair is the perceived one, so the robot point's speed along the
 true direction and m_R along it are taken along u (exact when the human point moved along u, first order in
