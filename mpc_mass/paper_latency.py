@@ -35,11 +35,18 @@ def latency_scenario(base: Scenario, latency_s: float, margin: bool, **margin_ke
 
 def latency_study(scenario: str = "pick-place", formulations: Sequence[str] = FORMULATIONS,
                   latencies_s: Sequence[float] = LATENCIES_S, duration_s: float | None = None,
-                  settings: SimSettings = SimSettings(), **margin_keys) -> list[dict]:
-    """Return one row per (formulation, latency s, margin off/on): the `COLUMNS` of its summary (J ratios, s)."""
+                  settings: SimSettings = SimSettings(), human_params: dict | None = None,
+                  **margin_keys) -> list[dict]:
+    """Return one row per (formulation, latency s, margin off/on): the `COLUMNS` of its summary (J ratios, s).
+
+    `human_params` override some of the scenario's `[human.params]`; `margin_keys` are `[safety]` keys of the margin.
+    """
     base = get_scenario(scenario)
     if duration_s is not None:
         base = base.with_overrides(duration_s=duration_s)
+    if human_params:
+        params = {**base.human.params, **human_params}
+        base = dataclasses.replace(base, human=dataclasses.replace(base.human, params=params))
     robot = base.load_robot()
     rows = []
     for name in formulations:

@@ -1,0 +1,79 @@
+"""Closed loop: with the sensor 0.2 s late, `fixed` on a short `pick-place` (a quicker reach) exceeds the energy limit
+against the true human without the latency margin and never with it.
+
+E / E_allowed is recomputed by `test_moving_task.recomputed_ratios`, which uses nothing of `mpc_mass.safety` or
+`mpc_mass.safety_margin`: Pinocchio's M and frame Jacobian at the logged q and v, and the true human's capsules
+(`mpc_mass.human.body_at`) with finite-difference velocities of their end points.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from test_moving_task import recomputed_ratios
+
+from mpc_mass.formulations import load_formulation
+from mpc_mass.human import HumanBody, end_velocities, make_motion
+from mpc_mass.metrics import summarize
+from mpc_mass.paper_latency import latency_scenario
+from mpc_mass.safety_margin import perception_age
+from mpc_mass.scenarios import get_scenario
+from mpc_mass.simulate import run_episode
+
+LATENCY = 0.2
+REACH_TIME = 1.0  # s: the shipped reach (1.5 s) is too slow for the late sensor to matter within a short episode
+DURATION = 0.8
+MARGIN = {"human_speed_max_m_s": 2.0, "human_accel_max_m_s2": 5.0}  # ISO 13855's hand/arm speed; see below
+
+
+def base_scenario():
+    base = get_scenario("pick-place").with_overrides(duration_s=DURATION)
+    params = {**base.human.params, "reach_time": REACH_TIME}
+    return dataclasses.replace(base, human=dataclasses.replace(base.human, params=params))
+
+
+@pytest.fixture(scope="module")
+def episodes():
+    out = {}
+    for margin in (False, True):
+        scenario = latency_scenario(base_scenario(), LATENCY, margin, **MARGIN)
+        log = run_episode(scenario, load_formulation("fixed"))
+        row = summarize(log, scenario.load_robot(), formulation="fixed", scenario=scenario.name,
+                        definition="khatib", seed=0)
+        out[margin] = (scenario, log, row)
+    return out
+
+
+def test_the_motion_keeps_the_margin_s_bounds():
+    """The margin's proof needs every capsule end point within v_h,max and its velocity change within a_h,max τ."""
+    scenario = base_scenario()
+    body = HumanBody.adult(height=scenario.human.height_m)
+    motion = make_motion(scenario.human.motion, **scenario.human.params)
+    tau = perception_age(LATENCY, 0.0, 0.0, 1e-3)
+    t = np.arange(0.0, DURATION + 1e-9, 0.01)
+    now = np.array([end_velocities(body, motion, s) for s in t])
+    before = np.array([end_velocities(body, motion, s - tau) for s in t])
+    assert np.linalg.norm(now, axis=-1).max() <= MARGIN["human_speed_max_m_s"]
+    assert np.linalg.norm(now - before, axis=-1).max() <= MARGIN["human_accel_max_m_s2"] * tau
+    assert np.linalg.norm(now, axis=-1).max() > 1.0  # a quick reach: the bounds are not vacuous
+
+
+def test_without_the_margin_the_true_human_sees_violations(episodes):
+    scenario, log, row = episodes[False]
+    ratio, _ = recomputed_ratios(scenario, log)
+    assert np.sum(ratio > 1.0 + 1e-6) > 0
+    assert row["energy_violations_true"] > 0
+    assert row["energy_violations"] == 0  # the layer holds for the human it perceives
+
+
+def test_with_the_margin_no_violation_against_the_true_human(episodes):
+    scenario, log, row = episodes[True]
+    ratio, _ = recomputed_ratios(scenario, log)
+    assert np.max(ratio) <= 1.0 + 1e-9
+    assert row["energy_violations_true"] == 0
+    np.testing.assert_allclose(log["e_ratio_true"], ratio, rtol=1e-6, atol=1e-9)
+    # what it costs here: a_h,max τ = 1.0 m/s of hidden closing speed is above the allowed closing speed of the
+    # closest pair, so the cap holds the path at rest while the perceived human is this old
+    assert np.all(log["speed_limited"][1:]) and np.max(log["path_s"]) < 1e-3
