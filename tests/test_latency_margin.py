@@ -37,8 +37,9 @@ def base_scenario():
 @pytest.fixture(scope="module")
 def episodes():
     out = {}
-    for margin in (False, True):
-        scenario = latency_scenario(base_scenario(), LATENCY, margin, **MARGIN)
+    for margin in (False, True, "credit"):
+        keys = {**MARGIN, "human_accel_max_m_s2": 1e-9} if margin == "credit" else MARGIN
+        scenario = latency_scenario(base_scenario(), LATENCY, bool(margin), **keys)
         log = run_episode(scenario, load_formulation("fixed"))
         row = summarize(log, scenario.load_robot(), formulation="fixed", scenario=scenario.name,
                         definition="khatib", seed=0)
@@ -77,3 +78,12 @@ def test_with_the_margin_no_violation_against_the_true_human(episodes):
     # what it costs here: a_h,max τ = 1.0 m/s of hidden closing speed is above the allowed closing speed of the
     # closest pair, so the cap holds the path at rest while the perceived human is this old
     assert np.all(log["speed_limited"][1:]) and np.max(log["path_s"]) < 1e-3
+
+
+def test_the_credit_part_alone_removes_these_violations_while_the_path_moves(episodes):
+    """With a_h,max ≈ 0 the closing speed is the perceived one (an assumption the motion breaks): only the distance
+    (credit over Δd − 2δ) and region parts act; here they alone remove the violations, and the path moves."""
+    scenario, log, row = episodes["credit"]
+    ratio, _ = recomputed_ratios(scenario, log)
+    assert np.max(ratio) <= 1.0 + 1e-9
+    assert np.max(log["path_s"]) > 0.01
