@@ -22,6 +22,7 @@ from mpc_mass.simulate import SimSettings, run_episode
 
 LATENCIES_S = (0.0, 0.05, 0.1, 0.2)
 FORMULATIONS = ("fixed", "nullspace_gradient_motion")
+STALLED_S = 1e6  # an extrapolated task time above this means the path barely moved (the cap held it at rest)
 COLUMNS = ("formulation", "latency_s", "margin", "energy_violations", "energy_violations_true",
            "energy_margin_min", "task_time_s", "task_unfinished", "speed_limited_fraction")
 
@@ -68,7 +69,10 @@ def latency_table(rows: Sequence[dict]) -> str:
     lines = ["| formulation | latency (s) | margin | violations (perceived) | violations (true) | "
              "lowest margin 1 - E/E_allowed (true) | task time (s) |", "|---|---|---|---|---|---|---|"]
     for r in rows:
-        time = f"{r['task_time_s']:.2f}" + (" (unfinished, extrapolated)" if r["task_unfinished"] else "")
+        if r["task_time_s"] > STALLED_S:
+            time = "stalled (the path barely moved)"
+        else:
+            time = f"{r['task_time_s']:.2f}" + (" (unfinished, extrapolated)" if r["task_unfinished"] else "")
         lines.append(f"| {r['formulation']} | {r['latency_s']:.2f} | {'on' if r['margin'] else 'off'} | "
                      f"{r['energy_violations']} | {r['energy_violations_true']} | "
                      f"{r['energy_margin_min']:.3f} | {time} |")
@@ -76,7 +80,7 @@ def latency_table(rows: Sequence[dict]) -> str:
 
 
 def latency_figure(rows: Sequence[dict], path: Path) -> None:
-    """Save violations against the true human and task time against latency, margin off (dashed) and on."""
+    """Save violations against the true human and task time against latency, margin off (dashed) and on (solid)."""
     import matplotlib.pyplot as plt
 
     from mpc_mass.style import formulation_colors, save_figure, style_axes
@@ -92,9 +96,9 @@ def latency_figure(rows: Sequence[dict], path: Path) -> None:
             style = {"color": colors[name], "linestyle": "-" if margin else "--", "marker": "o",
                      "label": f"{name}, margin {'on' if margin else 'off'}"}
             ax_v.plot(x, [r["energy_violations_true"] for r in cell], **style)
-            ax_t.plot(x, [r["task_time_s"] if math.isfinite(r["task_time_s"]) else math.nan for r in cell], **style)
+            ax_t.plot(x, [r["task_time_s"] if r["task_time_s"] <= STALLED_S else math.nan for r in cell], **style)
     ax_v.set(xlabel="sensor latency (s)", ylabel="ticks with E > E_allowed (true human)")
-    ax_t.set(xlabel="sensor latency (s)", ylabel="task time (s)")
+    ax_t.set(xlabel="sensor latency (s)", ylabel="task time (s; stalled runs not drawn)")
     for ax in (ax_v, ax_t):
         style_axes(ax)
     ax_v.legend(fontsize=7)

@@ -9,6 +9,7 @@ E / E_allowed is recomputed by `test_moving_task.recomputed_ratios`, which uses 
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -17,7 +18,7 @@ from test_moving_task import recomputed_ratios
 from mpc_mass.formulations import load_formulation
 from mpc_mass.human import HumanBody, end_velocities, make_motion
 from mpc_mass.metrics import summarize
-from mpc_mass.paper_latency import latency_scenario
+from mpc_mass.paper_latency import latency_scenario, latency_study, write_latency_study
 from mpc_mass.safety_margin import perception_age
 from mpc_mass.scenarios import get_scenario
 from mpc_mass.simulate import run_episode
@@ -87,3 +88,13 @@ def test_the_credit_part_alone_removes_these_violations_while_the_path_moves(epi
     ratio, _ = recomputed_ratios(scenario, log)
     assert np.max(ratio) <= 1.0 + 1e-9
     assert np.max(log["path_s"]) > 0.01
+
+
+def test_the_study_writes_its_table_values_and_figure(tmp_path):
+    rows = latency_study(formulations=["fixed"], latencies_s=[0.0, 0.1], duration_s=0.02)
+    assert [(r["latency_s"], r["margin"]) for r in rows] == [(0.0, False), (0.0, True), (0.1, False), (0.1, True)]
+    write_latency_study(tmp_path, rows)
+    assert json.loads((tmp_path / "latency.json").read_text()) == rows
+    table = (tmp_path / "latency.md").read_text().splitlines()
+    assert len(table) == 2 + len(rows) and table[3].startswith("| fixed | 0.00 | on | ")
+    assert (tmp_path / "latency.png").stat().st_size > 0
