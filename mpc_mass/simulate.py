@@ -48,6 +48,7 @@ from mpc_mass.point_kinematics import PointKinematics, point_kinematics
 from mpc_mass.posture import Context, Observation, PostureReference, generator_module
 from mpc_mass.reflected_mass import reflected_mass_from_inverse
 from mpc_mass.robots import Robot
+from mpc_mass.safety_margin import perception_age, widen_pairs
 from mpc_mass.scenarios import PathTask, Scenario
 
 TIMINGS = ("simulated", "wall-clock")
@@ -174,6 +175,8 @@ class Episode:
         self.task_kind = scenario.task.kind
         self.path = PathProgress(scenario.task, settings.dt) if isinstance(scenario.task, PathTask) else None
         self.safety = scenario.safety.resolved(self.task_kind)
+        self._perception_age = perception_age(scenario.human.latency_s, scenario.human.dropout_rate_hz,
+                                              scenario.human.dropout_max_s, settings.dt)
         spec = scenario.human
         self.motion = make_motion(spec.motion, **spec.params)
         self.sensor = Sensor(
@@ -266,6 +269,8 @@ class Episode:
             velocities = end_velocities(body, self.motion, self.sensor.sensed_time(sensed.t))
             pairs = iso_safety.contact_pairs(bodies, sensed.chol_M, v, sensed.human.capsules, velocities, self.safety)
             true_pairs = pairs
+            if self.safety.latency_margin:
+                pairs = widen_pairs(pairs, sensed.human.capsules, self._perception_age, self.safety)
             if not self.perfect:
                 true_pairs = iso_safety.contact_pairs(bodies, sensed.chol_M, v, body_at(body, self.motion, sensed.t),
                                                       end_velocities(body, self.motion, sensed.t), self.safety)
