@@ -33,9 +33,9 @@ class Numbered(PostureGenerator):
 class InForce(Episode):
     """An episode that records, per tick, which reference the QP was given."""
 
-    def control(self, sensed, masses, replanned):
+    def control(self, sensed, masses, replanned, safe=None):
         self.in_force.append(replanned.reference.info.get("call", 0))
-        return super().control(sensed, masses, replanned)
+        return super().control(sensed, masses, replanned, safe)
 
 
 def _episode(static_human_scenario, rate_hz, latency_s, timing="simulated", clock=None, cost_s=0.0):
