@@ -162,6 +162,7 @@ def draw_paper(out: Path, rows: Sequence[Mapping], logs: Mapping[str, EpisodeLog
             "compare_dir": compare_dir, "values": values, "rows": list(rows)}
 
 
+PAPER_WORKERS = 2  # formulations run in parallel (results do not depend on it; the wall-clock columns do)
 # the seed's experiment replayed (`mpc-mass animate`'s scene): fixed beside the seed's gradient
 REPLAY_FILE = "seed_replay.gif"
 REPLAY_FORMULATIONS = ("fixed", "nullspace_gradient")
@@ -189,7 +190,8 @@ def write_paper(out: Path = Path("paper/figures"), fast: bool = False, results_m
     files = tuple(str(formulations_dir() / f"{name}.toml") for name in plan.formulations)
     compare_dir = out / "compare"
     request = CompareRequest(formulations=files, scenario=SCENARIO, duration_s=plan.duration_s, definition=DEFINITION,
-                             out=str(compare_dir), oracle=True, oracle_every_s=plan.oracle_every_s)
+                             out=str(compare_dir), oracle=True, oracle_every_s=plan.oracle_every_s,
+                             workers=PAPER_WORKERS)
     rows, logs, _ = run_compare(request, echo=echo)
     bounds = {name: read_bounds_csv(compare_dir / "oracle" / f"{name}.csv") for name in logs}
     echo("drawing the figures")

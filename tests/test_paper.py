@@ -98,6 +98,9 @@ def test_results_json_matches_the_runs_summary_csv(paper):
     for row in rows:
         name = row["formulation"]
         for column, suffix in SUMMARY_KEYS.items():
+            if row.get(column, "") == "":  # a column this run has no value for (path task, clairvoyant): no key
+                assert f"{name}_{suffix}" not in values, (name, column)
+                continue
             assert values[f"{name}_{suffix}"] == pytest.approx(float(row[column]), rel=1e-12, abs=1e-12), (name, column)
         compute = float(row["generator_time_median_ms"]) + float(row["qp_time_median_ms"])
         assert values[f"{name}_compute_per_tick_ms"] == pytest.approx(compute, rel=1e-12)
