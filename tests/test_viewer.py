@@ -199,3 +199,21 @@ def test_viewer_readouts_and_slider_follow_the_shown_frame(replay):
                 log["q"][row]))[-1, :3], atol=1e-9)
     finally:
         viewer.stop()
+
+
+def test_a_moving_task_replays_its_robot_on_its_bench_at_the_path_start(tmp_path):
+    """pick-place's arm stands on a 0.75 m bench (`base_position_m`): the replayed robot's EE at the logged q is the
+    first waypoint (the episode starts there), to the logged pose error; the bare robot would be 0.75 m off."""
+    from mpc_mass.scenarios import get_scenario
+
+    out = tmp_path / "pp"
+    assert main(["compare", "--scenario", "pick-place", "--formulations", "fixed", "--duration", "0.01",
+                 "--no-oracle", "--workers", "1", "--out", str(out)]) == 0
+    replay = load_replay(out)
+    scenario = get_scenario("pick-place")
+    assert replay.scenario.base_position_m == scenario.base_position_m and replay.scenario.safety == scenario.safety
+    robot, log = replay.robot, replay.episodes[0].log
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, robot.q_from_angles(log["q"][0]))
+    ee = data.oMf[robot.ee_frame_id].translation
+    np.testing.assert_allclose(ee, scenario.task.waypoints[0].position_m, atol=1e-3)

@@ -16,6 +16,7 @@ import numpy as np
 
 from mpc_mass.logs import FLAGS, POINTS, SCALARS, STRINGS, VECTORS, EpisodeLog
 from mpc_mass.robots import Payload, Robot
+from mpc_mass.safety import SafetySettings
 from mpc_mass.scenarios import HoldTask, HumanSpec, PathTask, Scenario, Waypoint
 
 
@@ -73,7 +74,8 @@ def scenario_from_dict(d: dict, where: str = "config.json") -> Scenario:
             name=d["name"], robot=d["robot"], duration_s=float(d["duration_s"]), seed=int(d["seed"]),
             human=HumanSpec(**d["human"]), task=task_obj, start_q_deg=None if start is None else tuple(start),
             perception=d.get("perception", "ee"), description=d.get("description", ""), payload=payload_obj,
-            source=d.get("source", ""),
+            source=d.get("source", ""), base_position_m=tuple(d.get("base_position_m", (0.0, 0.0, 0.0))),
+            **({"safety": SafetySettings(**d["safety"])} if d.get("safety") is not None else {}),
         )
     except (KeyError, TypeError) as exc:
         raise ReplayError(f"{where}: key 'scenario' does not describe a scenario ({exc!r})") from exc
