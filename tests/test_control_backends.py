@@ -27,6 +27,22 @@ def documented_cpg_solve(qp: TorqueQP, values: dict) -> tuple[np.ndarray, str]:
     return qp.qp.x.value, qp.qp.problem.status
 
 
+def agreeing_ticks(robot, fast_qp: TorqueQP, reference: TorqueQP, rng, atol: float, n: int = 10):
+    """Yield (q, v, target, q_des, bound, the reference's result) of n random ticks (the EE energy row on every
+    other one) after asserting that `fast_qp` and `reference` both solve them to the same a and τ (atol)."""
+    for k in range(n):
+        q, v = random_state(robot, rng)
+        target = nearby_pose(robot, q, rng)
+        q_des = robot.q_from_angles(robot.angles(robot.q_home) + rng.uniform(-0.3, 0.3, robot.nv))
+        bound = ee_energy_bound(robot, q, v, rng.normal(size=3), 0.5) if k % 2 else None
+        fast = solve(fast_qp, q, v, target, q_des, np.zeros(robot.nv), bound)
+        ref = solve(reference, q, v, target, q_des, np.zeros(robot.nv), bound)
+        assert fast.status == ref.status == "optimal", (fast.solver_status, ref.solver_status)
+        np.testing.assert_allclose(fast.a, ref.a, atol=atol)
+        np.testing.assert_allclose(fast.tau, ref.tau, atol=atol)
+        yield q, v, target, q_des, bound, ref
+
+
 def test_problem_is_dpp_and_a_qp(robot):
     for settings in (QPSettings(solver="osqp"), dataclasses.replace(ENERGY, solver="osqp")):
         problem = TorqueQP(robot, settings).qp.problem
@@ -35,17 +51,7 @@ def test_problem_is_dpp_and_a_qp(robot):
 
 def test_generated_and_plain_solvers_agree(robot, generated, plain):
     """Same a, τ (1e-5) from the generated solver, its documented CPG route and plain cvxpy (Clarabel)."""
-    rng = np.random.default_rng(4)
-    for k in range(10):
-        q, v = random_state(robot, rng)
-        target = nearby_pose(robot, q, rng)
-        q_des = robot.q_from_angles(robot.angles(robot.q_home) + rng.uniform(-0.3, 0.3, robot.nv))
-        bound = ee_energy_bound(robot, q, v, rng.normal(size=3), 0.5) if k % 2 else None
-        fast = solve(generated, q, v, target, q_des, np.zeros(robot.nv), bound)
-        ref = solve(plain, q, v, target, q_des, np.zeros(robot.nv), bound)
-        assert fast.status == ref.status == "optimal", (fast.solver_status, ref.solver_status)
-        np.testing.assert_allclose(fast.a, ref.a, atol=1e-5)
-        np.testing.assert_allclose(fast.tau, ref.tau, atol=1e-5)
+    for q, v, target, q_des, bound, ref in agreeing_ticks(robot, generated, plain, np.random.default_rng(4), 1e-5):
         tick = generated.prepare(generated.state(q, v), TaskReference(target, q_des, np.zeros(robot.nv)), bound)
         x, status = documented_cpg_solve(generated, tick.values)
         assert status == "solved"
@@ -97,16 +103,7 @@ def test_dense_daqp_backend_agrees_with_clarabel_with_energy_and_contact_rows(ro
     dense = TorqueQP(robot, dataclasses.replace(ENERGY, solver="daqp"))
     assert dense.backend == "daqp" and TorqueQP(robot).backend == "daqp"  # "auto" is the dense backend
     rng = np.random.default_rng(11)
-    for k in range(10):
-        q, v = random_state(robot, rng)
-        target = nearby_pose(robot, q, rng)
-        q_des = robot.q_from_angles(robot.angles(robot.q_home) + rng.uniform(-0.3, 0.3, robot.nv))
-        bound = ee_energy_bound(robot, q, v, rng.normal(size=3), 0.5) if k % 2 else None
-        fast = solve(dense, q, v, target, q_des, np.zeros(robot.nv), bound)
-        ref = solve(plain, q, v, target, q_des, np.zeros(robot.nv), bound)
-        assert fast.status == ref.status == "optimal", (fast.solver_status, ref.solver_status)
-        np.testing.assert_allclose(fast.a, ref.a, atol=1e-6)
-        np.testing.assert_allclose(fast.tau, ref.tau, atol=1e-6)
+    assert len(list(agreeing_ticks(robot, dense, plain, rng, 1e-6))) == 10
     rows = dataclasses.replace(QPSettings(energy_rows=2), solver="daqp"), dataclasses.replace(
         QPSettings(energy_rows=2), solver="clarabel")
     dense, reference = (TorqueQP(robot, s) for s in rows)
