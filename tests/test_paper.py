@@ -77,11 +77,11 @@ def test_the_seed_replay_gif_has_a_frame_per_fifth_of_a_second_at_twice_real_tim
 
     with Image.open(paper[0]["out"] / REPLAY_FILE) as gif:
         frames = gif.n_frames
-        duration_ms = gif.info["duration"]
+        frame_interval_ms = gif.info["duration"]  # the GIF header's per-frame display time, not a measured time
     # by hand: 1.5 s of episode at 2x real time and 5 frames/s is 0.75 s of animation, 3.75 frames (first and last)
     expected = FAST_DURATION_S / REPLAY_SPEED * REPLAY_FPS
     assert math.floor(expected) <= frames <= math.ceil(expected) + 1, frames
-    assert duration_ms == pytest.approx(1000 / REPLAY_FPS, abs=10)
+    assert frame_interval_ms == pytest.approx(1000 / REPLAY_FPS, abs=10)
 
 
 def test_pngs_are_300_dpi_at_the_paper_widths(paper):
