@@ -243,8 +243,27 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 def _cmd_paper(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from mpc_mass.paper import write_paper
+    from mpc_mass.paper import default_results_md, write_paper
 
+    if args.sweeps is not None:
+        from mpc_mass.paper_sweeps import write_sweeps
+
+        results_md = Path(args.results) if args.results else default_results_md(Path(args.out))
+        values = write_sweeps(results_md, tuple(args.sweeps))
+        print(f"wrote the sweeps part ({len(values)} values) of {results_md}")
+        return 0
+    if args.moving:
+        from mpc_mass.paper_moving import RUN_FOLDER, draw_moving, run_moving
+
+        figures = Path(args.out)
+        results_md = Path(args.results) if args.results else default_results_md(figures)
+        if not results_md.is_file():
+            raise SystemExit(f"{results_md}: no results.md to add the moving part to; run `mpc-mass paper` first")
+        echo = lambda line: print(line, file=sys.stderr)  # noqa: E731
+        run = figures / RUN_FOLDER if args.no_run else run_moving(figures, echo=echo)
+        values = draw_moving(run, figures, results_md, echo=echo)
+        print(f"wrote the moving part ({len(values)} values) of {results_md} and its figures in {figures}/")
+        return 0
     result = write_paper(Path(args.out), fast=args.fast, results_md=Path(args.results) if args.results else None,
                          echo=lambda line: print(line, file=sys.stderr), keep_logs=args.keep_logs)
     print(f"wrote {len(result['figures'])} figure files to {result['out']}/ and {result['results_md']}")
@@ -330,6 +349,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fast", action="store_true", help="the tests' plan: 1.5 s episodes, no IPOPT/fatrop MPC")
     p.add_argument("--results", metavar="FILE", help="where to write results.md (default: see --out)")
     p.add_argument("--keep-logs", action="store_true", help="keep OUT/compare/logs (~15 MB per formulation)")
+    p.add_argument("--moving", action="store_true",
+                   help="only the moving-task part: run every applying formulation on pick-place into OUT/moving/,"
+                        " draw its figures into OUT, rewrite results.md's moving part (about 15 min on 2 cores)")
+    p.add_argument("--no-run", action="store_true", help="with --moving: redraw from the run already in OUT/moving/")
+    p.add_argument("--sweeps", nargs="*", metavar="DIR",
+                   help="only the sweeps part of results.md: import these finished sweep / tune folders into"
+                        " sweeps/ beside it, then rewrite the part from every folder there (no comparison is run)")
     p.set_defaults(func=_cmd_paper)
     p = sub.add_parser("robots", help="list the shipped robots and their reflected-mass range at home")
     p.add_argument("names", nargs="*", help="robot names (default: all)")

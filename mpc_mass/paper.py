@@ -77,6 +77,7 @@ from mpc_mass.paper_results import (  # noqa: F401  re-exported: tests, studies/
     tagged_numbers,
     timeseries_csv_text,
 )
+from mpc_mass.paper_sweeps import sweeps_dir, sweeps_part, with_sweeps
 from mpc_mass.robots import load_robot
 from mpc_mass.style import (  # noqa: F401  re-exported
     DOUBLE_COLUMN_IN,
@@ -156,6 +157,8 @@ def draw_paper(out: Path, rows: Sequence[Mapping], logs: Mapping[str, EpisodeLog
         compare_label = compare_dir.as_posix()
     text = results_markdown(values, names, robot=str(rows[0]["robot"]), fast=fast, versions=package_versions(),
                             compare_dir=compare_label)
+    if not fast:  # the committed sweeps belong to the full paper; a test run's results.md has none
+        text = with_sweeps(text, *sweeps_part(sweeps_dir(results_md)))
     write_atomic(results_md, text)
     echo(f"wrote {len(figures)} figure files to {out}/ and {results_md}")
     return {"out": out, "results_md": results_md, "figures": figures, "timeseries": out / "timeseries.csv",

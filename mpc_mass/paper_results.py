@@ -46,7 +46,8 @@ KEY_UNITS = (("_m_s", ("m/s",)), ("_kg", ("kg",)), ("_pct", ("%",)), ("_mm", ("m
 SOURCES_PATTERN = re.compile(r"^Sources: sha256 ([0-9a-f]{64})", re.MULTILINE)
 # modules that only report (their change cannot change a number): left out of the sources digest
 REPORTING_MODULES = frozenset({"paper.py", "paper_figures.py", "paper_results.py", "plots.py", "style.py", "cli.py",
-                               "bench.py", "columns.py", "__init__.py"})
+                               "bench.py", "columns.py", "__init__.py", "paper_sweeps.py",
+                               "paper_parts.py", "paper_moving.py"})
 JSON_BLOCK_PATTERN = re.compile(r"```json\n(.*?)\n```", re.DOTALL)
 
 # results.md's per-formulation tables: registry column names (json key, header and format from the registry)

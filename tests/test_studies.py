@@ -14,7 +14,8 @@ from nbclient import NotebookClient
 
 STUDIES = Path(__file__).resolve().parents[1] / "studies"
 NOTEBOOKS = sorted(STUDIES.glob("*.ipynb"))
-EXPECTED = ["01_reflected_mass", "02_formulations", "03_iso15066", "04_your_robot", "06_sweep", "07_viewer"]
+EXPECTED = ["01_reflected_mass", "02_formulations", "03_iso15066", "04_your_robot", "05_moving_task", "06_sweep",
+            "07_viewer"]
 CELL_TIMEOUT_S = 300  # one cell; a FAST notebook takes well under two minutes in all
 
 

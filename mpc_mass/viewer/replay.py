@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mpc_mass.logs import FLAGS, POINTS, SCALARS, STRINGS, VECTORS, EpisodeLog
+from mpc_mass.logs import FLAGS, PATH_FLAGS, PATH_POINTS, PATH_SCALARS, POINTS, SCALARS, STRINGS, VECTORS, EpisodeLog
 from mpc_mass.robots import Payload, Robot
 from mpc_mass.safety import SafetySettings
 from mpc_mass.scenarios import HoldTask, HumanSpec, PathTask, Scenario, Waypoint
@@ -35,7 +35,8 @@ def read_log_csv(path: Path) -> EpisodeLog:
     table = dict(zip(header, zip(*rows)))
     n = len(rows)
     columns: dict[str, np.ndarray] = {}
-    grouped = [(k, 0) for k in SCALARS] + [(k, -1) for k in VECTORS] + [(k, 3) for k in POINTS]
+    grouped = ([(k, 0) for k in (*SCALARS, *PATH_SCALARS)] + [(k, -1) for k in VECTORS]
+               + [(k, 3) for k in (*POINTS, *PATH_POINTS)])
     for key, width in grouped:
         names = [key] if width == 0 else [h for h in header if h.rsplit("_", 1)[0] == key and h.rsplit("_", 1)[1]
                                           .isdigit()]
@@ -46,7 +47,7 @@ def read_log_csv(path: Path) -> EpisodeLog:
     for key in STRINGS:
         if key in table:
             columns[key] = np.array(table[key], dtype=object)
-    for key in FLAGS:
+    for key in (*FLAGS, *PATH_FLAGS):
         if key in table:
             columns[key] = np.array([x == "True" for x in table[key]])
     if "t" not in columns or "q" not in columns:

@@ -1,0 +1,94 @@
+"""The moving-task part of the paper against hand calculations, Pinocchio and the committed pick-place run."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from mpc_mass.paper_moving import ChestContact, moving_values, read_rows, time_optimal_segment
+from mpc_mass.paper_results import parse_results_json
+from mpc_mass.scenarios import get_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+RUN = ROOT / "paper" / "figures" / "moving"
+
+
+@pytest.mark.parametrize("length, v_max, accel, expected", [
+    (0.6, 0.7, 3.0, 0.6 / 0.7 + 0.7 / 3.0),  # trapezoid: cruise L/v plus v/a of ramps
+    (0.1, 1.0, 3.0, 2.0 * math.sqrt(0.1 / 3.0)),  # triangle: the peak sqrt(a L) stays below v_max
+])
+def test_time_optimal_segment_is_the_trapezoid_by_hand(length, v_max, accel, expected):
+    n = 20001
+    assert time_optimal_segment(length / (n - 1), np.full(n, v_max), accel) == pytest.approx(expected, rel=1e-3)
+
+
+def test_a_slow_stretch_costs_its_length_over_its_speed_plus_the_ramps_into_and_out_of_it():
+    n, length, accel = 30001, 0.6, 3.0
+    s = np.linspace(0.0, length, n)
+    v = np.where((s > 0.2) & (s < 0.4), 0.3, 0.7)
+    # by hand: ramp 0→0.7 (0.7/3 s, 0.0817 m), cruise at 0.7, ramp down to 0.3 before 0.2 m, 0.2 m at 0.3,
+    # ramp up after 0.4 m, cruise, ramp 0.7→0
+    ramp = (0.7 - 0.3) / accel  # s between 0.7 and 0.3
+    ramp_len = (0.7 ** 2 - 0.3 ** 2) / (2 * accel)  # m
+    stop_len = 0.7 ** 2 / (2 * accel)
+    cruise = (length - 0.2 - 2 * ramp_len - 2 * stop_len) / 0.7
+    expected = 2 * 0.7 / accel + 2 * ramp + 0.2 / 0.3 + cruise
+    assert time_optimal_segment(length / (n - 1), v, accel) == pytest.approx(expected, rel=1e-3)
+
+
+def test_allowed_speed_of_the_chest_by_hand():
+    contact = ChestContact.of(get_scenario("pick-place"))  # quasi-static contact: F 140 N, K 25 N/mm, m_H 40 kg
+    m_r = 4.0
+    mu = 1.0 / (1.0 / 40.0 + 1.0 / m_r)
+    assert contact.speed(m_r) == pytest.approx(140.0 / math.sqrt(mu * 25e3), rel=1e-12)  # v = F / sqrt(mu K)
+
+
+def test_chest_contact_mass_is_pinocchios_and_the_lowest_is_not_above_it():
+    scenario = get_scenario("pick-place")
+    contact = ChestContact.of(scenario)
+    robot = contact.robot
+    target, q_start = scenario.task_and_start(robot)
+    target = pin.SE3(target.rotation, target.translation + np.array([0.1, 0.05, 0.0]))
+    q, u, m_q, m_low = contact.at(target, q_start)
+    model, data = robot.model, robot.model.createData()
+    fid = robot.ee_frame_id
+    pin.framesForwardKinematics(model, data, q)
+    assert np.allclose(data.oMf[fid].homogeneous, target.homogeneous, atol=1e-9)
+    M = pin.crba(model, data, q)
+    J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+    assert m_q == pytest.approx(1.0 / (u @ J @ np.linalg.solve(M, J.T) @ u), rel=1e-9)
+    assert np.linalg.norm(u) == pytest.approx(1.0) and m_low <= m_q + 1e-12
+
+
+def test_moving_values_by_hand():
+    rows = [{"formulation": "fixed", "task_time_s": 8.0, "speed_limited_fraction": 0.5, "path_speed_mean": 0.4,
+             "energy_violations_true": 0.0, "energy_margin_min": 0.05, "path_error_max_mm": 1.0, "m_u_mean": 4.0,
+             "task_unfinished": "False"},
+            {"formulation": "a", "task_time_s": 7.6, "speed_limited_fraction": 0.25, "path_speed_mean": 0.42,
+             "energy_violations_true": 0.0, "energy_margin_min": 0.04, "path_error_max_mm": 2.0, "m_u_mean": 3.0,
+             "task_unfinished": "False"},
+            {"formulation": "b", "task_time_s": 7.0, "speed_limited_fraction": 0.2, "path_speed_mean": 0.5,
+             "energy_violations_true": 3.0, "energy_margin_min": -0.1, "path_error_max_mm": 2.0, "m_u_mean": 2.0,
+             "task_unfinished": "False"}]
+    values = moving_values(rows, None)
+    assert values["moving_a_faster_pct"] == pytest.approx(5.0) and values["moving_a_speed_limited_pct"] == 25.0
+    assert values["moving_best_faster_pct"] == pytest.approx(5.0)  # b is faster but violates the limit
+
+
+def test_results_md_moving_part_is_the_committed_run():
+    values = parse_results_json((ROOT / "paper" / "results.md").read_text(encoding="utf-8"))
+    rows = read_rows(RUN)
+    fixed = next(r for r in rows if r["formulation"] == "fixed")
+    for r in rows:
+        head = f"moving_{r['formulation']}"
+        assert values[f"{head}_task_time_s"] == pytest.approx(r["task_time_s"], rel=1e-12)
+        assert values[f"{head}_faster_pct"] == pytest.approx(100 * (1 - r["task_time_s"] / fixed["task_time_s"]))
+        assert values[f"{head}_energy_violations_true"] == r["energy_violations_true"] == 0
+    assert fixed["speed_limited_fraction"] >= 0.2  # the limit binds on `fixed`
+    # the bound is a bound: no formulation beats the lowest-mass time-optimal profile
+    assert min(r["task_time_s"] for r in rows) >= values["moving_bound_lowest_task_time_s"]
+    assert values["moving_bound_fixed_task_time_s"] == pytest.approx(fixed["task_time_s"], rel=0.02)

@@ -1,0 +1,151 @@
+"""The sweeps part of paper/results.md: its numbers recomputed from the committed rows with numpy and scipy, a few
+committed cells rerun by the current code, and the part's rewriting on a hand-made results text."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mpc_mass.paper_results import parse_results_json
+from mpc_mass.paper_sweeps import BEGIN, END, import_folder, sweeps_part, with_sweeps
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS_MD = ROOT / "paper" / "results.md"
+SWEEPS = ROOT / "paper" / "sweeps"
+COMMITTED = sorted(p for p in SWEEPS.glob("*/sweep.json")) if SWEEPS.is_dir() else []
+PAPER_SWEEPS = ("lwr4plus", "lwr4plus_cad", "panda")  # the studies the paper quotes
+
+
+def _rows(folder: Path) -> list[dict]:
+    with open(folder / "summary.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    for r in rows:
+        for k in ("m_u_mean", "m_u_max"):
+            r[k] = float(r[k])
+    return rows
+
+
+def test_the_paper_quotes_the_three_studies_and_the_tuning():
+    assert {p.parent.name for p in COMMITTED} >= set(PAPER_SWEEPS)
+    assert (SWEEPS / "tune_nullspace_gradient" / "tune.json").is_file()
+    values = parse_results_json(RESULTS_MD.read_text(encoding="utf-8"))
+    assert values["sweep_lwr4plus_humans"] >= 100
+    variants = {r["variant"] for r in _rows(SWEEPS / "lwr4plus")}
+    assert {"fixed", "nullspace_gradient", "nullspace_gradient_tuned", "mpc"} <= variants
+
+
+@pytest.mark.parametrize("name", PAPER_SWEEPS)
+def test_results_md_sweep_numbers_equal_numpy_and_scipy_on_the_committed_rows(name):
+    """Medians, means, paired means, win rates and Wilcoxon p-values, recomputed here from summary.csv."""
+    from scipy.stats import wilcoxon
+
+    values = parse_results_json(RESULTS_MD.read_text(encoding="utf-8"))
+    rows = _rows(SWEEPS / name)
+    fixed = {r["seed"]: r for r in rows if r["variant"] == "fixed"}
+    assert values[f"sweep_{name}_humans"] == len(fixed) and values[f"sweep_{name}_cells"] == len(rows)
+    checked = 0
+    for variant in {r["variant"] for r in rows}:
+        sel = [r for r in rows if r["variant"] == variant]
+        key = variant.replace("-", "_")
+        for metric in ("m_u_mean", "m_u_max"):
+            x = np.array([r[metric] for r in sel])
+            assert values[f"sweep_{name}_{key}_{metric}_median_kg"] == pytest.approx(np.median(x), rel=1e-12)
+            assert values[f"sweep_{name}_{key}_{metric}_mean_kg"] == pytest.approx(x.mean(), rel=1e-12)
+            head = f"sweep_{name}_{key}_{metric}"
+            low, high = values[f"{head}_ci_low_kg"], values[f"{head}_ci_high_kg"]
+            assert low < x.mean() < high
+            if variant == "fixed":
+                continue
+            d = np.array([r[metric] - fixed[r["seed"]][metric] for r in sel])
+            head = f"sweep_{name}_{key}_vs_fixed_{metric}"
+            assert values[f"{head}_n"] == d.size == len(fixed)
+            assert values[f"{head}_mean_kg"] == pytest.approx(d.mean(), rel=1e-9, abs=1e-12)
+            assert values[f"{head}_win_rate_pct"] == pytest.approx(100 * np.mean(d < 0))
+            if np.any(d != 0):
+                assert values[f"{head}_wilcoxon_p"] == pytest.approx(wilcoxon(d).pvalue, rel=1e-9)
+            checked += 1
+    assert checked >= 4  # two metrics of at least two variants against fixed
+
+
+@pytest.mark.parametrize("name", ["lwr4plus", "panda"])
+def test_committed_cells_are_the_shipped_sweep_files_and_rerun_to_the_same_masses(name, tmp_path):
+    """The committed rows are cells of `studies/sweeps/<name>.toml` as it is now (ids hash the resolved
+    formulations), and the current code reruns one `fixed` and one gradient cell to the committed masses."""
+    from mpc_mass.sweep import load_sweep
+    from mpc_mass.sweep.cell import run_cell
+
+    rows = _rows(SWEEPS / name)
+    cells = {c.id: c for c in load_sweep(ROOT / "studies" / "sweeps" / f"{name}.toml").cells()}
+    assert {r["cell_id"] for r in rows} <= set(cells)
+    short = [r for r in rows if r["variant"] in ("fixed", "nullspace_gradient") and r["seed"] == "7"]
+    assert len(short) == 2
+    for r in short:
+        again = run_cell(cells[r["cell_id"]], str(tmp_path))
+        for metric in ("m_u_mean", "m_u_max"):
+            assert again[metric] == pytest.approx(r[metric], rel=1e-9), (r["variant"], metric)
+
+
+def test_the_tuned_file_is_the_tuning_record_and_its_test_humans_are_held_out():
+    from mpc_mass.formulations import load_formulation
+    from mpc_mass.sweep import load_sweep
+
+    data = json.loads((SWEEPS / "tune_nullspace_gradient" / "tune.json").read_text(encoding="utf-8"))
+    record = data["results"]["nullspace_gradient"]
+    tuned = load_formulation("nullspace_gradient_tuned")
+    for key, value in record["chosen"].items():
+        section, field = key.split(".")
+        got = getattr(tuned.settings, field) if section == "settings" else tuned.qp_overrides[field]
+        assert got == pytest.approx(value, rel=1e-12), key
+    best = min(record["candidates"], key=lambda c: c["train_score"])
+    assert best["values"] == record["chosen"] and best["train_score"] == record["train_score"]
+    seeds = set(record["train_seeds"]) | set(record["test_seeds"])
+    for name in PAPER_SWEEPS:
+        assert seeds.isdisjoint(load_sweep(ROOT / "studies" / "sweeps" / f"{name}.toml").seeds)
+
+
+RESULTS_TEXT = """# Results
+
+## Compute time
+
+| a | b |
+
+## All numbers
+
+```json
+{
+ "fixed_m_u_max_kg": 2.5,
+ "sweep_old_cells": 3
+}
+```
+"""
+
+
+def test_with_sweeps_puts_the_part_before_the_numbers_and_replaces_it_on_a_second_call():
+    first = with_sweeps(RESULTS_TEXT, "## Sweeps\n\nA\n", {"sweep_x_cells": 8, "tune_y_test_gain_pct": 1.5})
+    assert first.index(BEGIN) < first.index("## Sweeps") < first.index(END) < first.index("## All numbers")
+    assert parse_results_json(first) == {"fixed_m_u_max_kg": 2.5, "sweep_x_cells": 8, "tune_y_test_gain_pct": 1.5}
+    second = with_sweeps(first, "## Sweeps\n\nB\n", {"sweep_x_cells": 9})
+    assert second.count(BEGIN) == 1 and "\nA\n" not in second and "\nB\n" in second
+    assert parse_results_json(second) == {"fixed_m_u_max_kg": 2.5, "sweep_x_cells": 9}
+    assert with_sweeps(second, "", {}) .count(BEGIN) == 0  # no sweeps: no part, no sweep keys
+    assert second.startswith("# Results\n\n## Compute time\n\n| a | b |\n")
+
+
+def test_import_refuses_a_folder_that_is_neither_a_sweep_nor_a_tuning(tmp_path):
+    with pytest.raises(ValueError, match="neither a sweep folder"):
+        import_folder(tmp_path, tmp_path / "dest")
+    (tmp_path / "sweep.json").write_text(json.dumps({"sweep": {"name": "half"}}))
+    with pytest.raises(ValueError, match="not a finished sweep.*summary.csv"):
+        import_folder(tmp_path, tmp_path / "dest")
+
+
+def test_results_md_sweeps_part_is_what_the_committed_folders_give():
+    part, values = sweeps_part(SWEEPS)
+    text = RESULTS_MD.read_text(encoding="utf-8")
+    assert part and part in text
+    recorded = parse_results_json(text)
+    assert {k: recorded[k] for k in values} == values
