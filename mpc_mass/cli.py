@@ -252,6 +252,16 @@ def _cmd_paper(args: argparse.Namespace) -> int:
         values = write_sweeps(results_md, tuple(args.sweeps))
         print(f"wrote the sweeps part ({len(values)} values) of {results_md}")
         return 0
+    if args.latency:
+        from mpc_mass.paper_latency import write_paper_latency
+
+        figures = Path(args.out)
+        results_md = Path(args.results) if args.results else default_results_md(figures)
+        if not results_md.is_file():
+            raise SystemExit(f"{results_md}: no results.md to add the latency part to; run `mpc-mass paper` first")
+        values = write_paper_latency(figures, results_md)
+        print(f"wrote the latency part ({len(values)} values) of {results_md} and latency.png in {figures}/")
+        return 0
     if args.moving:
         from mpc_mass.paper_moving import RUN_FOLDER, draw_moving, run_moving
 
@@ -352,6 +362,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--moving", action="store_true",
                    help="only the moving-task part: run every applying formulation on pick-place into OUT/moving/,"
                         " draw its figures into OUT, rewrite results.md's moving part (about 15 min on 2 cores)")
+    p.add_argument("--latency", action="store_true",
+                   help="only the latency part: the perception-latency study (mpc_mass.paper_latency.PAPER_STUDY)"
+                        " into OUT/latency.*, results.md's latency part")
     p.add_argument("--no-run", action="store_true", help="with --moving: redraw from the run already in OUT/moving/")
     p.add_argument("--sweeps", nargs="*", metavar="DIR",
                    help="only the sweeps part of results.md: import these finished sweep / tune folders into"

@@ -56,6 +56,7 @@ from mpc_mass.paper_figures import (  # noqa: F401  re-exported
     plot_mass_grid,
     plot_tradeoff_colored,
 )
+from mpc_mass.paper_parts import carry_parts
 from mpc_mass.paper_results import (  # noqa: F401  re-exported: tests, studies/*.ipynb
     DEFINITION,
     DEFINITION_SENTENCE,
@@ -157,8 +158,10 @@ def draw_paper(out: Path, rows: Sequence[Mapping], logs: Mapping[str, EpisodeLog
         compare_label = compare_dir.as_posix()
     text = results_markdown(values, names, robot=str(rows[0]["robot"]), fast=fast, versions=package_versions(),
                             compare_dir=compare_label)
-    if not fast:  # the committed sweeps belong to the full paper; a test run's results.md has none
+    if not fast:  # the committed sweeps and the parts with their own commands belong to the full paper
         text = with_sweeps(text, *sweeps_part(sweeps_dir(results_md)))
+        if results_md.is_file():
+            text = carry_parts(results_md.read_text(encoding="utf-8"), text)
     write_atomic(results_md, text)
     echo(f"wrote {len(figures)} figure files to {out}/ and {results_md}")
     return {"out": out, "results_md": results_md, "figures": figures, "timeseries": out / "timeseries.csv",

@@ -115,5 +115,68 @@ def write_latency_study(out: Path, rows: Sequence[dict]) -> None:
     latency_figure(rows, out / "latency.png")
 
 
-__all__ = ["COLUMNS", "FORMULATIONS", "LATENCIES_S", "latency_scenario", "latency_study", "latency_table",
-           "write_latency_study"]
+# The paper's study (`mpc-mass paper --latency`): pick-place with a faster reach than the shipped one (at the shipped
+# 1.5 s reach, 0.2 s of latency hides no violation), the hand/arm speed bound of ISO 13855 (2.0 m/s) and an
+# acceleration bound the scripted reach satisfies (5 m/s², checked in tests/test_latency_margin.py).
+PAPER_STUDY = {"scenario": "pick-place", "duration_s": 2.0, "human_params": {"reach_time": 1.0},
+               "margin_keys": {"human_speed_max_m_s": 2.0, "human_accel_max_m_s2": 5.0}}
+PREFIXES = ("latency_",)
+
+
+def _study_of(name: str) -> list[dict]:
+    study = PAPER_STUDY
+    return latency_study(study["scenario"], (name,), duration_s=study["duration_s"],
+                         human_params=study["human_params"], **study["margin_keys"])
+
+
+def paper_latency_rows(workers: int = 2) -> list[dict]:
+    """Return the rows of the paper's study (`PAPER_STUDY`), one process per formulation (rows do not depend on it)."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        return [row for rows in pool.map(_study_of, FORMULATIONS) for row in rows]
+
+
+def latency_values(rows: Sequence[dict]) -> dict[str, float]:
+    """Return the json values of the study: per (formulation, latency in ms, margin) the true violations (ticks),
+    the lowest true margin, and the task time (s) or `_stalled` = 1 when the path barely moved."""
+    values: dict[str, float] = {}
+    for r in rows:
+        head = f"latency_{r['formulation']}_{round(1000 * r['latency_s'])}ms_margin_{'on' if r['margin'] else 'off'}"
+        values[f"{head}_violations_true"] = int(r["energy_violations_true"])
+        values[f"{head}_energy_margin_min"] = float(r["energy_margin_min"])
+        stalled = r["task_time_s"] > STALLED_S
+        values[f"{head}_stalled"] = int(stalled)
+        if not stalled:
+            values[f"{head}_task_time_s"] = float(r["task_time_s"])
+    return values
+
+
+def latency_part(rows: Sequence[dict]) -> str:
+    """Return the study's markdown part of results.md: its set-up, the table and the figure's name."""
+    study = PAPER_STUDY
+    keys = ", ".join(f"{k} = {v:g}" for k, v in study["margin_keys"].items())
+    return (f"## Perception latency against the energy limit (`latency`)\n\n`{study['scenario']}` for "
+            f"{study['duration_s']:g} s with the reach at {study['human_params']['reach_time']:g} s, the sensor "
+            f"{', '.join(f'{1000 * x:.0f}' for x in LATENCIES_S)} ms late; violations are ticks with E > E_allowed "
+            f"against the true human; margin: `[safety] latency_margin = true` with {keys} "
+            "(`mpc_mass.safety_margin`). A stalled path is one the margin held at rest: its task time is not "
+            "drawn.\n\n" + latency_table(rows))
+
+
+def write_paper_latency(figures: Path, results_md: Path, workers: int = 2) -> dict[str, float]:
+    """Run the paper's latency study, write latency.{json,md,png} into `figures`, rewrite results.md's `latency`
+    part; return its values."""
+    from mpc_mass.paper_parts import with_part
+
+    rows = paper_latency_rows(workers)
+    write_latency_study(Path(figures), rows)
+    values = latency_values(rows)
+    text = Path(results_md).read_text(encoding="utf-8")
+    write_atomic(Path(results_md), with_part(text, "latency", latency_part(rows), values, PREFIXES))
+    return values
+
+
+__all__ = ["COLUMNS", "FORMULATIONS", "LATENCIES_S", "PAPER_STUDY", "latency_part", "latency_scenario",
+           "latency_study", "latency_table", "latency_values", "paper_latency_rows", "write_latency_study",
+           "write_paper_latency"]

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 
 ANCHOR = "## All numbers"  # parts go before the json block's heading
+PARTS = {"sweeps": ("sweep_", "tune_"), "moving": ("moving_",), "latency": ("latency_",)}  # name: json key prefixes
 
 
 def markers(name: str) -> tuple[str, str]:
@@ -37,3 +38,25 @@ def with_part(results_text: str, name: str, part: str, values: dict[str, float],
     numbers.update(values)
     block = "```json\n" + json.dumps(dict(sorted(numbers.items())), indent=1) + "\n```"
     return JSON_BLOCK_PATTERN.sub(lambda _: block, text, count=1)
+
+
+def part_of(results_text: str, name: str) -> str | None:
+    """Return the text of part `name` of a results.md text (between its markers), None if it has none."""
+    begin, end = markers(name)
+    if begin not in results_text:
+        return None
+    return results_text.split(begin, 1)[1].split(end, 1)[0].strip("\n")
+
+
+def carry_parts(old_text: str, new_text: str, names: tuple[str, ...] = ("moving", "latency")) -> str:
+    """Return `new_text` with the parts `names` of `old_text` (their text and json values) carried over: a full
+    `mpc-mass paper` rewrites the comparison and keeps the parts that have their own commands."""
+    from mpc_mass.paper_results import parse_results_json
+
+    old_values = parse_results_json(old_text)
+    for name in names:
+        part = part_of(old_text, name)
+        if part is not None:
+            values = {k: v for k, v in old_values.items() if k.startswith(PARTS[name])}
+            new_text = with_part(new_text, name, part, values, PARTS[name])
+    return new_text
