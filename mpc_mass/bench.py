@@ -84,14 +84,35 @@ def bench_dynamics(robot_names: list[str] | None = None, batch: int = 2000, seed
     return {"batch": batch, "robots": rows}
 
 
+def bare_dynamics_ms(robot, n: int = 2000, seed: int = 0) -> float:
+    """Return the mean wall time (ms) of the dynamics one closed-loop tick needs, measured over `n` random
+    configurations: Pinocchio's CRBA, the end-effector's frame Jacobian and ABA (each called from Python)."""
+    import time
+
+    import pinocchio as pin
+
+    model, data = robot.model, robot.model.createData()
+    rng = np.random.default_rng(seed)
+    qs = [robot.random_q(rng) for _ in range(n)]
+    v, tau, fid = np.zeros(model.nv), np.zeros(model.nv), robot.ee_frame_id
+    start = time.perf_counter()
+    for q in qs:
+        pin.crba(model, data, q)
+        pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+        pin.aba(model, data, q, v, tau)
+    return (time.perf_counter() - start) / n * 1e3
+
+
 def bench_sim(duration_s: float = 5.0, formulation: str = "fixed", scenario: str = "paper-circle") -> dict:
-    """Return the real-time factor of one episode (simulated s per wall s) and its per-tick costs (ms, medians)."""
+    """Return the real-time factor of one episode (simulated s per wall s), its per-tick costs (ms, medians) and the
+    tick's cost over the bare dynamics it needs (`bare_dynamics_ms`, measured in the same run)."""
     from mpc_mass.formulations import formulations_dir, load_formulation
     from mpc_mass.scenarios import get_scenario
     from mpc_mass.simulate import SimSettings, run_episode
 
     sc = get_scenario(scenario).with_overrides(duration_s=duration_s)
     log = run_episode(sc, load_formulation(formulations_dir() / f"{formulation}.toml"), SimSettings(progress=False))
+    bare = bare_dynamics_ms(sc.load_robot())
     tick_ms = log.wall_time_s / log.n * 1e3
     qp_ms = float(np.median(log["qp_ms"]))
     gen = log["gen_ms"][log["gen_ran"]]
@@ -102,6 +123,7 @@ def bench_sim(duration_s: float = 5.0, formulation: str = "fixed", scenario: str
         "generator_median_ms": round(float(np.median(gen)), 4) if gen.size else 0.0,
         "other_ms": round(tick_ms - qp_ms - (float(np.mean(log["gen_ms"]))), 4),
         "qp_backend": log.qp_backend,
+        "bare_dynamics_ms": round(bare, 5), "tick_over_bare_dynamics": round(tick_ms / bare, 2),
     }
 
 
