@@ -34,7 +34,7 @@ SEED_COLOR = "#f3c98b"  # the seed paper's m_u range
 ORACLE_LINE: Mapping[str, object] = MappingProxyType(  # the oracle's lower bound
     {"color": "k", "ls": "--", "lw": 0.8, "marker": ".", "ms": 2.5})
 FORMULATION_ORDER = ("fixed", "nullspace_gradient", "nullspace_gradient_motion", "oracle_tracking", "mpc", "mpc_rti",
-                     "mpc_fatrop", "mpc_rti_fast", "mpc_fast")
+                     "mpc_fatrop", "mpc_rti_fast", "mpc_fast", "nullspace_gradient_tuned")
 
 
 def formulation_colors(names: Sequence[str]) -> dict[str, str]:
