@@ -181,6 +181,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("run_dir", nargs="?", metavar="RUN_DIR",
                    help="a compare run folder: bound its scenario, add the gap columns to its summary.csv")
     p.add_argument("--scenario", metavar="NAME_OR_FILE", help="bound this scenario instead (written into --out)")
+    p.add_argument("--sweep", metavar="SWEEP_DIR", help="bound the first --humans seeds of a finished sweep folder and"
+                   " score every variant's cell against them (clairvoyant.csv there; mpc_mass.sweep.clairvoyant)")
+    p.add_argument("--humans", type=int, default=10, help="with --sweep: how many seeds (default 10)")
     p.add_argument("--robot", help="with --scenario: robot name (default: the scenario's)")
     p.add_argument("--duration", type=float, help="with --scenario: episode length in s (default: the scenario's)")
     p.add_argument("--out", help="with --scenario: output folder (default results/clairvoyant-<scenario>)")
@@ -195,8 +198,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run_cli(args: argparse.Namespace, echo=print) -> int:
     """Run `mpc-mass clairvoyant`; return the exit code (ValueError on bad arguments)."""
-    if (args.run_dir is None) == (args.scenario is None):
-        raise ValueError("give a compare RUN_DIR or --scenario NAME_OR_FILE (one of them)")
+    if sum(x is not None for x in (args.run_dir, args.scenario, args.sweep)) != 1:
+        raise ValueError("give a compare RUN_DIR, --scenario NAME_OR_FILE or --sweep SWEEP_DIR (one of them)")
+    if args.sweep is not None:
+        from mpc_mass.sweep.clairvoyant import FILE, gap_stats, sweep_clairvoyant
+
+        settings = ClairvoyantSettings(knot_dt=args.knot_dt, objective="mean", definition=args.definition or "khatib",
+                                       warm_start=args.warm_start)
+        rows = sweep_clairvoyant(args.sweep, args.humans, settings, echo=echo)
+        for s in gap_stats(rows):
+            echo(f"  {s['variant']}: gap to clairvoyant {s['mean_pct']:.1f} % (95 % CI [{s['ci_low_pct']:.1f}, "
+                 f"{s['ci_high_pct']:.1f}]) over {s['n']} humans")
+        echo(f"wrote {Path(args.sweep) / FILE}")
+        return 0
     if args.run_dir is not None:
         if args.robot or args.duration or args.out:
             raise ValueError("--robot, --duration and --out go with --scenario; a RUN_DIR gives them itself")

@@ -252,8 +252,8 @@ def run_compare(request: CompareRequest, echo=print) -> tuple[list[dict], dict[s
     write_atomic(out / "config.json", json.dumps(config, indent=2, default=str))
     from mpc_mass.sweep.run import run_tasks
 
-    echo(f"running {', '.join(names)} on {robot.name} / {scenario.name} for {scenario.duration_s:g} s"
-         f" (seed {scenario.seed}), workers: {request.workers or 'one per core'}")
+    echo(f"running {', '.join(f.name for f in formulations)} on {robot.name} / {scenario.name} for"
+         f" {scenario.duration_s:g} s (seed {scenario.seed}), workers: {request.workers or 'one per core'}")
     every = request.oracle_every_s if request.oracle else None
     results = run_tasks(run_formulation, [(scenario, f, settings, str(out), every) for f in formulations],
                         workers=request.workers)

@@ -24,6 +24,7 @@ from mpc_mass.paper_parts import markers, with_part
 
 BEGIN, END = markers("sweeps")
 SWEEP_FILES = ("sweep.json", "summary.csv", "summary.parquet", "stats.csv")
+OPTIONAL_FILES = ("clairvoyant.csv",)  # `mpc-mass clairvoyant --sweep`'s bound on a subset of the humans
 FIGURES = ("box.png", "cdf.png", "forest.png")
 TUNE_FILE = "tune.json"
 PREFIXES = ("sweep_", "tune_")  # the json keys this part owns
@@ -49,8 +50,9 @@ def import_folder(src: str | Path, dest_root: Path) -> Path:
                              "--resume")
         dest = Path(dest_root) / name
         dest.mkdir(parents=True, exist_ok=True)
-        for f in SWEEP_FILES:
-            shutil.copyfile(src / f, dest / f)
+        for f in SWEEP_FILES + OPTIONAL_FILES:
+            if (src / f).is_file():
+                shutil.copyfile(src / f, dest / f)
         (dest / "figures").mkdir(exist_ok=True)
         for f in FIGURES:
             if (src / "figures" / f).is_file():

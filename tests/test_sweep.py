@@ -300,3 +300,25 @@ def test_paper_section_values_are_the_stats_and_the_rows(serial):
     assert values[f"{key}_win_rate_pct"] == pytest.approx(100 * np.mean(np.array(d) < 0))
     assert all(key_units(k) != ("",) or k.endswith(("_cells", "_humans", "_p", "_n")) for k in values)
     assert "## Sweep `test` (8 episodes)" in section["markdown"] and "4 randomised humans" in section["markdown"]
+
+
+def test_clairvoyant_on_a_sweep_bounds_every_variant_and_scores_its_own_log(serial):
+    """`mpc-mass clairvoyant --sweep`: the bound of each seed is below every variant's mean m_u at its knots, and the
+    gap is recomputed here from the cell's parquet log (np.interp at the knots of the stored plan's grid)."""
+    from mpc_mass.clairvoyant import ClairvoyantSettings
+    from mpc_mass.sweep.clairvoyant import read_clairvoyant, sweep_clairvoyant
+
+    rows = sweep_clairvoyant(serial.out, humans=1, settings=ClairvoyantSettings(knot_dt=0.1), echo=lambda _: None)
+    stored = read_clairvoyant(serial.out)
+    assert [r["gap_to_clairvoyant_pct"] for r in stored] == pytest.approx([r["gap_to_clairvoyant_pct"] for r in rows])
+    seeds = {r["seed"] for r in rows}
+    assert len(seeds) == 1 and {r["variant"] for r in rows} == {r["variant"] for r in serial.rows}
+    by_variant = {r["variant"]: r for r in serial.rows if r["seed"] in seeds}
+    for r in rows:
+        assert r["bound_success"] and r["m_u_clairvoyant_mean"] <= r["m_u_at_knots_mean"] + 1e-9
+        table = pq.read_table(cell_log_path(serial.out, by_variant[r["variant"]]["cell_id"]))
+        t, m = table["t"].to_numpy(), table["m_u_true"].to_numpy()
+        knots = np.arange(1, round(r["duration_s"] / 0.1) + 1) * 0.1
+        expected = np.interp(knots, t, m).mean()
+        assert r["m_u_at_knots_mean"] == pytest.approx(expected, rel=1e-9)
+        assert r["gap_to_clairvoyant_pct"] == pytest.approx(100 * (expected / r["m_u_clairvoyant_mean"] - 1), rel=1e-9)

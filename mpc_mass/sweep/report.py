@@ -6,7 +6,9 @@
 - `sweep_<name>_cells`, `sweep_<name>_humans` (distinct seeds), `sweep_<name>_duration_s`;
 - per variant and metric: `sweep_<name>_<variant>_<metric>_{median,q25,q75,mean,ci_low,ci_high}_kg`;
 - paired against `fixed`: `sweep_<name>_<variant>_vs_fixed_<metric>_{mean,ci_low,ci_high}_kg`, `..._wilcoxon_p`,
-  `..._win_rate_pct`, `..._n`.
+  `..._win_rate_pct`, `..._n`;
+- with a `clairvoyant.csv` (`mpc_mass.sweep.clairvoyant`): `sweep_<name>_<variant>_gap_to_clairvoyant_{mean,ci_low,
+  ci_high}_pct` and `..._humans`.
 
 A variant's overrides (`nullspace_gradient[settings.alpha=1.0]`) become `nullspace_gradient_settings_alpha_1_0`.
 """
@@ -17,6 +19,8 @@ import json
 import re
 from pathlib import Path
 
+from mpc_mass.sweep.clairvoyant import FILE as CLAIRVOYANT_FILE
+from mpc_mass.sweep.clairvoyant import gap_stats, read_clairvoyant
 from mpc_mass.sweep.figures import read_stats, read_summary
 from mpc_mass.sweep.stats import BASELINE
 
@@ -49,6 +53,10 @@ def sweep_values(out: str | Path) -> dict[str, float]:
             values[f"{head}_wilcoxon_p"] = s["wilcoxon_p"]
             values[f"{head}_win_rate_pct"] = 100.0 * s["win_rate"]
             values[f"{head}_n"] = s["n"]
+    for s in gap_stats(read_clairvoyant(out)):
+        head = f"sweep_{name}_{slug(s['variant'])}_gap_to_clairvoyant"
+        values.update({f"{head}_mean_pct": s["mean_pct"], f"{head}_ci_low_pct": s["ci_low_pct"],
+                       f"{head}_ci_high_pct": s["ci_high_pct"], f"{head}_humans": s["n"]})
     return values
 
 
@@ -77,6 +85,15 @@ def sweep_markdown(out: str | Path) -> str:
             ["variant", "metric", "n", "mean", "95 % CI", "Wilcoxon p", "win rate [%]"],
             [[f"`{s['variant']}`", s["metric"], s["n"], f"{s['mean']:.3f}", f"[{s['ci_low']:.3f}, {s['ci_high']:.3f}]",
               f"{s['wilcoxon_p']:.3g}", f"{100 * s['win_rate']:.0f}"] for s in paired], "llrrrrr"))
+    gaps = gap_stats(read_clairvoyant(out))
+    if gaps:
+        lines += ["", f"Gap to the clairvoyant bound (`{CLAIRVOYANT_FILE}`: the whole episode known, "
+                  "`mpc-mass clairvoyant --sweep`), 100 (mean m_u at the bound's knots − bound) / bound, on the first "
+                  f"{max(s['n'] for s in gaps)} humans:", ""]
+        lines.append(markdown_table(
+            ["variant", "humans", "bound mean [kg]", "gap mean [%]", "95 % CI [%]", "gap median [%]"],
+            [[f"`{s['variant']}`", s["n"], f"{s['bound_mean_kg']:.3f}", f"{s['mean_pct']:.1f}",
+              f"[{s['ci_low_pct']:.1f}, {s['ci_high_pct']:.1f}]", f"{s['median_pct']:.1f}"] for s in gaps], "lrrrrr"))
     return "\n".join(lines) + "\n"
 
 
