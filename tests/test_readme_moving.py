@@ -45,3 +45,13 @@ def test_the_committed_moving_run_used_the_current_files():
     for recorded in config["formulations"]:
         current = load_formulation(recorded["name"]).as_dict()
         assert json.loads(json.dumps(current, default=str)) == recorded, recorded["name"]
+
+
+def test_readme_quotes_the_task_time_bound_of_results_md():
+    from mpc_mass.paper_results import parse_results_json
+
+    values = parse_results_json((ROOT / "paper" / "results.md").read_text(encoding="utf-8"))
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    assert (f"takes {values['moving_bound_fixed_task_time_s']:.2f} s at the postures IK reaches from the start "
+            f"posture and {values['moving_bound_lowest_task_time_s']:.2f} s at the lowest-mass posture") in readme
+    assert f"buys at most {values['moving_bound_gain_pct']:.1f} % here" in readme
