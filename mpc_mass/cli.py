@@ -184,6 +184,9 @@ def realtime_warnings(rows: list[dict], wall_clock: bool) -> list[str]:
 WALL_PER_SIM_S = {"fixed": 0.6, "nullspace_gradient": 1.0, "oracle_tracking": 1.2, "mpc": 1.5, "mpc_rti": 2.0,
                   "mpc_fatrop": 2.3}
 WALL_PER_ORACLE_INSTANT_S = 0.6
+# on a path the safety layer pairs every robot point with every human capsule each tick: about 6 s of wall time per
+# simulated s and formulation on 2 loaded cores (pick-place's run: real-time factors 0.06-0.08 per process)
+WALL_PER_SIM_S_PATH = 6.0
 
 
 def expected_duration_s(request) -> float:
@@ -196,8 +199,12 @@ def expected_duration_s(request) -> float:
     scenario.load_robot()  # a bad robot fails here, before anything is printed
     duration = scenario.duration_s
     total = 0.0
+    kind = scenario.task.kind
     for f in (load_formulation(f) for f in files):
-        total += duration * WALL_PER_SIM_S.get(f.name, WALL_PER_SIM_S.get(f.generator, 2.0))
+        if not f.applies_to(kind):
+            continue  # compare skips it (or refuses it, when named)
+        per_s = WALL_PER_SIM_S.get(f.name, WALL_PER_SIM_S.get(f.generator, 2.0))
+        total += duration * (WALL_PER_SIM_S_PATH if kind == "path" else per_s)
         if request.oracle:
             total += (int(duration / request.oracle_every_s) + 1) * WALL_PER_ORACLE_INSTANT_S
     return total

@@ -25,3 +25,13 @@ def test_the_oracle_instants_count_per_formulation():
     request = CompareRequest(formulations=("fixed", "mpc_rti"), duration_s=2.0, oracle=True, oracle_every_s=0.5)
     assert WALL_PER_ORACLE_INSTANT_S == 0.6
     assert expected_duration_s(request) == pytest.approx(2.0 * (0.6 + 2.0) + 2 * 5 * 0.6)
+
+
+def test_a_path_scenario_counts_only_the_applying_formulations_at_the_path_rate():
+    """pick-place for 9 s: fixed and the gradient apply (mpc_rti is for hold tasks), 6 s of wall per sim s each."""
+    from mpc_mass.cli import WALL_PER_SIM_S_PATH
+
+    request = CompareRequest(formulations=("fixed", "nullspace_gradient", "mpc_rti"), scenario="pick-place",
+                             oracle=False)
+    assert WALL_PER_SIM_S_PATH == 6.0
+    assert expected_duration_s(request) == pytest.approx(2 * 9.0 * 6.0)
