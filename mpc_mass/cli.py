@@ -210,6 +210,14 @@ def expected_duration_s(request) -> float:
     return total
 
 
+def compare_table_text(rows: list[dict]) -> str:
+    """Return the table `mpc-mass compare` prints for summary rows (the lowest of each column marked with *)."""
+    from mpc_mass.compare import best_per_column, marked_cells
+
+    view = columns.text_view(COMPARE_TABLE)
+    return format_table(marked_cells(rows, view, best_per_column(rows)), [(k, h, "s") for k, h, _ in view])
+
+
 def _cmd_compare(args: argparse.Namespace) -> int:
     from mpc_mass.compare import CompareRequest, best_per_column, marked_cells, run_compare
 
@@ -227,8 +235,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     r0 = rows[0]
     print(f"{r0['robot']} / {r0['scenario']}, {r0['duration_s']:g} s, seed {r0['seed']},"
           f" m_u: {r0['definition']} definition at the end-effector along u\n")
-    view = columns.text_view(COMPARE_TABLE)
-    print(format_table(marked_cells(rows, view, best_per_column(rows)), [(k, h, "s") for k, h, _ in view]))
+    print(compare_table_text(rows))
     marks = "* lowest of its column; " if len(rows) > 1 else ""
     print(f"\n{marks}gap to oracle: mean over instants {request.oracle_every_s:g} s apart of (m_u - oracle)/oracle,"
           " in %; range pos: 0 = oracle posture, 1 = worst posture; vs fixed: reduction of max / mean m_u")

@@ -60,3 +60,13 @@ def carry_parts(old_text: str, new_text: str, names: tuple[str, ...] = ("moving"
             values = {k: v for k, v in old_values.items() if k.startswith(PARTS[name])}
             new_text = with_part(new_text, name, part, values, PARTS[name])
     return new_text
+
+
+def without_parts(results_text: str) -> str:
+    """Return a results.md text without its generated parts (markers included): the comparison's own text."""
+    for name in PARTS:
+        begin, end = markers(name)
+        if begin in results_text:
+            head, rest = results_text.split(begin, 1)
+            results_text = head + rest.split(end, 1)[1]
+    return results_text

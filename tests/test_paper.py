@@ -30,6 +30,7 @@ from mpc_mass.paper import (
     tagged_numbers,
     write_paper,
 )
+from mpc_mass.paper_parts import without_parts
 
 ROOT = Path(__file__).resolve().parents[1]
 DPI = 300
@@ -228,7 +229,7 @@ def _committed_results() -> tuple[str, dict, list[str], dict[str, str]]:
 def test_results_md_tables_take_headers_formats_and_keys_from_the_registry(monkeypatch):
     text, values, names, versions = _committed_results()
     kwargs = {"robot": "lwr4plus", "fast": False, "versions": versions, "compare_dir": "figures/compare"}
-    table_lines = [line for line in text.splitlines() if line.startswith("|")]
+    table_lines = [line for line in without_parts(text).splitlines() if line.startswith("|")]
     assert [line for line in results_markdown(values, names, **kwargs).splitlines() if line.startswith("|")] \
         == table_lines  # the committed tables, regenerated from their json block
     assert dict(SUMMARY_KEYS) == columns.summary_json_keys()

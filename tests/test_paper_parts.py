@@ -3,7 +3,7 @@ have their own commands (text and json values), on hand-made texts."""
 
 from __future__ import annotations
 
-from mpc_mass.paper_parts import carry_parts, markers, part_of, with_part
+from mpc_mass.paper_parts import carry_parts, markers, part_of, with_part, without_parts
 from mpc_mass.paper_results import parse_results_json
 
 BASE = """# Results
@@ -40,3 +40,11 @@ def test_rewriting_a_part_drops_its_old_values_and_keeps_the_others():
     text = with_part(text, "moving", "Y", {"moving_a_s": 3.0}, ("moving_",))
     assert parse_results_json(text) == {"fixed_m_u_max_kg": 2.5, "moving_a_s": 3.0}
     assert part_of(text, "moving") == "Y" and text.count(markers("moving")[0]) == 1
+
+
+def test_without_parts_gives_back_the_comparison_text():
+    base = BASE.replace("{value}", "2.5")
+    text = with_part(with_part(base, "moving", "M", {"moving_x_s": 1.0}, ("moving_",)), "sweeps", "S", {}, ("sweep_",))
+    stripped = without_parts(text)
+    assert "M" not in stripped.replace("## All numbers", "") and markers("sweeps")[0] not in stripped
+    assert stripped.replace("\n", "") .startswith(base.split("## All numbers")[0].replace("\n", ""))
