@@ -48,6 +48,8 @@ SOURCES_PATTERN = re.compile(r"^Sources: sha256 ([0-9a-f]{64})", re.MULTILINE)
 REPORTING_MODULES = frozenset({"paper.py", "paper_figures.py", "paper_results.py", "plots.py", "style.py", "cli.py",
                                "bench.py", "columns.py", "__init__.py", "paper_sweeps.py",
                                "paper_parts.py", "paper_moving.py"})
+# the same inside subpackages: a sweep's tables and figures
+REPORTING_PATHS = frozenset({"sweep/report.py", "sweep/figures.py"})
 JSON_BLOCK_PATTERN = re.compile(r"```json\n(.*?)\n```", re.DOTALL)
 
 # results.md's per-formulation tables: registry column names (json key, header and format from the registry)
@@ -303,7 +305,8 @@ def sources_digest() -> str:
     from mpc_mass.shipped import shipped_dir
 
     package = Path(__file__).resolve().parent
-    files = [p for p in package.rglob("*.py") if p.name not in REPORTING_MODULES or p.parent != package]
+    files = [p for p in package.rglob("*.py") if (p.name not in REPORTING_MODULES or p.parent != package)
+             and p.relative_to(package).as_posix() not in REPORTING_PATHS]
     files += list((package / "data").glob("*.toml"))
     files += [p for kind in ("formulations", "robots", "scenarios") for p in shipped_dir(kind).rglob("*") if p.suffix in
               (".toml", ".urdf")]

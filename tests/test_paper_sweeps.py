@@ -153,3 +153,18 @@ def test_results_md_sweeps_part_is_what_the_committed_folders_give():
     assert part and part in text
     recorded = parse_results_json(text)
     assert {k: recorded[k] for k in values} == values
+
+
+def test_what_paper_md_says_of_the_lwr4plus_sweep_in_words():
+    """Section 8: every Wilcoxon p of lwr4plus's paired differences is below 1e-6, and the humans whose maximum a
+    gradient does not lower tie with `fixed` exactly (the maximum at t = 0)."""
+    values = parse_results_json(RESULTS_MD.read_text(encoding="utf-8"))
+    ps = [v for k, v in values.items() if k.startswith("sweep_lwr4plus_") and k.endswith("_wilcoxon_p")]
+    assert len(ps) >= 6 and max(ps) < 1e-6
+    rows = _rows(SWEEPS / "lwr4plus")
+    fixed = {r["seed"]: r for r in rows if r["variant"] == "fixed"}
+    for variant in ("nullspace_gradient", "nullspace_gradient_tuned"):
+        d = np.array([r["m_u_max"] - fixed[r["seed"]]["m_u_max"] for r in rows if r["variant"] == variant])
+        assert np.all(d <= 0.0) and np.all((d < 0) | (d == 0))
+        first = [r for r in rows if r["variant"] == variant and r["m_u_max"] == fixed[r["seed"]]["m_u_max"]]
+        assert len(first) == np.sum(d == 0)

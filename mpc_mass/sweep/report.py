@@ -85,11 +85,15 @@ def sweep_markdown(out: str | Path) -> str:
             ["variant", "metric", "n", "mean", "95 % CI", "Wilcoxon p", "win rate [%]"],
             [[f"`{s['variant']}`", s["metric"], s["n"], f"{s['mean']:.3f}", f"[{s['ci_low']:.3f}, {s['ci_high']:.3f}]",
               f"{s['wilcoxon_p']:.3g}", f"{100 * s['win_rate']:.0f}"] for s in paired], "llrrrrr"))
-    gaps = gap_stats(read_clairvoyant(out))
+    bounds = read_clairvoyant(out)
+    gaps = gap_stats(bounds)
     if gaps:
+        seeds = {r["seed"] for r in bounds}
+        failed = sorted({r["seed"] for r in bounds if not r["bound_success"]})
+        note = f" (the bound failed on seed {', '.join(map(str, failed))}: left out)" if failed else ""
         lines += ["", f"Gap to the clairvoyant bound (`{CLAIRVOYANT_FILE}`: the whole episode known, "
                   "`mpc-mass clairvoyant --sweep`), 100 (mean m_u at the bound's knots − bound) / bound, on the first "
-                  f"{max(s['n'] for s in gaps)} humans:", ""]
+                  f"{len(seeds)} humans{note}:", ""]
         lines.append(markdown_table(
             ["variant", "humans", "bound mean [kg]", "gap mean [%]", "95 % CI [%]", "gap median [%]"],
             [[f"`{s['variant']}`", s["n"], f"{s['bound_mean_kg']:.3f}", f"{s['mean_pct']:.1f}",
