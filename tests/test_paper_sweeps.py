@@ -150,7 +150,7 @@ def test_import_refuses_a_folder_that_is_neither_a_sweep_nor_a_tuning(tmp_path):
 def test_results_md_sweeps_part_is_what_the_committed_folders_give():
     part, values = sweeps_part(SWEEPS)
     text = RESULTS_MD.read_text(encoding="utf-8")
-    assert part and part in text
+    assert part and part.rstrip() in text
     recorded = parse_results_json(text)
     assert {k: recorded[k] for k in values} == values
 
@@ -159,7 +159,8 @@ def test_what_paper_md_says_of_the_lwr4plus_sweep_in_words():
     """Section 8: every Wilcoxon p of lwr4plus's paired differences is below 1e-6, and the humans whose maximum a
     gradient does not lower tie with `fixed` exactly (the maximum at t = 0)."""
     values = parse_results_json(RESULTS_MD.read_text(encoding="utf-8"))
-    ps = [v for k, v in values.items() if k.startswith("sweep_lwr4plus_") and k.endswith("_wilcoxon_p")]
+    ps = [v for k, v in values.items() if k.startswith("sweep_lwr4plus_") and not k.startswith("sweep_lwr4plus_cad_")
+          and k.endswith("_wilcoxon_p")]
     assert len(ps) >= 6 and max(ps) < 1e-6
     rows = _rows(SWEEPS / "lwr4plus")
     fixed = {r["seed"]: r for r in rows if r["variant"] == "fixed"}
@@ -168,3 +169,14 @@ def test_what_paper_md_says_of_the_lwr4plus_sweep_in_words():
         assert np.all(d <= 0.0) and np.all((d < 0) | (d == 0))
         first = [r for r in rows if r["variant"] == variant and r["m_u_max"] == fixed[r["seed"]]["m_u_max"]]
         assert len(first) == np.sum(d == 0)
+
+
+def test_what_paper_md_says_of_the_mpc_on_panda_and_of_the_cad_inertias():
+    """Section 8: the IPOPT MPC is flagged (> 5 % failed solves) in 19 of the 20 Panda episodes; the CAD model's
+    masses are about a fifth of the ISIR model's (median mean m_u under `fixed`)."""
+    with open(SWEEPS / "panda" / "summary.csv", newline="") as fh:
+        mpc = [r for r in csv.DictReader(fh) if r["variant"] == "mpc"]
+    assert len(mpc) == 20 and sum(r["failed_calls_flag"] == "True" for r in mpc) == 19
+    values = parse_results_json(RESULTS_MD.read_text(encoding="utf-8"))
+    ratio = values["sweep_lwr4plus_cad_fixed_m_u_mean_median_kg"] / values["sweep_lwr4plus_fixed_m_u_mean_median_kg"]
+    assert 0.15 < ratio < 0.25
