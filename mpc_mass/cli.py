@@ -254,35 +254,42 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _part_results_md(args: argparse.Namespace, part: str):
+    """Return the results.md a `mpc-mass paper --<part>` rewrites; exit with a message when there is none yet."""
+    from pathlib import Path
+
+    from mpc_mass.paper import default_results_md
+
+    results_md = Path(args.results) if args.results else default_results_md(Path(args.out))
+    if not results_md.is_file():
+        raise SystemExit(f"{results_md}: no results.md to add the {part} part to; run `mpc-mass paper` first")
+    return results_md
+
+
 def _cmd_paper(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from mpc_mass.paper import default_results_md, write_paper
+    from mpc_mass.paper import write_paper
 
+    figures = Path(args.out)
     if args.sweeps is not None:
         from mpc_mass.paper_sweeps import write_sweeps
 
-        results_md = Path(args.results) if args.results else default_results_md(Path(args.out))
+        results_md = _part_results_md(args, "sweeps")
         values = write_sweeps(results_md, tuple(args.sweeps))
         print(f"wrote the sweeps part ({len(values)} values) of {results_md}")
         return 0
     if args.latency:
         from mpc_mass.paper_latency import write_paper_latency
 
-        figures = Path(args.out)
-        results_md = Path(args.results) if args.results else default_results_md(figures)
-        if not results_md.is_file():
-            raise SystemExit(f"{results_md}: no results.md to add the latency part to; run `mpc-mass paper` first")
+        results_md = _part_results_md(args, "latency")
         values = write_paper_latency(figures, results_md)
         print(f"wrote the latency part ({len(values)} values) of {results_md} and latency.png in {figures}/")
         return 0
     if args.moving:
         from mpc_mass.paper_moving import RUN_FOLDER, draw_moving, run_moving
 
-        figures = Path(args.out)
-        results_md = Path(args.results) if args.results else default_results_md(figures)
-        if not results_md.is_file():
-            raise SystemExit(f"{results_md}: no results.md to add the moving part to; run `mpc-mass paper` first")
+        results_md = _part_results_md(args, "moving")
         echo = lambda line: print(line, file=sys.stderr)  # noqa: E731
         run = figures / RUN_FOLDER if args.no_run else run_moving(figures, echo=echo)
         values = draw_moving(run, figures, results_md, echo=echo)

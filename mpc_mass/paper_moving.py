@@ -204,7 +204,7 @@ def time_optimal_segment(ds: float, v_max: np.ndarray, accel: float) -> float:
     """Return the shortest time (s) over a rest-to-rest segment sampled every `ds` m with the speed bound `v_max`
     (m/s, per sample) and the acceleration limit `accel` (m/s²): forward and backward passes of v² ≤ v_prev² + 2 a ds,
     then the time of each interval at its mean speed."""
-    v = np.minimum(v_max, np.inf).astype(float)
+    v = np.array(v_max, dtype=float)
     v[0] = v[-1] = 0.0
     for i in range(1, len(v)):
         v[i] = min(v[i], np.sqrt(v[i - 1] ** 2 + 2.0 * accel * ds))
