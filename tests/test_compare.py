@@ -174,7 +174,7 @@ def test_a_default_compare_skips_the_formulations_whose_generator_cannot_run_on_
     both = [load_formulation("fixed"), load_formulation("mpc_rti_fast")]
     lines: list[str] = []
     assert [f.name for f in supporting_formulations(both, load_robot("ur5"), lines.append)] == ["fixed"]
-    assert lines == ["skipping mpc_rti_fast: the null-space-reduced MPC needs 7 DoF (a 6-D pose and one self-motion),"
-                     " ur5 has 6"]
+    assert lines == ["skipping mpc_rti_fast: ur5 has 6 DoF: holding the 6-D pose leaves no self-motion to plan (the "
+                     "null-space-reduced MPC would have no control)"]
     assert [f.name for f in supporting_formulations(both, load_robot("lwr4plus"), lines.append)] == [
         "fixed", "mpc_rti_fast"]

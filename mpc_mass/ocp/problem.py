@@ -86,11 +86,27 @@ class OCPSettings:
 
 
 def elbow_frame(robot: Robot) -> str:
-    """Return the joint frame whose origin moves most along the self-motion at home (the elbow)."""
+    """Return the elbow's joint frame: on a redundant arm the one whose origin moves most along the self-motion at
+    home; on an arm of at most 6 DoF (no self-motion of the pose) the one farthest from the base–tool segment at home.
+
+    The second rule exists because a non-redundant arm's position-only null space at home can leave every joint
+    origin still, which picked the base joint's frame: a point that never moves, whose energy row is empty.
+    """
     model, data = robot.model, robot.model.createData()
     q = robot.q_home
+    if robot.nv <= 6:
+        pin.framesForwardKinematics(model, data, q)
+        base, tip = data.oMi[1].translation, data.oMf[robot.ee_frame_id].translation
+        seg = tip - base
+
+        def apex_distance(jid: int) -> float:
+            p = data.oMi[jid].translation - base
+            t = float(np.clip(p @ seg / max(float(seg @ seg), 1e-12), 0.0, 1.0))
+            return float(np.linalg.norm(p - t * seg))
+
+        return model.names[max(range(1, model.njoints), key=apex_distance)]
     J = pin.computeFrameJacobian(model, data, q, robot.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)
-    n = np.linalg.svd(J)[2][-1] if robot.nv > 6 else np.linalg.svd(J[:3])[2][-1]
+    n = np.linalg.svd(J)[2][-1]
     best, speed = robot.ee_frame, -1.0
     for jid in range(1, model.njoints):
         fid = model.getFrameId(model.names[jid])

@@ -57,6 +57,19 @@ class Layout:
         return slice(k * self.stage + self.nx, (k + 1) * self.stage)
 
 
+def _refuse_constant_rows(g: ca.MX, w: ca.MX, owner: list[tuple[str, int]]) -> None:
+    """Raise ValueError naming the block and knot of any constraint row that depends on no variable.
+
+    Such a row constrains nothing, and it breaks structure detection (HPIPM assigns it to the wrong stage).
+    """
+    nnz = np.bincount(np.array(ca.jacobian_sparsity(g, w).row(), dtype=int), minlength=g.numel())
+    empty = [owner[i] for i in np.flatnonzero(nnz == 0)]
+    if empty:
+        name, k = empty[0]
+        raise ValueError(f"constraint {name!r} at knot {k}: {len(empty)} row(s) depend on no variable "
+                         f"(e.g. an energy point that never moves); choose points that move with q")
+
+
 class MultipleShooting:
     """The NLP of an `OCPProblem` by multiple shooting, with its bounds, guesses and solution read-out."""
 
@@ -123,7 +136,7 @@ class MultipleShooting:
         # terms sharing a span are summed before joining f: the hand-written cost's order, kept bit for bit
         groups = [[c.name for c in g] for _, g in itertools.groupby(problem.costs, key=lambda c: c.term.span)]
         f = 0
-        g, lbg, ubg, eq = [], [], [], []
+        g, lbg, ubg, eq, owner = [], [], [], [], []
         for k in range(L.N + 1):
             for name, block in problem.constraints.items():
                 if k in knots_of(block.span, L.N):
@@ -135,11 +148,13 @@ class MultipleShooting:
                     lbg.extend(block.lower)
                     ubg.extend(block.upper)
                     eq.extend([block.equality] * block.size)
+                    owner.extend([(name, k)] * block.size)
             for group in groups:
                 active = [parts[name][k] for name in group if k in parts[name]]
                 if active:
                     f = f + sum(active[1:], active[0])
         f = f if isinstance(f, ca.MX) else ca.MX(f)  # no cost term at all
+        _refuse_constant_rows(ca.vertcat(*g), w, owner)
         costs = [sum(list(p.values())[1:], list(p.values())[0]) if p else ca.MX(0) for p in parts.values()]
         return {"x": w, "p": P, "f": f, "g": ca.vertcat(*g), "lbg": np.array(lbg), "ubg": np.array(ubg),
                 "equality": eq, "costs": ca.vertcat(*costs), "cost_names": [c.name for c in problem.costs]}

@@ -84,10 +84,13 @@ class ReducedMPC(mpc.MPC):
 
 
 def unsupported(robot: Robot) -> str | None:
-    """Return why this generator cannot run on `robot` (None when it can): it needs one self-motion, 7 DoF."""
+    """Return why this generator cannot run on `robot` (None when it can): it plans one self-motion, so 7 DoF."""
+    if robot.nv < TASK_DIM + 1:
+        return (f"{robot.name} has {robot.nv} DoF: holding the 6-D pose leaves no self-motion to plan (the "
+                f"null-space-reduced MPC would have no control)")
     if robot.nv != TASK_DIM + 1:
-        return (f"the null-space-reduced MPC needs {TASK_DIM + 1} DoF (a 6-D pose and one self-motion), "
-                f"{robot.name} has {robot.nv}")
+        return (f"the null-space-reduced MPC plans one self-motion coordinate (7 DoF); {robot.name} has "
+                f"{robot.nv} DoF")
     return None
 
 
