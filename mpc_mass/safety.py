@@ -35,7 +35,11 @@ Mechanisms (both on for path tasks by default, off for hold tasks):
   speed at every pair;
 * the QP's energy rows (`qp_rows`): on the `rows` pairs with the least slack, one-sided,
   dt w a ≤ (1 − qp_margin) v_allowed + u·v_h − w v − dt u·(J̇_p v) (m/s), passed divided by dt
-  (`mpc_mass.control.EnergyRows`).
+  (`mpc_mass.control.EnergyRows`). Where the human alone closes faster than that, (1 − qp_margin) v_allowed +
+  u·v_h < 0 (a person walking into the arm), no robot motion keeps E within E_allowed and the row would ask for a
+  retreat no torque gives in one tick (an infeasible QP): the row then only asks the robot point to brake its own
+  closing speed w v⁺ at `braking_decel_m_s2` down to 0, never to retreat. Such a tick still counts as a violation
+  against the true human when E exceeds E_allowed.
 """
 
 from __future__ import annotations
@@ -267,10 +271,15 @@ def qp_rows(pairs: Pairs, v: np.ndarray, dt: float, settings: SafetySettings) ->
     """Return the energy rows on the `rows` pairs with the least slack (see the module docstring)."""
     limit = (1.0 - settings.qp_margin) * pairs.allowed_speed
     vh_u = np.einsum("pj,pj->p", pairs.u, pairs.human_velocity)
-    free = pairs.W @ v + dt * pairs.drift_u - vh_u  # predicted closing speed with a = 0
-    slack = limit - free
+    robot_free = pairs.W @ v + dt * pairs.drift_u  # the robot point's closing speed one tick ahead with a = 0
+    slack = limit - (robot_free - vh_u)
     pick = np.argsort(slack, kind="stable")[: settings.rows]
-    return EnergyRowsBound(pairs.W[pick], slack[pick] / dt)
+    own = limit + vh_u  # the closing speed the human's own motion leaves to the robot point
+    # where the human alone closes faster than allowed, no robot motion keeps E within E_allowed: brake the
+    # point's closing speed at a_b down to 0 instead (never demand a retreat no torque can give in one tick)
+    braking = np.maximum(robot_free - dt * settings.braking_decel_m_s2, 0.0)
+    bound = np.where(own < 0.0, braking, own)
+    return EnergyRowsBound(pairs.W[pick], (bound[pick] - robot_free[pick]) / dt)
 
 
 __all__ = ["CONTACTS", "EnergyRowsBound", "Pairs", "RobotBodies", "SafetySettings", "contact_pairs", "qp_rows",

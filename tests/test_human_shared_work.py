@@ -136,8 +136,8 @@ def test_walk_past_repeat_restarts_the_line():
 
 
 def test_walk_past_swings_the_legs_by_its_amplitude():
-    m = WalkPast(closest_distance=1.0, bearing=0.0, half_length=2.0, speed=1.0, swing=0.3, step_length=0.7)
-    t = 0.35  # a quarter stride: the left leg fully forward
+    m = WalkPast(closest_distance=1.0, bearing=0.0, half_length=2.1, speed=1.0, swing=0.3, step_length=0.7)
+    t = 0.35  # a quarter stride (6 steps of 0.7 m per leg): the left leg fully forward
     caps = {c.name: c for c in body_at(BODY, m, t)}
     x, y, yaw = m.pose(t)
     leg = (0.530 - 0.039) * H  # hip to ankle
@@ -150,6 +150,18 @@ def test_walk_past_swings_the_legs_by_its_amplitude():
     assert right @ fwd == pytest.approx(-leg * math.sin(0.3))  # the other leg back
     rigid = WalkPast(swing=0.0)
     assert np.array_equal(body_at(BODY, rigid, 1.3).p0, BODY.in_world(rigid.pose(1.3)).p0)
+
+
+@pytest.mark.parametrize("step_length", [0.7, 0.65])
+def test_walk_past_limbs_are_continuous_where_the_walker_turns(step_length):
+    # 2 x 1.5 m legs: 0.7 m steps do not divide them (4.29 steps); the stride is rounded to 3.0 / 4 = 0.75 m
+    m = WalkPast(closest_distance=1.0, half_length=1.5, speed=1.0, swing=0.3, step_length=step_length)
+    assert m.stride == pytest.approx(3.0 / round(3.0 / step_length))
+    walk = 3.0
+    for t in (walk, 2 * walk + m.turn_time):  # the two turns of a cycle
+        before, after = body_at(BODY, m, t - 1e-7), body_at(BODY, m, t + 1e-7)
+        assert np.max(np.abs(after.p0 - before.p0)) < 1e-5 and np.max(np.abs(after.p1 - before.p1)) < 1e-5
+        assert np.max(np.abs(end_velocities(BODY, m, t))) < 5.0  # m/s: a walker's limbs, not a jump over 2e-5 s
 
 
 def test_walk_past_torso_moves_at_the_walking_velocity():

@@ -134,6 +134,25 @@ def test_qp_rows_pick_the_least_slack_and_divide_by_dt():
     np.testing.assert_allclose(rows.h, (v_allowed - v[[1, 2]]) / 1e-3)
 
 
+@pytest.mark.parametrize("robot_closing", [0.2, 0.0005, -0.1])
+def test_where_the_human_alone_exceeds_the_limit_the_row_asks_for_braking_not_retreat(robot_closing):
+    # a chest pair whose person walks into the arm at 1 m/s (u·v_h = −1): the allowed closing speed (0.44 m/s at
+    # m_R = 4 kg) is used up by the person alone. The row asks the robot point's closing speed w v⁺ to drop by at
+    # most dt·a_b (a_b = 2 m/s²) per tick, down to 0: w a ≤ (max(c − dt a_b, 0) − c) / dt, c its speed now.
+    dt, a_b = 1e-3, 2.0
+    v_allowed = math.sqrt(2 * 0.392 / (1 / (1 / 40 + 1 / 4)))
+    assert v_allowed < 1.0
+    pairs = _pairs(np.array([1.0, 0, 0]), 4.0, "chest", vh=(-1.0, 0.0, 0.0))
+    rows = qp_rows(pairs, np.array([robot_closing, 0.0, 0.0]), dt, SafetySettings(qp_margin=0.0,
+                                                                                    braking_decel_m_s2=a_b))
+    expected = {0.2: -a_b, 0.0005: -0.0005 / dt, -0.1: 0.1 / dt}[robot_closing]
+    np.testing.assert_allclose(rows.h, [expected], rtol=1e-12)
+    # a slower person (0.1 m/s) leaves 0.34 m/s to the robot: the ordinary row, whatever the robot does now
+    slow = qp_rows(_pairs(np.array([1.0, 0, 0]), 4.0, "chest", vh=(-0.1, 0.0, 0.0)),
+                   np.array([robot_closing, 0.0, 0.0]), dt, SafetySettings(qp_margin=0.0, braking_decel_m_s2=a_b))
+    np.testing.assert_allclose(slow.h, [(v_allowed - 0.1 - robot_closing) / dt], rtol=1e-12)
+
+
 def test_a_wrong_safety_key_is_named(tmp_path):
     text = get_scenario("pick-place").source
     from pathlib import Path

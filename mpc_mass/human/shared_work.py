@@ -136,7 +136,8 @@ class WalkPast:
     spot at each end, yaw turning by +pi at a constant rate over `turn_time` s; "repeat": walks the line again
     from its start, jumping back), `phase` (s: the motion at t is the cycle's at t + phase; a cycle starts at the
     line's start, walking out), `swing` (rad, the amplitude of the arm and leg swing; 0 walks rigidly),
-    `step_length` (m per step).
+    `step_length` (m per step; rounded so that each leg of the walk is a whole number of steps, which keeps the
+    limbs continuous where the walker turns round).
 
     The walker faces where it walks. Gait: hip flexion +-swing sin(pi s / step_length) with s the distance walked
     in this leg of the walk (left leg forward first), the arms swinging opposite to the legs with the same
@@ -173,6 +174,12 @@ class WalkPast:
         walk = 2.0 * self.half_length / self.speed
         return 2.0 * (walk + self.turn_time) if self.mode == "back_and_forth" else walk
 
+    @property
+    def stride(self) -> float:
+        """Return the step length used (m): `step_length` rounded to a whole number of steps per leg of the walk."""
+        leg = 2.0 * self.half_length
+        return leg / max(1, round(leg / self.step_length))
+
     def _state(self, t: float) -> tuple[float, float, float, float, float]:
         """Return (s m along the line, ds/dt m/s, yaw rad, yaw rate rad/s, distance walked in this leg m) at t."""
         walk = 2.0 * self.half_length / self.speed
@@ -208,7 +215,7 @@ class WalkPast:
     def limb_angles(self, t: float) -> np.ndarray:
         """Return the (4, 3) limb angles (rad) at time t (s): the gait's hip and shoulder flexion."""
         walked = self._state(t)[4]
-        a = self.swing * math.sin(math.pi * walked / self.step_length)
+        a = self.swing * math.sin(math.pi * walked / self.stride)
         angles = np.zeros((4, 3))
         angles[:, 1] = (-a, a, a, -a)  # left arm, right arm, left leg, right leg
         return angles
