@@ -75,6 +75,7 @@ class Robot:
     urdf_path: Path | None = None
     description: str = ""
     locked_joints: Mapping[str, float] = field(default_factory=dict)
+    q_regularization: float | None = None  # kg/rad², Gauss–Newton MPC ρ_q (`[ocp]`); None: measured at the start
 
     @property
     def nq(self) -> int:
@@ -221,6 +222,7 @@ def build_robot(
     q_home: np.ndarray | None = None,
     limits: Mapping[str, np.ndarray] | None = None,
     description: str = "",
+    q_regularization: float | None = None,
 ) -> Robot:
     """Return a `Robot` from a URDF file, locking joints (name → rad or m) and overriding limits (per DoF)."""
     urdf_path = Path(urdf_path)
@@ -264,6 +266,7 @@ def build_robot(
         urdf_path=urdf_path,
         description=description,
         locked_joints=locked,
+        q_regularization=q_regularization,
     )
 
 
@@ -277,7 +280,8 @@ _LIMIT_KEYS = {  # TOML key → (Robot field, scale to SI)
     "tau_max_Nm": ("tau_max", 1.0),
     "tau_max": ("tau_max", 1.0),
 }
-_TOML_KEYS = {"name", "description", "urdf", "ee_frame", "locked_joints", "q_home_deg", "q_home", "limits"}
+_TOML_KEYS = {"name", "description", "urdf", "ee_frame", "locked_joints", "q_home_deg", "q_home", "limits", "ocp"}
+_OCP_KEYS = {"q_regularization"}
 
 
 def _urdf_from_spec(spec: dict, toml_path: Path) -> Path:
@@ -304,6 +308,12 @@ def load_robot_toml(path: Path, **overrides) -> Robot:
             raise RobotError(f"{path}: unknown limit {key!r}; valid: {sorted(_LIMIT_KEYS)}")
         field_name, scale = _LIMIT_KEYS[key]
         limits[field_name] = np.asarray(value, dtype=float) * scale
+    ocp = spec.get("ocp", {})
+    if not isinstance(ocp, dict) or set(ocp) - _OCP_KEYS:
+        raise RobotError(f"{path}: [ocp] takes only {sorted(_OCP_KEYS)}, got {ocp!r}")
+    rho = ocp.get("q_regularization")
+    if rho is not None and (isinstance(rho, bool) or not isinstance(rho, (int, float)) or not rho >= 0):
+        raise RobotError(f"{path}: [ocp] q_regularization must be a number >= 0 (kg/rad²), got {rho!r}")
     q_home = spec.get("q_home")
     if "q_home_deg" in spec:
         q_home = np.radians(np.asarray(spec["q_home_deg"], dtype=float))
@@ -314,6 +324,7 @@ def load_robot_toml(path: Path, **overrides) -> Robot:
         q_home=q_home,
         limits=limits,
         description=spec.get("description", ""),
+        q_regularization=None if rho is None else float(rho),
     )
     kwargs.update({k: v for k, v in overrides.items() if v is not None and v != ()})
     return build_robot(_urdf_from_spec(spec, Path(path)), **kwargs)

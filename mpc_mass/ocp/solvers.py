@@ -25,6 +25,7 @@ from typing import Literal
 import casadi as ca
 import numpy as np
 
+from mpc_mass.ocp.regularization import resolve_q_regularization
 from mpc_mass.ocp.transcription import MultipleShooting
 
 SOLVERS = ("ipopt", "fatrop", "sqp_rti")
@@ -37,7 +38,9 @@ class SolverSettings:
 
     solver: Literal["ipopt", "fatrop", "sqp_rti"] = "ipopt"
     hessian: Literal["exact", "gauss-newton", "limited-memory"] = "gauss-newton"
-    q_regularization: float = 2.0  # kg/rad², ρ_q of the Gauss–Newton Hessian
+    # kg/rad², ρ_q of the Gauss–Newton Hessian; "robot": the robot file's `[ocp] q_regularization`, else measured
+    # at the episode's start (`mpc_mass.ocp.regularization`)
+    q_regularization: float | Literal["robot"] = "robot"
     max_iter: int = 30  # per solve (sqp_rti: iterations per call, 1 = RTI)
     tol: float = 1e-6
     mu_init: float = 1e-4  # interior-point barrier at a warm start
@@ -54,8 +57,12 @@ class SolverSettings:
             raise ValueError("hessian='exact' needs second derivatives: set compiled=false (the CasADi VM)")
         if self.solver == "fatrop" and self.hessian != "exact":
             raise ValueError("fatrop computes its own Hessian: use hessian='exact' (with compiled=false)")
-        if self.max_iter < 1 or not self.tol > 0 or self.q_regularization < 0:
-            raise ValueError("max_iter must be >= 1, tol > 0 and q_regularization >= 0")
+        if self.q_regularization != "robot" and (isinstance(self.q_regularization, str)
+                                                  or not self.q_regularization >= 0):
+            raise ValueError(f"q_regularization must be a number >= 0 (kg/rad²) or 'robot', "
+                             f"got {self.q_regularization!r}")
+        if self.max_iter < 1 or not self.tol > 0:
+            raise ValueError("max_iter must be >= 1 and tol > 0")
 
 
 @dataclass(frozen=True)
@@ -76,10 +83,18 @@ class OCPResult:
 
 
 class OCPSolver:
-    """An `nlpsol` over the OCP, built once; `solve` takes parameters, bounds and a warm start."""
+    """An `nlpsol` over the OCP, built once; `solve` takes parameters, bounds and a warm start.
 
-    def __init__(self, ocp: MultipleShooting, settings: SolverSettings = SolverSettings()):
+    `q_start` (nq) is the posture a "robot" ρ_q is measured at when the robot file states none (default: home);
+    the ρ_q used is `q_regularization` (kg/rad²).
+    """
+
+    def __init__(self, ocp: MultipleShooting, settings: SolverSettings = SolverSettings(),
+                 q_start: np.ndarray | None = None):
         self.ocp, self.settings = ocp, settings
+        self.q_regularization = (resolve_q_regularization(settings.q_regularization, ocp.robot, q_start,
+                                                          ocp.problem.definition)
+                                 if settings.hessian == "gauss-newton" else None)
         self.nlp = ocp.build_nlp(compiled=settings.compiled)
         name, problem = f"{ocp.robot.name}_{settings.solver}", {k: self.nlp[k] for k in "xpfg"}
         self.solver = ca.nlpsol(name, self._plugin, problem, self._options())
@@ -93,7 +108,7 @@ class OCPSolver:
         # the VM path expands the MX graph (mapped knots) to one SX graph: ~4x faster derivatives
         opts: dict = {"print_time": False, "error_on_fail": False, "expand": not s.compiled}
         if s.hessian == "gauss-newton":
-            opts["hess_lag"] = self.ocp.gauss_newton_hessian(s.q_regularization)
+            opts["hess_lag"] = self.ocp.gauss_newton_hessian(self.q_regularization)
         if s.solver == "ipopt":
             opts.update({
                 "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": s.tol, "ipopt.max_iter": s.max_iter,

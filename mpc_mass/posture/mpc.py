@@ -74,7 +74,7 @@ class MPC(PostureGenerator):
     def _transcribe(self):
         """Return the OCP and its solver (built once; a subclass may transcribe another OCP)."""
         ocp = ReflectedMassOCP(self.robot, self.settings.ocp_settings(self.context.definition))
-        return ocp, OCPSolver(ocp, self.settings.solver)
+        return ocp, OCPSolver(ocp, self.settings.solver, q_start=self.context.q0)
 
     def _human_points(self, obs: Observation, point: np.ndarray) -> tuple[np.ndarray, str]:
         """Predicted closest human point to `point` at every knot ((N+1)×3, m) and the body region facing it."""

@@ -1,0 +1,80 @@
+"""ρ_q of the Gauss–Newton Hessian, sized to the robot: the curvature of m_u along the self-motion of the pose.
+
+The Gauss–Newton Hessian replaces the (indefinite) curvature of the reflected mass on the
+joint angles by ρ_q I. Each interior-point iteration is then a proximal step, and along the
+self-motion of the held pose (the only way m_u can change) it contracts the error by about
+1 − κ/ρ_q, κ the true curvature there. A ρ_q far above κ makes every solve slow: on `panda`
+holding its home pose, |∂²m_u/∂s²| ≤ 0.3 kg/rad² while the 2 kg/rad² tuned on `lwr4plus`
+(|∂²m_u/∂s²| ≤ 1.9 kg/rad² at the paper-circle start) gave a measured contraction of 0.82 per
+iteration and 50-iteration caps on every solve.
+
+`self_motion_curvature` measures κ at a posture by central differences of the reflected mass
+(Pinocchio) along an orthonormal basis of the null space of the end-effector's 6×nv Jacobian;
+`start_q_regularization` turns it into ρ_q: the largest |κ| over horizontal human directions,
+floored at `FLOOR_FRACTION` of the largest m_u there per rad² (a flat landscape never gives
+ρ_q = 0).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from mpc_mass.reflected_mass import horizontal_directions, reflected_mass_directions
+from mpc_mass.robots import Robot
+
+DEFAULT_Q_REGULARIZATION = 2.0  # kg/rad²: a robot without self-motion (nv ≤ 6) has nothing to size it on
+FLOOR_FRACTION = 0.02  # ρ_q ≥ 2 % of the largest m_u (kg) per rad²
+N_DIRECTIONS = 72  # horizontal directions of the human, every 5°
+STEP = 1e-3  # rad, central-difference step along the self-motion
+
+
+def self_motion_basis(robot: Robot, q: np.ndarray) -> np.ndarray:
+    """Return an orthonormal basis (nv×r, joint space) of the null space of the EE's 6×nv Jacobian at q (r = nv − 6)."""
+    data = robot.model.createData()
+    J = pin.computeFrameJacobian(robot.model, data, np.asarray(q, dtype=float), robot.ee_frame_id,
+                                 pin.LOCAL_WORLD_ALIGNED)
+    r = robot.nv - 6
+    return np.linalg.svd(J)[2][robot.nv - r:].T if r > 0 else np.zeros((robot.nv, 0))
+
+
+def self_motion_curvature(robot: Robot, q: np.ndarray, directions: np.ndarray, definition: str = "khatib",
+                          step: float = STEP) -> np.ndarray:
+    """Return Zᵀ ∇²_θ m_u Z (k×r×r, kg/rad²) at q for each of k world directions (rows), Z the self-motion basis."""
+    theta = robot.angles(q)
+    Z = self_motion_basis(robot, q)
+    U = np.atleast_2d(np.asarray(directions, dtype=float))
+
+    def m(delta: np.ndarray) -> np.ndarray:
+        return reflected_mass_directions(robot, robot.q_from_angles(theta + delta), U, definition=definition)
+
+    r = Z.shape[1]
+    H = np.zeros((len(U), r, r))
+    m0 = m(np.zeros(robot.nv))
+    for i in range(r):
+        zi = step * Z[:, i]
+        H[:, i, i] = (m(zi) - 2 * m0 + m(-zi)) / step**2
+        for j in range(i):
+            zj = step * Z[:, j]
+            H[:, i, j] = H[:, j, i] = (m(zi + zj) - m(zi - zj) - m(zj - zi) + m(-zi - zj)) / (4 * step**2)
+    return H
+
+
+def start_q_regularization(robot: Robot, q: np.ndarray, definition: str = "khatib") -> float:
+    """Return ρ_q (kg/rad²) for a Gauss–Newton MPC starting at q: max |eig Zᵀ∇²m_u Z| over horizontal directions."""
+    if robot.nv <= 6:
+        return DEFAULT_Q_REGULARIZATION
+    U = horizontal_directions(N_DIRECTIONS)
+    curvature = float(np.max(np.abs(np.linalg.eigvalsh(self_motion_curvature(robot, q, U, definition)))))
+    floor = FLOOR_FRACTION * float(np.max(reflected_mass_directions(robot, q, U, definition=definition)))
+    return max(curvature, floor)
+
+
+def resolve_q_regularization(requested: float | str, robot: Robot, q: np.ndarray | None,
+                             definition: str = "khatib") -> float:
+    """Return ρ_q (kg/rad²): a number as given; "robot": the robot file's value, else measured at q (or home)."""
+    if requested != "robot":
+        return float(requested)
+    if robot.q_regularization is not None:
+        return float(robot.q_regularization)
+    return start_q_regularization(robot, robot.q_home if q is None else q, definition)
