@@ -1,0 +1,118 @@
+"""The Gauss–Newton ρ_q sized to the robot (`mpc_mass.ocp.regularization`), and the IPOPT MPC converging on panda."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from mpc_mass import load_robot
+from mpc_mass.formulations import load_formulation
+from mpc_mass.ocp import OCPSolver, ReflectedMassOCP, SolverSettings
+from mpc_mass.ocp.regularization import resolve_q_regularization, self_motion_basis, self_motion_curvature
+from mpc_mass.reflected_mass import horizontal_directions
+from mpc_mass.robots import RobotError, load_robot_toml, robots_dir
+from mpc_mass.scenarios import get_scenario
+from mpc_mass.simulate import Episode, SimSettings
+from mpc_mass.symbolic import SymbolicRobot
+
+
+def _panda_paper_circle(duration_s: float):
+    return get_scenario("paper-circle").with_overrides(robot="panda", duration_s=duration_s)
+
+
+@pytest.fixture(scope="module")
+def panda():
+    robot = load_robot("panda")
+    _, q0 = _panda_paper_circle(1.0).task_and_start(robot)
+    return robot, q0
+
+
+@pytest.fixture(scope="module")
+def exact_curvature(panda):
+    """Zᵀ ∇²m_u Z over 72 horizontal directions by CasADi AD of the symbolic reflected mass (panda: q = θ)."""
+    robot, q0 = panda
+    sym = SymbolicRobot(robot)
+    m = sym.reflected_mass_expr(sym.u, None, "khatib")
+    hess = ca.Function("m_u_hessian", [sym.q, sym.u], [ca.hessian(m, sym.q)[0]])
+    Z = self_motion_basis(robot, q0)
+    return np.array([Z.T @ np.array(hess(q0, u)) @ Z for u in horizontal_directions(72)])
+
+
+def test_self_motion_curvature_matches_casadis_exact_hessian(panda, exact_curvature):
+    """Central differences through Pinocchio against the AD Hessian of the symbolic reflected mass, projected on Z."""
+    robot, q0 = panda
+    Z = self_motion_basis(robot, q0)
+    assert Z.shape == (7, 1)
+    np.testing.assert_allclose(self_motion_curvature(robot, q0, horizontal_directions(72)), exact_curvature,
+                               rtol=1e-4, atol=1e-6)
+    # the basis is the self-motion: the end-effector does not move along it (first order)
+    J = pin.computeFrameJacobian(robot.model, robot.model.createData(), q0, robot.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)
+    np.testing.assert_allclose(J @ Z, 0.0, atol=1e-10)
+
+
+def test_panda_rho_is_measured_and_far_below_the_lwr4plus_value(panda, exact_curvature):
+    robot, q0 = panda
+    rho = resolve_q_regularization("robot", robot, q0)
+    assert rho == pytest.approx(np.abs(exact_curvature).max(), rel=1e-4)  # no robot-file value on panda: measured
+    assert 0.2 < rho < 0.4  # 0.30 kg/rad² measured, vs 2 kg/rad² tuned on lwr4plus
+    lwr = load_robot("lwr4plus")
+    assert resolve_q_regularization("robot", lwr, None) == 2.0  # its robot file's value
+    assert resolve_q_regularization(0.7, lwr, None) == 0.7  # a formulation's number wins
+
+
+def test_bad_q_regularization_is_refused_with_the_choices(tmp_path):
+    with pytest.raises(ValueError, match="'robot'"):
+        SolverSettings(q_regularization="auto")
+    with pytest.raises(ValueError, match="q_regularization"):
+        SolverSettings(q_regularization=-1.0)
+    src = (robots_dir() / "panda.toml").read_text()
+    bad = tmp_path / "panda_bad.toml"
+    bad.write_text(src + '\n[ocp]\nq_regularization = "small"\n')
+    with pytest.raises(RobotError, match=r"panda_bad.toml: \[ocp\] q_regularization"):
+        load_robot_toml(bad)
+
+
+def test_panda_ipopt_mpc_solves_converge_to_the_exact_hessian_optimum():
+    """A 0.75 s panda episode of the shipped `mpc` (3 solves): every solve succeeds, and each plan is the optimum
+    of the same NLP solved again from a cold start with IPOPT's exact Hessian to 1e-9, and feasible re-checked."""
+    formulation = load_formulation("mpc")
+    episode = Episode(_panda_paper_circle(0.75), formulation, SimSettings())
+    gen = episode.generator
+    calls = []
+    solve = gen.solver.solve
+
+    def recording(params, lbw, ubw, w0, lam_g0=None, lam_x0=None):
+        result = solve(params, lbw, ubw, w0, lam_g0, lam_x0)
+        calls.append((params, lbw, ubw, result))
+        return result
+
+    gen.solver.solve = recording
+    episode.run()
+    assert len(calls) == 3
+    exact = SolverSettings(solver="ipopt", hessian="exact", compiled=False, max_iter=500, tol=1e-9)
+    reference = OCPSolver(ReflectedMassOCP(gen.robot, gen.ocp.settings), exact)
+    for params, lbw, ubw, result in calls:
+        assert result.success, result.status
+        w0 = reference.ocp.initial_guess(gen.robot.q_from_angles(lbw[gen.ocp.layout.x(0)][:7]),
+                                         lbw[gen.ocp.layout.x(0)][7:])
+        ref = reference.solve(params, lbw, ubw, w0)
+        assert ref.success, ref.status
+        assert result.f == pytest.approx(ref.f, rel=1e-6)  # measured: 1.5e-7
+        assert reference.constraint_violation(result.w, params, lbw, ubw) < 1e-6
+        theta, theta_ref = gen.ocp.trajectory(result.w)[0], reference.ocp.trajectory(ref.w)[0]
+        np.testing.assert_allclose(theta, theta_ref, atol=2e-4)  # rad: the same plan (measured: 2.5e-5)
+
+
+def test_a_formulation_number_still_reaches_the_solver(panda):
+    """`[settings.solver] q_regularization = 2.0` is the old behaviour: the solver's ρ_q is that number."""
+    robot, q0 = panda
+    formulation = load_formulation("mpc")
+    solver = dataclasses.replace(formulation.settings.solver, q_regularization=2.0)
+    ocp = ReflectedMassOCP(robot, formulation.settings.ocp_settings("khatib"))
+    assert OCPSolver(ocp, solver, q_start=q0).q_regularization == 2.0
+    assert OCPSolver(ocp, formulation.settings.solver, q_start=q0).q_regularization == pytest.approx(
+        resolve_q_regularization("robot", robot, q0))
