@@ -13,6 +13,7 @@ from mpc_mass import load_robot
 from mpc_mass.formulations import load_formulation
 from mpc_mass.ocp import OCPSolver, ReflectedMassOCP, SolverSettings
 from mpc_mass.ocp.regularization import resolve_q_regularization, self_motion_basis, self_motion_curvature
+from mpc_mass.oracle import scan_self_motion
 from mpc_mass.reflected_mass import horizontal_directions
 from mpc_mass.robots import RobotError, load_robot_toml, robots_dir
 from mpc_mass.scenarios import get_scenario
@@ -31,37 +32,46 @@ def panda():
     return robot, q0
 
 
-@pytest.fixture(scope="module")
-def exact_curvature(panda):
-    """Zᵀ ∇²m_u Z over 72 horizontal directions by CasADi AD of the symbolic reflected mass (panda: q = θ)."""
-    robot, q0 = panda
+def _exact_curvature(robot, q, directions):
+    """Zᵀ ∇²m_u Z at q by CasADi AD of the symbolic reflected mass (revolute joints: q = θ)."""
     sym = SymbolicRobot(robot)
     m = sym.reflected_mass_expr(sym.u, None, "khatib")
     hess = ca.Function("m_u_hessian", [sym.q, sym.u], [ca.hessian(m, sym.q)[0]])
-    Z = self_motion_basis(robot, q0)
-    return np.array([Z.T @ np.array(hess(q0, u)) @ Z for u in horizontal_directions(72)])
+    Z = self_motion_basis(robot, q)
+    return np.array([Z.T @ np.array(hess(q, u)) @ Z for u in directions])
 
 
-def test_self_motion_curvature_matches_casadis_exact_hessian(panda, exact_curvature):
-    """Central differences through Pinocchio against the AD Hessian of the symbolic reflected mass, projected on Z."""
+def test_self_motion_curvature_matches_casadis_exact_hessian(panda):
+    """Central differences through Pinocchio against the AD Hessian of the symbolic reflected mass, projected on Z,
+    at the start and at two other postures of the self-motion."""
     robot, q0 = panda
-    Z = self_motion_basis(robot, q0)
-    assert Z.shape == (7, 1)
-    np.testing.assert_allclose(self_motion_curvature(robot, q0, horizontal_directions(72)), exact_curvature,
-                               rtol=1e-4, atol=1e-6)
-    # the basis is the self-motion: the end-effector does not move along it (first order)
-    J = pin.computeFrameJacobian(robot.model, robot.model.createData(), q0, robot.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)
-    np.testing.assert_allclose(J @ Z, 0.0, atol=1e-10)
+    U = horizontal_directions(12)
+    for q in scan_self_motion(robot, q0, step=0.5)[::3]:
+        Z = self_motion_basis(robot, q)
+        assert Z.shape == (7, 1)
+        np.testing.assert_allclose(self_motion_curvature(robot, q, U), _exact_curvature(robot, q, U),
+                                   rtol=1e-4, atol=1e-6)
+        # the basis is the self-motion: the end-effector does not move along it (first order)
+        J = pin.computeFrameJacobian(robot.model, robot.model.createData(), q, robot.ee_frame_id,
+                                     pin.LOCAL_WORLD_ALIGNED)
+        np.testing.assert_allclose(J @ Z, 0.0, atol=1e-10)
 
 
-def test_panda_rho_is_measured_and_far_below_the_lwr4plus_value(panda, exact_curvature):
+def test_rho_is_measured_per_robot_and_a_stated_value_wins(panda, tmp_path):
     robot, q0 = panda
-    rho = resolve_q_regularization("robot", robot, q0)
-    assert rho == pytest.approx(np.abs(exact_curvature).max(), rel=1e-4)  # no robot-file value on panda: measured
-    assert 0.2 < rho < 0.4  # 0.30 kg/rad² measured, vs 2 kg/rad² tuned on lwr4plus
+    rho_panda = resolve_q_regularization("robot", robot, q0)
     lwr = load_robot("lwr4plus")
-    assert resolve_q_regularization("robot", lwr, None) == 2.0  # its robot file's value
-    assert resolve_q_regularization(0.7, lwr, None) == 0.7  # a formulation's number wins
+    _, q_lwr = get_scenario("paper-circle").task_and_start(lwr)
+    rho_lwr = resolve_q_regularization("robot", lwr, q_lwr)
+    assert 0.3 < rho_panda < 0.4 and 0.6 < rho_lwr < 0.9  # 0.35 and 0.75 kg/rad² measured (2.0 used to be both)
+    # the median over the manifold lies between the extreme curvatures met on it (exact Hessians, CasADi)
+    U = horizontal_directions(36)
+    largest = [np.abs(_exact_curvature(robot, q, U)).max() for q in scan_self_motion(robot, q0, step=0.5)]
+    assert min(largest) - 1e-6 <= rho_panda <= max(largest) + 1e-6
+    stated = tmp_path / "panda_rho.toml"
+    stated.write_text((robots_dir() / "panda.toml").read_text() + "\n[ocp]\nq_regularization = 2.0\n")
+    assert resolve_q_regularization("robot", load_robot_toml(stated), q0) == 2.0  # a robot file's value
+    assert resolve_q_regularization(0.7, robot, q0) == 0.7  # a formulation's number wins
 
 
 def test_bad_q_regularization_is_refused_with_the_choices(tmp_path):

@@ -3,16 +3,20 @@
 The Gauss–Newton Hessian replaces the (indefinite) curvature of the reflected mass on the
 joint angles by ρ_q I. Each interior-point iteration is then a proximal step, and along the
 self-motion of the held pose (the only way m_u can change) it contracts the error by about
-1 − κ/ρ_q, κ the true curvature there. A ρ_q far above κ makes every solve slow: on `panda`
-holding its home pose, |∂²m_u/∂s²| ≤ 0.3 kg/rad² while the 2 kg/rad² tuned on `lwr4plus`
-(|∂²m_u/∂s²| ≤ 1.9 kg/rad² at the paper-circle start) gave a measured contraction of 0.82 per
-iteration and 50-iteration caps on every solve.
+1 − κ/ρ_q, κ the true curvature there. A ρ_q far above κ makes every solve slow. Measured
+with ρ_q = 2 kg/rad² (once tuned on `lwr4plus`): on `panda` holding its home pose the
+generalised eigenvalues of the reduced exact vs Gauss–Newton Hessian bottom out at 0.18
+(0.82 contraction per iteration, every solve at the 50-iteration cap); on `lwr4plus` at 0.37
+at the paper-circle start, but its posture then moves to where κ is 3× lower and 7 of 80
+solves of a 20 s episode hit the cap.
 
 `self_motion_curvature` measures κ at a posture by central differences of the reflected mass
-(Pinocchio) along an orthonormal basis of the null space of the end-effector's 6×nv Jacobian;
-`start_q_regularization` turns it into ρ_q: the largest |κ| over horizontal human directions,
-floored at `FLOOR_FRACTION` of the largest m_u there per rad² (a flat landscape never gives
-ρ_q = 0).
+(Pinocchio) along an orthonormal basis of the null space of the end-effector's 6×nv Jacobian.
+`manifold_q_regularization` sizes ρ_q on the whole self-motion of the held pose (one redundant
+DoF; `mpc_mass.oracle.scan_self_motion`): the median over its postures of the largest |κ| over
+horizontal human directions (0.75 kg/rad² on `lwr4plus`, 0.35 on `panda`), floored at
+`FLOOR_FRACTION` of the largest m_u at the start per rad² (a flat landscape never gives ρ_q = 0).
+With more redundancy it is the largest |eig| at the start posture.
 """
 
 from __future__ import annotations
@@ -20,13 +24,15 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from mpc_mass.oracle import scan_self_motion
 from mpc_mass.reflected_mass import horizontal_directions, reflected_mass_directions
 from mpc_mass.robots import Robot
 
 DEFAULT_Q_REGULARIZATION = 2.0  # kg/rad²: a robot without self-motion (nv ≤ 6) has nothing to size it on
 FLOOR_FRACTION = 0.02  # ρ_q ≥ 2 % of the largest m_u (kg) per rad²
-N_DIRECTIONS = 72  # horizontal directions of the human, every 5°
+N_DIRECTIONS = 36  # horizontal directions of the human, every 10°
 STEP = 1e-3  # rad, central-difference step along the self-motion
+SCAN_STEP = 0.1  # rad, spacing of the postures sampled along the self-motion manifold
 
 
 def self_motion_basis(robot: Robot, q: np.ndarray) -> np.ndarray:
@@ -60,12 +66,19 @@ def self_motion_curvature(robot: Robot, q: np.ndarray, directions: np.ndarray, d
     return H
 
 
-def start_q_regularization(robot: Robot, q: np.ndarray, definition: str = "khatib") -> float:
-    """Return ρ_q (kg/rad²) for a Gauss–Newton MPC starting at q: max |eig Zᵀ∇²m_u Z| over horizontal directions."""
+def largest_curvature(robot: Robot, q: np.ndarray, definition: str = "khatib") -> float:
+    """Return max |eig Zᵀ∇²m_u Z| (kg/rad²) at q over horizontal human directions."""
+    H = self_motion_curvature(robot, q, horizontal_directions(N_DIRECTIONS), definition)
+    return float(np.max(np.abs(np.linalg.eigvalsh(H))))
+
+
+def manifold_q_regularization(robot: Robot, q: np.ndarray, definition: str = "khatib") -> float:
+    """Return ρ_q (kg/rad²) for a Gauss–Newton MPC holding the pose of q (module docstring)."""
     if robot.nv <= 6:
         return DEFAULT_Q_REGULARIZATION
+    postures = scan_self_motion(robot, q, step=SCAN_STEP) if robot.nv == 7 else [q]
+    curvature = float(np.median([largest_curvature(robot, p, definition) for p in postures]))
     U = horizontal_directions(N_DIRECTIONS)
-    curvature = float(np.max(np.abs(np.linalg.eigvalsh(self_motion_curvature(robot, q, U, definition)))))
     floor = FLOOR_FRACTION * float(np.max(reflected_mass_directions(robot, q, U, definition=definition)))
     return max(curvature, floor)
 
@@ -77,4 +90,4 @@ def resolve_q_regularization(requested: float | str, robot: Robot, q: np.ndarray
         return float(requested)
     if robot.q_regularization is not None:
         return float(robot.q_regularization)
-    return start_q_regularization(robot, robot.q_home if q is None else q, definition)
+    return manifold_q_regularization(robot, robot.q_home if q is None else q, definition)
