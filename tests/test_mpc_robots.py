@@ -86,11 +86,13 @@ def test_bad_q_regularization_is_refused_with_the_choices(tmp_path):
         load_robot_toml(bad)
 
 
-def test_panda_ipopt_mpc_solves_converge_to_the_exact_hessian_optimum():
-    """A 0.75 s panda episode of the shipped `mpc` (3 solves): every solve succeeds, and each plan is the optimum
-    of the same NLP solved again from a cold start with IPOPT's exact Hessian to 1e-9, and feasible re-checked."""
-    formulation = load_formulation("mpc")
-    episode = Episode(_panda_paper_circle(0.75), formulation, SimSettings())
+@pytest.mark.parametrize(("name", "duration_s", "solves"), [("mpc", 0.75, 3), ("mpc_fatrop", 1.5, 2)])
+def test_panda_mpc_solves_converge_to_the_exact_hessian_optimum(name, duration_s, solves):
+    """A short panda episode of a shipped MPC (IPOPT + Gauss–Newton; fatrop, whose second solve used to fail from
+    the shifted warm start): every solve succeeds, and each plan is the optimum of the same NLP solved again from a
+    cold start with IPOPT's exact Hessian to 1e-9, and feasible re-checked."""
+    formulation = load_formulation(name)
+    episode = Episode(_panda_paper_circle(duration_s), formulation, SimSettings())
     gen = episode.generator
     calls = []
     solve = gen.solver.solve
@@ -102,7 +104,7 @@ def test_panda_ipopt_mpc_solves_converge_to_the_exact_hessian_optimum():
 
     gen.solver.solve = recording
     episode.run()
-    assert len(calls) == 3
+    assert len(calls) == solves
     exact = SolverSettings(solver="ipopt", hessian="exact", compiled=False, max_iter=500, tol=1e-9)
     reference = OCPSolver(ReflectedMassOCP(gen.robot, gen.ocp.settings), exact)
     for params, lbw, ubw, result in calls:

@@ -6,9 +6,10 @@ holds it), turn it into the direction u_k of the human from the end-effector
 (the mass point) and from every energy point (EE, elbow) with that point's
 ISO/TS 15066 limit, solve the OCP warm-started from the previous solution
 moved one generator period ahead along its own plan (any period, not only
-whole intervals), and hand its plan to the QP: the posture
-reference at time t is the plan's state at t (exact for the double
-integrator), so between calls the QP follows the plan.
+whole intervals; `warm_start = "cold"`: every knot at the measured state,
+zero accelerations), and hand its plan to the QP: the posture reference at
+time t is the plan's state at t (exact for the double integrator), so between
+calls the QP follows the plan.
 
 Failure is never fatal: on a failed solve the previous plan keeps being
 followed (it is already shifted, being a function of time) and the event is
@@ -42,6 +43,9 @@ class Settings:
     solver: SolverSettings = field(default_factory=SolverSettings)
     prediction: Literal["constant_velocity", "perfect", "static"] = "constant_velocity"
     definition: Literal["context", "khatib", "projected"] = "context"  # the OCP's, "context": the episode's
+    # "shift": start each solve from the previous solution moved one period ahead (and its multipliers);
+    # "cold": every solve from every knot at the measured state with zero accelerations
+    warm_start: Literal["shift", "cold"] = "shift"
 
     def __post_init__(self):
         if self.ocp.definition != OCPSettings.definition:
@@ -117,9 +121,10 @@ class MPC(PostureGenerator):
         """Solve the OCP once from the measured state; return the plan (or keep the previous one, counted)."""
         params = self.parameters(obs)
         lbw, ubw = self.ocp.bounds(obs.q, obs.v)
-        w0 = self.ocp.initial_guess(obs.q, obs.v) if self._w is None else self.ocp.time_shift(self._w, self.period_s)
+        shift = self._w is not None and self.settings.warm_start == "shift"
+        w0 = self.ocp.time_shift(self._w, self.period_s) if shift else self.ocp.initial_guess(obs.q, obs.v)
         w0[self.ocp.layout.x(0)] = lbw[self.ocp.layout.x(0)]
-        lam_g, lam_x = self._lam if self._lam is not None else (None, None)
+        lam_g, lam_x = self._lam if shift and self._lam is not None else (None, None)
         result = self.solver.solve(params, lbw, ubw, w0, lam_g, lam_x)
         self.solves += 1
         self.failures += not result.success
