@@ -16,6 +16,7 @@ continuation (null-space steps re-projected by IK) as an independent check.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -122,7 +123,8 @@ class Oracle:
             self._starts_cache[key] = starts
         return self._starts_cache[key]
 
-    def _solve(self, sign: float, target: pin.SE3, u: np.ndarray, hints: list[np.ndarray]) -> OracleResult:
+    def _solve(self, sign: float, target: pin.SE3, u: np.ndarray, hints: list[np.ndarray],
+               accept: Callable[[np.ndarray], bool] | None = None) -> OracleResult:
         u = np.asarray(u, dtype=float) / np.linalg.norm(u)
         solver = self._problem["solvers"][sign]
         params = np.concatenate([u, target.translation, target.rotation.reshape(-1, order="F")])
@@ -134,7 +136,7 @@ class Oracle:
             theta = np.array(sol["x"]).ravel()
             q = self.robot.q_from_angles(theta)
             dp, dR = pose_error(frame_pose(self.robot, q, self.frame), target)
-            if dp > POSE_TOL or dR > POSE_TOL:
+            if dp > POSE_TOL or dR > POSE_TOL or (accept is not None and not accept(q)):
                 continue
             converged += 1
             if float(sol["f"]) < best_val:
@@ -145,9 +147,13 @@ class Oracle:
             )
         return OracleResult(best, sign * best_val, converged, len(starts))
 
-    def minimize(self, target: pin.SE3, u, hints: list[np.ndarray] = ()) -> OracleResult:
-        """Return the lowest m_u (kg) along u found on the manifold of `target`, and its posture."""
-        return self._solve(1.0, target, u, list(hints))
+    def minimize(self, target: pin.SE3, u, hints: list[np.ndarray] = (),
+                 accept: Callable[[np.ndarray], bool] | None = None) -> OracleResult:
+        """Return the lowest m_u (kg) along u found on the manifold of `target`, and its posture.
+
+        `accept(q)`: when given, a converged posture it rejects does not count (e.g. off a connected component).
+        """
+        return self._solve(1.0, target, u, list(hints), accept)
 
     def maximize(self, target: pin.SE3, u, hints: list[np.ndarray] = ()) -> OracleResult:
         """Return the highest m_u (kg) along u found on the manifold of `target` (the worst posture)."""

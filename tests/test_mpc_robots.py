@@ -11,6 +11,7 @@ import pytest
 
 from mpc_mass import load_robot
 from mpc_mass.formulations import load_formulation
+from mpc_mass.kinematics import frame_pose
 from mpc_mass.ocp import OCPSolver, ReflectedMassOCP, SolverSettings
 from mpc_mass.ocp.regularization import resolve_q_regularization, self_motion_basis, self_motion_curvature
 from mpc_mass.oracle import scan_self_motion
@@ -128,3 +129,32 @@ def test_a_formulation_number_still_reaches_the_solver(panda):
     assert OCPSolver(ocp, solver, q_start=q0).q_regularization == 2.0
     assert OCPSolver(ocp, formulation.settings.solver, q_start=q0).q_regularization == pytest.approx(
         resolve_q_regularization("robot", robot, q0))
+
+
+def test_oracle_tracking_stays_on_the_reachable_component_and_beats_fixed_on_panda():
+    """On panda the whole manifold holds a shoulder-flipped branch of equal m_u; with `component = true` (shipped)
+    every q_des is on the component traced from the start (re-traced here with a finer step), holds the pose, and
+    the 1 s episode's mean m_u is below `fixed`'s."""
+    scenario = _panda_paper_circle(1.0)
+    episode = Episode(scenario, load_formulation("oracle_tracking"), SimSettings())
+    references = []
+    make_step = episode.generator.make_step
+
+    def recording(obs):
+        reference = make_step(obs)
+        references.append(reference.q_des.copy())
+        return reference
+
+    episode.generator.make_step = recording
+    log = episode.run()
+    robot, target, q0 = episode.robot, episode.target, episode.q0
+    traced = np.array([robot.angles(q) for q in scan_self_motion(robot, q0, step=0.005)])
+    assert len(references) == 5
+    for q in references:
+        assert np.min(np.linalg.norm(traced - robot.angles(q), axis=1)) < 0.01  # rad
+        placement = frame_pose(robot, q)
+        np.testing.assert_allclose(placement.translation, target.translation, atol=1e-8)
+        np.testing.assert_allclose(placement.rotation, target.rotation, atol=1e-8)
+    fixed = Episode(scenario, load_formulation("fixed"), SimSettings()).run()
+    assert np.mean(log["m_u"]) < np.mean(fixed["m_u"]) - 0.05  # kg
+    assert np.max(log["pos_err_mm"]) < 1.0

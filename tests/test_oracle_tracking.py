@@ -56,7 +56,7 @@ def _obs(q: np.ndarray, u: np.ndarray, t: float = 0.0) -> Observation:
 def test_formulation_file_runs_at_5_hz_with_the_documented_defaults():
     f = load_formulation(FORMULATION)
     assert f.generator == "oracle_tracking" and f.rate_hz == 5.0
-    assert f.settings == Settings(n_starts=6, definition="context", seed=0)
+    assert f.settings == Settings(n_starts=6, definition="context", seed=0, component=True)
 
 
 def test_closed_loop_oracle_posture_holds_the_pose_and_is_no_heavier_than_the_measured_one(closed_loop, lwr):

@@ -9,6 +9,15 @@ transition between two optima (the optimum may jump to another branch of the
 manifold when u turns): the QP's posture task has to get there. Comparing it
 with the other formulations shows what ignoring dynamics and transitions costs.
 
+With `component = true` (hold tasks, one redundant DoF) the search stays on
+the connected component of the self-motion manifold through the starting
+posture (`mpc_mass.oracle.scan_self_motion`): its starts are `n_starts`
+postures spread along that component, and an optimum off it is rejected. The
+whole manifold may hold other components the arm cannot reach while holding
+the pose (on `panda` at home, the shoulder-flipped branch q₁ + π, −q₂, q₃ + π
+has the same m_u): a q_des there leaves the QP's posture task pulling against
+the pose task (measured: 2.8 mm pose error and m_u above `fixed`).
+
 If no start converges on the manifold, the previous q_des is kept and `info`
 says so (`oracle_failed` = 1).
 """
@@ -20,11 +29,13 @@ from typing import Literal
 
 import numpy as np
 
-from mpc_mass.oracle import Oracle
+from mpc_mass.oracle import Oracle, scan_self_motion
 from mpc_mass.posture import Context, Observation, PostureGenerator, PostureReference
 from mpc_mass.robots import Robot
 
 WARMUP_U = np.array([1.0, 0.0, 0.0])  # any direction: the warm-up only builds the NLPs and the manifold starts
+SCAN_STEP = 0.02  # rad, continuation step tracing the component
+ON_COMPONENT_RAD = 0.1  # a posture this close (joint space, rad) to a traced point is on the component
 
 
 @dataclass(frozen=True)
@@ -34,6 +45,7 @@ class Settings:
     n_starts: int = 6  # random starts on the manifold, besides the previous optimum and the measured posture
     definition: Literal["context", "khatib", "projected"] = "context"  # "context": the episode's definition
     seed: int = 0  # seed of the random starts
+    component: bool = False  # only the connected self-motion component of the starting posture (module docstring)
 
     def __post_init__(self):
         if self.n_starts < 0:
@@ -46,7 +58,14 @@ class OracleTracking(PostureGenerator):
     def __init__(self, robot: Robot, settings: Settings, context: Context):
         definition = context.resolve_definition(settings.definition)
         self.robot, self.target = robot, context.target
-        self.oracle = Oracle(robot, definition=definition, n_starts=settings.n_starts, seed=settings.seed)
+        self._component, self._starts = None, []
+        if settings.component and context.task_kind == "hold" and robot.nv == 7:
+            traced = scan_self_motion(robot, context.q0, step=SCAN_STEP)
+            self._component = np.array([robot.angles(q) for q in traced])
+            picks = np.linspace(0, len(traced) - 1, settings.n_starts + 2)[1:-1].round().astype(int)
+            self._starts = [traced[i] for i in picks]
+        n_random = 0 if self._component is not None else settings.n_starts
+        self.oracle = Oracle(robot, definition=definition, n_starts=n_random, seed=settings.seed)
         self.oracle.minimize(self.target, WARMUP_U, [context.q0])  # build the NLP and the starts outside the loop
         self._q_des = np.asarray(context.q0, dtype=float).copy()
         self._optimum: list[np.ndarray] = []
@@ -60,7 +79,9 @@ class OracleTracking(PostureGenerator):
     def make_step(self, obs: Observation) -> PostureReference:
         """Return the oracle posture for obs.u (v_des = 0), or the previous q_des if no start converged."""
         target = self.target if obs.target is None else obs.target  # a path task's current target
-        result = self.oracle.minimize(target, obs.u, self._optimum + [np.asarray(obs.q, dtype=float)])
+        hints = self._optimum + [np.asarray(obs.q, dtype=float)] + self._starts
+        on_component = {} if self._component is None else {"accept": self._on_component}
+        result = self.oracle.minimize(target, obs.u, hints, **on_component)
         info = {"converged": result.converged, "starts": result.starts, "oracle_failed": int(not result.success)}
         if result.success:
             self._q_des, self._optimum = result.q.copy(), [result.q.copy()]
@@ -69,6 +90,11 @@ class OracleTracking(PostureGenerator):
             self.failures += 1
             info["status"] = "no start converged on the manifold: kept the previous q_des"
         return PostureReference(self._q_des.copy(), self._zero, info)
+
+
+    def _on_component(self, q: np.ndarray) -> bool:
+        """Return whether q lies on the traced component of the starting posture (within ON_COMPONENT_RAD)."""
+        return bool(np.min(np.linalg.norm(self._component - self.robot.angles(q), axis=1)) < ON_COMPONENT_RAD)
 
 
 def make_generator(robot: Robot, settings: Settings, context: Context) -> OracleTracking:
