@@ -1,0 +1,160 @@
+"""The Gauss–Newton ρ_q sized to the robot (`mpc_mass.ocp.regularization`), and the IPOPT MPC converging on panda."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from mpc_mass import load_robot
+from mpc_mass.formulations import load_formulation
+from mpc_mass.kinematics import frame_pose
+from mpc_mass.ocp import OCPSolver, ReflectedMassOCP, SolverSettings
+from mpc_mass.ocp.regularization import resolve_q_regularization, self_motion_basis, self_motion_curvature
+from mpc_mass.oracle import scan_self_motion
+from mpc_mass.reflected_mass import horizontal_directions
+from mpc_mass.robots import RobotError, load_robot_toml, robots_dir
+from mpc_mass.scenarios import get_scenario
+from mpc_mass.simulate import Episode, SimSettings
+from mpc_mass.symbolic import SymbolicRobot
+
+
+def _panda_paper_circle(duration_s: float):
+    return get_scenario("paper-circle").with_overrides(robot="panda", duration_s=duration_s)
+
+
+@pytest.fixture(scope="module")
+def panda():
+    robot = load_robot("panda")
+    _, q0 = _panda_paper_circle(1.0).task_and_start(robot)
+    return robot, q0
+
+
+def _exact_curvature(robot, q, directions):
+    """Zᵀ ∇²m_u Z at q by CasADi AD of the symbolic reflected mass (revolute joints: q = θ)."""
+    sym = SymbolicRobot(robot)
+    m = sym.reflected_mass_expr(sym.u, None, "khatib")
+    hess = ca.Function("m_u_hessian", [sym.q, sym.u], [ca.hessian(m, sym.q)[0]])
+    Z = self_motion_basis(robot, q)
+    return np.array([Z.T @ np.array(hess(q, u)) @ Z for u in directions])
+
+
+def test_self_motion_curvature_matches_casadis_exact_hessian(panda):
+    """Central differences through Pinocchio against the AD Hessian of the symbolic reflected mass, projected on Z,
+    at the start and at two other postures of the self-motion."""
+    robot, q0 = panda
+    U = horizontal_directions(12)
+    for q in scan_self_motion(robot, q0, step=0.5)[::3]:
+        Z = self_motion_basis(robot, q)
+        assert Z.shape == (7, 1)
+        np.testing.assert_allclose(self_motion_curvature(robot, q, U), _exact_curvature(robot, q, U),
+                                   rtol=1e-4, atol=1e-6)
+        # the basis is the self-motion: the end-effector does not move along it (first order)
+        J = pin.computeFrameJacobian(robot.model, robot.model.createData(), q, robot.ee_frame_id,
+                                     pin.LOCAL_WORLD_ALIGNED)
+        np.testing.assert_allclose(J @ Z, 0.0, atol=1e-10)
+
+
+def test_rho_is_measured_per_robot_and_a_stated_value_wins(panda, tmp_path):
+    robot, q0 = panda
+    rho_panda = resolve_q_regularization("robot", robot, q0)
+    lwr = load_robot("lwr4plus")
+    _, q_lwr = get_scenario("paper-circle").task_and_start(lwr)
+    rho_lwr = resolve_q_regularization("robot", lwr, q_lwr)
+    assert 0.3 < rho_panda < 0.4 and 0.6 < rho_lwr < 0.9  # 0.35 and 0.75 kg/rad² measured (2.0 used to be both)
+    # the median over the manifold lies between the extreme curvatures met on it (exact Hessians, CasADi)
+    U = horizontal_directions(36)
+    largest = [np.abs(_exact_curvature(robot, q, U)).max() for q in scan_self_motion(robot, q0, step=0.5)]
+    assert min(largest) - 1e-6 <= rho_panda <= max(largest) + 1e-6
+    stated = tmp_path / "panda_rho.toml"
+    stated.write_text((robots_dir() / "panda.toml").read_text() + "\n[ocp]\nq_regularization = 2.0\n")
+    assert resolve_q_regularization("robot", load_robot_toml(stated), q0) == 2.0  # a robot file's value
+    assert resolve_q_regularization(0.7, robot, q0) == 0.7  # a formulation's number wins
+
+
+def test_bad_q_regularization_is_refused_with_the_choices(tmp_path):
+    with pytest.raises(ValueError, match="'robot'"):
+        SolverSettings(q_regularization="auto")
+    with pytest.raises(ValueError, match="q_regularization"):
+        SolverSettings(q_regularization=-1.0)
+    src = (robots_dir() / "panda.toml").read_text()
+    bad = tmp_path / "panda_bad.toml"
+    bad.write_text(src + '\n[ocp]\nq_regularization = "small"\n')
+    with pytest.raises(RobotError, match=r"panda_bad.toml: \[ocp\] q_regularization"):
+        load_robot_toml(bad)
+
+
+@pytest.mark.parametrize(("name", "duration_s", "solves"), [("mpc", 0.75, 3), ("mpc_fatrop", 1.5, 2)])
+def test_panda_mpc_solves_converge_to_the_exact_hessian_optimum(name, duration_s, solves):
+    """A short panda episode of a shipped MPC (IPOPT + Gauss–Newton; fatrop, whose second solve used to fail from
+    the shifted warm start): every solve succeeds, and each plan is the optimum of the same NLP solved again from a
+    cold start with IPOPT's exact Hessian to 1e-9, and feasible re-checked."""
+    formulation = load_formulation(name)
+    episode = Episode(_panda_paper_circle(duration_s), formulation, SimSettings())
+    gen = episode.generator
+    calls = []
+    solve = gen.solver.solve
+
+    def recording(params, lbw, ubw, w0, lam_g0=None, lam_x0=None):
+        result = solve(params, lbw, ubw, w0, lam_g0, lam_x0)
+        calls.append((params, lbw, ubw, result))
+        return result
+
+    gen.solver.solve = recording
+    episode.run()
+    assert len(calls) == solves
+    exact = SolverSettings(solver="ipopt", hessian="exact", compiled=False, max_iter=500, tol=1e-9)
+    reference = OCPSolver(ReflectedMassOCP(gen.robot, gen.ocp.settings), exact)
+    for params, lbw, ubw, result in calls:
+        assert result.success, result.status
+        w0 = reference.ocp.initial_guess(gen.robot.q_from_angles(lbw[gen.ocp.layout.x(0)][:7]),
+                                         lbw[gen.ocp.layout.x(0)][7:])
+        ref = reference.solve(params, lbw, ubw, w0)
+        assert ref.success, ref.status
+        assert result.f == pytest.approx(ref.f, rel=1e-6)  # measured: 1.5e-7
+        assert reference.constraint_violation(result.w, params, lbw, ubw) < 1e-6
+        theta, theta_ref = gen.ocp.trajectory(result.w)[0], reference.ocp.trajectory(ref.w)[0]
+        np.testing.assert_allclose(theta, theta_ref, atol=2e-4)  # rad: the same plan (measured: 2.5e-5)
+
+
+def test_a_formulation_number_still_reaches_the_solver(panda):
+    """`[settings.solver] q_regularization = 2.0` is the old behaviour: the solver's ρ_q is that number."""
+    robot, q0 = panda
+    formulation = load_formulation("mpc")
+    solver = dataclasses.replace(formulation.settings.solver, q_regularization=2.0)
+    ocp = ReflectedMassOCP(robot, formulation.settings.ocp_settings("khatib"))
+    assert OCPSolver(ocp, solver, q_start=q0).q_regularization == 2.0
+    assert OCPSolver(ocp, formulation.settings.solver, q_start=q0).q_regularization == pytest.approx(
+        resolve_q_regularization("robot", robot, q0))
+
+
+def test_oracle_tracking_stays_on_the_reachable_component_and_beats_fixed_on_panda():
+    """On panda the whole manifold holds a shoulder-flipped branch of equal m_u; with `component = true` (shipped)
+    every q_des is on the component traced from the start (re-traced here with a finer step), holds the pose, and
+    the 1 s episode's mean m_u is below `fixed`'s."""
+    scenario = _panda_paper_circle(1.0)
+    episode = Episode(scenario, load_formulation("oracle_tracking"), SimSettings())
+    references = []
+    make_step = episode.generator.make_step
+
+    def recording(obs):
+        reference = make_step(obs)
+        references.append(reference.q_des.copy())
+        return reference
+
+    episode.generator.make_step = recording
+    log = episode.run()
+    robot, target, q0 = episode.robot, episode.target, episode.q0
+    traced = np.array([robot.angles(q) for q in scan_self_motion(robot, q0, step=0.005)])
+    assert len(references) == 5
+    for q in references:
+        assert np.min(np.linalg.norm(traced - robot.angles(q), axis=1)) < 0.01  # rad
+        placement = frame_pose(robot, q)
+        np.testing.assert_allclose(placement.translation, target.translation, atol=1e-8)
+        np.testing.assert_allclose(placement.rotation, target.rotation, atol=1e-8)
+    fixed = Episode(scenario, load_formulation("fixed"), SimSettings()).run()
+    assert np.mean(log["m_u"]) < np.mean(fixed["m_u"]) - 0.05  # kg
+    assert np.max(log["pos_err_mm"]) < 1.0
