@@ -158,3 +158,19 @@ def test_oracle_tracking_stays_on_the_reachable_component_and_beats_fixed_on_pan
     fixed = Episode(scenario, load_formulation("fixed"), SimSettings()).run()
     assert np.mean(log["m_u"]) < np.mean(fixed["m_u"]) - 0.05  # kg
     assert np.max(log["pos_err_mm"]) < 1.0
+
+
+def test_robots_readme_states_the_measured_rho_at_paper_circles_start():
+    """The ρ_q values robots/README.md quotes are the ones measured at `paper-circle`'s start posture."""
+    import re
+    from pathlib import Path
+
+    from mpc_mass.ocp.regularization import manifold_q_regularization
+
+    text = Path(__file__).resolve().parents[1].joinpath("robots", "README.md").read_text()
+    quoted = dict((name, float(v)) for v, name in re.findall(r"(\d\.\d\d) on `(\w+)`", text))
+    assert set(quoted) == {"lwr4plus", "panda", "lwr4plus_cad", "xarm7"}
+    for name, value in quoted.items():
+        robot = load_robot(name)
+        _, q0 = get_scenario("paper-circle").with_overrides(robot=name).task_and_start(robot)
+        assert round(manifold_q_regularization(robot, q0), 2) == value, name
