@@ -110,6 +110,11 @@ def _scene_pixels(path: Path) -> np.ndarray:
     return img[int(0.25 * h): int(0.95 * h), int(0.25 * w): int(0.72 * w)]
 
 
+def _colour_share(pixels: np.ndarray) -> float:
+    """Return the share of saturated pixels (the grid is grey: colour is the robot or the human)."""
+    return float(np.mean(pixels.max(axis=2) - pixels.min(axis=2) > 60))
+
+
 def test_view_in_headless_chromium(replay, tmp_path):
     """The viewer in a real browser: its scene tree holds Pinocchio's links and the human's capsules, nothing
     is fetched from outside 127.0.0.1, and the screenshot shows coloured geometry, not a blank page."""
@@ -134,8 +139,13 @@ def test_view_in_headless_chromium(replay, tmp_path):
             parts, _ = robot_parts(replay.robot)
             meshes = [f"/fixed/robot/{link}/{p.name}" for link, ps in parts.items() for p in ps]
             browser.wait_for(MOUNTED_JS, lambda m: bool(m) and set(meshes + human_nodes) <= set(m), timeout_s=120.0)
-            browser.evaluate("new Promise(r => setTimeout(r, 3000))")  # let the meshes fade in and render
-            browser.screenshot(shot)
+            # the meshes fade in over a few rendered frames: in software WebGL on a loaded machine that takes
+            # longer, so wait for the rendered scene (up to 60 s), not for a fixed time
+            for _ in range(60):
+                browser.evaluate("new Promise(r => setTimeout(r, 1000))")
+                browser.screenshot(shot)
+                if _colour_share(_scene_pixels(shot)) > 0.002:
+                    break
             requests, errors = list(browser.requests), list(browser.errors)
     finally:
         viewer.stop()
@@ -149,7 +159,7 @@ def test_view_in_headless_chromium(replay, tmp_path):
     scene, empty = _scene_pixels(shot), _scene_pixels(blank)
     background = np.median(scene.reshape(-1, 3), axis=0)
     differs = np.mean(np.abs(scene - background).sum(axis=2) > 30)
-    saturated = np.mean(scene.max(axis=2) - scene.min(axis=2) > 60)  # the grid is grey: colour is robot or human
+    saturated = _colour_share(scene)
     assert empty.std() < 1.0  # the blank page is uniform
     assert differs > 0.01 and saturated > 0.002, (differs, saturated)
 
