@@ -172,11 +172,17 @@ def test_what_paper_md_says_of_the_lwr4plus_sweep_in_words():
 
 
 def test_what_paper_md_says_of_the_mpc_on_panda_and_of_the_cad_inertias():
-    """Section 8: the IPOPT MPC is flagged (> 5 % failed solves) in 19 of the 20 Panda episodes; the CAD model's
-    masses are about a fifth of the ISIR model's (median mean m_u under `fixed`)."""
-    with open(SWEEPS / "panda" / "summary.csv", newline="") as fh:
-        mpc = [r for r in csv.DictReader(fh) if r["variant"] == "mpc"]
-    assert len(mpc) == 20 and sum(r["failed_calls_flag"] == "True" for r in mpc) == 19
+    """Section 8: the IPOPT MPC is flagged (> 5 % failed solves) in 3 of the 20 Panda episodes and in 37 of the
+    100 `lwr4plus` ones, a flag being one failed solve of 12 or more; the CAD model's masses are about a fifth of
+    the ISIR model's (median mean m_u under `fixed`)."""
+    for name, n, flagged in (("panda", 20, 3), ("lwr4plus", 100, 37)):
+        with open(SWEEPS / name / "summary.csv", newline="") as fh:
+            mpc = [r for r in csv.DictReader(fh) if r["variant"] == "mpc"]
+        assert len(mpc) == n and sum(r["failed_calls_flag"] == "True" for r in mpc) == flagged
+        assert all(int(r["generator_calls"]) == 12 for r in mpc)
+        assert all((float(r["failed_calls_pct"]) > 5) == (r["failed_calls_flag"] == "True") for r in mpc)
+    paper = " ".join((ROOT / "paper" / "paper.md").read_text(encoding="utf-8").split())
+    assert "in 3 of the 20 Panda episodes and in 37 of the 100 `lwr4plus` ones" in paper
     values = parse_results_json(RESULTS_MD.read_text(encoding="utf-8"))
     ratio = values["sweep_lwr4plus_cad_fixed_m_u_mean_median_kg"] / values["sweep_lwr4plus_fixed_m_u_mean_median_kg"]
     assert 0.15 < ratio < 0.25
