@@ -25,6 +25,20 @@ def median_time_us(fn: Callable[[], object], per_call: int = 1, repeats: int = 1
     return float(np.median(samples) * 1e6)
 
 
+def interleaved_times_us(fns: dict[str, tuple[Callable[[], object], int]], rounds: int = 15) -> dict[str, np.ndarray]:
+    """Return per-round wall times (µs per evaluation) of each `name: (fn, evaluations per call)`, the calls
+    interleaved round by round so that a change of the machine's speed during the run hits every one alike."""
+    for fn, _ in fns.values():
+        fn()  # warm-up
+    out: dict[str, list[float]] = {name: [] for name in fns}
+    for _ in range(rounds):
+        for name, (fn, per_call) in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            out[name].append((time.perf_counter() - t0) / per_call * 1e6)
+    return {name: np.array(t) for name, t in out.items()}
+
+
 def _pinocchio_mu_crba(robot: Robot, Q: np.ndarray, u: np.ndarray) -> Callable[[], None]:
     model, data, fid = robot.model, robot.model.createData(), robot.ee_frame_id
 
@@ -60,26 +74,30 @@ def bench_dynamics(robot_names: list[str] | None = None, batch: int = 2000, seed
         Q = np.stack([robot.random_q(rng) for _ in range(batch)])
         u = np.array([0.0, 1.0, 0.0])
         n_py = min(batch, 500)
-        pin_crba = median_time_us(_pinocchio_mu_crba(robot, Q[:n_py], u), n_py)
-        pin_aba = median_time_us(_pinocchio_mu_aba(robot, Q[:n_py], u), n_py)
         U = np.tile(u, (batch, 1)).T
         Qt = Q.T.copy()
         vm_f = SymbolicRobot(robot).reflected_mass_gradient()
         cc_f = SymbolicRobot(robot, compiled=True).reflected_mass_gradient()
         vm_map, cc_map = vm_f.map(batch), cc_f.map(batch)
-        vm = median_time_us(lambda: vm_map(Qt, U), batch, repeats=5)  # noqa: B023 - timed within this iteration
-        cc = median_time_us(lambda: cc_map(Qt, U), batch)  # noqa: B023
-        pin_best = min(pin_crba, pin_aba)
+        t = interleaved_times_us({
+            "crba": (_pinocchio_mu_crba(robot, Q[:n_py], u), n_py),
+            "aba": (_pinocchio_mu_aba(robot, Q[:n_py], u), n_py),
+            "compiled": (lambda: cc_map(Qt, U), batch),  # noqa: B023 - timed within this iteration
+        })
+        vm = median_time_us(lambda: vm_map(Qt, U), batch, repeats=5)  # noqa: B023
+        pin_crba, pin_aba, cc = (float(np.median(t[k])) for k in ("crba", "aba", "compiled"))
+        best = "aba" if pin_aba <= pin_crba else "crba"
         rows.append({
             "name": name, "nv": robot.nv,
-            "pinocchio_mu_us": round(pin_best, 3),
+            "pinocchio_mu_us": round(min(pin_crba, pin_aba), 3),
             "pinocchio_mu_crba_us": round(pin_crba, 3),
             "pinocchio_mu_aba_us": round(pin_aba, 3),
             "compiled_mu_grad_us": round(cc, 3),
             "vm_mu_grad_us": round(vm, 3),
             "nodes_mu_grad": int(vm_f.n_nodes()),
-            "compiled": bool(cc_f.is_a("external")),
-            "ratio": round(cc / pin_best, 4),
+            "compiled": bool(cc_f.is_a("External")),
+            # the median over rounds of each round's own ratio (both timed back to back)
+            "ratio": round(float(np.median(t["compiled"] / t[best])), 4),
         })
     return {"batch": batch, "robots": rows}
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import platform
 import shutil
 import subprocess
 import tempfile
@@ -21,7 +22,18 @@ from pathlib import Path
 
 import casadi as ca
 
-CFLAGS = ("-O2", "-fPIC", "-shared")
+CFLAGS = ("-O2", "-march=native", "-fPIC", "-shared")
+
+
+def cpu_description() -> str:
+    """Return the CPU's model and instruction-set flags (Linux `/proc/cpuinfo`; else `platform`'s names)."""
+    try:
+        lines = Path("/proc/cpuinfo").read_text().splitlines()
+    except OSError:
+        lines = []
+    keys = ("model name", "flags", "Features", "CPU part")  # x86 and ARM spellings
+    wanted = sorted({ln.strip() for ln in lines if ln.split(":")[0].strip() in keys})
+    return "\n".join(wanted) or f"{platform.machine()} {platform.processor()}"
 
 
 def cache_dir() -> Path:
@@ -51,6 +63,8 @@ def compile_function(
     for g in (f, *extra):
         digest.update(g.serialize().encode())
     digest.update(" ".join(flags).encode())
+    if "-march=native" in flags:
+        digest.update(cpu_description().encode())
     lib = cache_dir() / f"{f.name()}_{digest.hexdigest()[:20]}.so"
     if not lib.exists():
         with tempfile.TemporaryDirectory(dir=cache_dir()) as tmp:

@@ -9,8 +9,11 @@ Pinocchio's numeric algorithms by the tests:
 * M(q) by CRBA on world-frame composite inertias (no Jᵀ I J sums);
 * RNEA by the recursive Newton–Euler algorithm in world coordinates;
 * M = Lᵀ D L by the branch-sparse factorisation of Featherstone (RBDA §6.5),
-  used for M⁻¹, forward dynamics and the reflected mass, so that no generic
-  symbolic inverse ever appears in an expression.
+  used for M⁻¹, forward dynamics and Λ⁻¹, so that no generic symbolic inverse
+  ever appears in an expression;
+* the Khatib reflected mass by one tip-to-base articulated-body pass in joint
+  frames (constant body inertias): 1/m_u = Σ_i u_i² / D_i, the same sum as
+  zᵀ D⁻¹ z of the Lᵀ D L route, at about half its operations.
 
 Configuration layout follows Pinocchio (nq): a continuous joint contributes
 (cos θ, sin θ), taken as given (no normalisation, as in Pinocchio). Gradients
@@ -89,6 +92,26 @@ def _joint_table(model) -> list[_Joint | None]:
         else:  # load_robot already refuses these; guard for raw models
             raise ValueError(f"joint {model.names[jid]!r} of type {name} is not supported by the transcription")
     return table
+
+
+def _force_transform(R: ca.SX, p: ca.SX) -> ca.SX:
+    """6×6 map of a spatial force (f; n) from a child frame to its parent, whose axes are R and origin p."""
+    return ca.blockcat([[R, ca.SX.zeros(3, 3)], [_skew(p) @ R, R]])
+
+
+def _congruence(X: ca.SX, I: ca.SX) -> ca.SX:
+    """X I Xᵀ for a symmetric 6×6 I, computing the upper triangle only."""
+    T = I @ X.T
+    out = ca.SX.zeros(6, 6)
+    for i in range(6):
+        for j in range(i, 6):
+            out[i, j] = out[j, i] = ca.dot(X[i, :].T, T[:, j])
+    return out
+
+
+def _placement_rotation(R: np.ndarray) -> ca.DM:
+    """A joint placement's rotation with round-off zeros (|r| < 1e-14, e.g. cos(π/2) of an URDF rpy) made exact."""
+    return ca.DM(np.where(np.abs(R) < 1e-14, 0.0, R))
 
 
 def _se3(M) -> tuple[ca.DM, ca.DM]:
@@ -319,16 +342,83 @@ class SymbolicRobot:
         Dinv = ca.diag(ca.vertcat(*[1 / d for d in D]))
         return Y.T @ Dinv @ Y
 
+    @cached_property
+    def _local_motions(self) -> list:
+        """Per joint, the force transforms (joint motion X(q), constant placement) from its frame to its parent's."""
+        q, out = self.q, [None]
+        for jid in range(1, self.model.njoints):
+            jt = self._joints[jid]
+            Rq, pq = ca.SX.eye(3), ca.SX.zeros(3)
+            if jt.kind == "revolute":
+                Rq = _rotation(jt.axis, ca.cos(q[jt.idx_q]), ca.sin(q[jt.idx_q]), jt.aligned)
+            elif jt.kind == "continuous":
+                Rq = _rotation(jt.axis, q[jt.idx_q], q[jt.idx_q + 1], jt.aligned)
+            else:
+                pq = ca.SX(ca.DM(jt.axis)) * q[jt.idx_q]
+            pl = self.model.jointPlacements[jid]
+            Rj, pj = _placement_rotation(np.array(pl.rotation)), ca.DM(np.array(pl.translation))
+            out.append((_force_transform(Rq, pq), _force_transform(ca.SX(Rj), ca.SX(pj))))
+        return out
+
+    def _inverse_reflected_mass_expr(self, u: ca.SX, frame: str | None, offset) -> ca.SX:
+        """uᵀ Λ⁻¹ u (1/kg) at a frame or attached point, by one tip-to-base articulated-body pass.
+
+        A unit force along u at the point, with the arm at rest and no gravity, gives joint
+        accelerations M⁻¹ Jᵀu; ABA's tip-to-base pass computes the articulated inertias I^A_i
+        (D_i = S_iᵀ I^A_i S_i + armature) and the propagated force b_i (u_i = S_iᵀ b_i), and
+        Jᵀu · M⁻¹ Jᵀu = Σ_i u_i² / D_i (ABA's pivots are those of M = Lᵀ D L, tip first).
+        Everything is in joint frames, where the body inertias are constants.
+        """
+        model = self.model
+        fr = model.frames[self.robot.frame_id(frame)]
+        loc = self._local_motions
+        ul = u  # u in the point's joint frame: rotate it down the support, base first
+        for jid in reversed(self._support(fr.parentJoint)):
+            Xq, Xc = loc[jid]
+            ul = Xq[:3, :3].T @ (Xc[:3, :3].T @ ul)
+        Rf, pf = _se3(fr.placement)
+        if offset is not None:
+            pf = pf + Rf @ (offset if isinstance(offset, ca.SX) else ca.DM(np.asarray(offset, dtype=float)))
+        force = [None] * model.njoints
+        force[fr.parentJoint] = ca.vertcat(ul, ca.cross(pf, ul))
+        IA = [None] + [ca.SX(ca.DM(np.array(model.inertias[j].matrix()))) for j in range(1, model.njoints)]
+        total = 0
+        for jid in range(model.njoints - 1, 0, -1):
+            jt, I = self._joints[jid], IA[jid]
+            S = np.zeros(6)
+            if jt.kind == "prismatic":
+                S[:3] = jt.axis
+            else:
+                S[3:] = jt.axis
+            k = None if jt.aligned is None else jt.aligned + (0 if jt.kind == "prismatic" else 3)
+            U = I[:, k] if k is not None else I @ ca.DM(S)
+            D_inv = 1 / ((U[k] if k is not None else ca.dot(ca.DM(S), U)) + float(model.armature[jt.idx_v]))
+            W = U * D_inv
+            Ia = ca.SX.zeros(6, 6)
+            for a in range(6):
+                for c in range(a, 6):
+                    if k is None or k not in (a, c):  # else exactly 0: Ia S = 0
+                        Ia[a, c] = Ia[c, a] = I[a, c] - W[a] * U[c]
+            f = force[jid]
+            if f is not None:
+                u_i = f[k] if k is not None else ca.dot(ca.DM(S), f)
+                total = total + u_i * u_i * D_inv
+                f = f - W * u_i
+            if jt.parent == 0:
+                continue
+            Xq, Xc = loc[jid]
+            IA[jt.parent] = IA[jt.parent] + _congruence(Xc, _congruence(Xq, Ia))
+            if f is not None:
+                fp = Xc @ (Xq @ f)
+                force[jt.parent] = fp if force[jt.parent] is None else force[jt.parent] + fp
+        return total
+
     def reflected_mass_expr(self, u: ca.SX, frame: str | None = None, definition: str = "khatib", offset=None) -> ca.SX:
         """Reflected mass m_u (kg) along the world unit vector u, `khatib` or `projected` definition."""
         if definition not in DEFINITIONS:
             raise ValueError(f"unknown reflected-mass definition {definition!r}; choose one of {DEFINITIONS}")
         if definition == "khatib":
-            Jv = self.frame_jacobian_expr(frame, offset)[:3, :]
-            _, D = self._ltdl
-            z = self._solve_Lt(Jv.T @ u)
-            den = sum(z[i] ** 2 / D[i] for i in range(self.model.nv))
-            return 1 / ca.fmax(den, MIN_DENOMINATOR)
+            return 1 / ca.fmax(self._inverse_reflected_mass_expr(u, frame, offset), MIN_DENOMINATOR)
         A = self.inverse_apparent_mass_expr(frame, offset)
         adj = ca.vertcat(*[ca.horzcat(*[_cofactor(A, j, i) for j in range(3)]) for i in range(3)])
         det = A[0, 0] * adj[0, 0] + A[0, 1] * adj[1, 0] + A[0, 2] * adj[2, 0]

@@ -345,7 +345,7 @@ def test_compiled_function_matches_virtual_machine(tmp_path, monkeypatch):
     robot = load_robot("ur5")
     vm, cc = SymbolicRobot(robot), SymbolicRobot(robot, compiled=True)
     f_vm, f_cc = vm.reflected_mass_gradient(), cc.reflected_mass_gradient()
-    assert f_cc.is_a("external") or not f_vm.is_a("external")
+    assert f_cc.is_a("External") and not f_vm.is_a("External")
     rng = np.random.default_rng(0)
     for _ in range(10):
         q, u = robot.random_q(rng), np.array([1.0, 0.0, 0.0])
