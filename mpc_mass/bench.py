@@ -166,7 +166,7 @@ def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 1.0,
     the episode. The converged reference is IPOPT run to 1e-9 at N = 20 on the full OCP (the same optimum as the
     exact Hessian: see tests/test_ocp.py); `m_u_vs_converged_pct` compares episode means. `goals` holds the
     issue's figures at N = 20: the RTI and converged rows' median solve time over the median null-space gradient
-    step of the same run, and their m_u means against the reference.
+    step, timed in an episode run right before each row, and their m_u means against the reference.
     """
     import dataclasses
 
@@ -194,11 +194,18 @@ def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 1.0,
     converged = {"solver": "ipopt", "hessian": "gauss-newton", "compiled": True, "max_iter": 300, "tol": 1e-9}
     ref = episode("ipopt", 20, duration_s, converged)
     ref_mean = float(np.mean(ref["m_u"]))
-    g_log = run_episode(scenario.with_overrides(duration_s=duration_s), grad, sim)
-    grad_ms = float(np.median(g_log["gen_ms"][g_log["gen_ran"]]))
+    def gradient_step_ms() -> float:
+        g_log = run_episode(scenario.with_overrides(duration_s=duration_s), grad, sim)
+        return float(np.median(g_log["gen_ms"][g_log["gen_ran"]]))
+
+    grad_all = []
     rows = []
     for name in names:
         for horizon in horizons:
+            # the gradient step is timed right before each row, so that a change of the machine's speed during the
+            # run (2x within minutes, seen here) hits the row and its denominator alike
+            grad_ms = gradient_step_ms()
+            grad_all.append(grad_ms)
             log = episode(name, horizon, fatrop_duration_s if name == "fatrop" else duration_s)
             ran = log["gen_ran"]
             solve = log["gen_mpc_solve_ms"][ran]
@@ -214,6 +221,7 @@ def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 1.0,
                                and np.sum(solve) > 0 else None),
                 "failures": int(np.nanmax(log["gen_mpc_failures"])), "m_u_mean": round(m_mean, 4),
                 "m_u_vs_converged_pct": round(100 * (m_mean - ref_mean) / ref_mean, 3) if complete else None,
+                "gradient_step_median_ms": round(grad_ms, 4),
                 "ratio_to_gradient_step": round(float(np.median(solve)) / grad_ms, 2),
             })
     goals = {}
@@ -223,7 +231,7 @@ def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 1.0,
             goals[key] = {"solver": name, "ratio_to_gradient_step": row["ratio_to_gradient_step"], "goal_ratio": limit,
                           "m_u_vs_converged_pct": row["m_u_vs_converged_pct"], "goal_pct": 1.0}
     return {"robot": "lwr4plus", "scenario": "paper-circle", "duration_s": duration_s,
-            "gradient_step_median_ms": round(grad_ms, 4), "rate_hz": rate_hz,
+            "gradient_step_median_ms": round(float(np.median(grad_all)), 4) if grad_all else None, "rate_hz": rate_hz,
             "converged_reference": {"solver": "ipopt, tol 1e-9", "N": 20, "m_u_mean": round(ref_mean, 4)},
             "goals": goals, "rows": rows}
 
@@ -367,15 +375,16 @@ def markdown_tables(result: dict) -> str:
     mpc = result.get("mpc", {})
     if mpc.get("rows"):
         ref = mpc["converged_reference"]
-        rows = [["solver", "N", "median [ms]", "p99 [ms]", "iterations", "× gradient step", "m_u mean [kg]",
-                 "vs converged IPOPT"]]
+        rows = [["solver", "N", "median [ms]", "p99 [ms]", "iterations", "gradient step [ms]", "× gradient step",
+                 "m_u mean [kg]", "vs converged IPOPT"]]
         rows += [[r["solver"], str(r["N"]), _fmt(r["solve_median_ms"], ".2f"), _fmt(r["solve_p99_ms"], ".2f"),
-                  _fmt(r["iterations_median"], ".0f"), _fmt(r["ratio_to_gradient_step"], ".1f"),
-                  _fmt(r["m_u_mean"], ".4f"), _pct(r["m_u_vs_converged_pct"])] for r in mpc["rows"]]
+                  _fmt(r["iterations_median"], ".0f"), _fmt(r.get("gradient_step_median_ms"), ".3f"),
+                  _fmt(r["ratio_to_gradient_step"], ".1f"), _fmt(r["m_u_mean"], ".4f"),
+                  _pct(r["m_u_vs_converged_pct"])] for r in mpc["rows"]]
         parts.append(f"**MPC** (`bench mpc`, {mpc['robot']} / {mpc['scenario']}, {mpc['duration_s']:g} s closed loop,"
-                     f" replanning at {mpc['rate_hz']:g} Hz; null-space gradient step "
-                     f"{mpc['gradient_step_median_ms']:.3f} ms; converged reference {ref['solver']}, N = {ref['N']}:"
-                     f" m_u mean {ref['m_u_mean']:.4f} kg)\n\n" + _md(rows))
+                     f" replanning at {mpc['rate_hz']:g} Hz; the null-space gradient step timed right before each row;"
+                     f" converged reference {ref['solver']}, N = {ref['N']}: m_u mean {ref['m_u_mean']:.4f} kg)\n\n"
+                     + _md(rows))
     dyn = result.get("dynamics", {})
     if dyn.get("robots"):
         rows = [["robot", "nv", "Pinocchio m_u [µs]", "compiled m_u + gradient [µs]", "ratio"]]

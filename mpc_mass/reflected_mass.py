@@ -105,6 +105,15 @@ def reflected_mass_from_inverse(Lambda_inv: np.ndarray, U: np.ndarray, definitio
     return np.maximum(np.einsum("ki,ij,kj->k", U, adj, U) / max(det, MIN_DENOMINATOR**3), khatib)
 
 
+def reflected_masses_along(Lambda_inv: np.ndarray, u: np.ndarray) -> tuple[float, float]:
+    """Return (Khatib, projected) m_u (kg) along one unit 3-vector u given Λ⁻¹ (3×3, 1/kg): both definitions of
+    `reflected_mass_from_inverse` at once, without its batch machinery (the simulator's per-tick call)."""
+    khatib = 1.0 / max(float(u @ Lambda_inv @ u), MIN_DENOMINATOR)
+    adj = _adjugate3(Lambda_inv)
+    det = float(Lambda_inv[0] @ adj[:, 0])
+    return khatib, max(float(u @ adj @ u) / max(det, MIN_DENOMINATOR**3), khatib)
+
+
 def reflected_mass(
     robot: Robot, q: np.ndarray, u, frame: str | None = None, definition: str = "khatib", offset=None
 ) -> float:

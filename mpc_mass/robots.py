@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import importlib.metadata
 import math
 import os
@@ -85,9 +86,20 @@ class Robot:
     def nv(self) -> int:
         return self.model.nv
 
-    @property
+    @functools.cached_property
     def ee_frame_id(self) -> int:
+        """Return the end-effector frame's Pinocchio id (looked up once: frames are only ever appended)."""
         return self.model.getFrameId(self.ee_frame)
+
+    @functools.cached_property
+    def _angle_layout(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Return (idx_v, idx_q) of the one-coordinate joints and (idx_v, idx_q of cos θ) of the continuous ones."""
+        plain, cont = [], []
+        for j in self.model.joints[1:]:
+            (cont if j.nq == 2 else plain).append((j.idx_v, j.idx_q))
+        v0, q0 = (np.array(c, dtype=int) for c in zip(*plain)) if plain else (np.zeros(0, int),) * 2
+        v1, q1 = (np.array(c, dtype=int) for c in zip(*cont)) if cont else (np.zeros(0, int),) * 2
+        return v0, q0, v1, q1
 
     @property
     def joint_names(self) -> list[str]:
@@ -105,17 +117,24 @@ class Robot:
 
     def q_from_angles(self, theta: np.ndarray) -> np.ndarray:
         """Return the Pinocchio configuration (nq) of per-DoF joint coordinates `theta` (nv)."""
-        return q_from_angles(self.model, theta)
+        theta = np.asarray(theta, dtype=float).reshape(-1)
+        if theta.size != self.nv:
+            raise RobotError(f"expected {self.nv} joint coordinates (one per DoF), got {theta.size}")
+        v0, q0, v1, q1 = self._angle_layout
+        q = np.empty(self.nq)
+        q[q0] = theta[v0]
+        if v1.size:
+            q[q1], q[q1 + 1] = np.cos(theta[v1]), np.sin(theta[v1])
+        return q
 
     def angles(self, q: np.ndarray) -> np.ndarray:
         """Return per-DoF joint coordinates (nv; atan2 for continuous joints) of configuration `q` (nq)."""
         q = np.asarray(q, dtype=float)
+        v0, q0, v1, q1 = self._angle_layout
         out = np.empty(self.nv)
-        for j in self.model.joints[1:]:
-            if j.nq == 2:
-                out[j.idx_v] = math.atan2(q[j.idx_q + 1], q[j.idx_q])
-            else:
-                out[j.idx_v] = q[j.idx_q]
+        out[v0] = q[q0]
+        if v1.size:
+            out[v1] = np.arctan2(q[q1 + 1], q[q1])
         return out
 
     def random_q(self, rng: np.random.Generator) -> np.ndarray:

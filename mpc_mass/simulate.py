@@ -46,7 +46,7 @@ from mpc_mass.logs import EpisodeLog
 from mpc_mass.path import PathProgress, PathState, TaskTarget
 from mpc_mass.point_kinematics import PointKinematics, point_kinematics
 from mpc_mass.posture import Context, Observation, PostureReference, generator_module
-from mpc_mass.reflected_mass import reflected_mass_from_inverse
+from mpc_mass.reflected_mass import reflected_masses_along
 from mpc_mass.robots import Robot
 from mpc_mass.safety_margin import perception_age, widen_pairs
 from mpc_mass.scenarios import PathTask, Scenario
@@ -239,16 +239,16 @@ class Episode:
         model, st, v = self.robot.model, self.settings, sensed.state.v
         perception, u = sensed.perception, sensed.perception.u
         ee = point_kinematics(model, data, sensed.chol_M, self.robot.ee_frame_id, None, v)
-        m_kh, m_pr = (float(reflected_mass_from_inverse(ee.lam_inv, u, d)[0]) for d in ("khatib", "projected"))
-        m_u = m_kh if st.definition == "khatib" else m_pr
+        m_kh, m_pr = reflected_masses_along(ee.lam_inv, u)
+        pick = 0 if st.definition == "khatib" else 1
+        m_u = (m_kh, m_pr)[pick]
         truth = sensed.truth
-        m_true = m_u if truth is perception else float(
-            reflected_mass_from_inverse(ee.lam_inv, truth.u, st.definition)[0])
+        m_true = m_u if truth is perception else reflected_masses_along(ee.lam_inv, truth.u)[pick]
         # the robot point facing the human: the EE (seed), or the closest point on the arm
         if self.scenario.perception == "arm":
             frame, offset = self.geometry.frame_and_offset(data, perception.robot_link, perception.robot_point)
             point = point_kinematics(model, data, sensed.chol_M, model.getFrameId(frame), offset, v)
-            m_point = float(reflected_mass_from_inverse(point.lam_inv, u, st.definition)[0])
+            m_point = reflected_masses_along(point.lam_inv, u)[pick]
         else:
             point, m_point = ee, m_u
         return Masses(m_kh, m_pr, m_u, point, m_point, energy_limit(perception.region), m_true)
@@ -386,7 +386,7 @@ class Episode:
         log.record(
             k,
             t=sensed.t,
-            q=self.robot.angles(sensed.state.q),
+            q=sensed.state.theta,
             v=v,
             tau=controlled.tau,
             tau_requested=result.tau,

@@ -360,7 +360,7 @@ class SymbolicRobot:
             out.append((_force_transform(Rq, pq), _force_transform(ca.SX(Rj), ca.SX(pj))))
         return out
 
-    def _inverse_reflected_mass_expr(self, u: ca.SX, frame: str | None, offset) -> ca.SX:
+    def inverse_reflected_mass_expr(self, u: ca.SX, frame: str | None = None, offset=None) -> ca.SX:
         """uᵀ Λ⁻¹ u (1/kg) at a frame or attached point, by one tip-to-base articulated-body pass.
 
         A unit force along u at the point, with the arm at rest and no gravity, gives joint
@@ -418,7 +418,7 @@ class SymbolicRobot:
         if definition not in DEFINITIONS:
             raise ValueError(f"unknown reflected-mass definition {definition!r}; choose one of {DEFINITIONS}")
         if definition == "khatib":
-            return 1 / ca.fmax(self._inverse_reflected_mass_expr(u, frame, offset), MIN_DENOMINATOR)
+            return 1 / ca.fmax(self.inverse_reflected_mass_expr(u, frame, offset), MIN_DENOMINATOR)
         A = self.inverse_apparent_mass_expr(frame, offset)
         adj = ca.vertcat(*[ca.horzcat(*[_cofactor(A, j, i) for j in range(3)]) for i in range(3)])
         det = A[0, 0] * adj[0, 0] + A[0, 1] * adj[1, 0] + A[0, 2] * adj[2, 0]

@@ -17,7 +17,8 @@ RESULT = {  # the shape `bench_all` returns, with hand-written values
             "gradient_step_median_ms": 0.2,
             "converged_reference": {"solver": "ipopt, tol 1e-9", "N": 20, "m_u_mean": 2.4},
             "rows": [{"solver": "reduced_rti", "N": 20, "solve_median_ms": 1.4, "solve_p99_ms": 2.0,
-                      "iterations_median": 1.0, "ratio_to_gradient_step": 7.0, "m_u_mean": 2.41,
+                      "iterations_median": 1.0, "gradient_step_median_ms": 0.2, "ratio_to_gradient_step": 7.0,
+                      "m_u_mean": 2.41,
                       "m_u_vs_converged_pct": 0.42}]},
     "sweep": {"runs": [{"workers": 1, "cells": 4, "wall_s": 2.0, "cells_per_s": 2.0, "speedup": 1.0},
                        {"workers": 2, "cells": 4, "wall_s": 1.25, "cells_per_s": 3.2, "speedup": 1.6}]},
@@ -36,7 +37,7 @@ def test_ratios_are_flat_and_complete():
 def test_markdown_tables_carry_the_values_the_date_and_the_cpu():
     text = markdown_tables(RESULT)
     assert "2026-12-17 18:00 UTC on Test CPU 9000 (2 logical cores" in text
-    assert "| reduced_rti | 20 | 1.40 | 2.00 | 1 | 7.0 | 2.4100 | +0.42 % |" in text
+    assert "| reduced_rti | 20 | 1.40 | 2.00 | 1 | 0.200 | 7.0 | 2.4100 | +0.42 % |" in text
     assert "| panda | 7 | 10.00 | 2.500 | 0.250 |" in text
     assert "| 2 | 4 | 1.25 | 3.200 | 1.60 |" in text
     assert "Closed loop" not in text  # the benchmark that failed has no table

@@ -16,6 +16,7 @@ from mpc_mass.reflected_mass import (
     reflected_mass,
     reflected_mass_from_inverse,
     reflected_mass_gradient_fd,
+    reflected_masses_along,
 )
 
 N_CONFIGS = 50
@@ -228,6 +229,8 @@ def test_projected_at_least_khatib_on_unclamped_values_and_the_clamp_does_not_ac
             assert float(kh[k].ravel()[0]) == pytest.approx(khat[0], rel=1e-9)
             assert reflected_mass_from_inverse(A, U[k], "projected")[0] == pytest.approx(proj[0], rel=1e-8)
             assert reflected_mass_from_inverse(A, U[k], "khatib")[0] == pytest.approx(khat[0], rel=1e-12)
+            # the simulator's single-direction pair: the same raw values
+            assert reflected_masses_along(A, U[k]) == pytest.approx((khat[0], proj[0]), rel=1e-8)
             checked += 1
     if robot.name in NO_FULL_RANK_POINT:
         assert checked == 0
@@ -256,6 +259,12 @@ def test_clamp_acts_only_on_a_rank_deficient_inverse_mass():
     assert reflected_mass_from_inverse(singular, in_plane, "projected")[0] == pytest.approx(
         1 / (0.36 * a + 0.64 * b), rel=1e-12
     )
+    # the simulator's single-direction pair clamps the same way
+    assert reflected_masses_along(singular, z)[0] == pytest.approx(1e12, rel=1e-12)
+    assert reflected_masses_along(singular, in_plane) == pytest.approx((1 / (0.36 * a + 0.64 * b),) * 2, rel=1e-12)
+    for k in range(len(U)):
+        expected = (1 / (W[k] ** 2 @ [a, b, c]), W[k] ** 2 @ [1 / a, 1 / b, 1 / c])
+        assert reflected_masses_along(regular, U[k]) == pytest.approx(expected, rel=1e-10)
 
 
 PLANAR_ARM = """<robot name="planar">

@@ -5,7 +5,7 @@ knot function, condenses it to a dense QP in δz (N variables; `NullspaceOCP.lin
 solves that with DAQP (dual active set, CasADi's `daqp` conic plugin). `max_iter = 1` is the
 real-time iteration (RTI); more iterations run until ‖δz‖∞ ≤ tol and the states close their
 gaps (‖F_k − θ_{k+1}‖∞ ≤ tol). The step is full (no line search): the Gauss–Newton proximal
-weight ρ_q keeps it short where m_u bends.
+weight ρ_q (by default the robot's, as the full MPC's) keeps it short where m_u bends.
 """
 
 from __future__ import annotations
@@ -18,7 +18,9 @@ from typing import Literal
 import casadi as ca
 import numpy as np
 
+from mpc_mass.ocp.buffered import BufferedCall
 from mpc_mass.ocp.nullspace import NullspaceOCP
+from mpc_mass.ocp.regularization import resolve_q_regularization
 
 QP_FEASIBILITY = 1e-6  # largest violation of a QP row by its solution that counts as solved
 
@@ -29,12 +31,16 @@ class DenseSQPSettings:
 
     max_iter: int = 1
     tol: float = 1e-8  # rad/s on δz, rad on the gaps
-    q_regularization: float = 2.0  # kg/rad², ρ_q
+    # kg/rad², ρ_q; "robot": the robot file's `[ocp] q_regularization`, else measured (`mpc_mass.ocp.regularization`)
+    q_regularization: float | Literal["robot"] = "robot"
     qpsol: Literal["daqp", "qrqp"] = "daqp"
 
     def __post_init__(self):
-        if self.max_iter < 1 or not self.tol > 0 or self.q_regularization < 0:
-            raise ValueError("max_iter must be >= 1, tol > 0 and q_regularization >= 0")
+        rho_ok = self.q_regularization == "robot" or (not isinstance(self.q_regularization, str)
+                                                      and self.q_regularization >= 0)
+        if self.max_iter < 1 or not self.tol > 0 or not rho_ok:
+            raise ValueError("max_iter must be >= 1, tol > 0 and q_regularization a number >= 0 or 'robot', got "
+                             f"{self.max_iter}, {self.tol}, {self.q_regularization!r}")
         if self.qpsol not in ("daqp", "qrqp"):
             raise ValueError(f"unknown dense QP solver {self.qpsol!r}; choose one of ['daqp', 'qrqp']")
 
@@ -56,11 +62,18 @@ class DenseSQPResult:
 
 
 class DenseSQP:
-    """The SQP of the module docstring over one `NullspaceOCP`; `solve` takes parameters and a warm start."""
+    """The SQP of the module docstring over one `NullspaceOCP`; `solve` takes parameters and a warm start.
 
-    def __init__(self, ocp: NullspaceOCP, settings: DenseSQPSettings = DenseSQPSettings()):
+    `q_start` (nq) is the posture a "robot" ρ_q is measured at when the robot file states none (default: home);
+    the ρ_q used is `q_regularization` (kg/rad²).
+    """
+
+    def __init__(self, ocp: NullspaceOCP, settings: DenseSQPSettings = DenseSQPSettings(),
+                 q_start: np.ndarray | None = None):
         self.ocp, self.settings = ocp, settings
-        self.step_function  # noqa: B018 - build (and compile) now, not inside the first solve
+        self.q_regularization = resolve_q_regularization(settings.q_regularization, ocp.robot, q_start,
+                                                         ocp.problem.definition)
+        self._step = BufferedCall(self.step_function)  # build (and compile) now, not inside the first solve
 
     @cached_property
     def step_function(self) -> ca.Function:
@@ -77,7 +90,7 @@ class DenseSQP:
                                                         "a": ca.Sparsity.dense(ocp.n_rows, N)}, opts)
         lin = ocp.linearisation
         ins = [ca.MX.sym(lin.name_in(i), *lin.size_in(i)) for i in range(lin.n_in())]
-        H, g, A, lb, ub, theta, S, cost, gap = lin(*ins[:6], self.settings.q_regularization)
+        H, g, A, lb, ub, theta, S, cost, gap = lin(*ins[:6], self.q_regularization)
         dz = qp(h=H, g=g, a=A, lba=lb, uba=ub)["x"]
         Adz = A @ dz
         viol = ca.fmax(0, ca.fmax(ca.mmax(lb - Adz), ca.mmax(Adz - ub)))
@@ -99,8 +112,8 @@ class DenseSQP:
         lo, hi = ocp.joint_box(theta[0])
         for it in range(1, st.max_iter + 1):
             iterations = it
-            z_new, th_new, dz, gap, cost, viol = self.step_function(theta.T, z, params, nbar, lo, hi)
-            z_new, th_new = np.array(z_new).ravel(), np.array(th_new).T
+            z_new, th_new, dz, gap, cost, viol = self._step(theta.T, z, params, nbar, lo, hi)
+            z_new, th_new = z_new.ravel(), th_new.T
             step, cost = float(dz), float(cost)
             if not (float(viol) <= QP_FEASIBILITY and np.all(np.isfinite(z_new)) and np.all(np.isfinite(th_new))):
                 status, success = f"QP failed (row violation {float(viol):.2g})", False

@@ -249,7 +249,7 @@ class EnergyBlock(ConstraintBlock):
             vel = ca.dot(uj, sym.frame_jacobian_expr(frame)[:3, :] @ sym.v)
             # dimensionless: (½ m_u (uᵀ J v)²) / E_max − 1 ≤ 0, well scaled whatever E_max is
             if ks.definition == "khatib":
-                inv_m = ca.fmax(ca.dot(uj, sym.inverse_apparent_mass_expr(frame) @ uj), MIN_DENOMINATOR)
+                inv_m = ca.fmax(sym.inverse_reflected_mass_expr(uj, frame), MIN_DENOMINATOR)
                 margins.append(vel**2 / (2 * ks.energy_max[j] * inv_m) - 1)
             else:
                 mj = ca.substitute(sym.reflected_mass_expr(sym.u, frame, "projected"), sym.u, uj)

@@ -47,7 +47,7 @@ class ReducedMPC(mpc.MPC):
     def _transcribe(self) -> tuple[NullspaceOCP, DenseSQP]:
         """Return the reduced OCP and its dense SQP."""
         ocp = NullspaceOCP(self.robot, self.settings.ocp_settings(self.context.definition))
-        return ocp, DenseSQP(ocp, self.settings.solver)
+        return ocp, DenseSQP(ocp, self.settings.solver, q_start=self.context.q0)
 
     def _warm_start(self, t: float, theta0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Return (θ̄ (N+1)×nv rad, z̄ (N) rad/s): the previous plan from time t on, or rest at θ₀."""
