@@ -387,16 +387,19 @@ def markdown_tables(result: dict) -> str:
                      + _md(rows))
     dyn = result.get("dynamics", {})
     if dyn.get("robots"):
-        rows = [["robot", "nv", "Pinocchio m_u [µs]", "compiled m_u + gradient [µs]", "ratio"]]
+        rows = [["robot", "nv", "Pinocchio m_u [µs]", "compiled m_u + gradient [µs]", "SX nodes", "ratio"]]
         rows += [[r["name"], str(r["nv"]), _fmt(r["pinocchio_mu_us"], ".2f"), _fmt(r["compiled_mu_grad_us"], ".3f"),
-                  _fmt(r["ratio"], ".3f")] for r in dyn["robots"]]
+                  _fmt(r.get("nodes_mu_grad"), "d"), _fmt(r["ratio"], ".3f")] for r in dyn["robots"]]
         parts.append("**Symbolic dynamics** (`bench dynamics`: compiled m_u + gradient over Pinocchio's numeric m_u,"
                      " best of CRBA and ABA)\n\n" + _md(rows))
     sim = result.get("sim", {})
     if "tick_ms" in sim:
-        rows = [["formulation", "RT factor", "tick [ms]", "QP median [ms]", "rest [ms]"],
+        rows = [["formulation", "RT factor", "tick [ms]", "QP median [ms]", "rest [ms]", "bare dynamics [µs]",
+                 "tick / bare dynamics"],
                 [sim["formulation"], _fmt(sim["realtime_factor"], ".2f"), _fmt(sim["tick_ms"], ".3f"),
-                 _fmt(sim["qp_median_ms"], ".3f"), _fmt(sim["other_ms"], ".3f")]]
+                 _fmt(sim["qp_median_ms"], ".3f"), _fmt(sim["other_ms"], ".3f"),
+                 _fmt(None if sim.get("bare_dynamics_ms") is None else 1e3 * sim["bare_dynamics_ms"], ".1f"),
+                 _fmt(sim.get("tick_over_bare_dynamics"), ".0f")]]
         parts.append(f"**Closed loop** (`bench sim`, {sim['robot']} / {sim['scenario']}, {sim['duration_s']:g} s at"
                      " 1 kHz)\n\n" + _md(rows))
     sweep = result.get("sweep", {})

@@ -12,6 +12,8 @@
 
 and rewrites results.md's `moving` part (`mpc_mass.paper_parts`), with `task_time_bound`: the time-optimal task
 time under the same limit at both kinds of posture, i.e. the most that choosing postures can buy on this path.
+The same part tabulates `OTHER_SCENARIOS` (the same path on `panda`, and with a person walking past), run the same
+way into `<figures>/moving-<scenario>/`: the scenarios where minimising the mass buys little or nothing.
 `mpc-mass paper --moving --no-run` redraws from the run already in `<figures>/moving/` (its `logs/` are
 git-ignored, so that needs a run on this machine).
 
@@ -36,6 +38,7 @@ from mpc_mass.paper_parts import with_part
 
 SCENARIO = "pick-place"
 RUN_FOLDER = "moving"  # under the figures folder
+OTHER_SCENARIOS = ("pick-place-panda", "pick-place-walk")  # each run into `moving-<scenario>/`
 PREFIXES = ("moving_",)
 MAP_REGION = "chest"
 MAP_GRID = (13, 13)  # x, y points of the slice
@@ -43,12 +46,21 @@ MAP_MARGIN_M = 0.25  # the slice extends this far beyond the path's waypoints in
 FILES = ("moving_task_time", "moving_speed", "moving_allowed_speed_map")
 
 
+def other_run_folder(figures: Path, scenario: str) -> Path:
+    """Return the run folder of one of `OTHER_SCENARIOS` under the figures folder."""
+    return Path(figures) / f"{RUN_FOLDER}-{scenario}"
+
+
 def run_moving(figures: Path, workers: int = 2, echo: Callable[[str], None] = print) -> Path:
-    """Run every applying shipped formulation on `pick-place` into `figures/moving/`; return that folder."""
+    """Run every applying shipped formulation on `pick-place` into `figures/moving/`, and on each of
+    `OTHER_SCENARIOS` into `figures/moving-<scenario>/`; return the first folder."""
     from mpc_mass.compare import CompareRequest, run_compare
 
     out = Path(figures) / RUN_FOLDER
     run_compare(CompareRequest(scenario=SCENARIO, out=str(out), oracle=False, workers=workers), echo=echo)
+    for name in OTHER_SCENARIOS:
+        run_compare(CompareRequest(scenario=name, out=str(other_run_folder(figures, name)), oracle=False,
+                                   workers=workers), echo=echo)
     return out
 
 
@@ -72,23 +84,18 @@ def fastest_minimiser(rows: list[dict]) -> dict | None:
     return min(ok, key=lambda r: r["task_time_s"]) if ok else None
 
 
-def moving_values(rows: list[dict], allowed_map: dict | None, bound: dict | None = None) -> dict[str, float]:
-    """Return the part's json values: per formulation (`moving_<name>_...`), of the allowed-speed map and of the
-    task-time bound (`task_time_bound`)."""
-    fixed = next(r for r in rows if r["formulation"] == "fixed")
-    values: dict[str, float] = {}
-    for r in rows:
-        head = f"moving_{r['formulation']}"
-        values.update({
-            f"{head}_task_time_s": r["task_time_s"],
-            f"{head}_faster_pct": 100.0 * (1.0 - r["task_time_s"] / fixed["task_time_s"]),
-            f"{head}_speed_limited_pct": 100.0 * r["speed_limited_fraction"],
-            f"{head}_path_speed_mean_m_s": r["path_speed_mean"],
-            f"{head}_energy_violations_true": r["energy_violations_true"],
-            f"{head}_energy_margin_min": r["energy_margin_min"],
-            f"{head}_path_error_max_mm": r["path_error_max_mm"],
-            f"{head}_m_u_mean_kg": r["m_u_mean"],
-        })
+def scenario_key(scenario: str) -> str:
+    """Return the json key part of one of `OTHER_SCENARIOS` (`pick-place-panda` → `on_pick_place_panda`)."""
+    return "on_" + scenario.replace("-", "_")
+
+
+def moving_values(rows: list[dict], allowed_map: dict | None, bound: dict | None = None,
+                  others: dict[str, list[dict]] | None = None) -> dict[str, float]:
+    """Return the part's json values: per formulation (`moving_<name>_...`), of the allowed-speed map, of the
+    task-time bound (`task_time_bound`) and per formulation of each other scenario (`moving_on_<scenario>_<name>_...`)."""
+    values = _formulation_values(rows, "moving")
+    for name, other in (others or {}).items():
+        values.update(_formulation_values(other, f"moving_{scenario_key(name)}"))
     best = fastest_minimiser(rows)
     if best is not None:
         values["moving_best_faster_pct"] = values[f"moving_{best['formulation']}_faster_pct"]
@@ -103,6 +110,25 @@ def moving_values(rows: list[dict], allowed_map: dict | None, bound: dict | None
             "moving_map_fixed_median_m_s": float(np.median(fixed_v[ok])),
             "moving_map_lowest_median_m_s": float(np.median(low_v[ok])),
             "moving_map_gain_median_pct": float(np.median(100.0 * (low_v[ok] / fixed_v[ok] - 1.0))),
+        })
+    return values
+
+
+def _formulation_values(rows: list[dict], prefix: str) -> dict[str, float]:
+    """Return one run's per-formulation values, `<prefix>_<formulation>_<quantity>`."""
+    fixed = next(r for r in rows if r["formulation"] == "fixed")
+    values: dict[str, float] = {}
+    for r in rows:
+        head = f"{prefix}_{r['formulation']}"
+        values.update({
+            f"{head}_task_time_s": r["task_time_s"],
+            f"{head}_faster_pct": 100.0 * (1.0 - r["task_time_s"] / fixed["task_time_s"]),
+            f"{head}_speed_limited_pct": 100.0 * r["speed_limited_fraction"],
+            f"{head}_path_speed_mean_m_s": r["path_speed_mean"],
+            f"{head}_energy_violations_true": r["energy_violations_true"],
+            f"{head}_energy_margin_min": r["energy_margin_min"],
+            f"{head}_path_error_max_mm": r["path_error_max_mm"],
+            f"{head}_m_u_mean_kg": r["m_u_mean"],
         })
     return values
 
@@ -332,25 +358,34 @@ def plot_allowed_map(allowed: dict):
     return fig
 
 
-def moving_markdown(rows: list[dict], values: dict[str, float], run_label: str) -> str:
-    """Return the part's markdown: the per-formulation table, the map's medians, the figures."""
+MOVING_HEADER = ["formulation", "task time [s]", "faster than fixed [%]", "speed cut [% of ticks]",
+                 "mean path speed [m/s]", "E violations", "E margin min", "path error max [mm]", "mean m_u [kg]"]
+
+
+def _moving_table(rows: list[dict], values: dict[str, float], prefix: str) -> str:
+    """Return one run's per-formulation table (markdown) from its values (`_formulation_values`)."""
     from mpc_mass.paper_results import markdown_table
 
     body = []
     for r in rows:
-        h = f"moving_{r['formulation']}"
+        h = f"{prefix}_{r['formulation']}"
         body.append([f"`{r['formulation']}`", f"{values[h + '_task_time_s']:.2f}",
                      "—" if r["formulation"] == "fixed" else f"{values[h + '_faster_pct']:.1f}",
                      f"{values[h + '_speed_limited_pct']:.1f}", f"{values[h + '_path_speed_mean_m_s']:.3f}",
                      f"{values[h + '_energy_violations_true']:.0f}", f"{values[h + '_energy_margin_min']:.3f}",
                      f"{values[h + '_path_error_max_mm']:.2f}", f"{values[h + '_m_u_mean_kg']:.2f}"])
+    return markdown_table(MOVING_HEADER, body, "lrrrrrrrr")
+
+
+def moving_markdown(rows: list[dict], values: dict[str, float], run_label: str,
+                    others: dict[str, tuple[list[dict], str]] | None = None) -> str:
+    """Return the part's markdown: the per-formulation table, the map's medians, the figures, then one table per
+    other scenario (`others`: scenario → (rows, run label))."""
     lines = [f"## What the mass buys: `{SCENARIO}` at the ISO/TS 15066 limit (`{run_label}/`)", "",
              "Three cycles of the pick-place path; the path speed is cut whenever the energy toward the person would "
              "pass E_max one tick ahead, and the QP's energy row holds the same bound. Energies recomputed against "
              "the true human (`energy_violations_true`).", "",
-             markdown_table(["formulation", "task time [s]", "faster than fixed [%]", "speed cut [% of ticks]",
-                             "mean path speed [m/s]", "E violations", "E margin min", "path error max [mm]",
-                             "mean m_u [kg]"], body, "lrrrrrrrr"), ""]
+             _moving_table(rows, values, "moving"), ""]
     if "moving_map_points" in values:
         lines += [f"Allowed closing speed toward the chest over {values['moving_map_points']:.0f} reachable points of "
                   "the path's slice (`moving_allowed_speed_map`): median "
@@ -365,6 +400,9 @@ def moving_markdown(rows: list[dict], values: dict[str, float], run_label: str) 
                   f"{values['moving_bound_gain_pct']:.1f} % faster; the away legs (no closing speed) run at the "
                   "nominal peak whatever the posture.", ""]
     lines.append("Figures: " + ", ".join(f"`{f}`" for f in FILES) + ".")
+    for name, (other_rows, label) in (others or {}).items():
+        lines += ["", f"### The same path: `{name}` (`{label}/`)", "",
+                  _moving_table(other_rows, values, f"moving_{scenario_key(name)}")]
     return "\n".join(lines) + "\n"
 
 
@@ -387,7 +425,9 @@ def draw_moving(run: Path, figures: Path, results_md: Path, *, with_map: bool = 
     echo("moving: the allowed-speed map (an oracle per point)" if with_map else "moving: no map")
     allowed = allowed_speed_map() if with_map else None
     bound = task_time_bound() if with_map else None
-    values = moving_values(rows, allowed, bound)
+    others = {name: read_rows(other_run_folder(figures, name)) for name in OTHER_SCENARIOS
+              if (other_run_folder(figures, name) / "summary.csv").exists()}
+    values = moving_values(rows, allowed, bound, others)
     with plt.rc_context(PAPER_RC):
         _save(plot_task_time(rows), figures, FILES[0])
         _save(plot_speed(logs, get_scenario(SCENARIO).task.peak_speed_m_s), figures, FILES[1])
@@ -395,11 +435,16 @@ def draw_moving(run: Path, figures: Path, results_md: Path, *, with_map: bool = 
             _save(plot_allowed_map(allowed), figures, FILES[2])
             write_atomic(figures / "moving_allowed_speed_map.json", json.dumps(
                 {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in allowed.items()}, indent=0))
-    try:
-        label = run.relative_to(Path(results_md).parent).as_posix()
-    except ValueError:
-        label = run.as_posix()
     text = Path(results_md).read_text(encoding="utf-8")
-    write_atomic(Path(results_md), with_part(text, "moving", moving_markdown(rows, values, label), values,
-                                             PREFIXES))
+    labelled = {name: (r, _label(other_run_folder(figures, name), results_md)) for name, r in others.items()}
+    write_atomic(Path(results_md), with_part(text, "moving", moving_markdown(rows, values, _label(run, results_md),
+                                                                             labelled), values, PREFIXES))
     return values
+
+
+def _label(run: Path, results_md: Path) -> str:
+    """Return a run folder as results.md names it: relative to results.md's folder when inside it."""
+    try:
+        return Path(run).relative_to(Path(results_md).parent).as_posix()
+    except ValueError:
+        return Path(run).as_posix()

@@ -38,7 +38,7 @@ def test_markdown_tables_carry_the_values_the_date_and_the_cpu():
     text = markdown_tables(RESULT)
     assert "2026-12-17 18:00 UTC on Test CPU 9000 (2 logical cores" in text
     assert "| reduced_rti | 20 | 1.40 | 2.00 | 1 | 0.200 | 7.0 | 2.4100 | +0.42 % |" in text
-    assert "| panda | 7 | 10.00 | 2.500 | 0.250 |" in text
+    assert "| panda | 7 | 10.00 | 2.500 | – | 0.250 |" in text  # no node count recorded: a dash
     assert "| 2 | 4 | 1.25 | 3.200 | 1.60 |" in text
     assert "Closed loop" not in text  # the benchmark that failed has no table
 

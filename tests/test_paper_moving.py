@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import math
 from pathlib import Path
 
@@ -9,7 +10,15 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from mpc_mass.paper_moving import ChestContact, moving_values, read_rows, time_optimal_segment
+from mpc_mass.paper_moving import (
+    OTHER_SCENARIOS,
+    ChestContact,
+    moving_markdown,
+    moving_values,
+    read_rows,
+    scenario_key,
+    time_optimal_segment,
+)
 from mpc_mass.paper_results import parse_results_json
 from mpc_mass.scenarios import get_scenario
 
@@ -77,6 +86,15 @@ def test_moving_values_by_hand():
     values = moving_values(rows, None)
     assert values["moving_a_faster_pct"] == pytest.approx(5.0) and values["moving_a_speed_limited_pct"] == 25.0
     assert values["moving_best_faster_pct"] == pytest.approx(5.0)  # b is faster but violates the limit
+    # another scenario's rows: their own prefix, their own fixed as the reference, no effect on the main values
+    other = [dict(rows[0], task_time_s=10.0), dict(rows[1], task_time_s=9.9)]
+    both = moving_values(rows, None, others={"pick-place-x": other})
+    assert both["moving_on_pick_place_x_a_faster_pct"] == pytest.approx(1.0)
+    assert both["moving_on_pick_place_x_fixed_task_time_s"] == 10.0
+    assert {k: v for k, v in both.items() if not k.startswith("moving_on_")} == values
+    text = moving_markdown(rows, both, "figures/moving", {"pick-place-x": (other, "figures/moving-pick-place-x")})
+    assert "### The same path: `pick-place-x` (`figures/moving-pick-place-x/`)" in text
+    assert "| `a` | 9.90 | 1.0 |" in text
 
 
 def test_results_md_moving_part_is_the_committed_run():
@@ -92,3 +110,19 @@ def test_results_md_moving_part_is_the_committed_run():
     # the bound is a bound: no formulation beats the lowest-mass time-optimal profile
     assert min(r["task_time_s"] for r in rows) >= values["moving_bound_lowest_task_time_s"]
     assert values["moving_bound_fixed_task_time_s"] == pytest.approx(fixed["task_time_s"], rel=0.02)
+
+
+@pytest.mark.parametrize("scenario", OTHER_SCENARIOS)
+def test_results_md_tabulates_the_other_committed_runs(scenario):
+    """results.md's values of each other scenario are its committed run's summary (a second reading of the file)."""
+    values = parse_results_json((ROOT / "paper" / "results.md").read_text(encoding="utf-8"))
+    with open(ROOT / "paper" / "figures" / f"moving-{scenario}" / "summary.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert rows and {r["scenario"] for r in rows} == {scenario}
+    fixed = next(r for r in rows if r["formulation"] == "fixed")
+    for r in rows:
+        head = f"moving_{scenario_key(scenario)}_{r['formulation']}"
+        assert values[f"{head}_task_time_s"] == pytest.approx(float(r["task_time_s"]), rel=1e-12)
+        assert values[f"{head}_faster_pct"] == pytest.approx(
+            100 * (1 - float(r["task_time_s"]) / float(fixed["task_time_s"])))
+        assert values[f"{head}_energy_violations_true"] == float(r["energy_violations_true"])
