@@ -1,5 +1,5 @@
-"""The README's moving-task table is the committed `pick-place` run's (`paper/figures/moving/summary.csv`), row by
-row, and that run came from the current formulation and scenario files."""
+"""The README's moving-task tables are the committed runs' (`paper/figures/moving*/summary.csv`), row by row, each in
+its own scenario's paragraph, and those runs came from the current formulation and scenario files."""
 
 from __future__ import annotations
 
@@ -7,15 +7,19 @@ import csv
 import json
 from pathlib import Path
 
+import pytest
+
 from mpc_mass.formulations import load_formulation
+from mpc_mass.paper_moving import OTHER_SCENARIOS
 from mpc_mass.scenarios import get_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
-RUN = ROOT / "paper" / "figures" / "moving"
+RUNS = {"pick-place": ROOT / "paper" / "figures" / "moving"} | {
+    name: ROOT / "paper" / "figures" / f"moving-{name}" for name in OTHER_SCENARIOS}
 
 
-def moving_rows() -> list[dict]:
-    with open(RUN / "summary.csv", newline="") as f:
+def moving_rows(scenario: str) -> list[dict]:
+    with open(RUNS[scenario] / "summary.csv", newline="") as f:
         return list(csv.DictReader(f))
 
 
@@ -28,19 +32,29 @@ def readme_line(row: dict, fixed: dict) -> str:
             f" {float(row['path_error_max_mm']):.2f} | {float(row['m_u_mean']):.2f} |")
 
 
-def test_readme_moving_table_is_the_committed_run():
-    rows = moving_rows()
-    fixed = next(r for r in rows if r["formulation"] == "fixed")
+def readme_paragraph(scenario: str) -> str:
+    """Return the README's text from "Measured on `<scenario>`" to the next "Measured on" or section."""
     readme = (ROOT / "README.md").read_text()
+    start = readme.index(f"Measured on `{scenario}`")
+    ends = [i for i in (readme.find("Measured on `", start + 1), readme.find("\n## ", start)) if i > 0]
+    return readme[start:min(ends)]
+
+
+@pytest.mark.parametrize("scenario", list(RUNS))
+def test_readme_moving_table_is_the_committed_run(scenario):
+    rows = moving_rows(scenario)
+    fixed = next(r for r in rows if r["formulation"] == "fixed")
+    text = readme_paragraph(scenario)
     assert len(rows) >= 4
     for row in rows:
-        assert readme_line(row, fixed) in readme, readme_line(row, fixed)
+        assert readme_line(row, fixed) in text, readme_line(row, fixed)
 
 
-def test_the_committed_moving_run_used_the_current_files():
-    config = json.loads((RUN / "config.json").read_text())
-    assert config["scenario"]["name"] == "pick-place"
-    shipped = get_scenario("pick-place")
+@pytest.mark.parametrize("scenario", list(RUNS))
+def test_the_committed_moving_run_used_the_current_files(scenario):
+    config = json.loads((RUNS[scenario] / "config.json").read_text())
+    assert config["scenario"]["name"] == scenario
+    shipped = get_scenario(scenario)
     assert config["scenario"]["duration_s"] == shipped.duration_s and config["seed"] == shipped.seed
     for recorded in config["formulations"]:
         current = load_formulation(recorded["name"]).as_dict()

@@ -343,9 +343,10 @@ def test_continuous_joint_gradient_is_in_the_tangent_space():
 
 
 def test_expressions_stay_small():
-    """CRBA + Lᵀ D L keep the 7-DoF reflected mass and its gradient to a few thousand SX nodes."""
+    """The articulated-body pass keeps the 7-DoF reflected mass and its gradient under 3000 SX nodes (2457; the
+    CRBA + Lᵀ D L route took 5038), and CRBA + Lᵀ D L keep the forward dynamics to a few thousand."""
     sym = SymbolicRobot(load_robot("lwr4plus"))
-    assert sym.reflected_mass_gradient().n_nodes() < 8000
+    assert sym.reflected_mass_gradient().n_nodes() < 3000
     assert sym.aba().n_nodes() < 6000
 
 
@@ -363,3 +364,22 @@ def test_compiled_function_matches_virtual_machine(tmp_path, monkeypatch):
     assert len(list(tmp_path.glob("*.so"))) == 1
     SymbolicRobot(robot, compiled=True).reflected_mass_gradient()  # cached: no second library
     assert len(list(tmp_path.glob("*.so"))) == 1
+
+
+def test_the_cache_key_holds_the_cpu_for_native_code(tmp_path, monkeypatch):
+    """A library built with -march=native for one CPU is never loaded on another: the key holds the CPU's flags."""
+    from mpc_mass import compile as compile_module
+
+    monkeypatch.setenv("MPC_MASS_CACHE", str(tmp_path))
+    x = ca.SX.sym("x")
+    f = ca.Function("cpu_key_probe", [x], [ca.sin(x) * x])
+    compile_module.compile_function(f)
+    monkeypatch.setattr(compile_module, "cpu_description", lambda: "another CPU\nflags : sse2")
+    g = compile_module.compile_function(f)
+    assert len(list(tmp_path.glob("cpu_key_probe_*.so"))) == 2
+    assert float(g(0.5)) == pytest.approx(np.sin(0.5) * 0.5, rel=1e-15)
+    portable = compile_module.compile_function(f, flags=("-O2", "-fPIC", "-shared"))
+    monkeypatch.setattr(compile_module, "cpu_description", lambda: "a third CPU")
+    compile_module.compile_function(f, flags=("-O2", "-fPIC", "-shared"))  # portable code: the CPU is not in its key
+    assert len(list(tmp_path.glob("cpu_key_probe_*.so"))) == 3
+    assert float(portable(0.5)) == pytest.approx(float(g(0.5)), rel=1e-15)
