@@ -69,3 +69,24 @@ def test_readme_quotes_the_task_time_bound_of_results_md():
     assert (f"takes {values['moving_bound_fixed_task_time_s']:.2f} s at the postures IK reaches from the start "
             f"posture and {values['moving_bound_lowest_task_time_s']:.2f} s at the lowest-mass posture") in readme
     assert f"buys at most {values['moving_bound_gain_pct']:.1f} % here" in readme
+
+
+def test_readme_prose_on_the_other_scenarios_quotes_their_runs():
+    """What the README says about `pick-place-panda` and `pick-place-walk` is what their committed summaries hold."""
+    panda = {r["formulation"]: r for r in moving_rows("pick-place-panda")}
+    walk = {r["formulation"]: r for r in moving_rows("pick-place-walk")}
+    text = " ".join(readme_paragraph("pick-place-panda").split())
+    f = {k: float(v["task_time_s"]) for k, v in panda.items()}
+    best = min((k for k in f if k != "fixed"), key=f.get)
+    assert best == "nullspace_gradient_motion" and f"The best gain is {100 * (1 - f[best] / f['fixed']):.1f} %" in text
+    assert f"passes one on {int(float(panda[best]['joint_limit_violations']))} ticks" in text
+    cut = 100 * (1 - float(panda["nullspace_gradient"]["m_u_mean"]) / float(panda["fixed"]["m_u_mean"]))
+    assert f"lowers the mean mass by {cut:.0f} % and the task time by " \
+           f"{100 * (1 - f['nullspace_gradient'] / f['fixed']):.1f} %" in text
+    assert "`oracle_tracking` is slower than `fixed`" in text and f["oracle_tracking"] > f["fixed"]
+    text = " ".join(readme_paragraph("pick-place-walk").split())
+    viol = [int(float(r["energy_violations_true"])) for r in walk.values()]
+    qp = [int(float(r["qp_failures"])) for r in walk.values()]
+    assert f"on {min(viol)} to {max(viol)} ticks whatever the arm does" in text and min(viol) > 0
+    assert f"fails on {min(qp)} to {max(qp)} ticks per run" in text
+    assert all(r["task_unfinished"] == "True" for r in walk.values()) and "no formulation finishes" in text

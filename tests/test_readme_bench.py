@@ -1,0 +1,52 @@
+"""The README's benchmark tables are `python -m mpc_mass.bench paper/bench.json`'s (the committed `bench all` run),
+and the figures its prose quotes are that run's."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from mpc_mass.bench import markdown_tables
+
+ROOT = Path(__file__).resolve().parents[1]
+BEGIN, END = "<!-- bench tables: begin -->", "<!-- bench tables: end -->"
+
+
+def result() -> dict:
+    return json.loads((ROOT / "paper" / "bench.json").read_text())
+
+
+def readme() -> str:
+    return (ROOT / "README.md").read_text(encoding="utf-8")
+
+
+def test_readme_bench_tables_are_the_committed_run():
+    text = readme()
+    block = text[text.index(BEGIN) + len(BEGIN):text.index(END)]
+    assert block.strip() == markdown_tables(result()).strip()
+
+
+def test_readme_bench_prose_quotes_the_committed_run():
+    r, text = result(), " ".join(readme().split())
+    goals = r["mpc"]["goals"]
+    assert f"RTI ran at {goals['rti']['ratio_to_gradient_step']:.1f} times the gradient step" in text
+    assert f"converged variant at {goals['converged']['ratio_to_gradient_step']:.1f} times" in text
+    worst = max(row["ratio"] for row in r["dynamics"]["robots"] if row["nv"] == 7)
+    assert f"worst 7-DoF ratio {worst:.3f}" in text
+    assert f"the tick costs {r['sim']['tick_over_bare_dynamics']:.0f} times the bare dynamics" in text
+
+
+def test_readme_bench_claims_on_the_sweep_and_xarm7_hold():
+    """The sweep's two runs agree (the committed JSON says so), and xarm7's joint placements carry round-off
+    entries (cos 1.5708 ≈ 3.7e-6) that the articulated-body pass cannot treat as zeros (it drops only < 1e-14)."""
+    import numpy as np
+
+    from mpc_mass.robots import load_robot
+
+    assert result()["sweep"]["same_values"] is True
+    model = load_robot("xarm7").model
+    tiny = [abs(x) for j in range(1, model.njoints) for x in np.ravel(model.jointPlacements[j].rotation)
+            if 1e-14 < abs(x) < 1e-3]
+    assert tiny and min(tiny) > 1e-6
+    text = " ".join(readme().split())
+    assert "whose URDF's rpy of 1.5708 instead of π/2 leave its joint rotations dense" in text
