@@ -96,8 +96,10 @@ def bench_dynamics(robot_names: list[str] | None = None, batch: int = 2000, seed
             "vm_mu_grad_us": round(vm, 3),
             "nodes_mu_grad": int(vm_f.n_nodes()),
             "compiled": bool(cc_f.is_a("External")),
-            # the median over rounds of each round's own ratio (both timed back to back)
+            # the median over rounds of each round's own ratio (both timed back to back), and the rounds' spread
             "ratio": round(float(np.median(t["compiled"] / t[best])), 4),
+            "ratio_min": round(float(np.min(t["compiled"] / t[best])), 4),
+            "ratio_max": round(float(np.max(t["compiled"] / t[best])), 4),
         })
     return {"batch": batch, "robots": rows}
 
