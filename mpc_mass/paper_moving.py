@@ -92,7 +92,8 @@ def scenario_key(scenario: str) -> str:
 def moving_values(rows: list[dict], allowed_map: dict | None, bound: dict | None = None,
                   others: dict[str, list[dict]] | None = None) -> dict[str, float]:
     """Return the part's json values: per formulation (`moving_<name>_...`), of the allowed-speed map, of the
-    task-time bound (`task_time_bound`) and per formulation of each other scenario (`moving_on_<scenario>_<name>_...`)."""
+    task-time bound (`task_time_bound`) and per formulation of each other scenario
+    (`moving_on_<scenario>_<name>_...`)."""
     values = _formulation_values(rows, "moving")
     for name, other in (others or {}).items():
         values.update(_formulation_values(other, f"moving_{scenario_key(name)}"))
