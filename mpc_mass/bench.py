@@ -39,6 +39,13 @@ def interleaved_times_us(fns: dict[str, tuple[Callable[[], object], int]], round
     return {name: np.array(t) for name, t in out.items()}
 
 
+def per_round_ratios(numerator: np.ndarray, denominator: np.ndarray) -> dict[str, float]:
+    """Return the median, min and max over rounds of each round's own ratio numerator/denominator (rounded to 1e-4)."""
+    r = np.asarray(numerator, dtype=float) / np.asarray(denominator, dtype=float)
+    return {"ratio": round(float(np.median(r)), 4), "ratio_min": round(float(np.min(r)), 4),
+            "ratio_max": round(float(np.max(r)), 4)}
+
+
 def _pinocchio_mu_crba(robot: Robot, Q: np.ndarray, u: np.ndarray) -> Callable[[], None]:
     model, data, fid = robot.model, robot.model.createData(), robot.ee_frame_id
 
@@ -97,9 +104,7 @@ def bench_dynamics(robot_names: list[str] | None = None, batch: int = 2000, seed
             "nodes_mu_grad": int(vm_f.n_nodes()),
             "compiled": bool(cc_f.is_a("External")),
             # the median over rounds of each round's own ratio (both timed back to back), and the rounds' spread
-            "ratio": round(float(np.median(t["compiled"] / t[best])), 4),
-            "ratio_min": round(float(np.min(t["compiled"] / t[best])), 4),
-            "ratio_max": round(float(np.max(t["compiled"] / t[best])), 4),
+            **per_round_ratios(t["compiled"], t[best]),
         })
     return {"batch": batch, "robots": rows}
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import os
 
-from mpc_mass.bench import machine, markdown_tables, ratios, write_json
+from mpc_mass.bench import machine, markdown_tables, per_round_ratios, ratios, write_json
 
 RESULT = {  # the shape `bench_all` returns, with hand-written values
     "machine": {"cpu": "Test CPU 9000", "cores": 2, "date_utc": "2026-12-17 18:00", "load_average": [1.0, 2.0, 3.0],
@@ -50,3 +50,12 @@ def test_machine_description_and_atomic_json(tmp_path):
     write_json({"machine": m}, str(path))
     assert json.loads(path.read_text()) == {"machine": m}
     assert [p.name for p in path.parent.iterdir()] == ["bench.json"]  # no temporary file left
+
+
+def test_per_round_ratios_by_hand():
+    """The median of the rounds' own ratios, with their range; the ratio of the medians lies inside that range."""
+    compiled, pinocchio = [2.0, 3.0, 9.0], [10.0, 10.0, 30.0]  # rounds' ratios 0.2, 0.3, 0.3
+    assert per_round_ratios(compiled, pinocchio) == {"ratio": 0.3, "ratio_min": 0.2, "ratio_max": 0.3}
+    r = per_round_ratios([1.0, 4.0, 2.0, 8.0], [2.0, 5.0, 5.0, 10.0])  # 0.5, 0.8, 0.4, 0.8
+    assert r == {"ratio": 0.65, "ratio_min": 0.4, "ratio_max": 0.8}
+    assert r["ratio_min"] <= 3.0 / 5.0 <= r["ratio_max"]  # median 3.0 over median 5.0
