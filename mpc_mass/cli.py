@@ -179,18 +179,23 @@ def realtime_warnings(rows: list[dict], wall_clock: bool) -> list[str]:
     return lines
 
 
-# rough wall s per simulated s on this 2-core machine (1 / the RT factors of the README's 20 s run), and per oracle
-# instant (one search per formulation and instant): the estimate `compare` prints when it starts
-WALL_PER_SIM_S = {"fixed": 0.6, "nullspace_gradient": 1.0, "oracle_tracking": 1.2, "mpc": 1.5, "mpc_rti": 2.0,
-                  "mpc_fatrop": 2.3}
-WALL_PER_ORACLE_INSTANT_S = 0.6
-# on a path the safety layer pairs every robot point with every human capsule each tick: about 6 s of wall time per
-# simulated s and formulation on 2 loaded cores (pick-place's run: real-time factors 0.06-0.08 per process)
-WALL_PER_SIM_S_PATH = 6.0
+# rough wall s per simulated s of one worker process on this 2-core machine (the episodes of the README's 20 s run,
+# both cores busy, 2026-12-20), per oracle instant (one search per formulation and instant), and a local cluster's
+# start (worker imports, the robot's, the oracle's and the solvers' builds): the estimate `compare` prints first
+WALL_PER_SIM_S = {"fixed": 0.4, "nullspace_gradient": 0.7, "oracle_tracking": 0.7, "mpc": 0.8, "mpc_reduced": 0.9,
+                  "mpc_rti": 1.5, "mpc_fatrop": 0.8}
+WALL_PER_ORACLE_INSTANT_S = 0.17
+# on a path the safety layer pairs every robot point with every human capsule each tick (pick-place: 1.1 ms a tick)
+WALL_PER_SIM_S_PATH = 2.0
+CLUSTER_START_S = 20.0
 
 
 def expected_duration_s(request) -> float:
-    """Return a rough estimate of a compare request's wall time (s) on a 2-core machine, from its plan alone."""
+    """Return a rough estimate of a compare request's wall time (s) on a 2-core machine, from its plan alone: the
+    formulations' episodes and oracle searches shared by the worker processes (`request.workers`), plus the
+    cluster's start when there are several."""
+    import os
+
     from mpc_mass.formulations import load_formulation, shipped_formulations
     from mpc_mass.scenarios import get_scenario
 
@@ -198,16 +203,18 @@ def expected_duration_s(request) -> float:
     scenario = get_scenario(request.scenario).with_overrides(duration_s=request.duration_s, robot=request.robot)
     scenario.load_robot()  # a bad robot fails here, before anything is printed
     duration = scenario.duration_s
-    total = 0.0
+    total, count = 0.0, 0
     kind = scenario.task.kind
     for f in (load_formulation(f) for f in files):
         if not f.applies_to(kind):
             continue  # compare skips it (or refuses it, when named)
+        count += 1
         per_s = WALL_PER_SIM_S.get(f.name, WALL_PER_SIM_S.get(f.generator, 2.0))
         total += duration * (WALL_PER_SIM_S_PATH if kind == "path" else per_s)
-        if request.oracle:
+        if request.oracle and kind != "path":  # compare skips the oracle on a path
             total += (int(duration / request.oracle_every_s) + 1) * WALL_PER_ORACLE_INSTANT_S
-    return total
+    parallel = max(1, min(request.workers or os.cpu_count() or 1, count))
+    return total / parallel + (CLUSTER_START_S if parallel > 1 else 0.0)
 
 
 def compare_table_text(rows: list[dict]) -> str:

@@ -147,11 +147,16 @@ def baseline_name(formulations: list[Formulation]) -> str | None:
 
 
 @functools.lru_cache(maxsize=4)
-def _robot_and_oracle(robot_key: tuple, definition: str, seed: int, oracle: bool):
-    """Return (the scenario's robot, with its payload and base, and its Oracle or None), built once per process;
-    `robot_key` is `_robot_key(scenario)`."""
-    robot = build_robot(*robot_key)
-    return robot, Oracle(robot, definition=definition, seed=seed) if oracle else None
+def _robot(robot_key: tuple):
+    """Return the scenario's robot (with its payload and base), built once per process; `robot_key` is
+    `_robot_key(scenario)`."""
+    return build_robot(*robot_key)
+
+
+@functools.lru_cache(maxsize=4)
+def _oracle(robot_key: tuple, definition: str, seed: int) -> Oracle:
+    """Return the Oracle of `_robot(robot_key)`, built once per process (its NLPs too)."""
+    return Oracle(_robot(robot_key), definition=definition, seed=seed)
 
 
 def _robot_key(scenario) -> tuple:
@@ -160,17 +165,27 @@ def _robot_key(scenario) -> tuple:
 
 
 def run_formulation(scenario, formulation: Formulation, settings: SimSettings, out: str,
-                    oracle_every_s: float | None) -> tuple[dict, EpisodeLog, dict | None, float]:
-    """Run one formulation of a compare (a task of `run_tasks`): write its log (and oracle bounds) under `out`.
+                    oracle_every_s: float | None) -> EpisodeLog:
+    """Run one formulation's episode (the first task of a compare's formulation, `run_tasks`); write its log under
+    `out`; return the log. The log depends only on the arguments, not on the process."""
+    robot = _robot(_robot_key(scenario))
+    log = run_episode(scenario, formulation, settings, robot)
+    log.write_csv(Path(out) / "logs" / f"{formulation.name}.csv")
+    return log
+
+
+def score_formulation(log: EpisodeLog, scenario, formulation: Formulation, settings: SimSettings, out: str,
+                      oracle_every_s: float | None) -> tuple[dict, EpisodeLog, dict | None, float]:
+    """Score one formulation's log (its second task, run once `run_formulation` is done): the oracle bounds along
+    it (written under `out`) and its summary row.
 
     Return (its summary row, its log, its oracle bounds or None, the oracle's wall time in s). The row depends only
     on the arguments, not on the process (the oracle's starts are seeded).
     """
-    robot, oracle = _robot_and_oracle(_robot_key(scenario), settings.definition, scenario.seed,
-                                      oracle_every_s is not None)
+    key = _robot_key(scenario)
+    robot = _robot(key)
+    oracle = _oracle(key, settings.definition, scenario.seed) if oracle_every_s is not None else None
     target, _ = scenario.task_and_start(robot)
-    log = run_episode(scenario, formulation, settings, robot)
-    log.write_csv(Path(out) / "logs" / f"{formulation.name}.csv")
     bounds, oracle_s = None, 0.0
     if oracle is not None:
         t0 = time.perf_counter()
@@ -217,9 +232,11 @@ def applying_formulations(formulations: list[Formulation], task_kind: str, named
 def run_compare(request: CompareRequest, echo=print) -> tuple[list[dict], dict[str, EpisodeLog], Path]:
     """Run every formulation of `request`; write logs, oracle/, config.json, figures, then summary.csv; return them.
 
-    The formulations are tasks of `mpc_mass.sweep.run.run_tasks` (`request.workers` local processes; 1: in this
-    process, one after the other), each writing its own log and oracle files; the summary values do not depend on
-    the number of workers. The oracle bounds are computed per formulation on its own logged u (see
+    Each formulation is two tasks of `mpc_mass.sweep.run.run_tasks` (`request.workers` local processes; 1: in this
+    process, one after the other): its episode (`run_formulation`, writing its log), then its scoring
+    (`score_formulation`: oracle bounds, summary row), so that the short scorings fill the cores while long
+    episodes still run; progress is echoed as each formulation finishes. The summary values do not depend on the
+    number of workers. The oracle bounds are computed per formulation on its own logged u (see
     `mpc_mass.metrics`), with one `Oracle` per process (its NLPs built once).
     """
     files = request.formulations or tuple(str(p) for p in shipped_formulations())
@@ -255,18 +272,26 @@ def run_compare(request: CompareRequest, echo=print) -> tuple[list[dict], dict[s
     echo(f"running {', '.join(f.name for f in formulations)} on {robot.name} / {scenario.name} for"
          f" {scenario.duration_s:g} s (seed {scenario.seed}), workers: {request.workers or 'one per core'}")
     every = request.oracle_every_s if request.oracle else None
+    start, finished = time.perf_counter(), []
+
+    def done(i: int, result: tuple) -> None:  # progress, in the order the formulations finish
+        _, log, bound, oracle_s = result
+        finished.append(i)
+        echo(f"{formulations[i].name}: done ({len(finished)} of {len(formulations)},"
+             f" {time.perf_counter() - start:.0f} s; episode {log.wall_time_s:.1f} s)")
+        if bound is not None:
+            echo(f"  oracle bounds at {len(bound['t'])} instants in {oracle_s:.1f} s")
+        for line in log.notes[:5]:
+            echo(f"  note: {line}")
+
     results = run_tasks(run_formulation, [(scenario, f, settings, str(out), every) for f in formulations],
-                        workers=request.workers)
+                        workers=request.workers, then=score_formulation, on_done=done)
     rows, logs, bounds = [], {}, {}
-    for formulation, (row, log, bound, oracle_s) in zip(formulations, results):
-        echo(f"{formulation.name}: done")
+    for formulation, (row, log, bound, _) in zip(formulations, results):
         logs[formulation.name] = log
         rows.append(row)
         if bound is not None:
             bounds[formulation.name] = bound
-            echo(f"  oracle bounds at {len(bound['t'])} instants in {oracle_s:.1f} s")
-        for line in log.notes[:5]:
-            echo(f"  note: {line}")
     baseline = baseline_name(formulations)
     if baseline is not None:
         rows = add_reductions(rows, baseline)

@@ -67,6 +67,7 @@ def _load_regions() -> tuple[BodyRegion, ...]:
     )
 
 
+@functools.lru_cache(maxsize=1)
 def body_regions() -> tuple[str, ...]:
     """Return the body-region names, in the data file's order."""
     return tuple(r.name for r in _load_regions())

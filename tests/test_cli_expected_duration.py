@@ -9,29 +9,37 @@ from mpc_mass.compare import CompareRequest
 
 
 def test_the_expected_duration_is_printed_first_and_adds_up_by_hand(tmp_path, capsys):
-    """Bare formulation names, 0.2 s, no oracle: 0.2 x (fixed's + the gradient's wall per sim s), printed first."""
+    """Bare formulation names, 0.2 s, no oracle, one worker: 0.2 x (fixed's + the gradient's wall per sim s), printed
+    first."""
     out = tmp_path / "run"
     assert main(["compare", "--formulations", "fixed", "nullspace_gradient", "--duration", "0.2", "--no-oracle",
-                 "--out", str(out)]) == 0
+                 "--workers", "1", "--out", str(out)]) == 0
     err = capsys.readouterr().err.splitlines()
-    by_hand = 0.2 * (0.6 + 1.0)
-    assert (WALL_PER_SIM_S["fixed"], WALL_PER_SIM_S["nullspace_gradient"]) == (0.6, 1.0)
+    by_hand = 0.2 * (0.4 + 0.7)
+    assert (WALL_PER_SIM_S["fixed"], WALL_PER_SIM_S["nullspace_gradient"]) == (0.4, 0.7)
     assert err[0].startswith(f"expected duration: roughly {by_hand:.1f} s")
     assert err[1].startswith("running fixed")
 
 
 def test_the_oracle_instants_count_per_formulation():
-    """2 s with an oracle sample every 0.5 s: 5 instants (0, .5, 1, 1.5, 2) per formulation, 0.6 s each."""
+    """2 s with an oracle sample every 0.5 s: 5 instants (0, .5, 1, 1.5, 2) per formulation, 0.17 s each; on two
+    workers the sum is halved and the cluster's start (20 s) added."""
+    from mpc_mass.cli import CLUSTER_START_S
+
     request = CompareRequest(formulations=("fixed", "mpc_rti"), duration_s=2.0, oracle=True, oracle_every_s=0.5)
-    assert WALL_PER_ORACLE_INSTANT_S == 0.6
-    assert expected_duration_s(request) == pytest.approx(2.0 * (0.6 + 2.0) + 2 * 5 * 0.6)
+    assert (WALL_PER_ORACLE_INSTANT_S, WALL_PER_SIM_S["mpc_rti"], CLUSTER_START_S) == (0.17, 1.5, 20.0)
+    assert expected_duration_s(request) == pytest.approx(2.0 * (0.4 + 1.5) + 2 * 5 * 0.17)
+    two = CompareRequest(formulations=("fixed", "mpc_rti"), duration_s=2.0, oracle=True, oracle_every_s=0.5,
+                         workers=2)
+    assert expected_duration_s(two) == pytest.approx((2.0 * (0.4 + 1.5) + 2 * 5 * 0.17) / 2 + 20.0)
 
 
 def test_a_path_scenario_counts_only_the_applying_formulations_at_the_path_rate():
-    """pick-place for 9 s: fixed and the gradient apply (mpc_rti is for hold tasks), 6 s of wall per sim s each."""
+    """pick-place for 9 s: fixed and the gradient apply (mpc_rti is for hold tasks), 2 s of wall per sim s each, on
+    one worker (and no oracle on a path, even when asked)."""
     from mpc_mass.cli import WALL_PER_SIM_S_PATH
 
     request = CompareRequest(formulations=("fixed", "nullspace_gradient", "mpc_rti"), scenario="pick-place",
-                             oracle=False)
-    assert WALL_PER_SIM_S_PATH == 6.0
-    assert expected_duration_s(request) == pytest.approx(2 * 9.0 * 6.0)
+                             oracle=True)
+    assert WALL_PER_SIM_S_PATH == 2.0
+    assert expected_duration_s(request) == pytest.approx(2 * 9.0 * 2.0)

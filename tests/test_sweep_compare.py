@@ -32,6 +32,11 @@ def test_two_workers_give_the_serial_values(tmp_path):
     serial_rows, serial_logs, _ = _run(tmp_path / "serial", 1)
     rows, logs, lines = _run(tmp_path / "two", 2)
     assert "workers: 2" in lines[0]
+    # progress: each formulation announced once as it finishes (episode, then its oracle scoring), counted
+    done = sorted(line for line in lines if ": done (" in line)
+    assert [line.split(" (")[1].split(",")[0] for line in sorted(done, key=lambda x: x.split("(")[1])] == [
+        "1 of 2", "2 of 2"]
+    assert sorted(line.split(":")[0] for line in done) == sorted(FORMULATIONS)
     same = [{k: v for k, v in r.items() if k not in WALL_CLOCK_COLUMNS} for r in rows]
     assert same == [{k: v for k, v in r.items() if k not in WALL_CLOCK_COLUMNS} for r in serial_rows]
     assert [r["formulation"] for r in rows] == list(FORMULATIONS)
@@ -56,3 +61,16 @@ def test_cli_compare_takes_workers(tmp_path, capsys):
     assert "workers: 1" in capsys.readouterr().err
     with pytest.raises(ValueError, match="workers must be an integer >= 1"):
         CompareRequest(workers=0)
+
+
+def test_run_tasks_chains_a_second_stage_and_reports_each_result_once():
+    """Serially: then(fn(*a), *a) per task, in order, and on_done once per task with its final result."""
+    import operator
+
+    from mpc_mass.sweep.run import run_tasks
+
+    seen = []
+    out = run_tasks(operator.mul, [(2, 3), (4, 5)], workers=1, then=min, on_done=lambda i, r: seen.append((i, r)))
+    assert out == [min(6, 2, 3), min(20, 4, 5)] == [2, 4]
+    assert seen == [(0, 2), (1, 4)]
+    assert run_tasks(operator.mul, [(2, 3), (4, 5)], workers=1) == [6, 20]

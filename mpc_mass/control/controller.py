@@ -168,8 +168,10 @@ class TorqueQP:
                 G, h = data
                 values[f"G_{limit.name}"], values[f"h_{limit.name}"] = G, h - margin * (1.0 + np.abs(h))
         for block, pairs in boxes.items():
-            values[f"lo_{block}"] = np.max([lo for lo, _ in pairs], axis=0)
-            values[f"hi_{block}"] = np.min([hi for _, hi in pairs], axis=0)
+            lo, hi = pairs[0]
+            for other_lo, other_hi in pairs[1:]:
+                lo, hi = np.maximum(lo, other_lo), np.minimum(hi, other_hi)
+            values[f"lo_{block}"], values[f"hi_{block}"] = lo, hi
         return TickData(state=state, limits=evaluated, values=values)
 
     def solve(self, state: ControlState, reference: TaskReference, energy: EnergyBound | None = None) -> QPResult:
@@ -233,7 +235,7 @@ class TorqueQP:
         """Return why the solver's x cannot be used (None when it can): status, finiteness, limits."""
         if status not in SOLVED_STATUSES:
             return f"solver status {status!r}"
-        if x is None or not np.all(np.isfinite(x)):
+        if x is None or not np.isfinite(x).all():
             return "non-finite solution"
         a = x[: self.robot.nv]
         full = np.concatenate([a, tick.state.M @ a + tick.state.h])

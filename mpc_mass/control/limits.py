@@ -8,6 +8,7 @@ energy)`, returning this tick's untightened data: (lo, hi) or (G, h).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -57,7 +58,7 @@ class BoxLimit:
         """Return the largest violation of the bounds by x (≤ 0 when they hold), in the block's units."""
         lo, hi = evaluated
         y = x[self.cols]
-        return float(max(np.max(lo - y), np.max(y - hi)))
+        return float(max((lo - y).max(), (y - hi).max()))
 
 
 @dataclass(frozen=True, eq=False)
@@ -103,9 +104,9 @@ class JointPositionLimit(BoxLimit):
     def nv(self) -> int:
         return self.q_min.size
 
-    @property
+    @functools.cached_property
     def unbounded(self) -> bool:
-        return not np.all(np.isfinite(self.q_min) & np.isfinite(self.q_max))
+        return not bool((np.isfinite(self.q_min) & np.isfinite(self.q_max)).all())
 
     def bounds(self, state: ControlState) -> tuple[np.ndarray, np.ndarray]:
         """Return the acceleration bounds (rad/s²) keeping θ inside [q_min, q_max] over the horizon."""
@@ -167,7 +168,7 @@ class EnergyLimit:
     def excess(evaluated: tuple[np.ndarray, np.ndarray], x: np.ndarray) -> float:
         """Return the largest violation max(G x − h) (≤ 0 when the rows hold), m/s²."""
         G, h = evaluated
-        return float(np.max(G @ x - h))
+        return float((G @ x - h).max())
 
 
 @dataclass(frozen=True)
@@ -197,4 +198,4 @@ class EnergyRows:
     def excess(evaluated: tuple[np.ndarray, np.ndarray], x: np.ndarray) -> float:
         """Return the largest violation max(G x − h) (≤ 0 when the rows hold), m/s²."""
         G, h = evaluated
-        return float(np.max(G @ x - h))
+        return float((G @ x - h).max())
