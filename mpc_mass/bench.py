@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import time
 from collections.abc import Callable
@@ -173,7 +174,8 @@ def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 1.0,
     the episode. The converged reference is IPOPT run to 1e-9 at N = 20 on the full OCP (the same optimum as the
     exact Hessian: see tests/test_ocp.py); `m_u_vs_converged_pct` compares episode means. `goals` holds the
     issue's figures at N = 20: the RTI and converged rows' median solve time over the median null-space gradient
-    step, timed in an episode run right before each row, and their m_u means against the reference.
+    step (timed in its own episode right before and right after each row: their geometric mean), and their m_u
+    means against the reference.
     """
     import dataclasses
 
@@ -207,13 +209,17 @@ def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 1.0,
 
     grad_all = []
     rows = []
+    after = gradient_step_ms()
     for name in names:
         for horizon in horizons:
-            # the gradient step is timed right before each row, so that a change of the machine's speed during the
-            # run (2x within minutes, seen here) hits the row and its denominator alike
-            grad_ms = gradient_step_ms()
-            grad_all.append(grad_ms)
+            # the gradient step is timed in its own episode right before and right after each row (the geometric
+            # mean of the two is the row's denominator), so that a change of the machine's speed during the run
+            # (2x within a minute, seen here) hits the row and its denominator alike
+            before = after
             log = episode(name, horizon, fatrop_duration_s if name == "fatrop" else duration_s)
+            after = gradient_step_ms()
+            grad_ms = math.sqrt(before * after)
+            grad_all.append(grad_ms)
             ran = log["gen_ran"]
             solve = log["gen_mpc_solve_ms"][ran]
             evals = log["gen_mpc_eval_ms"][ran] if "gen_mpc_eval_ms" in log.columns else None
@@ -229,6 +235,7 @@ def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 1.0,
                 "failures": int(np.nanmax(log["gen_mpc_failures"])), "m_u_mean": round(m_mean, 4),
                 "m_u_vs_converged_pct": round(100 * (m_mean - ref_mean) / ref_mean, 3) if complete else None,
                 "gradient_step_median_ms": round(grad_ms, 4),
+                "gradient_step_before_after_ms": [round(before, 4), round(after, 4)],
                 "ratio_to_gradient_step": round(float(np.median(solve)) / grad_ms, 2),
             })
     goals = {}
@@ -389,7 +396,8 @@ def markdown_tables(result: dict) -> str:
                   _fmt(r["ratio_to_gradient_step"], ".1f"), _fmt(r["m_u_mean"], ".4f"),
                   _pct(r["m_u_vs_converged_pct"])] for r in mpc["rows"]]
         parts.append(f"**MPC** (`bench mpc`, {mpc['robot']} / {mpc['scenario']}, {mpc['duration_s']:g} s closed loop,"
-                     f" replanning at {mpc['rate_hz']:g} Hz; the null-space gradient step timed right before each row;"
+                     f" replanning at {mpc['rate_hz']:g} Hz; the null-space gradient step timed right before and after"
+                     " each row (geometric mean);"
                      f" converged reference {ref['solver']}, N = {ref['N']}: m_u mean {ref['m_u_mean']:.4f} kg)\n\n"
                      + _md(rows))
     dyn = result.get("dynamics", {})
