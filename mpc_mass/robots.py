@@ -93,13 +93,8 @@ class Robot:
 
     @functools.cached_property
     def _angle_layout(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Return (idx_v, idx_q) of the one-coordinate joints and (idx_v, idx_q of cos θ) of the continuous ones."""
-        plain, cont = [], []
-        for j in self.model.joints[1:]:
-            (cont if j.nq == 2 else plain).append((j.idx_v, j.idx_q))
-        v0, q0 = (np.array(c, dtype=int) for c in zip(*plain)) if plain else (np.zeros(0, int),) * 2
-        v1, q1 = (np.array(c, dtype=int) for c in zip(*cont)) if cont else (np.zeros(0, int),) * 2
-        return v0, q0, v1, q1
+        """Return `angle_layout(self.model)`, computed once."""
+        return angle_layout(self.model)
 
     @property
     def joint_names(self) -> list[str]:
@@ -117,15 +112,7 @@ class Robot:
 
     def q_from_angles(self, theta: np.ndarray) -> np.ndarray:
         """Return the Pinocchio configuration (nq) of per-DoF joint coordinates `theta` (nv)."""
-        theta = np.asarray(theta, dtype=float).reshape(-1)
-        if theta.size != self.nv:
-            raise RobotError(f"expected {self.nv} joint coordinates (one per DoF), got {theta.size}")
-        v0, q0, v1, q1 = self._angle_layout
-        q = np.empty(self.nq)
-        q[q0] = theta[v0]
-        if v1.size:
-            q[q1], q[q1 + 1] = np.cos(theta[v1]), np.sin(theta[v1])
-        return q
+        return q_from_angles(self.model, theta, self._angle_layout)
 
     def angles(self, q: np.ndarray) -> np.ndarray:
         """Return per-DoF joint coordinates (nv; atan2 for continuous joints) of configuration `q` (nq)."""
@@ -171,17 +158,27 @@ def with_payload(robot: Robot, payload: Payload) -> Robot:
     return dataclasses.replace(robot, model=model)
 
 
-def q_from_angles(model: pin.Model, theta: np.ndarray) -> np.ndarray:
-    """Return the nq configuration of per-DoF coordinates `theta` (nv) for `model`."""
+def angle_layout(model: pin.Model) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Return (idx_v, idx_q) of the one-coordinate joints and (idx_v, idx_q of cos θ) of the continuous ones."""
+    plain, cont = [], []
+    for j in model.joints[1:]:
+        (cont if j.nq == 2 else plain).append((j.idx_v, j.idx_q))
+    v0, q0 = (np.array(c, dtype=int) for c in zip(*plain)) if plain else (np.zeros(0, int),) * 2
+    v1, q1 = (np.array(c, dtype=int) for c in zip(*cont)) if cont else (np.zeros(0, int),) * 2
+    return v0, q0, v1, q1
+
+
+def q_from_angles(model: pin.Model, theta: np.ndarray, layout: tuple | None = None) -> np.ndarray:
+    """Return the nq configuration of per-DoF coordinates `theta` (nv) for `model` (`layout`: its
+    `angle_layout`, when already known)."""
     theta = np.asarray(theta, dtype=float).reshape(-1)
     if theta.size != model.nv:
         raise RobotError(f"expected {model.nv} joint coordinates (one per DoF), got {theta.size}")
+    v0, q0, v1, q1 = angle_layout(model) if layout is None else layout
     q = np.empty(model.nq)
-    for j in model.joints[1:]:
-        if j.nq == 2:
-            q[j.idx_q : j.idx_q + 2] = (math.cos(theta[j.idx_v]), math.sin(theta[j.idx_v]))
-        else:
-            q[j.idx_q] = theta[j.idx_v]
+    q[q0] = theta[v0]
+    if v1.size:
+        q[q1], q[q1 + 1] = np.cos(theta[v1]), np.sin(theta[v1])
     return q
 
 

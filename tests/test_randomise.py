@@ -157,3 +157,22 @@ def test_randomise_needs_distributions(tmp_path):
     path.write_text('scenarios = ["paper-circle"]\nformulations = ["fixed"]\nseeds = [0]\nrandomise = "yes"\n')
     with pytest.raises(SweepFileError, match="randomise: expected true or false"):
         load_sweep(path)
+
+
+def test_pick_place_draws_its_person_within_the_declared_ranges_and_runs_as_declared_otherwise():
+    """pick-place's [human.random]: the person's place, reach azimuth and phase drawn per seed inside their ranges
+    (by hand from the file), every other parameter as declared; the scenario itself keeps its declared values."""
+    scenario = get_scenario("pick-place")
+    declared = dict(scenario.human.params)
+    assert declared["x"] == 0.95 and declared["y"] == 0.40 and declared["phase"] == 0.0
+    ranges = {"x": (0.85, 1.05), "y": (0.30, 0.50), "azimuth": (-0.8, -0.4), "phase": (0.0, 8.0)}
+    seen = []
+    for seed in (20000, 20001, 10000):
+        drawn_scenario, drawn = randomised(scenario, seed)
+        assert set(drawn) == set(ranges)
+        for key, (low, high) in ranges.items():
+            assert low <= drawn[key] < high
+        assert {k: v for k, v in drawn_scenario.human.params.items() if k not in ranges} == {
+            k: v for k, v in declared.items() if k not in ranges}
+        seen.append(drawn["x"])
+    assert len(set(seen)) == 3 and scenario.human.params == declared

@@ -113,11 +113,18 @@ def test_patch_toml_sets_existing_new_and_nested_keys():
                                    "settings": {"alpha": 0.7, "beta": True, "ocp": {"horizon": 20, "w": "x"}}}
 
 
-def test_shipped_tune_file_is_fair_and_valid():
+def test_shipped_tune_files_are_fair_and_valid():
+    """Both shipped tunes: randomised people, disjoint train and test seeds, the same budget and seeds; the moving
+    one tunes on pick-place people other than the scored seed 0, by task time."""
     spec = load_tune(ROOT / "studies" / "sweeps" / "tune_nullspace_gradient.toml")
     assert set(spec.train_seeds).isdisjoint(spec.test_seeds) and spec.randomise
     assert spec.budget % spec.episodes_per_candidate == 0
     assert {p.key for p in spec.parameters[0]} == {"settings.alpha", "qp.kp_posture", "qp.weight_posture"}
+    moving = load_tune(ROOT / "studies" / "sweeps" / "tune_nullspace_gradient_motion.toml")
+    assert (moving.budget, moving.train_seeds, moving.test_seeds) == (spec.budget, spec.train_seeds, spec.test_seeds)
+    assert moving.randomise and moving.metric == "task_time_s" and moving.scenarios == ("pick-place",)
+    assert 0 not in moving.train_seeds + moving.test_seeds
+    assert {p.key for p in moving.parameters[0]} == {"settings.alpha"}
 
 
 def test_cli_tune(tmp_path, capsys):
