@@ -148,6 +148,18 @@ class PathProgress:
             return PathState(index, 0.0, 0.0, done, finished_at, hard)
         return PathState(state.index, s, sdot_next, state.done_length, None, hard)
 
+    def preview(self, state: PathState, dt: float, steps: int) -> list[tuple[pin.SE3, np.ndarray]]:
+        """Return (placement (world), tangent ξ (6,)) at `steps` + 1 instants dt (s) apart from `state` (the first is
+        the state's own): the profile run ahead in steps of dt at its own speeds (semi-implicit as `advance`, the
+        acceleration limit, no safety cap), so a prediction of where the target will be, not a promise."""
+        coarse = PathProgress(self.task, dt)
+        out = []
+        for _ in range(steps + 1):
+            seg = coarse.segment(state)
+            out.append((seg.end.copy() if coarse.finished(state) else seg.placement(state.s), seg.tangent))
+            state = coarse.advance(state, coarse.next_speed(state), 0.0)
+        return out
+
     def progress(self, state: PathState) -> float:
         """Return the path length covered (m) over all cycles."""
         return self.total_length if self.finished(state) else state.done_length + state.s

@@ -200,6 +200,7 @@ class Episode:
             human_body=self.sensor.body,
             period_s=1.0 / formulation.rate_hz,
             task_kind=self.task_kind,
+            path=self.path,
         )
         self.generator = generator_module(formulation.generator).make_generator(
             self.robot, formulation.settings, context
@@ -292,13 +293,13 @@ class Episode:
         return Safe(target, sdot_next, cap, limited, pairs, true_pairs, rows)
 
     def replan(self, k: int, sensed: Sensed, previous: PostureReference, log: EpisodeLog,
-               safe: Safe | None = None) -> Replanned:
+               safe: Safe | None = None, path: PathState | None = None) -> Replanned:
         """Phase 3: the generator at its own rate; its reference takes effect `latency` later (see `SimSettings`).
 
         An exception keeps the references already computed and is counted; more than
         GENERATOR_FAILURE_FRACTION of at least GENERATOR_FAILURE_MIN_CALLS calls failing raises RuntimeError.
         """
-        computed = self._call_generator(k, sensed, log, safe) if k % self.period == 0 else None
+        computed = self._call_generator(k, sensed, log, safe, path) if k % self.period == 0 else None
         reference = previous
         while self._pending and self._pending[0][0] <= k:
             reference = self._pending.popleft()[1]
@@ -311,8 +312,8 @@ class Episode:
         latency = self.formulation.latency_s if self.settings.timing == "simulated" else gen_ms * 1e-3
         return math.ceil(latency / self.settings.dt - 1e-9)
 
-    def _call_generator(self, k: int, sensed: Sensed, log: EpisodeLog, safe: Safe | None = None
-                        ) -> tuple[float, dict]:
+    def _call_generator(self, k: int, sensed: Sensed, log: EpisodeLog, safe: Safe | None = None,
+                        path: PathState | None = None) -> tuple[float, dict]:
         """Call the generator at tick k and queue its reference; return (wall ms, its info; {} if it raised)."""
         p, state = sensed.perception, sensed.state
         obs = Observation(
@@ -330,6 +331,7 @@ class Episode:
             human=sensed.human,
             target=safe.target.placement if safe is not None else None,
             motion_direction=safe.target.tangent[:3] if safe is not None and self.path is not None else None,
+            path_state=path,
         )
         t0 = time.perf_counter()
         self._generator_calls += 1
@@ -462,7 +464,7 @@ class Episode:
             sensed = self.sense(k * st.dt, q, v, data)
             masses = self.masses(sensed, data)
             safe = self.safe(sensed, path, data)
-            replanned = self.replan(k, sensed, reference, log, safe)
+            replanned = self.replan(k, sensed, reference, log, safe, path)
             reference = replanned.reference
             controlled = self.control(sensed, masses, replanned, safe)
             self.record(k, TickRecord(sensed, masses, replanned, controlled, safe), data, log, path)

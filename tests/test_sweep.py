@@ -322,3 +322,22 @@ def test_clairvoyant_on_a_sweep_bounds_every_variant_and_scores_its_own_log(seri
         expected = np.interp(knots, t, m).mean()
         assert r["m_u_at_knots_mean"] == pytest.approx(expected, rel=1e-9)
         assert r["gap_to_clairvoyant_pct"] == pytest.approx(100 * (expected / r["m_u_clairvoyant_mean"] - 1), rel=1e-9)
+
+
+def test_a_cell_runs_its_scenarios_robot_with_payload_and_base(tmp_path):
+    """pick-place carries a 1 kg payload on a base 0.75 m up: a sweep cell's episode is the one `run_episode` gives
+    on the scenario's own robot (`Scenario.load_robot`), tick for tick, and its end-effector starts on the first
+    waypoint (z = 1.15 m, reachable only from the raised base)."""
+    from mpc_mass.formulations import formulations_dir, load_formulation
+    from mpc_mass.scenarios import get_scenario
+    from mpc_mass.simulate import SimSettings, run_episode
+
+    path = tmp_path / "pp.toml"
+    path.write_text('scenarios = ["pick-place"]\nformulations = ["fixed"]\nseeds = [0]\nduration_s = 0.05\n')
+    result = run_sweep(path, tmp_path / "out", scheduler="serial", progress=False, figures=False)
+    scenario = get_scenario("pick-place").with_overrides(duration_s=0.05)
+    log = run_episode(scenario, load_formulation(formulations_dir() / "fixed.toml"), SimSettings(progress=False),
+                      scenario.load_robot())
+    assert result.rows[0]["m_u_mean"] == float(np.mean(log["m_u"])) and result.rows[0]["m_u_mean"] > 3.0
+    table = pq.read_table(cell_log_path(tmp_path / "out", result.ran[0]))
+    assert table.column("robot_point_2").to_numpy()[0] == pytest.approx(1.15, abs=2e-3)

@@ -6,7 +6,8 @@ and the step over dt is
 
     θ_{k+1} = F(θ_k, z_k) = θ_k + dt z_k n(θ_k) − J_e⁺(θ_k) e(θ_k),
 
-with e the task-pose error of `PoseBlock` (m, rad), J_e = ∂e/∂θ, J_e⁺ = J_eᵀ (J_e J_eᵀ + λ² I)⁻¹,
+with e the task-pose error of `PoseBlock` (m, rad) against the pose in knot k's parameters (the generator puts
+knot k+1's pose there, so θ_{k+1} lands on a moving target), J_e = ∂e/∂θ, J_e⁺ = J_eᵀ (J_e J_eᵀ + λ² I)⁻¹,
 and n(θ) = N(θ) n̄ / ‖N(θ) n̄‖ the self-motion direction: the null-space projection
 N = I − J_e⁺ J_e of the reference direction n̄ (the null vector at the measured posture, a
 parameter, so that n keeps its sign along the horizon). The last term is a Gauss–Newton

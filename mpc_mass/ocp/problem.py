@@ -169,19 +169,22 @@ class OCPProblem:
         """Return the parameter vector's length: θ, v (measured), then every knot's parameters."""
         return 2 * self.robot.nv + (self.horizon + 1) * self.n_knot_params
 
-    def pack_params(self, q: np.ndarray, v: np.ndarray, target: pin.SE3, directions: np.ndarray,
+    def pack_params(self, q: np.ndarray, v: np.ndarray, target: pin.SE3 | list[pin.SE3], directions: np.ndarray,
                     point_directions: np.ndarray, energy_max: np.ndarray) -> np.ndarray:
         """Return the parameter vector: θ, v (measured), then per knot k: u_dir,k, U_pts,k, E, p_T, R_T (column-major).
 
-        directions: (N+1)×3 unit directions of the human from the mass point; point_directions: npts×(N+1)×3;
-        energy_max: npts (J).
+        target: the task pose (world) of every knot, or one per knot (N+1, a moving target); directions: (N+1)×3
+        unit directions of the human from the mass point; point_directions: npts×(N+1)×3; energy_max: npts (J).
         """
         N, npts = self.horizon, len(self.points)
         directions = np.asarray(directions, dtype=float).reshape(N + 1, 3)
         point_directions = np.asarray(point_directions, dtype=float).reshape(npts, N + 1, 3)
         E = np.asarray(energy_max, dtype=float).reshape(npts)
-        pose = np.r_[target.translation, target.rotation.reshape(-1, order="F")]
-        knots = [np.r_[directions[k], point_directions[:, k, :].T.reshape(-1, order="F"), E, pose]
+        targets = [target] * (N + 1) if isinstance(target, pin.SE3) else list(target)
+        if len(targets) != N + 1:
+            raise ValueError(f"pack_params: {len(targets)} targets for {N + 1} knots")
+        poses = [np.r_[T.translation, T.rotation.reshape(-1, order="F")] for T in targets]
+        knots = [np.r_[directions[k], point_directions[:, k, :].T.reshape(-1, order="F"), E, poses[k]]
                  for k in range(N + 1)]
         return np.concatenate([self.robot.angles(q), np.asarray(v, dtype=float)] + knots)
 

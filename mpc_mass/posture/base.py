@@ -10,6 +10,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -30,6 +31,7 @@ class Context:
     human_body: HumanBody | None = None  # the scenario's body (with human_motion: the true future)
     period_s: float = 1e-3  # how often the generator is called (1 / its rate), s
     task_kind: str = "hold"  # the scenario's task: "hold" (target fixed) or "path" (target moves: Observation.target)
+    path: Any = None  # a path task's `mpc_mass.path.PathProgress` (its `preview` predicts the target), else None
 
     def resolve_definition(self, requested: str) -> str:
         """Return the definition a generator minimises: `requested`, or the episode's when it is "context"."""
@@ -53,6 +55,7 @@ class Observation:
     human: PerceivedHuman | None = None  # the perceived human (capsules or a point cloud), world
     target: pin.SE3 | None = None  # a path task's pose target at this tick (None: hold, the context's target)
     motion_direction: np.ndarray | None = None  # a path task's unit direction of motion of the EE, world (None: hold)
+    path_state: Any = None  # a path task's `mpc_mass.path.PathState` at this tick (None: hold)
 
 
 @dataclass(frozen=True)

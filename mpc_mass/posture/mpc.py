@@ -11,6 +11,11 @@ zero accelerations), and hand its plan to the QP: the posture reference at
 time t is the plan's state at t (exact for the double integrator), so between
 calls the QP follows the plan.
 
+On a path task (`Context.path`) the task pose of every knot is the target the path's own speed profile predicts
+for that knot (`PathProgress.preview` from the observed `PathState`: no safety cap, so a prediction the
+replanning corrects), the human is seen from each knot's target, and with `direction = "motion"` m_u is taken
+along each knot's direction of motion. The path speed itself is not planned: it stays the safety layer's.
+
 Failure is never fatal: on a failed solve the previous plan keeps being
 followed (it is already shifted, being a function of time) and the event is
 counted (`mpc_failures`). How long a solve takes does not change what is
@@ -46,10 +51,14 @@ class Settings:
     # "shift": start each solve from the previous solution moved one period ahead (and its multipliers);
     # "cold": every solve from every knot at the measured state with zero accelerations
     warm_start: Literal["shift", "cold"] = "shift"
+    # m_u along u toward the predicted human, or (path tasks) along each knot's predicted direction of motion
+    direction: Literal["human", "motion"] = "human"
 
     def __post_init__(self):
         if self.ocp.definition != OCPSettings.definition:
             raise ValueError("set the reflected-mass definition as [settings] definition, not in [settings.ocp]")
+        if self.direction not in ("human", "motion"):
+            raise ValueError(f"direction must be 'human' or 'motion', got {self.direction!r}")
 
     def ocp_settings(self, definition: str) -> OCPSettings:
         """Return the OCP's settings with the definition resolved against the episode's (`definition`)."""
@@ -97,21 +106,40 @@ class MPC(PostureGenerator):
         velocity = obs.human_velocity if self.settings.prediction == "constant_velocity" else np.zeros(3)
         return closest + steps * velocity, region
 
+    def knot_targets(self, obs: Observation) -> list[tuple[pin.SE3, np.ndarray | None]]:
+        """Return per knot (N+1) the task pose (world) and the path tangent ξ (6,; None on a hold task): the
+        context's target, or on a path the target `PathProgress.preview` predicts knot by knot."""
+        if self.context.path is None or obs.path_state is None:
+            return [(self.context.target, None)] * (self.settings.ocp.horizon + 1)
+        return self.context.path.preview(obs.path_state, self.settings.ocp.dt, self.settings.ocp.horizon)
+
     def parameters(self, obs: Observation) -> np.ndarray:
-        """Return the OCP's parameter vector for this observation (directions, limits, task pose)."""
+        """Return the OCP's parameter vector for this observation (directions, limits, task pose per knot)."""
         model, data = self.robot.model, self._data
         pin.framesForwardKinematics(model, data, obs.q)
-        ee = self.context.target.translation
-        human_ee, _ = self._human_points(obs, ee)
-        directions = np.array([_unit(h - ee, obs.u) for h in human_ee])
+        knots = self.knot_targets(obs)
+        if knots[0][1] is None:  # a hold task: the human seen from the one target
+            ee = self.context.target.translation
+            human_ee, _ = self._human_points(obs, ee)
+            directions = np.array([_unit(h - ee, obs.u) for h in human_ee])
+        else:
+            human_ee, _ = self._human_points(obs, knots[0][0].translation)
+            directions = np.array([_unit(h - T.translation, obs.u) for h, (T, _) in zip(human_ee, knots)])
+            if self.settings.direction == "motion":
+                directions = np.array([_unit(xi[:3], d) for d, (_, xi) in zip(directions, knots)])
         U_pts, E = [], []
         for fid in self._point_ids:
             p = data.oMf[fid].translation.copy()
             human, region = self._human_points(obs, p)
             U_pts.append([_unit(h - p, obs.u) for h in human])
             E.append(energy_limit(region))
-        return self.ocp.pack_params(obs.q, obs.v, self.context.target, directions,
-                                    np.array(U_pts).reshape(len(E), -1, 3), np.array(E))
+        targets = self.context.target if knots[0][1] is None else self.pose_slots([T for T, _ in knots])
+        U = np.array(U_pts, dtype=float).reshape(len(E), self.settings.ocp.horizon + 1, 3)  # (0, N+1, 3): no point
+        return self.ocp.pack_params(obs.q, obs.v, targets, directions, U, np.array(E, dtype=float))
+
+    def pose_slots(self, targets: list[pin.SE3]) -> list[pin.SE3]:
+        """Return the task pose each knot's parameters carry for a moving target: knot k's own (the pose band)."""
+        return targets
 
     def counters(self) -> dict[str, int]:
         """Return the failed solves so far (their plan is not used; the previous one is followed)."""

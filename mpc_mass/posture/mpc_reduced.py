@@ -10,6 +10,9 @@ plan's interpolation, controls held per interval, at rest after its horizon). Th
 self-motion direction n̄ is the null vector at the measured posture, signed like the previous
 one, so that z keeps its meaning from call to call.
 
+On a path the knots carry the predicted targets (`mpc.MPC.knot_targets`), each knot's pose in the slot of the
+knot before it (`pose_slots`).
+
 Failure is never fatal: a failed solve keeps the previous plan (counted, `mpc_failures`).
 The plan is piecewise linear in θ (the interval velocities V_k, no acceleration), at rest
 after the horizon; the shared QP follows it and keeps the task.
@@ -21,6 +24,7 @@ import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
+import pinocchio as pin
 
 from mpc_mass.ocp.dense_sqp import DenseSQP, DenseSQPSettings
 from mpc_mass.ocp.nullspace import TASK_DIM, NullspaceOCP
@@ -43,6 +47,11 @@ class ReducedMPC(mpc.MPC):
         self._plan: Plan | None = None
         self._z = np.zeros(self.ocp.N)
         self._nbar: np.ndarray | None = None
+
+    def pose_slots(self, targets: list[pin.SE3]) -> list[pin.SE3]:
+        """Return knot k+1's pose in knot k's slot (the last knot keeps its own): the step F of interval k pulls
+        θ_{k+1} onto the pose of knot k+1 (`mpc_mass.ocp.nullspace`), which matters when the target moves."""
+        return targets[1:] + targets[-1:]
 
     def _transcribe(self) -> tuple[NullspaceOCP, DenseSQP]:
         """Return the reduced OCP and its dense SQP."""

@@ -11,11 +11,12 @@ from mpc_mass.sweep.storage import write_cell
 
 
 @functools.lru_cache(maxsize=8)
-def _robot(name: str):
-    """Return the robot `name`, loaded once per process (a Robot is read-only during an episode)."""
-    from mpc_mass.robots import load_robot
+def _robot(name: str, payload, base_position_m: tuple[float, float, float]):
+    """Return the robot `name` with a scenario's payload (or None) on its base position (world, m), built once per
+    process (a Robot is read-only during an episode)."""
+    from mpc_mass.scenarios import build_robot
 
-    return load_robot(name)
+    return build_robot(name, payload, base_position_m)
 
 
 def run_cell(cell: Cell, out: str) -> dict:
@@ -35,7 +36,7 @@ def run_cell(cell: Cell, out: str) -> dict:
     drawn = {}
     if cell.randomise:
         scenario, drawn = randomised(scenario)
-    robot = _robot(scenario.robot)
+    robot = _robot(scenario.robot, scenario.payload, tuple(scenario.base_position_m))
     log = run_episode(scenario, cell.formulation, SimSettings(definition=cell.definition, progress=False), robot)
     summary = summarize(log, robot, formulation=cell.formulation.name, scenario=scenario.name,
                         definition=cell.definition, seed=scenario.seed)
