@@ -8,7 +8,8 @@ from whatever `paper/sweeps/` holds. The per-tick logs (`cells/`) stay behind: t
 statistics, and `tests/test_paper_sweeps.py` reruns a few committed cells to check they still come out the same.
 
 Values (units by suffix, read by `mpc_mass.paper_results.key_units`): a sweep's as `mpc_mass.sweep.report`
-names them; a tuning's `tune_<formulation>_{train,test,untuned_train,untuned_test}_score_kg`,
+names them; a tuning's `tune_<formulation>_{train,test,untuned_train,untuned_test}_score_<unit>` (its metric's
+unit: kg for m_u_mean, s for task_time_s),
 `tune_<formulation>_test_gain_pct` (100 (untuned − tuned)/untuned on the test humans) and the chosen values
 `tune_<formulation>_<key>` (bare numbers).
 """
@@ -75,14 +76,23 @@ def _slug(text: str) -> str:
     return slug(text)
 
 
+def metric_unit(metric: str) -> str:
+    """Return the unit of a tuning's metric (a summary column's: "kg" for m_u_mean, "s" for task_time_s)."""
+    from mpc_mass.columns import get
+
+    return get(metric).unit
+
+
 def tune_values(data: dict) -> dict[str, float]:
-    """Return the json values of a tune.json (kg scores of `metric`, the test gain in %, the chosen values)."""
+    """Return the json values of a tune.json (scores of `metric` in its unit, the test gain in %, the chosen
+    values)."""
     values: dict[str, float] = {}
     for name, r in data["results"].items():
         head = f"tune_{_slug(name)}"
+        unit = metric_unit(r["metric"])
         for k in ("train_score", "test_score", "untuned_train_score", "untuned_test_score"):
             if r.get(k) is not None:
-                values[f"{head}_{k}_kg"] = float(r[k])
+                values[f"{head}_{k}_{unit}"] = float(r[k])
         values[f"{head}_test_gain_pct"] = 100.0 * (r["untuned_test_score"] - r["test_score"]) / r[
             "untuned_test_score"]
         values[f"{head}_train_episodes"] = r["train_episodes"]
@@ -98,20 +108,21 @@ def tune_markdown(data: dict, folder: str) -> str:
 
     lines = []
     for name, r in data["results"].items():
+        unit = metric_unit(r["metric"])
         lines += [f"### Tuning `{name}` (`{folder}/{TUNE_FILE}`, file `formulations/{r['tuned_file']}`)", "",
                   f"{r['search']} search (seed {r['search_seed']}) over {', '.join(r['chosen']) or 'nothing'}; "
                   f"{r['train_episodes']} training episodes ({len(r['train_seeds'])} randomised humans, seeds "
                   f"{min(r['train_seeds'])}–{max(r['train_seeds'])}), scored on {len(r['test_seeds'])} held-out "
                   f"humans (seeds {min(r['test_seeds'])}–{max(r['test_seeds'])}); scenarios "
                   f"{', '.join(r['scenarios'])}, episodes of {r['duration_s']:g} s; score: mean `{r['metric']}` "
-                  "(kg, lower is better). Candidate 0 is the formulation as declared.", ""]
+                  f"({unit}, lower is better). Candidate 0 is the formulation as declared.", ""]
         keys = list(dict.fromkeys([k for c in r["candidates"] for k in c["values"]]))
         body = [[str(i), *[f"{c['values'][k]:.4g}" if k in c["values"] else "declared" for k in keys],
                  f"{c['train_score']:.4f}"] for i, c in enumerate(r["candidates"])]
-        lines.append(markdown_table(["candidate", *[f"`{k}`" for k in keys], "train score [kg]"], body,
+        lines.append(markdown_table(["candidate", *[f"`{k}`" for k in keys], f"train score [{unit}]"], body,
                                     "l" + "r" * (len(keys) + 1)))
         lines += ["", markdown_table(
-            ["", "train score [kg]", "test score [kg]"],
+            ["", f"train score [{unit}]", f"test score [{unit}]"],
             [["declared", f"{r['untuned_train_score']:.4f}" if r["untuned_train_score"] is not None else "",
               f"{r['untuned_test_score']:.4f}"],
              ["chosen", f"{r['train_score']:.4f}", f"{r['test_score']:.4f}"]], "lrr"), ""]

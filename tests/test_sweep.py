@@ -341,3 +341,27 @@ def test_a_cell_runs_its_scenarios_robot_with_payload_and_base(tmp_path):
     assert result.rows[0]["m_u_mean"] == float(np.mean(log["m_u"])) and result.rows[0]["m_u_mean"] > 3.0
     table = pq.read_table(cell_log_path(tmp_path / "out", result.ran[0]))
     assert table.column("robot_point_2").to_numpy()[0] == pytest.approx(1.15, abs=2e-3)
+
+
+def test_a_setting_added_at_its_neutral_default_keeps_the_cell_ids():
+    """`mpc`'s `direction` came after the committed sweeps: at its default ("human", the earlier episodes) a cell's
+    id is the one computed without the field, by hand from the description; set to "motion", the id changes."""
+    import hashlib
+
+    from mpc_mass.formulations import load_formulation
+
+    spec = sweep_from_dict({"scenarios": ["paper-circle"], "formulations": ["mpc"], "seeds": [0], "duration_s": 0.1},
+                           "ids.toml")
+    cell = spec.cells()[0]
+    described = cell.describe()
+    assert "direction" not in described["formulation"]["settings"]
+    full = load_formulation("mpc").as_dict()
+    assert full["settings"]["direction"] == "human"
+    del full["settings"]["direction"], full["source"], full["description"]
+    by_hand = {**described, "formulation": full}
+    text = json.dumps(by_hand, sort_keys=True, default=repr)
+    assert cell.id == hashlib.sha256(text.encode()).hexdigest()[:16]
+    moved = sweep_from_dict({"scenarios": ["paper-circle"], "formulations": ["mpc"], "seeds": [0],
+                             "duration_s": 0.1, "overrides": {"settings": {"direction": ["motion"]}}}, "ids.toml")
+    assert moved.cells()[0].describe()["formulation"]["settings"]["direction"] == "motion"
+    assert moved.cells()[0].id != cell.id

@@ -18,6 +18,9 @@ import pinocchio as pin
 from mpc_mass.human import HumanBody, Motion, PerceivedHuman
 
 CONTEXT_DEFINITION = "context"  # a generator setting meaning "the episode's reflected-mass definition"
+# field metadata of a generator setting added after sweeps were committed, whose default reproduces the episodes of
+# before: a sweep cell's id leaves the field out while it holds that default, so those cells keep their ids
+ID_NEUTRAL_DEFAULT = "id_neutral_default"
 
 
 @dataclass(frozen=True)

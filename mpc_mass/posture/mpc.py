@@ -36,7 +36,7 @@ import pinocchio as pin
 from mpc_mass.human import perceive
 from mpc_mass.iso15066 import energy_limit
 from mpc_mass.ocp import OCPSettings, OCPSolver, ReflectedMassOCP, SolverSettings
-from mpc_mass.posture import Context, Observation, Plan, PostureGenerator, PostureReference
+from mpc_mass.posture import ID_NEUTRAL_DEFAULT, Context, Observation, Plan, PostureGenerator, PostureReference
 from mpc_mass.robots import Robot
 
 
@@ -52,7 +52,7 @@ class Settings:
     # "cold": every solve from every knot at the measured state with zero accelerations
     warm_start: Literal["shift", "cold"] = "shift"
     # m_u along u toward the predicted human, or (path tasks) along each knot's predicted direction of motion
-    direction: Literal["human", "motion"] = "human"
+    direction: Literal["human", "motion"] = field(default="human", metadata={ID_NEUTRAL_DEFAULT: True})
 
     def __post_init__(self):
         if self.ocp.definition != OCPSettings.definition:

@@ -28,6 +28,7 @@ every seed runs the scenario's declared human, and a seed only seeds the sensor'
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import hashlib
 import itertools
@@ -38,6 +39,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from mpc_mass.formulations import SIMULATOR_QP_KEYS, Formulation, load_formulation, settings_from_table
+from mpc_mass.posture import ID_NEUTRAL_DEFAULT
 from mpc_mass.robots import RobotError, load_robot
 from mpc_mass.scenarios import get_scenario
 
@@ -49,6 +51,18 @@ FORMULATION_FIELDS = ("latency_s", "rate_hz")  # top-level formulation fields an
 
 class SweepFileError(ValueError):
     """A sweep file that cannot be used; the message names the file, the key and the valid choices."""
+
+
+def _id_content(settings) -> dict:
+    """Return `dataclasses.asdict(settings)` without the fields marked `ID_NEUTRAL_DEFAULT` that hold their default
+    (recursively): a setting added later, at the value that reproduces the earlier episodes, keeps the ids."""
+    out = {}
+    for f in dataclasses.fields(settings):
+        value = getattr(settings, f.name)
+        if f.metadata.get(ID_NEUTRAL_DEFAULT) and value == f.default:
+            continue
+        out[f.name] = _id_content(value) if dataclasses.is_dataclass(value) else copy.deepcopy(value)
+    return out
 
 
 @dataclass(frozen=True)
@@ -69,6 +83,7 @@ class Cell:
         f = self.formulation.as_dict()
         f.pop("source", None)  # where the file lay does not change the episode
         f.pop("description", None)
+        f["settings"] = _id_content(self.formulation.settings)
         out = {"robot": self.robot, "scenario": self.scenario, "seed": self.seed, "duration_s": self.duration_s,
                "definition": self.definition, "overrides": {k: v for k, v in self.overrides},
                "formulation": f}
