@@ -219,9 +219,10 @@ def test_committed_results_come_from_the_current_formulation_files():
 
 
 def _committed_results() -> tuple[str, dict, list[str], dict[str, str]]:
-    """Return results.md's text, json values, formulation names (table order) and versions."""
+    """Return results.md's text, json values, the compare's formulation names (table order, outside the parts: a
+    path-only formulation is in the moving part alone) and versions."""
     text = (ROOT / "paper" / "results.md").read_text(encoding="utf-8")
-    names = list(dict.fromkeys(re.findall(r"^\| `([a-z_]+)` \|", text, re.M)))
+    names = list(dict.fromkeys(re.findall(r"^\| `([a-z_]+)` \|", without_parts(text), re.M)))
     versions = dict(p.split(" ", 1) for p in re.search(r"^Versions: (.*)\.$", text, re.M).group(1).split(", "))
     return text, parse_results_json(text), names, versions
 

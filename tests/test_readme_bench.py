@@ -50,3 +50,17 @@ def test_readme_bench_claims_on_the_sweep_and_xarm7_hold():
     assert tiny and min(tiny) > 1e-6
     text = " ".join(readme().split())
     assert "whose URDF's rpy of 1.5708 instead of π/2 leave its joint rotations dense" in text
+
+
+def test_readme_bench_explains_the_converged_ratio_and_the_cpu_with_the_committed_run():
+    """The figures the converged-variant and dynamics sentences quote: its iterations, the gradient step, the CPU
+    and whether the dynamics goal (0.25) was met in the committed run."""
+    r, text = result(), " ".join(readme().split())
+    row = next(x for x in r["mpc"]["rows"] if x["solver"] == "reduced_sqp" and x["N"] == 20)
+    assert f"{row['iterations_median']:.0f} SQP iterations" in text
+    assert f"a gradient step of {row['gradient_step_median_ms']:.2f} ms on this CPU" in text
+    worst = max(x["ratio"] for x in r["dynamics"]["robots"] if x["nv"] == 7)
+    cpu = r["machine"]["cpu"]
+    assert (f"not on this {cpu})" in text) == (worst > 0.25)
+    goals = r["mpc"]["goals"]["converged"]
+    assert ("not met here" in text) == (goals["ratio_to_gradient_step"] > goals["goal_ratio"])

@@ -90,3 +90,23 @@ def test_readme_prose_on_the_other_scenarios_quotes_their_runs():
     assert f"on {min(viol)} to {max(viol)} ticks whatever the arm does" in text and min(viol) > 0
     assert f"fails on {min(qp)} to {max(qp)} ticks per run" in text
     assert all(r["task_unfinished"] == "True" for r in walk.values()) and "no formulation finishes" in text
+
+
+def test_readme_prose_on_pick_place_quotes_its_run():
+    """The pick-place paragraph's best gains, joint-limit counts and mpc_path's path error and Panda failures are
+    the committed summaries'."""
+    rows = {r["formulation"]: r for r in moving_rows("pick-place")}
+    panda = {r["formulation"]: r for r in moving_rows("pick-place-panda")}
+    t = {k: float(v["task_time_s"]) for k, v in rows.items()}
+    gain = {k: 100 * (1 - t[k] / t["fixed"]) for k in t}
+    best = min((k for k in t if k != "fixed"), key=t.get)
+    text = " ".join(readme_paragraph("pick-place").split())
+    assert best == "nullspace_gradient_motion" and gain[best] < 5.0
+    assert (f"(best: `nullspace_gradient_motion`, {gain[best]:.1f} %; `mpc_path` {gain['mpc_path']:.1f} %, with the "
+            f"smallest path error, {float(rows['mpc_path']['path_error_max_mm']):.2f} mm)") in text
+    assert float(rows["mpc_path"]["path_error_max_mm"]) == min(float(r["path_error_max_mm"]) for r in rows.values())
+    for name in ("nullspace_gradient_tuned", "oracle_tracking"):
+        assert f"joint limit on {int(float(rows[name]['joint_limit_violations']))} ticks" in text
+    failures, calls = int(float(panda["mpc_path"]["mpc_failures"])), int(float(panda["mpc_path"]["generator_calls"]))
+    panda_text = " ".join(readme_paragraph("pick-place-panda").split())
+    assert f"{failures} of its {calls} solves fail there" in panda_text and failures > 0

@@ -32,3 +32,16 @@ def test_readme_quickstart_table_is_the_committed_paper_run():
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     assert table in readme
     assert len(table.splitlines()) == 2 + len(summary_rows())
+
+
+def test_readme_quickstart_prose_quotes_the_committed_run():
+    """Which formulations met their declared latency in the committed run, and the reduced RTI's share of the full
+    RTI's compute ("about a quarter"), as the quickstart says."""
+    rows = {r["formulation"]: r for r in summary_rows()}
+    late = sorted(name for name, r in rows.items() if r["realtime_ok"] is False)
+    readme = " ".join((ROOT / "README.md").read_text(encoding="utf-8").split())
+    listed = ", ".join(f"`{n}`" for n in late[:-1]) + f" and `{late[-1]}` did not"
+    words = {3: "three", 4: "four", 5: "five", 6: "six", 7: "seven", 8: "eight"}
+    assert f"two cores) {listed}" in readme and f"the {words[len(rows) - len(late)]} others did" in readme
+    share = rows["mpc_rti_fast"]["generator_time_median_ms"] / rows["mpc_rti"]["generator_time_median_ms"]
+    assert "at about a quarter of its compute" in readme and 0.2 <= share <= 0.3

@@ -140,3 +140,17 @@ def test_cli_tune(tmp_path, capsys):
     path.write_text(path.read_text().replace("test_seeds = [1]", "test_seeds = [0]"))
     assert main(["tune", str(path), "--scheduler", "serial"]) == 2
     assert "must be disjoint" in capsys.readouterr().err
+
+
+def test_the_shipped_moving_gradient_is_its_committed_tuning():
+    """`nullspace_gradient_motion.toml` carries the α its committed tuning chose (to 2 decimals), and the README
+    quotes that tuning's test scores."""
+    record = json.loads((ROOT / "paper" / "sweeps" / "tune_nullspace_gradient_motion" / "tune.json").read_text())
+    result = record["results"]["nullspace_gradient_motion"]
+    assert result["metric"] == "task_time_s" and 0 not in result["train_seeds"] + result["test_seeds"]
+    shipped = load_formulation("nullspace_gradient_motion")
+    assert shipped.settings.alpha == round(result["chosen"]["settings.alpha"], 2)
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    assert (f"({shipped.settings.alpha:.2f} rad/s, test task time {result['test_score']:.3f} s against "
+            f"{result['untuned_test_score']:.3f} s at the 3.0 rad/s") in readme
+    assert result["candidates"][0]["values"] == {}  # candidate 0: the file as it was, α = 3.0
