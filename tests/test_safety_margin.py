@@ -84,12 +84,17 @@ def test_credit_shrinks_by_twice_the_hidden_distance_and_the_strictest_region_co
 def test_the_margin_keys_are_read_from_a_scenario_and_bad_values_name_the_key(tmp_path):
     from mpc_mass.scenarios import ScenarioError, load_scenario, scenario_path
 
-    text = scenario_path("pick-place").read_text()  # its last table is [safety]
+    text = scenario_path("pick-place").read_text()
+    assert text.count("\n[safety]\n") == 1
+
+    def with_safety(lines: str) -> str:  # the keys go into the file's own [safety] table, wherever it is
+        return text.replace("\n[safety]\n", "\n[safety]\n" + lines)
+
     good = tmp_path / "good.toml"
-    good.write_text(text + "latency_margin = true\nhuman_speed_max_m_s = 2.0\nhuman_accel_max_m_s2 = inf\n")
+    good.write_text(with_safety("latency_margin = true\nhuman_speed_max_m_s = 2.0\nhuman_accel_max_m_s2 = inf\n"))
     safety = load_scenario(good).safety
     assert (safety.latency_margin, safety.human_speed_max_m_s, safety.human_accel_max_m_s2) == (True, 2.0, math.inf)
     bad = tmp_path / "bad.toml"
-    bad.write_text(text + "human_speed_max_m_s = -1.0\n")
+    bad.write_text(with_safety("human_speed_max_m_s = -1.0\n"))
     with pytest.raises(ScenarioError, match=r"bad\.toml: safety\.human_speed_max_m_s: must be > 0"):
         load_scenario(bad)
