@@ -143,3 +143,14 @@ def test_bad_robots_and_settings_are_refused_with_the_reason(fixture):
         NullspaceOCP(fixture[0], OCPSettings(horizon=N, dt=0.05, pose="equality"))
     with pytest.raises(ValueError, match="daqp"):
         DenseSQPSettings(qpsol="osqp")
+
+
+def test_condensing_keeps_the_causal_sparsity_of_the_sensitivities(fixture):
+    """State k depends on the controls z_0..z_{k-1} only: the condensed ∂θ/∂δz is block lower-triangular by
+    structure (nv (1 + 2 + … + N) entries, the rest structural zeros, so CasADi's products skip them), and the
+    finite differences of the rollout above agree that the skipped entries are zeros."""
+    _, _, _, ocp = fixture
+    S = ocp.linearisation.sparsity_out("S")
+    assert S.shape == ((N + 1) * ocp.nv, N) and S.nnz() == ocp.nv * N * (N + 1) // 2
+    rows, cols = S.get_triplet()
+    assert all(col < row // ocp.nv for row, col in zip(rows, cols))

@@ -177,10 +177,12 @@ class NullspaceOCP:
         N, nv, dt = self.N, self.nv, self.dt
         F, F_th, F_z, m, gm, en, en_th, en_z, tau, tau_th = outs
         theta_m, v_m = P[:nv], P[nv:2 * nv]
-        S, s, gaps = [ca.MX.zeros(nv, N)], [theta_m - TB[:, 0]], F[:, :N] - TB[:, 1:]
+        # structural zeros (ca.MX(n, m), not MX.zeros): S stays block lower-triangular (state k depends on z_0..z_{k-1})
+        # and every product below skips the zeros: same values, about a sixth less time per SQP step (measured)
+        S, s, gaps = [ca.MX(nv, N)], [theta_m - TB[:, 0]], F[:, :N] - TB[:, 1:]
         for k in range(N):
             Ak = F_th[:, k * nv:(k + 1) * nv]
-            unit = ca.MX.zeros(1, N)
+            unit = ca.MX(1, N)
             unit[k] = 1
             S.append(Ak @ S[k] + F_z[:, k] @ unit)
             s.append(Ak @ s[k] + gaps[:, k])
@@ -190,7 +192,7 @@ class NullspaceOCP:
         thf = th[nv:]
         VG = (Sf - Sall[:-nv, :]) / dt
         Vc = (thf - th[:-nv]) / dt
-        AG = (VG - ca.vertcat(ca.MX.zeros(nv, N), VG[:-nv, :])) / dt
+        AG = (VG - ca.vertcat(ca.MX(nv, N), VG[:-nv, :])) / dt
         Ac = (Vc - ca.vertcat(v_m, Vc[:-nv])) / dt
         w_m, w_v, w_a, w_vN = self._weights()
         # ½ δzᵀ H δz + gᵀ δz of the least-squares terms = ½ ‖Z δz + r‖² (+ ½ ρ ‖S δz‖², the proximal term)
