@@ -36,12 +36,17 @@ def test_readme_quickstart_table_is_the_committed_paper_run():
 
 def test_readme_quickstart_prose_quotes_the_committed_run():
     """Which formulations met their declared latency in the committed run, and the reduced RTI's share of the full
-    RTI's compute ("about a quarter"), as the quickstart says."""
+    RTI's compute (the nearest of a fifth, a quarter, a third), as the quickstart says."""
     rows = {r["formulation"]: r for r in summary_rows()}
     late = sorted(name for name, r in rows.items() if r["realtime_ok"] is False)
     readme = " ".join((ROOT / "README.md").read_text(encoding="utf-8").split())
-    listed = ", ".join(f"`{n}`" for n in late[:-1]) + f" and `{late[-1]}` did not"
-    words = {3: "three", 4: "four", 5: "five", 6: "six", 7: "seven", 8: "eight"}
-    assert f"two cores) {listed}" in readme and f"the {words[len(rows) - len(late)]} others did" in readme
+    if late:
+        listed = ", ".join(f"`{n}`" for n in late[:-1]) + f" and `{late[-1]}` did not" if len(late) > 1 else (
+            f"`{late[0]}` did not")
+        words = {3: "three", 4: "four", 5: "five", 6: "six", 7: "seven", 8: "eight", 9: "nine"}
+        assert f"two cores) {listed}" in readme and f"the {words[len(rows) - len(late)]} others did" in readme
+    else:
+        assert "two cores) every formulation met it" in readme
     share = rows["mpc_rti_fast"]["generator_time_median_ms"] / rows["mpc_rti"]["generator_time_median_ms"]
-    assert "at about a quarter of its compute" in readme and 0.2 <= share <= 0.3
+    fraction = min({"a fifth": 1 / 5, "a quarter": 1 / 4, "a third": 1 / 3}.items(), key=lambda kv: abs(kv[1] - share))
+    assert f"at about {fraction[0]} of its compute" in readme, share
