@@ -110,3 +110,39 @@ def test_readme_prose_on_pick_place_quotes_its_run():
     failures, calls = int(float(panda["mpc_path"]["mpc_failures"])), int(float(panda["mpc_path"]["generator_calls"]))
     panda_text = " ".join(readme_paragraph("pick-place-panda").split())
     assert f"{failures} of its {calls} solves fail there" in panda_text and failures > 0
+
+
+def test_readme_diagnosis_of_the_panda_mpc_path_failures():
+    """The Panda paragraph's diagnosis: every one of mpc_path's failed solves falls in the first 2.02 s (a 2.02 s
+    episode fails as many times as it calls, as many as the committed 9 s run), where `fixed`'s branch comes close to
+    a singular posture (smallest singular value of the 6×7 end-effector Jacobian, by Pinocchio on the logged q)."""
+    import dataclasses
+
+    import numpy as np
+    import pinocchio as pin
+
+    from mpc_mass.scenarios import build_robot
+    from mpc_mass.simulate import run_episode
+
+    text = " ".join(readme_paragraph("pick-place-panda").split())
+    panda = {r["formulation"]: r for r in moving_rows("pick-place-panda")}
+    scenario = get_scenario("pick-place-panda")
+    short = run_episode(dataclasses.replace(scenario, duration_s=2.02), load_formulation("mpc_path"))
+    calls = int(np.sum(np.asarray(short.columns["gen_ran"])))
+    assert calls == 202 and short.counters["mpc_failures"] == calls == int(float(panda["mpc_path"]["mpc_failures"]))
+    assert "all of them in the first 2.02 s" in text
+    # until its first successful solve mpc_path follows the start posture, as fixed does: the same path error
+    assert panda["mpc_path"]["path_error_max_mm"][:8] == panda["fixed"]["path_error_max_mm"][:8]
+    assert f"`fixed` loses the path by up to {float(panda['fixed']['path_error_max_mm']):.1f} mm" in text
+    fixed = run_episode(dataclasses.replace(scenario, duration_s=1.5), load_formulation("fixed"))
+    robot = build_robot(scenario.robot, scenario.payload)
+    data = robot.model.createData()
+
+    def sigma_min(q: np.ndarray) -> float:
+        J = pin.computeFrameJacobian(robot.model, data, q, robot.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)
+        return float(np.linalg.svd(J, compute_uv=False)[-1])
+
+    q = np.asarray(fixed.columns["q"])
+    sig = [sigma_min(qi) for qi in q[::10]]
+    t_low = float(np.asarray(fixed.columns["t"])[::10][int(np.argmin(sig))])
+    assert (f"falls from {sig[0]:.2f} at the start to {min(sig):.2f} at {t_low:.2f} s") in text
