@@ -154,3 +154,38 @@ def test_condensing_keeps_the_causal_sparsity_of_the_sensitivities(fixture):
     assert S.shape == ((N + 1) * ocp.nv, N) and S.nnz() == ocp.nv * N * (N + 1) // 2
     rows, cols = S.get_triplet()
     assert all(col < row // ocp.nv for row, col in zip(rows, cols))
+
+
+def test_soft_kinematic_rows_keep_the_hard_answer_where_it_exists(fixture, solved):
+    """Where the hard rows are feasible the exact L1 penalty changes nothing: IPOPT's optimum, zero slacks."""
+    robot, _, q0, ocp = fixture
+    _, params, nbar, hard, (z_ref, _, _) = solved
+    soft = DenseSQP(ocp, DenseSQPSettings(max_iter=400, tol=1e-10, soft_kinematics=1e3)).solve(
+        params, np.tile(robot.angles(q0), (N + 1, 1)), np.zeros(N), nbar)
+    assert soft.success and soft.status == "Solve_Succeeded", soft.status
+    np.testing.assert_allclose(soft.z, z_ref, atol=1e-4)
+    np.testing.assert_allclose(soft.z, hard.z, atol=1e-6)
+    np.testing.assert_allclose(soft.slack, 0.0, atol=1e-7)
+
+
+@pytest.mark.parametrize("speed", [1.5, -1.5])  # the rows' upper sides bind, then their lower sides
+def test_soft_kinematic_rows_give_a_plan_where_the_hard_ones_are_infeasible(fixture, speed):
+    """Measured at ±1.5 rad/s on every joint, the arm cannot reach the plan's next interval within a_max: the hard QP
+    fails; the soft one converges, its acceleration slack is the plan's largest excess over a_max recomputed from
+    the returned states, its velocities are within v_max and its velocity slack is zero."""
+    robot, target, q0, ocp = fixture
+    v_m = np.full(ocp.nv, speed)
+    npts = len(ocp.points)
+    params = ocp.pack_params(q0, v_m, target, np.tile(U, (N + 1, 1)), np.tile(U, (npts, N + 1, 1)),
+                             np.full(npts, E_LOOSE))
+    theta0 = robot.angles(q0)
+    nbar = ocp.reference_direction(theta0)
+    guess = (params, np.tile(theta0, (N + 1, 1)), np.zeros(N), nbar)
+    hard = DenseSQP(ocp, DenseSQPSettings(max_iter=400, tol=1e-10)).solve(*guess)
+    assert not hard.success and hard.status.startswith("QP failed")
+    soft = DenseSQP(ocp, DenseSQPSettings(max_iter=400, tol=1e-10, soft_kinematics=1e3)).solve(*guess)
+    assert soft.success and soft.status == "Solve_Succeeded", soft.status
+    acc = np.diff(np.vstack([v_m, soft.V]), axis=0) / SETTINGS.dt
+    excess = np.max(np.abs(acc)) - SETTINGS.a_max
+    assert excess > 1.0 and soft.slack[1] == pytest.approx(excess, abs=1e-6)
+    assert np.all(np.abs(soft.V) <= robot.v_max + 1e-9) and soft.slack[0] == pytest.approx(0.0, abs=1e-7)

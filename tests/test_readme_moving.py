@@ -93,10 +93,9 @@ def test_readme_prose_on_the_other_scenarios_quotes_their_runs():
 
 
 def test_readme_prose_on_pick_place_quotes_its_run():
-    """The pick-place paragraph's best gains, joint-limit counts and mpc_path's path error and Panda failures are
-    the committed summaries'."""
+    """The pick-place paragraph's best gains, joint-limit counts and mpc_path's path error are the committed
+    summaries'."""
     rows = {r["formulation"]: r for r in moving_rows("pick-place")}
-    panda = {r["formulation"]: r for r in moving_rows("pick-place-panda")}
     t = {k: float(v["task_time_s"]) for k, v in rows.items()}
     gain = {k: 100 * (1 - t[k] / t["fixed"]) for k in t}
     best = min((k for k in t if k != "fixed"), key=t.get)
@@ -107,15 +106,14 @@ def test_readme_prose_on_pick_place_quotes_its_run():
     assert float(rows["mpc_path"]["path_error_max_mm"]) == min(float(r["path_error_max_mm"]) for r in rows.values())
     for name in ("nullspace_gradient_tuned", "oracle_tracking"):
         assert f"joint limit on {int(float(rows[name]['joint_limit_violations']))} ticks" in text
-    failures, calls = int(float(panda["mpc_path"]["mpc_failures"])), int(float(panda["mpc_path"]["generator_calls"]))
-    panda_text = " ".join(readme_paragraph("pick-place-panda").split())
-    assert f"{failures} of its {calls} solves fail there" in panda_text and failures > 0
 
 
-def test_readme_diagnosis_of_the_panda_mpc_path_failures():
-    """The Panda paragraph's diagnosis: every one of mpc_path's failed solves falls in the first 2.02 s (a 2.02 s
-    episode fails as many times as it calls, as many as the committed 9 s run), where `fixed`'s branch comes close to
-    a singular posture (smallest singular value of the 6×7 end-effector Jacobian, by Pinocchio on the logged q)."""
+
+def test_readme_diagnosis_of_mpc_path_on_the_panda():
+    """The Panda paragraph's diagnosis: `fixed`'s branch comes close to a singular posture (smallest singular value of
+    the 6×7 end-effector Jacobian, by Pinocchio on the logged q); with hard velocity and acceleration rows mpc_path
+    fails every solve of the first 2.02 s (a 2.02 s episode), with the soft rows of its file none, and none of those
+    plans needs a slack."""
     import dataclasses
 
     import numpy as np
@@ -127,12 +125,25 @@ def test_readme_diagnosis_of_the_panda_mpc_path_failures():
     text = " ".join(readme_paragraph("pick-place-panda").split())
     panda = {r["formulation"]: r for r in moving_rows("pick-place-panda")}
     scenario = get_scenario("pick-place-panda")
-    short = run_episode(dataclasses.replace(scenario, duration_s=2.02), load_formulation("mpc_path"))
-    calls = int(np.sum(np.asarray(short.columns["gen_ran"])))
-    assert calls == 202 and short.counters["mpc_failures"] == calls == int(float(panda["mpc_path"]["mpc_failures"]))
-    assert "all of them in the first 2.02 s" in text
-    # until its first successful solve mpc_path follows the start posture, as fixed does: the same path error
-    assert panda["mpc_path"]["path_error_max_mm"][:8] == panda["fixed"]["path_error_max_mm"][:8]
+    short = dataclasses.replace(scenario, duration_s=2.02)
+    soft = load_formulation("mpc_path")
+    assert soft.settings.solver.soft_kinematics > 0 and int(float(panda["mpc_path"]["mpc_failures"])) == 0
+    hard = dataclasses.replace(soft, settings=dataclasses.replace(
+        soft.settings, solver=dataclasses.replace(soft.settings.solver, soft_kinematics=0.0)))
+    for formulation, failing in ((hard, True), (soft, False)):
+        log = run_episode(short, formulation)
+        calls = int(np.sum(np.asarray(log.columns["gen_ran"])))
+        assert calls == 202 and log.counters["mpc_failures"] == (calls if failing else 0)
+    ran = np.asarray(log.columns["gen_ran"]).astype(bool)
+    for key in ("gen_mpc_velocity_slack", "gen_mpc_acceleration_slack"):
+        assert np.max(np.asarray(log.columns[key])[ran]) <= 1e-7
+    assert ("With hard velocity and acceleration rows its dense SQP failed every solve of the first 2.02 s there "
+            "(202 of 900") in text and int(float(panda["mpc_path"]["generator_calls"])) == 900
+    t = {k: float(v["task_time_s"]) for k, v in panda.items()}
+    path_error = {k: float(v["path_error_max_mm"]) for k, v in panda.items()}
+    assert min(path_error, key=path_error.get) == "mpc_path"
+    assert (f"`mpc_path` gains {100 * (1 - t['mpc_path'] / t['fixed']):.1f} % and keeps the path best "
+            f"({path_error['mpc_path']:.2f} mm)") in text
     assert f"`fixed` loses the path by up to {float(panda['fixed']['path_error_max_mm']):.1f} mm" in text
     fixed = run_episode(dataclasses.replace(scenario, duration_s=1.5), load_formulation("fixed"))
     robot = build_robot(scenario.robot, scenario.payload)

@@ -165,9 +165,20 @@ class NullspaceOCP:
     @property
     def n_rows(self) -> int:
         """Return the rows of the condensed QP: joints, velocities, accelerations, torques, energy."""
+        return self.row_slices["energy"].stop
+
+    @property
+    def row_slices(self) -> dict[str, slice]:
+        """Return each row group's rows of the condensed QP (`n_rows`, in this order): joints (rad), velocity
+        (rad/s), acceleration (rad/s²), torque (N m, when on), energy (J, when there are points)."""
         N, nv = self.N, self.nv
-        rows = 3 * N * nv + (N * nv if self.settings.torque_limits else 0)
-        return rows + (len(self.points) * (N - 1) if self.points and N > 1 else 0)
+        sizes = {"joints": N * nv, "velocity": N * nv, "acceleration": N * nv,
+                 "torque": N * nv if self.settings.torque_limits else 0,
+                 "energy": len(self.points) * (N - 1) if self.points and N > 1 else 0}
+        out, start = {}, 0
+        for name, size in sizes.items():
+            out[name], start = slice(start, start + size), start + size
+        return out
 
     def _condense(self, outs: list, TB: ca.MX, P: ca.MX, lo: ca.MX, hi: ca.MX, rho: ca.MX) -> list:
         """Return [H, g, A, lb, ub, θ (nv×(N+1)), S ((N+1)nv×N), cost, gap] of the mapped knot outputs (MX).

@@ -89,6 +89,8 @@ class ReducedMPC(mpc.MPC):
             self._reference = PostureReference(self.robot.q_from_angles(result.theta[0]), result.V[0], plan=plan)
         info = {"mpc_failures": self.failures, "mpc_iterations": result.iterations,
                 "mpc_solve_ms": result.solve_time_s * 1e3, "mpc_cost": result.cost}
+        if self.settings.solver.soft_kinematics > 0:
+            info |= {"mpc_velocity_slack": float(result.slack[0]), "mpc_acceleration_slack": float(result.slack[1])}
         return dataclasses.replace(self._reference, info=info)
 
 
