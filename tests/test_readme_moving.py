@@ -7,6 +7,7 @@ import csv
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from mpc_mass.formulations import load_formulation
@@ -100,9 +101,13 @@ def test_readme_prose_on_pick_place_quotes_its_run():
     gain = {k: 100 * (1 - t[k] / t["fixed"]) for k in t}
     best = min((k for k in t if k != "fixed"), key=t.get)
     text = " ".join(readme_paragraph("pick-place").split())
-    assert best == "nullspace_gradient_motion" and gain[best] < 5.0
-    assert (f"(best: `nullspace_gradient_motion`, {gain[best]:.1f} %; `mpc_path` {gain['mpc_path']:.1f} %, with the "
-            f"smallest path error, {float(rows['mpc_path']['path_error_max_mm']):.2f} mm)") in text
+    assert best == "mpc_path" and gain[best] < 5.0
+    assert (f"(best: `mpc_path`, {gain[best]:.1f} %, with the smallest path error, "
+            f"{float(rows['mpc_path']['path_error_max_mm']):.2f} mm; `nullspace_gradient_motion` "
+            f"{gain['nullspace_gradient_motion']:.1f} %)") in text
+    m = {k: float(v["m_u_mean"]) for k, v in rows.items()}
+    assert (f"(√({m['fixed']:.2f} / {m[best]:.2f}) − 1 = {100 * (np.sqrt(m['fixed'] / m[best]) - 1):.0f} % for the "
+            f"mean masses above)") in text
     assert float(rows["mpc_path"]["path_error_max_mm"]) == min(float(r["path_error_max_mm"]) for r in rows.values())
     for name in ("nullspace_gradient_tuned", "oracle_tracking"):
         assert f"joint limit on {int(float(rows[name]['joint_limit_violations']))} ticks" in text
@@ -111,12 +116,12 @@ def test_readme_prose_on_pick_place_quotes_its_run():
 
 def test_readme_diagnosis_of_mpc_path_on_the_panda():
     """The Panda paragraph's diagnosis: `fixed`'s branch comes close to a singular posture (smallest singular value of
-    the 6×7 end-effector Jacobian, by Pinocchio on the logged q); with hard velocity and acceleration rows mpc_path
-    fails every solve of the first 2.02 s (a 2.02 s episode), with the soft rows of its file none, and none of those
+    the 6×7 end-effector Jacobian, by Pinocchio on the logged q); with hard velocity and acceleration rows and the
+    weights before tuning, mpc_path fails every solve of the first 2.02 s (a 2.02 s episode), with the tuned weights
+    and hard rows some of the whole episode's, with the soft rows of its file none, and none of the first 2.02 s'
     plans needs a slack."""
     import dataclasses
 
-    import numpy as np
     import pinocchio as pin
 
     from mpc_mass.scenarios import build_robot
@@ -128,17 +133,27 @@ def test_readme_diagnosis_of_mpc_path_on_the_panda():
     short = dataclasses.replace(scenario, duration_s=2.02)
     soft = load_formulation("mpc_path")
     assert soft.settings.solver.soft_kinematics > 0 and int(float(panda["mpc_path"]["mpc_failures"])) == 0
-    hard = dataclasses.replace(soft, settings=dataclasses.replace(
-        soft.settings, solver=dataclasses.replace(soft.settings.solver, soft_kinematics=0.0)))
-    for formulation, failing in ((hard, True), (soft, False)):
+
+    def variant(**ocp) -> object:
+        """mpc_path with hard kinematic rows and these OCP weights."""
+        st = soft.settings
+        return dataclasses.replace(soft, settings=dataclasses.replace(
+            st, solver=dataclasses.replace(st.solver, soft_kinematics=0.0), ocp=dataclasses.replace(st.ocp, **ocp)))
+
+    untuned = variant(w_velocity=0.1, w_acceleration=1e-4)  # the file's weights before its tuning
+    for formulation, failing in ((untuned, True), (soft, False)):
         log = run_episode(short, formulation)
         calls = int(np.sum(np.asarray(log.columns["gen_ran"])))
         assert calls == 202 and log.counters["mpc_failures"] == (calls if failing else 0)
     ran = np.asarray(log.columns["gen_ran"]).astype(bool)
     for key in ("gen_mpc_velocity_slack", "gen_mpc_acceleration_slack"):
         assert np.max(np.asarray(log.columns[key])[ran]) <= 1e-7
-    assert ("With hard velocity and acceleration rows its dense SQP failed every solve of the first 2.02 s there "
-            "(202 of 900") in text and int(float(panda["mpc_path"]["generator_calls"])) == 900
+    assert ("With hard velocity and acceleration rows and the weights it had before its tuning (w_velocity 0.1, "
+            "w_acceleration 1e-4) its dense SQP failed every solve of the first 2.02 s there (202 of 900") in text
+    assert int(float(panda["mpc_path"]["generator_calls"])) == 900
+    tuned_hard = run_episode(scenario, variant()).counters["mpc_failures"]
+    assert 0 < tuned_hard < 900
+    assert f"with the tuned weights and hard rows {tuned_hard} of the 900 solves fail" in text
     t = {k: float(v["task_time_s"]) for k, v in panda.items()}
     path_error = {k: float(v["path_error_max_mm"]) for k, v in panda.items()}
     assert min(path_error, key=path_error.get) == "mpc_path"

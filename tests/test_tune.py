@@ -125,6 +125,11 @@ def test_shipped_tune_files_are_fair_and_valid():
     assert moving.randomise and moving.metric == "task_time_s" and moving.scenarios == ("pick-place",)
     assert 0 not in moving.train_seeds + moving.test_seeds
     assert {p.key for p in moving.parameters[0]} == {"settings.alpha"}
+    path_mpc = load_tune(ROOT / "studies" / "sweeps" / "tune_mpc_path.toml")
+    assert (path_mpc.budget, path_mpc.train_seeds, path_mpc.test_seeds, path_mpc.metric, path_mpc.scenarios,
+            path_mpc.duration_s, path_mpc.randomise) == (moving.budget, moving.train_seeds, moving.test_seeds,
+                                                         moving.metric, moving.scenarios, moving.duration_s, True)
+    assert {p.key for p in path_mpc.parameters[0]} == {"settings.ocp.w_velocity", "settings.ocp.w_acceleration"}
 
 
 def test_cli_tune(tmp_path, capsys):
@@ -154,3 +159,18 @@ def test_the_shipped_moving_gradient_is_its_committed_tuning():
     assert (f"({shipped.settings.alpha:.2f} rad/s, test task time {result['test_score']:.3f} s against "
             f"{result['untuned_test_score']:.3f} s at the 3.0 rad/s") in readme
     assert result["candidates"][0]["values"] == {}  # candidate 0: the file as it was, α = 3.0
+
+
+def test_the_shipped_path_mpc_is_its_committed_tuning():
+    """`mpc_path.toml` carries the weights its committed tuning chose (3 significant digits), and the README quotes
+    that tuning's test scores."""
+    record = json.loads((ROOT / "paper" / "sweeps" / "tune_mpc_path" / "tune.json").read_text())
+    result = record["results"]["mpc_path"]
+    assert result["metric"] == "task_time_s" and 0 not in result["train_seeds"] + result["test_seeds"]
+    ocp = load_formulation("mpc_path").settings.ocp
+    for key, value in result["chosen"].items():
+        assert getattr(ocp, key.rsplit(".", 1)[1]) == float(f"{value:.3g}"), key
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    assert (f"(w_velocity {ocp.w_velocity:.3g} s²/rad², w_acceleration {ocp.w_acceleration:.3g} s⁴/rad²; test task "
+            f"time {result['test_score']:.3f} s against {result['untuned_test_score']:.3f} s as declared") in readme
+    assert result["candidates"][0]["values"] == {}  # candidate 0: the file as it was (0.1, 1e-4)
