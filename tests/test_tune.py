@@ -174,3 +174,10 @@ def test_the_shipped_path_mpc_is_its_committed_tuning():
     assert (f"(w_velocity {ocp.w_velocity:.3g} s²/rad², w_acceleration {ocp.w_acceleration:.3g} s⁴/rad²; test task "
             f"time {result['test_score']:.3f} s against {result['untuned_test_score']:.3f} s as declared") in readme
     assert result["candidates"][0]["values"] == {}  # candidate 0: the file as it was (0.1, 1e-4)
+    # "its best candidates lie at the lower edge of the searched w_velocity range": the two best, within 1.3 × its
+    # lower end
+    low = load_tune(ROOT / "studies" / "sweeps" / "tune_mpc_path.toml").parameters[0]
+    low = next(p for p in low if p.key == "settings.ocp.w_velocity").distribution.args[0]
+    best = sorted(result["candidates"][1:], key=lambda c: c["train_score"])[:2]
+    assert all(c["values"]["settings.ocp.w_velocity"] < 1.3 * low for c in best)
+    assert "Its best candidates lie at the lower edge of the searched w_velocity range (0.003–1)" in readme
