@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mpc_mass.formulations import load_formulation
+from mpc_mass.formulations import Formulation, load_formulation
 from mpc_mass.paper_moving import OTHER_SCENARIOS
 from mpc_mass.scenarios import get_scenario
 
@@ -113,7 +113,6 @@ def test_readme_prose_on_pick_place_quotes_its_run():
         assert f"joint limit on {int(float(rows[name]['joint_limit_violations']))} ticks" in text
 
 
-
 def test_readme_diagnosis_of_mpc_path_on_the_panda():
     """The Panda paragraph's diagnosis: `fixed`'s branch comes close to a singular posture (smallest singular value of
     the 6×7 end-effector Jacobian, by Pinocchio on the logged q); with hard velocity and acceleration rows and the
@@ -134,7 +133,7 @@ def test_readme_diagnosis_of_mpc_path_on_the_panda():
     soft = load_formulation("mpc_path")
     assert soft.settings.solver.soft_kinematics > 0 and int(float(panda["mpc_path"]["mpc_failures"])) == 0
 
-    def variant(**ocp) -> object:
+    def variant(**ocp) -> Formulation:
         """mpc_path with hard kinematic rows and these OCP weights."""
         st = soft.settings
         return dataclasses.replace(soft, settings=dataclasses.replace(
