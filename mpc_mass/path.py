@@ -70,6 +70,17 @@ def segments_of(task: PathTask) -> tuple[Segment, ...]:
     return tuple(Segment.between(a, b) for a, b in zip(order[:-1], order[1:]))
 
 
+def anticipated_caps(caps: np.ndarray, dv: float) -> np.ndarray:
+    """Return the caps (m/s) lowered backward so that no cap drops by more than dv (m/s) from one step to the next:
+    ĉ_{n−1} = c_{n−1}, ĉ_k = min(c_k, ĉ_{k+1} + dv)."""
+    out = np.array(caps, dtype=float)
+    if out.ndim != 1 or np.any(np.isnan(out)) or np.any(out < 0):
+        raise ValueError(f"caps must be a 1-D array of speeds >= 0 (inf: none), got {caps!r}")
+    for k in range(len(out) - 2, -1, -1):
+        out[k] = min(out[k], out[k + 1] + dv)
+    return out
+
+
 @dataclass(frozen=True)
 class PathState:
     """Where the path is: segment index (over all cycles), s (m) in it, ṡ (m/s)."""
@@ -148,16 +159,36 @@ class PathProgress:
             return PathState(index, 0.0, 0.0, done, finished_at, hard)
         return PathState(state.index, s, sdot_next, state.done_length, None, hard)
 
-    def preview(self, state: PathState, dt: float, steps: int) -> list[tuple[pin.SE3, np.ndarray]]:
+    def preview(self, state: PathState, dt: float, steps: int,
+                caps: np.ndarray | None = None) -> list[tuple[pin.SE3, np.ndarray]]:
         """Return (placement (world), tangent ξ (6,)) at `steps` + 1 instants dt (s) apart from `state` (the first is
         the state's own): the profile run ahead in steps of dt at its own speeds (semi-implicit as `advance`, the
-        acceleration limit, no safety cap), so a prediction of where the target will be, not a promise."""
+        acceleration limit; no safety cap unless `caps` gives one, see `preview_states`), so a prediction of where
+        the target will be, not a promise."""
+        return [self.pose(st) for st in self.preview_states(state, dt, steps, caps)]
+
+    def pose(self, state: PathState) -> tuple[pin.SE3, np.ndarray]:
+        """Return the placement (world) and the tangent ξ (6,) of `state` (the last placement once finished)."""
+        seg = self.segment(state)
+        return (seg.end.copy() if self.finished(state) else seg.placement(state.s)), seg.tangent
+
+    def preview_states(self, state: PathState, dt: float, steps: int,
+                       caps: np.ndarray | None = None) -> list[PathState]:
+        """Return the `steps` + 1 path states dt (s) apart from `state` of the profile run ahead in steps of dt.
+
+        caps (steps,): a cap (m/s) on the speed leaving each instant but the last (inf: none), met with
+        anticipation: the caps are first lowered to ĉ_k = min(c_k, ĉ_{k+1} + a dt), so that the profile brakes within
+        the acceleration limit a ahead of a lower cap instead of at it: of the profiles within the caps that never
+        brake harder than a, the one with the largest speed at every step.
+        """
         coarse = PathProgress(self.task, dt)
-        out = []
-        for _ in range(steps + 1):
-            seg = coarse.segment(state)
-            out.append((seg.end.copy() if coarse.finished(state) else seg.placement(state.s), seg.tangent))
-            state = coarse.advance(state, coarse.next_speed(state), 0.0)
+        if caps is not None and len(caps) != steps:
+            raise ValueError(f"preview_states: {len(caps)} caps for {steps} steps")
+        bound = np.full(steps, math.inf) if caps is None else anticipated_caps(caps, self.task.accel_limit_m_s2 * dt)
+        out = [state]
+        for k in range(steps):
+            state = coarse.advance(state, coarse.next_speed(state, float(bound[k])), 0.0)
+            out.append(state)
         return out
 
     def progress(self, state: PathState) -> float:

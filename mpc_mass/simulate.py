@@ -201,6 +201,7 @@ class Episode:
             period_s=1.0 / formulation.rate_hz,
             task_kind=self.task_kind,
             path=self.path,
+            safety=self.safety,
         )
         self.generator = generator_module(formulation.generator).make_generator(
             self.robot, formulation.settings, context

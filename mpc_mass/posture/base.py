@@ -35,6 +35,7 @@ class Context:
     period_s: float = 1e-3  # how often the generator is called (1 / its rate), s
     task_kind: str = "hold"  # the scenario's task: "hold" (target fixed) or "path" (target moves: Observation.target)
     path: Any = None  # a path task's `mpc_mass.path.PathProgress` (its `preview` predicts the target), else None
+    safety: Any = None  # the episode's `mpc_mass.safety.SafetySettings` (its path-speed cap can be predicted)
 
     def resolve_definition(self, requested: str) -> str:
         """Return the definition a generator minimises: `requested`, or the episode's when it is "context"."""

@@ -14,7 +14,8 @@ calls the QP follows the plan.
 On a path task (`Context.path`) the task pose of every knot is the target the path's own speed profile predicts
 for that knot (`PathProgress.preview` from the observed `PathState`: no safety cap, so a prediction the
 replanning corrects), the human is seen from each knot's target, and with `direction = "motion"` m_u is taken
-along each knot's direction of motion. The path speed itself is not planned: it stays the safety layer's.
+along each knot's direction of motion. The path speed itself is not planned: it stays the safety layer's
+(`mpc_progress` plans the knots' progress under the predicted cap).
 
 Failure is never fatal: on a failed solve the previous plan keeps being
 followed (it is already shifted, being a function of time) and the event is
