@@ -5,6 +5,7 @@ simulator's safety layer then applies."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -15,6 +16,8 @@ from mpc_mass.formulations import load_formulation
 from mpc_mass.path import PathProgress, PathState, anticipated_caps
 from mpc_mass.scenarios import PathTask, Waypoint, get_scenario
 from mpc_mass.simulate import Episode, SimSettings
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def _task(length: float) -> PathTask:
@@ -103,5 +106,8 @@ def test_planned_speed_is_the_speed_the_safety_layer_then_applies(progress_episo
             planned.append(ref.info["mpc_planned_sdot"])
             uncapped.append(path.preview_states(obs.path_state, dt, 1)[1].sdot)
     assert len(at) > 50 and episode.generator.failures == 0
-    assert np.mean(np.abs(np.array(planned) - realized[at])) < 0.01
-    assert np.mean(np.abs(np.array(uncapped) - realized[at])) > 0.03
+    err, err_uncapped = (float(np.mean(np.abs(np.array(x) - realized[at]))) for x in (planned, uncapped))
+    assert err < 0.01 and err_uncapped > 0.03
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    assert (f"to within {1e3 * err:.1f} mm/s on average, against {err_uncapped:.2f} m/s for the uncapped profile "
+            f"`mpc_path` places its knots on (`tests/test_mpc_progress.py`, 1.5 s of `pick-place`)") in readme

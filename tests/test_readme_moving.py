@@ -101,16 +101,31 @@ def test_readme_prose_on_pick_place_quotes_its_run():
     gain = {k: 100 * (1 - t[k] / t["fixed"]) for k in t}
     best = min((k for k in t if k != "fixed"), key=t.get)
     text = " ".join(readme_paragraph("pick-place").split())
-    assert best == "mpc_path" and gain[best] < 5.0
-    assert (f"(best: `mpc_path`, {gain[best]:.1f} %, with the smallest path error, "
-            f"{float(rows['mpc_path']['path_error_max_mm']):.2f} mm; `nullspace_gradient_motion` "
-            f"{gain['nullspace_gradient_motion']:.1f} %)") in text
+    assert best == "mpc_progress" and gain[best] < 5.0
+    assert (f"(best: `mpc_progress`, {gain[best]:.1f} %, with the smallest path error, "
+            f"{float(rows[best]['path_error_max_mm']):.2f} mm; `mpc_path` {gain['mpc_path']:.1f} %; "
+            f"`nullspace_gradient_motion` {gain['nullspace_gradient_motion']:.1f} %)") in text
     m = {k: float(v["m_u_mean"]) for k, v in rows.items()}
     assert (f"(√({m['fixed']:.2f} / {m[best]:.2f}) − 1 = {100 * (np.sqrt(m['fixed'] / m[best]) - 1):.0f} % for the "
             f"mean masses above)") in text
-    assert float(rows["mpc_path"]["path_error_max_mm"]) == min(float(r["path_error_max_mm"]) for r in rows.values())
+    assert float(rows[best]["path_error_max_mm"]) == min(float(r["path_error_max_mm"]) for r in rows.values())
     for name in ("nullspace_gradient_tuned", "oracle_tracking"):
         assert f"joint limit on {int(float(rows[name]['joint_limit_violations']))} ticks" in text
+
+
+def test_readme_planned_progress_buys_no_time():
+    """What the README says `mpc_progress` buys over `mpc_path` (the same MPC without planned progress) on pick-place
+    and on the Panda is what the committed summaries hold."""
+    text = " ".join(readme_paragraph("pick-place").split())
+    rows = {r["formulation"]: r for r in moving_rows("pick-place")}
+    t = {k: float(v["task_time_s"]) for k, v in rows.items()}
+    m = {k: float(v["m_u_mean"]) for k, v in rows.items()}
+    assert abs(t["mpc_progress"] - t["mpc_path"]) < 0.01 and f"{m['mpc_progress']:.2f}" == f"{m['mpc_path']:.2f}"
+    assert (f"`mpc_progress` finishes in {t['mpc_progress']:.3f} s against `mpc_path`'s {t['mpc_path']:.3f} s, at "
+            f"the same mean mass ({m['mpc_path']:.2f} kg)") in text
+    panda = {r["formulation"]: float(r["task_time_s"]) for r in moving_rows("pick-place-panda")}
+    assert f"{panda['mpc_progress']:.2f}" == f"{panda['mpc_path']:.2f}"
+    assert f"on `pick-place-panda` in the same {panda['mpc_path']:.2f} s" in text
 
 
 def test_readme_diagnosis_of_mpc_path_on_the_panda():
