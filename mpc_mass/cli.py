@@ -187,6 +187,9 @@ WALL_PER_SIM_S = {"fixed": 0.4, "nullspace_gradient": 0.7, "oracle_tracking": 0.
 WALL_PER_ORACLE_INSTANT_S = 0.17
 # on a path the safety layer pairs every robot point with every human capsule each tick (pick-place: 1.1 ms a tick)
 WALL_PER_SIM_S_PATH = 2.0
+# per generator where a path costs more (`mpc-mass paper --moving`, 2026-12-21, two episodes at a time: mpc_path
+# 26.9 s and mpc_progress 49.9 s for 9 s of pick-place-panda; fixed 14.9 s)
+WALL_PER_SIM_S_PATH_BY_GENERATOR = {"mpc_reduced": 3.0, "mpc_progress": 5.5}
 CLUSTER_START_S = 20.0
 
 
@@ -210,7 +213,8 @@ def expected_duration_s(request) -> float:
             continue  # compare skips it (or refuses it, when named)
         count += 1
         per_s = WALL_PER_SIM_S.get(f.name, WALL_PER_SIM_S.get(f.generator, 2.0))
-        total += duration * (WALL_PER_SIM_S_PATH if kind == "path" else per_s)
+        path_s = WALL_PER_SIM_S_PATH_BY_GENERATOR.get(f.generator, WALL_PER_SIM_S_PATH)
+        total += duration * (path_s if kind == "path" else per_s)
         if request.oracle and kind != "path":  # compare skips the oracle on a path
             total += (int(duration / request.oracle_every_s) + 1) * WALL_PER_ORACLE_INSTANT_S
     parallel = max(1, min(request.workers or os.cpu_count() or 1, count))

@@ -43,3 +43,5 @@ def test_a_path_scenario_counts_only_the_applying_formulations_at_the_path_rate(
                              oracle=True)
     assert WALL_PER_SIM_S_PATH == 2.0
     assert expected_duration_s(request) == pytest.approx(2 * 9.0 * 2.0)
+    mpcs = CompareRequest(formulations=("fixed", "mpc_path", "mpc_progress"), scenario="pick-place")
+    assert expected_duration_s(mpcs) == pytest.approx(9.0 * (2.0 + 3.0 + 5.5))  # the path MPCs at their own rates

@@ -239,6 +239,26 @@ def test_stats_paired_against_fixed_are_seeded_and_signed():
     assert (fixed["median"], fixed["iqr"], fixed["mean"]) == (7.5, 3.5, 7.5)
 
 
+def test_stats_of_a_path_task_add_the_paired_task_time_by_hand():
+    """Rows that all hold a task time (a path task) get its statistics too, paired per seed: 4 seeds where `mp`
+    takes 0.3, 0.3, 0.2 and 0.4 s less than `fixed` have a mean difference of −0.3 s and a win rate of 1; rows
+    without one (a hold task) keep the masses only; one missing task time drops the metric."""
+    from mpc_mass.sweep.stats import metrics_of, sweep_stats
+
+    gains = [0.3, 0.3, 0.2, 0.4]
+    rows = [{"variant": v, "robot": "r", "scenario": "s", "duration_s": 9.0, "seed": k, "m_u_mean": 3.0,
+             "m_u_max": 4.0, "task_time_s": 7.8 + 0.1 * k - (gains[k] if v == "mp" else 0.0)}
+            for v in ("fixed", "mp") for k in range(4)]
+    assert metrics_of(rows) == ("m_u_mean", "m_u_max", "task_time_s")
+    paired = {r["metric"]: r for r in sweep_stats(rows) if r["kind"] == "paired_vs_baseline"}
+    time = paired["task_time_s"]
+    assert time["mean"] == pytest.approx(-0.3, abs=1e-12) and time["n"] == 4 and time["win_rate"] == 1.0
+    assert time["median"] == pytest.approx(-0.3, abs=1e-12) and time["wilcoxon_p"] == pytest.approx(2 / 2**4)
+    hold = [{k: v for k, v in r.items() if k != "task_time_s"} for r in rows]
+    assert metrics_of(hold) == ("m_u_mean", "m_u_max")
+    assert metrics_of(rows[:-1] + [dict(rows[-1], task_time_s=float("nan"))]) == ("m_u_mean", "m_u_max")
+
+
 def test_figures_show_the_values_of_stats_csv(serial):
     from mpc_mass.sweep.figures import box_figure, forest_figure, read_stats, read_summary
 

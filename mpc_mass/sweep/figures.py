@@ -1,10 +1,11 @@
 """A sweep's statistics figures (`figures/` of its output folder): box plots per variant, CDFs, a forest plot.
 
-- `box.png`: per variant, the distribution over cells of `m_u_mean` and `m_u_max` (kg); matplotlib's box
-  (median, quartiles; whiskers at 1.5 IQR) computed from the summary rows.
+- `box.png`: per variant, the distribution over cells of `m_u_mean` and `m_u_max` (kg), and on a path task of
+  `task_time_s` (s); matplotlib's box (median, quartiles; whiskers at 1.5 IQR) computed from the summary rows.
 - `cdf.png`: per variant, the empirical CDF over cells of `m_u_mean` (solid) and `m_u_max` (dashed), kg.
 - `forest.png`: per variant and metric, the mean paired difference against the baseline (`fixed`, same robot,
-  scenario, duration and seed; kg, negative = lower mass) with its bootstrap 95 % CI, from `stats.csv`.
+  scenario, duration and seed; kg, negative = lower mass) with its bootstrap 95 % CI, from `stats.csv`; the masses
+  only (a path task's time is in `box.png` and `stats.csv`).
 
 `sweep_figures(out)` draws them from a finished sweep folder (`summary.parquet`, `stats.csv`); `run_sweep` calls
 it, and the paper can call it on any sweep folder.
@@ -18,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from mpc_mass.style import DOUBLE_COLUMN_IN, save_figure, style_axes
-from mpc_mass.sweep.stats import BASELINE, METRICS
+from mpc_mass.sweep.stats import BASELINE, METRICS, UNITS, metrics_of
 
 STAT_FLOATS = ("median", "q25", "q75", "iqr", "mean", "ci_low", "ci_high", "wilcoxon_p", "win_rate")
 LINESTYLES = {"m_u_mean": "-", "m_u_max": "--"}
@@ -46,18 +47,21 @@ def _variants(rows: list[dict]) -> list[str]:
     return list(dict.fromkeys(r["variant"] for r in rows))
 
 
-def box_figure(rows: list[dict], metrics: tuple[str, ...] = METRICS):
-    """Return a figure with one box per variant for each metric (kg), one panel per metric."""
+def box_figure(rows: list[dict], metrics: tuple[str, ...] | None = None):
+    """Return a figure with one box per variant for each metric (kg; a path task's time in s), one panel per metric
+    (default: `metrics_of(rows)`)."""
     import matplotlib.pyplot as plt
 
+    metrics = metrics_of(rows) if metrics is None else metrics
     variants = _variants(rows)
     fig, axes = plt.subplots(1, len(metrics), figsize=(DOUBLE_COLUMN_IN, 2.6), squeeze=False)
     for ax, metric in zip(axes[0], metrics):
         data = [np.array([r[metric] for r in rows if r["variant"] == v], dtype=float) for v in variants]
         ax.boxplot(data, tick_labels=variants, widths=0.6, flierprops={"markersize": 2},
                    medianprops={"gid": "median"}, boxprops={"gid": "box"})  # gids: to find them again
-        ax.set_ylabel(f"{metric} [kg]")
+        ax.set_ylabel(f"{metric} [{UNITS[metric]}]")
         ax.tick_params(axis="x", labelrotation=30)
+        plt.setp(ax.get_xticklabels(), ha="right", rotation_mode="anchor")  # long names end under their box
         style_axes(ax, locators=False)
     fig.tight_layout()
     return fig
@@ -84,7 +88,7 @@ def forest_figure(stats: list[dict], baseline: str = BASELINE):
     """Return a forest plot: per (variant, metric) the mean paired difference against `baseline` and its CI (kg)."""
     import matplotlib.pyplot as plt
 
-    paired = [s for s in stats if s["kind"] == "paired_vs_baseline"]
+    paired = [s for s in stats if s["kind"] == "paired_vs_baseline" and s["metric"] in METRICS]
     fig, ax = plt.subplots(figsize=(DOUBLE_COLUMN_IN / 2, 0.6 + 0.3 * max(len(paired), 1)))
     y = np.arange(len(paired))[::-1]
     if paired:

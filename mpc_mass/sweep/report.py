@@ -4,9 +4,10 @@
 `{"markdown": ..., "values": {...}}`. Keys (units by suffix, as `mpc_mass.paper_results.key_units` reads them):
 
 - `sweep_<name>_cells`, `sweep_<name>_humans` (distinct seeds), `sweep_<name>_duration_s`;
-- per variant and metric: `sweep_<name>_<variant>_<metric>_{median,q25,q75,mean,ci_low,ci_high}_kg`;
-- paired against `fixed`: `sweep_<name>_<variant>_vs_fixed_<metric>_{mean,ci_low,ci_high}_kg`, `..._wilcoxon_p`,
-  `..._win_rate_pct`, `..._n`;
+- per variant and metric: `sweep_<name>_<variant>_<metric>_{median,q25,q75,mean,ci_low,ci_high}_<unit>` (kg for
+  the masses, s for a path task's `task_time_s`: `mpc_mass.sweep.stats.UNITS`);
+- paired against `fixed`: `sweep_<name>_<variant>_vs_fixed_<metric>_{mean,ci_low,ci_high,median}_<unit>`,
+  `..._wilcoxon_p`, `..._win_rate_pct`, `..._n`;
 - with a `clairvoyant.csv` (`mpc_mass.sweep.clairvoyant`): `sweep_<name>_<variant>_gap_to_clairvoyant_{mean,ci_low,
   ci_high}_pct` and `..._humans`.
 
@@ -22,7 +23,7 @@ from pathlib import Path
 from mpc_mass.sweep.clairvoyant import FILE as CLAIRVOYANT_FILE
 from mpc_mass.sweep.clairvoyant import gap_stats, read_clairvoyant
 from mpc_mass.sweep.figures import read_stats, read_summary
-from mpc_mass.sweep.stats import BASELINE
+from mpc_mass.sweep.stats import BASELINE, METRICS, UNITS
 
 
 def slug(text: str) -> str:
@@ -31,7 +32,7 @@ def slug(text: str) -> str:
 
 
 def sweep_values(out: str | Path) -> dict[str, float]:
-    """Return the flat json values of a sweep folder (kg, %, p-values; see the module docstring)."""
+    """Return the flat json values of a sweep folder (kg, s, %, p-values; see the module docstring)."""
     out = Path(out)
     name = slug(json.loads((out / "sweep.json").read_text())["sweep"]["name"])
     rows, stats = read_summary(out), read_stats(out)
@@ -45,11 +46,11 @@ def sweep_values(out: str | Path) -> dict[str, float]:
         if s["kind"] == "per_variant":
             head = f"sweep_{name}_{slug(s['variant'])}_{metric}"
             for k in ("median", "q25", "q75", "mean", "ci_low", "ci_high"):
-                values[f"{head}_{k}_kg"] = s[k]
+                values[f"{head}_{k}_{UNITS[metric]}"] = s[k]
         else:
             head = f"sweep_{name}_{slug(s['variant'])}_vs_{slug(s['baseline'])}_{metric}"
             for k in ("mean", "ci_low", "ci_high", "median"):
-                values[f"{head}_{k}_kg"] = s[k]
+                values[f"{head}_{k}_{UNITS[metric]}"] = s[k]
             values[f"{head}_wilcoxon_p"] = s["wilcoxon_p"]
             values[f"{head}_win_rate_pct"] = 100.0 * s["win_rate"]
             values[f"{head}_n"] = s["n"]
@@ -61,18 +62,21 @@ def sweep_values(out: str | Path) -> dict[str, float]:
 
 
 def sweep_markdown(out: str | Path) -> str:
-    """Return the sweep's markdown section: per-variant and paired tables (kg), with the sweep's size."""
+    """Return the sweep's markdown section: per-variant and paired tables (kg; a path task's time in s), with the
+    sweep's size."""
     from mpc_mass.paper_results import markdown_table
 
     out = Path(out)
     config = json.loads((out / "sweep.json").read_text())["sweep"]
     rows, stats = read_summary(out), read_stats(out)
+    masses_only = all(s["metric"] in METRICS for s in stats)
     robots = sorted({r["robot"] for r in rows})
     durations = sorted({r["duration_s"] for r in rows})
     lines = [f"## Sweep `{config['name']}` ({len(rows)} episodes)", "",
              f"Robots {', '.join(f'`{r}`' for r in robots)}; scenarios {', '.join(config['scenarios'])};"
              f" {len({r['seed'] for r in rows})} {'randomised humans' if config.get('randomise') else 'seeds'};"
-             f" episodes of {', '.join(f'{d:g}' for d in durations)} s. Mean with a bootstrap 95 % CI, kg.", ""]
+             f" episodes of {', '.join(f'{d:g}' for d in durations)} s. Mean with a bootstrap 95 % CI, "
+             f"{'kg' if masses_only else 'kg (task time: s)'}.", ""]
     per = [s for s in stats if s["kind"] == "per_variant"]
     lines.append(markdown_table(
         ["variant", "metric", "n", "median", "IQR", "mean", "95 % CI"],
@@ -80,7 +84,8 @@ def sweep_markdown(out: str | Path) -> str:
           f"[{s['ci_low']:.3f}, {s['ci_high']:.3f}]"] for s in per], "llrrrrr"))
     paired = [s for s in stats if s["kind"] == "paired_vs_baseline"]
     if paired:
-        lines += ["", f"Differences paired per human against `{BASELINE}` (negative: lower mass):", ""]
+        lower = "lower mass" if masses_only else "lower mass, shorter task"
+        lines += ["", f"Differences paired per human against `{BASELINE}` (negative: {lower}):", ""]
         lines.append(markdown_table(
             ["variant", "metric", "n", "mean", "95 % CI", "Wilcoxon p", "win rate [%]"],
             [[f"`{s['variant']}`", s["metric"], s["n"], f"{s['mean']:.3f}", f"[{s['ci_low']:.3f}, {s['ci_high']:.3f}]",

@@ -1,5 +1,6 @@
-"""A sweep's statistics (`stats.csv`): per variant median, IQR, mean with a seeded bootstrap 95 % CI of the masses;
-paired differences against the baseline (`fixed`) per seed with a bootstrap CI, Wilcoxon p-value and win rate."""
+"""A sweep's statistics (`stats.csv`): per variant median, IQR, mean with a seeded bootstrap 95 % CI of the masses
+(and of the task time on a path task); paired differences against the baseline (`fixed`) per seed with a bootstrap
+CI, Wilcoxon p-value and win rate (the share of pairs where the variant is lower: a lower mass, a shorter task)."""
 
 from __future__ import annotations
 
@@ -13,6 +14,8 @@ import numpy as np
 from mpc_mass.logs import write_atomic
 
 METRICS = ("m_u_mean", "m_u_max")  # kg
+PATH_METRICS = ("task_time_s",)  # s, on a path task: every row has it
+UNITS = {"m_u_mean": "kg", "m_u_max": "kg", "task_time_s": "s"}
 BASELINE = "fixed"
 N_BOOTSTRAP = 2000
 BOOTSTRAP_SEED = 0  # the CIs are reproducible: the same rows give the same file
@@ -57,13 +60,24 @@ def wilcoxon_p(d: np.ndarray) -> float:
             return float("nan")
 
 
+def metrics_of(rows: list[dict]) -> tuple[str, ...]:
+    """Return the metrics of these summary rows: the masses (kg), and the task time (s) when every row has a finite
+    one (a path task)."""
+    def finite(value) -> bool:
+        return isinstance(value, (int, float)) and bool(np.isfinite(value))
+
+    return METRICS + tuple(m for m in PATH_METRICS if rows and all(finite(r.get(m)) for r in rows))
+
+
 def sweep_stats(rows: list[dict], baseline: str = BASELINE) -> list[dict]:
-    """Return the statistics rows: one per (variant, metric), then paired differences (variant - baseline)."""
+    """Return the statistics rows: one per (variant, metric), then paired differences (variant - baseline), in the
+    metric's unit (`UNITS`)."""
     variants = list(dict.fromkeys(r["variant"] for r in rows))
+    metrics = metrics_of(rows)
     out = []
     for variant in variants:
         sel = [r for r in rows if r["variant"] == variant]
-        for metric in METRICS:
+        for metric in metrics:
             out.append({"kind": "per_variant", "variant": variant, "metric": metric,
                         **describe([r[metric] for r in sel])})
     base = {tuple(r[k] for k in PAIR_KEYS): r for r in rows if r["variant"] == baseline}
@@ -74,7 +88,7 @@ def sweep_stats(rows: list[dict], baseline: str = BASELINE) -> list[dict]:
             continue
         pairs = [(r, base[key]) for r in rows if r["variant"] == variant
                  and (key := tuple(r[k] for k in PAIR_KEYS)) in base]
-        for metric in METRICS:
+        for metric in metrics:
             d = np.array([r[metric] - b[metric] for r, b in pairs])
             if not d.size:
                 continue
@@ -84,7 +98,7 @@ def sweep_stats(rows: list[dict], baseline: str = BASELINE) -> list[dict]:
 
 
 def write_stats(out: Path, rows: list[dict], baseline: str = BASELINE) -> list[dict]:
-    """Write `stats.csv` (kg; paired rows: variant - baseline, win rate = share of pairs with a lower mass)."""
+    """Write `stats.csv` (kg, s; paired rows: variant - baseline, win rate = share of pairs where it is lower)."""
     stats = sweep_stats(rows, baseline)
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=COLUMNS)
