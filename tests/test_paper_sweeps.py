@@ -71,6 +71,46 @@ def test_results_md_sweep_numbers_equal_numpy_and_scipy_on_the_committed_rows(na
     assert checked >= 4  # two metrics of at least two variants against fixed
 
 
+def test_pick_place_sweep_task_times_equal_numpy_and_scipy_and_a_cell_reruns_to_its_time(tmp_path):
+    """The moving-task sweep (`studies/sweeps/pick_place.toml`): results.md's task-time statistics recomputed from
+    summary.csv (paired per person against `fixed`: mean, win rate, Wilcoxon p), its people none of a tuning's, and
+    the current code reruns its first `fixed` cell to the committed task time and masses."""
+    from scipy.stats import wilcoxon
+
+    from mpc_mass.sweep import load_sweep
+    from mpc_mass.sweep.cell import run_cell
+    from mpc_mass.sweep.tune import load_tune
+
+    folder = ROOT / "studies" / "sweeps"
+    values = parse_results_json(RESULTS_MD.read_text(encoding="utf-8"))
+    rows = _rows(SWEEPS / "pick_place")
+    for r in rows:
+        r["task_time_s"] = float(r["task_time_s"])
+    fixed = {r["seed"]: r for r in rows if r["variant"] == "fixed"}
+    assert values["sweep_pick_place_humans"] == len(fixed) == 32 and values["sweep_pick_place_cells"] == len(rows)
+    for variant in ("nullspace_gradient_motion", "mpc_path", "mpc_progress"):
+        sel = [r for r in rows if r["variant"] == variant]
+        t = np.array([r["task_time_s"] for r in sel])
+        assert values[f"sweep_pick_place_{variant}_task_time_s_mean_s"] == pytest.approx(t.mean(), rel=1e-12)
+        d = np.array([r["task_time_s"] - fixed[r["seed"]]["task_time_s"] for r in sel])
+        head = f"sweep_pick_place_{variant}_vs_fixed_task_time_s"
+        assert values[f"{head}_mean_s"] == pytest.approx(d.mean(), rel=1e-9) and values[f"{head}_n"] == 32
+        assert values[f"{head}_win_rate_pct"] == pytest.approx(100 * np.mean(d < 0))
+        assert values[f"{head}_wilcoxon_p"] == pytest.approx(wilcoxon(d).pvalue, rel=1e-9)
+        assert values[f"{head}_ci_low_s"] < d.mean() < values[f"{head}_ci_high_s"]
+    spec = load_sweep(folder / "pick_place.toml")
+    for tune in ("tune_nullspace_gradient_motion", "tune_mpc_path"):
+        record = load_tune(folder / f"{tune}.toml")
+        assert set(spec.seeds).isdisjoint(set(record.train_seeds) | set(record.test_seeds))
+    assert 0 not in spec.seeds  # nor the scored person
+    cells = {c.id: c for c in spec.cells()}
+    assert {r["cell_id"] for r in rows} == set(cells)
+    first = next(r for r in rows if r["variant"] == "fixed")
+    again = run_cell(cells[first["cell_id"]], str(tmp_path))
+    for metric in ("task_time_s", "m_u_mean", "m_u_max"):
+        assert again[metric] == pytest.approx(first[metric], rel=1e-9), metric
+
+
 @pytest.mark.parametrize("name", ["lwr4plus", "panda"])
 def test_committed_cells_are_the_shipped_sweep_files_and_rerun_to_the_same_masses(name, tmp_path):
     """The committed rows are cells of `studies/sweeps/<name>.toml` as it is now (ids hash the resolved

@@ -186,3 +186,27 @@ def test_readme_diagnosis_of_mpc_path_on_the_panda():
     sig = [sigma_min(qi) for qi in q[::10]]
     t_low = float(np.asarray(fixed.columns["t"])[::10][int(np.argmin(sig))])
     assert (f"falls from {sig[0]:.2f} at the start to {min(sig):.2f} at {t_low:.2f} s") in text
+
+
+def test_readme_quotes_the_pick_place_sweep():
+    """The README's pick-place sweep sentence is the committed `paper/sweeps/pick_place/` (stats.csv, and the shares
+    of `fixed`'s mean time recomputed from summary.csv); no interval reaches 5 %."""
+    folder = ROOT / "paper" / "sweeps" / "pick_place"
+    with open(folder / "stats.csv", newline="") as f:
+        stats = {(r["kind"], r["variant"], r["metric"]): r for r in csv.DictReader(f)}
+    with open(folder / "summary.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    mean = {v: float(np.mean([float(r["task_time_s"]) for r in rows if r["variant"] == v]))
+            for v in ("fixed", "mpc_path", "mpc_progress")}
+    text = " ".join(readme_paragraph("pick-place").split())
+    assert f"(mean {mean['fixed']:.3f} s)" in text
+    shares = []
+    for v in ("mpc_progress", "mpc_path", "nullspace_gradient_motion"):
+        s = stats[("paired_vs_baseline", v, "task_time_s")]
+        d, low, high = (float(s[k]) for k in ("mean", "ci_low", "ci_high"))
+        assert f"{d:.3f} s".replace("-", "−") in text and f"[{low:.3f}, {high:.3f}]".replace("-", "−") in text, v
+        assert float(s["win_rate"]) == 1.0 and int(s["n"]) == 32
+        assert -low < 0.05 * mean["fixed"]  # no interval reaches 5 %
+        shares.append(f"{-100 * d / mean['fixed']:.1f} %")
+    assert f"each shorter for all 32 people: {shares[0]}, {shares[1]} and {shares[2]} of `fixed`'s mean time" in text
+    assert f"Planning the progress is worth {1e3 * (mean['mpc_path'] - mean['mpc_progress']):.1f} ms" in text
