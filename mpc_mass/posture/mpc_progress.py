@@ -25,12 +25,14 @@ speed is a prediction, and the safety layer, which sees the state of every tick,
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
 from mpc_mass import safety as iso_safety
+from mpc_mass.control import ControlState
 from mpc_mass.human.posing import body_at, end_velocities
 from mpc_mass.posture import Context, Observation, mpc_reduced
 from mpc_mass.robots import Robot
@@ -80,16 +82,10 @@ class ProgressMPC(mpc_reduced.ReducedMPC):
     def knot_cap(self, q: np.ndarray, v: np.ndarray, tangent: np.ndarray, human, human_ends: np.ndarray) -> float:
         """Return the safety layer's path-speed cap (m/s, inf if no pair closes) at configuration q, joint velocity
         v (rad/s) and path tangent ξ (6,), the tool point against the human capsules (`mpc_mass.safety.speed_cap`)."""
-        model, data, frame = self.robot.model, self._cap_data, self.robot.ee_frame_id
-        pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
-        pin.updateFramePlacements(model, data)
-        M = pin.crba(model, data, q)
-        M = np.triu(M) + np.triu(M, 1).T  # older bindings fill only the upper triangle
-        pin.computeJointJacobians(model, data, q)
-        bodies = iso_safety.robot_bodies(model, data, v, frame)
-        pairs = iso_safety.contact_pairs(bodies, np.linalg.cholesky(M), v, human, human_ends, self.context.safety)
-        J = pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
-        return iso_safety.speed_cap(pairs, J, v, tangent, self.context.safety)
+        st = ControlState.compute(self.robot, self._cap_data, q, v)  # the kinematics of a simulator tick
+        bodies = iso_safety.robot_bodies(self.robot.model, self._cap_data, v, self.robot.ee_frame_id)
+        pairs = iso_safety.contact_pairs(bodies, np.linalg.cholesky(st.M), v, human, human_ends, self.context.safety)
+        return iso_safety.speed_cap(pairs, st.J, v, tangent, self.context.safety)
 
     def knot_targets(self, obs: Observation) -> list[tuple[pin.SE3, np.ndarray | None]]:
         """Return per knot (N+1) the task pose (world) and path tangent ξ (6,) of the planned progress (module doc);
@@ -120,7 +116,7 @@ class ProgressMPC(mpc_reduced.ReducedMPC):
             return ref
         info = dict(ref.info, mpc_planned_sdot=float(self.planned[1].sdot),
                     mpc_cap_min=float(min(np.min(self.caps), 1e9)))
-        return type(ref)(ref.q_des, ref.v_des, info, ref.plan)
+        return dataclasses.replace(ref, info=info)
 
 
 def unsupported(robot: Robot) -> str | None:
