@@ -89,6 +89,11 @@ def scenario_key(scenario: str) -> str:
     return "on_" + scenario.replace("-", "_")
 
 
+def bound_key(peak_speed_m_s: float, accel_limit_m_s2: float) -> str:
+    """Return the json key of the bound's gain at a nominal peak and acceleration (`moving_bound_v0p7_a3_gain_pct`)."""
+    return f"moving_bound_v{peak_speed_m_s:g}_a{accel_limit_m_s2:g}_gain_pct".replace(".", "p")
+
+
 def moving_values(rows: list[dict], allowed_map: dict | None, bound: dict | None = None,
                   others: dict[str, list[dict]] | None = None) -> dict[str, float]:
     """Return the part's json values: per formulation (`moving_<name>_...`), of the allowed-speed map, of the
@@ -103,6 +108,8 @@ def moving_values(rows: list[dict], allowed_map: dict | None, bound: dict | None
     if bound is not None:
         values.update({"moving_bound_fixed_task_time_s": bound["fixed_s"], "moving_bound_gain_pct": bound["gain_pct"],
                        "moving_bound_lowest_task_time_s": bound["lowest_s"]})
+        for row in bound.get("grid", ()):
+            values[bound_key(row["peak_speed_m_s"], row["accel_limit_m_s2"])] = row["gain_pct"]
     if allowed_map is not None:
         fixed_v, low_v = allowed_map["fixed"], allowed_map["lowest"]
         ok = np.isfinite(fixed_v) & np.isfinite(low_v)
@@ -240,14 +247,15 @@ def time_optimal_segment(ds: float, v_max: np.ndarray, accel: float) -> float:
     return float(np.sum(2.0 * ds / (v[1:] + v[:-1])))
 
 
-def task_time_bound(scenario_name: str = SCENARIO, samples: int = 41) -> dict[str, float]:
-    """Return the time-optimal task time (s) of the path under the chest's energy limit, at the postures IK reaches
-    from the start (`fixed_s`) and at the lowest-mass posture of every point (`lowest_s`), and the gain (%).
+# (nominal peak path speed m/s, path acceleration limit m/s²) of the bound's sensitivity table: the shipped task's,
+# a faster acceleration, and the issue's 1.5 m/s (which joint 1 cannot follow on this path: `pick-place.toml`)
+BOUND_GRID = ((0.7, 3.0), (0.7, 6.0), (1.0, 3.0), (1.0, 6.0), (1.5, 10.0))
 
-    Per segment the speed bound on ṡ is the allowed closing speed over the closing part of the tangent,
-    v(m_R) / max(t·u, 0), capped at the nominal peak, the person standing as at t = 0 (no reach, no braking
-    credit); a bound on what choosing postures can buy on this path, not a simulation.
-    """
+
+def bound_legs(scenario_name: str = SCENARIO, samples: int = 41) -> list[tuple[float, np.ndarray, np.ndarray]]:
+    """Return per leg of one cycle (sample spacing ds in m, allowed ṡ in m/s per sample at the postures IK reaches
+    from the start, the same at the lowest-mass posture of every point): the closing-speed bound over the closing
+    part of the tangent, v(m_R) / max(t·u, 0) (inf where the leg does not close on the chest), no nominal cap."""
     import pinocchio as pin
 
     from mpc_mass.scenarios import get_scenario
@@ -259,11 +267,11 @@ def task_time_bound(scenario_name: str = SCENARIO, samples: int = 41) -> dict[st
     points = [np.array(w.position_m) for w in task.waypoints]
     legs = list(zip(points[:-1], points[1:]))
     legs += [(b, a) for a, b in reversed(legs)] if task.mode == "back_and_forth" else [(points[-1], points[0])]
-    times = {"fixed": 0.0, "lowest": 0.0}
+    out = []
     for a, b in legs:
         length = float(np.linalg.norm(b - a))
         tangent = (b - a) / length
-        bounds = {"fixed": np.full(samples, task.peak_speed_m_s), "lowest": np.full(samples, task.peak_speed_m_s)}
+        fixed, lowest = np.full(samples, np.inf), np.full(samples, np.inf)
         for i, f in enumerate(np.linspace(0.0, 1.0, samples)):
             found = contact.at(pin.SE3(target0.rotation, a + f * (b - a)), q)
             if found is None:
@@ -271,13 +279,42 @@ def task_time_bound(scenario_name: str = SCENARIO, samples: int = 41) -> dict[st
             q, u, m_q, m_low = found
             closing = float(tangent @ u)
             if closing > 1e-9:
-                bounds["fixed"][i] = min(task.peak_speed_m_s, contact.speed(m_q) / closing)
-                bounds["lowest"][i] = min(task.peak_speed_m_s, contact.speed(m_low) / closing)
-        for key in times:
-            times[key] += time_optimal_segment(length / (samples - 1), bounds[key], task.accel_limit_m_s2)
-    cycles = task.cycles
+                fixed[i], lowest[i] = contact.speed(m_q) / closing, contact.speed(m_low) / closing
+        out.append((length / (samples - 1), fixed, lowest))
+    return out
+
+
+def bound_times(legs: list[tuple[float, np.ndarray, np.ndarray]], cycles: int, peak_speed_m_s: float,
+                accel_limit_m_s2: float) -> dict[str, float]:
+    """Return the time-optimal task time (s) over `cycles` of `legs` (`bound_legs`) at both kinds of posture under
+    a nominal peak and an acceleration limit, and the gain of the lowest-mass postures (%)."""
+    times = {"fixed": 0.0, "lowest": 0.0}
+    for ds, fixed, lowest in legs:
+        for key, allowed in (("fixed", fixed), ("lowest", lowest)):
+            times[key] += time_optimal_segment(ds, np.minimum(allowed, peak_speed_m_s), accel_limit_m_s2)
     return {"fixed_s": cycles * times["fixed"], "lowest_s": cycles * times["lowest"],
             "gain_pct": 100.0 * (1.0 - times["lowest"] / times["fixed"])}
+
+
+def task_time_bound(scenario_name: str = SCENARIO, samples: int = 41,
+                    grid: tuple[tuple[float, float], ...] = BOUND_GRID) -> dict:
+    """Return the time-optimal task time (s) of the path under the chest's energy limit, at the postures IK reaches
+    from the start (`fixed_s`) and at the lowest-mass posture of every point (`lowest_s`), and the gain (%); under
+    `grid` the same (`bound_times`) for other nominal peaks and acceleration limits (the same legs, joint-speed
+    limits not applied).
+
+    Per segment the speed bound on ṡ is the allowed closing speed over the closing part of the tangent,
+    v(m_R) / max(t·u, 0), capped at the nominal peak, the person standing as at t = 0 (no reach, no braking
+    credit); a bound on what choosing postures can buy on this path, not a simulation.
+    """
+    from mpc_mass.scenarios import get_scenario
+
+    task = get_scenario(scenario_name).task
+    legs = bound_legs(scenario_name, samples)
+    result = bound_times(legs, task.cycles, task.peak_speed_m_s, task.accel_limit_m_s2)
+    result["grid"] = [dict(peak_speed_m_s=v, accel_limit_m_s2=a, **bound_times(legs, task.cycles, v, a))
+                      for v, a in grid]
+    return result
 
 
 def plot_task_time(rows: list[dict]):
@@ -400,6 +437,18 @@ def moving_markdown(rows: list[dict], values: dict[str, float], run_label: str,
                   f"{values['moving_bound_lowest_task_time_s']:.2f} s at the lowest-mass posture of every point, "
                   f"{values['moving_bound_gain_pct']:.1f} % faster; the away legs (no closing speed) run at the "
                   "nominal peak whatever the posture.", ""]
+        grid = [(v, a) for v, a in BOUND_GRID if bound_key(v, a) in values]
+        if grid:
+            from mpc_mass.scenarios import get_scenario
+
+            task = get_scenario(SCENARIO).task
+            lines += ["The same bound for other nominal peaks and acceleration limits of the path (`BOUND_GRID`; "
+                      "the same legs and postures, joint-speed limits not applied; the task runs at "
+                      f"{task.peak_speed_m_s:g} m/s and {task.accel_limit_m_s2:g} m/s²):", "",
+                      "| nominal peak [m/s] | acceleration limit [m/s²] | lowest-mass postures faster [%] |",
+                      "|---|---|---|"]
+            lines += [f"| {v:g} | {a:g} | {values[bound_key(v, a)]:.1f} |" for v, a in grid]
+            lines.append("")
     lines.append("Figures: " + ", ".join(f"`{f}`" for f in FILES) + ".")
     for name, (other_rows, label) in (others or {}).items():
         lines += ["", f"### The same path: `{name}` (`{label}/`)", "",

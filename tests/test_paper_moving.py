@@ -11,8 +11,11 @@ import pinocchio as pin
 import pytest
 
 from mpc_mass.paper_moving import (
+    BOUND_GRID,
     OTHER_SCENARIOS,
     ChestContact,
+    bound_key,
+    bound_times,
     moving_markdown,
     moving_values,
     read_rows,
@@ -47,6 +50,29 @@ def test_a_slow_stretch_costs_its_length_over_its_speed_plus_the_ramps_into_and_
     cruise = (length - 0.2 - 2 * ramp_len - 2 * stop_len) / 0.7
     expected = 2 * 0.7 / accel + 2 * ramp + 0.2 / 0.3 + cruise
     assert time_optimal_segment(length / (n - 1), v, accel) == pytest.approx(expected, rel=1e-3)
+
+
+@pytest.mark.parametrize("peak, accel", [(0.7, 3.0), (1.5, 10.0)])
+def test_bound_times_of_one_capped_and_one_free_leg_by_hand(peak, accel):
+    """A closing leg capped below the peak everywhere and a leg that never closes (inf): trapezoids by hand."""
+    n, length, cap = 20001, 0.6, 0.4
+    legs = [(length / (n - 1), np.full(n, cap), np.full(n, 0.5)), (length / (n - 1), np.full(n, np.inf),
+                                                                     np.full(n, np.inf))]
+    trapezoid = lambda v: length / v + v / accel  # noqa: E731 (both legs are long enough to cruise)
+    out = bound_times(legs, 3, peak, accel)
+    assert out["fixed_s"] == pytest.approx(3 * (trapezoid(cap) + trapezoid(peak)), rel=1e-3)
+    assert out["lowest_s"] == pytest.approx(3 * (trapezoid(0.5) + trapezoid(peak)), rel=1e-3)
+    assert out["gain_pct"] == pytest.approx(100 * (1 - out["lowest_s"] / out["fixed_s"]), rel=1e-12)
+
+
+def test_results_md_bound_grid_holds_the_shipped_task_as_its_first_entry():
+    """The grid's entry at the task's own peak and acceleration is the bound computed for the task itself."""
+    values = parse_results_json((ROOT / "paper" / "results.md").read_text(encoding="utf-8"))
+    task = get_scenario("pick-place").task
+    assert BOUND_GRID[0] == (task.peak_speed_m_s, task.accel_limit_m_s2)
+    assert values[bound_key(*BOUND_GRID[0])] == pytest.approx(values["moving_bound_gain_pct"], rel=1e-12)
+    gains = [values[bound_key(v, a)] for v, a in BOUND_GRID]
+    assert min(gains) == gains[0] and max(gains) == gains[-1]  # a faster task leaves choosing postures more to gain
 
 
 def test_allowed_speed_of_the_chest_by_hand():

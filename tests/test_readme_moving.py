@@ -70,6 +70,8 @@ def test_readme_quotes_the_task_time_bound_of_results_md():
     assert (f"takes {values['moving_bound_fixed_task_time_s']:.2f} s at the postures IK reaches from the start "
             f"posture and {values['moving_bound_lowest_task_time_s']:.2f} s at the lowest-mass posture") in readme
     assert f"buys at most {values['moving_bound_gain_pct']:.1f} % here" in readme
+    assert (f"gives {values['moving_bound_v0p7_a6_gain_pct']:.1f} % at 0.7 m/s and 6 m/s², and "
+            f"{values['moving_bound_v1p5_a10_gain_pct']:.1f} % at the issue's 1.5 m/s with 10 m/s²") in readme
 
 
 def test_readme_prose_on_the_other_scenarios_quotes_their_runs():
