@@ -145,7 +145,8 @@ def sweeps_part(root: Path) -> tuple[str, dict[str, float]]:
              "from the seed), one episode per (robot, human, formulation); the box, CDF and forest plots are in "
              "each folder's `figures/`. Statistics: `mpc_mass.sweep.stats` (percentile bootstrap of the mean, 2000 "
              "resamples, seed 0; paired differences per human against `fixed`; two-sided Wilcoxon signed-rank "
-             "test, scipy; win rate: share of humans with a lower mass than under `fixed`).", ""]
+             "test, scipy; win rate: share of humans with a lower value than under `fixed`, a mass or on a path the "
+             "task time).", ""]
     for folder in tunes:
         data = json.loads((folder / TUNE_FILE).read_text(encoding="utf-8"))
         parts.append(tune_markdown(data, f"sweeps/{folder.name}"))
