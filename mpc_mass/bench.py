@@ -163,6 +163,9 @@ REDUCED_CONFIGS = {  # name → the shipped formulation of the null-space-reduce
     "reduced_sqp": "mpc_fast",
 }
 RTI, CONVERGED = "reduced_rti", "reduced_sqp"  # the rows the issue's goals are stated on (N = 20)
+# the reduced rows' own converged reference: the reduced SQP run to a tight step on the same reduced OCP (whose
+# fixed point is IPOPT's optimum of the same NLP: tests/test_ocp_nullspace.py)
+REDUCED_CONVERGED = {"max_iter": 100, "tol": 1e-10}
 
 
 def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 1.0, fatrop_duration_s: float = 0.5,
@@ -172,10 +175,12 @@ def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 1.0,
     Each configuration runs closed loop on lwr4plus / paper-circle with mpc.toml's OCP (the reduced rows: their
     formulation's), replanning at `rate_hz` (latency 0: every solver plans the same episode), warm-started as in
     the episode. The converged reference is IPOPT run to 1e-9 at N = 20 on the full OCP (the same optimum as the
-    exact Hessian: see tests/test_ocp.py); `m_u_vs_converged_pct` compares episode means. `goals` holds the
-    issue's figures at N = 20: the RTI and converged rows' median solve time over the median null-space gradient
-    step (timed in its own episode right before and right after each row: their geometric mean), and their m_u
-    means against the reference.
+    exact Hessian: see tests/test_ocp.py); `m_u_vs_converged_pct` compares episode means. The reduced rows solve
+    another OCP; `m_u_vs_own_converged_pct` compares each row with the converged optimum of its own OCP (the full
+    rows: the same IPOPT reference; the reduced rows: the reduced SQP run to a step of 1e-10, `REDUCED_CONVERGED`).
+    `goals` holds the issue's figures at N = 20: the RTI and converged rows' median solve time over the median
+    null-space gradient step (timed in its own episode right before and right after each row: their geometric
+    mean), and their m_u means against both references.
     """
     import dataclasses
 
@@ -203,6 +208,13 @@ def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 1.0,
     converged = {"solver": "ipopt", "hessian": "gauss-newton", "compiled": True, "max_iter": 300, "tol": 1e-9}
     ref = episode("ipopt", 20, duration_s, converged)
     ref_mean = float(np.mean(ref["m_u"]))
+    reduced_ref_mean, reduced_ref_stats = None, {}
+    if any(name in REDUCED_CONFIGS for name in names):
+        reduced_ref = episode(CONVERGED, 20, duration_s, REDUCED_CONVERGED)
+        reduced_ref_mean = float(np.mean(reduced_ref["m_u"]))
+        ran = reduced_ref["gen_ran"]
+        reduced_ref_stats = {"failures": int(np.nanmax(reduced_ref["gen_mpc_failures"])),
+                             "iterations_max": int(np.max(reduced_ref["gen_mpc_iterations"][ran]))}
     def gradient_step_ms() -> float:
         g_log = run_episode(scenario.with_overrides(duration_s=duration_s), grad, sim)
         return float(np.median(g_log["gen_ms"][g_log["gen_ran"]]))
@@ -225,6 +237,7 @@ def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 1.0,
             evals = log["gen_mpc_eval_ms"][ran] if "gen_mpc_eval_ms" in log.columns else None
             m_mean = float(np.mean(log["m_u"]))
             complete = log.duration_s >= duration_s - 1e-9
+            own = reduced_ref_mean if name in REDUCED_CONFIGS else ref_mean  # the converged optimum of its own OCP
             rows.append({
                 "solver": name, "N": horizon, "solves": int(ran.sum()),
                 "solve_median_ms": round(float(np.median(solve)), 3),
@@ -234,6 +247,8 @@ def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 1.0,
                                and np.sum(solve) > 0 else None),
                 "failures": int(np.nanmax(log["gen_mpc_failures"])), "m_u_mean": round(m_mean, 4),
                 "m_u_vs_converged_pct": round(100 * (m_mean - ref_mean) / ref_mean, 3) if complete else None,
+                "m_u_vs_own_converged_pct": (round(100 * (m_mean - own) / own, 3) if complete and own is not None
+                                             else None),
                 "gradient_step_median_ms": round(grad_ms, 4),
                 "gradient_step_before_after_ms": [round(before, 4), round(after, 4)],
                 "ratio_to_gradient_step": round(float(np.median(solve)) / grad_ms, 2),
@@ -243,10 +258,14 @@ def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 1.0,
         row = next((r for r in rows if r["solver"] == name and r["N"] == 20), None)
         if row is not None:
             goals[key] = {"solver": name, "ratio_to_gradient_step": row["ratio_to_gradient_step"], "goal_ratio": limit,
-                          "m_u_vs_converged_pct": row["m_u_vs_converged_pct"], "goal_pct": 1.0}
+                          "m_u_vs_converged_pct": row["m_u_vs_converged_pct"],
+                          "m_u_vs_own_converged_pct": row["m_u_vs_own_converged_pct"], "goal_pct": 1.0}
     return {"robot": "lwr4plus", "scenario": "paper-circle", "duration_s": duration_s,
             "gradient_step_median_ms": round(float(np.median(grad_all)), 4) if grad_all else None, "rate_hz": rate_hz,
             "converged_reference": {"solver": "ipopt, tol 1e-9", "N": 20, "m_u_mean": round(ref_mean, 4)},
+            "reduced_converged_reference": None if reduced_ref_mean is None else {
+                "solver": f"{CONVERGED}, tol {REDUCED_CONVERGED['tol']:g}", "N": 20,
+                "m_u_mean": round(reduced_ref_mean, 4), **reduced_ref_stats},
             "goals": goals, "rows": rows}
 
 
@@ -389,16 +408,22 @@ def markdown_tables(result: dict) -> str:
     mpc = result.get("mpc", {})
     if mpc.get("rows"):
         ref = mpc["converged_reference"]
+        own = mpc.get("reduced_converged_reference")
         rows = [["solver", "N", "median [ms]", "p99 [ms]", "iterations", "gradient step [ms]", "× gradient step",
-                 "m_u mean [kg]", "vs converged IPOPT"]]
+                 "m_u mean [kg]", "vs converged IPOPT"] + (["vs its OCP converged"] if own else [])]
         rows += [[r["solver"], str(r["N"]), _fmt(r["solve_median_ms"], ".2f"), _fmt(r["solve_p99_ms"], ".2f"),
                   _fmt(r["iterations_median"], ".0f"), _fmt(r.get("gradient_step_median_ms"), ".3f"),
                   _fmt(r["ratio_to_gradient_step"], ".1f"), _fmt(r["m_u_mean"], ".4f"),
-                  _pct(r["m_u_vs_converged_pct"])] for r in mpc["rows"]]
+                  _pct(r["m_u_vs_converged_pct"])] + ([_pct(r.get("m_u_vs_own_converged_pct"))] if own else [])
+                 for r in mpc["rows"]]
+        own_text = (f"; the reduced rows' own OCP converged ({own['solver']}, N = {own['N']}, {own['failures']} failed"
+                    f" solves, at most {own['iterations_max']} iterations): m_u mean {own['m_u_mean']:.4f} kg"
+                    ) if own else ""
         parts.append(f"**MPC** (`bench mpc`, {mpc['robot']} / {mpc['scenario']}, {mpc['duration_s']:g} s closed loop,"
                      f" replanning at {mpc['rate_hz']:g} Hz; the null-space gradient step timed right before and after"
                      " each row (geometric mean);"
-                     f" converged reference {ref['solver']}, N = {ref['N']}: m_u mean {ref['m_u_mean']:.4f} kg)\n\n"
+                     f" converged reference {ref['solver']}, N = {ref['N']}: m_u mean {ref['m_u_mean']:.4f} kg"
+                     f"{own_text})\n\n"
                      + _md(rows))
     dyn = result.get("dynamics", {})
     if dyn.get("robots"):

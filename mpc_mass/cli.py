@@ -104,12 +104,18 @@ def _cmd_bench(args: argparse.Namespace) -> int:
               f" replanning at {result['rate_hz']:g} Hz; eval share = time in function evaluations / solve time;"
               f" null-space gradient step: {result['gradient_step_median_ms']:.3f} ms;"
               f" converged reference ({ref['solver']}, N = {ref['N']}): m_u mean {ref['m_u_mean']:.4f} kg")
+        own = result.get("reduced_converged_reference")
+        if own:
+            print(f"the reduced rows' own OCP converged ({own['solver']}, N = {own['N']}): m_u mean "
+                  f"{own['m_u_mean']:.4f} kg")
         for row in result["rows"]:
             if row["N"] == 20 and row["m_u_vs_converged_pct"] is not None:
-                print(f"  {row['solver']}, N = 20: m_u mean {row['m_u_vs_converged_pct']:+.2f} % vs converged")
+                print(f"  {row['solver']}, N = 20: m_u mean {row['m_u_vs_converged_pct']:+.2f} % vs converged IPOPT,"
+                      f" {row['m_u_vs_own_converged_pct']:+.3f} % vs its own OCP converged")
         for key, goal in result["goals"].items():
             print(f"  goal {key} ({goal['solver']}): {goal['ratio_to_gradient_step']:.1f} x gradient step"
-                  f" (goal <= {goal['goal_ratio']:g}), m_u mean {goal['m_u_vs_converged_pct']:+.2f} %"
+                  f" (goal <= {goal['goal_ratio']:g}), m_u mean {goal['m_u_vs_own_converged_pct']:+.3f} % vs its"
+                  f" own OCP converged, {goal['m_u_vs_converged_pct']:+.2f} % vs converged IPOPT on the full one"
                   f" (goal within {goal['goal_pct']:g} %)")
         return 0
     if args.what == "sweep":

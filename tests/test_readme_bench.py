@@ -64,3 +64,15 @@ def test_readme_bench_explains_the_converged_ratio_and_the_cpu_with_the_committe
     assert (f"not on this {cpu})" in text) == (worst > 0.25)
     goals = r["mpc"]["goals"]["converged"]
     assert ("not met here" in text) == (goals["ratio_to_gradient_step"] > goals["goal_ratio"])
+
+
+def test_readme_bench_quotes_the_reduced_rows_against_their_own_converged_ocp():
+    """The reduced rows' quality is quoted against the converged optimum of their own OCP, which converged on every
+    solve of the committed run (a reference that failed would keep old plans and mean nothing)."""
+    r, text = result(), " ".join(readme().split())
+    own = r["mpc"]["reduced_converged_reference"]
+    assert own["failures"] == 0 and own["solver"].startswith("reduced_sqp, tol 1e-10")
+    goals = r["mpc"]["goals"]
+    rti, conv = goals["rti"]["m_u_vs_own_converged_pct"], goals["converged"]["m_u_vs_own_converged_pct"]
+    assert f"the RTI's episode mean m_u is {rti:.3f} % above" in text and rti > 0
+    assert abs(conv) < 0.001 and "the converged variant's equal to within 0.001 %" in text
