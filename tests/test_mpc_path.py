@@ -72,3 +72,29 @@ def test_the_plan_runs_along_the_predicted_target():
     assert max(moved) > 0.2  # the horizon's target really moves
     assert max(errors) < 4e-3
     assert np.nanmax(log["pos_err_mm"]) < 2.0
+
+
+def test_solves_stopped_at_the_iteration_cap_are_counted_and_were_unconverged():
+    """pick-place, 1 s: the solves that end at max_iter are `mpc_iteration_caps` (the summary's counter), and one of
+    them solved again from the same inputs with a 50-times larger cap needs more than max_iter iterations to meet
+    tol, i.e. the cap did bind; the capped plan's states are within 0.01 rad of that converged one's."""
+    import dataclasses
+
+    from mpc_mass.ocp.dense_sqp import DenseSQP
+
+    f = load_formulation(formulations_dir() / "mpc_path.toml")
+    episode = Episode(get_scenario("pick-place").with_overrides(duration_s=1.0), f, SimSettings(progress=False))
+    generator = episode.generator
+    solver, results = generator.solver, []
+    solve = solver.solve
+    solver.solve = lambda *a: results.append((a, solve(*a))) or results[-1][1]
+    log = episode.run()
+    capped = [(a, r) for a, r in results if r.success and r.iterations == f.settings.solver.max_iter
+              and r.step > f.settings.solver.tol]
+    assert log.counters["mpc_iteration_caps"] == len(capped) > 0
+    assert np.all(log["gen_mpc_step"][log["gen_ran"]] == [r.step for _, r in results])
+    args, r = max(capped, key=lambda c: c[1].step)
+    longer = DenseSQP(solver.ocp, dataclasses.replace(solver.settings, max_iter=50 * solver.settings.max_iter),
+                      q_start=generator.context.q0).solve(*args)
+    assert longer.status == "Solve_Succeeded" and longer.iterations > f.settings.solver.max_iter
+    assert np.max(np.abs(longer.theta - r.theta)) < 0.01  # 3.7 mrad measured

@@ -212,3 +212,15 @@ def test_readme_quotes_the_pick_place_sweep():
         shares.append(f"{-100 * d / mean['fixed']:.1f} %")
     assert f"each shorter for all 32 people: {shares[0]}, {shares[1]} and {shares[2]} of `fixed`'s mean time" in text
     assert f"Planning the progress is worth {1e3 * (mean['mpc_path'] - mean['mpc_progress']):.1f} ms" in text
+
+
+def test_readme_quotes_the_path_mpcs_solves_stopped_at_the_iteration_cap():
+    """The README's count of the path MPCs' solves that stopped at their iteration cap is the committed run's
+    `mpc_iteration_caps` (out of `generator_calls`)."""
+    rows = {r["formulation"]: r for r in moving_rows("pick-place")}
+    text = " ".join((ROOT / "README.md").read_text().split())
+    path, progress = rows["mpc_path"], rows["mpc_progress"]
+    calls = int(float(path["generator_calls"]))
+    assert calls == int(float(progress["generator_calls"]))
+    assert (f"of their {calls} solves on `pick-place`, {int(float(path['mpc_iteration_caps']))} of `mpc_path`'s and "
+            f"{int(float(progress['mpc_iteration_caps']))} of `mpc_progress`'s stopped at the cap") in text

@@ -3,7 +3,8 @@
 The same prediction, parameters and plan hand-over as `mpc`; the controls are the
 self-motion speeds z_k of a 7-DoF arm holding its 6-D task pose (one per interval), and
 the solver is the dense SQP (`mpc_mass.ocp.dense_sqp`: compiled linearisation + DAQP),
-one iteration per call (RTI, `max_iter = 1`) or several (until converged).
+one iteration per call (RTI, `max_iter = 1`) or several (until the step and the gaps are below `tol`, or
+`max_iter`: a solve stopped there still gives its last iterate, counted as `mpc_iteration_caps`).
 
 Warm start: the previous plan moved one generator period ahead along itself (states by the
 plan's interpolation, controls held per interval, at rest after its horizon). The reference
@@ -47,6 +48,15 @@ class ReducedMPC(mpc.MPC):
         self._plan: Plan | None = None
         self._z = np.zeros(self.ocp.N)
         self._nbar: np.ndarray | None = None
+        self.iteration_caps = 0
+
+    def counters(self) -> dict[str, int]:
+        """Return the failed solves and, when iterating (max_iter > 1), the solves stopped at max_iter before their
+        step and gaps reached tol (their last iterate is the plan)."""
+        out = super().counters()
+        if self.settings.solver.max_iter > 1:
+            out["mpc_iteration_caps"] = self.iteration_caps
+        return out
 
     def pose_slots(self, targets: list[pin.SE3]) -> list[pin.SE3]:
         """Return knot k+1's pose in knot k's slot (the last knot keeps its own): the step F of interval k pulls
@@ -80,6 +90,7 @@ class ReducedMPC(mpc.MPC):
         result = self.solver.solve(params, theta_bar, z_bar, nbar)
         self.solves += 1
         self.failures += not result.success
+        self.iteration_caps += result.success and result.status == "max_iter"
         if result.success:
             self._nbar, self._z = nbar, result.z
             nv = self.robot.nv
@@ -88,7 +99,7 @@ class ReducedMPC(mpc.MPC):
             self._plan = plan
             self._reference = PostureReference(self.robot.q_from_angles(result.theta[0]), result.V[0], plan=plan)
         info = {"mpc_failures": self.failures, "mpc_iterations": result.iterations,
-                "mpc_solve_ms": result.solve_time_s * 1e3, "mpc_cost": result.cost}
+                "mpc_solve_ms": result.solve_time_s * 1e3, "mpc_cost": result.cost, "mpc_step": result.step}
         if self.settings.solver.soft_kinematics > 0:
             info |= {"mpc_velocity_slack": float(result.slack[0]), "mpc_acceleration_slack": float(result.slack[1])}
         return dataclasses.replace(self._reference, info=info)
