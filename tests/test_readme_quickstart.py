@@ -50,3 +50,11 @@ def test_readme_quickstart_prose_quotes_the_committed_run():
     share = rows["mpc_rti_fast"]["generator_time_median_ms"] / rows["mpc_rti"]["generator_time_median_ms"]
     fraction = min({"a fifth": 1 / 5, "a quarter": 1 / 4, "a third": 1 / 3}.items(), key=lambda kv: abs(kv[1] - share))
     assert f"at about {fraction[0]} of its compute" in readme, share
+
+
+def test_readme_quotes_mpc_fasts_solves_stopped_at_the_iteration_cap():
+    """The formulation table's count of `mpc_fast`'s solves that stopped at the cap is the committed run's."""
+    row = {r["formulation"]: r for r in summary_rows()}["mpc_fast"]
+    text = " ".join((ROOT / "README.md").read_text(encoding="utf-8").split())
+    caps, calls = int(float(row["mpc_iteration_caps"])), int(float(row["generator_calls"]))
+    assert f"({caps} of the quickstart run's {calls} solves stop at that cap: `mpc_iteration_caps`)" in text
