@@ -252,15 +252,13 @@ def time_optimal_segment(ds: float, v_max: np.ndarray, accel: float) -> float:
 BOUND_GRID = ((0.7, 3.0), (0.7, 6.0), (1.0, 3.0), (1.0, 6.0), (1.5, 10.0))
 
 
-def bound_legs(scenario_name: str = SCENARIO, samples: int = 41) -> list[tuple[float, np.ndarray, np.ndarray]]:
-    """Return per leg of one cycle (sample spacing ds in m, allowed ṡ in m/s per sample at the postures IK reaches
-    from the start, the same at the lowest-mass posture of every point): the closing-speed bound over the closing
-    part of the tangent, v(m_R) / max(t·u, 0) (inf where the leg does not close on the chest), no nominal cap."""
+def bound_legs(scenario, samples: int = 41) -> list[tuple[float, np.ndarray, np.ndarray]]:
+    """Return per leg of one cycle of `scenario`'s path (sample spacing ds in m, allowed ṡ in m/s per sample at the
+    postures IK reaches from the start, the same at the lowest-mass posture of every point): the closing-speed
+    bound over the closing part of the tangent, v(m_R) / max(t·u, 0) (inf where the leg does not close on the
+    chest), no nominal cap."""
     import pinocchio as pin
 
-    from mpc_mass.scenarios import get_scenario
-
-    scenario = get_scenario(scenario_name)
     task = scenario.task
     contact = ChestContact.of(scenario)
     target0, q = scenario.task_and_start(contact.robot)
@@ -275,7 +273,7 @@ def bound_legs(scenario_name: str = SCENARIO, samples: int = 41) -> list[tuple[f
         for i, f in enumerate(np.linspace(0.0, 1.0, samples)):
             found = contact.at(pin.SE3(target0.rotation, a + f * (b - a)), q)
             if found is None:
-                raise ValueError(f"{scenario_name}: a pose of the path is out of reach from the start posture")
+                raise ValueError(f"{scenario.name}: a pose of the path is out of reach from the start posture")
             q, u, m_q, m_low = found
             closing = float(tangent @ u)
             if closing > 1e-9:
@@ -309,8 +307,9 @@ def task_time_bound(scenario_name: str = SCENARIO, samples: int = 41,
     """
     from mpc_mass.scenarios import get_scenario
 
-    task = get_scenario(scenario_name).task
-    legs = bound_legs(scenario_name, samples)
+    scenario = get_scenario(scenario_name)
+    task = scenario.task
+    legs = bound_legs(scenario, samples)
     result = bound_times(legs, task.cycles, task.peak_speed_m_s, task.accel_limit_m_s2)
     result["grid"] = [dict(peak_speed_m_s=v, accel_limit_m_s2=a, **bound_times(legs, task.cycles, v, a))
                       for v, a in grid]
