@@ -4,14 +4,14 @@ Public entry points: `load_robot`, `Robot`, `SymbolicRobot`, `reflected_mass`
 (numeric, Pinocchio), and the `iso15066` module.
 """
 
-from mpc_mass.reflected_mass import (
+from mpc_mass.model.reflected_mass import (
     horizontal_directions,
     reflected_mass,
     reflected_mass_directions,
     reflected_mass_gradient_fd,
 )
-from mpc_mass.robots import Robot, RobotError, load_robot, registry
-from mpc_mass.symbolic import DEFINITIONS, SymbolicRobot
+from mpc_mass.model.robots import Robot, RobotError, load_robot, registry
+from mpc_mass.model.symbolic import DEFINITIONS, SymbolicRobot
 
 __all__ = [
     "DEFINITIONS",

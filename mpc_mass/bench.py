@@ -10,9 +10,9 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
-from mpc_mass.point_kinematics import symmetric_from_upper
-from mpc_mass.robots import Robot, load_robot, registry
-from mpc_mass.symbolic import SymbolicRobot
+from mpc_mass.model.point_kinematics import symmetric_from_upper
+from mpc_mass.model.robots import Robot, load_robot, registry
+from mpc_mass.model.symbolic import SymbolicRobot
 
 
 def median_time_us(fn: Callable[[], object], per_call: int = 1, repeats: int = 15) -> float:
@@ -132,9 +132,9 @@ def bare_dynamics_ms(robot, n: int = 2000, seed: int = 0) -> float:
 def bench_sim(duration_s: float = 5.0, formulation: str = "fixed", scenario: str = "paper-circle") -> dict:
     """Return the real-time factor of one episode (simulated s per wall s), its per-tick costs (ms, medians) and the
     tick's cost over the bare dynamics it needs (`bare_dynamics_ms`, measured in the same run)."""
+    from mpc_mass.episode.scenarios import get_scenario
+    from mpc_mass.episode.simulate import SimSettings, run_episode
     from mpc_mass.formulations import formulations_dir, load_formulation
-    from mpc_mass.scenarios import get_scenario
-    from mpc_mass.simulate import SimSettings, run_episode
 
     sc = get_scenario(scenario).with_overrides(duration_s=duration_s)
     log = run_episode(sc, load_formulation(formulations_dir() / f"{formulation}.toml"), SimSettings(progress=False))
@@ -184,9 +184,9 @@ def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 1.0,
     """
     import dataclasses
 
+    from mpc_mass.episode.scenarios import get_scenario
+    from mpc_mass.episode.simulate import SimSettings, run_episode
     from mpc_mass.formulations import formulations_dir, load_formulation
-    from mpc_mass.scenarios import get_scenario
-    from mpc_mass.simulate import SimSettings, run_episode
 
     base = load_formulation(formulations_dir() / "mpc.toml")
     grad = load_formulation(formulations_dir() / "nullspace_gradient.toml")

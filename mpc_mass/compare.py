@@ -9,45 +9,32 @@ run completed).
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import datetime as _dt
 import functools
-import importlib.metadata
-import io
 import json
 import math
 import numbers
-import platform
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from mpc_mass import columns as registry
+from mpc_mass.episode import columns as registry
+from mpc_mass.episode.columns import summary_csv_text
+from mpc_mass.episode.logs import EpisodeLog, write_atomic
+from mpc_mass.episode.metrics import add_reductions, bounds_csv_text, oracle_bounds, summarize
+from mpc_mass.episode.provenance import package_versions
+from mpc_mass.episode.scenarios import build_robot, get_scenario
+from mpc_mass.episode.simulate import SimSettings, run_episode
 from mpc_mass.formulations import Formulation, load_formulation, shipped_formulations
-from mpc_mass.logs import EpisodeLog, write_atomic
-from mpc_mass.metrics import add_reductions, bounds_csv_text, oracle_bounds, summarize
-from mpc_mass.oracle import Oracle
-from mpc_mass.plots import plot_mass_with_bounds, plot_time_series, plot_tradeoff
-from mpc_mass.scenarios import build_robot, get_scenario
-from mpc_mass.simulate import SimSettings, run_episode
-from mpc_mass.style import save_figure
+from mpc_mass.model.oracle import Oracle
+from mpc_mass.plots.episode import plot_mass_with_bounds, plot_time_series, plot_tradeoff
+from mpc_mass.plots.style import save_figure
 
 BEST_COLUMNS = registry.best_columns()  # the columns whose best value the table marks
 BASELINE_GENERATOR = "fixed"  # the reductions are against the formulation using this generator
 
-PACKAGES = ("mpc_mass", "casadi", "pin", "example-robot-data", "numpy", "cvxpy", "cvxpygen", "matplotlib", "coal")
 
-
-def package_versions() -> dict[str, str]:
-    """Return the installed versions of the packages a result depends on (and Python's)."""
-    out = {"python": platform.python_version()}
-    for name in PACKAGES:
-        try:
-            out[name] = importlib.metadata.version(name)
-        except importlib.metadata.PackageNotFoundError:
-            out[name] = "not installed"
-    return out
 
 
 @dataclass(frozen=True)
@@ -56,7 +43,7 @@ class CompareRequest:
 
     `oracle`: evaluate the oracle's lower bound and the worst posture along every log, every `oracle_every_s` s.
     `wall_clock`: references take effect after the measured compute time instead of the declared latency
-    (results then depend on the machine; see `mpc_mass.simulate.SimSettings`).
+    (results then depend on the machine; see `mpc_mass.episode.simulate.SimSettings`).
     """
 
     formulations: tuple[str, ...] = ()
@@ -89,17 +76,6 @@ def default_out_dir() -> Path:
         k += 1
     return path
 
-
-def summary_csv_text(rows: list[dict]) -> str:
-    """Return the summary rows as CSV (the registry's summary columns first, then the rows' counters, in order)."""
-    documented = registry.summary_columns()
-    extra = [k for r in rows for k in r if k not in documented]
-    columns = list(documented) + list(dict.fromkeys(extra))
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=columns, extrasaction="ignore")
-    writer.writeheader()
-    writer.writerows(rows)
-    return buf.getvalue()
 
 
 def best_per_column(rows: list[dict], columns: tuple[str, ...] | None = None) -> dict[str, str]:
@@ -237,7 +213,7 @@ def run_compare(request: CompareRequest, echo=print) -> tuple[list[dict], dict[s
     (`score_formulation`: oracle bounds, summary row), so that the short scorings fill the cores while long
     episodes still run; progress is echoed as each formulation finishes. The summary values do not depend on the
     number of workers. The oracle bounds are computed per formulation on its own logged u (see
-    `mpc_mass.metrics`), with one `Oracle` per process (its NLPs built once).
+    `mpc_mass.episode.metrics`), with one `Oracle` per process (its NLPs built once).
     """
     files = request.formulations or tuple(str(p) for p in shipped_formulations())
     formulations: list[Formulation] = [load_formulation(f) for f in files]

@@ -32,7 +32,7 @@ from mpc_mass.posture import generator_module
 from mpc_mass.shipped import find_file, shipped_dir, shipped_files
 
 TOP_KEYS = ("name", "description", "generator", "rate_hz", "latency_s", "settings", "qp", "tasks")
-TASK_KINDS = ("hold", "path")  # `mpc_mass.scenarios.TASK_KINDS`
+TASK_KINDS = ("hold", "path")  # `mpc_mass.episode.scenarios.TASK_KINDS`
 PERIOD = "period"  # latency_s = "period": one generator period (1 / rate_hz)
 SIMULATOR_QP_KEYS = {"dt": "the control period belongs to the simulator (SimSettings.dt), which sets it for the QP"}
 

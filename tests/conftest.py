@@ -10,8 +10,8 @@ import pytest
 pytest.register_assert_rewrite("control_support")
 
 from mpc_mass import load_robot  # noqa: E402
+from mpc_mass.episode.scenarios import HumanSpec, get_scenario  # noqa: E402
 from mpc_mass.formulations import shipped_formulations  # noqa: E402
-from mpc_mass.scenarios import HumanSpec, get_scenario  # noqa: E402
 
 
 @pytest.fixture(scope="session")

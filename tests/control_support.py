@@ -17,7 +17,7 @@ import pytest
 
 from mpc_mass import load_robot
 from mpc_mass.control import EnergyBound, QPError, QPSettings, TaskReference, TorqueQP
-from mpc_mass.point_kinematics import symmetric_from_upper
+from mpc_mass.model.point_kinematics import symmetric_from_upper
 
 ENERGY = QPSettings(energy_constraint=True)
 

@@ -1,4 +1,5 @@
-"""Tests for the capsule closest points (mpc_mass.capsules, via perceive): hand calculations, coal, brute force."""
+"""Tests for the capsule closest points (mpc_mass.model.capsules, via perceive): hand calculations, coal, brute
+force."""
 
 from __future__ import annotations
 
@@ -9,8 +10,8 @@ import pinocchio as pin
 import pytest
 
 from mpc_mass.human import Capsule, HumanBody, perceive
-from mpc_mass.link_capsules import LinkCapsules, offset_in_frame
-from mpc_mass.robots import load_robot
+from mpc_mass.model.link_capsules import LinkCapsules, offset_in_frame
+from mpc_mass.model.robots import load_robot
 
 
 def test_skew_capsules_and_several_points():

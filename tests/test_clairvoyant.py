@@ -9,14 +9,14 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from mpc_mass.clairvoyant import ClairvoyantSettings, check_plan, clairvoyant_bound, true_directions
-from mpc_mass.clairvoyant_run import add_gaps_to_run, read_result, run_scenario, write_result
+from mpc_mass.bounds.clairvoyant import ClairvoyantSettings, check_plan, clairvoyant_bound, true_directions
+from mpc_mass.bounds.files import add_gaps_to_run, read_result, run_scenario, write_result
 from mpc_mass.cli import main
+from mpc_mass.episode.simulate import SimSettings, run_episode
 from mpc_mass.formulations import load_formulation, shipped_formulations
-from mpc_mass.kinematics import frame_pose, pose_error
-from mpc_mass.oracle import Oracle, scan_self_motion
-from mpc_mass.reflected_mass import reflected_mass
-from mpc_mass.simulate import SimSettings, run_episode
+from mpc_mass.model.kinematics import frame_pose, pose_error
+from mpc_mass.model.oracle import Oracle, scan_self_motion
+from mpc_mass.model.reflected_mass import reflected_mass
 
 DURATION_S, KNOT_DT = 1.2, 0.2  # 6 knots: a test-sized problem (the bound is measured at 20 s / 0.1 s)
 

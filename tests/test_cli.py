@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 
 from mpc_mass import load_robot
-from mpc_mass.cli import main, robots_table
-from mpc_mass.reflected_mass import reflected_mass
+from mpc_mass.cli import main
+from mpc_mass.model.commands import robots_table
+from mpc_mass.model.reflected_mass import reflected_mass
 
 
 def test_robots_table_range_is_the_min_max_over_horizontal_directions():
@@ -52,8 +53,8 @@ def test_unknown_robot_is_a_clear_cli_error(capsys):
 
 def test_compare_table_takes_headers_formats_and_counters_from_the_registry(monkeypatch, capsys, tmp_path):
     """A changed registry label / format shows in `mpc-mass compare`'s table; counters print generically."""
-    from mpc_mass import columns
     from mpc_mass import compare as compare_module
+    from mpc_mass.episode import columns
 
     base = {"robot": "lwr4plus", "scenario": "paper-circle", "duration_s": 1.0, "seed": 0, "definition": "khatib"}
     rows = [{**base, "formulation": "fixed", "m_u_min": 2.0, "m_u_max": 3.0, "m_u_mean": 2.5},
@@ -122,12 +123,12 @@ def test_bad_choices_are_argparse_usage_errors(argv, capsys):
 
 def test_paper_output_errors_exit_2_before_running(tmp_path, capsys, monkeypatch):
     """An existing file as the figures' folder, a folder as results.md, an unwritable folder: exit 2, no episode."""
-    import mpc_mass.paper
+    import mpc_mass.paper.build
 
     def no_episodes(*args, **kwargs):
         raise AssertionError("the paper's episodes ran before the output paths were checked")
 
-    monkeypatch.setattr(mpc_mass.paper, "run_compare", no_episodes)
+    monkeypatch.setattr(mpc_mass.paper.build, "run_compare", no_episodes)
     a_file = tmp_path / "file.txt"
     a_file.write_text("x")
     for argv, message in [

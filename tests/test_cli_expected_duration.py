@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from mpc_mass.cli import WALL_PER_ORACLE_INSTANT_S, WALL_PER_SIM_S, expected_duration_s, main
+from mpc_mass.cli import main
 from mpc_mass.compare import CompareRequest
+from mpc_mass.compare_cli import WALL_PER_ORACLE_INSTANT_S, WALL_PER_SIM_S, expected_duration_s
 
 
 def test_the_expected_duration_is_printed_first_and_adds_up_by_hand(tmp_path, capsys):
@@ -24,7 +25,7 @@ def test_the_expected_duration_is_printed_first_and_adds_up_by_hand(tmp_path, ca
 def test_the_oracle_instants_count_per_formulation():
     """2 s with an oracle sample every 0.5 s: 5 instants (0, .5, 1, 1.5, 2) per formulation, 0.17 s each; on two
     workers the sum is halved and the cluster's start (20 s) added."""
-    from mpc_mass.cli import CLUSTER_START_S
+    from mpc_mass.compare_cli import CLUSTER_START_S
 
     request = CompareRequest(formulations=("fixed", "mpc_rti"), duration_s=2.0, oracle=True, oracle_every_s=0.5)
     assert (WALL_PER_ORACLE_INSTANT_S, WALL_PER_SIM_S["mpc_rti"], CLUSTER_START_S) == (0.17, 1.5, 20.0)
@@ -37,7 +38,7 @@ def test_the_oracle_instants_count_per_formulation():
 def test_a_path_scenario_counts_only_the_applying_formulations_at_the_path_rate():
     """pick-place for 9 s: fixed and the gradient apply (mpc_rti is for hold tasks), 2 s of wall per sim s each, on
     one worker (and no oracle on a path, even when asked)."""
-    from mpc_mass.cli import WALL_PER_SIM_S_PATH
+    from mpc_mass.compare_cli import WALL_PER_SIM_S_PATH
 
     request = CompareRequest(formulations=("fixed", "nullspace_gradient", "mpc_rti"), scenario="pick-place",
                              oracle=True)

@@ -11,13 +11,15 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
-from mpc_mass import columns, load_robot, reflected_mass
 from mpc_mass import compare as compare_module
-from mpc_mass.compare import BEST_COLUMNS, CompareRequest, best_per_column, marked_cells, run_compare, summary_csv_text
+from mpc_mass import load_robot, reflected_mass
+from mpc_mass.compare import BEST_COLUMNS, CompareRequest, best_per_column, marked_cells, run_compare
+from mpc_mass.episode import columns
+from mpc_mass.episode.columns import summary_csv_text
+from mpc_mass.episode.metrics import SUMMARY_COLUMNS, bounds_summary, sample_ticks
+from mpc_mass.episode.scenarios import get_scenario
 from mpc_mass.formulations import formulations_dir
-from mpc_mass.kinematics import frame_pose, pose_error
-from mpc_mass.metrics import SUMMARY_COLUMNS, bounds_summary, sample_ticks
-from mpc_mass.scenarios import get_scenario
+from mpc_mass.model.kinematics import frame_pose, pose_error
 
 FILES = tuple(str(formulations_dir() / f) for f in ("fixed.toml", "nullspace_gradient.toml"))
 NAMES = ("fixed", "nullspace_gradient")

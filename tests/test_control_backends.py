@@ -12,8 +12,8 @@ import pytest
 from control_support import ENERGY, ee_energy_bound, home_pose, nearby_pose, random_state, solve
 
 import mpc_mass.control.codegen as codegen
-from mpc_mass.compile import cache_dir
 from mpc_mass.control import QPError, QPSettings, TaskReference, TorqueQP
+from mpc_mass.model.compile import cache_dir
 
 pytest_plugins = ("control_support",)  # its fixtures: robot, generated, closed_loop, plain
 

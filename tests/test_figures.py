@@ -11,9 +11,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from mpc_mass.logs import EpisodeLog  # noqa: E402
-from mpc_mass.paper_figures import plot_allowed_speed, plot_episode_panels, plot_mass_grid  # noqa: E402
-from mpc_mass.plots import plot_mass_with_bounds, plot_time_series, plot_tradeoff  # noqa: E402
+from mpc_mass.episode.logs import EpisodeLog  # noqa: E402
+from mpc_mass.paper.figures import plot_allowed_speed, plot_episode_panels, plot_mass_grid  # noqa: E402
+from mpc_mass.plots.episode import plot_mass_with_bounds, plot_time_series, plot_tradeoff  # noqa: E402
 
 NAMES = ("fixed", "mpc", "mpc_rti")
 T = np.arange(0.0, 2.0, 0.01)

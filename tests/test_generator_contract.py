@@ -11,11 +11,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from mpc_mass.episode.metrics import summarize
+from mpc_mass.episode.simulate import Episode, SimSettings
 from mpc_mass.formulations import load_formulation
-from mpc_mass.kinematics import frame_pose, pose_error
-from mpc_mass.metrics import summarize
+from mpc_mass.model.kinematics import frame_pose, pose_error
 from mpc_mass.posture import PostureGenerator
-from mpc_mass.simulate import Episode, SimSettings
 
 TIMING = ("gen_ms", "qp_ms", "gen_mpc_solve_ms", "gen_mpc_eval_ms")  # wall-clock columns: not compared
 POSE_TOL_MM = 5.0  # oracle_tracking jumps between optimal postures and loses ~3 mm doing so; the others < 0.1 mm

@@ -9,8 +9,8 @@ import pytest
 from human_reference import R_PELVIS, H, caps_by_name
 
 import mpc_mass.human
-from mpc_mass import iso15066
 from mpc_mass.human import REGIONS, Capsule, HumanBody
+from mpc_mass.safety import iso15066
 
 
 def test_regions_are_the_iso_data_file_regions():
@@ -79,6 +79,6 @@ def test_the_package_re_exports_every_public_name_of_the_old_module():
     assert set(old) <= set(mpc_mass.human.__all__)
     for name in mpc_mass.human.__all__:
         assert getattr(mpc_mass.human, name) is not None
-    from mpc_mass import capsules
+    from mpc_mass.model import capsules
 
     assert mpc_mass.human.CapsuleSet is capsules.CapsuleSet and mpc_mass.human.Capsule is capsules.Capsule

@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 from human_reference import FOREARM_TILT, R_HAND, H, arm_lengths, shoulder
 
-from mpc_mass.capsules import point_to_segments
 from mpc_mass.human import (
     HumanBody,
     Sensor,
@@ -21,6 +20,7 @@ from mpc_mass.human import (
     perceive,
     reach_toward,
 )
+from mpc_mass.model.capsules import point_to_segments
 
 BODY = HumanBody.adult()
 

@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from mpc_mass import iso15066 as iso
+from mpc_mass.safety import iso15066 as iso
 
 # Published rounded maximum transferable energies (transient contact), J.
 PUBLISHED_ENERGY_J = {

@@ -8,11 +8,11 @@ import itertools
 import numpy as np
 import pytest
 
-from mpc_mass import simulate
+from mpc_mass.episode import simulate
+from mpc_mass.episode.metrics import realtime_columns, summarize
+from mpc_mass.episode.simulate import Episode, SimSettings
 from mpc_mass.formulations import load_formulation
-from mpc_mass.metrics import realtime_columns, summarize
 from mpc_mass.posture import PostureGenerator, PostureReference
-from mpc_mass.simulate import Episode, SimSettings
 
 TIMING = ("gen_ms", "qp_ms")
 

@@ -1,8 +1,8 @@
 """Closed loop: with the sensor 0.2 s late, `fixed` on a short `pick-place` (a quicker reach) exceeds the energy limit
 against the true human without the latency margin and never with it.
 
-E / E_allowed is recomputed by `test_moving_task.recomputed_ratios`, which uses nothing of `mpc_mass.safety` or
-`mpc_mass.safety_margin`: Pinocchio's M and frame Jacobian at the logged q and v, and the true human's capsules
+E / E_allowed is recomputed by `test_moving_task.recomputed_ratios`, which uses nothing of `mpc_mass.safety.layer` or
+`mpc_mass.safety.margin`: Pinocchio's M and frame Jacobian at the logged q and v, and the true human's capsules
 (`mpc_mass.human.body_at`) with finite-difference velocities of their end points.
 """
 
@@ -15,13 +15,13 @@ import numpy as np
 import pytest
 from test_moving_task import recomputed_ratios
 
+from mpc_mass.episode.metrics import summarize
+from mpc_mass.episode.scenarios import get_scenario
+from mpc_mass.episode.simulate import run_episode
 from mpc_mass.formulations import load_formulation
 from mpc_mass.human import HumanBody, end_velocities, make_motion
-from mpc_mass.metrics import summarize
-from mpc_mass.paper_latency import latency_scenario, latency_study, write_latency_study
-from mpc_mass.safety_margin import perception_age
-from mpc_mass.scenarios import get_scenario
-from mpc_mass.simulate import run_episode
+from mpc_mass.paper.latency import latency_scenario, latency_study, write_latency_study
+from mpc_mass.safety.margin import perception_age
 
 LATENCY = 0.2
 REACH_TIME = 1.0  # s: the shipped reach (1.5 s) is too slow for the late sensor to matter within a short episode

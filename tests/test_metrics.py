@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from mpc_mass import load_robot
-from mpc_mass.logs import EpisodeLog
-from mpc_mass.metrics import joint_limit_violations, summarize, torque_limit_violations
+from mpc_mass.episode.logs import EpisodeLog
+from mpc_mass.episode.metrics import joint_limit_violations, summarize, torque_limit_violations
 
 N = 12
 BACKEND = "cvxpygen-osqp"
@@ -110,7 +110,7 @@ def test_energy_violations_and_qp_rescues_and_failures(robot):
 
 
 def test_failed_calls_are_a_share_of_the_calls_and_flagged_above_5_percent():
-    from mpc_mass.metrics import failure_columns
+    from mpc_mass.episode.metrics import failure_columns
 
     # by hand: 3 raised + 4 failed solves of 100 calls = 7 % (flagged); 2 + 3 of 100 = 5 % (not above 5 %)
     assert failure_columns(100, 3, {"mpc_failures": 4, "mpc_iterations": 50}) == {

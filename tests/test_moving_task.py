@@ -1,9 +1,9 @@
 """Closed-loop moving tasks: the safety layer binds on `fixed` and E ≤ E_allowed when recomputed from the logs.
 
-The recomputation uses nothing of `mpc_mass.safety`: Pinocchio's M and frame Jacobian at the logged q, the logged v,
-the scenario's true human capsules (`mpc_mass.human.body_at`) with finite-difference velocities of their end points,
-each capsule's closest axis point found here, the ISO table (`mpc_mass.iso15066`) and the braking credit's formula
-as `scenarios/README.md` states it.
+The recomputation uses nothing of `mpc_mass.safety.layer`: Pinocchio's M and frame Jacobian at the logged q, the logged
+v, the scenario's true human capsules (`mpc_mass.human.body_at`) with finite-difference velocities of their end points,
+each capsule's closest axis point found here, the ISO table (`mpc_mass.safety.iso15066`) and the braking credit's
+formula as `scenarios/README.md` states it.
 """
 
 from __future__ import annotations
@@ -14,12 +14,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from mpc_mass.episode.metrics import summarize
+from mpc_mass.episode.scenarios import get_scenario
+from mpc_mass.episode.simulate import run_episode
 from mpc_mass.formulations import load_formulation
 from mpc_mass.human import HumanBody, body_at, make_motion
-from mpc_mass.iso15066 import body_region, max_transferred_energy
-from mpc_mass.metrics import summarize
-from mpc_mass.scenarios import get_scenario
-from mpc_mass.simulate import run_episode
+from mpc_mass.safety.iso15066 import body_region, max_transferred_energy
 
 H = 1e-5  # s, central-difference step of the human's end points
 

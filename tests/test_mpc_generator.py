@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 
 from mpc_mass import load_robot
+from mpc_mass.episode.scenarios import get_scenario
 from mpc_mass.human import HumanBody, make_motion, perceive
 from mpc_mass.ocp import OCPSettings, SolverSettings
 from mpc_mass.ocp.solvers import OCPResult
 from mpc_mass.posture import Context, Observation, Plan
 from mpc_mass.posture.mpc import MPC, Settings
-from mpc_mass.scenarios import get_scenario
 
 N, DT, PERIOD = 4, 0.05, 0.01
 

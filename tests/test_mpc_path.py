@@ -7,10 +7,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from mpc_mass.episode.path import PathProgress, PathState, segments_of
+from mpc_mass.episode.scenarios import PathTask, Waypoint, get_scenario
+from mpc_mass.episode.simulate import Episode, SimSettings
 from mpc_mass.formulations import formulations_dir, load_formulation
-from mpc_mass.path import PathProgress, PathState, segments_of
-from mpc_mass.scenarios import PathTask, Waypoint, get_scenario
-from mpc_mass.simulate import Episode, SimSettings
 
 
 def _task(length: float, cycles: int = 1) -> PathTask:

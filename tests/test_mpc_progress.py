@@ -11,11 +11,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from mpc_mass.capsules import CapsuleSet
+from mpc_mass.episode.path import PathProgress, PathState, anticipated_caps
+from mpc_mass.episode.scenarios import PathTask, Waypoint, get_scenario
+from mpc_mass.episode.simulate import Episode, SimSettings
 from mpc_mass.formulations import load_formulation
-from mpc_mass.path import PathProgress, PathState, anticipated_caps
-from mpc_mass.scenarios import PathTask, Waypoint, get_scenario
-from mpc_mass.simulate import Episode, SimSettings
+from mpc_mass.model.capsules import CapsuleSet
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -10,16 +10,16 @@ import pinocchio as pin
 import pytest
 
 from mpc_mass import load_robot
+from mpc_mass.episode.scenarios import get_scenario
+from mpc_mass.episode.simulate import Episode, SimSettings
 from mpc_mass.formulations import load_formulation
-from mpc_mass.kinematics import frame_pose
+from mpc_mass.model.kinematics import frame_pose
+from mpc_mass.model.oracle import scan_self_motion
+from mpc_mass.model.reflected_mass import horizontal_directions
+from mpc_mass.model.robots import RobotError, load_robot_toml, robots_dir
+from mpc_mass.model.symbolic import SymbolicRobot
 from mpc_mass.ocp import OCPSolver, ReflectedMassOCP, SolverSettings
 from mpc_mass.ocp.regularization import resolve_q_regularization, self_motion_basis, self_motion_curvature
-from mpc_mass.oracle import scan_self_motion
-from mpc_mass.reflected_mass import horizontal_directions
-from mpc_mass.robots import RobotError, load_robot_toml, robots_dir
-from mpc_mass.scenarios import get_scenario
-from mpc_mass.simulate import Episode, SimSettings
-from mpc_mass.symbolic import SymbolicRobot
 
 
 def _panda_paper_circle(duration_s: float):

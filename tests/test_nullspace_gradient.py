@@ -9,12 +9,12 @@ import pinocchio as pin
 import pytest
 
 from mpc_mass import load_robot, reflected_mass
+from mpc_mass.episode.scenarios import get_scenario
+from mpc_mass.episode.simulate import SimSettings, run_episode
 from mpc_mass.formulations import load_formulation
-from mpc_mass.kinematics import frame_pose
+from mpc_mass.model.kinematics import frame_pose
 from mpc_mass.posture import Context, Observation
 from mpc_mass.posture.nullspace_gradient import NullspaceGradient, Settings, nullspace_projector
-from mpc_mass.scenarios import get_scenario
-from mpc_mass.simulate import SimSettings, run_episode
 
 
 @pytest.fixture(scope="module")
@@ -81,8 +81,8 @@ def test_projectors_annihilate_the_task_jacobian(lwr):
 def test_closed_loop_lowers_the_maximum_mass_against_fixed():
     """paper-circle, 3 s: the null-space descent's largest m_u, recomputed with Pinocchio from the logged q and u,
     is at least 15 % below `fixed`'s (measured: 3.18 vs 4.24 kg, -25 %), while the pose is held (< 5 mm)."""
+    from mpc_mass.episode.simulate import SimSettings, run_episode
     from mpc_mass.formulations import formulations_dir, load_formulation
-    from mpc_mass.simulate import SimSettings, run_episode
 
     robot = load_robot("lwr4plus")
     scenario = get_scenario("paper-circle").with_overrides(duration_s=3.0)

@@ -10,7 +10,10 @@ import pinocchio as pin
 import pytest
 
 from mpc_mass import load_robot
-from mpc_mass.kinematics import frame_pose
+from mpc_mass.episode.scenarios import get_scenario
+from mpc_mass.model.kinematics import frame_pose
+from mpc_mass.model.oracle import Oracle
+from mpc_mass.model.reflected_mass import inverse_apparent_mass, point_jacobian, reflected_mass
 from mpc_mass.ocp import (
     MultipleShooting,
     OCPSettings,
@@ -20,9 +23,6 @@ from mpc_mass.ocp import (
     SolverSettings,
     reflected_mass_problem,
 )
-from mpc_mass.oracle import Oracle
-from mpc_mass.reflected_mass import inverse_apparent_mass, point_jacobian, reflected_mass
-from mpc_mass.scenarios import get_scenario
 
 N = 10
 U = np.array([0.3, 0.95, -0.1]) / np.linalg.norm([0.3, 0.95, -0.1])

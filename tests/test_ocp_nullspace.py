@@ -8,12 +8,12 @@ import pinocchio as pin
 import pytest
 
 from mpc_mass import load_robot
-from mpc_mass.kinematics import frame_pose
+from mpc_mass.episode.scenarios import get_scenario
+from mpc_mass.model.kinematics import frame_pose
+from mpc_mass.model.reflected_mass import point_jacobian, reflected_mass
 from mpc_mass.ocp import OCPSettings
 from mpc_mass.ocp.dense_sqp import DenseSQP, DenseSQPSettings
 from mpc_mass.ocp.nullspace import NullspaceOCP
-from mpc_mass.reflected_mass import point_jacobian, reflected_mass
-from mpc_mass.scenarios import get_scenario
 
 N = 10
 U = np.array([0.3, 0.95, -0.1]) / np.linalg.norm([0.3, 0.95, -0.1])

@@ -8,9 +8,9 @@ import pytest
 from test_ocp import N, _check_plan, _problem
 
 from mpc_mass import load_robot
+from mpc_mass.episode.scenarios import get_scenario
+from mpc_mass.model.robots import registry
 from mpc_mass.ocp import OCPSettings, OCPSolver, ReflectedMassOCP, SolverSettings
-from mpc_mass.robots import registry
-from mpc_mass.scenarios import get_scenario
 
 
 @pytest.mark.parametrize("name", sorted(registry()))

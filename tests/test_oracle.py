@@ -7,10 +7,10 @@ import pinocchio as pin
 import pytest
 
 from mpc_mass import SymbolicRobot, load_robot, reflected_mass
-from mpc_mass.kinematics import frame_pose, pose_error
-from mpc_mass.oracle import Oracle, scan_self_motion
+from mpc_mass.episode.scenarios import get_scenario
+from mpc_mass.model.kinematics import frame_pose, pose_error
+from mpc_mass.model.oracle import Oracle, scan_self_motion
 from mpc_mass.posture.nullspace_gradient import nullspace_projector
-from mpc_mass.scenarios import get_scenario
 
 DIRECTIONS_DEG = (0.0, 60.0, 135.0, 250.0)
 

@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 
 from mpc_mass import load_robot, reflected_mass
+from mpc_mass.episode.scenarios import get_scenario
+from mpc_mass.episode.simulate import Episode, SimSettings
 from mpc_mass.formulations import formulations_dir, load_formulation
-from mpc_mass.kinematics import frame_pose, pose_error, solve_ik
-from mpc_mass.oracle import OracleResult
+from mpc_mass.model.kinematics import frame_pose, pose_error, solve_ik
+from mpc_mass.model.oracle import OracleResult
 from mpc_mass.posture import Context, Observation, PostureGenerator
 from mpc_mass.posture.oracle_tracking import OracleTracking, Settings
-from mpc_mass.scenarios import get_scenario
-from mpc_mass.simulate import Episode, SimSettings
 
 FORMULATION = formulations_dir() / "oracle_tracking.toml"
 

@@ -15,22 +15,20 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
-from mpc_mass import columns, iso15066, load_robot
+from mpc_mass import load_robot
+from mpc_mass.episode import columns
 from mpc_mass.formulations import formulations_dir, load_formulation
-from mpc_mass.paper import (
-    DOUBLE_COLUMN_IN,
-    FAST_DURATION_S,
-    FAST_FORMULATIONS,
-    SINGLE_COLUMN_IN,
+from mpc_mass.paper.build import FAST_DURATION_S, FAST_FORMULATIONS, default_results_md, write_paper
+from mpc_mass.paper.parts import without_parts
+from mpc_mass.paper.results import (
     SUMMARY_KEYS,
     check_tagged_numbers,
-    default_results_md,
     parse_results_json,
     results_markdown,
     tagged_numbers,
-    write_paper,
 )
-from mpc_mass.paper_parts import without_parts
+from mpc_mass.plots.style import DOUBLE_COLUMN_IN, SINGLE_COLUMN_IN
+from mpc_mass.safety import iso15066
 
 ROOT = Path(__file__).resolve().parents[1]
 DPI = 300
@@ -74,7 +72,7 @@ def test_every_file_is_written_and_non_empty(paper):
 def test_the_seed_replay_gif_has_a_frame_per_fifth_of_a_second_at_twice_real_time(paper):
     from PIL import Image
 
-    from mpc_mass.paper import FAST_DURATION_S, REPLAY_FILE, REPLAY_FPS, REPLAY_SPEED
+    from mpc_mass.paper.build import FAST_DURATION_S, REPLAY_FILE, REPLAY_FPS, REPLAY_SPEED
 
     with Image.open(paper[0]["out"] / REPLAY_FILE) as gif:
         frames = gif.n_frames
@@ -244,7 +242,7 @@ def test_results_md_tables_take_headers_formats_and_keys_from_the_registry(monke
 
 def test_committed_results_come_from_the_current_simulation_code():
     """results.md records a digest of the sources that produced it: a change to them means rerunning the paper."""
-    from mpc_mass.paper_results import recorded_sources_digest, sources_digest
+    from mpc_mass.paper.results import recorded_sources_digest, sources_digest
 
     recorded = recorded_sources_digest((ROOT / "paper" / "results.md").read_text(encoding="utf-8"))
     assert recorded is not None, "paper/results.md records no sources digest: rerun `mpc-mass paper`"
@@ -255,14 +253,15 @@ def test_sources_digest_follows_a_simulation_module_but_not_a_reporting_one(tmp_
     import shutil
 
     import mpc_mass
-    from mpc_mass import paper_results
+    from mpc_mass.paper import results as paper_results
 
     package = Path(mpc_mass.__file__).resolve().parent
     copy = tmp_path / "mpc_mass"
     shutil.copytree(package, copy, symlinks=True, ignore=shutil.ignore_patterns("__pycache__"))
-    monkeypatch.setattr(paper_results, "__file__", str(copy / "paper_results.py"))
+    monkeypatch.setattr(paper_results, "__file__", str(copy / "paper" / "results.py"))
     before = paper_results.sources_digest()
-    (copy / "plots.py").write_text((copy / "plots.py").read_text() + "\n# a reporting change\n")
+    (copy / "plots" / "episode.py").write_text((copy / "plots" / "episode.py").read_text() + "\n# a reporting change\n")
     assert paper_results.sources_digest() == before
-    (copy / "simulate.py").write_text((copy / "simulate.py").read_text() + "\n# a simulation change\n")
+    simulate = copy / "episode" / "simulate.py"
+    simulate.write_text(simulate.read_text() + "\n# a simulation change\n")
     assert paper_results.sources_digest() != before

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from mpc_mass.paper_latency import FORMULATIONS, LATENCIES_S, latency_values
-from mpc_mass.paper_results import parse_results_json
+from mpc_mass.paper.latency import FORMULATIONS, LATENCIES_S, latency_values
+from mpc_mass.paper.results import parse_results_json
 
 ROOT = Path(__file__).resolve().parents[1]
 

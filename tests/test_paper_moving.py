@@ -10,7 +10,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from mpc_mass.paper_moving import (
+from mpc_mass.episode.scenarios import get_scenario
+from mpc_mass.paper.moving import (
     BOUND_GRID,
     OTHER_SCENARIOS,
     ChestContact,
@@ -22,8 +23,7 @@ from mpc_mass.paper_moving import (
     scenario_key,
     time_optimal_segment,
 )
-from mpc_mass.paper_results import parse_results_json
-from mpc_mass.scenarios import get_scenario
+from mpc_mass.paper.results import parse_results_json
 
 ROOT = Path(__file__).resolve().parents[1]
 RUN = ROOT / "paper" / "figures" / "moving"

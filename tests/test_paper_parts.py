@@ -3,8 +3,8 @@ have their own commands (text and json values), on hand-made texts."""
 
 from __future__ import annotations
 
-from mpc_mass.paper_parts import carry_parts, markers, part_of, with_part, without_parts
-from mpc_mass.paper_results import parse_results_json
+from mpc_mass.paper.parts import carry_parts, markers, part_of, with_part, without_parts
+from mpc_mass.paper.results import parse_results_json
 
 BASE = """# Results
 

@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mpc_mass.paper_results import parse_results_json
-from mpc_mass.paper_sweeps import BEGIN, END, import_folder, sweeps_part, with_sweeps
+from mpc_mass.paper.results import parse_results_json
+from mpc_mass.paper.sweeps import BEGIN, END, import_folder, sweeps_part, with_sweeps
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS_MD = ROOT / "paper" / "results.md"

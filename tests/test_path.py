@@ -8,8 +8,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from mpc_mass.path import PathProgress, PathState, Segment, segments_of
-from mpc_mass.scenarios import PathTask, ScenarioError, Waypoint, get_scenario
+from mpc_mass.episode.path import PathProgress, PathState, Segment, segments_of
+from mpc_mass.episode.scenarios import PathTask, ScenarioError, Waypoint, get_scenario
 
 DT = 1e-3
 

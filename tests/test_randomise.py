@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from mpc_mass.episode.randomise import Distribution, draw_params, human_rng, randomised
+from mpc_mass.episode.scenarios import ScenarioError, get_scenario, load_scenario, scenario_path
+from mpc_mass.episode.simulate import Episode, SimSettings, run_episode
 from mpc_mass.formulations import load_formulation
-from mpc_mass.randomise import Distribution, draw_params, human_rng, randomised
-from mpc_mass.scenarios import ScenarioError, get_scenario, load_scenario, scenario_path
-from mpc_mass.simulate import Episode, SimSettings, run_episode
 
 ROOT = Path(__file__).resolve().parents[1]
 

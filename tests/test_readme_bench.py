@@ -41,7 +41,7 @@ def test_readme_bench_claims_on_the_sweep_and_xarm7_hold():
     entries (cos 1.5708 ≈ 3.7e-6) that the articulated-body pass cannot treat as zeros (it drops only < 1e-14)."""
     import numpy as np
 
-    from mpc_mass.robots import load_robot
+    from mpc_mass.model.robots import load_robot
 
     assert result()["sweep"]["same_values"] is True
     model = load_robot("xarm7").model

@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from mpc_mass.episode.scenarios import get_scenario
 from mpc_mass.formulations import Formulation, load_formulation
-from mpc_mass.paper_moving import OTHER_SCENARIOS
-from mpc_mass.scenarios import get_scenario
+from mpc_mass.paper.moving import OTHER_SCENARIOS
 
 ROOT = Path(__file__).resolve().parents[1]
 RUNS = {"pick-place": ROOT / "paper" / "figures" / "moving"} | {
@@ -63,7 +63,7 @@ def test_the_committed_moving_run_used_the_current_files(scenario):
 
 
 def test_readme_quotes_the_task_time_bound_of_results_md():
-    from mpc_mass.paper_results import parse_results_json
+    from mpc_mass.paper.results import parse_results_json
 
     values = parse_results_json((ROOT / "paper" / "results.md").read_text(encoding="utf-8"))
     readme = " ".join((ROOT / "README.md").read_text().split())
@@ -140,8 +140,8 @@ def test_readme_diagnosis_of_mpc_path_on_the_panda():
 
     import pinocchio as pin
 
-    from mpc_mass.scenarios import build_robot
-    from mpc_mass.simulate import run_episode
+    from mpc_mass.episode.scenarios import build_robot
+    from mpc_mass.episode.simulate import run_episode
 
     text = " ".join(readme_paragraph("pick-place-panda").split())
     panda = {r["formulation"]: r for r in moving_rows("pick-place-panda")}

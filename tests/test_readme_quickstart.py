@@ -6,7 +6,7 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
-from mpc_mass.cli import compare_table_text
+from mpc_mass.compare_cli import compare_table_text
 
 ROOT = Path(__file__).resolve().parents[1]
 

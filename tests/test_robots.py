@@ -12,8 +12,8 @@ import pytest
 from random_urdf import random_urdf
 
 from mpc_mass import RobotError, load_robot, registry
-from mpc_mass.robots import robots_dir
-from mpc_mass.urdf_writer import lwr_urdf
+from mpc_mass.model.robots import robots_dir
+from mpc_mass.model.urdf_writer import lwr_urdf
 
 REFERENCE = tomllib.loads((robots_dir() / "reference" / "kuka_lwr4plus.toml").read_text())
 

@@ -8,10 +8,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from mpc_mass.capsules import CapsuleSet
-from mpc_mass.robots import load_robot
-from mpc_mass.safety import Pairs, SafetySettings, contact_pairs, qp_rows, region_data, robot_bodies, speed_cap
-from mpc_mass.scenarios import ScenarioError, get_scenario
+from mpc_mass.episode.scenarios import ScenarioError, get_scenario
+from mpc_mass.model.capsules import CapsuleSet
+from mpc_mass.model.robots import load_robot
+from mpc_mass.safety.layer import Pairs, SafetySettings, contact_pairs, qp_rows, region_data, robot_bodies, speed_cap
 
 
 def test_region_limits_by_hand():

@@ -1,5 +1,5 @@
-"""The latency margin (`mpc_mass.safety_margin`) on hand-solvable pairs: the widened pairs and the path-speed cap,
-computed here by hand from the ISO table (`mpc_mass.iso15066`)."""
+"""The latency margin (`mpc_mass.safety.margin`) on hand-solvable pairs: the widened pairs and the path-speed cap,
+computed here by hand from the ISO table (`mpc_mass.safety.iso15066`)."""
 
 from __future__ import annotations
 
@@ -8,10 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from mpc_mass.capsules import CapsuleSet
-from mpc_mass.iso15066 import body_region, max_transferred_energy
-from mpc_mass.safety import Pairs, SafetySettings, speed_cap
-from mpc_mass.safety_margin import perception_age, widen_pairs
+from mpc_mass.model.capsules import CapsuleSet
+from mpc_mass.safety.iso15066 import body_region, max_transferred_energy
+from mpc_mass.safety.layer import Pairs, SafetySettings, speed_cap
+from mpc_mass.safety.margin import perception_age, widen_pairs
 
 EX = np.array([1.0, 0.0, 0.0])
 
@@ -82,7 +82,7 @@ def test_credit_shrinks_by_twice_the_hidden_distance_and_the_strictest_region_co
 
 
 def test_the_margin_keys_are_read_from_a_scenario_and_bad_values_name_the_key(tmp_path):
-    from mpc_mass.scenarios import ScenarioError, load_scenario, scenario_path
+    from mpc_mass.episode.scenarios import ScenarioError, load_scenario, scenario_path
 
     text = scenario_path("pick-place").read_text()
     assert text.count("\n[safety]\n") == 1

@@ -10,10 +10,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from mpc_mass.formulations import load_formulation
-from mpc_mass.reflected_mass import inverse_apparent_mass, reflected_mass
-from mpc_mass.robots import Payload, build_robot, load_robot, with_payload
-from mpc_mass.scenarios import (
+from mpc_mass.episode.scenarios import (
     HoldTask,
     HumanSpec,
     PathTask,
@@ -23,7 +20,10 @@ from mpc_mass.scenarios import (
     scenario_names,
     shipped_scenarios,
 )
-from mpc_mass.simulate import SimSettings, run_episode
+from mpc_mass.episode.simulate import SimSettings, run_episode
+from mpc_mass.formulations import load_formulation
+from mpc_mass.model.reflected_mass import inverse_apparent_mass, reflected_mass
+from mpc_mass.model.robots import Payload, build_robot, load_robot, with_payload
 
 ROOT = Path(__file__).resolve().parents[1]
 LWR_URDF = ROOT / "robots" / "urdf" / "lwr4plus.urdf"
@@ -81,7 +81,7 @@ def test_shipped_scenarios_are_the_repository_files():
 
 
 def test_paper_circle_has_the_values_it_had_as_a_python_literal():
-    """The literal of mpc_mass/scenarios.py before the move to TOML, compared exactly."""
+    """The literal of mpc_mass/episode/scenarios.py before the move to TOML, compared exactly."""
     import math
 
     s, a = get_scenario("paper-circle"), get_scenario("approach.toml")
@@ -244,7 +244,7 @@ def _urdf_with_tool_and_payload(tmp_path: Path, payload: Payload | None) -> Path
 
 
 def test_payload_matches_pinocchios_own_model_of_the_same_body(tmp_path):
-    from mpc_mass.symbolic import SymbolicRobot
+    from mpc_mass.model.symbolic import SymbolicRobot
 
     payload = load_scenario(write(tmp_path, MINIMAL + PAYLOAD)).payload
     ours = with_payload(build_robot(_urdf_with_tool_and_payload(tmp_path, None), name="lwr", ee_frame="tool"), payload)

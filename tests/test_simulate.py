@@ -9,13 +9,14 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from mpc_mass import iso15066, load_robot
+from mpc_mass import load_robot
+from mpc_mass.episode.metrics import summarize
+from mpc_mass.episode.scenarios import HumanSpec, get_scenario
+from mpc_mass.episode.simulate import SimSettings, energy_limit, run_episode
 from mpc_mass.formulations import formulations_dir, load_formulation
 from mpc_mass.human import save_recording
-from mpc_mass.kinematics import frame_pose, pose_error
-from mpc_mass.metrics import summarize
-from mpc_mass.scenarios import HumanSpec, get_scenario
-from mpc_mass.simulate import SimSettings, energy_limit, run_episode
+from mpc_mass.model.kinematics import frame_pose, pose_error
+from mpc_mass.safety import iso15066
 
 FIXED = formulations_dir() / "fixed.toml"
 
@@ -56,7 +57,7 @@ def test_same_seed_gives_identical_logs(fixed_runs):
 
 def test_logged_reflected_mass_and_energy_are_the_numeric_reference(fixed_runs):
     """m_u and the energy toward the human, recomputed from the logged state with the Pinocchio reference."""
-    from mpc_mass.reflected_mass import reflected_mass
+    from mpc_mass.model.reflected_mass import reflected_mass
 
     _, log, _ = fixed_runs
     robot = load_robot("lwr4plus")

@@ -303,8 +303,8 @@ def test_shipped_study_sweeps_randomise_and_nest_in_the_1000_human_file():
 
 
 def test_paper_section_values_are_the_stats_and_the_rows(serial):
-    from mpc_mass.paper_results import key_units
-    from mpc_mass.sweep.report import sweep_section
+    from mpc_mass.paper.results import key_units
+    from mpc_mass.paper.sweep_report import sweep_section
 
     section = sweep_section(serial.out)
     values = section["values"]
@@ -325,8 +325,8 @@ def test_paper_section_values_are_the_stats_and_the_rows(serial):
 def test_clairvoyant_on_a_sweep_bounds_every_variant_and_scores_its_own_log(serial):
     """`mpc-mass clairvoyant --sweep`: the bound of each seed is below every variant's mean m_u at its knots, and the
     gap is recomputed here from the cell's parquet log (np.interp at the knots of the stored plan's grid)."""
-    from mpc_mass.clairvoyant import ClairvoyantSettings
-    from mpc_mass.sweep.clairvoyant import read_clairvoyant, sweep_clairvoyant
+    from mpc_mass.bounds.clairvoyant import ClairvoyantSettings
+    from mpc_mass.bounds.sweep import read_clairvoyant, sweep_clairvoyant
 
     rows = sweep_clairvoyant(serial.out, humans=1, settings=ClairvoyantSettings(knot_dt=0.1), echo=lambda _: None)
     stored = read_clairvoyant(serial.out)
@@ -348,9 +348,9 @@ def test_a_cell_runs_its_scenarios_robot_with_payload_and_base(tmp_path):
     """pick-place carries a 1 kg payload on a base 0.75 m up: a sweep cell's episode is the one `run_episode` gives
     on the scenario's own robot (`Scenario.load_robot`), tick for tick, and its end-effector starts on the first
     waypoint (z = 1.15 m, reachable only from the raised base)."""
+    from mpc_mass.episode.scenarios import get_scenario
+    from mpc_mass.episode.simulate import SimSettings, run_episode
     from mpc_mass.formulations import formulations_dir, load_formulation
-    from mpc_mass.scenarios import get_scenario
-    from mpc_mass.simulate import SimSettings, run_episode
 
     path = tmp_path / "pp.toml"
     path.write_text('scenarios = ["pick-place"]\nformulations = ["fixed"]\nseeds = [0]\nduration_s = 0.05\n')

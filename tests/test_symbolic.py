@@ -11,7 +11,7 @@ import pytest
 from random_urdf import random_urdf, two_arm_torso_urdf
 
 from mpc_mass import SymbolicRobot, load_robot, registry
-from mpc_mass.reflected_mass import (
+from mpc_mass.model.reflected_mass import (
     inverse_apparent_mass,
     reflected_mass,
     reflected_mass_from_inverse,
@@ -368,7 +368,7 @@ def test_compiled_function_matches_virtual_machine(tmp_path, monkeypatch):
 
 def test_the_cache_key_holds_the_cpu_for_native_code(tmp_path, monkeypatch):
     """A library built with -march=native for one CPU is never loaded on another: the key holds the CPU's flags."""
-    from mpc_mass import compile as compile_module
+    from mpc_mass.model import compile as compile_module
 
     monkeypatch.setenv("MPC_MASS_CACHE", str(tmp_path))
     x = ca.SX.sym("x")

@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 
 from mpc_mass import load_robot
+from mpc_mass.episode.metrics import summarize
+from mpc_mass.episode.scenarios import get_scenario, scenario_names
+from mpc_mass.episode.simulate import Episode, SimSettings, run_episode
 from mpc_mass.formulations import load_formulation
 from mpc_mass.human import HumanBody, make_motion, perceive
-from mpc_mass.kinematics import frame_pose
-from mpc_mass.metrics import summarize
-from mpc_mass.reflected_mass import reflected_mass
-from mpc_mass.scenarios import get_scenario, scenario_names
-from mpc_mass.simulate import Episode, SimSettings, run_episode
+from mpc_mass.model.kinematics import frame_pose
+from mpc_mass.model.reflected_mass import reflected_mass
 
 SETTINGS = SimSettings(progress=False)
 TIMING = ("gen_ms", "qp_ms")

@@ -29,9 +29,9 @@ def tuned(tmp_path_factory):
 
 
 def test_test_score_is_a_rerun_of_the_chosen_values_on_the_test_seeds(tuned):
-    from mpc_mass.randomise import randomised
-    from mpc_mass.scenarios import get_scenario
-    from mpc_mass.simulate import SimSettings, run_episode
+    from mpc_mass.episode.randomise import randomised
+    from mpc_mass.episode.scenarios import get_scenario
+    from mpc_mass.episode.simulate import SimSettings, run_episode
 
     out, records = tuned
     r = records["nullspace_gradient"]

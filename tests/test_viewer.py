@@ -16,7 +16,7 @@ from PIL import Image
 
 from mpc_mass.cli import main
 from mpc_mass.human import HumanBody
-from mpc_mass.robots import load_robot
+from mpc_mass.model.robots import load_robot
 from mpc_mass.viewer.browser import MOUNTED_JS, SCENE_TREE_JS, BrowserError, Chromium, find_chromium
 from mpc_mass.viewer.geometry import link_names, link_placements, robot_parts, visual_parts
 from mpc_mass.viewer.replay import load_replay
@@ -78,7 +78,7 @@ def test_panda_meshes_sit_where_pinocchio_places_its_visual_geometry():
     robot = load_robot("panda")
     parts = visual_parts(robot)
     assert parts is not None and set(parts) <= set(link_names(robot))
-    from mpc_mass.robots import example_robot_data_dir
+    from mpc_mass.model.robots import example_robot_data_dir
 
     erd = example_robot_data_dir()
     geom = pin.buildGeomFromUrdf(robot.model, str(robot.urdf_path), pin.GeometryType.VISUAL,
@@ -214,7 +214,7 @@ def test_viewer_readouts_and_slider_follow_the_shown_frame(replay):
 def test_a_moving_task_replays_its_robot_on_its_bench_at_the_path_start(tmp_path):
     """pick-place's arm stands on a 0.75 m bench (`base_position_m`): the replayed robot's EE at the logged q is the
     first waypoint (the episode starts there), to the logged pose error; the bare robot would be 0.75 m off."""
-    from mpc_mass.scenarios import get_scenario
+    from mpc_mass.episode.scenarios import get_scenario
 
     out = tmp_path / "pp"
     assert main(["compare", "--scenario", "pick-place", "--formulations", "fixed", "--duration", "0.01",

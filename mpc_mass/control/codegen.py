@@ -26,9 +26,9 @@ from types import ModuleType
 import cvxpy as cp
 import numpy as np
 
-from mpc_mass.compile import cache_dir
 from mpc_mass.control.backends import SOLVED_STATUSES, QPError
 from mpc_mass.control.problem import QPProblem
+from mpc_mass.model.compile import cache_dir
 
 CODEGEN_FORMAT = 7  # bump when the generated code must change without the problem's structure changing
 

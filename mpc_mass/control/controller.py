@@ -25,7 +25,7 @@ from mpc_mass.control.limits import (
 from mpc_mass.control.problem import QPProblem
 from mpc_mass.control.state import ControlState, EnergyBound, TaskReference
 from mpc_mass.control.tasks import PoseTask, PostureTask, TorqueRegularisation
-from mpc_mass.robots import Robot
+from mpc_mass.model.robots import Robot
 
 QP_BACKENDS = ("auto", "daqp", "cvxpygen", "osqp", "clarabel")  # the values of QPSettings.solver; auto: daqp
 

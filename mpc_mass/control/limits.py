@@ -176,7 +176,7 @@ class EnergyRows:
     """ISO/TS 15066 energy at the worst contact pairs of a moving task: `rows` one-sided rows G_a a ≤ h, m/s².
 
     Row i is w_i a ≤ h_i with w_i = u_iᵀ J_p,i: the predicted closing speed of pair i one tick ahead stays
-    within its allowed speed (`mpc_mass.safety.qp_rows` builds them; the rows are divided by dt so that their
+    within its allowed speed (`mpc_mass.safety.layer.qp_rows` builds them; the rows are divided by dt so that their
     scale is the other rows' one). Unused rows read 0 ≤ QP_NO_BOUND.
     The bound is passed as `energy` (an object with `G_a` (r, nv) and `h` (r,), r ≤ rows).
     """

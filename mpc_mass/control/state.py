@@ -8,8 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from mpc_mass.point_kinematics import symmetric_from_upper
-from mpc_mass.robots import Robot
+from mpc_mass.model.point_kinematics import symmetric_from_upper
+from mpc_mass.model.robots import Robot
 
 
 @dataclass(frozen=True, eq=False)

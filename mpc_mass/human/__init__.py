@@ -21,11 +21,10 @@ limb angles; `KEYPOINTS`, `REQUIRED_KEYPOINTS`, `OPTIONAL_KEYPOINTS`, `CHAINS`),
 `PerceivedHuman`), `sensor` (`Sensor`), `posing` (`body_at`: the true human's
 capsules at t, limbs posed for articulated motions; `end_velocities`: the world
 velocities of every capsule's end points). The capsules themselves (`Capsule`,
-`CapsuleSet`) and their closest-point routines are in `mpc_mass.capsules`, shared
+`CapsuleSet`) and their closest-point routines are in `mpc_mass.model.capsules`, shared
 with the robot's link capsules. Every public name is re-exported here.
 """
 
-from mpc_mass.capsules import Capsule, CapsuleSet, Vec3
 from mpc_mass.human.body import REFERENCE_HEIGHT, REGIONS, HumanBody
 from mpc_mass.human.common import Pose
 from mpc_mass.human.motions import Approach, Circle, Motion, RandomWalk, make_motion
@@ -43,6 +42,7 @@ from mpc_mass.human.recordings import Recorded, RecordingError, save_recording
 from mpc_mass.human.sensor import Sensor
 from mpc_mass.human.shared_work import StandAndReach, WalkPast, reach_toward
 from mpc_mass.human.skeleton import CHAINS, KEYPOINTS, OPTIONAL_KEYPOINTS, REQUIRED_KEYPOINTS, Skeleton
+from mpc_mass.model.capsules import Capsule, CapsuleSet, Vec3
 
 __all__ = [
     "CHAINS", "KEYPOINTS", "OPTIONAL_KEYPOINTS", "REQUIRED_KEYPOINTS", "Skeleton", "StandAndReach", "WalkPast",

@@ -44,8 +44,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from mpc_mass.capsules import Capsule, CapsuleSet, CoalShapes
-from mpc_mass.human.common import Pose, check_positive
+from mpc_mass.human.common import Pose, check_positive, rot_z
+from mpc_mass.model.capsules import Capsule, CapsuleSet, CoalShapes
 
 if TYPE_CHECKING:
     from mpc_mass.human.skeleton import Skeleton
@@ -69,12 +69,6 @@ _CIRCUMFERENCE = {
     "head": 0.57, "neck": 0.38, "chest": 0.96, "waist": 0.84, "hips": 0.98,
     "upper_arm": 0.31, "forearm": 0.26, "hand": 0.21, "thigh": 0.56, "calf": 0.37,
 }
-
-
-def _rot_z(yaw: float) -> np.ndarray:
-    """Return the 3x3 rotation about world z by `yaw` (rad)."""
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 @dataclass(frozen=True)
@@ -153,4 +147,4 @@ class HumanBody:
     def in_world(self, pose: Pose) -> CapsuleSet:
         """Return the capsules in the world frame (m) for a body pose (x m, y m, yaw rad) on the floor z = 0."""
         x, y, yaw = pose
-        return self.local.transformed(_rot_z(float(yaw)), (float(x), float(y), 0.0))
+        return self.local.transformed(rot_z(float(yaw)), (float(x), float(y), 0.0))

@@ -37,3 +37,9 @@ REQUIRED_KEYPOINTS: tuple[str, ...] = (
 )
 OPTIONAL_KEYPOINTS: tuple[str, ...] = ("pelvis", "left_hand", "right_hand")
 KEYPOINTS: tuple[str, ...] = REQUIRED_KEYPOINTS + OPTIONAL_KEYPOINTS
+
+
+def rot_z(yaw: float) -> np.ndarray:
+    """Return the 3x3 rotation about world z by `yaw` (rad)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])

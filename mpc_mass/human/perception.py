@@ -17,7 +17,7 @@ the human's capsules are given). `PerceivedHuman` is what a `Sensor` delivers:
 world capsules or a point cloud, and `closest_to` perceives it.
 
 World frame, SI units (m, rad); see `mpc_mass.human`. The closest-point
-routines are in `mpc_mass.capsules`.
+routines are in `mpc_mass.model.capsules`.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from mpc_mass.capsules import TINY, Capsule, CapsuleSet, point_to_segments, points_to_segments, segment_pairs
+from mpc_mass.model.capsules import TINY, Capsule, CapsuleSet, point_to_segments, points_to_segments, segment_pairs
 
 UNKNOWN_REGION = "unknown"
 BACKENDS: tuple[str, ...] = ("analytic", "coal")

@@ -21,10 +21,10 @@ import math
 
 import numpy as np
 
-from mpc_mass.capsules import CapsuleSet, point_to_segments
 from mpc_mass.human.body import HumanBody
 from mpc_mass.human.common import wrap
 from mpc_mass.human.motions import Motion
+from mpc_mass.model.capsules import CapsuleSet, point_to_segments
 
 FD_STEP = 1e-5  # s, the half step of the central differences of articulated motions
 _YAW_STEP = 1e-6  # s, the half step of the yaw-rate central difference of rigid motions without yaw_rate

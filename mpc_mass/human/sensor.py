@@ -11,13 +11,13 @@ from functools import lru_cache
 
 import numpy as np
 
-from mpc_mass.capsules import CapsuleSet
 from mpc_mass.human.body import HumanBody
 from mpc_mass.human.common import Pose, check_positive, check_seed, wrap
 from mpc_mass.human.motions import Motion
 from mpc_mass.human.perception import PerceivedHuman
 from mpc_mass.human.posing import body_at, end_velocities, is_articulated
 from mpc_mass.human.recordings import Recorded
+from mpc_mass.model.capsules import CapsuleSet
 
 
 def _standard_normal(seed: int, tick: int, size: int | tuple[int, ...]) -> np.ndarray:

@@ -44,13 +44,15 @@ rest elbow), and for a leg positive bends the knee backward (knee flexion).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from mpc_mass.capsules import CapsuleSet
-from mpc_mass.human.body import HumanBody, _rot_z
-from mpc_mass.human.common import KEYPOINTS, OPTIONAL_KEYPOINTS, REQUIRED_KEYPOINTS, Pose
+from mpc_mass.human.common import KEYPOINTS, OPTIONAL_KEYPOINTS, REQUIRED_KEYPOINTS, Pose, rot_z
+from mpc_mass.model.capsules import CapsuleSet
+
+if TYPE_CHECKING:
+    from mpc_mass.human.body import HumanBody
 
 CHAINS: tuple[str, ...] = ("left_arm", "right_arm", "left_leg", "right_leg")
 _CHAIN_POINTS = (
@@ -203,14 +205,14 @@ class Skeleton:
     def in_world(self, pose: Pose, local_keypoints: np.ndarray) -> CapsuleSet:
         """Return the capsules (world frame, m) for keypoints in the body frame of `pose` (x m, y m, yaw rad)."""
         ends = self.rest_ends + self.weights @ (local_keypoints - self.rest_keypoints)
-        rot, t = _rot_z(float(pose[2])), np.array((float(pose[0]), float(pose[1]), 0.0))
+        rot, t = rot_z(float(pose[2])), np.array((float(pose[0]), float(pose[1]), 0.0))
         p0, p1 = ends[0::2] @ rot.T + t, ends[1::2] @ rot.T + t  # as CapsuleSet.transformed
         return CapsuleSet(self.names, self.regions, p0, p1, self.radius, self.back_regions, rot @ _EX)
 
     def from_world(self, pose: Pose, names: tuple[str, ...], keypoints: np.ndarray) -> CapsuleSet:
         """Return the capsules (world frame, m) for named world keypoints (m), the body frame at `pose`."""
         full = self.complete(names, keypoints)
-        rot, t = _rot_z(float(pose[2])), np.array((float(pose[0]), float(pose[1]), 0.0))
+        rot, t = rot_z(float(pose[2])), np.array((float(pose[0]), float(pose[1]), 0.0))
         return self.in_world(pose, (full - t) @ rot)
 
     def end_velocities(self, motion: Any, t: float, step: float) -> np.ndarray:
@@ -224,7 +226,7 @@ class Skeleton:
         x, y, yaw = motion.pose(t)
         vx, vy = motion.velocity(t)
         w = float(motion.yaw_rate(t))
-        rot = _rot_z(float(yaw))
+        rot = rot_z(float(yaw))
         if callable(getattr(motion, "limb_angles", None)):
             k_dot = (self.chain_keypoints(motion.limb_angles(t + step))
                      - self.chain_keypoints(motion.limb_angles(t - step))) / (2.0 * step)

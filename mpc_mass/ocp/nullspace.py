@@ -38,10 +38,10 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from mpc_mass.compile import maybe_compile
+from mpc_mass.model.compile import maybe_compile
+from mpc_mass.model.robots import Robot
 from mpc_mass.ocp.problem import OCPSettings, reflected_mass_problem
 from mpc_mass.ocp.terms import EnergyBlock, PoseBlock, ReflectedMassCost, TorqueBlock
-from mpc_mass.robots import Robot
 
 TASK_DIM = 6
 DAMPING = 1e-6  # λ of J_e⁺ (m or rad): only keeps the solve defined at a singular pose

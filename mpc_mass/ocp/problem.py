@@ -35,7 +35,9 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
-from mpc_mass.compile import maybe_compile
+from mpc_mass.model.compile import maybe_compile
+from mpc_mass.model.robots import Robot
+from mpc_mass.model.symbolic import SymbolicRobot
 from mpc_mass.ocp.terms import (
     AccelerationCost,
     ConstraintBlock,
@@ -50,8 +52,6 @@ from mpc_mass.ocp.terms import (
     TorqueBlock,
     VelocityCost,
 )
-from mpc_mass.robots import Robot
-from mpc_mass.symbolic import SymbolicRobot
 
 
 @dataclass(frozen=True)

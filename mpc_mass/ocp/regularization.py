@@ -13,7 +13,7 @@ solves of a 20 s episode hit the cap.
 `self_motion_curvature` measures κ at a posture by central differences of the reflected mass
 (Pinocchio) along an orthonormal basis of the null space of the end-effector's 6×nv Jacobian.
 `manifold_q_regularization` sizes ρ_q on the whole self-motion of the held pose (one redundant
-DoF; `mpc_mass.oracle.scan_self_motion`): the median over its postures of the largest |κ| over
+DoF; `mpc_mass.model.oracle.scan_self_motion`): the median over its postures of the largest |κ| over
 horizontal human directions (0.75 kg/rad² on `lwr4plus`, 0.35 on `panda`), floored at
 `FLOOR_FRACTION` of the largest m_u at the start per rad² (a flat landscape never gives ρ_q = 0).
 With more redundancy it is the largest |eig| at the start posture.
@@ -24,9 +24,9 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from mpc_mass.oracle import scan_self_motion
-from mpc_mass.reflected_mass import horizontal_directions, reflected_mass_directions
-from mpc_mass.robots import Robot
+from mpc_mass.model.oracle import scan_self_motion
+from mpc_mass.model.reflected_mass import horizontal_directions, reflected_mass_directions
+from mpc_mass.model.robots import Robot
 
 DEFAULT_Q_REGULARIZATION = 2.0  # kg/rad²: a robot without self-motion (nv ≤ 6) has nothing to size it on
 FLOOR_FRACTION = 0.02  # ρ_q ≥ 2 % of the largest m_u (kg) per rad²

@@ -26,7 +26,7 @@ from typing import ClassVar, Literal
 import casadi as ca
 import numpy as np
 
-from mpc_mass.symbolic import MIN_DENOMINATOR, SymbolicRobot
+from mpc_mass.model.symbolic import MIN_DENOMINATOR, SymbolicRobot
 
 Span = Literal["controls", "states", "interior", "terminal"]
 

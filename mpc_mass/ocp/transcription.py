@@ -15,9 +15,10 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from mpc_mass.model.robots import Robot
+from mpc_mass.ocp.plan import Plan
 from mpc_mass.ocp.problem import OCPProblem, OCPSettings, reflected_mass_problem
 from mpc_mass.ocp.terms import Knot, knots_of
-from mpc_mass.robots import Robot
 
 
 @dataclass(frozen=True)
@@ -233,8 +234,6 @@ class MultipleShooting:
 
     def time_shift(self, w: np.ndarray, shift_s: float) -> np.ndarray:
         """Return a solution moved `shift_s` seconds ahead along its own plan (any shift, not only whole stages)."""
-        from mpc_mass.posture import Plan
-
         theta, v, a = self.trajectory(w)
         dt, N = self.problem.dt, self.layout.N
         plan = Plan(0.0, dt, theta, v, a)

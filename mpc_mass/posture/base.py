@@ -16,6 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 from mpc_mass.human import HumanBody, Motion, PerceivedHuman
+from mpc_mass.ocp.plan import Plan
 
 CONTEXT_DEFINITION = "context"  # a generator setting meaning "the episode's reflected-mass definition"
 # field metadata of a generator setting added after sweeps were committed, whose default reproduces the episodes of
@@ -34,8 +35,9 @@ class Context:
     human_body: HumanBody | None = None  # the scenario's body (with human_motion: the true future)
     period_s: float = 1e-3  # how often the generator is called (1 / its rate), s
     task_kind: str = "hold"  # the scenario's task: "hold" (target fixed) or "path" (target moves: Observation.target)
-    path: Any = None  # a path task's `mpc_mass.path.PathProgress` (its `preview` predicts the target), else None
-    safety: Any = None  # the episode's `mpc_mass.safety.SafetySettings` (its path-speed cap can be predicted)
+    # a path task's `mpc_mass.episode.path.PathProgress` (its `preview` predicts the target), or None
+    path: Any = None
+    safety: Any = None  # the episode's `mpc_mass.safety.layer.SafetySettings` (its path-speed cap can be predicted)
 
     def resolve_definition(self, requested: str) -> str:
         """Return the definition a generator minimises: `requested`, or the episode's when it is "context"."""
@@ -59,28 +61,7 @@ class Observation:
     human: PerceivedHuman | None = None  # the perceived human (capsules or a point cloud), world
     target: pin.SE3 | None = None  # a path task's pose target at this tick (None: hold, the context's target)
     motion_direction: np.ndarray | None = None  # a path task's unit direction of motion of the EE, world (None: hold)
-    path_state: Any = None  # a path task's `mpc_mass.path.PathState` at this tick (None: hold)
-
-
-@dataclass(frozen=True)
-class Plan:
-    """A planned joint trajectory from time t0 (s): per-DoF angles θ and v at N+1 knots dt apart, a on N intervals."""
-
-    t0: float
-    dt: float
-    theta: np.ndarray  # (N+1)×nv, rad
-    v: np.ndarray  # (N+1)×nv, rad/s
-    a: np.ndarray  # N×nv, rad/s²
-
-    def at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """Return (θ rad, v rad/s) at time t (s), exact for the double integrator inside the horizon, at rest beyond."""
-        s = t - self.t0
-        n = len(self.a)
-        if s >= n * self.dt:
-            return self.theta[-1], np.zeros_like(self.v[-1])
-        k = max(0, min(n - 1, int(s // self.dt)))
-        r = s - k * self.dt
-        return (self.theta[k] + self.v[k] * r + 0.5 * self.a[k] * r * r, self.v[k] + self.a[k] * r)
+    path_state: Any = None  # a path task's `mpc_mass.episode.path.PathState` at this tick (None: hold)
 
 
 @dataclass(frozen=True)

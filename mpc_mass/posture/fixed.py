@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mpc_mass.model.robots import Robot
 from mpc_mass.posture import Context, Observation, PostureGenerator, PostureReference
-from mpc_mass.robots import Robot
 
 
 @dataclass(frozen=True)

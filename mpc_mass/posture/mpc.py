@@ -35,10 +35,10 @@ import numpy as np
 import pinocchio as pin
 
 from mpc_mass.human import perceive
-from mpc_mass.iso15066 import energy_limit
+from mpc_mass.model.robots import Robot
 from mpc_mass.ocp import OCPSettings, OCPSolver, ReflectedMassOCP, SolverSettings
 from mpc_mass.posture import ID_NEUTRAL_DEFAULT, Context, Observation, Plan, PostureGenerator, PostureReference
-from mpc_mass.robots import Robot
+from mpc_mass.safety.iso15066 import energy_limit
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@
 without a cap). On a leg toward the person, where the safety layer cuts the speed, those knots run ahead of the
 target, and near the leg's end the later ones are already on the way back: m_u is then minimised along a motion
 the arm is not making yet. This generator plans the progress as well. Before each solve it predicts the safety
-layer's own path-speed cap (`mpc_mass.safety.contact_pairs` and `speed_cap`: the tool point against every human
+layer's own path-speed cap (`mpc_mass.safety.layer.contact_pairs` and `speed_cap`: the tool point against every human
 capsule, its reduced mass μ, closing speed and E_max with the braking credit) at every knot, at the posture and
 joint velocity the previous plan has there. The progress of the horizon is then the fastest profile under
 those caps within the path's acceleration limit, braking ahead of a lower cap (`PathProgress.preview_states`),
@@ -31,11 +31,11 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from mpc_mass import safety as iso_safety
 from mpc_mass.control import ControlState
 from mpc_mass.human.posing import body_at, end_velocities
+from mpc_mass.model.robots import Robot
 from mpc_mass.posture import Context, Observation, mpc_reduced
-from mpc_mass.robots import Robot
+from mpc_mass.safety import layer as iso_safety
 
 
 @dataclass(frozen=True)
@@ -81,7 +81,8 @@ class ProgressMPC(mpc_reduced.ReducedMPC):
 
     def knot_cap(self, q: np.ndarray, v: np.ndarray, tangent: np.ndarray, human, human_ends: np.ndarray) -> float:
         """Return the safety layer's path-speed cap (m/s, inf if no pair closes) at configuration q, joint velocity
-        v (rad/s) and path tangent ξ (6,), the tool point against the human capsules (`mpc_mass.safety.speed_cap`)."""
+        v (rad/s) and path tangent ξ (6,), the tool point against the human capsules
+        (`mpc_mass.safety.layer.speed_cap`)."""
         st = ControlState.compute(self.robot, self._cap_data, q, v)  # the kinematics of a simulator tick
         bodies = iso_safety.robot_bodies(self.robot.model, self._cap_data, v, self.robot.ee_frame_id)
         pairs = iso_safety.contact_pairs(bodies, np.linalg.cholesky(st.M), v, human, human_ends, self.context.safety)

@@ -27,10 +27,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from mpc_mass.model.robots import Robot
 from mpc_mass.ocp.dense_sqp import DenseSQP, DenseSQPSettings
 from mpc_mass.ocp.nullspace import TASK_DIM, NullspaceOCP
 from mpc_mass.posture import Context, Observation, Plan, PostureReference, mpc
-from mpc_mass.robots import Robot
 
 
 @dataclass(frozen=True)

@@ -56,11 +56,11 @@ from typing import Literal
 import numpy as np
 import pinocchio as pin
 
-from mpc_mass.link_capsules import offset_in_frame
-from mpc_mass.point_kinematics import symmetric_from_upper
+from mpc_mass.model.link_capsules import offset_in_frame
+from mpc_mass.model.point_kinematics import symmetric_from_upper
+from mpc_mass.model.robots import Robot
+from mpc_mass.model.symbolic import SymbolicRobot
 from mpc_mass.posture import Context, Observation, PostureGenerator, PostureReference
-from mpc_mass.robots import Robot
-from mpc_mass.symbolic import SymbolicRobot
 
 
 @dataclass(frozen=True)

@@ -2,7 +2,7 @@
 
 At its (low) rate, the generator minimises m_u over the self-motion manifold
 of the task pose (`context.target`) along the perceived u
-(`mpc_mass.oracle.Oracle`: IPOPT from the previous optimum, the measured
+(`mpc_mass.model.oracle.Oracle`: IPOPT from the previous optimum, the measured
 posture and seeded random starts on the manifold) and returns the best
 posture as q_des with v_des = 0. It knows nothing of the dynamics nor of the
 transition between two optima (the optimum may jump to another branch of the
@@ -11,7 +11,7 @@ with the other formulations shows what ignoring dynamics and transitions costs.
 
 With `component = true` (hold tasks, one redundant DoF) the search stays on
 the connected component of the self-motion manifold through the starting
-posture (`mpc_mass.oracle.scan_self_motion`): its starts are `n_starts`
+posture (`mpc_mass.model.oracle.scan_self_motion`): its starts are `n_starts`
 postures spread along that component, and an optimum off it is rejected. The
 whole manifold may hold other components the arm cannot reach while holding
 the pose (on `panda` at home, the shoulder-flipped branch q₁ + π, −q₂, q₃ + π
@@ -29,9 +29,9 @@ from typing import Literal
 
 import numpy as np
 
-from mpc_mass.oracle import Oracle, scan_self_motion
+from mpc_mass.model.oracle import Oracle, scan_self_motion
+from mpc_mass.model.robots import Robot
 from mpc_mass.posture import Context, Observation, PostureGenerator, PostureReference
-from mpc_mass.robots import Robot
 
 WARMUP_U = np.array([1.0, 0.0, 0.0])  # any direction: the warm-up only builds the NLPs and the manifold starts
 SCAN_STEP = 0.02  # rad, continuation step tracing the component

@@ -14,7 +14,7 @@ from mpc_mass.sweep.storage import write_cell
 def _robot(name: str, payload, base_position_m: tuple[float, float, float]):
     """Return the robot `name` with a scenario's payload (or None) on its base position (world, m), built once per
     process (a Robot is read-only during an episode)."""
-    from mpc_mass.scenarios import build_robot
+    from mpc_mass.episode.scenarios import build_robot
 
     return build_robot(name, payload, base_position_m)
 
@@ -22,14 +22,15 @@ def _robot(name: str, payload, base_position_m: tuple[float, float, float]):
 def run_cell(cell: Cell, out: str) -> dict:
     """Run `cell`'s episode, write `cells/<id>.parquet` and `cells/<id>.json` under `out`; return its summary row.
 
-    With `cell.randomise`, the human's `[human.random]` parameters are drawn from the seed (`mpc_mass.randomise`)
-    and reported as columns `human_<key>`. Deterministic: the row depends only on the cell (simulated latency),
-    not on the process or what ran before, apart from the wall-clock columns (`storage.WALL_CLOCK_COLUMNS`).
+    With `cell.randomise`, the human's `[human.random]` parameters are drawn from the seed
+    (`mpc_mass.episode.randomise`) and reported as columns `human_<key>`. Deterministic: the row depends only on the
+    cell (simulated latency), not on the process or what ran before, apart from the wall-clock columns
+    (`storage.WALL_CLOCK_COLUMNS`).
     """
-    from mpc_mass.metrics import summarize
-    from mpc_mass.randomise import randomised
-    from mpc_mass.scenarios import get_scenario
-    from mpc_mass.simulate import SimSettings, run_episode
+    from mpc_mass.episode.metrics import summarize
+    from mpc_mass.episode.randomise import randomised
+    from mpc_mass.episode.scenarios import get_scenario
+    from mpc_mass.episode.simulate import SimSettings, run_episode
 
     scenario = get_scenario(cell.scenario).with_overrides(duration_s=cell.duration_s, seed=cell.seed,
                                                           robot=cell.robot)

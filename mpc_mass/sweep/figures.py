@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mpc_mass.style import DOUBLE_COLUMN_IN, save_figure, style_axes
+from mpc_mass.plots.style import DOUBLE_COLUMN_IN, save_figure, style_axes
 from mpc_mass.sweep.stats import BASELINE, METRICS, UNITS, metrics_of
 
 STAT_FLOATS = ("median", "q25", "q75", "iqr", "mean", "ci_low", "ci_high", "wilcoxon_p", "win_rate")

@@ -175,7 +175,7 @@ def run_sweep(spec: SweepSpec | str | os.PathLike, out: str | os.PathLike, sched
 def write_config(path: Path, head: dict, cells: list[Cell], scheduler: str | None, workers: int | None,
                  resume: bool) -> None:
     """Write the resolved configuration: `head`, every cell's id and content, wall-clock columns, versions."""
-    from mpc_mass.compare import package_versions
+    from mpc_mass.episode.provenance import package_versions
 
     write_json(path, {
         **head, "cells": [{"id": c.id, "variant": c.variant, **c.describe()} for c in cells],

@@ -22,7 +22,7 @@ of the sweep has is an error. A cell = (robot, scenario, seed, duration, formula
 of its resolved content, so the same cell keeps its id (and its result files) across runs and files.
 
 `randomise = true` draws the human's `[human.random]` parameters of each cell from its seed
-(`mpc_mass.randomise`); the drawn values are columns `human_<key>` of the cell's row. Without it (the default)
+(`mpc_mass.episode.randomise`); the drawn values are columns `human_<key>` of the cell's row. Without it (the default)
 every seed runs the scenario's declared human, and a seed only seeds the sensor's noise.
 """
 
@@ -38,10 +38,10 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
+from mpc_mass.episode.scenarios import get_scenario
 from mpc_mass.formulations import SIMULATOR_QP_KEYS, Formulation, load_formulation, settings_from_table
+from mpc_mass.model.robots import RobotError, load_robot
 from mpc_mass.posture import ID_NEUTRAL_DEFAULT
-from mpc_mass.robots import RobotError, load_robot
-from mpc_mass.scenarios import get_scenario
 
 TOP_KEYS = ("name", "description", "robots", "scenarios", "formulations", "seeds", "duration_s", "definition",
             "randomise", "overrides")

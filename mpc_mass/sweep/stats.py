@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mpc_mass.logs import write_atomic
+from mpc_mass.episode.logs import write_atomic
 
 METRICS = ("m_u_mean", "m_u_max")  # kg
 PATH_METRICS = ("task_time_s",)  # s, on a path task: every row has it

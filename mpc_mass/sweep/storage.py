@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mpc_mass.logs import EpisodeLog, readable_mode, write_atomic
+from mpc_mass.episode.logs import EpisodeLog, readable_mode, write_atomic
 
 # Summary columns measured on the wall clock: they differ from run to run and machine to machine, and are left
 # out of any comparison of results (every other column is identical whatever the workers and the scheduler).

@@ -6,7 +6,7 @@ Format (`studies/sweeps/tune_*.toml`)::
     scenarios = ["paper-circle"]
     robots = ["lwr4plus"]                     # optional; default: each scenario's own robot
     duration_s = 5.0                          # s, optional (default: the scenario's)
-    randomise = true                          # each seed its own human (`mpc_mass.randomise`), default false
+    randomise = true                          # each seed its own human (`mpc_mass.episode.randomise`), default false
     metric = "m_u_mean"                       # a summary column, lower is better; a score = its mean over cells
     search = "random"                         # "random" (seeded) or "grid" (every combination of `choice`s)
     search_seed = 0
@@ -21,8 +21,8 @@ Format (`studies/sweeps/tune_*.toml`)::
 
 A formulation's search has `budget // episodes_per_candidate` candidates (episodes per candidate = train seeds ×
 scenarios × robots). Random search: candidate 0 is the formulation as declared (untuned), the others are drawn
-from the distributions (`mpc_mass.randomise.Distribution`, from `search_seed`). Grid search: every combination of
-the `choice` values, in order; more than the budget allows is an error. The candidate with the lowest mean metric
+from the distributions (`mpc_mass.episode.randomise.Distribution`, from `search_seed`). Grid search: every combination
+of the `choice` values, in order; more than the budget allows is an error. The candidate with the lowest mean metric
 on the training cells is chosen (ties: the first); the chosen and the untuned formulation then run on the test
 seeds. Every episode is a sweep cell run by the sweep engine (`run_cells`: LocalCluster, scheduler or serial).
 """
@@ -39,9 +39,9 @@ from pathlib import Path
 
 import numpy as np
 
+from mpc_mass.episode.logs import write_atomic
+from mpc_mass.episode.randomise import Distribution, DistributionError, parse_distribution
 from mpc_mass.formulations import Formulation, load_formulation
-from mpc_mass.logs import write_atomic
-from mpc_mass.randomise import Distribution, DistributionError, parse_distribution
 from mpc_mass.sweep.run import run_cells, write_config
 from mpc_mass.sweep.spec import (
     Cell,
@@ -170,7 +170,7 @@ def tune_from_dict(spec: dict, where: str = "<tune>", base: Path = Path(".")) ->
     if shared:
         raise SweepFileError(f"{where}: train_seeds and test_seeds must be disjoint; both hold {shared}")
     metric = spec.get("metric", "m_u_mean")
-    from mpc_mass.columns import get, summary_columns
+    from mpc_mass.episode.columns import get, summary_columns
     from mpc_mass.sweep.storage import WALL_CLOCK_COLUMNS
 
     if (not isinstance(metric, str) or metric not in summary_columns() or get(metric).lower_is_better is not True
@@ -232,7 +232,7 @@ def _apply(formulation: Formulation, values: tuple[tuple[str, object], ...]) -> 
 
 
 def _cells(spec: TuneSpec, formulation: Formulation, values, seeds) -> list[Cell]:
-    from mpc_mass.scenarios import get_scenario
+    from mpc_mass.episode.scenarios import get_scenario
 
     f = _apply(formulation, values)
     return [Cell(robot, scenario, seed, spec.duration_s, f, tuple(values), spec.definition, spec.randomise)

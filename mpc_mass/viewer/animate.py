@@ -19,8 +19,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib import animation  # noqa: E402
 
-from mpc_mass.logs import readable_mode  # noqa: E402
-from mpc_mass.style import formulation_colors, formulation_styles  # noqa: E402
+from mpc_mass.episode.logs import readable_mode  # noqa: E402
+from mpc_mass.plots.style import formulation_colors, formulation_styles  # noqa: E402
 from mpc_mass.viewer.geometry import region_color  # noqa: E402
 from mpc_mass.viewer.replay import Replay  # noqa: E402
 from mpc_mass.viewer.tracks import Track, human_body, make_tracks  # noqa: E402

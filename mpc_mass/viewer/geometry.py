@@ -2,7 +2,7 @@
 
 The robot: its URDF's visual meshes through Pinocchio (`buildGeomFromUrdf`, loaded by coal) where the description
 has them and the files are found (example-robot-data's panda, ur, …), else its link capsules
-(`mpc_mass.link_capsules`). Every mesh belongs to a Pinocchio link (a BODY frame) and is expressed in that frame,
+(`mpc_mass.model.link_capsules`). Every mesh belongs to a Pinocchio link (a BODY frame) and is expressed in that frame,
 so a posture places a link with one frame placement. The human: `HumanBody`'s capsules in its body frame, coloured
 by ISO/TS 15066 body region.
 """
@@ -16,8 +16,8 @@ import numpy as np
 import pinocchio as pin
 
 from mpc_mass.human import REGIONS, HumanBody
-from mpc_mass.link_capsules import LinkCapsules
-from mpc_mass.robots import Robot, example_robot_data_dir
+from mpc_mass.model.link_capsules import LinkCapsules
+from mpc_mass.model.robots import Robot, example_robot_data_dir
 
 # one colour per ISO/TS 15066 body region (tab20 without its greys), RGB 0-255
 _REGION_RGB = (

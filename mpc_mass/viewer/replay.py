@@ -14,10 +14,20 @@ from pathlib import Path
 
 import numpy as np
 
-from mpc_mass.logs import FLAGS, PATH_FLAGS, PATH_POINTS, PATH_SCALARS, POINTS, SCALARS, STRINGS, VECTORS, EpisodeLog
-from mpc_mass.robots import Payload, Robot
-from mpc_mass.safety import SafetySettings
-from mpc_mass.scenarios import HoldTask, HumanSpec, PathTask, Scenario, Waypoint
+from mpc_mass.episode.logs import (
+    FLAGS,
+    PATH_FLAGS,
+    PATH_POINTS,
+    PATH_SCALARS,
+    POINTS,
+    SCALARS,
+    STRINGS,
+    VECTORS,
+    EpisodeLog,
+)
+from mpc_mass.episode.scenarios import HoldTask, HumanSpec, PathTask, Scenario, Waypoint
+from mpc_mass.model.robots import Payload, Robot
+from mpc_mass.safety.layer import SafetySettings
 
 
 class ReplayError(ValueError):

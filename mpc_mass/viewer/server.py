@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from mpc_mass.style import formulation_colors
+from mpc_mass.plots.style import formulation_colors
 from mpc_mass.viewer.geometry import GHOST_RGB, human_parts, link_names, robot_parts
 from mpc_mass.viewer.replay import Replay
 from mpc_mass.viewer.tracks import Track, human_body, make_tracks, readout

@@ -1,0 +1,81 @@
+"""`mpc-mass clairvoyant`: its arguments and its run (a compare run folder, a scenario, or a finished sweep)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from mpc_mass.bounds.clairvoyant import ClairvoyantSettings
+from mpc_mass.bounds.files import add_gaps_to_run, csv_name, run_scenario, solve_into
+from mpc_mass.episode.scenarios import get_scenario
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Add `mpc-mass clairvoyant`'s arguments to its subparser."""
+    p.add_argument("run_dir", nargs="?", metavar="RUN_DIR",
+                   help="a compare run folder: bound its scenario, add the gap columns to its summary.csv")
+    p.add_argument("--scenario", metavar="NAME_OR_FILE", help="bound this scenario instead (written into --out)")
+    p.add_argument("--sweep", metavar="SWEEP_DIR", help="bound the first --humans seeds of a finished sweep folder and"
+                   " score every variant's cell against them (clairvoyant.csv there; mpc_mass.bounds.sweep)")
+    p.add_argument("--humans", type=int, default=10, help="with --sweep: how many seeds (default 10)")
+    p.add_argument("--robot", help="with --scenario: robot name (default: the scenario's)")
+    p.add_argument("--duration", type=float, help="with --scenario: episode length in s (default: the scenario's)")
+    p.add_argument("--out", help="with --scenario: output folder (default results/clairvoyant-<scenario>)")
+    p.add_argument("--knot-dt", type=float, default=ClairvoyantSettings.knot_dt, metavar="S",
+                   help=f"s between knots (default {ClairvoyantSettings.knot_dt:g})")
+    p.add_argument("--objective", choices=["mean", "max"], default="mean", help="mean (default) or max m_u")
+    p.add_argument("--warm-start", choices=["hold", "oracle"], default="hold",
+                   help="hold: the starting posture at every knot (default); oracle: the oracle's postures")
+    p.add_argument("--definition", choices=["khatib", "projected"],
+                   help="reflected-mass definition (default: the run's, else khatib)")
+
+
+def run_cli(args: argparse.Namespace, echo=print) -> int:
+    """Run `mpc-mass clairvoyant`; return the exit code (ValueError on bad arguments)."""
+    if sum(x is not None for x in (args.run_dir, args.scenario, args.sweep)) != 1:
+        raise ValueError("give a compare RUN_DIR, --scenario NAME_OR_FILE or --sweep SWEEP_DIR (one of them)")
+    if args.sweep is not None:
+        from mpc_mass.bounds.sweep import FILE, gap_stats, sweep_clairvoyant
+
+        settings = ClairvoyantSettings(knot_dt=args.knot_dt, objective="mean", definition=args.definition or "khatib",
+                                       warm_start=args.warm_start)
+        rows = sweep_clairvoyant(args.sweep, args.humans, settings, echo=echo)
+        for s in gap_stats(rows):
+            echo(f"  {s['variant']}: gap to clairvoyant {s['mean_pct']:.1f} % (95 % CI [{s['ci_low_pct']:.1f}, "
+                 f"{s['ci_high_pct']:.1f}]) over {s['n']} humans")
+        echo(f"wrote {Path(args.sweep) / FILE}")
+        return 0
+    if args.run_dir is not None:
+        if args.robot or args.duration or args.out:
+            raise ValueError("--robot, --duration and --out go with --scenario; a RUN_DIR gives them itself")
+        folder = Path(args.run_dir)
+        scenario = run_scenario(folder)
+        definition = args.definition or json.loads((folder / "config.json").read_text()).get("definition", "khatib")
+    else:
+        scenario = get_scenario(args.scenario).with_overrides(duration_s=args.duration, robot=args.robot)
+        folder = Path(args.out) if args.out else Path("results") / f"clairvoyant-{scenario.name}"
+        definition = args.definition or "khatib"
+    settings = ClairvoyantSettings(knot_dt=args.knot_dt, objective=args.objective, definition=definition,
+                                   warm_start=args.warm_start)
+    solve_into(folder, scenario, settings, echo=echo)
+    if args.run_dir is not None:
+        for row in add_gaps_to_run(folder):
+            gaps = {k: row[k] for k in ("gap_to_clairvoyant_pct", "gap_to_clairvoyant_max_pct", "oracle_gap_mean_pct")
+                    if row.get(k) not in (None, "")}
+            echo(f"  {row['formulation']}: " + ", ".join(f"{k} {float(v):.1f}" for k, v in gaps.items()))
+        echo(f"wrote {folder / csv_name(settings.objective)} and updated {folder / 'summary.csv'}")
+    else:
+        echo(f"wrote {folder / csv_name(settings.objective)}")
+    return 0
+
+
+def _cmd_clairvoyant(args: argparse.Namespace) -> int:
+    return run_cli(args)
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    """Add `clairvoyant` to the command line's subparsers."""
+    p = sub.add_parser("clairvoyant", help="the clairvoyant bound: one offline OCP over the episode, human known")
+    add_arguments(p)
+    p.set_defaults(func=_cmd_clairvoyant)

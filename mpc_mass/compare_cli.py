@@ -1,0 +1,159 @@
+"""`mpc-mass compare`: its arguments, its expected duration, and the tables and warnings it prints."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from mpc_mass.episode import columns
+from mpc_mass.shipped import shipped_dir
+from mpc_mass.tables import format_table
+
+COMPARE_TABLE = (  # the compare table's columns; headers and formats from the registry (`mpc_mass.episode.columns`)
+    "formulation", "m_u_min", "m_u_max", "m_u_mean", "pose_error_max_mm", "orientation_error_max_deg",
+    "joint_limit_violations", "torque_limit_violations", "energy_violations", "qp_failures", "failed_calls_pct",
+    "generator_time_median_ms", "generator_time_p99_ms", "latency_s", "budget_misses", "realtime_ok",
+    "qp_time_median_ms", "realtime_factor",
+    "oracle_gap_mean_pct", "range_position_mean", "m_u_reduction_vs_fixed_max_pct", "m_u_reduction_vs_fixed_mean_pct",
+)
+
+
+def counter_lines(rows: list[dict]) -> list[str]:
+    """Return one line per row with generator counters (`name: 4 failed MPC solves, …`), then what each one counts."""
+    lines, shown = [], {}
+    for row in rows:
+        names = columns.counter_names(row)
+        if names:
+            counts = ", ".join(f"{format(row[k], columns.get(k).fmt)} {columns.get(k).label}" for k in names)
+            lines.append(f"{row['formulation']}: {counts}")
+            shown.update(dict.fromkeys(names))
+    lines += [f"  {columns.get(k).label}: {columns.get(k).description}" for k in shown]
+    return lines
+
+
+def realtime_warnings(rows: list[dict], wall_clock: bool) -> list[str]:
+    """Return a warning per formulation that was not real time on this machine (more than 1 % of calls late)."""
+    effect = ("its references took effect late, and the results depend on this machine" if wall_clock else
+              "the results do not depend on it: its latency is simulated")
+    lines = [f"flagged: {r['formulation']} failed on {r['failed_calls_pct']:.1f} % of its {r['generator_calls']}"
+             " generator calls (more than 5 %)" for r in rows if r.get("failed_calls_flag")]
+    for r in rows:
+        if not r.get("realtime_ok", True):
+            why = "" if wall_clock else " (its declared latency, at least a tick)"
+            budget = f"its budget of {r['budget_s']:g} s{why}"
+            lines.append(f"warning: {r['formulation']} was not real time here: {r['budget_misses']} calls took"
+                         f" longer than {budget}; {effect}")
+    return lines
+
+
+# rough wall s per simulated s of one worker process on this 2-core machine (the episodes of the README's 20 s run,
+# both cores busy, 2026-12-20), per oracle instant (one search per formulation and instant), and a local cluster's
+# start (worker imports, the robot's, the oracle's and the solvers' builds): the estimate `compare` prints first
+WALL_PER_SIM_S = {"fixed": 0.4, "nullspace_gradient": 0.7, "oracle_tracking": 0.7, "mpc": 0.8, "mpc_reduced": 0.9,
+                  "mpc_rti": 1.5, "mpc_fatrop": 0.8}
+WALL_PER_ORACLE_INSTANT_S = 0.17
+# on a path the safety layer pairs every robot point with every human capsule each tick (pick-place: 1.1 ms a tick)
+WALL_PER_SIM_S_PATH = 2.0
+# per generator where a path costs more (`mpc-mass paper --moving`, 2026-12-21, two episodes at a time: mpc_path
+# 26.9 s and mpc_progress 49.9 s for 9 s of pick-place-panda; fixed 14.9 s)
+WALL_PER_SIM_S_PATH_BY_GENERATOR = {"mpc_reduced": 3.0, "mpc_progress": 5.5}
+CLUSTER_START_S = 20.0
+
+
+def expected_duration_s(request) -> float:
+    """Return a rough estimate of a compare request's wall time (s) on a 2-core machine, from its plan alone: the
+    formulations' episodes and oracle searches shared by the worker processes (`request.workers`), plus the
+    cluster's start when there are several."""
+    import os
+
+    from mpc_mass.episode.scenarios import get_scenario
+    from mpc_mass.formulations import load_formulation, shipped_formulations
+
+    files = request.formulations or tuple(str(p) for p in shipped_formulations())
+    scenario = get_scenario(request.scenario).with_overrides(duration_s=request.duration_s, robot=request.robot)
+    scenario.load_robot()  # a bad robot fails here, before anything is printed
+    duration = scenario.duration_s
+    total, count = 0.0, 0
+    kind = scenario.task.kind
+    for f in (load_formulation(f) for f in files):
+        if not f.applies_to(kind):
+            continue  # compare skips it (or refuses it, when named)
+        count += 1
+        per_s = WALL_PER_SIM_S.get(f.name, WALL_PER_SIM_S.get(f.generator, 2.0))
+        path_s = WALL_PER_SIM_S_PATH_BY_GENERATOR.get(f.generator, WALL_PER_SIM_S_PATH)
+        total += duration * (path_s if kind == "path" else per_s)
+        if request.oracle and kind != "path":  # compare skips the oracle on a path
+            total += (int(duration / request.oracle_every_s) + 1) * WALL_PER_ORACLE_INSTANT_S
+    parallel = max(1, min(request.workers or os.cpu_count() or 1, count))
+    return total / parallel + (CLUSTER_START_S if parallel > 1 else 0.0)
+
+
+def compare_table_text(rows: list[dict]) -> str:
+    """Return the table `mpc-mass compare` prints for summary rows (the lowest of each column marked with *)."""
+    from mpc_mass.compare import best_per_column, marked_cells
+
+    view = columns.text_view(COMPARE_TABLE)
+    return format_table(marked_cells(rows, view, best_per_column(rows)), [(k, h, "s") for k, h, _ in view])
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from mpc_mass.compare import CompareRequest, best_per_column, marked_cells, run_compare
+
+    request = CompareRequest(
+        formulations=tuple(args.formulations or ()), robot=args.robot, scenario=args.scenario,
+        duration_s=args.duration, seed=args.seed, definition=args.definition, out=args.out,
+        oracle=not args.no_oracle, oracle_every_s=args.oracle_every, wall_clock=args.wall_clock,
+        workers=args.workers,
+    )
+    wall = expected_duration_s(request)
+    amount = f"{wall / 60:.0f} min" if wall > 120 else f"{wall:.0f} s" if wall >= 10 else f"{wall:.1f} s"
+    print(f"expected duration: roughly {amount} (an estimate for a 2-core machine; a first run also compiles"
+          " solvers)", file=sys.stderr)
+    rows, _, out = run_compare(request, echo=lambda line: print(line, file=sys.stderr))
+    r0 = rows[0]
+    print(f"{r0['robot']} / {r0['scenario']}, {r0['duration_s']:g} s, seed {r0['seed']},"
+          f" m_u: {r0['definition']} definition at the end-effector along u\n")
+    print(compare_table_text(rows))
+    marks = "* lowest of its column; " if len(rows) > 1 else ""
+    print(f"\n{marks}gap to oracle: mean over instants {request.oracle_every_s:g} s apart of (m_u - oracle)/oracle,"
+          " in %; range pos: 0 = oracle posture, 1 = worst posture; vs fixed: reduction of max / mean m_u")
+    if "task_time_s" in r0:  # a path task: the moving-task table
+        path_view = columns.text_view(columns.path_columns())
+        print("\nmoving task (ISO/TS 15066 safety layer; energies against the true human):\n")
+        cells = marked_cells(rows, path_view, best_per_column(rows))
+        print(format_table(cells, [(k, h, "s") for k, h, _ in path_view]))
+    for line in counter_lines(rows):
+        print(line)
+    for line in realtime_warnings(rows, args.wall_clock):
+        print(line)
+    oracle = ["oracle/"] if request.oracle else []
+    written = ", ".join(["summary.csv", "logs/", *oracle, "config.json", "figures/"])
+    print(f"\nwrote {out}/{written}")
+    return 0
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    """Add `compare` to the command line's subparsers."""
+    p = sub.add_parser("compare", help="run formulations side by side on one robot and scenario")
+    p.add_argument("--formulations", nargs="+", metavar="FILE",
+                   help="formulation TOML files (default: all of formulations/)")
+    p.add_argument("--robot", help="robot name or URDF (default: the scenario's, lwr4plus)")
+    p.add_argument("--scenario", default="paper-circle", metavar="NAME_OR_FILE",
+                   help="shipped scenario name ("
+                   + ", ".join(sorted(f.stem for f in shipped_dir("scenarios").glob("*.toml")))
+                   + ") or a scenario TOML file (default: paper-circle)")
+    p.add_argument("--duration", type=float, help="episode duration in s (default: the scenario's)")
+    p.add_argument("--seed", type=int, help="random seed of the episode (default: the scenario's)")
+    p.add_argument("--definition", default="khatib", choices=["khatib", "projected"], help="reflected-mass definition")
+    p.add_argument("--out", help="output folder (default: a fresh folder under results/)")
+    p.add_argument("--no-oracle", action="store_true", help="skip the oracle bounds along the logs (faster)")
+    p.add_argument("--wall-clock", action="store_true",
+                   help="real-time experiment: a reference takes effect after its measured compute time, not the"
+                        " declared latency (results then depend on this machine and its load)")
+    p.add_argument("--oracle-every", type=float, default=0.5, metavar="S",
+                   help="s between oracle samples (default 0.5)")
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, metavar="N",
+                   help="run the formulations as parallel tasks on N local processes (default: the core count;"
+                        " 1: one after the other in this process); the summary values do not depend on N")
+    p.set_defaults(func=_cmd_compare)

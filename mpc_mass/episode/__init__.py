@@ -1,0 +1,1 @@
+"""One episode: scenario files, paths, the closed-loop simulator, logs, metrics, the column registry."""

@@ -1,0 +1,496 @@
+"""The closed loop, 1 kHz by default: perception → posture generator → shared QP → Pinocchio ABA.
+
+Each tick runs seven phases over one `TickRecord`: sense (one kinematics pass,
+perception), masses, safety (moving tasks: the ISO/TS 15066 contact pairs, the
+path-speed cap and the path's next speed; `mpc_mass.safety.layer`, `mpc_mass.episode.path`),
+replan (the generator, at its rate), control (the QP), record (the log row),
+integrate (ABA).
+
+The generator and the QP see the perceived human (the `Sensor`'s: latency, noise,
+dropouts); the true human (`HumanBody.in_world(motion.pose(t))`, or the recorded
+cloud at t) is perceived too against the same robot shape, and logged as
+`m_u_true`, `d_true`, `u_true`, which the metrics score. With perfect perception
+the true pair is the perceived one (no second query).
+
+Integrator: semi-implicit (symplectic) Euler on the configuration manifold,
+v⁺ = v + a dt, q⁺ = integrate(q, v⁺ dt), with a = ABA(q, v, τ) and τ saturated
+to ±τ_max first. The posture generator runs at its declared rate (its last
+reference is held in between); the QP runs every tick. Every tick is logged
+in an `EpisodeLog`. A generator exception keeps the last reference and is
+counted; a generator that fails on most of its calls (more than
+`GENERATOR_FAILURE_FRACTION` of at least `GENERATOR_FAILURE_MIN_CALLS` calls)
+stops the episode with a RuntimeError instead, since its episode would quietly
+be the held reference's (`fixed`'s). A QP failure is handled inside the QP (its
+fallback torque, counted).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from mpc_mass.control import ControlState, EnergyBound, QPResult, QPSettings, TaskReference, TorqueQP
+from mpc_mass.episode.logs import EpisodeLog
+from mpc_mass.episode.path import PathProgress, PathState, TaskTarget
+from mpc_mass.episode.scenarios import PathTask, Scenario
+from mpc_mass.formulations import Formulation
+from mpc_mass.human import HumanBody, PerceivedHuman, Perception, Sensor, body_at, end_velocities, make_motion
+from mpc_mass.model.kinematics import pose_error
+from mpc_mass.model.link_capsules import LinkCapsules
+from mpc_mass.model.point_kinematics import PointKinematics, point_kinematics
+from mpc_mass.model.reflected_mass import reflected_masses_along
+from mpc_mass.model.robots import Robot
+from mpc_mass.posture import Context, Observation, PostureReference, generator_module
+from mpc_mass.safety import layer as iso_safety
+from mpc_mass.safety.iso15066 import energy_limit
+from mpc_mass.safety.margin import perception_age, widen_pairs
+
+TIMINGS = ("simulated", "wall-clock")
+# A generator failing on more than this fraction of its calls, once it has been called this often, stops the
+# episode: an occasional failure (up to every other call) is survived and counted.
+GENERATOR_FAILURE_FRACTION = 0.8
+GENERATOR_FAILURE_MIN_CALLS = 20
+
+
+@dataclass(frozen=True)
+class SimSettings:
+    """Simulator settings: control period (s), reflected-mass definition, timing mode, progress bar.
+
+    timing "simulated" (default): a generator's reference takes effect its formulation's declared `latency_s`
+    after the observation it was computed from, in simulated time: results never depend on the machine.
+    "wall-clock": it takes effect after the measured wall time of the call instead (real-time experiments;
+    results then depend on the machine and its load).
+    """
+
+    dt: float = 1e-3  # s, control and integration period
+    definition: str = "khatib"  # the definition the generator minimises and `m_u` reports
+    progress: bool | None = None  # None: a bar only when stderr is a terminal and the episode is > 3 s
+    timing: str = "simulated"  # or "wall-clock"
+
+    def __post_init__(self):
+        if not (0 < self.dt <= 0.01):
+            raise ValueError(f"dt must be in (0, 0.01] s, got {self.dt}")
+        if self.definition not in ("khatib", "projected"):
+            raise ValueError(f"definition must be 'khatib' or 'projected', got {self.definition!r}")
+        if self.timing not in TIMINGS:
+            raise ValueError(f"timing must be one of {TIMINGS}, got {self.timing!r}")
+
+
+@dataclass(frozen=True)
+class Sensed:
+    """Phase 1 of a tick: time (s), the control state (kinematics once), chol(M), the perception and the human.
+
+    `truth` is the closest pair to the true human (the perceived `perception` itself under perfect perception).
+    """
+
+    t: float
+    state: ControlState
+    chol_M: np.ndarray
+    perception: Perception
+    human: PerceivedHuman
+    truth: Perception
+
+
+@dataclass(frozen=True)
+class Masses:
+    """Phase 2: m_u at the EE (kg: both definitions, the episode's); the facing point's kinematics, m_u; E_max (J).
+
+    m_u_true: the episode's m_u at the EE along the true direction u (kg), what the metrics score.
+    """
+
+    m_u_khatib: float
+    m_u_projected: float
+    m_u: float
+    point: PointKinematics
+    m_point: float
+    e_max: float
+    m_u_true: float
+
+
+@dataclass(frozen=True)
+class Replanned:
+    """Phase 3: the posture reference in force, whether the generator ran this tick, its wall time (ms)."""
+
+    reference: PostureReference
+    ran: bool
+    gen_ms: float
+    info: dict | None = None  # the diagnostics of the reference computed this tick (it may take effect later)
+
+
+@dataclass(frozen=True)
+class Controlled:
+    """Phase 4: the QP's result and the applied (saturated) torque (N m)."""
+
+    result: QPResult
+    tau: np.ndarray
+
+
+@dataclass(frozen=True)
+class Safe:
+    """Phase 3 (moving tasks): the tick's pose target, next path speed (m/s), cap (m/s), contact pairs.
+
+    `pairs` are against the perceived human, `true_pairs` against the true one (the same object under perfect
+    perception); `limited`: the cap cut the next speed below what the profile alone allowed.
+    """
+
+    target: TaskTarget
+    sdot_next: float
+    cap: float
+    limited: bool
+    pairs: iso_safety.Pairs | None
+    true_pairs: iso_safety.Pairs | None
+    rows: iso_safety.EnergyRowsBound | None
+
+
+@dataclass(frozen=True)
+class TickRecord:
+    """One tick, phase by phase: what the log row is made of."""
+
+    sensed: Sensed
+    masses: Masses
+    replanned: Replanned
+    controlled: Controlled
+    safe: Safe | None = None
+
+
+class Episode:
+    """One episode of one formulation on one scenario; `run()` returns its `EpisodeLog`."""
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        formulation: Formulation,
+        settings: SimSettings = SimSettings(),
+        robot: Robot | None = None,
+    ):
+        self.scenario, self.formulation, self.settings = scenario, formulation, settings
+        self.robot = robot or scenario.load_robot()  # with the scenario's payload, if any
+        self.target, self.q0 = scenario.task_and_start(self.robot)
+        self.task_kind = scenario.task.kind
+        self.path = PathProgress(scenario.task, settings.dt) if isinstance(scenario.task, PathTask) else None
+        self.safety = scenario.safety.resolved(self.task_kind)
+        self._perception_age = perception_age(scenario.human.latency_s, scenario.human.dropout_rate_hz,
+                                              scenario.human.dropout_max_s, settings.dt)
+        spec = scenario.human
+        self.motion = make_motion(spec.motion, **spec.params)
+        self.sensor = Sensor(
+            self.motion,
+            HumanBody.adult(height=spec.height_m),
+            latency=spec.latency_s,
+            noise_std=spec.noise_std_m,
+            seed=scenario.seed,
+            dropout_rate_hz=spec.dropout_rate_hz,
+            dropout_max_s=spec.dropout_max_s,
+        )
+        # the true human: the same motion and body, perceived without latency, noise or dropouts
+        self.truth = Sensor(self.motion, self.sensor.body)
+        self.perfect = self.sensor.perfect
+        self.geometry = LinkCapsules(self.robot)
+        context = Context(
+            target=self.target,
+            q0=self.q0,
+            definition=settings.definition,
+            human_motion=self.motion,
+            human_body=self.sensor.body,
+            period_s=1.0 / formulation.rate_hz,
+            task_kind=self.task_kind,
+            path=self.path,
+            safety=self.safety,
+        )
+        self.generator = generator_module(formulation.generator).make_generator(
+            self.robot, formulation.settings, context
+        )
+        rows = {"energy_rows": self.safety.rows} if self.safety.qp_rows else {}
+        self.qp = TorqueQP(self.robot, QPSettings(dt=settings.dt, **{**rows, **formulation.qp_overrides}))
+        self._link_frames = tuple(self.robot.model.getFrameId(seg.joint) for seg in self.geometry.segments)
+        self.period = max(1, int(round(1.0 / (formulation.rate_hz * settings.dt))))
+        self._pending: deque[tuple[int, PostureReference]] = deque()  # (tick it takes effect, reference)
+        self._generator_calls, self._first_failure = 0, ""
+
+    def _progress(self, ticks: range):
+        show = self.settings.progress
+        if show is None:
+            show = sys.stderr.isatty() and self.scenario.duration_s > 3
+        if not show:
+            return ticks
+        from tqdm import tqdm
+
+        return tqdm(ticks, desc=self.formulation.name, unit="tick", mininterval=0.5, leave=False)
+
+    # ------------------------------------------------------------------ the phases of one tick
+
+    def sense(self, t: float, q: np.ndarray, v: np.ndarray, data: pin.Data) -> Sensed:
+        """Phase 1: one kinematics pass (shared by perception, the masses, the log and the QP), then perception."""
+        model, fid = self.robot.model, self.robot.ee_frame_id
+        state = ControlState.compute(self.robot, data, q, v)
+        pin.updateFramePlacements(model, data)
+        shapes = self.geometry.capsules(data) if self.scenario.perception == "arm" else data.oMf[fid].translation.copy()
+        human = self.sensor.perceived(t)  # capsules, or a recorded cloud (region unknown)
+        perception = human.closest_to(shapes)
+        truth = perception if self.perfect else self.truth.perceived(t).closest_to(shapes)
+        return Sensed(t, state, np.linalg.cholesky(state.M), perception, human, truth)
+
+    def masses(self, sensed: Sensed, data: pin.Data) -> Masses:
+        """Phase 2: m_u at the EE (both definitions) and at the robot point facing the human, its ISO energy limit."""
+        model, st, v = self.robot.model, self.settings, sensed.state.v
+        perception, u = sensed.perception, sensed.perception.u
+        ee = point_kinematics(model, data, sensed.chol_M, self.robot.ee_frame_id, None, v)
+        m_kh, m_pr = reflected_masses_along(ee.lam_inv, u)
+        pick = 0 if st.definition == "khatib" else 1
+        m_u = (m_kh, m_pr)[pick]
+        truth = sensed.truth
+        m_true = m_u if truth is perception else reflected_masses_along(ee.lam_inv, truth.u)[pick]
+        # the robot point facing the human: the EE (seed), or the closest point on the arm
+        if self.scenario.perception == "arm":
+            frame, offset = self.geometry.frame_and_offset(data, perception.robot_link, perception.robot_point)
+            point = point_kinematics(model, data, sensed.chol_M, model.getFrameId(frame), offset, v)
+            m_point = reflected_masses_along(point.lam_inv, u)[pick]
+        else:
+            point, m_point = ee, m_u
+        return Masses(m_kh, m_pr, m_u, point, m_point, energy_limit(perception.region), m_true)
+
+    def safe(self, sensed: Sensed, path: PathState, data: pin.Data) -> Safe | None:
+        """Phase 3: the contact pairs (perceived and true human), the path-speed cap and the next path speed."""
+        if self.path is None and not (self.safety.speed_scaling or self.safety.qp_rows):
+            return None
+        st, v = sensed.state, sensed.state.v
+        model = self.robot.model
+        links = self.geometry.capsules(data) if self.scenario.perception == "arm" else None
+        bodies = iso_safety.robot_bodies(model, data, v, self.robot.ee_frame_id, links,
+                                         self._link_frames if links is not None else ())
+        pairs = true_pairs = None
+        if sensed.human.capsules is not None:
+            # the perceived capsules' end-point velocities: the motion's at the sensed time (noise has none)
+            body = self.sensor.body
+            velocities = end_velocities(body, self.motion, self.sensor.sensed_time(sensed.t))
+            pairs = iso_safety.contact_pairs(bodies, sensed.chol_M, v, sensed.human.capsules, velocities, self.safety)
+            true_pairs = pairs
+            if self.safety.latency_margin:
+                pairs = widen_pairs(pairs, sensed.human.capsules, self._perception_age, self.safety)
+            if not self.perfect:
+                true_pairs = iso_safety.contact_pairs(bodies, sensed.chol_M, v, body_at(body, self.motion, sensed.t),
+                                                      end_velocities(body, self.motion, sensed.t), self.safety)
+        if self.path is None:
+            target = TaskTarget(self.target, np.zeros(6), np.zeros(6), np.zeros(6))
+            sdot_next, cap, limited = 0.0, math.inf, False
+        else:
+            tangent = self.path.segment(path).tangent
+            cap = math.inf
+            if self.safety.speed_scaling and pairs is not None and not self.path.finished(path):
+                cap = iso_safety.speed_cap(pairs, st.J, v, tangent, self.safety)
+            free = self.path.next_speed(path)
+            sdot_next = self.path.next_speed(path, cap)
+            limited = sdot_next < free - 1e-12
+            target = self.path.target(path, sdot_next)
+        rows = None
+        if self.safety.qp_rows and pairs is not None:
+            rows = iso_safety.qp_rows(pairs, v, self.settings.dt, self.safety)
+        return Safe(target, sdot_next, cap, limited, pairs, true_pairs, rows)
+
+    def replan(self, k: int, sensed: Sensed, previous: PostureReference, log: EpisodeLog,
+               safe: Safe | None = None, path: PathState | None = None) -> Replanned:
+        """Phase 3: the generator at its own rate; its reference takes effect `latency` later (see `SimSettings`).
+
+        An exception keeps the references already computed and is counted; more than
+        GENERATOR_FAILURE_FRACTION of at least GENERATOR_FAILURE_MIN_CALLS calls failing raises RuntimeError.
+        """
+        computed = self._call_generator(k, sensed, log, safe, path) if k % self.period == 0 else None
+        reference = previous
+        while self._pending and self._pending[0][0] <= k:
+            reference = self._pending.popleft()[1]
+        if computed is None:
+            return Replanned(reference, False, 0.0)
+        return Replanned(reference, True, computed[0], computed[1])
+
+    def _delay_ticks(self, gen_ms: float) -> int:
+        """Return after how many ticks a reference computed now takes effect (0: this tick)."""
+        latency = self.formulation.latency_s if self.settings.timing == "simulated" else gen_ms * 1e-3
+        return math.ceil(latency / self.settings.dt - 1e-9)
+
+    def _call_generator(self, k: int, sensed: Sensed, log: EpisodeLog, safe: Safe | None = None,
+                        path: PathState | None = None) -> tuple[float, dict]:
+        """Call the generator at tick k and queue its reference; return (wall ms, its info; {} if it raised)."""
+        p, state = sensed.perception, sensed.state
+        obs = Observation(
+            t=sensed.t,
+            q=state.q,
+            v=state.v,
+            u=p.u,
+            d=p.d,
+            robot_point=p.robot_point,
+            human_point=p.human_point,
+            human_velocity=self.sensor.velocity(sensed.t),
+            region=p.region,
+            # under EE perception the closest robot point is the end-effector ("ee" in the generator contract)
+            robot_link=str(p.robot_link) if self.scenario.perception == "arm" else "ee",
+            human=sensed.human,
+            target=safe.target.placement if safe is not None else None,
+            motion_direction=safe.target.tangent[:3] if safe is not None and self.path is not None else None,
+            path_state=path,
+        )
+        t0 = time.perf_counter()
+        self._generator_calls += 1
+        try:
+            reference = self.generator.make_step(obs)
+        except Exception as exc:  # noqa: BLE001 - an episode must survive an occasional generator failure
+            log.generator_failures += 1
+            failure = f"t={sensed.t:.3f}s generator failed: {exc!r}"
+            log.note(failure)
+            self._first_failure = self._first_failure or failure
+            self._check_failures(log.generator_failures, exc)
+            return (time.perf_counter() - t0) * 1e3, {}
+        gen_ms = (time.perf_counter() - t0) * 1e3
+        self._pending.append((k + self._delay_ticks(gen_ms), reference))
+        return gen_ms, reference.info
+
+    def _check_failures(self, failures: int, exc: Exception) -> None:
+        """Raise RuntimeError (naming the formulation, the counts, the first error) if the generator mostly fails."""
+        calls = self._generator_calls
+        if calls >= GENERATOR_FAILURE_MIN_CALLS and failures > GENERATOR_FAILURE_FRACTION * calls:
+            raise RuntimeError(
+                f"formulation {self.formulation.name!r} ({self.formulation.generator}): the posture generator failed "
+                f"on {failures} of its {calls} calls (more than {GENERATOR_FAILURE_FRACTION:.0%} of at least "
+                f"{GENERATOR_FAILURE_MIN_CALLS}); episode stopped. First failure: {self._first_failure}"
+            ) from exc
+
+    def control(self, sensed: Sensed, masses: Masses, replanned: Replanned, safe: Safe | None = None) -> Controlled:
+        """Phase 5: the shared QP at this tick's state, posture reference and (if on) ISO energy rows; τ saturated."""
+        energy = None
+        if safe is not None and safe.rows is not None:
+            energy = safe.rows
+        elif self.qp.settings.energy_constraint:
+            point = masses.point
+            energy = EnergyBound(
+                J_p=point.J_v, drift=point.drift, u=sensed.perception.u, m_u=masses.m_point, e_max=masses.e_max
+            )
+        q_des, v_des = replanned.reference.at(sensed.t, self.robot.q_from_angles)
+        state = sensed.state
+        if safe is not None:
+            reference = TaskReference(safe.target.placement, q_des, v_des, safe.target.twist, safe.target.acceleration)
+        else:
+            reference = TaskReference(self.target, q_des, v_des)
+        result = self.qp.solve(state, reference, energy=energy)
+        return Controlled(result, np.clip(result.tau, -self.robot.tau_max, self.robot.tau_max))
+
+    def record(self, k: int, tick: TickRecord, data: pin.Data, log: EpisodeLog, path: PathState | None = None
+               ) -> None:
+        """Phase 6: the tick's log row."""
+        sensed, masses, replanned, controlled = tick.sensed, tick.masses, tick.replanned, tick.controlled
+        p, v, point = sensed.perception, sensed.state.v, masses.point
+        target = tick.safe.target.placement if tick.safe is not None else self.target
+        dp, dR = pose_error(data.oMf[self.robot.ee_frame_id], target)
+        result = controlled.result
+        log.record(
+            k,
+            t=sensed.t,
+            q=sensed.state.theta,
+            v=v,
+            tau=controlled.tau,
+            tau_requested=result.tau,
+            pos_err_mm=dp * 1e3,
+            ori_err_deg=math.degrees(dR),
+            m_u=masses.m_u,
+            m_u_khatib=masses.m_u_khatib,
+            m_u_projected=masses.m_u_projected,
+            m_u_point=masses.m_point,
+            m_u_true=masses.m_u_true,
+            d=p.d,
+            d_true=sensed.truth.d,
+            u_true=sensed.truth.u,
+            theta_deg=math.degrees(p.theta),
+            u=p.u,
+            robot_point=p.robot_point,
+            human_point=p.human_point,
+            region=p.region,
+            robot_link=str(p.robot_link),
+            e_toward_human=0.5 * masses.m_point * float(p.u @ (point.J_v @ v)) ** 2,
+            e_max=masses.e_max,
+            gen_ms=replanned.gen_ms,
+            gen_ran=replanned.ran,
+            qp_ms=result.solve_time_s * 1e3,
+            qp_status=result.status,
+            qp_solver=result.backend,
+            info=replanned.info,
+        )
+        if tick.safe is not None:
+            self._record_safety(k, tick.safe, target, path, log)
+
+    def _record_safety(self, k: int, safe: Safe, target: pin.SE3, path: PathState | None, log: EpisodeLog) -> None:
+        """Log the moving-task columns: path progress, the worst contact pair (perceived), the true worst ratio."""
+        values = {"target_position": target.translation, "path_cap": min(safe.cap, 1e9),
+                  "speed_limited": safe.limited}
+        if path is not None:
+            values.update(path_s=self.path.progress(path), path_sdot=path.sdot)
+        pairs = safe.pairs
+        if pairs is not None:
+            i = pairs.worst()
+            values.update(
+                mu=pairs.mu[i], v_rel=pairs.v_rel[i], e_toward_human=pairs.energy[i], e_max=pairs.e_allowed[i],
+                m_u_point=pairs.m_robot[i], region=pairs.region[i], robot_point=pairs.robot_point[i],
+                human_point=pairs.human_point[i], human_velocity=pairs.human_velocity[i],
+                robot_link="tool" if pairs.body[i] == 0 else str(self.geometry.segments[pairs.body[i] - 1].joint),
+                e_ratio=float(np.max(pairs.energy / pairs.e_allowed)),
+                e_ratio_true=float(np.max(safe.true_pairs.energy / safe.true_pairs.e_allowed)),
+                d_contact=float(np.min(safe.true_pairs.d)),
+            )
+        log.record(k, **values)
+
+    def integrate(self, sensed: Sensed, tau: np.ndarray, data: pin.Data) -> tuple[np.ndarray, np.ndarray]:
+        """Phase 6: forward dynamics (ABA) and semi-implicit Euler on the configuration manifold."""
+        model, dt, q, v = self.robot.model, self.settings.dt, sensed.state.q, sensed.state.v
+        a = pin.aba(model, data, q, v, tau)
+        v = v + a * dt
+        return pin.integrate(model, q, v * dt), v
+
+    def run(self) -> EpisodeLog:
+        """Simulate the episode; return its per-tick log."""
+        robot, st = self.robot, self.settings
+        data = robot.model.createData()
+        n = int(round(self.scenario.duration_s / st.dt))
+        moving = self.path is not None or bool(self.safety.speed_scaling or self.safety.qp_rows)
+        log = EpisodeLog.allocate(n, robot.nv, moving=moving)
+        self._generator_calls, self._first_failure = 0, ""
+        q, v = self.q0.copy(), np.zeros(robot.nv)
+        reference = PostureReference(self.q0.copy(), np.zeros(robot.nv))
+        self._pending.clear()
+        path = PathState() if self.path is not None else None
+        wall0 = time.perf_counter()
+        for k in self._progress(range(n)):
+            sensed = self.sense(k * st.dt, q, v, data)
+            masses = self.masses(sensed, data)
+            safe = self.safe(sensed, path, data)
+            replanned = self.replan(k, sensed, reference, log, safe, path)
+            reference = replanned.reference
+            controlled = self.control(sensed, masses, replanned, safe)
+            self.record(k, TickRecord(sensed, masses, replanned, controlled, safe), data, log, path)
+            q, v = self.integrate(sensed, controlled.tau, data)
+            if path is not None:
+                path = self.path.advance(path, safe.sdot_next, (k + 1) * st.dt)
+            if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+                log.note(f"t={sensed.t:.3f}s state diverged; episode stopped")
+                log.truncate(k + 1)
+                break
+        log.wall_time_s = time.perf_counter() - wall0
+        log.qp_backend = self.qp.backend
+        log.counters = dict(self.generator.counters())
+        log.timing, log.latency_s = st.timing, self.formulation.latency_s
+        # a call's wall-time budget: its declared latency (simulated) or its period (wall-clock), at least a tick
+        declared = self.formulation.latency_s if st.timing == "simulated" else 1.0 / self.formulation.rate_hz
+        log.budget_s = max(declared, st.dt)
+        if path is not None:
+            log.task = {"kind": "path", "finished_at_s": path.finished_at, "total_length_m": self.path.total_length,
+                        "covered_m": self.path.progress(path), "hard_brakes": path.hard_brakes}
+        return log
+
+
+def run_episode(
+    scenario: Scenario, formulation: Formulation, settings: SimSettings = SimSettings(), robot: Robot | None = None
+) -> EpisodeLog:
+    """Return the log of one episode of `formulation` on `scenario`."""
+    return Episode(scenario, formulation, settings, robot).run()

@@ -1,0 +1,1 @@
+"""The robot: registry, symbolic and numeric dynamics, reflected mass, capsule geometry, the oracle."""

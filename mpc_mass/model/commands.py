@@ -1,0 +1,45 @@
+"""`mpc-mass robots`: the shipped robots and their reflected-mass range at home."""
+
+from __future__ import annotations
+
+import argparse
+
+from mpc_mass.tables import format_table
+
+
+def robots_table(names: list[str] | None = None, n_directions: int = 360) -> list[dict]:
+    """Return one row per robot: DoF, EE frame, moving mass (kg), m_u range at home over horizontal u (kg)."""
+    from mpc_mass.model.reflected_mass import horizontal_directions, reflected_mass_directions
+    from mpc_mass.model.robots import load_robot, registry
+
+    U = horizontal_directions(n_directions)
+    rows = []
+    for name in names or sorted(registry()):
+        robot = load_robot(name)
+        kh = reflected_mass_directions(robot, robot.q_home, U, definition="khatib")
+        sd = reflected_mass_directions(robot, robot.q_home, U, definition="projected")
+        rows.append({
+            "name": name, "dof": robot.nv, "ee_frame": robot.ee_frame, "moving_mass_kg": robot.moving_mass,
+            "m_u_khatib_min": float(kh.min()), "m_u_khatib_max": float(kh.max()),
+            "m_u_projected_min": float(sd.min()), "m_u_projected_max": float(sd.max()),
+        })
+    return rows
+
+
+def _cmd_robots(args: argparse.Namespace) -> int:
+    rows = robots_table(args.names or None)
+    print(format_table(rows, [
+        ("name", "robot", "s"), ("dof", "DoF", "d"), ("ee_frame", "end-effector", "s"),
+        ("moving_mass_kg", "moving mass [kg]", ".2f"),
+        ("m_u_khatib_min", "m_u khatib min [kg]", ".2f"), ("m_u_khatib_max", "max [kg]", ".2f"),
+        ("m_u_projected_min", "m_u projected min [kg]", ".2f"), ("m_u_projected_max", "max [kg]", ".2f"),
+    ]))
+    print("\nm_u: reflected mass at the end-effector, home posture, over 360 horizontal directions u.")
+    return 0
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    """Add `robots` to the command line's subparsers."""
+    p = sub.add_parser("robots", help="list the shipped robots and their reflected-mass range at home")
+    p.add_argument("names", nargs="*", help="robot names (default: all)")
+    p.set_defaults(func=_cmd_robots)

@@ -1,0 +1,1 @@
+"""The reproduction write-up: results.md, its parts (moving, sweeps, latency) and figures."""

@@ -1,0 +1,111 @@
+"""A sweep folder as a paper section: markdown tables and the flat json values `paper/results.md` records.
+
+`sweep_section(out)` reads `sweep.json`, `summary.parquet` and `stats.csv` of a finished sweep and returns
+`{"markdown": ..., "values": {...}}`. Keys (units by suffix, as `mpc_mass.paper.results.key_units` reads them):
+
+- `sweep_<name>_cells`, `sweep_<name>_humans` (distinct seeds), `sweep_<name>_duration_s`;
+- per variant and metric: `sweep_<name>_<variant>_<metric>_{median,q25,q75,mean,ci_low,ci_high}_<unit>` (kg for
+  the masses, s for a path task's `task_time_s`: `mpc_mass.sweep.stats.UNITS`);
+- paired against `fixed`: `sweep_<name>_<variant>_vs_fixed_<metric>_{mean,ci_low,ci_high,median}_<unit>`,
+  `..._wilcoxon_p`, `..._win_rate_pct`, `..._n`;
+- with a `clairvoyant.csv` (`mpc_mass.bounds.sweep`): `sweep_<name>_<variant>_gap_to_clairvoyant_{mean,ci_low,
+  ci_high}_pct` and `..._humans`.
+
+A variant's overrides (`nullspace_gradient[settings.alpha=1.0]`) become `nullspace_gradient_settings_alpha_1_0`.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+from mpc_mass.bounds.sweep import FILE as CLAIRVOYANT_FILE
+from mpc_mass.bounds.sweep import gap_stats, read_clairvoyant
+from mpc_mass.sweep.figures import read_stats, read_summary
+from mpc_mass.sweep.stats import BASELINE, METRICS, UNITS
+
+
+def slug(text: str) -> str:
+    """Return `text` as a json-key fragment: lower case, runs of non-alphanumerics as one underscore."""
+    return re.sub(r"[^0-9a-zA-Z]+", "_", text).strip("_").lower()
+
+
+def sweep_values(out: str | Path) -> dict[str, float]:
+    """Return the flat json values of a sweep folder (kg, s, %, p-values; see the module docstring)."""
+    out = Path(out)
+    name = slug(json.loads((out / "sweep.json").read_text())["sweep"]["name"])
+    rows, stats = read_summary(out), read_stats(out)
+    durations = sorted({r["duration_s"] for r in rows})
+    values: dict[str, float] = {f"sweep_{name}_cells": len(rows),
+                                f"sweep_{name}_humans": len({r["seed"] for r in rows})}
+    if len(durations) == 1:
+        values[f"sweep_{name}_duration_s"] = durations[0]
+    for s in stats:
+        metric = s["metric"]
+        if s["kind"] == "per_variant":
+            head = f"sweep_{name}_{slug(s['variant'])}_{metric}"
+            for k in ("median", "q25", "q75", "mean", "ci_low", "ci_high"):
+                values[f"{head}_{k}_{UNITS[metric]}"] = s[k]
+        else:
+            head = f"sweep_{name}_{slug(s['variant'])}_vs_{slug(s['baseline'])}_{metric}"
+            for k in ("mean", "ci_low", "ci_high", "median"):
+                values[f"{head}_{k}_{UNITS[metric]}"] = s[k]
+            values[f"{head}_wilcoxon_p"] = s["wilcoxon_p"]
+            values[f"{head}_win_rate_pct"] = 100.0 * s["win_rate"]
+            values[f"{head}_n"] = s["n"]
+    for s in gap_stats(read_clairvoyant(out)):
+        head = f"sweep_{name}_{slug(s['variant'])}_gap_to_clairvoyant"
+        values.update({f"{head}_mean_pct": s["mean_pct"], f"{head}_ci_low_pct": s["ci_low_pct"],
+                       f"{head}_ci_high_pct": s["ci_high_pct"], f"{head}_humans": s["n"]})
+    return values
+
+
+def sweep_markdown(out: str | Path) -> str:
+    """Return the sweep's markdown section: per-variant and paired tables (kg; a path task's time in s), with the
+    sweep's size."""
+    from mpc_mass.paper.results import markdown_table
+
+    out = Path(out)
+    config = json.loads((out / "sweep.json").read_text())["sweep"]
+    rows, stats = read_summary(out), read_stats(out)
+    masses_only = all(s["metric"] in METRICS for s in stats)
+    robots = sorted({r["robot"] for r in rows})
+    durations = sorted({r["duration_s"] for r in rows})
+    lines = [f"## Sweep `{config['name']}` ({len(rows)} episodes)", "",
+             f"Robots {', '.join(f'`{r}`' for r in robots)}; scenarios {', '.join(config['scenarios'])};"
+             f" {len({r['seed'] for r in rows})} {'randomised humans' if config.get('randomise') else 'seeds'};"
+             f" episodes of {', '.join(f'{d:g}' for d in durations)} s. Mean with a bootstrap 95 % CI, "
+             f"{'kg' if masses_only else 'kg (task time: s)'}.", ""]
+    per = [s for s in stats if s["kind"] == "per_variant"]
+    lines.append(markdown_table(
+        ["variant", "metric", "n", "median", "IQR", "mean", "95 % CI"],
+        [[f"`{s['variant']}`", s["metric"], s["n"], f"{s['median']:.3f}", f"{s['iqr']:.3f}", f"{s['mean']:.3f}",
+          f"[{s['ci_low']:.3f}, {s['ci_high']:.3f}]"] for s in per], "llrrrrr"))
+    paired = [s for s in stats if s["kind"] == "paired_vs_baseline"]
+    if paired:
+        lower = "lower mass" if masses_only else "lower mass, shorter task"
+        lines += ["", f"Differences paired per human against `{BASELINE}` (negative: {lower}):", ""]
+        lines.append(markdown_table(
+            ["variant", "metric", "n", "mean", "95 % CI", "Wilcoxon p", "win rate [%]"],
+            [[f"`{s['variant']}`", s["metric"], s["n"], f"{s['mean']:.3f}", f"[{s['ci_low']:.3f}, {s['ci_high']:.3f}]",
+              f"{s['wilcoxon_p']:.3g}", f"{100 * s['win_rate']:.0f}"] for s in paired], "llrrrrr"))
+    bounds = read_clairvoyant(out)
+    gaps = gap_stats(bounds)
+    if gaps:
+        seeds = {r["seed"] for r in bounds}
+        failed = sorted({r["seed"] for r in bounds if not r["bound_success"]})
+        note = f" (the bound failed on seed {', '.join(map(str, failed))}: left out)" if failed else ""
+        lines += ["", f"Gap to the clairvoyant bound (`{CLAIRVOYANT_FILE}`: the whole episode known, "
+                  "`mpc-mass clairvoyant --sweep`), 100 (mean m_u at the bound's knots − bound) / bound, on the first "
+                  f"{len(seeds)} humans{note}:", ""]
+        lines.append(markdown_table(
+            ["variant", "humans", "bound mean [kg]", "gap mean [%]", "95 % CI [%]", "gap median [%]"],
+            [[f"`{s['variant']}`", s["n"], f"{s['bound_mean_kg']:.3f}", f"{s['mean_pct']:.1f}",
+              f"[{s['ci_low_pct']:.1f}, {s['ci_high_pct']:.1f}]", f"{s['median_pct']:.1f}"] for s in gaps], "lrrrrr"))
+    return "\n".join(lines) + "\n"
+
+
+def sweep_section(out: str | Path) -> dict:
+    """Return {"markdown": the section's text, "values": its flat json values} of a finished sweep folder."""
+    return {"markdown": sweep_markdown(out), "values": sweep_values(out)}

@@ -1,0 +1,1 @@
+"""Figures of episode logs and the shared matplotlib style."""

@@ -1,0 +1,286 @@
+"""The ISO/TS 15066 safety layer of moving tasks: candidate contacts, their energy, the path-speed cap, the QP rows.
+
+Candidate contacts (`contact_pairs`). Every robot body is paired with every human capsule: the tool point (the
+end-effector frame's origin; the payload's own extent is not modelled) and, under arm perception, every link
+capsule (`mpc_mass.model.link_capsules`). For a pair, the robot point is the body's point closest to the capsule's axis
+(on the capsule surface for a link), the human point the closest point of the capsule's axis, and u the unit
+vector robot point → human point. Per pair, world frame, SI:
+
+* w = uᵀ J_p (nv,): J_p the robot point's translational Jacobian (LOCAL_WORLD_ALIGNED, the point fixed in its
+  link), so that u·v_robot_point = w v;
+* m_R = (w M⁻¹ wᵀ)⁻¹ (kg): the Khatib reflected mass of the point along u, with the payload if the model carries
+  it (this layer always uses the Khatib definition, whatever the episode's `definition`);
+* the region: the capsule's ISO region, or its back region when u points along the person's forward axis;
+* μ = (1/m_H + 1/m_R)⁻¹ (kg), m_H the region's effective mass (`mpc_mass.safety.iso15066`);
+* v_rel = u·(v_robot_point − v_human_point) (m/s): the human point's velocity is interpolated between the
+  capsule's end-point velocities at the axis parameter of the closest point (the spin of the surface offset is
+  ignored); only closing motion counts: E = ½ μ max(v_rel, 0)² (J);
+* E_allowed = E_max(region, contact) + μ a_b Δd (J), Δd ≥ 0 the pair's distance beyond the body's closest pair.
+
+Conservative choices, all stated here and in `scenarios/README.md`:
+
+* every capsule of the human is a candidate contact, not only the closest one;
+* the closest pair of each robot body gets no braking credit (Δd = 0), even when it is far away; farther pairs get
+  the credit of braking at `braking_decel_m_s2` over their extra distance Δd only;
+* the contact type defaults to quasi-static (a clamping contact: half the transient force);
+* the cap aims at (1 − `margin`) of the allowed closing speed sqrt(2 E_allowed / μ), the QP rows at
+  (1 − `qp_margin`);
+* a point cloud has no regions: every pair gets the strictest region's limit and m_H.
+
+Mechanisms (both on for path tasks by default, off for hold tasks):
+
+* path-speed scaling (`speed_cap`): the predicted closing speed one tick ahead is affine in the next path speed,
+  v_rel⁺ = w (N v + J⁺ ξ ṡ⁺) − u·v_h with J⁺ the pose task's damped pseudo-inverse and N = I − J⁺J (the task
+  velocity becomes ṡ⁺ ξ, the null-space velocity stays); the cap is the largest ṡ⁺ keeping it within the allowed
+  speed at every pair;
+* the QP's energy rows (`qp_rows`): on the `rows` pairs with the least slack, one-sided,
+  dt w a ≤ (1 − qp_margin) v_allowed + u·v_h − w v − dt u·(J̇_p v) (m/s), passed divided by dt
+  (`mpc_mass.control.EnergyRows`). Where the human alone closes faster than that, (1 − qp_margin) v_allowed +
+  u·v_h < 0 (a person walking into the arm), no robot motion keeps E within E_allowed and the row would ask for a
+  retreat no torque gives in one tick (an infeasible QP): the row then only asks the robot point to brake its own
+  closing speed w v⁺ at `braking_decel_m_s2` down to 0, never to retreat. Such a tick still counts as a violation
+  against the true human when E exceeds E_allowed.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from mpc_mass.model.capsules import TINY, CapsuleSet, point_to_segments, segment_pairs
+from mpc_mass.safety.iso15066 import CONTACT_TYPES, body_region, body_regions, max_transferred_energy
+
+CONTACTS = CONTACT_TYPES
+
+
+@dataclass(frozen=True)
+class SafetySettings:
+    """A scenario's `[safety]`: which mechanisms run and their conservative margins (SI)."""
+
+    speed_scaling: bool | None = None  # None: on for path tasks, off for hold tasks
+    qp_rows: bool | None = None  # None: on for path tasks, off for hold tasks
+    contact: str = "quasi_static"  # ISO/TS 15066 contact type of the limits: "quasi_static" or "transient"
+    margin: float = 0.02  # the cap aims at (1 - margin) of the allowed closing speed
+    qp_margin: float = 0.01  # the QP rows at (1 - qp_margin)
+    rows: int = 4  # QP rows: the pairs with the least slack
+    braking_decel_m_s2: float = 1.0  # a_b of the braking credit of farther pairs
+    contact_range_m: float = math.inf  # pairs farther than this are not candidate contacts
+    latency_margin: bool = False  # widen the pairs for the perception's age (`mpc_mass.safety.margin`)
+    human_speed_max_m_s: float = 1.6  # v_h,max of the margin: ISO 13855's whole-body approach speed
+    human_accel_max_m_s2: float = math.inf  # a_h,max of the margin: how fast the human's velocity can change
+
+    def __post_init__(self):
+        if self.contact not in CONTACTS:
+            raise ValueError(f"contact: {self.contact!r} is not one of {list(CONTACTS)}")
+        for name in ("margin", "qp_margin"):
+            if not 0.0 <= getattr(self, name) < 1.0:
+                raise ValueError(f"{name}: must be in [0, 1), got {getattr(self, name)}")
+        if isinstance(self.rows, bool) or not isinstance(self.rows, int) or self.rows < 1:
+            raise ValueError(f"rows: must be an integer >= 1, got {self.rows!r}")
+        if not self.braking_decel_m_s2 >= 0:
+            raise ValueError(f"braking_decel_m_s2: must be >= 0, got {self.braking_decel_m_s2}")
+        if not self.contact_range_m > 0:
+            raise ValueError(f"contact_range_m: must be > 0, got {self.contact_range_m}")
+        for name in ("human_speed_max_m_s", "human_accel_max_m_s2"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name}: must be > 0, got {getattr(self, name)}")
+
+    def resolved(self, task_kind: str) -> SafetySettings:
+        """Return the settings with the defaults of a task kind filled in (on for "path", off for "hold")."""
+        on = task_kind == "path"
+        return SafetySettings(**{**self.__dict__,
+                                 "speed_scaling": on if self.speed_scaling is None else self.speed_scaling,
+                                 "qp_rows": on if self.qp_rows is None else self.qp_rows})
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Return the row-wise cross products of (P, 3) arrays (np.cross without its axis handling)."""
+    return np.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1], a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+                     a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], axis=1)
+
+
+@functools.lru_cache(maxsize=64)
+def region_data(region: str, contact: str) -> tuple[float, float]:
+    """Return (m_H kg, E_max J) of a region; an unknown region (a point cloud) gets the strictest of both."""
+    if region in body_regions():
+        return body_region(region).effective_mass_kg, max_transferred_energy(region, contact)
+    return (min(body_region(r).effective_mass_kg for r in body_regions()),
+            min(max_transferred_energy(r, contact) for r in body_regions()))
+
+
+@dataclass(frozen=True)
+class RobotBodies:
+    """The robot's candidate bodies at one tick: their world capsules (a point is a zero-length capsule), and per
+    body the frame it moves with: its origin (3,), translational / angular Jacobians (3, nv) and a = 0 classical
+    accelerations (3,), world axes."""
+
+    capsules: CapsuleSet
+    origin: np.ndarray  # (B, 3)
+    J_lin: np.ndarray  # (B, 3, nv)
+    J_ang: np.ndarray  # (B, 3, nv)
+    acc_lin: np.ndarray  # (B, 3)
+    acc_ang: np.ndarray  # (B, 3)
+    omega: np.ndarray  # (B, 3)
+
+
+def robot_bodies(model: pin.Model, data: pin.Data, v: np.ndarray, ee_frame: int,
+                 links: CapsuleSet | None = None, link_frames: tuple[int, ...] = ()) -> RobotBodies:
+    """Return the tool point (and the link capsules with their carrying frames); needs the tick's kinematics on data.
+
+    `data` must hold forwardKinematics(q, v, 0), frame placements and computeJointJacobians.
+    """
+    frames = (ee_frame,) + tuple(link_frames)
+    tool = CapsuleSet.points(data.oMf[ee_frame].translation[None, :].copy())
+    if links is None:
+        caps = tool
+    else:
+        caps = CapsuleSet(("tool",) + tuple(links.names), ("robot",) * (len(links) + 1),
+                          np.vstack([tool.p0, links.p0]), np.vstack([tool.p1, links.p1]),
+                          np.concatenate([[0.0], links.radius]), (None,) * (len(links) + 1))
+    J = np.array([pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED) for f in frames])
+    acc = np.array([pin.getFrameClassicalAcceleration(model, data, f, pin.LOCAL_WORLD_ALIGNED).vector
+                    for f in frames])
+    origin = np.array([data.oMf[f].translation for f in frames])
+    return RobotBodies(caps, origin, J[:, :3], J[:, 3:], acc[:, :3], acc[:, 3:], np.einsum("bij,j->bi", J[:, 3:], v))
+
+
+@dataclass(frozen=True, eq=False)
+class Pairs:
+    """Every (robot body, human capsule) candidate contact at one tick, as arrays over the P pairs (world, SI)."""
+
+    body: np.ndarray  # (P,) robot body index (0: tool point)
+    capsule: np.ndarray  # (P,) human capsule index
+    u: np.ndarray  # (P, 3)
+    d: np.ndarray  # (P,) surface distance, m
+    robot_point: np.ndarray  # (P, 3) m
+    human_point: np.ndarray  # (P, 3) m
+    human_velocity: np.ndarray  # (P, 3) m/s
+    W: np.ndarray  # (P, nv) uᵀ J_p
+    drift_u: np.ndarray  # (P,) u·(J̇_p v), m/s²
+    m_robot: np.ndarray  # (P,) kg
+    m_human: np.ndarray  # (P,) kg
+    e_max: np.ndarray  # (P,) J, the region's limit
+    e_allowed: np.ndarray  # (P,) J, with the braking credit
+    region: tuple[str, ...]
+    v_rel: np.ndarray  # (P,) m/s, closing speed now
+
+    @property
+    def mu(self) -> np.ndarray:
+        """Return the reduced masses (P,), kg."""
+        return 1.0 / (1.0 / self.m_human + 1.0 / self.m_robot)
+
+    @property
+    def energy(self) -> np.ndarray:
+        """Return E = ½ μ max(v_rel, 0)² (P,), J."""
+        return 0.5 * self.mu * np.maximum(self.v_rel, 0.0) ** 2
+
+    @property
+    def allowed_speed(self) -> np.ndarray:
+        """Return sqrt(2 E_allowed / μ) (P,), m/s."""
+        return np.sqrt(2.0 * self.e_allowed / self.mu)
+
+    def worst(self) -> int:
+        """Return the index of the pair with the highest E / E_allowed (the closest pair on a tie at zero)."""
+        ratio = self.energy / self.e_allowed
+        if not np.any(ratio > 0):
+            return int(np.argmin(self.d))
+        return int(np.argmax(ratio))
+
+
+def contact_pairs(bodies: RobotBodies, chol_M: np.ndarray, v: np.ndarray, human: CapsuleSet,
+                  end_velocities: np.ndarray, settings: SafetySettings) -> Pairs:
+    """Return every candidate contact pair between the robot bodies and the human capsules (see the module doc).
+
+    end_velocities: (K, 2, 3) world velocities (m/s) of each human capsule's end points p0, p1.
+    """
+    robot = bodies.capsules
+    n_b, n_k = len(robot), len(human)
+    if n_b == 1 and robot.axis_sq[0] <= TINY:
+        t, dist = point_to_segments(robot.p0[0], human)
+        s = np.zeros((1, n_k))
+        t, dist = t[None, :], dist[None, :]
+    else:
+        s, t, dist2 = segment_pairs(robot, human)
+        dist = np.sqrt(np.maximum(dist2, 0.0))
+    body, capsule = np.divmod(np.arange(n_b * n_k), n_k)
+    s, t, dist = s.ravel(), t.ravel(), dist.ravel()
+    p_axis = robot.p0[body] + s[:, None] * robot.axis[body]
+    q_axis = human.p0[capsule] + t[:, None] * human.axis[capsule]
+    w = q_axis - p_axis
+    u = w / np.maximum(dist, TINY)[:, None]
+    u[dist <= TINY] = np.array([1.0, 0.0, 0.0])  # axes meet: any direction (a deep penetration, never expected)
+    d = dist - robot.radius[body] - human.radius[capsule]
+    robot_point = p_axis + robot.radius[body][:, None] * u
+    human_point = q_axis - human.radius[capsule][:, None] * u
+    r = robot_point - bodies.origin[body]
+    W = (np.einsum("pj,pjn->pn", u, bodies.J_lin[body])
+         - np.einsum("pj,pjn->pn", _cross(u, r), bodies.J_ang[body]))
+    om = bodies.omega[body]
+    drift = bodies.acc_lin[body] + _cross(bodies.acc_ang[body], r) + _cross(om, _cross(om, r))
+    Z = np.linalg.inv(chol_M) @ W.T  # L⁻¹ wᵀ: w M⁻¹ wᵀ = ‖L⁻¹ wᵀ‖² (one 7×7 inverse beats a solve per call)
+    m_robot = 1.0 / np.maximum(np.einsum("np,np->p", Z, Z), 1e-12)
+    vh = (1.0 - t)[:, None] * end_velocities[capsule, 0] + t[:, None] * end_velocities[capsule, 1]
+    behind = u @ human.forward > 0.0
+    region = tuple(human.back_regions[k] if (b and human.back_regions[k] is not None) else human.regions[k]
+                   for k, b in zip(capsule.tolist(), behind.tolist()))
+    data = np.array([region_data(reg, settings.contact) for reg in region])
+    m_human, e_max = data[:, 0], data[:, 1]
+    d_min = d.reshape(n_b, n_k).min(axis=1)[body]
+    mu = 1.0 / (1.0 / m_human + 1.0 / m_robot)
+    e_allowed = e_max + mu * settings.braking_decel_m_s2 * (d - d_min)
+    keep = d <= settings.contact_range_m
+    if not np.any(keep):
+        keep = d == d.min()
+    v_rel = W @ v - np.einsum("pj,pj->p", u, vh)
+    sel = np.flatnonzero(keep)
+    return Pairs(body[sel], capsule[sel], u[sel], d[sel], robot_point[sel], human_point[sel], vh[sel], W[sel],
+                 np.einsum("pj,pj->p", u, drift)[sel], m_robot[sel], m_human[sel], e_max[sel], e_allowed[sel],
+                 tuple(region[i] for i in sel), v_rel[sel])
+
+
+def speed_cap(pairs: Pairs, J: np.ndarray, v: np.ndarray, tangent: np.ndarray, settings: SafetySettings,
+              damping: float = 1e-3) -> float:
+    """Return the largest path speed ṡ⁺ ≥ 0 (m/s, inf if none binds) keeping every pair's predicted closing speed
+    within (1 − margin) of its allowed speed one tick ahead (see the module docstring)."""
+    JJt = J @ J.T + damping**2 * np.eye(J.shape[0])
+    task = J.T @ np.linalg.solve(JJt, tangent)  # J⁺ ξ, rad per m of path
+    null = v - J.T @ np.linalg.solve(JJt, J @ v)  # N v
+    vh_u = np.einsum("pj,pj->p", pairs.u, pairs.human_velocity)
+    alpha = pairs.W @ null - vh_u
+    beta = pairs.W @ task
+    limit = (1.0 - settings.margin) * pairs.allowed_speed
+    binding = beta > 1e-12
+    if not np.any(binding):
+        return math.inf
+    return float(max(0.0, np.min((limit[binding] - alpha[binding]) / beta[binding])))
+
+
+@dataclass(frozen=True, eq=False)
+class EnergyRowsBound:
+    """The QP's one-sided energy rows of one tick: G_a a ≤ h (m/s²), G_a (r, nv), h (r,): the rows over dt."""
+
+    G_a: np.ndarray
+    h: np.ndarray
+
+
+def qp_rows(pairs: Pairs, v: np.ndarray, dt: float, settings: SafetySettings) -> EnergyRowsBound:
+    """Return the energy rows on the `rows` pairs with the least slack (see the module docstring)."""
+    limit = (1.0 - settings.qp_margin) * pairs.allowed_speed
+    vh_u = np.einsum("pj,pj->p", pairs.u, pairs.human_velocity)
+    robot_free = pairs.W @ v + dt * pairs.drift_u  # the robot point's closing speed one tick ahead with a = 0
+    slack = limit - (robot_free - vh_u)
+    pick = np.argsort(slack, kind="stable")[: settings.rows]
+    own = limit + vh_u  # the closing speed the human's own motion leaves to the robot point
+    # where the human alone closes faster than allowed, no robot motion keeps E within E_allowed: brake the
+    # point's closing speed at a_b down to 0 instead (never demand a retreat no torque can give in one tick)
+    braking = np.maximum(robot_free - dt * settings.braking_decel_m_s2, 0.0)
+    bound = np.where(own < 0.0, braking, own)
+    return EnergyRowsBound(pairs.W[pick], (bound[pick] - robot_free[pick]) / dt)
+
+
+__all__ = ["CONTACTS", "EnergyRowsBound", "Pairs", "RobotBodies", "SafetySettings", "contact_pairs", "qp_rows",
+           "region_data", "robot_bodies", "speed_cap"]
