@@ -1,7 +1,8 @@
 """`mpc-mass compare`: every formulation on one robot and scenario with one seed → table, logs, oracle bounds,
 figures.
 
-Output folder: `config.json` (resolved configuration, versions, seed), `logs/<formulation>.csv` (per tick),
+Output folder: `config.json` (resolved configuration, versions, seed), `logs/<formulation>.parquet` (per tick;
+`.csv` with `CompareRequest.log_format`),
 `oracle/<formulation>.csv` (the oracle's bounds at sampled instants), `figures/time_series.png`,
 `figures/mass_bounds.png`, `figures/tradeoff.png`, and `summary.csv`, written last (its presence means the
 run completed).
@@ -21,7 +22,7 @@ from pathlib import Path
 
 from mpc_mass.episode import columns as registry
 from mpc_mass.episode.columns import summary_csv_text
-from mpc_mass.episode.logs import EpisodeLog, write_atomic
+from mpc_mass.episode.logs import LOG_FORMATS, EpisodeLog, write_atomic
 from mpc_mass.episode.metrics import add_reductions, bounds_csv_text, oracle_bounds, summarize
 from mpc_mass.episode.provenance import package_versions
 from mpc_mass.episode.scenarios import build_robot, get_scenario
@@ -30,8 +31,10 @@ from mpc_mass.formulations import Formulation, load_formulation, shipped_formula
 from mpc_mass.model.oracle import Oracle
 from mpc_mass.plots.episode import plot_mass_with_bounds, plot_time_series, plot_tradeoff
 from mpc_mass.plots.style import save_figure
+from mpc_mass.sweep.progress import reporter
 
 BEST_COLUMNS = registry.best_columns()  # the columns whose best value the table marks
+ORACLE_PHASE = "/oracle"  # a formulation's progress key + this: its oracle scoring
 BASELINE_GENERATOR = "fixed"  # the reductions are against the formulation using this generator
 
 
@@ -57,8 +60,11 @@ class CompareRequest:
     oracle_every_s: float = 0.5
     wall_clock: bool = False
     workers: int | None = 1  # formulations run in parallel on this many local processes (None: one per core)
+    log_format: str = "parquet"  # the per-tick logs: "parquet" (lossless, ~7x smaller) or "csv"
 
     def __post_init__(self):
+        if self.log_format not in LOG_FORMATS:
+            raise ValueError(f"log_format must be one of {list(LOG_FORMATS)}, got {self.log_format!r}")
         if not self.oracle_every_s > 0:
             raise ValueError(f"oracle_every_s must be positive, got {self.oracle_every_s}")
         if self.workers is not None and (isinstance(self.workers, bool) or not isinstance(self.workers, int)
@@ -141,17 +147,18 @@ def _robot_key(scenario) -> tuple:
 
 
 def run_formulation(scenario, formulation: Formulation, settings: SimSettings, out: str,
-                    oracle_every_s: float | None) -> EpisodeLog:
+                    oracle_every_s: float | None, log_format: str = "parquet") -> EpisodeLog:
     """Run one formulation's episode (the first task of a compare's formulation, `run_tasks`); write its log under
     `out`; return the log. The log depends only on the arguments, not on the process."""
     robot = _robot(_robot_key(scenario))
-    log = run_episode(scenario, formulation, settings, robot)
-    log.write_csv(Path(out) / "logs" / f"{formulation.name}.csv")
+    log = run_episode(scenario, formulation, settings, robot, on_progress=reporter(formulation.name))
+    log.write(Path(out) / "logs" / f"{formulation.name}.{log_format}")
     return log
 
 
 def score_formulation(log: EpisodeLog, scenario, formulation: Formulation, settings: SimSettings, out: str,
-                      oracle_every_s: float | None) -> tuple[dict, EpisodeLog, dict | None, float]:
+                      oracle_every_s: float | None, log_format: str = "parquet"
+                      ) -> tuple[dict, EpisodeLog, dict | None, float]:
     """Score one formulation's log (its second task, run once `run_formulation` is done): the oracle bounds along
     it (written under `out`) and its summary row.
 
@@ -165,7 +172,8 @@ def score_formulation(log: EpisodeLog, scenario, formulation: Formulation, setti
     bounds, oracle_s = None, 0.0
     if oracle is not None:
         t0 = time.perf_counter()
-        bounds = oracle_bounds(log, robot, target, settings.definition, oracle_every_s, oracle)
+        bounds = oracle_bounds(log, robot, target, settings.definition, oracle_every_s, oracle,
+                               on_progress=reporter(formulation.name + ORACLE_PHASE))
         oracle_s = time.perf_counter() - t0
         write_atomic(Path(out) / "oracle" / f"{formulation.name}.csv", bounds_csv_text(bounds))
     row = summarize(log, robot, formulation=formulation.name, scenario=scenario.name,
@@ -205,15 +213,18 @@ def applying_formulations(formulations: list[Formulation], task_kind: str, named
     return [f for f in formulations if f.applies_to(task_kind)]
 
 
-def run_compare(request: CompareRequest, echo=print) -> tuple[list[dict], dict[str, EpisodeLog], Path]:
+def run_compare(request: CompareRequest, echo=print, on_progress=None
+                ) -> tuple[list[dict], dict[str, EpisodeLog], Path]:
     """Run every formulation of `request`; write logs, oracle/, config.json, figures, then summary.csv; return them.
 
     Each formulation is two tasks of `mpc_mass.sweep.run.run_tasks` (`request.workers` local processes; 1: in this
     process, one after the other): its episode (`run_formulation`, writing its log), then its scoring
     (`score_formulation`: oracle bounds, summary row), so that the short scorings fill the cores while long
     episodes still run; progress is echoed as each formulation finishes. The summary values do not depend on the
-    number of workers. The oracle bounds are computed per formulation on its own logged u (see
-    `mpc_mass.episode.metrics`), with one `Oracle` per process (its NLPs built once).
+    number of workers. `on_progress(key, fraction)` is told how far each formulation's episode (key: its name) and
+    oracle scoring (its name + `ORACLE_PHASE`) are, from whichever process runs them. The oracle bounds are
+    computed per formulation on its own logged u (see `mpc_mass.episode.metrics`), with one `Oracle` per process
+    (its NLPs built once).
     """
     files = request.formulations or tuple(str(p) for p in shipped_formulations())
     formulations: list[Formulation] = [load_formulation(f) for f in files]
@@ -260,8 +271,9 @@ def run_compare(request: CompareRequest, echo=print) -> tuple[list[dict], dict[s
         for line in log.notes[:5]:
             echo(f"  note: {line}")
 
-    results = run_tasks(run_formulation, [(scenario, f, settings, str(out), every) for f in formulations],
-                        workers=request.workers, then=score_formulation, on_done=done)
+    results = run_tasks(run_formulation, [(scenario, f, settings, str(out), every, request.log_format)
+                                          for f in formulations],
+                        workers=request.workers, then=score_formulation, on_done=done, on_progress=on_progress)
     rows, logs, bounds = [], {}, {}
     for formulation, (row, log, bound, _) in zip(formulations, results):
         logs[formulation.name] = log

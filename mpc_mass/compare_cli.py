@@ -10,13 +10,72 @@ from mpc_mass.episode import columns
 from mpc_mass.shipped import shipped_dir
 from mpc_mass.tables import format_table
 
-COMPARE_TABLE = (  # the compare table's columns; headers and formats from the registry (`mpc_mass.episode.columns`)
+# the compare table's columns by default (at most 120 characters wide); headers and formats from the registry
+# (`mpc_mass.episode.columns`); `--columns all` prints ALL_COLUMNS, every one of them is in summary.csv
+COMPARE_TABLE = ("formulation", "m_u_min", "m_u_max", "m_u_mean", "oracle_gap_mean_pct", "qp_failures",
+                 "failed_calls_pct", "realtime_ok")
+ALL_COLUMNS = (
     "formulation", "m_u_min", "m_u_max", "m_u_mean", "pose_error_max_mm", "orientation_error_max_deg",
     "joint_limit_violations", "torque_limit_violations", "energy_violations", "qp_failures", "failed_calls_pct",
     "generator_time_median_ms", "generator_time_p99_ms", "latency_s", "budget_misses", "realtime_ok",
     "qp_time_median_ms", "realtime_factor",
     "oracle_gap_mean_pct", "range_position_mean", "m_u_reduction_vs_fixed_max_pct", "m_u_reduction_vs_fixed_mean_pct",
 )
+
+
+def table_columns(spec: str | None) -> tuple[str, ...]:
+    """Return the compare table's columns for `--columns`: None the default, "all" every one, else a comma list of
+    summary column names (ValueError naming `--columns` and the valid names for an unknown one)."""
+    if spec is None:
+        return COMPARE_TABLE
+    if spec == "all":
+        return ALL_COLUMNS
+    names = tuple(n.strip() for n in spec.split(",") if n.strip())
+    valid = columns.summary_columns()
+    unknown = [n for n in names if n not in valid]
+    if unknown or not names:
+        raise ValueError(f"--columns: unknown column(s) {unknown or [spec]}; give 'all' or a comma list of"
+                         f" {', '.join(valid)}")
+    return names if names[0] == "formulation" else ("formulation", *names)
+
+
+class ProgressBars:
+    """One tqdm bar per running formulation on stderr, and the lines printed above them; without a terminal (or
+    `enabled=False`) no bars, only the lines."""
+
+    def __init__(self, enabled: bool | None = None):
+        self.enabled = sys.stderr.isatty() if enabled is None else enabled
+        self._bars: dict = {}
+
+    def update(self, key: str, fraction: float) -> None:
+        """Show task `key` (a formulation, or `name/phase`) at `fraction` (0..1) done."""
+        if not self.enabled:
+            return
+        from tqdm import tqdm
+
+        name, _, phase = key.partition("/")
+        bar = self._bars.get(name)
+        if bar is None:
+            bar = self._bars[name] = tqdm(total=100, position=len(self._bars), leave=False, file=sys.stderr,
+                                          bar_format="{desc:<36} {percentage:3.0f}% |{bar:30}| {elapsed}")
+        bar.set_description_str(f"{name} ({phase})" if phase else name, refresh=False)
+        bar.n = round(100 * fraction)
+        bar.refresh()
+
+    def write(self, line: str) -> None:
+        """Print a line on stderr above the bars."""
+        if self.enabled:
+            from tqdm import tqdm
+
+            tqdm.write(line, file=sys.stderr)
+        else:
+            print(line, file=sys.stderr)
+
+    def close(self) -> None:
+        """Remove the bars."""
+        for bar in self._bars.values():
+            bar.close()
+        self._bars.clear()
 
 
 def counter_lines(rows: list[dict]) -> list[str]:
@@ -89,11 +148,12 @@ def expected_duration_s(request) -> float:
     return total / parallel + (CLUSTER_START_S if parallel > 1 else 0.0)
 
 
-def compare_table_text(rows: list[dict]) -> str:
-    """Return the table `mpc-mass compare` prints for summary rows (the lowest of each column marked with *)."""
+def compare_table_text(rows: list[dict], names: tuple[str, ...] = COMPARE_TABLE) -> str:
+    """Return the table `mpc-mass compare` prints for summary rows, of the columns `names` (the lowest of each
+    marked column marked with *)."""
     from mpc_mass.compare import best_per_column, marked_cells
 
-    view = columns.text_view(COMPARE_TABLE)
+    view = columns.text_view(names)
     return format_table(marked_cells(rows, view, best_per_column(rows)), [(k, h, "s") for k, h, _ in view])
 
 
@@ -104,20 +164,25 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         formulations=tuple(args.formulations or ()), robot=args.robot, scenario=args.scenario,
         duration_s=args.duration, seed=args.seed, definition=args.definition, out=args.out,
         oracle=not args.no_oracle, oracle_every_s=args.oracle_every, wall_clock=args.wall_clock,
-        workers=args.workers,
+        workers=args.workers, log_format=args.log_format,
     )
+    shown = table_columns(args.columns)
     wall = expected_duration_s(request)
     amount = f"{wall / 60:.0f} min" if wall > 120 else f"{wall:.0f} s" if wall >= 10 else f"{wall:.1f} s"
     print(f"expected duration: roughly {amount} (an estimate for a 2-core machine; a first run also compiles"
           " solvers)", file=sys.stderr)
-    rows, _, out = run_compare(request, echo=lambda line: print(line, file=sys.stderr))
+    bars = ProgressBars()
+    try:
+        rows, _, out = run_compare(request, echo=bars.write, on_progress=bars.update)
+    finally:
+        bars.close()
     r0 = rows[0]
     print(f"{r0['robot']} / {r0['scenario']}, {r0['duration_s']:g} s, seed {r0['seed']},"
           f" m_u: {r0['definition']} definition at the end-effector along u\n")
-    print(compare_table_text(rows))
+    print(compare_table_text(rows, shown))
     marks = "* lowest of its column; " if len(rows) > 1 else ""
     print(f"\n{marks}gap to oracle: mean over instants {request.oracle_every_s:g} s apart of (m_u - oracle)/oracle,"
-          " in %; range pos: 0 = oracle posture, 1 = worst posture; vs fixed: reduction of max / mean m_u")
+          " in %;\nevery column (`--columns all`, described in the README's glossary) is in summary.csv")
     if "task_time_s" in r0:  # a path task: the moving-task table
         path_view = columns.text_view(columns.path_columns())
         print("\nmoving task (ISO/TS 15066 safety layer; energies against the true human):\n")
@@ -136,6 +201,11 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 def add_commands(sub: argparse._SubParsersAction) -> None:
     """Add `compare` to the command line's subparsers."""
     p = sub.add_parser("compare", help="run formulations side by side on one robot and scenario")
+    p.add_argument("--log-format", choices=("parquet", "csv"), default="parquet",
+                   help="per-tick logs in logs/: parquet (default; lossless, about a seventh of the CSV's size) or csv")
+    p.add_argument("--columns", metavar="all|LIST",
+                   help="the table's columns: 'all', or a comma list of summary.csv's column names (default: the"
+                        " formulation, the masses, the gap to the oracle, failures, real time)")
     p.add_argument("--formulations", nargs="+", metavar="FILE",
                    help="formulation TOML files (default: all of formulations/)")
     p.add_argument("--robot", help="robot name or URDF (default: the scenario's, lwr4plus)")

@@ -138,7 +138,7 @@ def test_an_interrupted_run_leaves_no_summary(tmp_path, monkeypatch):
     request = CompareRequest(formulations=FILES[:1], duration_s=0.2, out=str(tmp_path), oracle=False)
     with pytest.raises(RuntimeError, match="plotting failed"):
         run_compare(request, echo=lambda _: None)
-    assert (tmp_path / "logs" / "fixed.csv").is_file() and (tmp_path / "config.json").is_file()
+    assert (tmp_path / "logs" / "fixed.parquet").is_file() and (tmp_path / "config.json").is_file()
     assert not (tmp_path / "summary.csv").exists() and not (tmp_path / "oracle").exists()
     assert not list(tmp_path.glob("**/.*"))  # no temporary file left behind
 

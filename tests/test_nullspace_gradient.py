@@ -188,3 +188,18 @@ def test_normalized_step_has_length_alpha_dt_along_the_same_direction(robot_name
             b = pin.difference(robot.model, q0, unit.step(q0, u, _obs(q0, u))[0])
             assert np.linalg.norm(b) == pytest.approx(0.3 * 1e-3, rel=1e-6)
             np.testing.assert_allclose(b / np.linalg.norm(b), a / np.linalg.norm(a), atol=1e-6)
+
+
+def test_normalize_floor_makes_steps_proportional_below_it_and_unit_above():
+    """`normalize_floor` d₀: Δq = α Δt d / max(‖d‖, d₀) — by hand against the plain step α' Δt d of the same d."""
+    robot = load_robot("lwr4plus")
+    target, q0 = get_scenario("paper-circle").task_and_start(robot)
+    u = np.array([0.0, 1.0, 0.0])
+    plain = NullspaceGradient(robot, Settings(alpha=1.0, compiled=False), Context(target, q0))
+    a = pin.difference(robot.model, q0, plain.step(q0, u, _obs(q0, u))[0])  # = Δt d
+    size = np.linalg.norm(a) / 1e-3  # ‖d‖, kg/rad
+    for floor in (0.5 * size, 2.0 * size, 100.0 * size):
+        gen = NullspaceGradient(robot, Settings(alpha=0.3, normalize=True, normalize_floor=floor, compiled=False),
+                                Context(target, q0))
+        b = pin.difference(robot.model, q0, gen.step(q0, u, _obs(q0, u))[0])
+        np.testing.assert_allclose(b, 0.3 * a / max(size, floor), rtol=1e-9, atol=1e-15)

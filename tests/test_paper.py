@@ -17,6 +17,7 @@ from matplotlib.image import imread
 
 from mpc_mass import load_robot
 from mpc_mass.episode import columns
+from mpc_mass.episode.logs import log_path, read_log
 from mpc_mass.formulations import formulations_dir, load_formulation
 from mpc_mass.paper.build import FAST_DURATION_S, FAST_FORMULATIONS, default_results_md, write_paper
 from mpc_mass.paper.parts import without_parts
@@ -50,8 +51,14 @@ def _read_csv(path: Path) -> list[dict]:
         return list(csv.DictReader(fh))
 
 
-def _column(rows: list[dict], key: str) -> np.ndarray:
-    return np.array([float(r[key]) for r in rows])
+def _column(table: dict[str, np.ndarray] | list[dict], key: str) -> np.ndarray:
+    """Return a column of a log's columns (`q_3`: the 4th of q) or of CSV rows, as floats."""
+    if isinstance(table, list):
+        return np.array([float(r[key]) for r in table])
+    if key in table:
+        return np.asarray(table[key], dtype=float)
+    name, index = key.rsplit("_", 1)
+    return np.asarray(table[name][:, int(index)], dtype=float)
 
 
 def test_every_file_is_written_and_non_empty(paper):
@@ -118,7 +125,7 @@ def test_results_json_matches_the_runs_summary_csv(paper):
 
 def test_log_derived_numbers_match_the_logs(paper):
     result, _, values = paper
-    logs = {n: _read_csv(result["compare_dir"] / "logs" / f"{n}.csv") for n in FAST_FORMULATIONS}
+    logs = {n: read_log(log_path(result["compare_dir"] / "logs", n)).columns for n in FAST_FORMULATIONS}
     base = _column(logs["fixed"], "m_u")
     robot = load_robot("lwr4plus")
     for name, log in logs.items():

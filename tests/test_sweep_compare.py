@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
+import pyarrow.parquet as pq
 import pytest
 
 from mpc_mass.compare import CompareRequest, run_compare
@@ -45,9 +46,10 @@ def test_two_workers_give_the_serial_values(tmp_path):
         for key, column in logs[name].columns.items():
             if key not in WALL_CLOCK_LOG_COLUMNS:
                 assert (column == serial_logs[name].columns[key]).all(), (name, key)
-        drop = [c for c in _csv(tmp_path / "two" / "logs" / f"{name}.csv")[0] if c in WALL_CLOCK_LOG_COLUMNS]
-        assert _csv(tmp_path / "two" / "logs" / f"{name}.csv", drop) == _csv(
-            tmp_path / "serial" / "logs" / f"{name}.csv", drop)
+        two = pq.read_table(tmp_path / "two" / "logs" / f"{name}.parquet")
+        serial = pq.read_table(tmp_path / "serial" / "logs" / f"{name}.parquet")
+        drop = [c for c in two.column_names if c in WALL_CLOCK_LOG_COLUMNS]
+        assert two.drop_columns(drop).equals(serial.drop_columns(drop))
         assert _csv(tmp_path / "two" / "oracle" / f"{name}.csv") == _csv(tmp_path / "serial" / "oracle" / f"{name}.csv")
     summary = _csv(tmp_path / "two" / "summary.csv", WALL_CLOCK_COLUMNS)
     assert summary == _csv(tmp_path / "serial" / "summary.csv", WALL_CLOCK_COLUMNS)

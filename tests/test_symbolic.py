@@ -373,9 +373,10 @@ def test_the_cache_key_holds_the_cpu_for_native_code(tmp_path, monkeypatch):
     monkeypatch.setenv("MPC_MASS_CACHE", str(tmp_path))
     x = ca.SX.sym("x")
     f = ca.Function("cpu_key_probe", [x], [ca.sin(x) * x])
-    compile_module.compile_function(f)
+    native = compile_module.NATIVE_CFLAGS
+    compile_module.compile_function(f, flags=native)
     monkeypatch.setattr(compile_module, "cpu_description", lambda: "another CPU\nflags : sse2")
-    g = compile_module.compile_function(f)
+    g = compile_module.compile_function(f, flags=native)
     assert len(list(tmp_path.glob("cpu_key_probe_*.so"))) == 2
     assert float(g(0.5)) == pytest.approx(np.sin(0.5) * 0.5, rel=1e-15)
     portable = compile_module.compile_function(f, flags=("-O2", "-fPIC", "-shared"))
@@ -383,3 +384,34 @@ def test_the_cache_key_holds_the_cpu_for_native_code(tmp_path, monkeypatch):
     compile_module.compile_function(f, flags=("-O2", "-fPIC", "-shared"))  # portable code: the CPU is not in its key
     assert len(list(tmp_path.glob("cpu_key_probe_*.so"))) == 3
     assert float(portable(0.5)) == pytest.approx(float(g(0.5)), rel=1e-15)
+
+
+def test_compiled_functions_are_portable_unless_native_is_asked_for(monkeypatch):
+    """The default flags name no CPU and forbid fused multiply-adds; MPC_MASS_NATIVE=1 asks for this CPU's code, and
+    the flags in use are what a result records."""
+    from mpc_mass.episode.provenance import package_versions
+    from mpc_mass.model import compile as compile_module
+
+    monkeypatch.delenv("MPC_MASS_NATIVE", raising=False)
+    flags = compile_module.compile_flags()
+    assert "-ffp-contract=off" in flags and not any(f.startswith("-march") for f in flags)
+    assert package_versions()["compile_flags"] == " ".join(flags)
+    monkeypatch.setenv("MPC_MASS_NATIVE", "1")
+    assert "-march=native" in compile_module.compile_flags()
+    assert package_versions()["compile_flags"] == "-O2 -march=native -fPIC -shared"
+
+
+def test_portable_compiled_gradient_equals_the_virtual_machine_bit_for_bit(tmp_path, monkeypatch):
+    """Without contraction and CPU-specific code, the compiled m_u and gradient are the CasADi VM's to the last bit
+    on random postures (the same operations in the same order): what makes results the same on every CPU."""
+    monkeypatch.setenv("MPC_MASS_CACHE", str(tmp_path))
+    monkeypatch.delenv("MPC_MASS_NATIVE", raising=False)
+    robot = load_robot("lwr4plus")
+    f_vm = SymbolicRobot(robot, compiled=False).reflected_mass_gradient()
+    f_cc = SymbolicRobot(robot, compiled=True).reflected_mass_gradient()
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        q, u = robot.random_q(rng), rng.normal(size=3)
+        u /= np.linalg.norm(u)
+        for a, b in zip(f_vm(q, u), f_cc(q, u)):
+            assert np.array_equal(np.array(a), np.array(b))

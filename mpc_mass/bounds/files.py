@@ -28,7 +28,7 @@ from mpc_mass.bounds.clairvoyant import (
     clairvoyant_bound,
 )
 from mpc_mass.episode.columns import summary_csv_text
-from mpc_mass.episode.logs import write_atomic
+from mpc_mass.episode.logs import log_path, read_log, write_atomic
 from mpc_mass.episode.scenarios import Scenario, get_scenario
 
 
@@ -108,14 +108,12 @@ def read_result(path: Path) -> ClairvoyantResult:
 
 
 def _log_series(path: Path, names: tuple[str, ...]) -> list[np.ndarray]:
-    """Return the named columns of an episode log CSV (floats)."""
-    with open(path, newline="") as fh:
-        reader = csv.DictReader(fh)
-        missing = [n for n in names if n not in (reader.fieldnames or [])]
-        if missing:
-            raise ValueError(f"{path}: log has no column(s) {missing}")
-        rows = [[float(r[n]) for n in names] for r in reader]
-    return list(np.array(rows).T)
+    """Return the named columns of an episode log file (floats; ValueError for a missing one)."""
+    log = read_log(path)
+    missing = [n for n in names if n not in log.columns]
+    if missing:
+        raise ValueError(f"{path}: log has no column(s) {missing}")
+    return [np.asarray(log[n], dtype=float) for n in names]
 
 
 def add_gaps_to_run(run_dir: Path) -> list[dict]:
@@ -128,7 +126,7 @@ def add_gaps_to_run(run_dir: Path) -> list[dict]:
     with open(run_dir / "summary.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
     for row in rows:
-        t, m = _log_series(run_dir / "logs" / f"{row['formulation']}.csv", ("t", "m_u_true"))
+        t, m = _log_series(log_path(run_dir / "logs", row["formulation"]), ("t", "m_u_true"))
         for bound in bounds:
             if bound.definition != row["definition"]:
                 raise ValueError(f"{run_dir}: the bound minimises the {bound.definition!r} m_u, "

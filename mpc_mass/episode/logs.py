@@ -1,4 +1,5 @@
-"""Episode logs: one row per control tick, in preallocated arrays; tidy CSV out, written atomically."""
+"""Episode logs: one row per control tick, in preallocated arrays; Parquet (lossless, the default) or tidy CSV
+out, written atomically, and read back (`read_log`)."""
 
 from __future__ import annotations
 
@@ -129,5 +130,122 @@ class EpisodeLog:
         return buf.getvalue()
 
     def write_csv(self, path: Path) -> None:
-        """Write the log to `path` as CSV, atomically."""
+        """Write the log to `path` as CSV (10 significant digits), atomically."""
         write_atomic(path, self.to_csv_text())
+
+    def to_arrow(self, strings: bool = True):
+        """Return the per-tick columns as a pyarrow Table (vectors as `q_0`, `q_1`, …; float64, lossless); without
+        the text columns when `strings` is false."""
+        import pyarrow as pa
+
+        arrays, names = [], []
+        for key, arr in self.columns.items():
+            if arr.dtype.kind not in "fiub":
+                if strings:
+                    arrays.append(pa.array([None if x is None else str(x) for x in arr], type=pa.string()))
+                    names.append(key)
+                continue
+            if arr.ndim == 2:
+                for i in range(arr.shape[1]):
+                    arrays.append(pa.array(np.ascontiguousarray(arr[:, i])))
+                    names.append(f"{key}_{i}")
+            else:
+                arrays.append(pa.array(arr))
+                names.append(key)
+        return pa.Table.from_arrays(arrays, names=names)
+
+    def write(self, path: Path) -> None:
+        """Write the log to `path` by its suffix: `.parquet` (`write_parquet_atomic`) or `.csv`."""
+        path = Path(path)
+        if path.suffix not in LOG_SUFFIXES:
+            raise ValueError(f"{path}: a log file ends in one of {list(LOG_SUFFIXES)}")
+        if path.suffix == ".csv":
+            self.write_csv(path)
+        else:
+            write_parquet_atomic(path, self.to_arrow())
+
+
+LOG_FORMATS = ("parquet", "csv")
+LOG_SUFFIXES = tuple(f".{f}" for f in LOG_FORMATS)
+
+
+def write_parquet_atomic(path: Path, table) -> None:
+    """Write a pyarrow Table to `path` (zstd) through a temporary file and a rename."""
+    import pyarrow.parquet as pq
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        pq.write_table(table, tmp, compression="zstd")
+        os.chmod(tmp, readable_mode())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def log_path(folder: Path, name: str) -> Path:
+    """Return the log file of formulation `name` in a run's `logs/` folder (`.parquet`, else `.csv`;
+    FileNotFoundError naming both when there is neither)."""
+    for suffix in LOG_SUFFIXES:
+        path = Path(folder) / f"{name}{suffix}"
+        if path.is_file():
+            return path
+    raise FileNotFoundError(f"{folder}: no log of {name!r} ({' or '.join(name + s for s in LOG_SUFFIXES)})")
+
+
+def _grouped(header: list[str], column) -> dict[str, np.ndarray]:
+    """Return the log's columns from flat named ones (`column(name, kind)` gives one as an array of that kind)."""
+    widths = {k: 3 for k in (*POINTS, *PATH_POINTS)} | dict.fromkeys(VECTORS, -1)
+    out: dict[str, np.ndarray] = {}
+    for name in header:
+        key, _, index = name.rpartition("_")
+        if key in widths and index.isdigit():
+            if key not in out:
+                parts = [h for h in header if h.rpartition("_")[0] == key and h.rpartition("_")[2].isdigit()]
+                out[key] = np.column_stack([column(h, "f") for h in parts])
+        elif name in STRINGS:
+            out[name] = column(name, "O")
+        elif name in (*FLAGS, *PATH_FLAGS):
+            out[name] = column(name, "b")
+        else:
+            out[name] = column(name, "f")
+    return out
+
+
+def read_log(path: Path) -> EpisodeLog:
+    """Return the `EpisodeLog` a `.parquet` or `.csv` log file holds (ValueError for an empty or foreign one)."""
+    path = Path(path)
+    if path.suffix == ".parquet":
+        import pyarrow.parquet as pq
+
+        table = pq.read_table(path)
+        header, n = table.column_names, table.num_rows
+
+        def column(name: str, kind: str) -> np.ndarray:
+            values = table.column(name).to_numpy(zero_copy_only=False)
+            if kind == "O":
+                return np.array(list(values), dtype=object)
+            return values.astype(bool if kind == "b" else float)
+    elif path.suffix == ".csv":
+        with open(path, newline="") as fh:
+            reader = csv.reader(fh)
+            header = next(reader, None) or []
+            rows = list(reader)
+        n = len(rows)
+        table = dict(zip(header, zip(*rows))) if rows else {}
+
+        def column(name: str, kind: str) -> np.ndarray:
+            raw = table[name]
+            if kind == "O":
+                return np.array(raw, dtype=object)
+            if kind == "b":
+                return np.array([x == "True" for x in raw])
+            return np.array([float(x) if x != "" else np.nan for x in raw])
+    else:
+        raise ValueError(f"{path}: a log file ends in one of {list(LOG_SUFFIXES)}")
+    if not n or "t" not in header or "q_0" not in header:
+        raise ValueError(f"{path}: an episode log needs ticks and the columns t and q_0, q_1, …; got {header[:6]} …")
+    return EpisodeLog(columns=_grouped(header, column), n=n)

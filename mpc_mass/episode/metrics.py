@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import csv
 import io
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 
 import numpy as np
 import pinocchio as pin
@@ -142,7 +142,8 @@ def sample_ticks(t: np.ndarray, every_s: float) -> np.ndarray:
 
 
 def oracle_bounds(log: EpisodeLog, robot: Robot, target: pin.SE3, definition: str = "khatib",
-                  every_s: float = 0.5, oracle: Oracle | None = None) -> dict[str, np.ndarray]:
+                  every_s: float = 0.5, oracle: Oracle | None = None,
+                  on_progress: Callable[[float], None] | None = None) -> dict[str, np.ndarray]:
     """Return the oracle's bounds at sampled ticks: t (s), m_u, m_u_oracle, m_u_worst (kg), their postures, counts.
 
     Keys: tick, t, m_u (logged, `definition`), m_u_oracle, m_u_worst, q_oracle and q_worst (k×nv per-DoF angles,
@@ -150,6 +151,7 @@ def oracle_bounds(log: EpisodeLog, robot: Robot, target: pin.SE3, definition: st
 
     Each sample's NLPs are warm-hinted with the previous sample's optimum and the logged posture (continuation),
     besides the oracle's own random starts on the manifold. A sample where no start converged gives NaN.
+    `on_progress(fraction)` is told the share of samples done after each one (it only reports).
     """
     oracle = oracle or Oracle(robot, definition=definition)
     if oracle.definition != definition:
@@ -170,6 +172,8 @@ def oracle_bounds(log: EpisodeLog, robot: Robot, target: pin.SE3, definition: st
             if res.success:
                 out[f"m_u_{key}"][i], out[f"q_{key}"][i] = res.m_u, robot.angles(res.q)
                 previous[key] = [res.q]
+        if on_progress is not None:
+            on_progress((i + 1) / k)
     return out
 
 

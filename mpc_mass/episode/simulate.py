@@ -30,6 +30,7 @@ import math
 import sys
 import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -448,8 +449,9 @@ class Episode:
         v = v + a * dt
         return pin.integrate(model, q, v * dt), v
 
-    def run(self) -> EpisodeLog:
-        """Simulate the episode; return its per-tick log."""
+    def run(self, on_progress: Callable[[float], None] | None = None) -> EpisodeLog:
+        """Simulate the episode; return its per-tick log. `on_progress(fraction)` is told the share of ticks done
+        every 1 % of them (it only reports: nothing simulated depends on it)."""
         robot, st = self.robot, self.settings
         data = robot.model.createData()
         n = int(round(self.scenario.duration_s / st.dt))
@@ -461,7 +463,10 @@ class Episode:
         self._pending.clear()
         path = PathState() if self.path is not None else None
         wall0 = time.perf_counter()
+        every = max(1, n // 100)
         for k in self._progress(range(n)):
+            if on_progress is not None and k % every == 0:
+                on_progress(k / n)
             sensed = self.sense(k * st.dt, q, v, data)
             masses = self.masses(sensed, data)
             safe = self.safe(sensed, path, data)
@@ -477,6 +482,8 @@ class Episode:
                 log.truncate(k + 1)
                 break
         log.wall_time_s = time.perf_counter() - wall0
+        if on_progress is not None:
+            on_progress(1.0)
         log.qp_backend = self.qp.backend
         log.counters = dict(self.generator.counters())
         log.timing, log.latency_s = st.timing, self.formulation.latency_s
@@ -490,7 +497,8 @@ class Episode:
 
 
 def run_episode(
-    scenario: Scenario, formulation: Formulation, settings: SimSettings = SimSettings(), robot: Robot | None = None
+    scenario: Scenario, formulation: Formulation, settings: SimSettings = SimSettings(), robot: Robot | None = None,
+    on_progress: Callable[[float], None] | None = None,
 ) -> EpisodeLog:
-    """Return the log of one episode of `formulation` on `scenario`."""
-    return Episode(scenario, formulation, settings, robot).run()
+    """Return the log of one episode of `formulation` on `scenario` (`on_progress`: see `Episode.run`)."""
+    return Episode(scenario, formulation, settings, robot).run(on_progress)

@@ -7,6 +7,13 @@
 and the compiler flags, so an unchanged expression is never compiled twice and
 a changed one never reuses a stale library. Without a working compiler it
 warns once and returns `f` itself (the CasADi virtual machine).
+
+Flags (`compile_flags`): portable by default — `-O2` for the machine's baseline instruction set, with
+floating-point contraction off (`-ffp-contract=off`: no fused multiply-adds, whose rounding differs from the
+separate operations), so that a compiled function gives the same bits on every CPU of an architecture and a
+result does not move with the machine it ran on. `MPC_MASS_NATIVE=1` builds for this CPU instead
+(`-march=native`, contraction allowed: faster, but results may then differ in the last bits from one CPU to
+another); the flags in use are recorded with every result (`mpc_mass.episode.provenance`).
 """
 
 from __future__ import annotations
@@ -22,7 +29,14 @@ from pathlib import Path
 
 import casadi as ca
 
-CFLAGS = ("-O2", "-march=native", "-fPIC", "-shared")
+PORTABLE_CFLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-shared")
+NATIVE_CFLAGS = ("-O2", "-march=native", "-fPIC", "-shared")
+NATIVE_ENV = "MPC_MASS_NATIVE"
+
+
+def compile_flags() -> tuple[str, ...]:
+    """Return the C compiler flags of compiled functions: portable, or this CPU's with `MPC_MASS_NATIVE=1`."""
+    return NATIVE_CFLAGS if os.environ.get(NATIVE_ENV, "").strip() in ("1", "true", "yes") else PORTABLE_CFLAGS
 
 
 def cpu_description() -> str:
@@ -49,13 +63,14 @@ def compiler() -> str | None:
 
 
 def compile_function(
-    f: ca.Function, flags: tuple[str, ...] = CFLAGS, extra: tuple[ca.Function, ...] = ()
+    f: ca.Function, flags: tuple[str, ...] | None = None, extra: tuple[ca.Function, ...] = ()
 ) -> ca.Function:
     """Return `f` compiled to a shared library (cached by hash), with `extra` functions in the same library.
 
     `extra` carries derivatives by CasADi's naming convention (e.g. `jac_<name>`), which
     `casadi.external` then uses for AD. Raises RuntimeError if compilation fails.
     """
+    flags = compile_flags() if flags is None else flags
     cc = compiler()
     if cc is None:
         raise RuntimeError("no C compiler found (set $CC or install gcc)")

@@ -461,16 +461,16 @@ def draw_moving(run: Path, figures: Path, results_md: Path, *, with_map: bool = 
     values."""
     import matplotlib.pyplot as plt
 
+    from mpc_mass.episode.logs import log_path, read_log
     from mpc_mass.episode.scenarios import get_scenario
     from mpc_mass.paper.build import _save
     from mpc_mass.plots.style import PAPER_RC
-    from mpc_mass.viewer.replay import read_log_csv
 
     run, figures = Path(run), Path(figures)
     rows = read_rows(run)
     best = fastest_minimiser(rows)
     shown = ["fixed"] + ([best["formulation"]] if best is not None else [])
-    logs = {name: read_log_csv(run / "logs" / f"{name}.csv") for name in shown}
+    logs = {name: read_log(log_path(run / "logs", name)) for name in shown}
     echo("moving: the allowed-speed map (an oracle per point)" if with_map else "moving: no map")
     allowed = allowed_speed_map() if with_map else None
     bound = task_time_bound() if with_map else None

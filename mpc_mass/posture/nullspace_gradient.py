@@ -45,7 +45,14 @@ its posture (where m_u is flat along the self-motion, ‖N g‖ is small): an α
 tuned on the LWR moves another arm's posture little. `normalize = true` takes
 Δq = α Δt d / ‖d‖ instead, d the descent direction above (α in rad/s: the
 self-motion speed of the reference, the same on every robot; the direction is
-unchanged). Every step is capped at ‖Δq‖ ≤ `max_step`.
+unchanged). Every step is capped at ‖Δq‖ ≤ `max_step`. A unit step has no
+fixed point: at the minimum d/‖d‖ flips from one tick to the next, and the
+reference chatters by ±α Δt around it, a loop that amplifies round-off (the
+same episode then differs between two CPUs). `normalize_floor` = d₀ (kg/rad)
+takes Δq = α Δt d / max(‖d‖, d₀) instead: full speed where ‖d‖ ≥ d₀, a
+step proportional to the gradient (gain α/d₀) near the minimum, which it then
+approaches without overshoot while α Δt κ / d₀ < 1 (κ the curvature of m_u
+along the self-motion).
 """
 
 from __future__ import annotations
@@ -77,6 +84,7 @@ class Settings:
     definition: Literal["context", "khatib", "projected"] = "context"  # "context": the episode's definition
     max_step: float = 0.05  # rad, cap on ‖Δq‖ per iteration
     normalize: bool = False  # True: ‖Δq‖ = α Δt along the descent direction, whatever ‖∇m_u‖ (robot-independent)
+    normalize_floor: float = 0.0  # kg/rad, with normalize: steps shrink where ‖d‖ < this (0: a unit step always)
     compiled: bool = True  # compiled C for ∇m_u (CasADi VM when False)
     direction: Literal["human", "motion"] = "human"  # m_u along u toward the human, or along the path's motion
     follow_target: bool = True  # path tasks, start "previous": first move q_des onto the moving target (one step)
@@ -88,6 +96,8 @@ class Settings:
             raise ValueError(f"iterations must be >= 1, got {self.iterations}")
         if self.damping < 0 or not self.max_step > 0:
             raise ValueError(f"damping must be >= 0 and max_step > 0, got {self.damping}, {self.max_step}")
+        if self.normalize_floor < 0:
+            raise ValueError(f"normalize_floor must be >= 0, got {self.normalize_floor}")
 
 
 def nullspace_projector(J: np.ndarray, damping: float, Minv: np.ndarray | None = None) -> np.ndarray:
@@ -137,7 +147,7 @@ class NullspaceGradient(PostureGenerator):
             m, g = f(q, u)
         direction = nullspace_descent(J, g, st.damping, Minv)
         if st.normalize:
-            size = np.linalg.norm(direction)
+            size = max(float(np.linalg.norm(direction)), st.normalize_floor)
             direction = direction / size if size > 0 else direction
         dq = st.alpha * direction * st.step_dt
         norm = np.linalg.norm(dq)

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from mpc_mass.sweep.cell import run_cell
+from mpc_mass.sweep.progress import listening
 from mpc_mass.sweep.spec import Cell, SweepSpec, load_sweep
 from mpc_mass.sweep.stats import write_stats
 from mpc_mass.sweep.storage import WALL_CLOCK_COLUMNS, done_ids, read_cell, write_json, write_summary
@@ -75,7 +76,7 @@ def _client(scheduler: str | None, workers: int | None):
 
 
 def run_tasks(fn, args: list[tuple], workers: int | None = None, scheduler: str | None = None, *,
-              then=None, on_done=None) -> list:
+              then=None, on_done=None, on_progress=None) -> list:
     """Return `[fn(*a) for a in args]`, in order, or with `then`, `[then(fn(*a), *a) for a in args]`: in this process
     when `workers` is 1, `scheduler` is "serial" or there is one task; else as Dask tasks (retried twice) on a new
     LocalCluster of `workers` single-threaded processes (default one per core, at most one per task) or on the
@@ -84,32 +85,35 @@ def run_tasks(fn, args: list[tuple], workers: int | None = None, scheduler: str 
     With `then`, each `then` call is a task of its own, run on any worker once its `fn` task is done: the second
     stages fill the cores while long first stages still run. `on_done(i, result)` is called in this process as each
     task i's final result arrives (in completion order). `fn` and `then` must be importable by the workers
-    (module-level functions) and their arguments and results picklable.
+    (module-level functions) and their arguments and results picklable. `on_progress(key, fraction)` receives what
+    the tasks report through `mpc_mass.sweep.progress.reporter(key)`, in this process or from the workers.
     """
     n = workers or os.cpu_count() or 1
     if scheduler == SERIAL or (scheduler is None and n == 1) or len(args) <= 1:
         results = []
-        for i, a in enumerate(args):
-            result = fn(*a) if then is None else then(fn(*a), *a)
-            if on_done is not None:
-                on_done(i, result)
-            results.append(result)
+        with listening(on_progress):
+            for i, a in enumerate(args):
+                result = fn(*a) if then is None else then(fn(*a), *a)
+                if on_done is not None:
+                    on_done(i, result)
+                results.append(result)
         return results
     from distributed import as_completed
 
     client, cluster = _client(scheduler, min(n, len(args)))
     try:
-        columns = list(zip(*args))
-        futures = client.map(fn, *columns, pure=False, retries=2)
-        if then is not None:
-            futures = client.map(then, futures, *columns, pure=False, retries=2)
-        index = {f.key: i for i, f in enumerate(futures)}
-        results: list = [None] * len(futures)
-        for future, result in as_completed(futures, with_results=True):
-            results[index[future.key]] = result
-            if on_done is not None:
-                on_done(index[future.key], result)
-        return results
+        with listening(on_progress, client):
+            columns = list(zip(*args))
+            futures = client.map(fn, *columns, pure=False, retries=2)
+            if then is not None:
+                futures = client.map(then, futures, *columns, pure=False, retries=2)
+            index = {f.key: i for i, f in enumerate(futures)}
+            results: list = [None] * len(futures)
+            for future, result in as_completed(futures, with_results=True):
+                results[index[future.key]] = result
+                if on_done is not None:
+                    on_done(index[future.key], result)
+            return results
     finally:
         client.close()
         if cluster is not None:

@@ -7,13 +7,11 @@ interrupted sweep never leaves a half-written file, and a cell's json (written l
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from mpc_mass.episode.logs import EpisodeLog, readable_mode, write_atomic
+from mpc_mass.episode.logs import EpisodeLog, write_atomic, write_parquet_atomic
 
 # Summary columns measured on the wall clock: they differ from run to run and machine to machine, and are left
 # out of any comparison of results (every other column is identical whatever the workers and the scheduler).
@@ -55,44 +53,9 @@ def write_json(path: Path, data: dict) -> None:
     write_atomic(path, json.dumps(data, indent=2, default=_json_default, allow_nan=True))
 
 
-def log_table(log: EpisodeLog):
-    """Return the numeric per-tick columns of `log` as a pyarrow Table (vectors as `q_0`, `q_1`, …)."""
-    import pyarrow as pa
-
-    arrays, names = [], []
-    for key, arr in log.columns.items():
-        if arr.dtype.kind not in "fiub":
-            continue  # strings (region, QP status, …) stay in the summary counts
-        if arr.ndim == 2:
-            for i in range(arr.shape[1]):
-                arrays.append(pa.array(np.ascontiguousarray(arr[:, i])))
-                names.append(f"{key}_{i}")
-        else:
-            arrays.append(pa.array(arr))
-            names.append(key)
-    return pa.Table.from_arrays(arrays, names=names)
-
-
-def write_parquet_atomic(path: Path, table) -> None:
-    """Write a pyarrow Table to `path` through a temporary file and a rename."""
-    import pyarrow.parquet as pq
-
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        pq.write_table(table, tmp, compression="zstd")
-        os.chmod(tmp, readable_mode())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def write_cell(out: Path, cell_id: str, record: dict, log: EpisodeLog) -> None:
     """Write a cell's per-tick log, then its json (the json last: its presence means the cell is complete)."""
-    write_parquet_atomic(cell_log_path(out, cell_id), log_table(log))
+    write_parquet_atomic(cell_log_path(out, cell_id), log.to_arrow(strings=False))
     write_json(cell_json_path(out, cell_id), record)
 
 

@@ -5,6 +5,6 @@ display frames), `server` (the viser viewer), `animate` (matplotlib frames to .g
 Chromium over the DevTools protocol, for tests and screenshots), `commands` (the two CLI subcommands).
 """
 
-from mpc_mass.viewer.replay import Episode, Replay, ReplayError, load_replay, read_log_csv
+from mpc_mass.viewer.replay import Episode, Replay, ReplayError, load_replay
 
-__all__ = ["Episode", "Replay", "ReplayError", "load_replay", "read_log_csv"]
+__all__ = ["Episode", "Replay", "ReplayError", "load_replay"]

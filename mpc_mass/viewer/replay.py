@@ -1,4 +1,4 @@
-"""A compare run folder read back for replay: config.json, logs/<formulation>.csv, oracle/<formulation>.csv.
+"""A compare run folder read back for replay: config.json, logs/<formulation>.parquet (or .csv), oracle/*.csv.
 
 Everything here is what the episode logged, plus two quantities derived from it (the logs do not store them):
 the robot point's speed along u, |u·J_v v| = sqrt(2 E / m_point) from the logged energy E toward the human,
@@ -14,55 +14,23 @@ from pathlib import Path
 
 import numpy as np
 
-from mpc_mass.episode.logs import (
-    FLAGS,
-    PATH_FLAGS,
-    PATH_POINTS,
-    PATH_SCALARS,
-    POINTS,
-    SCALARS,
-    STRINGS,
-    VECTORS,
-    EpisodeLog,
-)
+from mpc_mass.episode.logs import EpisodeLog, log_path, read_log
 from mpc_mass.episode.scenarios import HoldTask, HumanSpec, PathTask, Scenario, Waypoint
 from mpc_mass.model.robots import Payload, Robot
 from mpc_mass.safety.layer import SafetySettings
 
 
+def _has_log(run_dir: Path, name: str) -> bool:
+    """Return whether the run folder holds a log of formulation `name`."""
+    try:
+        log_path(run_dir / "logs", name)
+    except FileNotFoundError:
+        return False
+    return True
+
+
 class ReplayError(ValueError):
     """A run folder that cannot be replayed (missing file, unknown formulation)."""
-
-
-def read_log_csv(path: Path) -> EpisodeLog:
-    """Return the `EpisodeLog` of a `logs/<formulation>.csv` (the columns `EpisodeLog.write_csv` wrote)."""
-    with open(path, newline="") as fh:
-        reader = csv.reader(fh)
-        header = next(reader, None)
-        rows = list(reader)
-    if not header or not rows:
-        raise ReplayError(f"{path}: empty episode log")
-    table = dict(zip(header, zip(*rows)))
-    n = len(rows)
-    columns: dict[str, np.ndarray] = {}
-    grouped = ([(k, 0) for k in (*SCALARS, *PATH_SCALARS)] + [(k, -1) for k in VECTORS]
-               + [(k, 3) for k in (*POINTS, *PATH_POINTS)])
-    for key, width in grouped:
-        names = [key] if width == 0 else [h for h in header if h.rsplit("_", 1)[0] == key and h.rsplit("_", 1)[1]
-                                          .isdigit()]
-        if not names or any(name not in table for name in names):
-            continue
-        values = np.array([[float(x) if x != "" else np.nan for x in table[name]] for name in names]).T
-        columns[key] = values[:, 0] if width == 0 else values
-    for key in STRINGS:
-        if key in table:
-            columns[key] = np.array(table[key], dtype=object)
-    for key in (*FLAGS, *PATH_FLAGS):
-        if key in table:
-            columns[key] = np.array([x == "True" for x in table[key]])
-    if "t" not in columns or "q" not in columns:
-        raise ReplayError(f"{path}: an episode log needs the columns t and q_0, q_1, …; got {header[:6]} …")
-    return EpisodeLog(columns=columns, n=n)
 
 
 def scenario_from_dict(d: dict, where: str = "config.json") -> Scenario:
@@ -168,7 +136,7 @@ def load_replay(run_dir: str | Path, formulations: list[str] | tuple[str, ...] |
     if "scenario" not in config:
         raise ReplayError(f"{config_path}: missing key 'scenario'")
     scenario = scenario_from_dict(config["scenario"], str(config_path))
-    available = [f["name"] for f in config.get("formulations", []) if (run_dir / "logs" / f"{f['name']}.csv").is_file()]
+    available = [f["name"] for f in config.get("formulations", []) if _has_log(run_dir, f["name"])]
     chosen = list(formulations) if formulations else available
     unknown = [n for n in chosen if n not in available]
     if unknown:
@@ -177,7 +145,10 @@ def load_replay(run_dir: str | Path, formulations: list[str] | tuple[str, ...] |
         raise ReplayError(f"{run_dir}: no episode logs in {run_dir / 'logs'}")
     episodes = []
     for name in chosen:
-        log = read_log_csv(run_dir / "logs" / f"{name}.csv")
+        try:
+            log = read_log(log_path(run_dir / "logs", name))
+        except ValueError as exc:
+            raise ReplayError(str(exc)) from exc
         speed, allowed = derived_speeds(log)
         episodes.append(Episode(name, log, speed, allowed, _read_oracle(run_dir / "oracle" / f"{name}.csv")))
     robot = scenario.load_robot()  # the scenario's robot with its payload, as the episode had it
@@ -186,5 +157,5 @@ def load_replay(run_dir: str | Path, formulations: list[str] | tuple[str, ...] |
     return Replay(run_dir, config, scenario, robot, tuple(episodes))
 
 
-__all__ = ["Episode", "Oracle", "Replay", "ReplayError", "derived_speeds", "load_replay", "read_log_csv",
+__all__ = ["Episode", "Oracle", "Replay", "ReplayError", "derived_speeds", "load_replay",
            "scenario_from_dict"]
