@@ -118,12 +118,50 @@ WALL_PER_SIM_S_PATH = 2.0
 # 26.9 s and mpc_progress 49.9 s for 9 s of pick-place-panda; fixed 14.9 s)
 WALL_PER_SIM_S_PATH_BY_GENERATOR = {"mpc_reduced": 3.0, "mpc_progress": 5.5}
 CLUSTER_START_S = 20.0
+# the calibration: `fixed`'s tick on paper-circle when the table above was measured (0.4 wall s per simulated s), the
+# ticks timed here to scale it, and the compilation of every solver a default run needs on an empty cache
+REFERENCE_FIXED_TICK_MS = 0.4
+CALIBRATION_S = 0.3
+COMPILE_S = 60.0
 
 
-def expected_duration_s(request) -> float:
+def machine_speed() -> tuple[float, float]:
+    """Return (this machine's cost now relative to the table's, `fixed`'s measured tick in ms): 0.3 s of `fixed` on
+    paper-circle, timed in this process."""
+    from mpc_mass.episode.scenarios import get_scenario
+    from mpc_mass.episode.simulate import SimSettings, run_episode
+    from mpc_mass.formulations import load_formulation
+
+    scenario = get_scenario("paper-circle").with_overrides(duration_s=CALIBRATION_S)
+    log = run_episode(scenario, load_formulation("fixed"), SimSettings(progress=False))
+    tick_ms = 1e3 * log.wall_time_s / max(log.n, 1)
+    return tick_ms / REFERENCE_FIXED_TICK_MS, tick_ms
+
+
+def compile_estimate_s() -> float:
+    """Return the wall time (s) to add for compiling solvers: `COMPILE_S` when the compile cache holds no library."""
+    from mpc_mass.model.compile import cache_dir
+
+    return 0.0 if any(cache_dir().glob("*.so")) else COMPILE_S
+
+
+def estimate_line(request) -> str:
+    """Return the line `compare` prints first: the expected wall time and its basis (a calibration run here)."""
+    speed, tick_ms = machine_speed()
+    compile_s = compile_estimate_s()
+    wall = expected_duration_s(request, speed) + compile_s
+    amount = f"{wall / 60:.1f} min" if wall > 120 else f"{wall:.0f} s" if wall >= 10 else f"{wall:.1f} s"
+    basis = (f"the table of wall s per simulated s x {speed:.2f}: `fixed` ticks here in {tick_ms:.2f} ms, in"
+             f" {REFERENCE_FIXED_TICK_MS:.2f} ms when the table was measured")
+    if compile_s:
+        basis += f"; + {compile_s:.0f} s to compile solvers into an empty cache"
+    return f"expected duration: roughly {amount} ({basis})"
+
+
+def expected_duration_s(request, speed: float = 1.0) -> float:
     """Return a rough estimate of a compare request's wall time (s) on a 2-core machine, from its plan alone: the
     formulations' episodes and oracle searches shared by the worker processes (`request.workers`), plus the
-    cluster's start when there are several."""
+    cluster's start when there are several, all times `speed` (this machine's cost relative to the table's)."""
     import os
 
     from mpc_mass.episode.scenarios import get_scenario
@@ -145,7 +183,7 @@ def expected_duration_s(request) -> float:
         if request.oracle and kind != "path":  # compare skips the oracle on a path
             total += (int(duration / request.oracle_every_s) + 1) * WALL_PER_ORACLE_INSTANT_S
     parallel = max(1, min(request.workers or os.cpu_count() or 1, count))
-    return total / parallel + (CLUSTER_START_S if parallel > 1 else 0.0)
+    return speed * (total / parallel + (CLUSTER_START_S if parallel > 1 else 0.0))
 
 
 def compare_table_text(rows: list[dict], names: tuple[str, ...] = COMPARE_TABLE) -> str:
@@ -167,10 +205,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         workers=args.workers, log_format=args.log_format,
     )
     shown = table_columns(args.columns)
-    wall = expected_duration_s(request)
-    amount = f"{wall / 60:.0f} min" if wall > 120 else f"{wall:.0f} s" if wall >= 10 else f"{wall:.1f} s"
-    print(f"expected duration: roughly {amount} (an estimate for a 2-core machine; a first run also compiles"
-          " solvers)", file=sys.stderr)
+    expected_duration_s(request)  # a bad scenario or robot fails here, before the calibration
+    print(estimate_line(request), file=sys.stderr)
     bars = ProgressBars()
     try:
         rows, _, out = run_compare(request, echo=bars.write, on_progress=bars.update)

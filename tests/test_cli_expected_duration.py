@@ -9,16 +9,21 @@ from mpc_mass.compare import CompareRequest
 from mpc_mass.compare_cli import WALL_PER_ORACLE_INSTANT_S, WALL_PER_SIM_S, expected_duration_s
 
 
-def test_the_expected_duration_is_printed_first_and_adds_up_by_hand(tmp_path, capsys):
-    """Bare formulation names, 0.2 s, no oracle, one worker: 0.2 x (fixed's + the gradient's wall per sim s), printed
-    first."""
+def test_the_expected_duration_is_printed_first_and_adds_up_by_hand(tmp_path, capsys, monkeypatch):
+    """Bare formulation names, 0.2 s, no oracle, one worker: 0.2 x (fixed's + the gradient's wall per sim s), times
+    the machine's measured speed (here made 1.5), plus the compilation (here none), printed first with its basis."""
+    import mpc_mass.compare_cli as compare_cli
+
+    monkeypatch.setattr(compare_cli, "machine_speed", lambda: (1.5, 0.6))
+    monkeypatch.setattr(compare_cli, "compile_estimate_s", lambda: 0.0)
     out = tmp_path / "run"
     assert main(["compare", "--formulations", "fixed", "nullspace_gradient", "--duration", "0.2", "--no-oracle",
                  "--workers", "1", "--out", str(out)]) == 0
     err = capsys.readouterr().err.splitlines()
-    by_hand = 0.2 * (0.4 + 0.7)
+    by_hand = 1.5 * 0.2 * (0.4 + 0.7)
     assert (WALL_PER_SIM_S["fixed"], WALL_PER_SIM_S["nullspace_gradient"]) == (0.4, 0.7)
-    assert err[0].startswith(f"expected duration: roughly {by_hand:.1f} s")
+    assert err[0] == (f"expected duration: roughly {by_hand:.1f} s (the table of wall s per simulated s x 1.50:"
+                      " `fixed` ticks here in 0.60 ms, in 0.40 ms when the table was measured)")
     assert err[1].startswith("running fixed")
 
 
@@ -46,3 +51,22 @@ def test_a_path_scenario_counts_only_the_applying_formulations_at_the_path_rate(
     assert expected_duration_s(request) == pytest.approx(2 * 9.0 * 2.0)
     mpcs = CompareRequest(formulations=("fixed", "mpc_path", "mpc_progress"), scenario="pick-place")
     assert expected_duration_s(mpcs) == pytest.approx(9.0 * (2.0 + 3.0 + 5.5))  # the path MPCs at their own rates
+
+
+def test_the_calibration_times_fixed_here_and_an_empty_cache_adds_the_compilation(tmp_path, monkeypatch):
+    """The speed is the measured tick over the table's 0.4 ms (by hand from the returned tick); the compile time is
+    added only while the cache holds no library."""
+    from mpc_mass.compare_cli import COMPILE_S, compile_estimate_s, machine_speed
+
+    speed, tick_ms = machine_speed()
+    assert tick_ms > 0 and speed == pytest.approx(tick_ms / 0.4, rel=1e-12)
+    monkeypatch.setenv("MPC_MASS_CACHE", str(tmp_path))
+    assert compile_estimate_s() == COMPILE_S
+    (tmp_path / "some_function_0123.so").write_bytes(b"")
+    assert compile_estimate_s() == 0.0
+
+
+def test_the_speed_scales_the_whole_estimate():
+    request = CompareRequest(formulations=("fixed", "mpc_rti"), duration_s=2.0, oracle=True, oracle_every_s=0.5,
+                             workers=2)
+    assert expected_duration_s(request, 2.0) == pytest.approx(2.0 * expected_duration_s(request))

@@ -77,8 +77,13 @@ def test_the_package_re_exports_every_public_name_of_the_old_module():
         "perceive_points", "save_recording", "UNKNOWN_REGION", "REFERENCE_HEIGHT", "Pose", "Vec3",
     ]
     assert set(old) <= set(mpc_mass.human.__all__)
-    for name in mpc_mass.human.__all__:
-        assert getattr(mpc_mass.human, name) is not None
+    import importlib
+
+    for name in mpc_mass.human.__all__:  # each name is the object its defining module holds
+        value = getattr(mpc_mass.human, name)
+        home = getattr(value, "__module__", None)
+        if home and home.startswith("mpc_mass.") and hasattr(importlib.import_module(home), name):
+            assert getattr(importlib.import_module(home), name) is value, name
     from mpc_mass.model import capsules
 
     assert mpc_mass.human.CapsuleSet is capsules.CapsuleSet and mpc_mass.human.Capsule is capsules.Capsule

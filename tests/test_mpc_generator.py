@@ -99,7 +99,8 @@ def test_failed_solves_are_counted_and_the_plan_kept_whatever_the_solve_time(set
     monkeypatch.setattr(gen.solver, "solve", lambda *args: fake_result(gen, plan_w.copy(), **next(outcomes)))
     obs = observation(setup)
     first = gen.make_step(obs)
-    assert gen.counters() == {"mpc_failures": 0} and first.plan is not None
+    assert gen.counters() == {"mpc_failures": 0} and first.plan.t0 == pytest.approx(obs.t)
+    np.testing.assert_allclose(first.plan.theta, gen.ocp.trajectory(plan_w)[0], rtol=0, atol=1e-12)
     slow = gen.make_step(dataclasses.replace(obs, t=obs.t + PERIOD))
     assert gen.counters() == {"mpc_failures": 0}
     assert slow.plan is not first.plan and slow.plan.t0 == pytest.approx(obs.t + PERIOD)  # used: not wall-clock

@@ -37,7 +37,8 @@ def test_sensor_on_a_recorded_point_cloud():
     rec = Recorded(t=[0.0, 0.1], points=np.array([[1.0, 0, 1], [2.0, 0, 1], [3.0, 0, 1]]), counts=[1, 2])
     assert Sensor(rec, latency=0.05).points(0.12).tolist() == [[1.0, 0, 1]]
     noisy = Sensor(rec, noise_std=0.01, seed=3)
-    np.testing.assert_array_equal(noisy.points(0.2), noisy.points(0.2))
+    np.testing.assert_array_equal(noisy.points(0.2), Sensor(rec, noise_std=0.01, seed=3).points(0.2))  # seeded
+    assert not np.array_equal(noisy.points(0.2), Sensor(rec, noise_std=0.01, seed=4).points(0.2))
     assert 0 < np.abs(noisy.points(0.2) - rec.points_at(0.2)).max() < 0.1
 
 

@@ -229,9 +229,12 @@ def test_stats_paired_against_fixed_are_seeded_and_signed():
              "m_u_max": 4.0 + s}
             for v in ("fixed", "ng") for s in range(8)]
     stats = sweep_stats(rows)
-    assert repr(stats) == repr(sweep_stats(rows))  # the bootstrap is seeded (repr: nan equals nan)
     paired = {r["metric"]: r for r in stats if r["kind"] == "paired_vs_baseline"}
     mean = paired["m_u_mean"]
+    # the CI by hand: 2000 resamples of the 8 paired differences with numpy's generator seeded 0, 2.5/97.5 percentiles
+    d = np.array([-0.5 + 0.01 * s for s in range(8)])
+    means = d[np.random.default_rng(0).integers(0, 8, size=(2000, 8))].mean(axis=1)
+    assert (mean["ci_low"], mean["ci_high"]) == pytest.approx(tuple(np.percentile(means, (2.5, 97.5))), rel=1e-12)
     assert mean["n"] == 8 and mean["win_rate"] == 1.0 and mean["ci_low"] <= mean["mean"] <= mean["ci_high"] < 0
     assert mean["wilcoxon_p"] == pytest.approx(2 / 2**8)  # all 8 differences negative: exact two-sided p
     assert np.isnan(paired["m_u_max"]["wilcoxon_p"]) and paired["m_u_max"]["win_rate"] == 0.0  # no difference
