@@ -29,7 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from mpc_mass.posture import generator_module
-from mpc_mass.shipped import find_file, shipped_dir, shipped_files
+from mpc_mass.shipped import find_file, shipped_dir, shipped_files, unknown_name_message
 
 TOP_KEYS = ("name", "description", "generator", "rate_hz", "latency_s", "settings", "qp", "tasks")
 TASK_KINDS = ("hold", "path")  # `mpc_mass.episode.scenarios.TASK_KINDS`
@@ -137,8 +137,7 @@ def formulation_path(name_or_path: str | os.PathLike) -> Path:
     """Return the file of a formulation given as a path, or as a shipped name (`fixed` or `fixed.toml`)."""
     path = find_file("formulations", name_or_path)
     if path is None:
-        raise FileNotFoundError(f"formulation {os.fspath(name_or_path)!r} is neither a file nor a shipped formulation;"
-                                f" shipped: {sorted(shipped_files('formulations'))} (in {formulations_dir()})")
+        raise FileNotFoundError(unknown_name_message("formulations", name_or_path))
     return path
 
 

@@ -45,7 +45,7 @@ def test_bad_qp_override_and_bad_toml(tmp_path):
         load_formulation(_write(tmp_path, 'generator = "fixed"\n[qp]\nkp = 1.0\n'))
     with pytest.raises(ValueError, match="not valid TOML"):
         load_formulation(_write(tmp_path, 'generator = "fixed\n'))
-    with pytest.raises(FileNotFoundError, match="shipped"):
+    with pytest.raises(FileNotFoundError, match="unknown formulation .*missing.toml'; known formulations: "):
         load_formulation(tmp_path / "missing.toml")
 
 
@@ -58,7 +58,7 @@ def test_a_shipped_formulation_by_bare_name_or_file_name(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # away from the repository: the package's own copy is found
     by_name, by_file = load_formulation("fixed"), load_formulation("fixed.toml")
     assert by_name == by_file and by_name.generator == "fixed"
-    with pytest.raises(FileNotFoundError, match=r"'fixd'.*shipped: \[.*'fixed'"):
+    with pytest.raises(FileNotFoundError, match=r"'fixd' \(did you mean 'fixed'\?\); known formulations: \[.*'fixed'"):
         load_formulation("fixd")
 
 

@@ -30,7 +30,7 @@ from mpc_mass.formulations import _check_type, display_path
 from mpc_mass.model.kinematics import frame_pose, solve_ik
 from mpc_mass.model.robots import Payload, Robot, load_robot, registry, with_payload
 from mpc_mass.safety.layer import SafetySettings
-from mpc_mass.shipped import find_file, shipped_dir, shipped_files
+from mpc_mass.shipped import did_you_mean, find_file, shipped_dir, shipped_files, unknown_name_message
 
 PERCEPTIONS = ("ee", "arm")
 TASK_KINDS = ("hold", "path")
@@ -214,9 +214,7 @@ def scenario_path(name_or_path: str | os.PathLike) -> Path:
     """Return the file of a scenario given as a path, or as a shipped name (`approach` or `approach.toml`)."""
     path = find_file("scenarios", name_or_path)
     if path is None:
-        raise ScenarioError(f"unknown scenario {os.fspath(name_or_path)!r}; known scenarios: "
-                            f"{sorted(shipped_files('scenarios'))} (in {scenarios_dir()}), or a path to a scenario"
-                            " .toml file")
+        raise ScenarioError(unknown_name_message("scenarios", name_or_path))
     return path
 
 
@@ -300,8 +298,8 @@ def _robot(name: str, path: Path) -> str:
     for candidate in (Path(name), path.parent / name):
         if candidate.suffix in (".toml", ".urdf") and candidate.is_file():
             return os.fspath(candidate)
-    raise ScenarioError(f"{path}: robot: unknown robot {name!r}; known robots: {sorted(known)}, "
-                        "or a path to a .urdf or robot .toml file")
+    raise ScenarioError(f"{path}: robot: unknown robot {name!r}{did_you_mean(name, known)}; known robots:"
+                        f" {sorted(known)}, or a path to a .urdf or robot .toml file")
 
 
 def _human(table, path: Path) -> HumanSpec:

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from mpc_mass.shipped import shipped_dir
+from mpc_mass.shipped import shipped_dir, unknown_name_message
 
 # Joint models the symbolic transcription (`mpc_mass.model.symbolic`) handles.
 REVOLUTE = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2, "JointModelRevoluteUnaligned": None}
@@ -363,6 +363,4 @@ def load_robot(
         return load_robot_toml(path, ee_frame=ee_frame, locked_joints=locked_joints, q_home=q_home)
     if path.suffix == ".urdf":
         return build_robot(path, name=path.stem, ee_frame=ee_frame, locked_joints=locked_joints, q_home=q_home)
-    close = difflib.get_close_matches(key, list(known), n=3)
-    hint = f" (did you mean {close}?)" if close else ""
-    raise RobotError(f"unknown robot {key!r}{hint}; known robots: {sorted(known)}, or a path to a .urdf or .toml file")
+    raise RobotError(unknown_name_message("robots", key))
