@@ -134,16 +134,17 @@ def bench_sim(duration_s: float = 5.0, formulation: str = "fixed", scenario: str
     tick's cost over the bare dynamics it needs (`bare_dynamics_ms`, measured in the same run)."""
     from mpc_mass.episode.scenarios import get_scenario
     from mpc_mass.episode.simulate import SimSettings, run_episode
-    from mpc_mass.formulations import formulations_dir, load_formulation
+    from mpc_mass.formulations import load_formulation
 
     sc = get_scenario(scenario).with_overrides(duration_s=duration_s)
-    log = run_episode(sc, load_formulation(formulations_dir() / f"{formulation}.toml"), SimSettings(progress=False))
+    chosen = load_formulation(formulation)  # a shipped name (`fixed`) or a formulation file
+    log = run_episode(sc, chosen, SimSettings(progress=False))
     bare = bare_dynamics_ms(sc.load_robot())
     tick_ms = log.wall_time_s / log.n * 1e3
     qp_ms = float(np.median(log["qp_ms"]))
     gen = log["gen_ms"][log["gen_ran"]]
     return {
-        "scenario": scenario, "formulation": formulation, "robot": sc.robot, "duration_s": duration_s,
+        "scenario": scenario, "formulation": chosen.name, "robot": sc.robot, "duration_s": duration_s,
         "realtime_factor": round(log.duration_s / log.wall_time_s, 3), "tick_ms": round(tick_ms, 4),
         "qp_median_ms": round(qp_ms, 4), "qp_p99_ms": round(float(np.percentile(log["qp_ms"], 99)), 4),
         "generator_median_ms": round(float(np.median(gen)), 4) if gen.size else 0.0,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
+from mpc_mass.shipped.arguments import formulation_name, positive_float, positive_int, robot_name, sweep_name
 from mpc_mass.tables import format_table
 
 
@@ -111,12 +112,15 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    help="what to benchmark (all: every benchmark, one JSON with the machine's description)")
     p.add_argument("--out", help="mpc, all: also write the JSON result to this file (atomically)")
     p.add_argument("--solvers", nargs="+", help="mpc: solver rows (default: all)")
-    p.add_argument("--sweep", help="sweep: a sweep file (default studies/sweeps/smoke.toml)")
-    p.add_argument("--workers", nargs="+", type=int, default=[1, 2], help="sweep: worker counts (default 1 2)")
-    p.add_argument("--horizons", nargs="+", type=int, help="mpc: horizons N (default 10 20 40; all: 20)")
-    p.add_argument("--robots", nargs="*", help="robot names (default: all)")
-    p.add_argument("--batch", type=int, default=2000, help="configurations per batch (default 2000)")
-    p.add_argument("--duration", type=float, default=5.0, help="sim: episode length in s (default 5; mpc: 1)")
-    p.add_argument("--formulation", default="fixed", help="sim: formulation stem in formulations/ (default fixed)")
+    p.add_argument("--sweep", type=sweep_name, metavar="NAME_OR_FILE",
+                   help="sweep: a shipped sweep name or a sweep file (default smoke)")
+    p.add_argument("--workers", nargs="+", type=positive_int, default=[1, 2], help="sweep: worker counts (default 1 2)")
+    p.add_argument("--horizons", nargs="+", type=positive_int, help="mpc: horizons N (default 10 20 40; all: 20)")
+    p.add_argument("--robots", nargs="*", type=robot_name, help="robot names (default: all)")
+    p.add_argument("--batch", type=positive_int, default=2000, help="configurations per batch (default 2000)")
+    p.add_argument("--duration", type=positive_float, default=5.0,
+                   help="sim: episode length in s (default 5; mpc: 1)")
+    p.add_argument("--formulation", default="fixed", type=formulation_name,
+                   help="sim: shipped formulation name or formulation file (default fixed)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_bench)

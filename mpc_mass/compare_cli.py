@@ -7,7 +7,15 @@ import os
 import sys
 
 from mpc_mass.episode import columns
-from mpc_mass.shipped import shipped_dir
+from mpc_mass.shipped import shipped_files
+from mpc_mass.shipped.arguments import (
+    formulation_name,
+    nonnegative_int,
+    positive_float,
+    positive_int,
+    robot_name,
+    scenario_name,
+)
 from mpc_mass.tables import format_table
 
 COMPARE_TABLE = (  # the compare table's columns; headers and formats from the registry (`mpc_mass.episode.columns`)
@@ -136,24 +144,25 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 def add_commands(sub: argparse._SubParsersAction) -> None:
     """Add `compare` to the command line's subparsers."""
     p = sub.add_parser("compare", help="run formulations side by side on one robot and scenario")
-    p.add_argument("--formulations", nargs="+", metavar="FILE",
-                   help="formulation TOML files (default: all of formulations/)")
-    p.add_argument("--robot", help="robot name or URDF (default: the scenario's, lwr4plus)")
-    p.add_argument("--scenario", default="paper-circle", metavar="NAME_OR_FILE",
-                   help="shipped scenario name ("
-                   + ", ".join(sorted(f.stem for f in shipped_dir("scenarios").glob("*.toml")))
-                   + ") or a scenario TOML file (default: paper-circle)")
-    p.add_argument("--duration", type=float, help="episode duration in s (default: the scenario's)")
-    p.add_argument("--seed", type=int, help="random seed of the episode (default: the scenario's)")
+    p.add_argument("--formulations", nargs="+", metavar="NAME_OR_FILE", type=formulation_name,
+                   help="shipped formulation names or formulation TOML files (default: all of formulations/)")
+    p.add_argument("--robot", type=robot_name, metavar="NAME_OR_FILE",
+                   help="robot name (`mpc-mass robots`), robot TOML or URDF (default: the scenario's, lwr4plus)")
+    p.add_argument("--scenario", default="paper-circle", metavar="NAME_OR_FILE", type=scenario_name,
+                   help=f"shipped scenario name ({', '.join(shipped_files('scenarios'))}) or a scenario TOML file"
+                        " (default: paper-circle)")
+    p.add_argument("--duration", type=positive_float, metavar="S",
+                   help="episode duration in s (default: the scenario's)")
+    p.add_argument("--seed", type=nonnegative_int, help="random seed of the episode, >= 0 (default: the scenario's)")
     p.add_argument("--definition", default="khatib", choices=["khatib", "projected"], help="reflected-mass definition")
     p.add_argument("--out", help="output folder (default: a fresh folder under results/)")
     p.add_argument("--no-oracle", action="store_true", help="skip the oracle bounds along the logs (faster)")
     p.add_argument("--wall-clock", action="store_true",
                    help="real-time experiment: a reference takes effect after its measured compute time, not the"
                         " declared latency (results then depend on this machine and its load)")
-    p.add_argument("--oracle-every", type=float, default=0.5, metavar="S",
+    p.add_argument("--oracle-every", type=positive_float, default=0.5, metavar="S",
                    help="s between oracle samples (default 0.5)")
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, metavar="N",
+    p.add_argument("--workers", type=positive_int, default=os.cpu_count() or 1, metavar="N",
                    help="run the formulations as parallel tasks on N local processes (default: the core count;"
                         " 1: one after the other in this process); the summary values do not depend on N")
     p.set_defaults(func=_cmd_compare)

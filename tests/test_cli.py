@@ -47,8 +47,10 @@ def test_bench_dynamics_json_has_the_documented_keys():
 
 
 def test_unknown_robot_is_a_clear_cli_error(capsys):
-    assert main(["robots", "kuka"]) == 2
-    assert "known robots" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        main(["robots", "kuka"])
+    assert exc.value.code == 2
+    assert "error: argument NAME: unknown robot 'kuka'; known robots: [" in capsys.readouterr().err
 
 
 def test_compare_table_takes_headers_formats_and_counters_from_the_registry(monkeypatch, capsys, tmp_path):
@@ -90,24 +92,18 @@ def test_compare_by_bare_name_without_oracle_writes_relative_paths(tmp_path, mon
 @pytest.mark.parametrize(
     "argv, message",
     [
-        (["compare", "--formulations", "no_such_formulation.toml", "--no-oracle"], "neither a file nor a shipped"),
-        (["compare", "--formulations", "fixed.toml", "--scenario", "no-such-scenario", "--no-oracle"],
-         "unknown scenario 'no-such-scenario'; known scenarios"),
-        (["compare", "--formulations", "fixed.toml", "--robot", "kuka", "--no-oracle"], "known robots"),
-        (["compare", "--formulations", "fixed.toml", "--duration", "-1", "--no-oracle"], "duration_s must be positive"),
-        (["bench", "sim", "--formulation", "no_such", "--duration", "0.01"], "neither a file nor a shipped"),
-        (["bench", "dynamics", "--robots", "kuka", "--batch", "10"], "known robots"),
-        (["bench", "mpc", "--horizons", "0", "--duration", "0.01"], "horizon must be >= 1"),
+        (["compare", "--formulations", "mpc_rti", "--scenario", "pick-place", "--no-oracle"],
+         "do not apply to a 'path' task"),
     ],
-    ids=["compare-formulation", "compare-scenario", "compare-robot", "compare-duration", "bench-sim-formulation",
-         "bench-dynamics-robot", "bench-mpc-horizon"],
+    ids=["compare-formulation-task"],
 )
 def test_unknown_names_and_bad_values_exit_2_with_a_message(argv, message, tmp_path, capsys):
+    """Errors found once the files are read (a bad name or number is argparse's: tests/test_cli_errors.py)."""
     out = tmp_path / "out"
     argv = argv + (["--out", str(out)] if argv[0] == "compare" else [])
     assert main(argv) == 2
     err = capsys.readouterr().err
-    assert err.startswith("mpc-mass: error: ") and message in err, err
+    assert err.splitlines()[-1].startswith("mpc-mass: error: ") and message in err, err
     assert "Traceback" not in err and not out.exists()  # nothing ran, nothing written
 
 

@@ -9,20 +9,23 @@ from pathlib import Path
 from mpc_mass.bounds.clairvoyant import ClairvoyantSettings
 from mpc_mass.bounds.files import add_gaps_to_run, csv_name, run_scenario, solve_into
 from mpc_mass.episode.scenarios import get_scenario
+from mpc_mass.shipped.arguments import positive_float, positive_int, robot_name, scenario_name
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Add `mpc-mass clairvoyant`'s arguments to its subparser."""
     p.add_argument("run_dir", nargs="?", metavar="RUN_DIR",
                    help="a compare run folder: bound its scenario, add the gap columns to its summary.csv")
-    p.add_argument("--scenario", metavar="NAME_OR_FILE", help="bound this scenario instead (written into --out)")
+    p.add_argument("--scenario", metavar="NAME_OR_FILE", type=scenario_name,
+                   help="bound this scenario instead (written into --out)")
     p.add_argument("--sweep", metavar="SWEEP_DIR", help="bound the first --humans seeds of a finished sweep folder and"
                    " score every variant's cell against them (clairvoyant.csv there; mpc_mass.bounds.sweep)")
-    p.add_argument("--humans", type=int, default=10, help="with --sweep: how many seeds (default 10)")
-    p.add_argument("--robot", help="with --scenario: robot name (default: the scenario's)")
-    p.add_argument("--duration", type=float, help="with --scenario: episode length in s (default: the scenario's)")
+    p.add_argument("--humans", type=positive_int, default=10, help="with --sweep: how many seeds (default 10)")
+    p.add_argument("--robot", type=robot_name, help="with --scenario: robot name (default: the scenario's)")
+    p.add_argument("--duration", type=positive_float,
+                   help="with --scenario: episode length in s (default: the scenario's)")
     p.add_argument("--out", help="with --scenario: output folder (default results/clairvoyant-<scenario>)")
-    p.add_argument("--knot-dt", type=float, default=ClairvoyantSettings.knot_dt, metavar="S",
+    p.add_argument("--knot-dt", type=positive_float, default=ClairvoyantSettings.knot_dt, metavar="S",
                    help=f"s between knots (default {ClairvoyantSettings.knot_dt:g})")
     p.add_argument("--objective", choices=["mean", "max"], default="mean", help="mean (default) or max m_u")
     p.add_argument("--warm-start", choices=["hold", "oracle"], default="hold",

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from mpc_mass.shipped.arguments import robot_name
 from mpc_mass.tables import format_table
 
 
@@ -41,5 +42,6 @@ def _cmd_robots(args: argparse.Namespace) -> int:
 def add_commands(sub: argparse._SubParsersAction) -> None:
     """Add `robots` to the command line's subparsers."""
     p = sub.add_parser("robots", help="list the shipped robots and their reflected-mass range at home")
-    p.add_argument("names", nargs="*", help="robot names (default: all)")
+    p.add_argument("names", nargs="*", type=robot_name, metavar="NAME",
+                   help="robot names, robot TOML or URDF files (default: every shipped robot)")
     p.set_defaults(func=_cmd_robots)

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import argparse
 
+from mpc_mass.shipped import shipped_files
+from mpc_mass.shipped.arguments import positive_int, sweep_name, tune_name
+
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from pathlib import Path
@@ -39,7 +42,7 @@ def _engine_arguments(p: argparse.ArgumentParser, kind: str, resume_help: str) -
     """Add the sweep engine's options (--scheduler, --workers, --out, --resume) to a subcommand's parser."""
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="tcp://host:port of a running Dask scheduler, or 'serial' (default: a local cluster)")
-    p.add_argument("--workers", type=int, help="local cluster: worker processes (default: one per core)")
+    p.add_argument("--workers", type=positive_int, help="local cluster: worker processes (default: one per core)")
     p.add_argument("--out", help=f"output folder (default results/{kind}-<name>)")
     p.add_argument("--resume", action="store_true", help=resume_help)
 
@@ -47,11 +50,13 @@ def _engine_arguments(p: argparse.ArgumentParser, kind: str, resume_help: str) -
 def add_commands(sub: argparse._SubParsersAction) -> None:
     """Add `sweep` and `tune` to the command line's subparsers."""
     p = sub.add_parser("sweep", help="run a sweep file's cells (robots x scenarios x formulations x seeds) on Dask")
-    p.add_argument("sweep", metavar="SWEEP.toml", help="sweep file (e.g. studies/sweeps/smoke.toml)")
+    p.add_argument("sweep", metavar="SWEEP", type=sweep_name,
+                   help=f"a shipped sweep ({', '.join(shipped_files('sweeps'))}) or a sweep TOML file")
     _engine_arguments(p, "sweep", "run only the cells whose cells/<id>.json is missing")
     p.set_defaults(func=_cmd_sweep)
     p = sub.add_parser("tune", help="tune formulations' parameters with one episode budget on train seeds; report"
                                      " on test seeds")
-    p.add_argument("tune", metavar="TUNE.toml", help="tune file (e.g. studies/sweeps/tune_nullspace_gradient.toml)")
+    p.add_argument("tune", metavar="TUNE", type=tune_name,
+                   help=f"a shipped tune file ({', '.join(shipped_files('tunes'))}) or a tune TOML file")
     _engine_arguments(p, "tune", "reuse the episodes already in OUT/cells/")
     p.set_defaults(func=_cmd_tune)

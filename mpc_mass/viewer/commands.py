@@ -6,6 +6,8 @@ import argparse
 import sys
 import time
 
+from mpc_mass.shipped.arguments import positive_float
+
 
 def _cmd_view(args: argparse.Namespace) -> int:
     from mpc_mass.viewer.replay import load_replay
@@ -47,14 +49,15 @@ def add_view_commands(sub) -> None:
     p.add_argument("--port", type=int, default=8080, help="port (default 8080)")
     p.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1: this machine only)")
     p.add_argument("--layout", choices=LAYOUTS, default="side", help="formulations side by side or overlaid")
-    p.add_argument("--fps", type=float, default=25.0, help="replay frames per second (default 25)")
+    p.add_argument("--fps", type=positive_float, default=25.0, help="replay frames per second (default 25)")
     p.set_defaults(func=_cmd_view)
     p = sub.add_parser("animate", help="write a compare run's replay as a .gif or .mp4 (scene beside m_u)")
     p.add_argument("run_dir", metavar="RUN_DIR", help="a `mpc-mass compare` output folder")
     p.add_argument("--out", required=True, metavar="FILE", help="FILE.gif (Pillow) or FILE.mp4 (imageio-ffmpeg)")
     p.add_argument("--formulation", nargs="+", help="formulations to show (default: every logged one)")
-    p.add_argument("--fps", type=float, default=10.0, help="frames per second of the file (default 10)")
-    p.add_argument("--speed", type=float, default=1.0, help="simulated seconds per second of the file (default 1)")
+    p.add_argument("--fps", type=positive_float, default=10.0, help="frames per second of the file (default 10)")
+    p.add_argument("--speed", type=positive_float, default=1.0,
+                   help="simulated seconds per second of the file (default 1)")
     p.set_defaults(func=_cmd_animate)
 
 
