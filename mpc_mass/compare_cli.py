@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import shutil
 import sys
+from pathlib import Path
 
 from mpc_mass.episode import columns
 from mpc_mass.shipped import shipped_files
@@ -97,6 +100,56 @@ def expected_duration_s(request) -> float:
     return total / parallel + (CLUSTER_START_S if parallel > 1 else 0.0)
 
 
+# what a compare run writes into its folder (`mpc_mass.compare`; clairvoyant*: `mpc-mass clairvoyant RUN_DIR`), in the
+# order `--overwrite` removes them: the completion marker first, config.json (what marks a run folder) last
+RUN_FILES = ("summary.csv", "figures", "oracle", "logs", "clairvoyant.csv", "clairvoyant.json", "clairvoyant_max.csv",
+             "clairvoyant_max.json", "config.json")
+
+
+def _is_compare_run(folder: Path) -> bool:
+    """Return whether `folder` holds the config.json of a `mpc-mass compare` run."""
+    try:
+        config = json.loads((folder / "config.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    return isinstance(config, dict) and {"formulations", "oracle", "sim"} <= set(config)
+
+
+def check_out(out: str | None, overwrite: bool) -> None:
+    """Refuse an `--out` that cannot take a new run (ValueError naming `--out`), before any heavy work: a file (or a
+    folder below one), or an existing non-empty folder unless `overwrite` and it holds a previous compare run."""
+    if out is None:
+        return
+    path = Path(out)
+    existing = next((p for p in (path, *path.parents) if p.exists()), None)
+    if existing is not None and not existing.is_dir():
+        where = "is an existing file" if existing == path else f"is below {existing}, an existing file"
+        raise ValueError(f"--out {out}: {where}, not a folder; give a folder")
+    if not path.is_dir() or not any(path.iterdir()):
+        return
+    if not overwrite:
+        raise ValueError(f"--out {out}: the folder exists and is not empty; give --overwrite to replace the compare"
+                         " run in it, or choose another folder")
+    if not _is_compare_run(path):
+        raise ValueError(f"--out {out}: --overwrite replaces a previous compare run, and this folder holds none (no"
+                         " config.json of `mpc-mass compare`); choose another folder")
+
+
+def remove_run_files(folder: str | os.PathLike) -> list[str]:
+    """Remove a previous compare run's files (`RUN_FILES`) from `folder`, nothing else; return the names removed."""
+    removed = []
+    for name in RUN_FILES:
+        path = Path(folder) / name
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path)
+        elif path.is_symlink() or path.exists():
+            path.unlink()
+        else:
+            continue
+        removed.append(name)
+    return removed
+
+
 def compare_table_text(rows: list[dict]) -> str:
     """Return the table `mpc-mass compare` prints for summary rows (the lowest of each column marked with *)."""
     from mpc_mass.compare import best_per_column, marked_cells
@@ -114,10 +167,15 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         oracle=not args.no_oracle, oracle_every_s=args.oracle_every, wall_clock=args.wall_clock,
         workers=args.workers,
     )
+    check_out(args.out, args.overwrite)
     wall = expected_duration_s(request)
     amount = f"{wall / 60:.0f} min" if wall > 120 else f"{wall:.0f} s" if wall >= 10 else f"{wall:.1f} s"
     print(f"expected duration: roughly {amount} (an estimate for a 2-core machine; a first run also compiles"
           " solvers)", file=sys.stderr)
+    if args.out and args.overwrite and Path(args.out).is_dir():
+        removed = remove_run_files(args.out)
+        if removed:
+            print(f"--overwrite: removed the previous run's {', '.join(removed)} from {args.out}", file=sys.stderr)
     rows, _, out = run_compare(request, echo=lambda line: print(line, file=sys.stderr))
     r0 = rows[0]
     print(f"{r0['robot']} / {r0['scenario']}, {r0['duration_s']:g} s, seed {r0['seed']},"
@@ -155,7 +213,13 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    help="episode duration in s (default: the scenario's)")
     p.add_argument("--seed", type=nonnegative_int, help="random seed of the episode, >= 0 (default: the scenario's)")
     p.add_argument("--definition", default="khatib", choices=["khatib", "projected"], help="reflected-mass definition")
-    p.add_argument("--out", help="output folder (default: a fresh folder under results/)")
+    p.add_argument("--out", metavar="DIR",
+                   help="output folder (default: a fresh folder under results/); it must not exist or be empty,"
+                        " unless --overwrite")
+    p.add_argument("--overwrite", action="store_true",
+                   help="with --out: replace the previous compare run in that folder; its run files (summary.csv,"
+                        " config.json, logs/, oracle/, figures/, clairvoyant*.csv/.json) are removed just before the"
+                        " run starts, anything else in it is kept; refused when the folder holds no compare run")
     p.add_argument("--no-oracle", action="store_true", help="skip the oracle bounds along the logs (faster)")
     p.add_argument("--wall-clock", action="store_true",
                    help="real-time experiment: a reference takes effect after its measured compute time, not the"

@@ -1,7 +1,9 @@
-"""Usage errors name the flag the user typed and suggest the shipped name meant (issue "A newcomer's first hour",
-items 5 and 6)."""
+"""Usage errors name the flag the user typed and suggest the shipped name meant; `compare --out` refuses a folder it
+would mix runs in (issue "A newcomer's first hour", items 5 and 6)."""
 
 from __future__ import annotations
+
+import json
 
 import pytest
 
@@ -81,3 +83,102 @@ def test_the_loaders_suggest_the_shipped_name_meant(load, name, message):
     with pytest.raises((ValueError, OSError)) as info:
         loader(name)
     assert message in str(info.value)
+
+
+# ------------------------------------------------------------------------------------------------------ --out
+@pytest.fixture
+def no_run(monkeypatch):
+    """Make a compare that gets past its checks fail loudly: the refusals below must come first."""
+    import mpc_mass.compare
+    import mpc_mass.compare_cli
+
+    def boom(*args, **kwargs):
+        raise AssertionError("compare got past its --out check")
+
+    monkeypatch.setattr(mpc_mass.compare_cli, "expected_duration_s", boom)
+    monkeypatch.setattr(mpc_mass.compare, "run_compare", boom)
+
+
+def _previous_run(folder, formulations=("fixed", "nullspace_gradient")):
+    """Write what a compare run leaves in `folder` (its config.json, logs, oracle, figures, summary)."""
+    (folder / "logs").mkdir(parents=True)
+    (folder / "oracle").mkdir()
+    (folder / "figures").mkdir()
+    for name in formulations:
+        (folder / "logs" / f"{name}.csv").write_text("t\n0\n")
+        (folder / "oracle" / f"{name}.csv").write_text("t\n0\n")
+    (folder / "figures" / "tradeoff.png").write_bytes(b"png")
+    (folder / "config.json").write_text(json.dumps({"formulations": [], "oracle": {}, "sim": {}}))
+    (folder / "summary.csv").write_text("formulation\n" + "\n".join(formulations) + "\n")
+    (folder / "clairvoyant.csv").write_text("t\n")
+
+
+def _tree(folder) -> list[str]:
+    return sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*"))
+
+
+@pytest.mark.parametrize("overwrite", [[], ["--overwrite"]])
+def test_out_naming_a_file_is_refused_naming_out(tmp_path, capsys, no_run, overwrite):
+    a_file = tmp_path / "results.txt"
+    a_file.write_text("x")
+    for out, why in [(a_file, "is an existing file, not a folder"),
+                     (a_file / "run", f"is below {a_file}, an existing file, not a folder")]:
+        assert main(["compare", "--out", str(out), *overwrite]) == 2
+        err = capsys.readouterr().err
+        assert err == f"mpc-mass: error: --out {out}: {why}; give a folder\n"  # nothing before: no duration line
+    assert a_file.read_text() == "x"
+
+
+def test_out_naming_a_filled_folder_is_refused_without_overwrite(tmp_path, capsys, no_run):
+    run = tmp_path / "run"
+    _previous_run(run)
+    before = _tree(run)
+    assert main(["compare", "--out", str(run)]) == 2
+    assert capsys.readouterr().err == (f"mpc-mass: error: --out {run}: the folder exists and is not empty; give"
+                                       " --overwrite to replace the compare run in it, or choose another folder\n")
+    assert _tree(run) == before
+
+
+def test_overwrite_refuses_a_folder_that_holds_no_compare_run(tmp_path, capsys, no_run):
+    """--overwrite never empties a folder compare did not write: `--out . --overwrite` in a project is refused."""
+    folder = tmp_path / "project"
+    (folder / "figures").mkdir(parents=True)
+    (folder / "figures" / "mine.png").write_bytes(b"png")
+    (folder / "config.json").write_text('{"not": "a compare run"}')
+    before = _tree(folder)
+    assert main(["compare", "--out", str(folder), "--overwrite"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"mpc-mass: error: --out {folder}: --overwrite replaces a previous compare run, and this"
+                          " folder holds none"), err
+    assert _tree(folder) == before
+
+
+def test_an_empty_existing_folder_is_accepted(tmp_path, monkeypatch, capsys):
+    import mpc_mass.compare
+
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    row = {"robot": "lwr4plus", "scenario": "paper-circle", "duration_s": 0.2, "seed": 0, "definition": "khatib",
+           "formulation": "fixed"}
+    monkeypatch.setattr(mpc_mass.compare, "run_compare", lambda request, echo: ([row], {}, empty))
+    assert main(["compare", "--formulations", "fixed", "--duration", "0.2", "--no-oracle", "--out", str(empty)]) == 0
+    assert "expected duration" in capsys.readouterr().err
+
+
+def test_overwrite_replaces_the_previous_run_and_keeps_other_files(tmp_path, capsys):
+    """A run of fixed alone over a run of fixed and the gradient: no stale log, oracle or bound is left behind (a
+    replay would show them); a file of the user's stays."""
+    run = tmp_path / "run"
+    _previous_run(run)
+    (run / "notes.md").write_text("mine")
+    assert main(["compare", "--formulations", "fixed", "--duration", "0.2", "--no-oracle", "--workers", "1",
+                 "--out", str(run), "--overwrite"]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert err[0].startswith("expected duration: roughly")
+    assert err[1] == (f"--overwrite: removed the previous run's summary.csv, figures, oracle, logs, clairvoyant.csv,"
+                      f" config.json from {run}")
+    assert sorted(p.name for p in (run / "logs").iterdir()) == ["fixed.csv"]
+    assert not (run / "oracle").exists() and not (run / "clairvoyant.csv").exists()
+    assert (run / "notes.md").read_text() == "mine"
+    assert (run / "summary.csv").read_text().splitlines()[1].startswith("fixed,")
+    assert json.loads((run / "config.json").read_text())["formulations"][0]["name"] == "fixed"
