@@ -207,8 +207,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--robot", type=robot_name, metavar="NAME_OR_FILE",
                    help="robot name (`mpc-mass robots`), robot TOML or URDF (default: the scenario's, lwr4plus)")
     p.add_argument("--scenario", default="paper-circle", metavar="NAME_OR_FILE", type=scenario_name,
-                   help=f"shipped scenario name ({', '.join(shipped_files('scenarios'))}) or a scenario TOML file"
-                        " (default: paper-circle)")
+                   help=f"shipped scenario name ({', '.join(sorted(shipped_files('scenarios')))}) or a scenario"
+                        " TOML file (default: paper-circle)")
     p.add_argument("--duration", type=positive_float, metavar="S",
                    help="episode duration in s (default: the scenario's)")
     p.add_argument("--seed", type=nonnegative_int, help="random seed of the episode, >= 0 (default: the scenario's)")

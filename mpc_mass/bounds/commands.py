@@ -1,4 +1,8 @@
-"""`mpc-mass clairvoyant`: its arguments and its run (a compare run folder, a scenario, or a finished sweep)."""
+"""`mpc-mass clairvoyant`: its arguments and its run (a compare run folder, a scenario, or a finished sweep).
+
+The solver's modules (CasADi, Pinocchio) are imported by the run, not here: the command line's help and usage
+errors stay light.
+"""
 
 from __future__ import annotations
 
@@ -6,10 +10,9 @@ import argparse
 import json
 from pathlib import Path
 
-from mpc_mass.bounds.clairvoyant import ClairvoyantSettings
-from mpc_mass.bounds.files import add_gaps_to_run, csv_name, run_scenario, solve_into
-from mpc_mass.episode.scenarios import get_scenario
 from mpc_mass.shipped.arguments import positive_float, positive_int, robot_name, scenario_name
+
+KNOT_DT_S = 0.1  # s, the default of --knot-dt: `ClairvoyantSettings.knot_dt` (a test checks they agree)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -25,8 +28,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=positive_float,
                    help="with --scenario: episode length in s (default: the scenario's)")
     p.add_argument("--out", help="with --scenario: output folder (default results/clairvoyant-<scenario>)")
-    p.add_argument("--knot-dt", type=positive_float, default=ClairvoyantSettings.knot_dt, metavar="S",
-                   help=f"s between knots (default {ClairvoyantSettings.knot_dt:g})")
+    p.add_argument("--knot-dt", type=positive_float, default=KNOT_DT_S, metavar="S",
+                   help=f"s between knots (default {KNOT_DT_S:g})")
     p.add_argument("--objective", choices=["mean", "max"], default="mean", help="mean (default) or max m_u")
     p.add_argument("--warm-start", choices=["hold", "oracle"], default="hold",
                    help="hold: the starting posture at every knot (default); oracle: the oracle's postures")
@@ -36,6 +39,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run_cli(args: argparse.Namespace, echo=print) -> int:
     """Run `mpc-mass clairvoyant`; return the exit code (ValueError on bad arguments)."""
+    from mpc_mass.bounds.clairvoyant import ClairvoyantSettings
+    from mpc_mass.bounds.files import add_gaps_to_run, csv_name, run_scenario, solve_into
+    from mpc_mass.episode.scenarios import get_scenario
+
     if sum(x is not None for x in (args.run_dir, args.scenario, args.sweep)) != 1:
         raise ValueError("give a compare RUN_DIR, --scenario NAME_OR_FILE or --sweep SWEEP_DIR (one of them)")
     if args.sweep is not None:

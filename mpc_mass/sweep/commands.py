@@ -51,12 +51,12 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     """Add `sweep` and `tune` to the command line's subparsers."""
     p = sub.add_parser("sweep", help="run a sweep file's cells (robots x scenarios x formulations x seeds) on Dask")
     p.add_argument("sweep", metavar="SWEEP", type=sweep_name,
-                   help=f"a shipped sweep ({', '.join(shipped_files('sweeps'))}) or a sweep TOML file")
+                   help=f"a shipped sweep ({', '.join(sorted(shipped_files('sweeps')))}) or a sweep TOML file")
     _engine_arguments(p, "sweep", "run only the cells whose cells/<id>.json is missing")
     p.set_defaults(func=_cmd_sweep)
     p = sub.add_parser("tune", help="tune formulations' parameters with one episode budget on train seeds; report"
                                      " on test seeds")
     p.add_argument("tune", metavar="TUNE", type=tune_name,
-                   help=f"a shipped tune file ({', '.join(shipped_files('tunes'))}) or a tune TOML file")
+                   help=f"a shipped tune file ({', '.join(sorted(shipped_files('tunes')))}) or a tune TOML file")
     _engine_arguments(p, "tune", "reuse the episodes already in OUT/cells/")
     p.set_defaults(func=_cmd_tune)

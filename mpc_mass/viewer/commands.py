@@ -8,6 +8,8 @@ import time
 
 from mpc_mass.shipped.arguments import positive_float
 
+LAYOUTS = ("side", "overlay")  # `mpc_mass.viewer.tracks.LAYOUTS`, not imported here to keep the command line light
+
 
 def _cmd_view(args: argparse.Namespace) -> int:
     from mpc_mass.viewer.replay import load_replay
@@ -41,8 +43,6 @@ def _cmd_animate(args: argparse.Namespace) -> int:
 
 def add_view_commands(sub) -> None:
     """Add `view` and `animate` to the `mpc-mass` subparsers."""
-    from mpc_mass.viewer.tracks import LAYOUTS
-
     p = sub.add_parser("view", help="replay a compare run in the browser (viser, served locally)")
     p.add_argument("run_dir", metavar="RUN_DIR", help="a `mpc-mass compare` output folder")
     p.add_argument("--formulation", nargs="+", help="formulations to show (default: every logged one)")

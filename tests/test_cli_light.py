@@ -1,0 +1,79 @@
+"""The command line starts light: `import mpc_mass.cli`, `--help` and usage errors import neither CasADi
+nor Pinocchio; the package's public names still import on first use (issue "A newcomer's first hour", item 5)."""
+
+from __future__ import annotations
+
+import importlib.metadata
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+HEAVY = "sorted(m for m in sys.modules if m.split('.')[0] in ('casadi', 'pinocchio'))"
+
+
+def _python(code: str) -> subprocess.CompletedProcess:
+    """Run `code` in a fresh interpreter with this checkout first on the path."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=ROOT,
+                          timeout=120)
+
+
+def test_importing_the_command_line_imports_neither_casadi_nor_pinocchio():
+    done = _python(f"import mpc_mass.cli, sys; print({HEAVY})")
+    assert done.returncode == 0, done.stderr
+    assert done.stdout == "[]\n"
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["compare", "--help"], ["compare", "--duration", "-1"],
+                                  ["compare", "--robot", "pandaa"], ["sweep", "--help"], ["clairvoyant", "--help"],
+                                  ["view", "--help"], ["bench", "dynamics", "--robots", "kuka"]])
+def test_help_version_and_usage_errors_stay_light(argv):
+    """Each ends (SystemExit) before any heavy import: the parser, its checks and its messages are light."""
+    code = (f"import sys\nfrom mpc_mass.cli import main\ntry:\n    main({argv!r})\nexcept SystemExit as exc:\n"
+            f"    print('exit', exc.code)\nprint('heavy', {HEAVY})\n")
+    done = _python(code)
+    lines = done.stdout.splitlines()
+    assert lines[-1] == "heavy []", done.stdout + done.stderr
+    expected = 2 if argv[-1] in ("-1", "pandaa", "kuka") else 0
+    assert lines[-2] == f"exit {expected}"
+
+
+@pytest.mark.parametrize("package", ["mpc_mass", "mpc_mass.sweep", "mpc_mass.viewer"])
+def test_lazy_public_names_resolve_to_their_modules(package):
+    """Every name of `__all__` imports on first use (and is the defining module's object); others are errors."""
+    module = importlib.import_module(package)
+    public = getattr(module, "_PUBLIC", None)
+    if public is not None:
+        assert sorted(module.__all__) == sorted(public)
+    for name in module.__all__:
+        value = getattr(module, name)
+        home = importlib.import_module(public[name] if public else "mpc_mass.viewer.replay")
+        assert value is getattr(home, name)
+        assert name in dir(module)
+    with pytest.raises(AttributeError, match="has no attribute 'no_such_name'"):
+        module.no_such_name  # noqa: B018
+
+
+def test_from_mpc_mass_import_works_in_a_fresh_interpreter():
+    done = _python("from mpc_mass import load_robot, reflected_mass, SymbolicRobot, DEFINITIONS\n"
+                   "from mpc_mass import *\n"
+                   "robot = load_robot('ur5')\n"
+                   "print(type(robot).__name__, round(reflected_mass(robot, robot.q_home, [1.0, 0.0, 0.0]), 6) > 0,"
+                   " SymbolicRobot.__name__, sorted(DEFINITIONS) == sorted(set(DEFINITIONS)), registry is not None)")
+    assert done.returncode == 0, done.stderr
+    assert done.stdout == "Robot True SymbolicRobot True True\n"
+
+
+def test_the_light_defaults_agree_with_the_modules_they_mirror():
+    """The command modules keep two constants of heavy modules instead of importing them."""
+    from mpc_mass.bounds.clairvoyant import ClairvoyantSettings
+    from mpc_mass.bounds.commands import KNOT_DT_S
+    from mpc_mass.viewer.commands import LAYOUTS
+    from mpc_mass.viewer.tracks import LAYOUTS as TRACK_LAYOUTS
+
+    assert KNOT_DT_S == ClairvoyantSettings.knot_dt
+    assert LAYOUTS == TRACK_LAYOUTS
