@@ -18,9 +18,33 @@ from mpc_mass.viewer.commands import add_view_commands
 COMMANDS = (compare_cli, paper_commands, model_commands, bench_cli, sweep_commands, bounds_commands)
 
 
+def package_version() -> str:
+    """Return the installed distribution's version (importlib.metadata), else the package's `__version__`."""
+    import importlib.metadata
+
+    try:
+        return importlib.metadata.version("mpc_mass")
+    except importlib.metadata.PackageNotFoundError:  # a source tree on the path, not installed
+        from mpc_mass import __version__
+
+        return __version__
+
+
+class _VersionAction(argparse.Action):
+    """`--version`: print `mpc-mass <version>` and exit (the version is looked up only when asked)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(f"{parser.prog} {package_version()}")
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the `mpc-mass` argument parser."""
     parser = argparse.ArgumentParser(prog="mpc-mass", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action=_VersionAction, help="print the package's version and exit")
     sub = parser.add_subparsers(dest="command", required=True)
     for part in COMMANDS:
         part.add_commands(sub)

@@ -1,4 +1,4 @@
-"""The command line starts light: `import mpc_mass.cli`, `--help` and usage errors import neither CasADi
+"""The command line starts light: `import mpc_mass.cli`, `--help`, `--version` and usage errors import neither CasADi
 nor Pinocchio; the package's public names still import on first use (issue "A newcomer's first hour", item 5)."""
 
 from __future__ import annotations
@@ -7,9 +7,12 @@ import importlib.metadata
 import os
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import pytest
+
+from mpc_mass.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 HEAVY = "sorted(m for m in sys.modules if m.split('.')[0] in ('casadi', 'pinocchio'))"
@@ -28,7 +31,7 @@ def test_importing_the_command_line_imports_neither_casadi_nor_pinocchio():
     assert done.stdout == "[]\n"
 
 
-@pytest.mark.parametrize("argv", [["--help"], ["compare", "--help"], ["compare", "--duration", "-1"],
+@pytest.mark.parametrize("argv", [["--help"], ["--version"], ["compare", "--help"], ["compare", "--duration", "-1"],
                                   ["compare", "--robot", "pandaa"], ["sweep", "--help"], ["clairvoyant", "--help"],
                                   ["view", "--help"], ["bench", "dynamics", "--robots", "kuka"]])
 def test_help_version_and_usage_errors_stay_light(argv):
@@ -40,6 +43,28 @@ def test_help_version_and_usage_errors_stay_light(argv):
     assert lines[-1] == "heavy []", done.stdout + done.stderr
     expected = 2 if argv[-1] in ("-1", "pandaa", "kuka") else 0
     assert lines[-2] == f"exit {expected}"
+
+
+def test_version_is_the_installed_distributions(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0
+    assert capsys.readouterr().out == f"mpc-mass {importlib.metadata.version('mpc_mass')}\n"
+
+
+def test_version_falls_back_to_the_packages_own(monkeypatch, capsys):
+    """A source tree that is not installed: `mpc_mass.__version__`, which is pyproject's version."""
+    import mpc_mass
+
+    def not_installed(name):
+        raise importlib.metadata.PackageNotFoundError(name)
+
+    monkeypatch.setattr(importlib.metadata, "version", not_installed)
+    with pytest.raises(SystemExit):
+        main(["--version"])
+    assert capsys.readouterr().out == f"mpc-mass {mpc_mass.__version__}\n"
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]
+    assert mpc_mass.__version__ == project["version"]
 
 
 @pytest.mark.parametrize("package", ["mpc_mass", "mpc_mass.sweep", "mpc_mass.viewer"])
