@@ -273,7 +273,8 @@ def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 1.0,
 def bench_sweep(sweep_file: str | None = None, workers: tuple[int, ...] = (1, 2)) -> dict:
     """Return the throughput (cells per wall second) of a sweep on LocalClusters of `workers` processes, side by side.
 
-    Each cluster is started, warmed with one cell and only then timed (start-up and first imports excluded); every
+    `sweep_file`: a sweep file or a shipped sweep name (default `smoke`). Each cluster is started, warmed with one cell
+    and only then timed (start-up and first imports excluded); every
     run writes to a fresh temporary folder. `same_values` says whether the runs' summary values (wall-clock columns
     aside) agree.
     """
@@ -284,12 +285,10 @@ def bench_sweep(sweep_file: str | None = None, workers: tuple[int, ...] = (1, 2)
 
     from mpc_mass.sweep.run import run_sweep
     from mpc_mass.sweep.spec import load_sweep
+    from mpc_mass.sweep.spec import sweep_file as find_sweep
     from mpc_mass.sweep.storage import comparable
 
-    path = Path(sweep_file) if sweep_file else Path(__file__).resolve().parents[1] / "studies" / "sweeps" / "smoke.toml"
-    if not path.is_file():
-        raise FileNotFoundError(f"sweep file not found: {path} (the default lives in a clone's studies/sweeps/; "
-                                "give one with --sweep)")
+    path = find_sweep(sweep_file or "smoke")  # a path or a shipped sweep name
     spec = load_sweep(path)
     rows, runs = {}, []
     for n in workers:

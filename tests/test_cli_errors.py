@@ -40,6 +40,13 @@ ROBOTS = "known robots: ['jaco2', 'lwr4plus', 'lwr4plus_cad', 'panda', 'ur5', 'x
     (["clairvoyant", "--scenario", "approach", "--knot-dt", "-0.1"],
      "argument --knot-dt: must be a positive number, got '-0.1'"),
     (["robots", "lwr4plus", "pandaa"], "argument NAME: unknown robot 'pandaa' (did you mean 'panda'?)"),
+    (["sweep", "smok"], "argument SWEEP: unknown sweep 'smok' (did you mean 'smoke'?); known sweeps: ['lwr4plus', "),
+    (["sweep", "tune_mpc_path"], "argument SWEEP: unknown sweep 'tune_mpc_path'; known sweeps: ['lwr4plus', "),
+    (["sweep", "smoke.toml", "--workers", "-2"], "argument --workers: must be an integer >= 1, got '-2'"),
+    (["tune", "tune_mpc_pat"], "argument TUNE: unknown tune 'tune_mpc_pat' (did you mean 'tune_mpc_path'?); known"
+     " tunes: ['tune_mpc_path', 'tune_nullspace_gradient', 'tune_nullspace_gradient_motion']"),
+    (["bench", "sweep", "--sweep", "pick-place"],
+     "argument --sweep: unknown sweep 'pick-place' (did you mean 'pick_place'?)"),
     (["animate", "run", "--out", "x.gif", "--fps", "0"], "argument --fps: must be a positive number, got '0'"),
 ])
 def test_a_bad_value_is_a_usage_error_naming_the_flag(argv, error, capsys):
@@ -72,14 +79,19 @@ def test_a_file_path_is_still_accepted_where_a_name_is(tmp_path, capsys):
                                  "['approach', 'paper-circle', "),
     ("robot", "pandaa", f"unknown robot 'pandaa' (did you mean 'panda'?); {ROBOTS}"),
     ("robot", "lwr4plus-cad", "unknown robot 'lwr4plus-cad' (did you mean 'lwr4plus_cad' or 'lwr4plus'?)"),
+    ("sweep", "pandas.toml", "unknown sweep 'pandas.toml' (did you mean 'panda'?); known sweeps: ['lwr4plus', "),
+    ("tune", "tune_nullspace", "unknown tune 'tune_nullspace' (did you mean 'tune_nullspace_gradient'"),
 ])
 def test_the_loaders_suggest_the_shipped_name_meant(load, name, message):
     """The suggestion is in the loaders' own errors, so a notebook gets it too."""
     from mpc_mass import load_robot
     from mpc_mass.episode.scenarios import get_scenario
     from mpc_mass.formulations import load_formulation
+    from mpc_mass.sweep import load_sweep
+    from mpc_mass.sweep.tune import load_tune
 
-    loader = {"formulation": load_formulation, "scenario": get_scenario, "robot": load_robot}[load]
+    loader = {"formulation": load_formulation, "scenario": get_scenario, "robot": load_robot, "sweep": load_sweep,
+              "tune": load_tune}[load]
     with pytest.raises((ValueError, OSError)) as info:
         loader(name)
     assert message in str(info.value)

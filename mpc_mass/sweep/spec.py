@@ -1,4 +1,5 @@
-"""Sweep files (`studies/sweeps/*.toml`): the axes of a study and the cells they span.
+"""Sweep files (`studies/sweeps/*.toml`, shipped as `mpc_mass/shipped/sweeps/`): the axes of a study and the cells
+they span. `load_sweep` takes a path or a shipped name (`smoke`, `smoke.toml`).
 
 Format::
 
@@ -42,6 +43,7 @@ from mpc_mass.episode.scenarios import get_scenario
 from mpc_mass.formulations import SIMULATOR_QP_KEYS, Formulation, load_formulation, settings_from_table
 from mpc_mass.model.robots import RobotError, load_robot
 from mpc_mass.posture import ID_NEUTRAL_DEFAULT
+from mpc_mass.shipped import find_file, unknown_name_message
 
 TOP_KEYS = ("name", "description", "robots", "scenarios", "formulations", "seeds", "duration_s", "definition",
             "randomise", "overrides")
@@ -354,7 +356,18 @@ def read_toml(path: Path, kind: str) -> dict:
         raise SweepFileError(f"{path}: not valid TOML: {exc}") from exc
 
 
+def sweep_file(name_or_path: str | os.PathLike, kind: str = "sweep") -> Path:
+    """Return the file of a sweep (`kind` "sweep") or tune ("tune") file given as a path or as a shipped name (`smoke`,
+    `tune_mpc_path`); raise `SweepFileError` naming it, with the shipped names close to it and all of them."""
+    kinds = {"sweep": "sweeps", "tune": "tunes"}
+    path = find_file(kinds[kind], name_or_path)
+    if path is None:
+        raise SweepFileError(unknown_name_message(kinds[kind], name_or_path))
+    return path
+
+
 def load_sweep(path: str | os.PathLike) -> SweepSpec:
-    """Return the `SweepSpec` of a sweep TOML file; raise `SweepFileError` naming the file and the key."""
-    path = Path(path)
+    """Return the `SweepSpec` of a sweep TOML file or shipped sweep name; raise `SweepFileError` naming the file and
+    the key."""
+    path = sweep_file(path)
     return sweep_from_dict(read_toml(path, "sweep"), str(path), path.parent)

@@ -51,6 +51,7 @@ from mpc_mass.sweep.spec import (
     _seeds,
     apply_override,
     read_toml,
+    sweep_file,
 )
 from mpc_mass.sweep.storage import write_json
 
@@ -206,8 +207,9 @@ def tune_from_dict(spec: dict, where: str = "<tune>", base: Path = Path(".")) ->
 
 
 def load_tune(path: str | os.PathLike) -> TuneSpec:
-    """Return the `TuneSpec` of a tune TOML file; raise `SweepFileError` naming the file and the key."""
-    path = Path(path)
+    """Return the `TuneSpec` of a tune TOML file or shipped tune name (`tune_mpc_path`); raise `SweepFileError` naming
+    the file and the key."""
+    path = sweep_file(path, "tune")
     return tune_from_dict(read_toml(path, "tune"), str(path), path.parent)
 
 
