@@ -176,6 +176,43 @@ def test_cli_runs_a_sweep_serially(tmp_path, capsys):
                                                             "sweep.json", "cells"}
 
 
+def _summary_m_u_mean(out: Path) -> float:
+    import csv
+
+    with open(out / "summary.csv", newline="") as fh:
+        (row,) = csv.DictReader(fh)
+    return float(row["m_u_mean"])
+
+
+def test_a_rerun_without_resume_recomputes_every_cell(tmp_path, monkeypatch, capsys):
+    """A stale cell file (a wrong m_u_mean) in the folder is rewritten with the true values by a rerun without
+    --resume, and kept with --resume; the sweep is named as a shipped one (MPC_MASS_SWEEPS: a folder of one file)."""
+    from mpc_mass.cli import main
+
+    shipped = tmp_path / "sweeps"
+    shipped.mkdir()
+    (shipped / "tiny.toml").write_text('scenarios = ["paper-circle"]\nformulations = ["fixed"]\nseeds = [0]\n'
+                                       "duration_s = 0.2\n")
+    monkeypatch.setenv("MPC_MASS_SWEEPS", str(shipped))
+    out = tmp_path / "out"
+    argv = ["sweep", "tiny", "--scheduler", "serial", "--out", str(out)]
+    assert main(argv) == 0
+    assert "1 cells (1 run, 0 already done)" in capsys.readouterr().out
+    (cell_id,) = done_ids(out)
+    path = cell_json_path(out, cell_id)
+    true = json.loads(path.read_text())
+    assert true["row"]["m_u_mean"] > 0 and _summary_m_u_mean(out) == true["row"]["m_u_mean"]
+    path.write_text(json.dumps({**true, "row": {**true["row"], "m_u_mean": -1.0}}))  # a stale cell
+    assert main([*argv, "--resume"]) == 0
+    assert "1 cells (0 run, 1 already done)" in capsys.readouterr().out
+    assert json.loads(path.read_text())["row"]["m_u_mean"] == -1.0 and _summary_m_u_mean(out) == -1.0  # kept
+    assert main(argv) == 0
+    assert "1 cells (1 run, 0 already done)" in capsys.readouterr().out
+    rerun = json.loads(path.read_text())
+    assert rerun["row"]["m_u_mean"] == true["row"]["m_u_mean"] and _summary_m_u_mean(out) == true["row"]["m_u_mean"]
+    assert comparable(rerun["row"]) == comparable(true["row"])  # every non-wall-clock value recomputed, the same
+
+
 def test_override_grid_expands_where_the_field_exists():
     spec = sweep_from_dict({**SPEC, "seeds": [0], "overrides": {"settings": {"alpha": [0.25, 1.0]}}}, "grid.toml")
     cells = spec.cells()
