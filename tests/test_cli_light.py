@@ -63,8 +63,9 @@ def test_version_falls_back_to_the_packages_own(monkeypatch, capsys):
     with pytest.raises(SystemExit):
         main(["--version"])
     assert capsys.readouterr().out == f"mpc-mass {mpc_mass.__version__}\n"
-    project = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]
-    assert mpc_mass.__version__ == project["version"]
+    if (ROOT / "pyproject.toml").is_file():  # a source checkout (CI also runs these tests against the wheel)
+        project = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]
+        assert mpc_mass.__version__ == project["version"]
 
 
 @pytest.mark.parametrize("package", ["mpc_mass", "mpc_mass.sweep", "mpc_mass.viewer"])
