@@ -194,3 +194,16 @@ def test_overwrite_replaces_the_previous_run_and_keeps_other_files(tmp_path, cap
     assert (run / "notes.md").read_text() == "mine"
     assert (run / "summary.csv").read_text().splitlines()[1].startswith("fixed,")
     assert json.loads((run / "config.json").read_text())["formulations"][0]["name"] == "fixed"
+
+
+def test_clairvoyant_out_naming_a_file_is_refused_naming_out(tmp_path, capsys, monkeypatch):
+    """`clairvoyant --scenario X --out FILE`: refused before the bound is solved (its folder is meant to be
+    rewritten, so an existing folder is fine)."""
+    import mpc_mass.bounds.files
+
+    monkeypatch.setattr(mpc_mass.bounds.files, "solve_into", lambda *a, **k: pytest.fail("the bound was solved"))
+    a_file = tmp_path / "bound.csv"
+    a_file.write_text("x")
+    assert main(["clairvoyant", "--scenario", "approach", "--out", str(a_file)]) == 2
+    err = capsys.readouterr().err
+    assert err == f"mpc-mass: error: --out {a_file}: is an existing file, not a folder; give a folder\n"

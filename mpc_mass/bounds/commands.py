@@ -38,13 +38,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run_cli(args: argparse.Namespace, echo=print) -> int:
-    """Run `mpc-mass clairvoyant`; return the exit code (ValueError on bad arguments)."""
+    """Run `mpc-mass clairvoyant`; return the exit code (ValueError on bad arguments, raised before the solver's
+    imports)."""
+    if sum(x is not None for x in (args.run_dir, args.scenario, args.sweep)) != 1:
+        raise ValueError("give a compare RUN_DIR, --scenario NAME_OR_FILE or --sweep SWEEP_DIR (one of them)")
+    if args.run_dir is not None and (args.robot or args.duration or args.out):
+        raise ValueError("--robot, --duration and --out go with --scenario; a RUN_DIR gives them itself")
+    if args.out is not None and Path(args.out).exists() and not Path(args.out).is_dir():
+        raise ValueError(f"--out {args.out}: is an existing file, not a folder; give a folder")
     from mpc_mass.bounds.clairvoyant import ClairvoyantSettings
     from mpc_mass.bounds.files import add_gaps_to_run, csv_name, run_scenario, solve_into
     from mpc_mass.episode.scenarios import get_scenario
 
-    if sum(x is not None for x in (args.run_dir, args.scenario, args.sweep)) != 1:
-        raise ValueError("give a compare RUN_DIR, --scenario NAME_OR_FILE or --sweep SWEEP_DIR (one of them)")
     if args.sweep is not None:
         from mpc_mass.bounds.sweep import FILE, gap_stats, sweep_clairvoyant
 
@@ -57,8 +62,6 @@ def run_cli(args: argparse.Namespace, echo=print) -> int:
         echo(f"wrote {Path(args.sweep) / FILE}")
         return 0
     if args.run_dir is not None:
-        if args.robot or args.duration or args.out:
-            raise ValueError("--robot, --duration and --out go with --scenario; a RUN_DIR gives them itself")
         folder = Path(args.run_dir)
         scenario = run_scenario(folder)
         definition = args.definition or json.loads((folder / "config.json").read_text()).get("definition", "khatib")
