@@ -134,16 +134,17 @@ def bench_sim(duration_s: float = 5.0, formulation: str = "fixed", scenario: str
     tick's cost over the bare dynamics it needs (`bare_dynamics_ms`, measured in the same run)."""
     from mpc_mass.episode.scenarios import get_scenario
     from mpc_mass.episode.simulate import SimSettings, run_episode
-    from mpc_mass.formulations import formulations_dir, load_formulation
+    from mpc_mass.formulations import load_formulation
 
     sc = get_scenario(scenario).with_overrides(duration_s=duration_s)
-    log = run_episode(sc, load_formulation(formulations_dir() / f"{formulation}.toml"), SimSettings(progress=False))
+    chosen = load_formulation(formulation)  # a shipped name (`fixed`) or a formulation file
+    log = run_episode(sc, chosen, SimSettings(progress=False))
     bare = bare_dynamics_ms(sc.load_robot())
     tick_ms = log.wall_time_s / log.n * 1e3
     qp_ms = float(np.median(log["qp_ms"]))
     gen = log["gen_ms"][log["gen_ran"]]
     return {
-        "scenario": scenario, "formulation": formulation, "robot": sc.robot, "duration_s": duration_s,
+        "scenario": scenario, "formulation": chosen.name, "robot": sc.robot, "duration_s": duration_s,
         "realtime_factor": round(log.duration_s / log.wall_time_s, 3), "tick_ms": round(tick_ms, 4),
         "qp_median_ms": round(qp_ms, 4), "qp_p99_ms": round(float(np.percentile(log["qp_ms"], 99)), 4),
         "generator_median_ms": round(float(np.median(gen)), 4) if gen.size else 0.0,
@@ -272,7 +273,8 @@ def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 1.0,
 def bench_sweep(sweep_file: str | None = None, workers: tuple[int, ...] = (1, 2)) -> dict:
     """Return the throughput (cells per wall second) of a sweep on LocalClusters of `workers` processes, side by side.
 
-    Each cluster is started, warmed with one cell and only then timed (start-up and first imports excluded); every
+    `sweep_file`: a sweep file or a shipped sweep name (default `smoke`). Each cluster is started, warmed with one cell
+    and only then timed (start-up and first imports excluded); every
     run writes to a fresh temporary folder. `same_values` says whether the runs' summary values (wall-clock columns
     aside) agree.
     """
@@ -283,12 +285,10 @@ def bench_sweep(sweep_file: str | None = None, workers: tuple[int, ...] = (1, 2)
 
     from mpc_mass.sweep.run import run_sweep
     from mpc_mass.sweep.spec import load_sweep
+    from mpc_mass.sweep.spec import sweep_file as find_sweep
     from mpc_mass.sweep.storage import comparable
 
-    path = Path(sweep_file) if sweep_file else Path(__file__).resolve().parents[1] / "studies" / "sweeps" / "smoke.toml"
-    if not path.is_file():
-        raise FileNotFoundError(f"sweep file not found: {path} (the default lives in a clone's studies/sweeps/; "
-                                "give one with --sweep)")
+    path = find_sweep(sweep_file or "smoke")  # a path or a shipped sweep name
     spec = load_sweep(path)
     rows, runs = {}, []
     for n in workers:

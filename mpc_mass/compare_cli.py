@@ -3,11 +3,22 @@
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import shutil
 import sys
+from pathlib import Path
 
 from mpc_mass.episode import columns
-from mpc_mass.shipped import shipped_dir
+from mpc_mass.shipped import shipped_files
+from mpc_mass.shipped.arguments import (
+    formulation_name,
+    nonnegative_int,
+    positive_float,
+    positive_int,
+    robot_name,
+    scenario_name,
+)
 from mpc_mass.tables import format_table
 
 # the compare table's columns by default (at most 120 characters wide); headers and formats from the registry
@@ -186,6 +197,56 @@ def expected_duration_s(request, speed: float = 1.0) -> float:
     return speed * (total / parallel + (CLUSTER_START_S if parallel > 1 else 0.0))
 
 
+# what a compare run writes into its folder (`mpc_mass.compare`; clairvoyant*: `mpc-mass clairvoyant RUN_DIR`), in the
+# order `--overwrite` removes them: the completion marker first, config.json (what marks a run folder) last
+RUN_FILES = ("summary.csv", "figures", "oracle", "logs", "clairvoyant.csv", "clairvoyant.json", "clairvoyant_max.csv",
+             "clairvoyant_max.json", "config.json")
+
+
+def _is_compare_run(folder: Path) -> bool:
+    """Return whether `folder` holds the config.json of a `mpc-mass compare` run."""
+    try:
+        config = json.loads((folder / "config.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    return isinstance(config, dict) and {"formulations", "oracle", "sim"} <= set(config)
+
+
+def check_out(out: str | None, overwrite: bool) -> None:
+    """Refuse an `--out` that cannot take a new run (ValueError naming `--out`), before any heavy work: a file (or a
+    folder below one), or an existing non-empty folder unless `overwrite` and it holds a previous compare run."""
+    if out is None:
+        return
+    path = Path(out)
+    existing = next((p for p in (path, *path.parents) if p.exists()), None)
+    if existing is not None and not existing.is_dir():
+        where = "is an existing file" if existing == path else f"is below {existing}, an existing file"
+        raise ValueError(f"--out {out}: {where}, not a folder; give a folder")
+    if not path.is_dir() or not any(path.iterdir()):
+        return
+    if not overwrite:
+        raise ValueError(f"--out {out}: the folder exists and is not empty; give --overwrite to replace the compare"
+                         " run in it, or choose another folder")
+    if not _is_compare_run(path):
+        raise ValueError(f"--out {out}: --overwrite replaces a previous compare run, and this folder holds none (no"
+                         " config.json of `mpc-mass compare`); choose another folder")
+
+
+def remove_run_files(folder: str | os.PathLike) -> list[str]:
+    """Remove a previous compare run's files (`RUN_FILES`) from `folder`, nothing else; return the names removed."""
+    removed = []
+    for name in RUN_FILES:
+        path = Path(folder) / name
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path)
+        elif path.is_symlink() or path.exists():
+            path.unlink()
+        else:
+            continue
+        removed.append(name)
+    return removed
+
+
 def compare_table_text(rows: list[dict], names: tuple[str, ...] = COMPARE_TABLE) -> str:
     """Return the table `mpc-mass compare` prints for summary rows, of the columns `names` (the lowest of each
     marked column marked with *)."""
@@ -205,8 +266,13 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         workers=args.workers, log_format=args.log_format,
     )
     shown = table_columns(args.columns)
+    check_out(args.out, args.overwrite)
     expected_duration_s(request)  # a bad scenario or robot fails here, before the calibration
     print(estimate_line(request), file=sys.stderr)
+    if args.out and args.overwrite and Path(args.out).is_dir():
+        removed = remove_run_files(args.out)
+        if removed:
+            print(f"--overwrite: removed the previous run's {', '.join(removed)} from {args.out}", file=sys.stderr)
     bars = ProgressBars()
     try:
         rows, _, out = run_compare(request, echo=bars.write, on_progress=bars.update)
@@ -242,24 +308,31 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--columns", metavar="all|LIST",
                    help="the table's columns: 'all', or a comma list of summary.csv's column names (default: the"
                         " formulation, the masses, the gap to the oracle, failures, real time)")
-    p.add_argument("--formulations", nargs="+", metavar="FILE",
-                   help="formulation TOML files (default: all of formulations/)")
-    p.add_argument("--robot", help="robot name or URDF (default: the scenario's, lwr4plus)")
-    p.add_argument("--scenario", default="paper-circle", metavar="NAME_OR_FILE",
-                   help="shipped scenario name ("
-                   + ", ".join(sorted(f.stem for f in shipped_dir("scenarios").glob("*.toml")))
-                   + ") or a scenario TOML file (default: paper-circle)")
-    p.add_argument("--duration", type=float, help="episode duration in s (default: the scenario's)")
-    p.add_argument("--seed", type=int, help="random seed of the episode (default: the scenario's)")
+    p.add_argument("--formulations", nargs="+", metavar="NAME_OR_FILE", type=formulation_name,
+                   help="shipped formulation names or formulation TOML files (default: all of formulations/)")
+    p.add_argument("--robot", type=robot_name, metavar="NAME_OR_FILE",
+                   help="robot name (`mpc-mass robots`), robot TOML or URDF (default: the scenario's, lwr4plus)")
+    p.add_argument("--scenario", default="paper-circle", metavar="NAME_OR_FILE", type=scenario_name,
+                   help=f"shipped scenario name ({', '.join(sorted(shipped_files('scenarios')))}) or a scenario"
+                        " TOML file (default: paper-circle)")
+    p.add_argument("--duration", type=positive_float, metavar="S",
+                   help="episode duration in s (default: the scenario's)")
+    p.add_argument("--seed", type=nonnegative_int, help="random seed of the episode, >= 0 (default: the scenario's)")
     p.add_argument("--definition", default="khatib", choices=["khatib", "projected"], help="reflected-mass definition")
-    p.add_argument("--out", help="output folder (default: a fresh folder under results/)")
+    p.add_argument("--out", metavar="DIR",
+                   help="output folder (default: a fresh folder under results/); it must not exist or be empty,"
+                        " unless --overwrite")
+    p.add_argument("--overwrite", action="store_true",
+                   help="with --out: replace the previous compare run in that folder; its run files (summary.csv,"
+                        " config.json, logs/, oracle/, figures/, clairvoyant*.csv/.json) are removed just before the"
+                        " run starts, anything else in it is kept; refused when the folder holds no compare run")
     p.add_argument("--no-oracle", action="store_true", help="skip the oracle bounds along the logs (faster)")
     p.add_argument("--wall-clock", action="store_true",
                    help="real-time experiment: a reference takes effect after its measured compute time, not the"
                         " declared latency (results then depend on this machine and its load)")
-    p.add_argument("--oracle-every", type=float, default=0.5, metavar="S",
+    p.add_argument("--oracle-every", type=positive_float, default=0.5, metavar="S",
                    help="s between oracle samples (default 0.5)")
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, metavar="N",
+    p.add_argument("--workers", type=positive_int, default=os.cpu_count() or 1, metavar="N",
                    help="run the formulations as parallel tasks on N local processes (default: the core count;"
                         " 1: one after the other in this process); the summary values do not depend on N")
     p.set_defaults(func=_cmd_compare)

@@ -1,4 +1,8 @@
-"""`mpc-mass clairvoyant`: its arguments and its run (a compare run folder, a scenario, or a finished sweep)."""
+"""`mpc-mass clairvoyant`: its arguments and its run (a compare run folder, a scenario, or a finished sweep).
+
+The solver's modules (CasADi, Pinocchio) are imported by the run, not here: the command line's help and usage
+errors stay light.
+"""
 
 from __future__ import annotations
 
@@ -6,24 +10,26 @@ import argparse
 import json
 from pathlib import Path
 
-from mpc_mass.bounds.clairvoyant import ClairvoyantSettings
-from mpc_mass.bounds.files import add_gaps_to_run, csv_name, run_scenario, solve_into
-from mpc_mass.episode.scenarios import get_scenario
+from mpc_mass.shipped.arguments import positive_float, positive_int, robot_name, scenario_name
+
+KNOT_DT_S = 0.1  # s, the default of --knot-dt: `ClairvoyantSettings.knot_dt` (a test checks they agree)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Add `mpc-mass clairvoyant`'s arguments to its subparser."""
     p.add_argument("run_dir", nargs="?", metavar="RUN_DIR",
                    help="a compare run folder: bound its scenario, add the gap columns to its summary.csv")
-    p.add_argument("--scenario", metavar="NAME_OR_FILE", help="bound this scenario instead (written into --out)")
+    p.add_argument("--scenario", metavar="NAME_OR_FILE", type=scenario_name,
+                   help="bound this scenario instead (written into --out)")
     p.add_argument("--sweep", metavar="SWEEP_DIR", help="bound the first --humans seeds of a finished sweep folder and"
                    " score every variant's cell against them (clairvoyant.csv there; mpc_mass.bounds.sweep)")
-    p.add_argument("--humans", type=int, default=10, help="with --sweep: how many seeds (default 10)")
-    p.add_argument("--robot", help="with --scenario: robot name (default: the scenario's)")
-    p.add_argument("--duration", type=float, help="with --scenario: episode length in s (default: the scenario's)")
+    p.add_argument("--humans", type=positive_int, default=10, help="with --sweep: how many seeds (default 10)")
+    p.add_argument("--robot", type=robot_name, help="with --scenario: robot name (default: the scenario's)")
+    p.add_argument("--duration", type=positive_float,
+                   help="with --scenario: episode length in s (default: the scenario's)")
     p.add_argument("--out", help="with --scenario: output folder (default results/clairvoyant-<scenario>)")
-    p.add_argument("--knot-dt", type=float, default=ClairvoyantSettings.knot_dt, metavar="S",
-                   help=f"s between knots (default {ClairvoyantSettings.knot_dt:g})")
+    p.add_argument("--knot-dt", type=positive_float, default=KNOT_DT_S, metavar="S",
+                   help=f"s between knots (default {KNOT_DT_S:g})")
     p.add_argument("--objective", choices=["mean", "max"], default="mean", help="mean (default) or max m_u")
     p.add_argument("--warm-start", choices=["hold", "oracle"], default="hold",
                    help="hold: the starting posture at every knot (default); oracle: the oracle's postures")
@@ -32,9 +38,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run_cli(args: argparse.Namespace, echo=print) -> int:
-    """Run `mpc-mass clairvoyant`; return the exit code (ValueError on bad arguments)."""
+    """Run `mpc-mass clairvoyant`; return the exit code (ValueError on bad arguments, raised before the solver's
+    imports)."""
     if sum(x is not None for x in (args.run_dir, args.scenario, args.sweep)) != 1:
         raise ValueError("give a compare RUN_DIR, --scenario NAME_OR_FILE or --sweep SWEEP_DIR (one of them)")
+    if args.run_dir is not None and (args.robot or args.duration or args.out):
+        raise ValueError("--robot, --duration and --out go with --scenario; a RUN_DIR gives them itself")
+    if args.out is not None and Path(args.out).exists() and not Path(args.out).is_dir():
+        raise ValueError(f"--out {args.out}: is an existing file, not a folder; give a folder")
+    from mpc_mass.bounds.clairvoyant import ClairvoyantSettings
+    from mpc_mass.bounds.files import add_gaps_to_run, csv_name, run_scenario, solve_into
+    from mpc_mass.episode.scenarios import get_scenario
+
     if args.sweep is not None:
         from mpc_mass.bounds.sweep import FILE, gap_stats, sweep_clairvoyant
 
@@ -47,8 +62,6 @@ def run_cli(args: argparse.Namespace, echo=print) -> int:
         echo(f"wrote {Path(args.sweep) / FILE}")
         return 0
     if args.run_dir is not None:
-        if args.robot or args.duration or args.out:
-            raise ValueError("--robot, --duration and --out go with --scenario; a RUN_DIR gives them itself")
         folder = Path(args.run_dir)
         scenario = run_scenario(folder)
         definition = args.definition or json.loads((folder / "config.json").read_text()).get("definition", "khatib")
