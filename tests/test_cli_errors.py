@@ -172,7 +172,7 @@ def test_an_empty_existing_folder_is_accepted(tmp_path, monkeypatch, capsys):
     empty.mkdir()
     row = {"robot": "lwr4plus", "scenario": "paper-circle", "duration_s": 0.2, "seed": 0, "definition": "khatib",
            "formulation": "fixed"}
-    monkeypatch.setattr(mpc_mass.compare, "run_compare", lambda request, echo: ([row], {}, empty))
+    monkeypatch.setattr(mpc_mass.compare, "run_compare", lambda request, echo, on_progress=None: ([row], {}, empty))
     assert main(["compare", "--formulations", "fixed", "--duration", "0.2", "--no-oracle", "--out", str(empty)]) == 0
     assert "expected duration" in capsys.readouterr().err
 
@@ -189,7 +189,7 @@ def test_overwrite_replaces_the_previous_run_and_keeps_other_files(tmp_path, cap
     assert err[0].startswith("expected duration: roughly")
     assert err[1] == (f"--overwrite: removed the previous run's summary.csv, figures, oracle, logs, clairvoyant.csv,"
                       f" config.json from {run}")
-    assert sorted(p.name for p in (run / "logs").iterdir()) == ["fixed.csv"]
+    assert sorted(p.name for p in (run / "logs").iterdir()) == ["fixed.parquet"]
     assert not (run / "oracle").exists() and not (run / "clairvoyant.csv").exists()
     assert (run / "notes.md").read_text() == "mine"
     assert (run / "summary.csv").read_text().splitlines()[1].startswith("fixed,")

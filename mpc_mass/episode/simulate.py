@@ -36,15 +36,16 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from mpc_mass.control import ControlState, EnergyBound, QPResult, QPSettings, TaskReference, TorqueQP
+from mpc_mass.control import ControlState, EnergyBound, QPSettings, TaskReference, TorqueQP
 from mpc_mass.episode.logs import EpisodeLog
 from mpc_mass.episode.path import PathProgress, PathState, TaskTarget
 from mpc_mass.episode.scenarios import PathTask, Scenario
+from mpc_mass.episode.tick import Controlled, Masses, Replanned, Safe, Sensed, TickRecord
 from mpc_mass.formulations import Formulation
-from mpc_mass.human import HumanBody, PerceivedHuman, Perception, Sensor, body_at, end_velocities, make_motion
+from mpc_mass.human import HumanBody, Sensor, body_at, end_velocities, make_motion
 from mpc_mass.model.kinematics import pose_error
 from mpc_mass.model.link_capsules import LinkCapsules
-from mpc_mass.model.point_kinematics import PointKinematics, point_kinematics
+from mpc_mass.model.point_kinematics import point_kinematics
 from mpc_mass.model.reflected_mass import reflected_masses_along
 from mpc_mass.model.robots import Robot
 from mpc_mass.posture import Context, Observation, PostureReference, generator_module
@@ -81,83 +82,6 @@ class SimSettings:
             raise ValueError(f"definition must be 'khatib' or 'projected', got {self.definition!r}")
         if self.timing not in TIMINGS:
             raise ValueError(f"timing must be one of {TIMINGS}, got {self.timing!r}")
-
-
-@dataclass(frozen=True)
-class Sensed:
-    """Phase 1 of a tick: time (s), the control state (kinematics once), chol(M), the perception and the human.
-
-    `truth` is the closest pair to the true human (the perceived `perception` itself under perfect perception).
-    """
-
-    t: float
-    state: ControlState
-    chol_M: np.ndarray
-    perception: Perception
-    human: PerceivedHuman
-    truth: Perception
-
-
-@dataclass(frozen=True)
-class Masses:
-    """Phase 2: m_u at the EE (kg: both definitions, the episode's); the facing point's kinematics, m_u; E_max (J).
-
-    m_u_true: the episode's m_u at the EE along the true direction u (kg), what the metrics score.
-    """
-
-    m_u_khatib: float
-    m_u_projected: float
-    m_u: float
-    point: PointKinematics
-    m_point: float
-    e_max: float
-    m_u_true: float
-
-
-@dataclass(frozen=True)
-class Replanned:
-    """Phase 3: the posture reference in force, whether the generator ran this tick, its wall time (ms)."""
-
-    reference: PostureReference
-    ran: bool
-    gen_ms: float
-    info: dict | None = None  # the diagnostics of the reference computed this tick (it may take effect later)
-
-
-@dataclass(frozen=True)
-class Controlled:
-    """Phase 4: the QP's result and the applied (saturated) torque (N m)."""
-
-    result: QPResult
-    tau: np.ndarray
-
-
-@dataclass(frozen=True)
-class Safe:
-    """Phase 3 (moving tasks): the tick's pose target, next path speed (m/s), cap (m/s), contact pairs.
-
-    `pairs` are against the perceived human, `true_pairs` against the true one (the same object under perfect
-    perception); `limited`: the cap cut the next speed below what the profile alone allowed.
-    """
-
-    target: TaskTarget
-    sdot_next: float
-    cap: float
-    limited: bool
-    pairs: iso_safety.Pairs | None
-    true_pairs: iso_safety.Pairs | None
-    rows: iso_safety.EnergyRowsBound | None
-
-
-@dataclass(frozen=True)
-class TickRecord:
-    """One tick, phase by phase: what the log row is made of."""
-
-    sensed: Sensed
-    masses: Masses
-    replanned: Replanned
-    controlled: Controlled
-    safe: Safe | None = None
 
 
 class Episode:
