@@ -1,0 +1,129 @@
+"""The benchmark page, `docs/benchmarks.md`: the tables of `mpc_mass.bench.markdown_tables` and what they time,
+every figure rendered from one `mpc-mass bench all --json` result (the committed `paper/bench.json`).
+
+`python -m mpc_mass.paper.docs` writes it; tests/test_docs.py checks that the committed page is this function's
+output from the committed JSON.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from mpc_mass.bench import markdown_tables
+
+# the performance issue's goals that `bench all` does not record itself (its MPC goals are in the JSON's `goals`)
+DYNAMICS_GOAL_RATIO = 0.25  # compiled m_u + gradient over Pinocchio's numeric m_u, every 7-DoF robot
+TICK_GOAL_RATIO = 15.0  # a closed-loop tick over the bare dynamics it needs
+
+
+def _signed(value: float, digits: int) -> str:
+    """Return a signed percentage without a negative zero."""
+    text = f"{value:+.{digits}f}"
+    return text.replace("-", "+") if float(text) == 0 else text
+
+
+def _met(value: float, goal: float) -> str:
+    return "met" if value <= goal else "not met in this run"
+
+
+def _mpc(mpc: dict, packages: dict) -> str:
+    rows = {(r["solver"], r["N"]): r for r in mpc["rows"]}
+    goals, own = mpc.get("goals", {}), mpc.get("reduced_converged_reference")
+    text = (f"- **MPC** (`mpc-mass bench mpc`): the OCP of `formulations/mpc.toml`, closed loop on `{mpc['scenario']}` "
+            f"for {mpc['duration_s']:g} s, replanning at {mpc['rate_hz']:g} Hz with no latency, warm-started as in an "
+            "episode. The null-space gradient step is timed in an episode of its own right before and right after "
+            "each row, and the row's denominator is the geometric mean of the two (both are in the JSON), so that a "
+            "change of the machine's speed during the row shows. `ipopt`: Gauss–Newton Hessian, compiled knots; "
+            f"`fatrop`: exact Hessian in the CasADi virtual machine (CasADi {packages.get('casadi', '')}'s fatrop "
+            "interface takes neither a custom Hessian nor warm-start options); `sqp_rti`: one `sqpmethod` iteration "
+            "per replanning, HPIPM QP, Gauss–Newton Hessian, compiled. `reduced_rti` and `reduced_sqp` are "
+            "`mpc_rti_fast.toml` and `mpc_fast.toml`: the null-space-reduced OCP (one self-motion control per "
+            "interval), each SQP iteration one compiled linearisation and a dense DAQP QP in one CasADi call through "
+            "its evaluation buffer (`mpc_mass.ocp.buffered`); `reduced_sqp` iterates until the step and the gaps "
+            "are below its file's `tol`.")
+    rti, conv = goals.get("rti"), goals.get("converged")
+    if rti and conv:
+        row = rows.get((conv["solver"], 20))
+        r, c = rti["ratio_to_gradient_step"], conv["ratio_to_gradient_step"]
+        text += (f" In this run the RTI row took {r:.1f} times the gradient step (the performance issue's goal: at "
+                 f"most {rti['goal_ratio']:g}; {_met(r, rti['goal_ratio'])}) and the converged row {c:.1f} times "
+                 f"(goal: at most {conv['goal_ratio']:g}; {_met(c, conv['goal_ratio'])})")
+        if row is not None:
+            per = row["solve_median_ms"] / max(row["iterations_median"], 1.0)
+            text += (f": {row['iterations_median']:.0f} SQP iterations of about {per:.1f} ms each against a "
+                     f"gradient step of {row['gradient_step_median_ms']:.2f} ms")
+        text += (". Both ratios move with the machine's state, because the gradient step is mostly Python and slows "
+                 "more on a busy machine than the compiled SQP does.")
+    if own and rti and conv and rti.get("m_u_vs_own_converged_pct") is not None:
+        text += (f" Against the converged optimum of their own OCP ({own['solver']}: {own['failures']} failed "
+                 f"solves, at most {own['iterations_max']} iterations) the RTI row's episode mean m_u is "
+                 f"{_signed(rti['m_u_vs_own_converged_pct'], 3)} % and the converged row's "
+                 f"{_signed(conv['m_u_vs_own_converged_pct'], 3)} %.")
+    if rti and rti.get("m_u_vs_converged_pct") is not None:
+        side = "lower" if rti["m_u_vs_converged_pct"] < 0 else "not lower"
+        text += (" The reduced OCP is not `mpc.toml`'s problem: its plan keeps the pose by construction, has "
+                 "piecewise-constant joint velocities and bounds only the gravity torques, and its episode's mean "
+                 f"m_u is {side} than converged IPOPT's on the full OCP ({_signed(rti['m_u_vs_converged_pct'], 2)} % "
+                 "for the RTI row); its solver is checked against IPOPT on the reduced NLP itself "
+                 "(`tests/test_ocp_nullspace.py`).")
+    return text
+
+
+def _dynamics(dyn: dict) -> str:
+    seven = [r for r in dyn["robots"] if r["nv"] == 7]
+    text = (f"- **Symbolic dynamics** (`mpc-mass bench dynamics`): the compiled m_u and its gradient, batched with "
+            f"`Function.map` over {dyn['batch']} configurations, against Pinocchio's numeric m_u from a Python loop "
+            "(the better of CRBA + Jacobian + solve and the ABA route), timed round by round in turn; the ratio is "
+            "the median of the rounds' own ratios. The Khatib m_u is one articulated-body pass in joint frames "
+            "(`SymbolicRobot.inverse_reflected_mass_expr`), compiled with `-O2 -march=native`.")
+    if seven:
+        worst = max(seven, key=lambda r: r["ratio"])
+        text += (f" Worst 7-DoF ratio in this run: {worst['ratio']:.3f} (`{worst['name']}`; the performance issue's "
+                 f"goal: at most {DYNAMICS_GOAL_RATIO:g}; {_met(worst['ratio'], DYNAMICS_GOAL_RATIO)}). `xarm7`'s "
+                 "URDF writes its quarter turns as rounded decimals, which leaves round-off entries in its joint "
+                 "rotations that the articulated-body pass cannot treat as zeros.")
+    return text
+
+
+def _sim(sim: dict) -> str:
+    text = (f"- **Closed loop** (`mpc-mass bench sim`): `{sim['formulation']}` on `{sim['scenario']}` with the "
+            f"`{sim['qp_backend']}` QP; the bare dynamics a tick needs (CRBA, frame Jacobian and ABA from Python) are "
+            "timed in the same run.")
+    if sim.get("tick_over_bare_dynamics") is not None:
+        x = sim["tick_over_bare_dynamics"]
+        text += (f" A tick costs {x:.0f} times the bare dynamics (the performance issue's goal: at most "
+                 f"{TICK_GOAL_RATIO:g}; {_met(x, TICK_GOAL_RATIO)}): the rest is the QP and the Python of perception, "
+                 "kinematics, the QP's assembly and checks, and logging.")
+    return text
+
+
+def _sweep(sweep: dict) -> str:
+    workers = " and ".join(str(r["workers"]) for r in sweep["runs"])
+    agree = "agree" if sweep.get("same_values") else "do not agree"
+    return (f"- **Sweep** (`mpc-mass bench sweep`): `studies/sweeps/{Path(sweep.get('sweep', 'smoke.toml')).name}` on "
+            f"Dask LocalClusters of {workers} workers, each started and warmed before timing; the runs' summary "
+            f"values {agree}.")
+
+
+def benchmarks_page(result: dict) -> str:
+    """Return `docs/benchmarks.md` for a `bench all --json` result."""
+    m = result["machine"]
+    parts = [
+        "# Benchmarks\n",
+        "Generated by `python -m mpc_mass.paper.docs` from `paper/bench.json` (`mpc_mass.paper.bench_page`); do not "
+        "edit. To measure again: `mpc-mass bench all --json --out paper/bench.json`, then the generator.\n",
+        f"This run: {m['date_utc']} UTC on {m['cpu']}, {m['cores']} logical cores, Python {m.get('python', '?')}. "
+        "Timings on a shared machine move from one run to the next, which is why every figure that matters is a "
+        "ratio of two things timed side by side in the same run. Medians unless stated.\n",
+        markdown_tables(result),
+        "## What each row times\n",
+    ]
+    if result.get("mpc", {}).get("rows"):
+        parts.append(_mpc(result["mpc"], m.get("packages", {})))
+    if result.get("dynamics", {}).get("robots"):
+        parts.append(_dynamics(result["dynamics"]))
+    if "tick_ms" in result.get("sim", {}):
+        parts.append(_sim(result["sim"]))
+    if result.get("sweep", {}).get("runs"):
+        parts.append(_sweep(result["sweep"]))
+    return "\n".join(p if p.endswith("\n") else p + "\n" for p in parts)

@@ -1,0 +1,383 @@
+"""The documentation's generated text: marked blocks of README.md, docs/*.md and paper/README.md, rendered from
+the committed files they quote, and the benchmark page (`docs/benchmarks.md`, `mpc_mass.paper.bench_page`).
+
+A block is a begin and an end marker on lines of their own, `<!-- table:NAME:begin -->` … `<!-- table:NAME:end -->`
+(or `text:NAME` for sentences), around the markdown `FRAGMENTS[NAME](root)` returns; `render_blocks` rewrites every
+block of a text. The numbers of the hand-written prose are tagged `**2.61 kg**<!--fixed_m_u_max_kg-->` with a key of
+`paper/results.md`'s json block (`mpc_mass.paper.results.check_tagged_numbers`). tests/test_docs.py checks both, and
+that no other number is left in the prose.
+
+`python -m mpc_mass.paper.docs [ROOT]` rewrites the blocks and the benchmark page of a checkout in place (after a
+new `mpc-mass paper`, `bench all` or sweep); `--check` lists the files that are out of date instead.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+import sys
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from types import MappingProxyType
+
+from mpc_mass.paper.results import markdown_table
+
+BLOCK_PATTERN = re.compile(r"<!-- (table|text):([A-Za-z0-9_-]+):begin -->\n(.*?)<!-- \1:\2:end -->", re.DOTALL)
+PAGES = ("README.md", "docs/*.md", "paper/README.md")  # the pages whose blocks are generated (globs below the root)
+BENCH_JSON, BENCH_PAGE = "paper/bench.json", "docs/benchmarks.md"
+COMPARE_RUN = "paper/figures/compare"  # the committed `mpc-mass paper` comparison
+MOVING_RUNS = MappingProxyType({"pick-place": "paper/figures/moving", "pick-place-panda":
+                                "paper/figures/moving-pick-place-panda",
+                                "pick-place-walk": "paper/figures/moving-pick-place-walk"})
+TUNINGS = ("tune_nullspace_gradient", "tune_nullspace_gradient_motion", "tune_mpc_path")  # under paper/sweeps/
+# Measured on this project's 2-core development machine (AMD EPYC, shared). tests/test_docs.py re-measures the first
+# two where it can: the running virtual environment's size, and the log of a short compare run.
+ENVIRONMENT_GB = 2.4  # `du -sh .venv` after the quickstart's install (with the dev extra)
+LOG_BYTES_PER_TICK = 775  # bytes of a compare log (`logs/<formulation>.csv`) per simulated control tick
+SUITE_MINUTES = (4, 6)  # wall time of `python -m pytest -n 2` with the compiled functions cached, a quiet machine
+CORES = 2  # the machine the estimates are for (`mpc_mass.compare_cli.expected_duration_s` with this many workers)
+MOVING_TARGET_PCT = 5.0  # the moving-task issue's goal: this much faster than `fixed`, no energy violation
+
+
+def _value(text: str):
+    """Return a summary.csv cell as `mpc-mass compare` has it in memory: bool, int, float or the text."""
+    if text in ("True", "False"):
+        return text == "True"
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def read_summary(folder: Path) -> list[dict]:
+    """Return the rows of `folder/summary.csv`, cells typed as `mpc-mass compare` prints them."""
+    with open(Path(folder) / "summary.csv", newline="") as fh:
+        return [{k: _value(v) for k, v in r.items()} for r in csv.DictReader(fh)]
+
+
+def by_name(rows: list[dict]) -> dict[str, dict]:
+    """Return summary rows keyed by formulation."""
+    return {r["formulation"]: r for r in rows}
+
+
+def _num(x) -> float:
+    return float(x) if x not in ("", None) else float("nan")
+
+
+def _names(names: list[str]) -> str:
+    """Return `a`, `b` and `c`."""
+    quoted = [f"`{n}`" for n in names]
+    return quoted[0] if len(quoted) == 1 else ", ".join(quoted[:-1]) + " and " + quoted[-1]
+
+
+# --- the README --------------------------------------------------------------------------------------------------
+
+def compare_columns(root: Path) -> str:
+    """The compare table's columns: header, summary.csv name, unit and meaning, from the column registry."""
+    from mpc_mass.compare_cli import COMPARE_TABLE
+    from mpc_mass.episode import columns
+
+    body = [[f"`{c.label}`", f"`{c.name}`", c.unit or "–", c.description]
+            for c in map(columns.get, COMPARE_TABLE)]
+    marked = [columns.get(n).label for n in COMPARE_TABLE if columns.get(n).mark_best]
+    return (markdown_table(["header", "summary.csv column", "unit", "what it is"], body, "llll") + "\n\n"
+            f"A `*` marks the lowest value of the columns {', '.join(f'`{m}`' for m in marked)}.")
+
+
+def _solver(f) -> str:
+    """Return what computes a formulation's posture reference, in a few words, from its settings."""
+    s, generator = f.settings, f.generator
+    if generator == "mpc":
+        hessian = getattr(s.solver, "hessian", "")
+        return f"{s.solver.solver} ({hessian} Hessian)" if hessian else s.solver.solver
+    if generator in ("mpc_reduced", "mpc_progress"):
+        return (f"reduced SQP + DAQP, {s.solver.max_iter} iteration" + ("s" if s.solver.max_iter > 1 else "")
+                + (f" at most, tol {s.solver.tol:g}" if s.solver.max_iter > 1 else ""))
+    if generator == "nullspace_gradient":
+        return f"gradient step, α = {s.alpha:.3g}" + (" (normalised)" if s.normalize else "")
+    if generator == "oracle_tracking":
+        return f"multi-start IPOPT, {s.n_starts} starts"
+    return "–"
+
+
+def formulation_names(root: Path) -> str:
+    """The shipped formulations: solver, horizon, rate, latency, tasks (from formulations/*.toml)."""
+    from mpc_mass.formulations import load_formulation, shipped_formulations
+
+    body = []
+    for f in map(load_formulation, shipped_formulations()):
+        ocp = getattr(f.settings, "ocp", None)
+        horizon = f"{ocp.horizon} × {ocp.dt:g} s" if ocp is not None else "–"
+        body.append([f"`{f.name}`", _solver(f), horizon, f"{f.rate_hz:g}", f"{f.latency_s:g}", ", ".join(f.tasks)])
+    return markdown_table(["formulation", "solver / step", "horizon N × dt", "rate [Hz]", "latency [s]", "tasks"],
+                          body, "lllrrl")
+
+
+def quickstart_costs(root: Path) -> str:
+    """What the quickstart costs: the environment, the main job's estimate and output, the test suite."""
+    from mpc_mass.compare import CompareRequest
+    from mpc_mass.compare_cli import expected_duration_s
+
+    default = CompareRequest(workers=CORES)
+    n, ticks = len(_applying(default.scenario)), _ticks(default.scenario)
+    log_mb = LOG_BYTES_PER_TICK * ticks / 1e6
+    return (f"The install takes about {ENVIRONMENT_GB:g} GB (`.venv`). `mpc-mass compare` prints its expected duration "
+            f"first (roughly {expected_duration_s(default) / 60:.0f} min on two cores; a first run also compiles its "
+            f"solvers), a line per finished formulation, the table, and the folder it wrote: about "
+            f"{n * log_mb:.0f} MB for its {n} formulations, almost all of it the per-tick logs "
+            f"({log_mb:.1f} MB of CSV per formulation). The tests take {SUITE_MINUTES[0]} to {SUITE_MINUTES[1]} "
+            "minutes on two cores, longer on a busy machine.")
+
+
+def _applying(scenario: str) -> list[str]:
+    """Return the shipped formulations `compare` runs on a scenario by default."""
+    from mpc_mass.episode.scenarios import get_scenario
+    from mpc_mass.formulations import load_formulation, shipped_formulations
+
+    kind = get_scenario(scenario).task.kind
+    return [f.name for f in map(load_formulation, shipped_formulations()) if f.applies_to(kind)]
+
+
+def _ticks(scenario: str) -> int:
+    """Return the control ticks of a shipped scenario's episode."""
+    from mpc_mass.episode.scenarios import get_scenario
+    from mpc_mass.episode.simulate import SimSettings
+
+    return round(get_scenario(scenario).duration_s / SimSettings().dt)
+
+
+FIRST_HOUR = (  # (command, what it shows, the request `compare` estimates)
+    ("mpc-mass compare --formulations fixed nullspace_gradient --duration 2 --no-oracle --out results/first",
+     "the seed's method beside the baseline, on a short episode",
+     dict(formulations=("fixed", "nullspace_gradient"), duration_s=2.0, oracle=False)),
+    ("mpc-mass compare --formulations fixed nullspace_gradient_motion mpc_path --scenario pick-place --no-oracle"
+     " --out results/pick-place",
+     "a moving task at the ISO/TS 15066 limit: the task time each posture buys",
+     dict(formulations=("fixed", "nullspace_gradient_motion", "mpc_path"), scenario="pick-place", oracle=False)),
+)
+
+
+def first_hour(root: Path) -> str:
+    """The first hour's commands with the duration `compare` estimates for each on two cores."""
+    from mpc_mass.compare import CompareRequest
+    from mpc_mass.compare_cli import expected_duration_s
+
+    body = []
+    for command, what, request in FIRST_HOUR:
+        wall = expected_duration_s(CompareRequest(workers=CORES, **request))
+        body.append([f"`{command}`", what, f"{wall / 60:.0f} min" if wall > 120 else f"{wall:.0f} s"])
+    return markdown_table(["command", "what it shows", "estimate"], body, "llr")
+
+
+# --- docs/: the committed runs -----------------------------------------------------------------------------------
+
+def compare_table(root: Path) -> str:
+    """The committed paper run's table, as `mpc-mass compare` prints it."""
+    from mpc_mass.compare_cli import compare_table_text
+
+    rows = read_summary(root / COMPARE_RUN)
+    r0 = rows[0]
+    head = (f"{r0['robot']} / {r0['scenario']}, {r0['duration_s']:g} s, seed {r0['seed']}, m_u: {r0['definition']} "
+            "definition at the end-effector along u")
+    return f"```text\n{head}\n\n{compare_table_text(rows)}\n```"
+
+
+def compare_realtime(root: Path) -> str:
+    """Which formulations of the committed run missed their declared latency, and the counts of their generators."""
+    rows = read_summary(root / COMPARE_RUN)
+    late = [r["formulation"] for r in rows if r["realtime_ok"] is False]
+    on_time = len(rows) - len(late)
+    from mpc_mass.episode.metrics import REALTIME_MISS_SHARE
+
+    share = f"{100 * REALTIME_MISS_SHARE:g} %"
+    late_text = (f"{_names(late)} missed it on more than {share} of their calls, the {on_time} others did not"
+                 if late else "every formulation met it")
+    caps = [f"`{r['formulation']}` stopped {int(r['mpc_iteration_caps'])} of its {r['generator_calls']} solves at "
+            "its iteration cap" for r in rows if _num(r.get("mpc_iteration_caps")) > 0]
+    fails = [f"`{r['formulation']}` {int(r['mpc_failures'])}" for r in rows if _num(r.get("mpc_failures")) > 0]
+    return (f"Declared latencies in this run (`real time`): {late_text}. "
+            + (f"{'; '.join(caps)} (`mpc_iteration_caps`). " if caps else "")
+            + (f"Failed MPC solves: {', '.join(fails)}." if fails else "No MPC solve failed."))
+
+
+MOVING_COLUMNS = (("task time [s]", "task_time_s", ".2f"), ("E viol (true)", "energy_violations_true", ".0f"),
+                  ("path err max [mm]", "path_error_max_mm", ".2f"), ("mean m_u [kg]", "m_u_mean", ".2f"),
+                  ("q-limit ticks", "joint_limit_violations", ".0f"), ("QP fail ticks", "qp_failures", ".0f"))
+
+
+def moving_table(scenario: str) -> Callable[[Path], str]:
+    """Return the renderer of a committed moving run's table (`paper/figures/moving*/summary.csv`)."""
+
+    def render(root: Path) -> str:
+        rows = read_summary(root / MOVING_RUNS[scenario])
+        fixed = by_name(rows)["fixed"]
+        body = []
+        for r in rows:
+            faster = "—" if r is fixed else f"{100 * (1 - _num(r['task_time_s']) / _num(fixed['task_time_s'])):.1f}"
+            capped = _num(r.get("mpc_iteration_caps"))
+            calls = f"{int(capped)} of {r['generator_calls']}" if capped == capped else "–"
+            body.append([f"`{r['formulation']}`", format(_num(r["task_time_s"]), ".2f"), faster]
+                        + [format(_num(r[k]), f) for _, k, f in MOVING_COLUMNS[1:]] + [calls])
+        header = ["formulation", "task time [s]", "faster than fixed [%]"] + [h for h, _, _ in MOVING_COLUMNS[1:]]
+        unfinished = [r["formulation"] for r in rows if r.get("task_unfinished") is True]
+        note = ("\n\nUnfinished within the episode (task time extrapolated): "
+                f"{'every formulation' if len(unfinished) == len(rows) else _names(unfinished)}.") if unfinished else ""
+        return markdown_table(header + ["solves at the iteration cap"], body) + note
+
+    return render
+
+
+def moving_target(root: Path) -> str:
+    """Whether the committed `pick-place` run meets the moving-task issue's target, and its fastest formulation."""
+    rows = by_name(read_summary(root / MOVING_RUNS["pick-place"]))
+    t_fixed = _num(rows["fixed"]["task_time_s"])
+    gains = {n: 100 * (1 - _num(r["task_time_s"]) / t_fixed) for n, r in rows.items()
+             if n != "fixed" and _num(r["energy_violations_true"]) == 0}
+    best = max(gains, key=gains.get)
+    return (f"The moving-task issue's target, {MOVING_TARGET_PCT:g} % faster than `fixed` with no energy violation "
+            f"against the true human, is {'met' if gains[best] >= MOVING_TARGET_PCT else 'not met'} on `pick-place`: "
+            f"the fastest formulation without a violation, `{best}`, is {gains[best]:.1f} % faster.")
+
+
+def pick_place_sweep(root: Path) -> str:
+    """The pick-place sweep's task times paired per person against `fixed` (`paper/sweeps/pick_place/`)."""
+    folder = root / "paper" / "sweeps" / "pick_place"
+    with open(folder / "stats.csv", newline="") as fh:
+        stats = [r for r in csv.DictReader(fh) if r["kind"] == "paired_vs_baseline" and r["metric"] == "task_time_s"]
+    with open(folder / "summary.csv", newline="") as fh:
+        times = [float(r["task_time_s"]) for r in csv.DictReader(fh) if r["variant"] == "fixed"]
+    mean_fixed = sum(times) / len(times)
+    body = [[f"`{s['variant']}`", s["n"], f"{float(s['mean']):.3f}", f"[{float(s['ci_low']):.3f}, "
+             f"{float(s['ci_high']):.3f}]", f"{-100 * float(s['mean']) / mean_fixed:.1f}",
+             f"{-100 * float(s['ci_low']) / mean_fixed:.1f}", f"{100 * float(s['win_rate']):.0f}"] for s in stats]
+    reach = [s["variant"] for s in stats if -100 * float(s["ci_low"]) / mean_fixed >= MOVING_TARGET_PCT]
+    return (markdown_table(["variant", "people", "paired difference [s]", "95 % CI [s]", "shorter [% of fixed]",
+                            "CI's far end [% of fixed]", "shorter for [% of people]"], body)
+            + f"\n\n`fixed`'s mean task time over the same people: {mean_fixed:.3f} s. "
+            + (f"The intervals of {_names(reach)} reach" if reach else "No variant's interval reaches")
+            + f" the moving-task target of {MOVING_TARGET_PCT:g} %.")
+
+
+def tunings(root: Path) -> str:
+    """The committed tunings (`paper/sweeps/tune_*/tune.json`): budget, chosen values, held-out scores."""
+    body = []
+    for name in TUNINGS:
+        data = json.loads((root / "paper" / "sweeps" / name / "tune.json").read_text(encoding="utf-8"))
+        for formulation, r in data["results"].items():
+            chosen = ", ".join(f"`{k}` = {v:.3g}" for k, v in r["chosen"].items())
+            body.append([f"`{formulation}`", chosen, f"{len(r['candidates'])}", f"{len(r['train_seeds'])}",
+                         f"{len(r['test_seeds'])}", f"`{r['metric']}`", f"{r['untuned_test_score']:.3f}",
+                         f"{r['test_score']:.3f}"])
+    return markdown_table(["formulation", "chosen", "candidates", "training humans", "test humans", "metric",
+                           "test: as declared", "test: tuned"], body, "llrrrlrr")
+
+
+def formulation_descriptions(root: Path) -> str:
+    """Each shipped formulation's generator and `description`, as its TOML file states them."""
+    from mpc_mass.formulations import load_formulation, shipped_formulations
+
+    body = [[f"`{f.name}`", f"`{f.generator}`", f.description] for f in map(load_formulation, shipped_formulations())]
+    return markdown_table(["formulation", "generator", "description (its file's `description`)"], body, "lll")
+
+
+def scenario_list(root: Path) -> str:
+    """The shipped scenarios: robot, task, duration, human motion, description (scenarios/*.toml)."""
+    from mpc_mass.episode.scenarios import get_scenario, scenario_names
+
+    body = [[f"`{s.name}`", f"`{s.robot}`", s.task.kind, f"{s.duration_s:g}", f"`{s.human.motion}`", s.description]
+            for s in map(get_scenario, scenario_names())]
+    return markdown_table(["scenario", "robot", "task", "duration [s]", "human motion", "description"], body,
+                          "lllrll")
+
+
+def paper_plans(root: Path) -> str:
+    """What `mpc-mass paper` runs, full and `--fast` (`mpc_mass.paper.build.PaperPlan`), with `compare`'s estimate."""
+    from mpc_mass.compare import CompareRequest
+    from mpc_mass.compare_cli import expected_duration_s
+    from mpc_mass.episode.scenarios import get_scenario
+    from mpc_mass.paper.build import PAPER_WORKERS, SCENARIO, PaperPlan
+
+    body = []
+    for label, fast in (("`mpc-mass paper`", False), ("`mpc-mass paper --fast`", True)):
+        plan = PaperPlan.of(fast)
+        duration = plan.duration_s if plan.duration_s is not None else get_scenario(SCENARIO).duration_s
+        wall = expected_duration_s(CompareRequest(formulations=plan.formulations, scenario=SCENARIO,
+                                                  duration_s=duration, oracle_every_s=plan.oracle_every_s,
+                                                  workers=PAPER_WORKERS))
+        body.append([label, f"{len(plan.formulations)}: {', '.join(f'`{n}`' for n in plan.formulations)}",
+                     f"{duration:g}", f"{plan.oracle_every_s:g}", f"{wall / 60:.0f} min" if wall > 120 else
+                     f"{wall:.0f} s"])
+    return markdown_table(["command", "formulations", "episode [s]", "oracle every [s]", "comparison's estimate"],
+                          body, "llrrr")
+
+
+FRAGMENTS: Mapping[str, Callable[[Path], str]] = MappingProxyType({
+    "compare-columns": compare_columns, "formulation-names": formulation_names, "quickstart-costs": quickstart_costs,
+    "first-hour": first_hour, "compare-table": compare_table, "compare-realtime": compare_realtime,
+    **{f"moving-{name}": moving_table(name) for name in MOVING_RUNS}, "pick-place-sweep": pick_place_sweep,
+    "moving-target": moving_target,
+    "tunings": tunings, "formulation-descriptions": formulation_descriptions, "scenarios": scenario_list,
+    "paper-plans": paper_plans,
+})
+
+
+def blocks(text: str) -> list[tuple[str, str, str]]:
+    """Return (kind, name, content) of every generated block of a text, in order."""
+    return [(m.group(1), m.group(2), m.group(3)) for m in BLOCK_PATTERN.finditer(text)]
+
+
+def render_blocks(text: str, root: Path, cache: dict[str, str] | None = None) -> str:
+    """Return `text` with every generated block rendered anew from the files below `root`; KeyError on a block
+    whose name has no fragment."""
+    cache = {} if cache is None else cache
+
+    def render(m: re.Match) -> str:
+        kind, name = m.group(1), m.group(2)
+        if name not in FRAGMENTS:
+            raise KeyError(f"no fragment {name!r} (known: {', '.join(FRAGMENTS)})")
+        if name not in cache:
+            cache[name] = FRAGMENTS[name](Path(root)).strip("\n")
+        return f"<!-- {kind}:{name}:begin -->\n{cache[name]}\n<!-- {kind}:{name}:end -->"
+
+    return BLOCK_PATTERN.sub(render, text)
+
+
+def pages(root: Path) -> list[Path]:
+    """Return the pages below `root` that may hold generated blocks (README.md, docs/*.md, paper/README.md)."""
+    return sorted(p for pattern in PAGES for p in Path(root).glob(pattern) if p.is_file())
+
+
+def expected_files(root: Path) -> dict[Path, str]:
+    """Return every generated page's text as it should be: the benchmark page and each page's blocks rendered."""
+    from mpc_mass.paper.bench_page import benchmarks_page
+
+    root = Path(root)
+    out = {root / BENCH_PAGE: benchmarks_page(json.loads((root / BENCH_JSON).read_text(encoding="utf-8")))}
+    cache: dict[str, str] = {}
+    for page in pages(root):
+        if page not in out:
+            out[page] = render_blocks(page.read_text(encoding="utf-8"), root, cache)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`python -m mpc_mass.paper.docs [--check] [ROOT]`: rewrite (or list) the out-of-date generated pages."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    check = "--check" in args
+    args = [a for a in args if a != "--check"]
+    root = Path(args[0] if args else ".")
+    expected = expected_files(root)
+    stale = [p for p, text in expected.items() if not p.is_file() or p.read_text(encoding="utf-8") != text]
+    for path in stale:
+        if not check:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(expected[path], encoding="utf-8")
+        print(f"{'out of date' if check else 'wrote'}: {path}")
+    return 1 if check and stale else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
