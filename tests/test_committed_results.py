@@ -1,0 +1,247 @@
+"""What the documentation says in words about the committed runs holds in their files: the orderings of the paper
+run (`paper/figures/compare/summary.csv`), the moving runs (`paper/figures/moving*/summary.csv`), the latency study
+and the pick-place sweep (`paper/results.md`, `paper/sweeps/pick_place/`), the benchmarks (`paper/bench.json`), and
+the moving runs came from the current formulation and scenario files. The numbers themselves are checked where the
+pages quote them (tests/test_docs.py); no test here reads a page."""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mpc_mass.episode.scenarios import get_scenario
+from mpc_mass.formulations import Formulation, load_formulation
+from mpc_mass.paper.docs import MOVING_TARGET_PCT
+from mpc_mass.paper.moving import OTHER_SCENARIOS
+from mpc_mass.paper.results import parse_results_json
+
+ROOT = Path(__file__).resolve().parents[1]
+RUNS = {"pick-place": ROOT / "paper" / "figures" / "moving"} | {
+    name: ROOT / "paper" / "figures" / f"moving-{name}" for name in OTHER_SCENARIOS}
+HOLD_MPCS = ("mpc", "mpc_rti", "mpc_fatrop", "mpc_rti_fast", "mpc_fast")
+
+
+def _rows(folder: Path) -> list[dict]:
+    with open(folder / "summary.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def moving_rows(scenario: str) -> list[dict]:
+    return _rows(RUNS[scenario])
+
+
+def paper_rows() -> dict[str, dict]:
+    return {r["formulation"]: r for r in _rows(ROOT / "paper" / "figures" / "compare")}
+
+
+def _f(rows: dict[str, dict], key: str) -> dict[str, float]:
+    return {k: float(v[key]) for k, v in rows.items()}
+
+
+def bench() -> dict:
+    return json.loads((ROOT / "paper" / "bench.json").read_text())
+
+
+# --- the paper run (docs/formulations.md, README) -------------------------------------------------------------------
+
+def test_the_paper_run_is_every_shipped_hold_formulation():
+    from mpc_mass.formulations import shipped_formulations
+
+    hold = {f.name for f in map(load_formulation, shipped_formulations()) if f.applies_to("hold")}
+    assert set(paper_rows()) == hold
+
+
+def test_the_mpcs_lower_the_gap_to_the_oracle_below_the_gradients():
+    """Every hold MPC's gap to the oracle lies between SQP-RTI's and fatrop's, all below the seed's gradient's."""
+    gap = _f(paper_rows(), "oracle_gap_mean_pct")
+    assert min(gap[n] for n in HOLD_MPCS) == gap["mpc_rti"] and max(gap[n] for n in HOLD_MPCS) == gap["mpc_fatrop"]
+    assert gap["mpc_fatrop"] < gap["nullspace_gradient"]
+
+
+def test_the_freshest_plan_has_the_lowest_maximum():
+    """SQP-RTI (the highest rate and shortest latency of the full-OCP MPCs) has the lowest max m_u of the run; IPOPT's
+    and fatrop's are above the seed's gradient's."""
+    rows = paper_rows()
+    m_max = _f(rows, "m_u_max")
+    assert min(m_max, key=m_max.get) == "mpc_rti"
+    assert m_max["mpc"] > m_max["nullspace_gradient"] and m_max["mpc_fatrop"] > m_max["nullspace_gradient"]
+    f = {n: load_formulation(n) for n in ("mpc", "mpc_rti", "mpc_fatrop")}
+    assert f["mpc_rti"].rate_hz > max(f["mpc"].rate_hz, f["mpc_fatrop"].rate_hz)
+    assert f["mpc_rti"].latency_s < min(f["mpc"].latency_s, f["mpc_fatrop"].latency_s)
+
+
+def test_oracle_tracking_has_the_lowest_mean_not_the_lowest_max_and_the_tuned_gradient_passes_a_limit():
+    rows = paper_rows()
+    mean, m_max = _f(rows, "m_u_mean"), _f(rows, "m_u_max")
+    assert min(mean, key=mean.get) == "oracle_tracking" and min(m_max, key=m_max.get) != "oracle_tracking"
+    assert float(rows["nullspace_gradient_tuned"]["joint_limit_violations"]) > 0
+
+
+# --- the moving runs (docs/scenarios.md) ----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("scenario", list(RUNS))
+def test_the_committed_moving_run_used_the_current_files(scenario):
+    rows = moving_rows(scenario)
+    assert len(rows) >= 4
+    config = json.loads((RUNS[scenario] / "config.json").read_text())
+    assert config["scenario"]["name"] == scenario
+    shipped = get_scenario(scenario)
+    assert config["scenario"]["duration_s"] == shipped.duration_s and config["seed"] == shipped.seed
+    for recorded in config["formulations"]:
+        current = load_formulation(recorded["name"]).as_dict()
+        assert json.loads(json.dumps(current, default=str)) == recorded, recorded["name"]
+
+
+def test_on_pick_place_the_progress_mpc_is_fastest_below_the_target_with_the_smallest_path_error():
+    rows = {r["formulation"]: r for r in moving_rows("pick-place")}
+    t = _f(rows, "task_time_s")
+    gain = {k: 100 * (1 - t[k] / t["fixed"]) for k in t}
+    best = min((k for k in t if k != "fixed"), key=t.get)
+    assert best == "mpc_progress" and gain[best] < MOVING_TARGET_PCT
+    error = _f(rows, "path_error_max_mm")
+    assert min(error, key=error.get) == best
+    assert all(float(r["energy_violations_true"]) == 0 for r in rows.values())
+
+
+def test_planned_progress_buys_no_time():
+    """`mpc_progress` against `mpc_path` (the same MPC without planned progress): the same task time to 10 ms and
+    the same mean mass to 2 decimals on pick-place, the same task time to 2 decimals on the Panda."""
+    rows = {r["formulation"]: r for r in moving_rows("pick-place")}
+    t, m = _f(rows, "task_time_s"), _f(rows, "m_u_mean")
+    assert abs(t["mpc_progress"] - t["mpc_path"]) < 0.01 and f"{m['mpc_progress']:.2f}" == f"{m['mpc_path']:.2f}"
+    panda = {r["formulation"]: float(r["task_time_s"]) for r in moving_rows("pick-place-panda")}
+    assert f"{panda['mpc_progress']:.2f}" == f"{panda['mpc_path']:.2f}"
+
+
+def test_the_path_mpcs_stop_most_solves_at_their_iteration_cap():
+    rows = {r["formulation"]: r for r in moving_rows("pick-place")}
+    path, progress = rows["mpc_path"], rows["mpc_progress"]
+    calls = int(float(path["generator_calls"]))
+    assert calls == int(float(progress["generator_calls"]))
+    for r in (path, progress):
+        assert calls / 2 < int(float(r["mpc_iteration_caps"])) < calls
+
+
+def test_on_the_panda_the_motion_gradient_gains_most_against_the_limits_and_oracle_tracking_is_slower():
+    panda = {r["formulation"]: r for r in moving_rows("pick-place-panda")}
+    t = _f(panda, "task_time_s")
+    best = min((k for k in t if k != "fixed"), key=t.get)
+    assert best == "nullspace_gradient_motion" and float(panda[best]["joint_limit_violations"]) > 0
+    assert t["oracle_tracking"] > t["fixed"]
+    error = _f(panda, "path_error_max_mm")
+    assert min(error, key=error.get) == "mpc_path"
+
+
+def test_the_walker_makes_every_run_unsafe_and_unfinished():
+    walk = {r["formulation"]: r for r in moving_rows("pick-place-walk")}
+    viol = [int(float(r["energy_violations_true"])) for r in walk.values()]
+    qp = [int(float(r["qp_failures"])) for r in walk.values()]
+    assert min(viol) > 0 and 0 < min(qp) <= max(qp) < 100
+    assert all(r["task_unfinished"] == "True" for r in walk.values())
+
+
+def test_the_diagnosis_of_mpc_path_on_the_panda():
+    """`fixed`'s branch comes close to a singular posture (the smallest singular value of the end-effector Jacobian,
+    by Pinocchio on the logged q, falls below a quarter of its start); with hard velocity and acceleration rows and the
+    weights before tuning, mpc_path fails every solve of the first 2.02 s (a 2.02 s episode), with the tuned weights
+    and hard rows some of the whole episode's, with the soft rows of its file none, and none of the first 2.02 s'
+    plans needs a slack."""
+    import dataclasses
+
+    import pinocchio as pin
+
+    from mpc_mass.episode.scenarios import build_robot
+    from mpc_mass.episode.simulate import run_episode
+
+    panda = {r["formulation"]: r for r in moving_rows("pick-place-panda")}
+    scenario = get_scenario("pick-place-panda")
+    short = dataclasses.replace(scenario, duration_s=2.02)
+    soft = load_formulation("mpc_path")
+    assert soft.settings.solver.soft_kinematics > 0 and int(float(panda["mpc_path"]["mpc_failures"])) == 0
+
+    def variant(**ocp) -> Formulation:
+        """mpc_path with hard kinematic rows and these OCP weights."""
+        st = soft.settings
+        return dataclasses.replace(soft, settings=dataclasses.replace(
+            st, solver=dataclasses.replace(st.solver, soft_kinematics=0.0), ocp=dataclasses.replace(st.ocp, **ocp)))
+
+    untuned = variant(w_velocity=0.1, w_acceleration=1e-4)  # the file's weights before its tuning
+    for formulation, failing in ((untuned, True), (soft, False)):
+        log = run_episode(short, formulation)
+        calls = int(np.sum(np.asarray(log.columns["gen_ran"])))
+        assert calls == 202 and log.counters["mpc_failures"] == (calls if failing else 0)
+    ran = np.asarray(log.columns["gen_ran"]).astype(bool)
+    for key in ("gen_mpc_velocity_slack", "gen_mpc_acceleration_slack"):
+        assert np.max(np.asarray(log.columns[key])[ran]) <= 1e-7
+    assert int(float(panda["mpc_path"]["generator_calls"])) == 900
+    tuned_hard = run_episode(scenario, variant()).counters["mpc_failures"]
+    assert 0 < tuned_hard < 900
+    fixed = run_episode(dataclasses.replace(scenario, duration_s=1.5), load_formulation("fixed"))
+    robot = build_robot(scenario.robot, scenario.payload)
+    data = robot.model.createData()
+
+    def sigma_min(q: np.ndarray) -> float:
+        J = pin.computeFrameJacobian(robot.model, data, q, robot.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)
+        return float(np.linalg.svd(J, compute_uv=False)[-1])
+
+    sig = [sigma_min(qi) for qi in np.asarray(fixed.columns["q"])[::10]]
+    assert min(sig) < 0.25 * sig[0]
+
+
+def test_the_pick_place_sweep_is_shorter_for_everyone_and_below_the_target():
+    """Each path formulation of `paper/sweeps/pick_place/` is shorter than `fixed` for all 32 people, and no 95 %
+    interval reaches the target share of `fixed`'s mean time."""
+    folder = ROOT / "paper" / "sweeps" / "pick_place"
+    with open(folder / "stats.csv", newline="") as f:
+        stats = {(r["kind"], r["variant"], r["metric"]): r for r in csv.DictReader(f)}
+    rows = _rows(folder)
+    mean_fixed = float(np.mean([float(r["task_time_s"]) for r in rows if r["variant"] == "fixed"]))
+    for v in ("mpc_progress", "mpc_path", "nullspace_gradient_motion"):
+        s = stats[("paired_vs_baseline", v, "task_time_s")]
+        assert float(s["win_rate"]) == 1.0 and int(s["n"]) == 32
+        assert -float(s["ci_low"]) < MOVING_TARGET_PCT / 100 * mean_fixed  # no interval reaches the target
+
+
+# --- the latency study (docs/safety.md) -----------------------------------------------------------------------------
+
+def test_the_latency_margin_trades_violations_for_a_stalled_path():
+    """Without the margin every latency above zero lets E pass its limit against the true human; with it no tick
+    does, and the path stalls at every latency above zero; at zero latency neither violates nor stalls."""
+    values = parse_results_json((ROOT / "paper" / "results.md").read_text(encoding="utf-8"))
+    keys = sorted({m.group(1) for k in values if (m := re.match(r"(latency_.+?_\d+ms)_margin_(on|off)_", k))})
+    assert keys
+    for key in keys:
+        late = not key.endswith("_0ms")
+        assert (values[f"{key}_margin_off_violations_true"] > 0) == late, key
+        assert values[f"{key}_margin_on_violations_true"] == 0 and values[f"{key}_margin_on_stalled"] == late, key
+
+
+# --- the benchmarks (docs/benchmarks.md) ----------------------------------------------------------------------------
+
+def test_the_sweep_bench_runs_agree_and_xarm7_has_round_off_rotations():
+    """The sweep's two runs agree (the committed JSON says so), and xarm7's joint placements carry round-off
+    entries (cos 1.5708 ≈ 3.7e-6) that the articulated-body pass cannot treat as zeros (it drops only < 1e-14)."""
+    from mpc_mass.model.robots import load_robot
+
+    assert bench()["sweep"]["same_values"] is True
+    model = load_robot("xarm7").model
+    tiny = [abs(x) for j in range(1, model.njoints) for x in np.ravel(model.jointPlacements[j].rotation)
+            if 1e-14 < abs(x) < 1e-3]
+    assert tiny and min(tiny) > 1e-6
+
+
+def test_the_reduced_rows_own_reference_converged_and_they_are_near_it():
+    """The reduced rows' quality is against the converged optimum of their own OCP, which converged on every solve
+    of the committed run (a reference that failed would keep old plans and mean nothing); the RTI row is above it,
+    the converged row equal to within 0.001 %."""
+    r = bench()
+    own = r["mpc"]["reduced_converged_reference"]
+    assert own["failures"] == 0 and own["solver"].startswith("reduced_sqp, tol 1e-10")
+    goals = r["mpc"]["goals"]
+    assert goals["rti"]["m_u_vs_own_converged_pct"] > 0
+    assert abs(goals["converged"]["m_u_vs_own_converged_pct"]) < 0.001
