@@ -399,7 +399,7 @@ def _pct(value) -> str:
 
 
 def markdown_tables(result: dict) -> str:
-    """Return the README's benchmark tables (Markdown) generated from a `bench all --json` result."""
+    """Return the benchmark tables (Markdown) of a `bench all --json` result (docs/benchmarks.md shows them)."""
     m = result["machine"]
     parts = [f"Measured {m['date_utc']} UTC on {m['cpu']} ({m['cores']} logical cores, load average "
              f"{', '.join(str(x) for x in m['load_average'] or [])} at the start), casadi {m['packages']['casadi']},"

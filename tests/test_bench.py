@@ -1,4 +1,4 @@
-"""`bench all`'s JSON plumbing: machine description, flat ratios, README tables (no timing asserted)."""
+"""`bench all`'s JSON plumbing: machine description, flat ratios, the benchmark tables (no timing asserted)."""
 
 from __future__ import annotations
 

@@ -5,7 +5,6 @@ simulator's safety layer then applies."""
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -16,8 +15,6 @@ from mpc_mass.episode.scenarios import PathTask, Waypoint, get_scenario
 from mpc_mass.episode.simulate import Episode, SimSettings
 from mpc_mass.formulations import load_formulation
 from mpc_mass.model.capsules import CapsuleSet
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def _task(length: float) -> PathTask:
@@ -108,6 +105,3 @@ def test_planned_speed_is_the_speed_the_safety_layer_then_applies(progress_episo
     assert len(at) > 50 and episode.generator.failures == 0
     err, err_uncapped = (float(np.mean(np.abs(np.array(x) - realized[at]))) for x in (planned, uncapped))
     assert err < 0.01 and err_uncapped > 0.03
-    readme = " ".join((ROOT / "README.md").read_text().split())
-    assert (f"to within {1e3 * err:.1f} mm/s on average, against {err_uncapped:.2f} m/s for the uncapped profile "
-            f"`mpc_path` places its knots on (`tests/test_mpc_progress.py`, 1.5 s of `pick-place`)") in readme

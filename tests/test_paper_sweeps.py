@@ -142,10 +142,6 @@ def test_the_tuned_file_is_the_tuning_record_and_its_test_humans_are_held_out():
         assert got == pytest.approx(value, rel=1e-12), key
     best = min(record["candidates"], key=lambda c: c["train_score"])
     assert best["values"] == record["chosen"] and best["train_score"] == record["train_score"]
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    s, qp = tuned.settings, tuned.qp_overrides
-    assert (f"α ({s.alpha:.2f}) and the QP's posture gains (kp {qp['kp_posture']:.0f} /s², weight "
-            f"{qp['weight_posture']:.1e})") in readme
     seeds = set(record["train_seeds"]) | set(record["test_seeds"])
     for name in PAPER_SWEEPS:
         assert seeds.isdisjoint(load_sweep(ROOT / "studies" / "sweeps" / f"{name}.toml").seeds)

@@ -148,31 +148,25 @@ def test_cli_tune(tmp_path, capsys):
 
 
 def test_the_shipped_moving_gradient_is_its_committed_tuning():
-    """`nullspace_gradient_motion.toml` carries the α its committed tuning chose (to 2 decimals), and the README
-    quotes that tuning's test scores."""
+    """`nullspace_gradient_motion.toml` carries the α its committed tuning chose (to 2 decimals); its tuning was
+    scored on held-out people, none of them the scored seed."""
     record = json.loads((ROOT / "paper" / "sweeps" / "tune_nullspace_gradient_motion" / "tune.json").read_text())
     result = record["results"]["nullspace_gradient_motion"]
     assert result["metric"] == "task_time_s" and 0 not in result["train_seeds"] + result["test_seeds"]
     shipped = load_formulation("nullspace_gradient_motion")
     assert shipped.settings.alpha == round(result["chosen"]["settings.alpha"], 2)
-    readme = " ".join((ROOT / "README.md").read_text().split())
-    assert (f"({shipped.settings.alpha:.2f} rad/s, test task time {result['test_score']:.3f} s against "
-            f"{result['untuned_test_score']:.3f} s at the 3.0 rad/s") in readme
     assert result["candidates"][0]["values"] == {}  # candidate 0: the file as it was, α = 3.0
 
 
 def test_the_shipped_path_mpc_is_its_committed_tuning():
-    """`mpc_path.toml` carries the weights its committed tuning chose (3 significant digits), and the README quotes
-    that tuning's test scores."""
+    """`mpc_path.toml` carries the weights its committed tuning chose (3 significant digits), and its best candidates
+    lie at the lower edge of the searched `w_velocity` range (docs/sweeps.md says so)."""
     record = json.loads((ROOT / "paper" / "sweeps" / "tune_mpc_path" / "tune.json").read_text())
     result = record["results"]["mpc_path"]
     assert result["metric"] == "task_time_s" and 0 not in result["train_seeds"] + result["test_seeds"]
     ocp = load_formulation("mpc_path").settings.ocp
     for key, value in result["chosen"].items():
         assert getattr(ocp, key.rsplit(".", 1)[1]) == float(f"{value:.3g}"), key
-    readme = " ".join((ROOT / "README.md").read_text().split())
-    assert (f"(w_velocity {ocp.w_velocity:.3g} s²/rad², w_acceleration {ocp.w_acceleration:.3g} s⁴/rad²; test task "
-            f"time {result['test_score']:.3f} s against {result['untuned_test_score']:.3f} s as declared") in readme
     assert result["candidates"][0]["values"] == {}  # candidate 0: the file as it was (0.1, 1e-4)
     # "its best candidates lie at the lower edge of the searched w_velocity range": the two best, within 1.3 × its
     # lower end
@@ -180,4 +174,3 @@ def test_the_shipped_path_mpc_is_its_committed_tuning():
     low = next(p for p in low if p.key == "settings.ocp.w_velocity").distribution.args[0]
     best = sorted(result["candidates"][1:], key=lambda c: c["train_score"])[:2]
     assert all(c["values"]["settings.ocp.w_velocity"] < 1.3 * low for c in best)
-    assert "Its best candidates lie at the lower edge of the searched w_velocity range (0.003–1)" in readme
