@@ -60,7 +60,7 @@ class CompareRequest:
     oracle_every_s: float = 0.5
     wall_clock: bool = False
     workers: int | None = 1  # formulations run in parallel on this many local processes (None: one per core)
-    log_format: str = "parquet"  # the per-tick logs: "parquet" (lossless, ~7x smaller) or "csv"
+    log_format: str = "parquet"  # the per-tick logs: "parquet" (lossless, about half the size) or "csv"
 
     def __post_init__(self):
         if self.log_format not in LOG_FORMATS:

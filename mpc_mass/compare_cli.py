@@ -304,7 +304,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     """Add `compare` to the command line's subparsers."""
     p = sub.add_parser("compare", help="run formulations side by side on one robot and scenario")
     p.add_argument("--log-format", choices=("parquet", "csv"), default="parquet",
-                   help="per-tick logs in logs/: parquet (default; lossless, about a seventh of the CSV's size) or csv")
+                   help="per-tick logs in logs/: parquet (default; lossless, about half the CSV's size) or csv")
     p.add_argument("--columns", metavar="all|LIST",
                    help="the table's columns: 'all', or a comma list of summary.csv's column names (default: the"
                         " formulation, the masses, the gap to the oracle, failures, real time)")

@@ -206,16 +206,16 @@ def test_the_stated_environment_size_is_this_environments():
 
 
 def test_the_stated_log_size_per_tick_is_a_short_runs(tmp_path):
-    """The per-tick log size the README's output size is computed from is a short `compare` run's, within 15 %."""
+    """The per-tick log size the README's output size is computed from is a 2 s `compare` run's, within 25 % (Parquet
+    compresses a longer log a little better)."""
     from mpc_mass.compare import CompareRequest, run_compare
 
-    ticks = 200
-    run_compare(CompareRequest(formulations=("fixed",), duration_s=ticks / 1000, oracle=False, out=str(tmp_path)),
-                echo=lambda _: None)
-    log = tmp_path / "logs" / "fixed.csv"
-    header = len(log.read_text().splitlines()[0]) + 1
-    per_tick = (log.stat().st_size - header) / ticks
-    assert 0.85 * docs.LOG_BYTES_PER_TICK <= per_tick <= 1.15 * docs.LOG_BYTES_PER_TICK, per_tick
+    ticks = 2000
+    run_compare(CompareRequest(formulations=("fixed", "nullspace_gradient"), duration_s=ticks / 1000, oracle=False,
+                               out=str(tmp_path), workers=1), echo=lambda _: None)
+    per_tick = sum((tmp_path / "logs" / f"{n}.parquet").stat().st_size for n in ("fixed", "nullspace_gradient")) / (
+        2 * ticks)
+    assert 0.75 * docs.LOG_BYTES_PER_TICK <= per_tick <= 1.25 * docs.LOG_BYTES_PER_TICK, per_tick
 
 
 def test_the_sources_the_blocks_quote_are_committed():

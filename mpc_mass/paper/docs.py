@@ -34,7 +34,7 @@ TUNINGS = ("tune_nullspace_gradient", "tune_nullspace_gradient_motion", "tune_mp
 # Measured on this project's 2-core development machine (AMD EPYC, shared). tests/test_docs.py re-measures the first
 # two where it can: the running virtual environment's size, and the log of a short compare run.
 ENVIRONMENT_GB = 2.4  # `du -sh .venv` after the quickstart's install (with the dev extra)
-LOG_BYTES_PER_TICK = 775  # bytes of a compare log (`logs/<formulation>.csv`) per simulated control tick
+LOG_BYTES_PER_TICK = 420  # bytes of a compare log (`logs/<formulation>.parquet`) per simulated control tick
 SUITE_MINUTES = (4, 6)  # wall time of `python -m pytest -n 2` with the compiled functions cached, a quiet machine
 CORES = 2  # the machine the estimates are for (`mpc_mass.compare_cli.expected_duration_s` with this many workers)
 MOVING_TARGET_PCT = 5.0  # the moving-task issue's goal: this much faster than `fixed`, no energy violation
@@ -75,16 +75,28 @@ def _names(names: list[str]) -> str:
 
 # --- the README --------------------------------------------------------------------------------------------------
 
-def compare_columns(root: Path) -> str:
-    """The compare table's columns: header, summary.csv name, unit and meaning, from the column registry."""
-    from mpc_mass.compare_cli import COMPARE_TABLE
+def _columns_table(names) -> str:
+    """Header, summary.csv name, unit and meaning of compare-table columns, from the column registry."""
     from mpc_mass.episode import columns
 
-    body = [[f"`{c.label}`", f"`{c.name}`", c.unit or "–", c.description]
-            for c in map(columns.get, COMPARE_TABLE)]
-    marked = [columns.get(n).label for n in COMPARE_TABLE if columns.get(n).mark_best]
+    body = [[f"`{c.label}`", f"`{c.name}`", c.unit or "–", c.description] for c in map(columns.get, names)]
+    marked = [columns.get(n).label for n in names if columns.get(n).mark_best]
     return (markdown_table(["header", "summary.csv column", "unit", "what it is"], body, "llll") + "\n\n"
             f"A `*` marks the lowest value of the columns {', '.join(f'`{m}`' for m in marked)}.")
+
+
+def compare_columns(root: Path) -> str:
+    """The compare table's default columns."""
+    from mpc_mass.compare_cli import COMPARE_TABLE
+
+    return _columns_table(COMPARE_TABLE)
+
+
+def all_columns(root: Path) -> str:
+    """Every column `compare --columns all` prints."""
+    from mpc_mass.compare_cli import ALL_COLUMNS
+
+    return _columns_table(ALL_COLUMNS)
 
 
 def _solver(f) -> str:
@@ -125,11 +137,12 @@ def quickstart_costs(root: Path) -> str:
     n, ticks = len(_applying(default.scenario)), _ticks(default.scenario)
     log_mb = LOG_BYTES_PER_TICK * ticks / 1e6
     return (f"The install takes about {ENVIRONMENT_GB:g} GB (`.venv`). `mpc-mass compare` prints its expected duration "
-            f"first (roughly {expected_duration_s(default) / 60:.0f} min on two cores; a first run also compiles its "
-            f"solvers), a line per finished formulation, the table, and the folder it wrote: about "
-            f"{n * log_mb:.0f} MB for its {n} formulations, almost all of it the per-tick logs "
-            f"({log_mb:.1f} MB of CSV per formulation). The tests take {SUITE_MINUTES[0]} to {SUITE_MINUTES[1]} "
-            "minutes on two cores, longer on a busy machine.")
+            f"first (about {expected_duration_s(default) / 60:.0f} min on two quiet cores, scaled by a short "
+            "calibration run on your machine, plus the compilation of its solvers on a first run), then a progress "
+            "bar per running formulation (on a terminal), a line per finished formulation, the table, and the "
+            f"folder it wrote: about {n * log_mb:.0f} MB for its {n} formulations, almost all of it the per-tick "
+            f"logs ({log_mb:.1f} MB of Parquet per formulation). The tests take {SUITE_MINUTES[0]} to "
+            f"{SUITE_MINUTES[1]} minutes on two cores, longer on a busy machine.")
 
 
 def _applying(scenario: str) -> list[str]:
@@ -315,7 +328,7 @@ def paper_plans(root: Path) -> str:
 
 
 FRAGMENTS: Mapping[str, Callable[[Path], str]] = MappingProxyType({
-    "compare-columns": compare_columns, "formulation-names": formulation_names, "quickstart-costs": quickstart_costs,
+    "compare-columns": compare_columns, "all-columns": all_columns, "formulation-names": formulation_names, "quickstart-costs": quickstart_costs,
     "first-hour": first_hour, "compare-table": compare_table, "compare-realtime": compare_realtime,
     **{f"moving-{name}": moving_table(name) for name in MOVING_RUNS}, "pick-place-sweep": pick_place_sweep,
     "moving-target": moving_target,
