@@ -203,3 +203,29 @@ def test_normalize_floor_makes_steps_proportional_below_it_and_unit_above():
                                 Context(target, q0))
         b = pin.difference(robot.model, q0, gen.step(q0, u, _obs(q0, u))[0])
         np.testing.assert_allclose(b, 0.3 * a / max(size, floor), rtol=1e-9, atol=1e-15)
+
+
+@pytest.mark.slow
+def test_the_shipped_normalised_gradient_does_not_amplify_round_off():
+    """A 1e-12 rad change of the human's starting phase moves 6 s of the shipped `nullspace_gradient_motion` by about
+    as much (no amplification); with unit steps (floor 0) the reference chatters at the minimum and the same change
+    grows a billionfold (4e-3 kg measured): the loop that made the episode differ from one CPU to another."""
+    import dataclasses
+
+    from mpc_mass.episode.simulate import SimSettings, run_episode
+    from mpc_mass.formulations import load_formulation
+
+    shipped = load_formulation("nullspace_gradient_motion")
+    assert shipped.settings.normalize and shipped.settings.normalize_floor > 0
+    unit = dataclasses.replace(shipped, settings=dataclasses.replace(shipped.settings, normalize_floor=0.0))
+    base = get_scenario("paper-circle").with_overrides(duration_s=6.0)
+    moved = dataclasses.replace(base, human=dataclasses.replace(
+        base.human, params={**base.human.params, "phase0": base.human.params["phase0"] + 1e-12}))
+    robot = base.load_robot()
+
+    def spread(formulation) -> float:
+        a, b = (run_episode(s, formulation, SimSettings(progress=False), robot)["m_u"] for s in (base, moved))
+        return float(np.abs(a - b).max())
+
+    assert spread(shipped) < 1e-9
+    assert spread(unit) > 1e-5
