@@ -130,30 +130,9 @@ def plot_mass_grid(logs: Mapping[str, EpisodeLog], bounds: Mapping[str, Mapping[
 
 
 def plot_tradeoff_colored(rows: Sequence[Mapping], definition: str = DEFINITION):
-    """Return `mpc_mass.plots.episode.plot_tradeoff` (formulation colours) with its point labels moved apart."""
-    fig = plot_tradeoff(list(rows), definition=DEFINITION_LABELS[definition],
-                        title="mean $m_u$ against compute per tick")
-    _separate_labels(fig.axes[0])
-    return fig
-
-
-LABEL_OFFSETS_PT = ((5, 3), (5, -10), (-5, 3), (-5, -10), (5, 10), (-5, 10))  # tried in turn, (dx, dy)
-LABEL_GAP_PT = 4.0  # least space between two labels
-
-
-def _separate_labels(ax) -> None:
-    """Move each point label of `ax` to the first offset around its point where it overlaps no earlier label."""
-    fig = ax.figure
-    renderer = fig.canvas.get_renderer()
-    placed = []
-    for text in ax.texts:
-        for dx, dy in LABEL_OFFSETS_PT:
-            text.xyann = (dx, dy)
-            text.set_ha("left" if dx > 0 else "right")
-            box = text.get_window_extent(renderer).padded(fig.dpi * LABEL_GAP_PT / 72.0)
-            if not any(box.overlaps(other) for other in placed):
-                break
-        placed.append(text.get_window_extent(renderer))
+    """Return `mpc_mass.plots.episode.plot_tradeoff` (family colours, numbered points that never overlap)."""
+    return plot_tradeoff(list(rows), definition=DEFINITION_LABELS[definition],
+                         title="mean $m_u$ against compute per tick")
 
 
 def plot_allowed_speed(speeds: Mapping[str, Mapping[str, Mapping[str, float]]]):
