@@ -165,12 +165,12 @@ def test_view_in_headless_chromium(replay, tmp_path):
 
 
 def test_animate_writes_a_gif_of_the_expected_frames_and_size(run_dir, tmp_path):
-    """1 s at 4 frames/s of simulated time: frames at t = 0, .25, .5, .75 (the log ends at 0.999 s), 480x416 px
-    (a 6 x 5.2 in figure at 80 dpi); the human walks, so the first and last frames differ."""
+    """1 s at 4 frames/s of simulated time: frames at t = 0, .25, .5, .75 (the log ends at 0.999 s), 384x412 px
+    (one scene: a 4.8 x 5.15 in figure at 80 dpi); the human walks, so the first and last frames differ."""
     out = tmp_path / "replay.gif"
     assert main(["animate", str(run_dir), "--out", str(out), "--fps", "4"]) == 0
     with Image.open(out) as im:
-        assert (im.n_frames, im.size) == (4, (480, 416))
+        assert (im.n_frames, im.size) == (4, (384, 412))
         im.seek(0)
         first = np.asarray(im.convert("RGB")).astype(int)
         im.seek(3)
@@ -227,3 +227,88 @@ def test_a_moving_task_replays_its_robot_on_its_bench_at_the_path_start(tmp_path
     pin.framesForwardKinematics(robot.model, data, robot.q_from_angles(log["q"][0]))
     ee = data.oMf[robot.ee_frame_id].translation
     np.testing.assert_allclose(ee, scenario.task.waypoints[0].position_m, atol=1e-3)
+
+
+FIVE = ("fixed", "nullspace_gradient", "mpc_rti", "mpc_fast", "oracle_tracking")  # more than MAX_SHOWN
+
+
+@pytest.fixture(scope="module")
+def run_five(run_dir, tmp_path_factory) -> Path:
+    """The 1 s run with its `fixed` log copied under five formulations' names (the replay reads config and logs)."""
+    import json
+    import shutil
+
+    out = tmp_path_factory.mktemp("five") / "run"
+    (out / "logs").mkdir(parents=True)
+    config = json.loads((run_dir / "config.json").read_text())
+    entry = config["formulations"][0]
+    config["formulations"] = [{**entry, "name": n} for n in FIVE]
+    (out / "config.json").write_text(json.dumps(config))
+    for n in FIVE:
+        shutil.copy(run_dir / "logs" / "fixed.csv", out / "logs" / f"{n}.csv")
+    return out
+
+
+def test_animate_shows_the_first_four_of_five_in_a_grid_with_fitting_titles(run_five, tmp_path, monkeypatch,
+                                                                              capsys):
+    """Five logged, none named: the GIF draws the first four (2 x 2 scenes), says which one was left out, and has
+    fps x duration / speed frames: 1 s (the log ends at 0.999 s) at the default 5 frames/s and 1x, frames at
+    t = 0, .2, .4, .6, .8, 5 by hand; each scene's title fits its panel and meets no other title."""
+    from mpc_mass.viewer import animate
+
+    seen = {}
+
+    def spy(replay, fps, speed):
+        fig, update, n = animate.animation_figure.__wrapped__(replay, fps, speed)
+        scenes = [ax for ax in fig.axes if ax.name == "3d"]
+        renderer = fig.canvas.get_renderer()
+        fig.canvas.draw()
+        seen.update(names=[ax.get_title() for ax in scenes], fps=fps,
+                    titles=[ax.title.get_window_extent(renderer) for ax in scenes],
+                    panels=[ax.get_window_extent(renderer) for ax in scenes])
+        return fig, update, n
+
+    spy.__wrapped__ = animate.animation_figure
+    monkeypatch.setattr(animate, "animation_figure", spy)
+    out = tmp_path / "five.gif"
+    assert main(["animate", str(run_five), "--out", str(out)]) == 0
+    assert "left out: oracle_tracking" in capsys.readouterr().err
+    assert seen["names"] == list(FIVE[:4])
+    xs = sorted({round(b.x0) for b in seen["panels"]})
+    ys = sorted({round(b.y0) for b in seen["panels"]})
+    assert (len(xs), len(ys)) == (2, 2)  # a 2 x 2 grid
+    for title, panel in zip(seen["titles"], seen["panels"]):
+        assert panel.x0 - 1 <= title.x0 and title.x1 <= panel.x1 + 1
+    boxes = seen["titles"]
+    assert not [(i, j) for i in range(4) for j in range(i + 1, 4) if boxes[i].overlaps(boxes[j])]
+    with Image.open(out) as im:
+        assert im.n_frames == 5 == int(seen["fps"] * 0.999 / 1.0) + 1
+
+
+def test_default_gif_of_a_20_s_run_stays_under_5_mb(run_five):
+    """The GIF's largest frame (the first, drawn whole; later ones store only the rectangle that changed) times
+    the frames of a 20 s run at the defaults (5 frames/s, 1x: 100) stays under 5 MB; the palette is one for all."""
+    from mpc_mass.viewer.animate import DEFAULT_FPS, MAX_PANELS, animation_figure
+    from mpc_mass.viewer.frames import GifWriter, figure_rgb, palette_of
+
+    replay = load_replay(run_five, list(FIVE[:MAX_PANELS]))
+    fig, update, n = animation_figure(replay, DEFAULT_FPS, 1.0)
+    frames = []
+    for k in range(n):
+        update(k)
+        frames.append(figure_rgb(fig))
+    path = Path(replay.run_dir).parent / "size.gif"
+    writer = GifWriter(path, DEFAULT_FPS, palette_of([frames[0], frames[-1]]))
+    sizes, last = [], 0
+    for rgb in frames:
+        writer.add(rgb)
+        writer._fp.flush()
+        sizes.append(path.stat().st_size - last)
+        last = path.stat().st_size
+    writer.close()
+    frames_20s = int(DEFAULT_FPS * 19.999) + 1
+    assert frames_20s == 100
+    assert max(sizes) == sizes[0] and max(sizes) * frames_20s <= 5_000_000, sizes
+    with Image.open(path) as im:
+        assert im.n_frames == n and im.info["duration"] == 200
+

@@ -7,11 +7,23 @@ import sys
 import time
 
 
+def _load(args: argparse.Namespace):
+    """Return the replay of the formulations named by --formulation, else of the first MAX_SHOWN logged ones
+    (saying on stderr which were left out)."""
+    from mpc_mass.viewer.replay import load_replay, select_formulations
+    from mpc_mass.viewer.tracks import MAX_SHOWN
+
+    shown, left_out = select_formulations(args.run_dir, args.formulation, MAX_SHOWN)
+    if left_out:
+        print(f"showing the first {len(shown)} of {len(shown) + len(left_out)} formulations ({', '.join(shown)}); "
+              f"left out: {', '.join(left_out)} (name others with --formulation)", file=sys.stderr)
+    return load_replay(args.run_dir, shown)
+
+
 def _cmd_view(args: argparse.Namespace) -> int:
-    from mpc_mass.viewer.replay import load_replay
     from mpc_mass.viewer.server import Viewer, ViewSettings
 
-    replay = load_replay(args.run_dir, args.formulation)
+    replay = _load(args)
     viewer = Viewer(replay, host=args.host, port=args.port, settings=ViewSettings(fps=args.fps, layout=args.layout))
     print(f"viewing {', '.join(replay.names)} of {args.run_dir} at {viewer.url} (Ctrl-C to stop)", file=sys.stderr)
     try:
@@ -26,9 +38,8 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
 def _cmd_animate(args: argparse.Namespace) -> int:
     from mpc_mass.viewer.animate import write_animation
-    from mpc_mass.viewer.replay import load_replay
 
-    replay = load_replay(args.run_dir, args.formulation)
+    replay = _load(args)
     try:
         out = write_animation(replay, args.out, fps=args.fps, speed=args.speed)
     except RuntimeError as exc:  # a missing movie writer
@@ -39,21 +50,24 @@ def _cmd_animate(args: argparse.Namespace) -> int:
 
 def add_view_commands(sub) -> None:
     """Add `view` and `animate` to the `mpc-mass` subparsers."""
-    from mpc_mass.viewer.tracks import LAYOUTS
+    from mpc_mass.viewer.tracks import ANIMATE_FPS, LAYOUTS, MAX_SHOWN
 
+    default = f"default: the first {MAX_SHOWN} logged, in the run's order"
     p = sub.add_parser("view", help="replay a compare run in the browser (viser, served locally)")
     p.add_argument("run_dir", metavar="RUN_DIR", help="a `mpc-mass compare` output folder")
-    p.add_argument("--formulation", nargs="+", help="formulations to show (default: every logged one)")
+    p.add_argument("--formulation", nargs="+", help=f"formulations to show ({default})")
     p.add_argument("--port", type=int, default=8080, help="port (default 8080)")
     p.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1: this machine only)")
-    p.add_argument("--layout", choices=LAYOUTS, default="side", help="formulations side by side or overlaid")
+    p.add_argument("--layout", choices=LAYOUTS, default="side",
+                   help="formulations side by side (a grid, 2 x 2 for 4) or overlaid")
     p.add_argument("--fps", type=float, default=25.0, help="replay frames per second (default 25)")
     p.set_defaults(func=_cmd_view)
     p = sub.add_parser("animate", help="write a compare run's replay as a .gif or .mp4 (scene beside m_u)")
     p.add_argument("run_dir", metavar="RUN_DIR", help="a `mpc-mass compare` output folder")
     p.add_argument("--out", required=True, metavar="FILE", help="FILE.gif (Pillow) or FILE.mp4 (imageio-ffmpeg)")
-    p.add_argument("--formulation", nargs="+", help="formulations to show (default: every logged one)")
-    p.add_argument("--fps", type=float, default=10.0, help="frames per second of the file (default 10)")
+    p.add_argument("--formulation", nargs="+", help=f"formulations to show, a 2 x 2 grid for 4 ({default})")
+    p.add_argument("--fps", type=float, default=ANIMATE_FPS,
+                   help=f"frames per second of the file (default {ANIMATE_FPS:g})")
     p.add_argument("--speed", type=float, default=1.0, help="simulated seconds per second of the file (default 1)")
     p.set_defaults(func=_cmd_animate)
 

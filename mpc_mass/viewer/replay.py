@@ -158,6 +158,26 @@ def _read_oracle(path: Path) -> Oracle | None:
                   np.array([[float(r[k]) for k in q_cols] for r in rows]))
 
 
+def logged_formulations(run_dir: str | Path) -> list[str]:
+    """Return the formulations of a run folder that have an episode log, in the run's order (its config.json)."""
+    run_dir = Path(run_dir)
+    config_path = run_dir / "config.json"
+    if not config_path.is_file():
+        raise ReplayError(f"{run_dir}: not a compare run folder (no config.json)")
+    config = json.loads(config_path.read_text())
+    return [f["name"] for f in config.get("formulations", []) if (run_dir / "logs" / f"{f['name']}.csv").is_file()]
+
+
+def select_formulations(run_dir: str | Path, named: list[str] | tuple[str, ...] | None,
+                        limit: int) -> tuple[list[str], list[str]]:
+    """Return (shown, left out): the `named` formulations, or else the first `limit` logged ones in the run's order
+    and the logged ones left out."""
+    if named:
+        return list(named), []
+    available = logged_formulations(run_dir)
+    return available[:limit], available[limit:]
+
+
 def load_replay(run_dir: str | Path, formulations: list[str] | tuple[str, ...] | None = None) -> Replay:
     """Return the run folder `run_dir` (of `mpc-mass compare`) read back, for the given formulations (all: None)."""
     run_dir = Path(run_dir)
@@ -168,7 +188,7 @@ def load_replay(run_dir: str | Path, formulations: list[str] | tuple[str, ...] |
     if "scenario" not in config:
         raise ReplayError(f"{config_path}: missing key 'scenario'")
     scenario = scenario_from_dict(config["scenario"], str(config_path))
-    available = [f["name"] for f in config.get("formulations", []) if (run_dir / "logs" / f"{f['name']}.csv").is_file()]
+    available = logged_formulations(run_dir)
     chosen = list(formulations) if formulations else available
     unknown = [n for n in chosen if n not in available]
     if unknown:
@@ -186,5 +206,5 @@ def load_replay(run_dir: str | Path, formulations: list[str] | tuple[str, ...] |
     return Replay(run_dir, config, scenario, robot, tuple(episodes))
 
 
-__all__ = ["Episode", "Oracle", "Replay", "ReplayError", "derived_speeds", "load_replay", "read_log_csv",
-           "scenario_from_dict"]
+__all__ = ["Episode", "Oracle", "Replay", "ReplayError", "derived_speeds", "load_replay", "logged_formulations",
+           "read_log_csv", "scenario_from_dict", "select_formulations"]

@@ -2,21 +2,30 @@
 
 Shared by the browser viewer (`server`) and the offline animation (`animate`). The human is the episode's true
 human: the scenario's motion at the logged time (`mpc_mass.human.make_motion`); the robot is the logged q;
-the ghost is the oracle posture of the latest oracle sample at or before the frame.
+the ghost is the oracle posture of the latest oracle sample at or before the frame. Side by side, the formulations'
+scenes form a grid (`grid_shape`: 2 x 2 for 4) spaced by the scene's reach (`scene_radius`: the robot's reach and
+the human's path), so that neither robots, humans nor their name labels overlap; the commands show the first
+`MAX_SHOWN` formulations of a run unless told which.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from mpc_mass.human import HumanBody, make_motion
+from mpc_mass.model.robots import Robot
 from mpc_mass.viewer.geometry import ee_positions, link_placements
 from mpc_mass.viewer.replay import Episode, Replay
 
 LAYOUTS = ("side", "overlay")
-SPACING_M = 3.2  # between formulations side by side, along world y (the human walks a 1.2 m circle in paper-circle)
+MAX_SHOWN = 4  # formulations `mpc-mass view` and `mpc-mass animate` show unless --formulation names them
+ANIMATE_FPS = 5.0  # `mpc-mass animate`'s frames per second of the file (a 20 s run at 1x: 100 frames)
+SPACING_M = 3.2  # between neighbouring scenes when no reach is known
+HUMAN_HALF_WIDTH_M = 0.45  # the human's body around its pose: shoulders, arms
+GAP_M = 0.6  # between two neighbouring scenes' reaches
 
 
 @dataclass(frozen=True, eq=False)
@@ -48,13 +57,39 @@ def frame_times(replay: Replay, fps: float) -> np.ndarray:
     return np.arange(0.0, replay.duration_s + 1e-9, 1.0 / fps)
 
 
-def offsets(names: tuple[str, ...], layout: str) -> dict[str, np.ndarray]:
-    """Return each formulation's world offset (m): along y, centred, side by side; all at the origin overlaid."""
+def grid_shape(n: int) -> tuple[int, int]:
+    """Return (rows, columns) of a grid of n scenes: columns ceil(sqrt(n)), so 1 x 2 for 2, 2 x 2 for 4."""
+    ncols = max(1, math.ceil(math.sqrt(n)))
+    return math.ceil(n / ncols), ncols
+
+
+def offsets(names: tuple[str, ...], layout: str, spacing_m: float = SPACING_M) -> dict[str, np.ndarray]:
+    """Return each formulation's world offset (m): side by side a grid centred on the origin, in reading order as
+    seen from +x (columns along +y, rows toward -x), `spacing_m` apart; overlaid all at the origin."""
     if layout not in LAYOUTS:
         raise ValueError(f"layout must be one of {', '.join(LAYOUTS)}, got {layout!r}")
-    n = len(names)
-    return {name: np.array([0.0, (k - 0.5 * (n - 1)) * SPACING_M if layout == "side" else 0.0, 0.0])
-            for k, name in enumerate(names)}
+    nrows, ncols = grid_shape(len(names))
+    out = {}
+    for k, name in enumerate(names):
+        row, col = divmod(k, ncols)
+        out[name] = (np.array([(row - 0.5 * (nrows - 1)) * spacing_m, (col - 0.5 * (ncols - 1)) * spacing_m, 0.0])
+                     if layout == "side" else np.zeros(3))
+    return out
+
+
+def robot_reach(robot: Robot) -> float:
+    """Return an upper bound of the robot's horizontal reach (m): its base offset plus the lengths between
+    consecutive link origins (any posture stays within it)."""
+    q = robot.q_from_angles(np.zeros(robot.model.nv))
+    pts = np.vstack([link_placements(robot, q)[:, :3], ee_positions(robot, q[None])])
+    return float(np.linalg.norm(pts[0, :2]) + np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
+
+
+def scene_radius(robot: Robot, human: np.ndarray) -> float:
+    """Return the radius (m) around a scene's origin holding the robot (`robot_reach`) and the human's path
+    (poses (F, 3): x, y, yaw) with its body."""
+    human_r = float(np.max(np.linalg.norm(human[:, :2], axis=1))) + HUMAN_HALF_WIDTH_M if len(human) else 0.0
+    return max(robot_reach(robot), human_r)
 
 
 def human_body(replay: Replay) -> HumanBody:
@@ -63,12 +98,13 @@ def human_body(replay: Replay) -> HumanBody:
 
 
 def make_tracks(replay: Replay, fps: float = 25.0, layout: str = "side") -> tuple[Track, ...]:
-    """Return one `Track` per replayed formulation at `frame_times(replay, fps)`."""
+    """Return one `Track` per replayed formulation at `frame_times(replay, fps)`; side by side, scenes
+    2 `scene_radius` + `GAP_M` apart."""
     robot, times = replay.robot, frame_times(replay, fps)
     spec = replay.scenario.human
     motion = make_motion(spec.motion, **spec.params)
     human = np.array([motion.pose(float(t)) for t in times])
-    where = offsets(replay.names, layout)
+    where = offsets(replay.names, layout, 2.0 * scene_radius(robot, human) + GAP_M)
     out = []
     for ep in replay.episodes:
         rows = np.array([replay.index_at(ep, float(t)) for t in times])
@@ -82,6 +118,11 @@ def make_tracks(replay: Replay, fps: float = 25.0, layout: str = "side") -> tupl
         out.append(Track(ep, where[ep.name], times, rows, links, human, ep.log["u"][rows], ep.log["robot_point"][rows],
                          ghost, ee_positions(robot, q)))
     return tuple(out)
+
+
+def generators(replay: Replay) -> dict[str, str]:
+    """Return each replayed formulation's posture generator, as its run's config.json records it."""
+    return {f["name"]: f["generator"] for f in replay.config.get("formulations", []) if "generator" in f}
 
 
 def readout(track: Track, frame: int) -> dict[str, str]:
@@ -103,4 +144,5 @@ def readout(track: Track, frame: int) -> dict[str, str]:
     return values
 
 
-__all__ = ["LAYOUTS", "SPACING_M", "Track", "frame_times", "human_body", "make_tracks", "offsets", "readout"]
+__all__ = ["ANIMATE_FPS", "GAP_M", "LAYOUTS", "MAX_SHOWN", "SPACING_M", "Track", "frame_times", "generators",
+           "grid_shape", "human_body", "make_tracks", "offsets", "readout", "robot_reach", "scene_radius"]
