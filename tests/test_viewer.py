@@ -312,3 +312,24 @@ def test_default_gif_of_a_20_s_run_stays_under_5_mb(run_five):
     with Image.open(path) as im:
         assert im.n_frames == n and im.info["duration"] == 200
 
+
+def test_viewer_lays_out_four_of_five_in_a_grid_spaced_by_the_reach(run_five):
+    """`view` without --formulation: four of the five in a 2 x 2 grid, neighbours 2 scene radii + a gap apart (the
+    robot's reach and the human's path), so their names, above each scene's centre, are as far apart."""
+    from mpc_mass.viewer.replay import select_formulations
+    from mpc_mass.viewer.server import Viewer
+    from mpc_mass.viewer.tracks import GAP_M, MAX_SHOWN, robot_reach, scene_radius
+
+    shown, left_out = select_formulations(run_five, None, MAX_SHOWN)
+    assert (shown, left_out) == (list(FIVE[:4]), ["oracle_tracking"])
+    viewer = Viewer(load_replay(run_five, shown), host="127.0.0.1", port=_free_port())
+    try:
+        offsets = np.array([tr.offset for tr in viewer.tracks])
+        labels = np.array([tr.offset + viewer.labels[tr.name] for tr in viewer.tracks])
+        radius = scene_radius(viewer.replay.robot, viewer.tracks[0].human)
+    finally:
+        viewer.stop()
+    assert radius >= robot_reach(viewer.replay.robot) > 0.5  # the lwr4plus reaches about 1.1 m
+    assert len(np.unique(offsets[:, 0])) == 2 and len(np.unique(offsets[:, 1])) == 2
+    gaps = [np.linalg.norm(a - b) for i, a in enumerate(labels) for b in labels[i + 1:]]
+    assert min(gaps) == pytest.approx(2 * radius + GAP_M)

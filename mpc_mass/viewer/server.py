@@ -2,8 +2,10 @@
 
 Scene tree (node names), per formulation F: `/F/robot/<link>` one frame per Pinocchio link with its meshes below,
 `/F/ghost/<link>` the oracle posture (runs with oracle data), `/F/u` the arrow along u at the robot point,
-`/F/ee_path` the end-effector path; the human's capsules `/F/human/<capsule>` side by side, or one `/human/<capsule>`
-overlaid. GUI: a time slider, play, speed, the read-outs per formulation.
+`/F/ee_path` the end-effector path, `/F/label` its name; the human's capsules `/F/human/<capsule>` side by side, or one
+`/human/<capsule>` overlaid. Side by side the scenes form a grid (2 x 2 for 4; `mpc-mass view` shows the first 4 of a
+run unless `--formulation` names others) spaced by their reach, so robots, humans and names do not overlap. GUI: a
+time slider, play, speed, the read-outs per formulation.
 """
 
 from __future__ import annotations
@@ -17,10 +19,12 @@ import pinocchio as pin
 from mpc_mass.plots.style import formulation_colors
 from mpc_mass.viewer.geometry import GHOST_RGB, human_parts, link_names, robot_parts
 from mpc_mass.viewer.replay import Replay
-from mpc_mass.viewer.tracks import Track, human_body, make_tracks, readout
+from mpc_mass.viewer.tracks import Track, generators, human_body, make_tracks, readout, scene_radius
 
 ARROW_M = 0.35
 SPEEDS = ("0.25", "0.5", "1", "2", "4")
+LABEL_Z_M = 2.1  # a scene's name, above the human's head and the robot
+OVERLAY_LABEL_STEP_M = 0.15  # overlaid, the names stack upwards
 
 
 def _wxyz_x_to(u: np.ndarray) -> np.ndarray:
@@ -31,6 +35,12 @@ def _wxyz_x_to(u: np.ndarray) -> np.ndarray:
 
 def _yaw_wxyz(yaw: float) -> np.ndarray:
     return np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
+
+
+def label_position(k: int, overlay: bool) -> tuple[float, float, float]:
+    """Return the k-th formulation's name position in its scene's frame (m): above its scene's centre (scenes
+    side by side are a grid spaced by their reach, `tracks.offsets`), overlaid stacked upwards."""
+    return (0.0, 0.0, LABEL_Z_M + (OVERLAY_LABEL_STEP_M * k if overlay else 0.0))
 
 
 def _rgb(color: str) -> tuple[int, int, int]:
@@ -59,6 +69,7 @@ class Viewer:
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.server.scene.set_up_direction("+z")
         self._handles: dict[str, dict] = {}
+        self.labels: dict[str, tuple[float, float, float]] = {}  # each name's position in its scene's frame, m
         self._syncing = False  # True while show() moves the slider itself
         self._build_scene()
         self._build_gui()
@@ -100,9 +111,12 @@ class Viewer:
     def _build_scene(self) -> None:
         scene = self.server.scene
         overlay = self.settings.layout == "overlay"
-        colors = formulation_colors(list(self.replay.names))
-        scene.add_grid("/floor", width=4.0 + (0 if overlay else 3.2 * (len(self.tracks) - 1)), height=4.0,
-                       cell_size=0.5, position=(0.0, 0.0, 0.0), wxyz=_yaw_wxyz(np.pi / 2))
+        colors = formulation_colors(list(self.replay.names), generators(self.replay))
+        centres = np.array([tr.offset for tr in self.tracks])
+        radius = scene_radius(self.replay.robot, self.tracks[0].human)
+        lo, hi = centres.min(axis=0) - radius, centres.max(axis=0) + radius  # the scenes' footprint
+        scene.add_grid("/floor", width=float(hi[0] - lo[0]), height=float(hi[1] - lo[1]), cell_size=0.5,
+                       position=(float(lo[0] + hi[0]) / 2, float(lo[1] + hi[1]) / 2, 0.0))
         shared_human = self._add_human("/human") if overlay else None
         for tr in self.tracks:
             name, color = tr.name, _rgb(colors[tr.name])
@@ -118,10 +132,13 @@ class Viewer:
                 scene.add_line_segments(f"/{name}/ee_path", np.stack([path[:-1], path[1:]], axis=1), color,
                                         thickness=0.008)
             k = len(self._handles)
-            scene.add_label(f"/{name}/label", name, position=(0.0, 0.0, 1.5 + (0.15 * k if overlay else 0.0)))
+            self.labels[name] = label_position(k, overlay)
+            scene.add_label(f"/{name}/label", name, position=self.labels[name])
             self._handles[name] = h
-        self.server.initial_camera.position = (3.2, 0.0, 1.8) if overlay else (2.5 + 1.6 * len(self.tracks), 0.0, 2.0)
-        self.server.initial_camera.look_at = (0.0, 0.0, 0.6)
+        size = float(max(hi[0] - lo[0], hi[1] - lo[1]))  # seen from +x, above: the whole grid in view
+        cx, cy = float(centres[:, 0].mean()), float(centres[:, 1].mean())
+        self.server.initial_camera.position = (3.2, 0.0, 1.8) if overlay else (cx + 1.0 * size, cy, 0.6 * size + 0.8)
+        self.server.initial_camera.look_at = (0.0, 0.0, 0.6) if overlay else (cx, cy, 0.4)
 
     def _build_gui(self) -> None:
         gui = self.server.gui
