@@ -211,3 +211,14 @@ def test_tradeoff_point_labels_never_overlap():
     legend = [t.get_text() for t in ax.get_legend().get_texts()]
     assert legend[:-1] == [f"{k}  {n}" for k, n in enumerate(by_family(list(TEN)), start=1)]  # then the budget
     plt.close(fig)
+
+
+def test_sweep_cdf_legend_sits_beside_the_curves():
+    from mpc_mass.sweep.figures import cdf_figure
+
+    rng = np.random.default_rng(0)
+    rows = [{"variant": v, "m_u_mean": 2.5 + rng.random(), "m_u_max": 3.5 + rng.random()}
+            for v in ("fixed", "nullspace_gradient", "nullspace_gradient_tuned", "mpc") for _ in range(20)]
+    fig = cdf_figure(rows)
+    assert not _overlaps_data(fig)
+    plt.close(fig)

@@ -2,7 +2,8 @@
 
 - `box.png`: per variant, the distribution over cells of `m_u_mean` and `m_u_max` (kg), and on a path task of
   `task_time_s` (s); matplotlib's box (median, quartiles; whiskers at 1.5 IQR) computed from the summary rows.
-- `cdf.png`: per variant, the empirical CDF over cells of `m_u_mean` (solid) and `m_u_max` (dashed), kg.
+- `cdf.png`: per variant, the empirical CDF over cells of `m_u_mean` (solid) and `m_u_max` (dashed), kg; the
+  legend beside the axes.
 - `forest.png`: per variant and metric, the mean paired difference against the baseline (`fixed`, same robot,
   scenario, duration and seed; kg, negative = lower mass) with its bootstrap 95 % CI, from `stats.csv`; the masses
   only (a path task's time is in `box.png` and `stats.csv`).
@@ -18,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mpc_mass.plots.style import DOUBLE_COLUMN_IN, save_figure, style_axes
+from mpc_mass.plots.style import DOUBLE_COLUMN_IN, SMALL_PT, save_figure, style_axes
 from mpc_mass.sweep.stats import BASELINE, METRICS, UNITS, metrics_of
 
 STAT_FLOATS = ("median", "q25", "q75", "iqr", "mean", "ci_low", "ci_high", "wilcoxon_p", "win_rate")
@@ -71,16 +72,16 @@ def cdf_figure(rows: list[dict], metrics: tuple[str, ...] = METRICS):
     """Return a figure with the empirical CDF over cells of each metric (kg) per variant."""
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(DOUBLE_COLUMN_IN / 2, 2.6))
+    fig, ax = plt.subplots(figsize=(DOUBLE_COLUMN_IN * 0.8, 2.6), layout="constrained")  # legend: right
     for i, variant in enumerate(_variants(rows)):
         for metric in metrics:
             values = np.array([r[metric] for r in rows if r["variant"] == variant], dtype=float)
             ax.ecdf(values, color=f"C{i % 10}", ls=LINESTYLES.get(metric, ":"), label=f"{variant} {metric}")
     ax.set_xlabel("reflected mass m_u [kg] (per cell)")
     ax.set_ylabel("share of cells")
-    ax.legend(fontsize=6, frameon=False)
+    ax.legend(fontsize=SMALL_PT, frameon=False, loc="upper left", bbox_to_anchor=(1.02, 1.0),
+              borderaxespad=0.0)  # beside the curves, not on them
     style_axes(ax, locators=False)
-    fig.tight_layout()
     return fig
 
 
