@@ -153,7 +153,7 @@ def plot_tradeoff(rows: list[Mapping], definition: str = "khatib", title: str = 
                 zorder=2, label=f"{k}  {name}")
     ax.axvline(budget_ms, color="0.3", ls="--", lw=0.8, zorder=1, label=f"real-time budget: {budget_ms:g} ms/tick")
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.25), ncol=2, frameon=False, fontsize=SMALL_PT,
-              borderaxespad=0.0, handletextpad=0.3, columnspacing=1.0)
+              borderaxespad=0.0, handlelength=1.4, handletextpad=0.3, columnspacing=0.7)
     ax.set_xscale("log")
     lo, hi = min(x.min(), budget_ms), max(x.max(), budget_ms)
     ax.set_xlim(lo / 3.0, hi * 3.0)
