@@ -328,7 +328,8 @@ def paper_plans(root: Path) -> str:
 
 
 FRAGMENTS: Mapping[str, Callable[[Path], str]] = MappingProxyType({
-    "compare-columns": compare_columns, "all-columns": all_columns, "formulation-names": formulation_names, "quickstart-costs": quickstart_costs,
+    "compare-columns": compare_columns, "all-columns": all_columns, "formulation-names": formulation_names,
+    "quickstart-costs": quickstart_costs,
     "first-hour": first_hour, "compare-table": compare_table, "compare-realtime": compare_realtime,
     **{f"moving-{name}": moving_table(name) for name in MOVING_RUNS}, "pick-place-sweep": pick_place_sweep,
     "moving-target": moving_target,
