@@ -69,14 +69,15 @@ from mpc_mass.paper.results import (
 )
 from mpc_mass.paper.sweeps import sweeps_dir, sweeps_part, with_sweeps
 from mpc_mass.plots.style import (
-    FORMULATION_ORDER,
     PAPER_RC,
     SINGLE_COLUMN_IN,
     save_figure,
 )
 
 FIG2_FORMULATIONS = ("fixed", "nullspace_gradient")
-FULL_FORMULATIONS = FORMULATION_ORDER  # every shipped formulation, in its colour order
+# every shipped formulation of hold tasks, in the comparison's order (the path ones run in `mpc-mass paper --moving`)
+FULL_FORMULATIONS = ("fixed", "nullspace_gradient", "nullspace_gradient_motion", "oracle_tracking", "mpc", "mpc_rti",
+                     "mpc_fatrop", "mpc_rti_fast", "mpc_fast", "nullspace_gradient_tuned")
 FAST_FORMULATIONS = ("fixed", "nullspace_gradient", "oracle_tracking", "mpc_rti")
 FAST_DURATION_S = 1.5
 FAST_ORACLE_EVERY_S = 0.75
