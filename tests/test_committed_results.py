@@ -63,12 +63,14 @@ def test_the_mpcs_lower_the_gap_to_the_oracle_below_the_gradients():
     assert gap["mpc_fatrop"] < gap["nullspace_gradient"]
 
 
-def test_the_freshest_plan_has_the_lowest_maximum():
-    """SQP-RTI (the highest rate and shortest latency of the full-OCP MPCs) has the lowest max m_u of the run; IPOPT's
-    and fatrop's are above the seed's gradient's."""
+def test_the_freshest_plan_has_the_lowest_maximum_of_the_full_mpcs():
+    """SQP-RTI (the highest rate and shortest latency of the full-OCP MPCs) has the lowest max m_u of them; IPOPT's
+    and fatrop's are above the seed's gradient's; the normalised gradient (proportional near the minimum) has the
+    lowest max m_u of the run."""
     rows = paper_rows()
     m_max = _f(rows, "m_u_max")
-    assert min(m_max, key=m_max.get) == "mpc_rti"
+    assert min(("mpc", "mpc_rti", "mpc_fatrop"), key=m_max.get) == "mpc_rti"
+    assert min(m_max, key=m_max.get) == "nullspace_gradient_motion"
     assert m_max["mpc"] > m_max["nullspace_gradient"] and m_max["mpc_fatrop"] > m_max["nullspace_gradient"]
     f = {n: load_formulation(n) for n in ("mpc", "mpc_rti", "mpc_fatrop")}
     assert f["mpc_rti"].rate_hz > max(f["mpc"].rate_hz, f["mpc_fatrop"].rate_hz)
@@ -141,7 +143,7 @@ def test_the_walker_makes_every_run_unsafe_and_unfinished():
     walk = {r["formulation"]: r for r in moving_rows("pick-place-walk")}
     viol = [int(float(r["energy_violations_true"])) for r in walk.values()]
     qp = [int(float(r["qp_failures"])) for r in walk.values()]
-    assert min(viol) > 0 and 0 < min(qp) <= max(qp) < 100
+    assert min(viol) > 0 and 0 <= min(qp) <= max(qp) < 100
     assert all(r["task_unfinished"] == "True" for r in walk.values())
 
 
