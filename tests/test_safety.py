@@ -8,10 +8,20 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from mpc_mass.control import TaskReference
 from mpc_mass.episode.scenarios import ScenarioError, get_scenario
 from mpc_mass.model.capsules import CapsuleSet
 from mpc_mass.model.robots import load_robot
-from mpc_mass.safety.layer import Pairs, SafetySettings, contact_pairs, qp_rows, region_data, robot_bodies, speed_cap
+from mpc_mass.safety.layer import (
+    Actuation,
+    Pairs,
+    SafetySettings,
+    contact_pairs,
+    qp_rows,
+    region_data,
+    robot_bodies,
+    speed_cap,
+)
 
 
 def test_region_limits_by_hand():
@@ -134,23 +144,190 @@ def test_qp_rows_pick_the_least_slack_and_divide_by_dt():
     np.testing.assert_allclose(rows.h, (v_allowed - v[[1, 2]]) / 1e-3)
 
 
-@pytest.mark.parametrize("robot_closing", [0.2, 0.0005, -0.1])
-def test_where_the_human_alone_exceeds_the_limit_the_row_asks_for_braking_not_retreat(robot_closing):
-    # a chest pair whose person walks into the arm at 1 m/s (u·v_h = −1): the allowed closing speed (0.44 m/s at
-    # m_R = 4 kg) is used up by the person alone. The row asks the robot point's closing speed w v⁺ to drop by at
-    # most dt·a_b (a_b = 2 m/s²) per tick, down to 0: w a ≤ (max(c − dt a_b, 0) − c) / dt, c its speed now.
-    dt, a_b = 1e-3, 2.0
+def _hand_actuation(tau_max: float) -> Actuation:
+    # a 3-DoF point robot of 4 kg along each axis: M = 4 I, no gravity; W = [1, 0, 0] has m_R = 4 kg (Khatib)
+    return Actuation(4.0 * np.eye(3), np.zeros(3), np.full(3, tau_max))
+
+
+@pytest.mark.parametrize("robot_closing, person, tau_max, case", [
+    (-0.2, 0.6, 2.0, "ordinary"),  # the review's case: a person at 0.6 m/s, the robot already retreating at 0.2
+    (0.2, 1.0, 4000.0, "ordinary"),  # a hard retreat, but within the robot's 1000 m/s²
+    (0.2, 1.0, 2000.0, "strongest"),  # 760 m/s² needed, 500 m/s² possible: ask for 0.9 of it
+    (0.2, 1.0, 2.0, "strongest"),  # a weak robot: 0.5 m/s² possible, 0.45 asked
+    (0.2, 0.1, 2.0, "ordinary"),  # a slow person leaves 0.34 m/s to the robot: the ordinary row
+])
+def test_the_row_is_the_ordinary_one_whenever_the_robot_can_meet_it(robot_closing, person, tau_max, case):
+    # by hand: a chest pair at m_R = 4 kg allows sqrt(2 · 0.392 / μ) = 0.4397 m/s (μ = 3.636 kg). The ordinary row
+    # asks w a ≤ (v_allowed − person − robot_closing) / dt; the robot can reach w a = −τ_max / 4 kg at most
+    # (M = 4 I: the whole torque along u). Where the ordinary row asks more than that, the row asks for 0.9 of it.
+    dt = 1e-3
     v_allowed = math.sqrt(2 * 0.392 / (1 / (1 / 40 + 1 / 4)))
-    assert v_allowed < 1.0
-    pairs = _pairs(np.array([1.0, 0, 0]), 4.0, "chest", vh=(-1.0, 0.0, 0.0))
-    rows = qp_rows(pairs, np.array([robot_closing, 0.0, 0.0]), dt, SafetySettings(qp_margin=0.0,
-                                                                                    braking_decel_m_s2=a_b))
-    expected = {0.2: -a_b, 0.0005: -0.0005 / dt, -0.1: 0.1 / dt}[robot_closing]
+    ordinary = (v_allowed - person - robot_closing) / dt
+    reach = -tau_max / 4.0
+    expected = ordinary if case == "ordinary" else 0.9 * reach
+    assert (ordinary >= reach) == (case == "ordinary")
+    pairs = _pairs(np.array([1.0, 0, 0]), 4.0, "chest", vh=(-person, 0.0, 0.0))
+    rows = qp_rows(pairs, np.array([robot_closing, 0.0, 0.0]), dt, SafetySettings(qp_margin=0.0),
+                   _hand_actuation(tau_max))
     np.testing.assert_allclose(rows.h, [expected], rtol=1e-12)
-    # a slower person (0.1 m/s) leaves 0.34 m/s to the robot: the ordinary row, whatever the robot does now
-    slow = qp_rows(_pairs(np.array([1.0, 0, 0]), 4.0, "chest", vh=(-0.1, 0.0, 0.0)),
-                   np.array([robot_closing, 0.0, 0.0]), dt, SafetySettings(qp_margin=0.0, braking_decel_m_s2=a_b))
-    np.testing.assert_allclose(slow.h, [(v_allowed - 0.1 - robot_closing) / dt], rtol=1e-12)
+    # without the robot's capability the row is the ordinary one
+    plain = qp_rows(pairs, np.array([robot_closing, 0.0, 0.0]), dt, SafetySettings(qp_margin=0.0))
+    np.testing.assert_allclose(plain.h, [ordinary], rtol=1e-12)
+
+
+def _qp_box(qp, state) -> tuple[np.ndarray, np.ndarray]:
+    """The QP's acceleration box (joint speed and range limits) at a state, from its own limit objects."""
+    from mpc_mass.control.limits import BoxLimit
+
+    lo, hi = np.full(state.v.size, -np.inf), np.full(state.v.size, np.inf)
+    for limit in qp.limits:
+        if isinstance(limit, BoxLimit) and limit.block == "a":
+            a, b = limit.evaluate(state)
+            lo, hi = np.maximum(lo, a), np.minimum(hi, b)
+    return lo, hi
+
+
+def _lp_min(w, state, tau_max, lo, hi) -> float:
+    """min w a over |M a + h| ≤ τ_max and lo ≤ a ≤ hi, by cvxpy + Clarabel (not the layer's solver)."""
+    import cvxpy as cp
+
+    a = cp.Variable(w.size)
+    tau = state.M @ a + state.h
+    problem = cp.Problem(cp.Minimize(w @ a), [tau <= tau_max, tau >= -tau_max, a >= lo, a <= hi])
+    problem.solve(solver="CLARABEL")
+    return float(problem.value)
+
+
+def test_the_strongest_retreat_is_the_linear_programs_optimum():
+    from scipy.optimize import linprog
+
+    from mpc_mass.control import QPSettings, TorqueQP
+
+    robot = get_scenario("pick-place").load_robot()
+    qp = TorqueQP(robot, QPSettings(energy_rows=4))
+    rng = np.random.default_rng(0)
+    base = np.radians([-15.0, -69.0, -97.0, 98.0, 68.0, -94.0, 65.0])
+    for trial in range(8):
+        q = robot.q_from_angles(base + rng.normal(scale=0.3, size=robot.nv))
+        v = rng.normal(scale=0.5, size=robot.nv) if trial < 4 else 0.999 * np.sign(rng.normal(size=7)) * robot.v_max
+        state = qp.state(q, v)
+        lo, hi = _qp_box(qp, state)
+        u = rng.normal(size=3)
+        w = (u / np.linalg.norm(u)) @ state.J[:3]
+        actuation = Actuation(state.M, state.h, robot.tau_max, lo, hi)
+        cheap, exact = actuation.strongest_retreat(w[None])[0], actuation.strongest_retreat(w[None], exact=True)[0]
+        # the torque box alone, by scipy's HiGHS: the closed form is its optimum
+        tau_only = linprog(w, A_ub=np.vstack([state.M, -state.M]),
+                           b_ub=np.concatenate([robot.tau_max - state.h, robot.tau_max + state.h]),
+                           bounds=[(None, None)] * robot.nv, method="highs").fun
+        reference = _lp_min(w, state, robot.tau_max, lo, hi)
+        assert cheap >= reference - 1e-6 * abs(reference)  # never more than the robot can do
+        assert exact == pytest.approx(reference, rel=1e-5)
+        if trial < 4:  # joints far from their speed limits: the acceleration box does not cut, the closed form is exact
+            assert cheap == pytest.approx(tau_only, rel=1e-9) and cheap == pytest.approx(reference, rel=1e-5)
+        else:  # a joint at 0.999 of its speed limit cuts the segment: the linear program is needed
+            assert cheap > 0.5 * reference
+
+
+def _tool_case(person: float, robot_closing: float):
+    """The pick-place robot at its start, its tool point moving at `robot_closing` m/s along u = +x (no rotation),
+    a chest capsule 0.3 m away along u walking into it at `person` m/s."""
+    from mpc_mass.control import QPSettings, TorqueQP
+
+    robot = get_scenario("pick-place").load_robot()
+    model, fid = robot.model, robot.ee_frame_id
+    q = robot.q_from_angles(np.radians([-15.0, -69.0, -97.0, 98.0, 68.0, -94.0, 65.0]))
+    data = model.createData()
+    J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+    u = np.array([1.0, 0.0, 0.0])
+    v = np.linalg.pinv(J) @ np.concatenate([robot_closing * u, np.zeros(3)])
+    pin.framesForwardKinematics(model, data, q)
+    centre = data.oMf[fid].translation + 0.3 * u
+    return robot, TorqueQP(robot, QPSettings(energy_rows=4)), q, v, u, centre, -person * u
+
+
+def _chest(centre: np.ndarray) -> CapsuleSet:
+    return _one_capsule(centre - [0, 0, 0.4], centre + [0, 0, 0.4], 0.12, "chest")
+
+
+def _layer_rows(robot, qp, q, v, human, vh, exact_box=True):
+    """One tick of the layer (pairs and rows) at (q, v); returns the state, the pairs, the rows."""
+    state = qp.state(q, v)
+    pin.updateFramePlacements(robot.model, qp._data)
+    bodies = robot_bodies(robot.model, qp._data, v, robot.ee_frame_id)
+    pairs = contact_pairs(bodies, np.linalg.cholesky(state.M), v, human, np.tile(vh, (1, 2, 1)), SafetySettings())
+    lo, hi = _qp_box(qp, state)
+    return state, pairs, qp_rows(pairs, v, 1e-3, SafetySettings(), Actuation(state.M, state.h, robot.tau_max, lo, hi))
+
+
+def _ratio_by_pinocchio(robot, q, v, centre) -> tuple[float, float]:
+    """E / E_allowed of the tool point against the vertical chest segment through `centre` (no braking credit:
+    one pair), and the tool point's speed along u, from Pinocchio's M and frame Jacobian alone."""
+    model, data, fid = robot.model, robot.model.createData(), robot.ee_frame_id
+    J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+    pin.framesForwardKinematics(model, data, q)
+    x = data.oMf[fid].translation
+    closest = np.array([centre[0], centre[1], np.clip(x[2], centre[2] - 0.4, centre[2] + 0.4)])
+    u = (closest - x) / np.linalg.norm(closest - x)
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    m_r = 1.0 / (u @ J @ np.linalg.solve(M, J.T @ u))
+    mu = 1.0 / (1.0 / 40.0 + 1.0 / m_r)
+    return 0.5 * mu * max(float(u @ J @ v) + PERSON_CLOSING, 0.0) ** 2 / 0.392, float(u @ J @ v)
+
+
+PERSON_CLOSING = 0.6  # m/s, the review's case
+
+
+def test_a_retreating_robot_keeps_retreating_when_a_person_walks_into_it():
+    # the review's case: a person walks into the tool point at 0.6 m/s while the robot retreats at 0.2 m/s
+    # (E / E_allowed = 0.68 at m_R = 3.65 kg); the pose task pulls the tool 0.3 m toward the person. The layer's
+    # rows go into the QP, the torque into Pinocchio's ABA, 30 ticks; E / E_allowed is recomputed from Pinocchio's
+    # M and Jacobian after each tick. The old row (brake the robot's own closing speed to 0 at 1 m/s²) let the
+    # QP stop the retreat within a few ticks: E / E_allowed rose to 1.54.
+    robot, qp, q, v, u, centre, vh = _tool_case(PERSON_CLOSING, -0.2)
+    model, data, dt = robot.model, robot.model.createData(), 1e-3
+    ratios = [_ratio_by_pinocchio(robot, q, v, centre)[0]]
+    assert ratios[0] == pytest.approx(0.68, abs=0.01)
+    for k in range(30):
+        c = centre + vh * k * dt
+        state, pairs, rows = _layer_rows(robot, qp, q, v, _chest(c), vh)
+        if k == 0:  # the ordinary row, by hand: (0.99 v_allowed − 0.6 − (−0.2 + dt u·J̇v)) / dt
+            drift = pin.getFrameClassicalAcceleration(model, qp._data, robot.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)
+            mu = 1.0 / (1.0 / 40.0 + 1.0 / pairs.m_robot[0])
+            ordinary = (0.99 * math.sqrt(2 * 0.392 / mu) - PERSON_CLOSING + 0.2 - dt * u @ drift.linear) / dt
+            np.testing.assert_allclose(rows.h, [ordinary], rtol=1e-9)
+        target = pin.SE3(state.placement.rotation, state.placement.translation + 0.3 * u)
+        result = qp.solve(state, TaskReference(target, q, np.zeros(robot.nv)), energy=rows)
+        assert result.status == "optimal"
+        v = v + dt * pin.aba(model, data, q, v, np.clip(result.tau, -robot.tau_max, robot.tau_max))
+        q = pin.integrate(model, q, v * dt)
+        ratios.append(_ratio_by_pinocchio(robot, q, v, centre + vh * (k + 1) * dt)[0])
+    assert max(ratios) <= 1.0  # the rows aim at 0.99 of the allowed speed: E / E_allowed ≤ 0.98
+    assert max(ratios) > 0.95  # and they bind: the pose task pulls toward the person
+
+
+def test_where_no_torque_meets_the_row_the_robot_retreats_as_hard_as_it_can():
+    # a person at 1.5 m/s into a tool point closing at 0.2 m/s: the ordinary row would ask the closing speed to
+    # fall by 1.2 m/s in one tick (1200 m/s²). The row asks for 0.9 of the strongest retreat instead (the linear
+    # program's optimum, by cvxpy), the QP gives it, and the tool's closing speed after Pinocchio's ABA is down by
+    # that much; the old row asked only 1 m/s² (braking_decel_m_s2).
+    robot, qp, q, v, u, centre, vh = _tool_case(1.5, 0.2)
+    model, dt = robot.model, 1e-3
+    state, pairs, rows = _layer_rows(robot, qp, q, v, _chest(centre), vh)
+    lo, hi = _qp_box(qp, state)
+    strongest = _lp_min(pairs.W[0], state, robot.tau_max, lo, hi)
+    assert strongest < -50.0 and (0.99 * pairs.allowed_speed[0] - 1.5 - 0.2) / dt < strongest
+    np.testing.assert_allclose(rows.h, [0.9 * strongest], rtol=1e-5)
+    target = pin.SE3(state.placement.rotation, state.placement.translation + 0.3 * u)
+    result = qp.solve(state, TaskReference(target, q, np.zeros(robot.nv)), energy=rows)
+    assert result.status == "optimal"
+    drift = pin.getFrameClassicalAcceleration(model, qp._data, robot.ee_frame_id, pin.LOCAL_WORLD_ALIGNED).linear
+    free = 0.2 + dt * u @ drift  # the closing speed one tick ahead with a = 0
+    v_next = v + dt * pin.aba(model, model.createData(), q, v, np.clip(result.tau, -robot.tau_max, robot.tau_max))
+    closing_next = _ratio_by_pinocchio(robot, pin.integrate(model, q, v_next * dt), v_next, centre)[1]
+    assert closing_next <= free + 0.9 * strongest * dt + 1e-4  # down by 0.9 of the strongest retreat (first order)
+    assert closing_next < free - 0.04  # the old row: free − 0.001
 
 
 def test_a_wrong_safety_key_is_named(tmp_path):

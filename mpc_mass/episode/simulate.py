@@ -37,6 +37,7 @@ import numpy as np
 import pinocchio as pin
 
 from mpc_mass.control import ControlState, EnergyBound, QPSettings, TaskReference, TorqueQP
+from mpc_mass.control.limits import BoxLimit
 from mpc_mass.episode.logs import EpisodeLog
 from mpc_mass.episode.path import PathProgress, PathState, TaskTarget
 from mpc_mass.episode.scenarios import PathTask, Scenario
@@ -215,8 +216,17 @@ class Episode:
             target = self.path.target(path, sdot_next)
         rows = None
         if self.safety.qp_rows and pairs is not None:
-            rows = iso_safety.qp_rows(pairs, v, self.settings.dt, self.safety)
+            rows = iso_safety.qp_rows(pairs, v, self.settings.dt, self.safety, self._actuation(st))
         return Safe(target, sdot_next, cap, limited, pairs, true_pairs, rows)
+
+    def _actuation(self, state: ControlState) -> iso_safety.Actuation:
+        """Return what the robot can do this tick: M, h, its torque limits and the QP's joint acceleration box."""
+        lo, hi = np.full(self.robot.nv, -np.inf), np.full(self.robot.nv, np.inf)
+        for limit in self.qp.limits:
+            if isinstance(limit, BoxLimit) and limit.block == "a":
+                l_lim, h_lim = limit.evaluate(state)
+                lo, hi = np.maximum(lo, l_lim), np.minimum(hi, h_lim)
+        return iso_safety.Actuation(state.M, state.h, self.robot.tau_max, lo, hi)
 
     def replan(self, k: int, sensed: Sensed, previous: PostureReference, log: EpisodeLog,
                safe: Safe | None = None, path: PathState | None = None) -> Replanned:

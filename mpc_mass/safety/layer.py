@@ -35,11 +35,14 @@ Mechanisms (both on for path tasks by default, off for hold tasks):
   speed at every pair;
 * the QP's energy rows (`qp_rows`): on the `rows` pairs with the least slack, one-sided,
   dt w a ≤ (1 − qp_margin) v_allowed + u·v_h − w v − dt u·(J̇_p v) (m/s), passed divided by dt
-  (`mpc_mass.control.EnergyRows`). Where the human alone closes faster than that, (1 − qp_margin) v_allowed +
-  u·v_h < 0 (a person walking into the arm), no robot motion keeps E within E_allowed and the row would ask for a
-  retreat no torque gives in one tick (an infeasible QP): the row then only asks the robot point to brake its own
-  closing speed w v⁺ at `braking_decel_m_s2` down to 0, never to retreat. Such a tick still counts as a violation
-  against the true human when E exceeds E_allowed.
+  (`mpc_mass.control.EnergyRows`). Where the human alone closes faster than allowed, (1 − qp_margin) v_allowed +
+  u·v_h < 0 (a person walking into the arm), the row asks the robot point to retreat; it keeps that ordinary row
+  whenever the robot can meet it in one tick, its largest deceleration along u within the torque limits and the
+  QP's joint speed and range bounds (`Actuation.strongest_retreat`, exact over the torque box) being enough. Only
+  where even that deceleration falls short does the row ask for it instead (`RETREAT_FRACTION` of it, room for the
+  QP's margins): never for a retreat no torque gives (an infeasible QP), and never merely for braking the robot's
+  own closing speed to 0 where it can do more (which would let a retreating robot stop retreating).
+  Such a tick still counts as a violation against the true human when E exceeds E_allowed.
 """
 
 from __future__ import annotations
@@ -55,6 +58,9 @@ from mpc_mass.model.capsules import TINY, CapsuleSet, point_to_segments, segment
 from mpc_mass.safety.iso15066 import CONTACT_TYPES, body_region, body_regions, max_transferred_energy
 
 CONTACTS = CONTACT_TYPES
+# The share of the robot point's deceleration capability (`Actuation.strongest_retreat`) a QP row asks for at most:
+# below 1 so that the QP's own tightening of its bounds (`QPSettings.constraint_margin`) leaves the row feasible.
+RETREAT_FRACTION = 0.9
 
 
 @dataclass(frozen=True)
@@ -267,20 +273,85 @@ class EnergyRowsBound:
     h: np.ndarray
 
 
-def qp_rows(pairs: Pairs, v: np.ndarray, dt: float, settings: SafetySettings) -> EnergyRowsBound:
-    """Return the energy rows on the `rows` pairs with the least slack (see the module docstring)."""
+@dataclass(frozen=True, eq=False)
+class Actuation:
+    """What the robot can do at one tick: M (nv, nv) kg m², h = C v + g (nv,) N m, |τ| ≤ tau_max (nv,) N m, and the
+    QP's acceleration box a_lo ≤ a ≤ a_hi (nv,) rad/s² (its joint speed and range limits; ±inf: none)."""
+
+    M: np.ndarray
+    nle: np.ndarray
+    tau_max: np.ndarray
+    a_lo: np.ndarray | None = None
+    a_hi: np.ndarray | None = None
+
+    def strongest_retreat(self, W: np.ndarray, exact: bool = False) -> np.ndarray:
+        """Return per row w of W (r, nv) the lowest w a (m/s², ≤ 0) an acceleration within every limit surely gives.
+
+        With a = M⁻¹ (τ − h) and c = M⁻¹ wᵀ (M symmetric), w a = c·τ − c·h is linear in τ, so over the box
+        |τ_i| ≤ τ_max,i its minimum −c·h − Σ_i |c_i| τ_max,i is reached at the vertex τ* = −sign(c) τ_max: the
+        exact largest deceleration of the robot point along u that the torque limits allow (no linear program
+        needed). The acceleration box (joint speed and range) may cut a* = M⁻¹ (τ* − h) off; when a = 0 is
+        feasible (|h| ≤ τ_max, a_lo ≤ 0 ≤ a_hi), every λ a*, 0 ≤ λ ≤ 1, has the torque h + λ (τ* − h) inside the
+        torque box (a convex combination), and the largest λ keeping λ a* inside the acceleration box gives
+        w (λ a*) = λ w a*: reachable, so a sound lower bound on the capability, exact when the box does not cut.
+        `exact`: the rows the box cuts get the linear program's optimum instead, min w a over both boxes (HiGHS;
+        a few ms, so only where a row needs it). Where a = 0 itself is not feasible no retreat is claimed (0).
+        Any fraction f ∈ [0, 1] of the value is reachable too (f a, between 0 and a reachable a: convexity).
+        """
+        W = np.atleast_2d(W)
+        nv = W.shape[1]
+        lo = np.full(nv, -np.inf) if self.a_lo is None else np.asarray(self.a_lo, float)
+        hi = np.full(nv, np.inf) if self.a_hi is None else np.asarray(self.a_hi, float)
+        if np.any(np.abs(self.nle) > self.tau_max) or np.any(lo > 0.0) or np.any(hi < 0.0):
+            return np.zeros(len(W))
+        C = np.linalg.solve(self.M, W.T).T  # (r, nv): rows c = M⁻¹ wᵀ
+        A = np.linalg.solve(self.M, (-np.sign(C) * self.tau_max[None, :] - self.nle[None, :]).T).T  # a* per row
+        with np.errstate(divide="ignore", invalid="ignore"):
+            room = np.where(A > 0.0, hi[None, :] / A, np.where(A < 0.0, lo[None, :] / A, np.inf))
+        lam = np.minimum(1.0, np.min(room, axis=1))
+        reach = np.minimum(lam * np.einsum("rn,rn->r", W, A), 0.0)
+        if exact:
+            for i in np.flatnonzero(lam < 1.0):
+                reach[i] = min(reach[i], self._linear_program(W[i], lo, hi))
+        return reach
+
+    def _linear_program(self, w: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
+        """Return min w a over lo ≤ a ≤ hi and |M a + h| ≤ τ_max (m/s²); 0 if the solver does not finish."""
+        from scipy.optimize import linprog
+
+        A_ub = np.vstack([self.M, -self.M])
+        b_ub = np.concatenate([self.tau_max - self.nle, self.tau_max + self.nle])
+        bounds = [(None if not np.isfinite(a) else a, None if not np.isfinite(b) else b) for a, b in zip(lo, hi)]
+        result = linprog(w, A_ub=A_ub, b_ub=b_ub, bounds=bounds, method="highs")
+        return float(min(result.fun, 0.0)) if result.status == 0 else 0.0
+
+
+def qp_rows(pairs: Pairs, v: np.ndarray, dt: float, settings: SafetySettings,
+            actuation: Actuation | None = None) -> EnergyRowsBound:
+    """Return the energy rows on the `rows` pairs with the least slack (see the module docstring).
+
+    Row i is w a ≤ h_i, h_i = (own_i − w v⁺(a = 0)) / dt the ordinary row (own_i the closing speed the human's
+    motion leaves to the robot point, negative when the person alone closes too fast), kept whenever the robot can
+    meet it: h_i ≥ r_i, r_i ≤ 0 the lowest w a it surely reaches this tick (`Actuation.strongest_retreat`),
+    however hard the retreat it asks. Only where even r_i cannot meet it does the row ask for the most the robot
+    can do instead, w a ≤ f r_i (f = `RETREAT_FRACTION`, room for the QP's margins). Without `actuation` the
+    capability is unknown and the ordinary rows are returned.
+    """
     limit = (1.0 - settings.qp_margin) * pairs.allowed_speed
     vh_u = np.einsum("pj,pj->p", pairs.u, pairs.human_velocity)
     robot_free = pairs.W @ v + dt * pairs.drift_u  # the robot point's closing speed one tick ahead with a = 0
     slack = limit - (robot_free - vh_u)
     pick = np.argsort(slack, kind="stable")[: settings.rows]
     own = limit + vh_u  # the closing speed the human's own motion leaves to the robot point
-    # where the human alone closes faster than allowed, no robot motion keeps E within E_allowed: brake the
-    # point's closing speed at a_b down to 0 instead (never demand a retreat no torque can give in one tick)
-    braking = np.maximum(robot_free - dt * settings.braking_decel_m_s2, 0.0)
-    bound = np.where(own < 0.0, braking, own)
-    return EnergyRowsBound(pairs.W[pick], (bound[pick] - robot_free[pick]) / dt)
+    h = (own[pick] - robot_free[pick]) / dt
+    if actuation is not None:
+        reach = actuation.strongest_retreat(pairs.W[pick])
+        short = h < reach
+        if np.any(short):  # the closed form may undervalue a row the acceleration box cuts: its exact optimum
+            reach[short] = actuation.strongest_retreat(pairs.W[pick][short], exact=True)
+        h = np.where(h >= reach, h, RETREAT_FRACTION * reach)
+    return EnergyRowsBound(pairs.W[pick], h)
 
 
-__all__ = ["CONTACTS", "EnergyRowsBound", "Pairs", "RobotBodies", "SafetySettings", "contact_pairs", "qp_rows",
-           "region_data", "robot_bodies", "speed_cap"]
+__all__ = ["CONTACTS", "RETREAT_FRACTION", "Actuation", "EnergyRowsBound", "Pairs", "RobotBodies", "SafetySettings",
+           "contact_pairs", "qp_rows", "region_data", "robot_bodies", "speed_cap"]
