@@ -21,6 +21,7 @@ from mpc_mass.safety.layer import (
     region_data,
     robot_bodies,
     speed_cap,
+    strictest_region_data,
 )
 
 
@@ -30,6 +31,34 @@ def test_region_limits_by_hand():
     # transient doubles the force: 280² / 50 000 = 1.568 J; hands: (2·140)² / (2·75 000) = 0.52267 J, m_H 0.6 kg
     assert region_data("chest", "transient") == pytest.approx((40.0, 1.568))
     assert region_data("hands_fingers", "transient") == pytest.approx((0.6, 280.0**2 / 150000.0))
+
+
+def _iso_table() -> list[dict]:
+    """The ISO table as the data file states it (N, N/mm, kg), read here without `mpc_mass.safety`."""
+    import importlib.resources
+    import tomllib
+
+    text = importlib.resources.files("mpc_mass").joinpath("data", "iso_ts_15066_body_regions.toml").read_text()
+    return tomllib.loads(text)["region"]
+
+
+def test_a_point_cloud_gets_the_strictest_region_by_brute_force():
+    # by hand from the data file: the largest m_H is 75 kg (thighs_knees, lower_legs), the smallest E_max the
+    # face's, F² / 2K = 65² / (2 · 75 000 N/m) = 0.028 J quasi-static, (2 · 65)² / 150 000 transient
+    assert region_data("unknown", "quasi_static") == pytest.approx((75.0, 65.0**2 / 150000.0), rel=1e-12)
+    assert region_data("unknown", "transient") == pytest.approx((75.0, 130.0**2 / 150000.0), rel=1e-12)
+    m_r = np.logspace(-1, 3, 200)  # 0.1 kg to 1 t
+    for contact, factor in (("quasi_static", 1.0), ("transient", 2.0)):
+        # every region's allowed closing speed v = F / sqrt(μ K) (Annex A), from the file's numbers
+        speeds = np.array([factor * r["force_quasi_static_N"] / np.sqrt(
+            r["spring_constant_N_per_mm"] * 1000.0 / (1.0 / r["effective_mass_kg"] + 1.0 / m_r)) for r in _iso_table()])
+        lowest = speeds.min(axis=0)
+        m_h, e_max = region_data("unknown", contact)  # the bound without m_R: at most every region's speed
+        assert np.all(np.sqrt(2.0 * e_max * (1.0 / m_h + 1.0 / m_r)) <= lowest * (1 + 1e-12))
+        m_h, e_max = strictest_region_data(m_r, contact)  # per m_R: exactly the strictest region's speed
+        np.testing.assert_allclose(np.sqrt(2.0 * e_max * (1.0 / m_h + 1.0 / m_r)), lowest, rtol=1e-12)
+    # which region is strictest depends on m_R: the face for a light robot, the lower legs for a heavy one
+    assert strictest_region_data(np.array([4.0, 100.0]), "quasi_static")[0].tolist() == [4.4, 75.0]
 
 
 def _one_capsule(p0, p1, radius: float, region: str) -> CapsuleSet:

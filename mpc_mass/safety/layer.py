@@ -25,7 +25,8 @@ Conservative choices, all stated here and in `scenarios/README.md`:
 * the contact type defaults to quasi-static (a clamping contact: half the transient force);
 * the cap aims at (1 − `margin`) of the allowed closing speed sqrt(2 E_allowed / μ), the QP rows at
   (1 − `qp_margin`);
-* a point cloud has no regions: every pair gets the strictest region's limit and m_H.
+* a point cloud has no regions: every pair gets the (m_H, E_max) of the region allowing the lowest closing speed
+  at its m_R (the strictest region for that pair, a minimum over the ISO table).
 
 Mechanisms (both on for path tasks by default, off for hold tasks):
 
@@ -43,6 +44,7 @@ Mechanisms (both on for path tasks by default, off for hold tasks):
   QP's margins): never for a retreat no torque gives (an infeasible QP), and never merely for braking the robot's
   own closing speed to 0 where it can do more (which would let a retreating robot stop retreating).
   Such a tick still counts as a violation against the true human when E exceeds E_allowed.
+
 """
 
 from __future__ import annotations
@@ -111,11 +113,38 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 @functools.lru_cache(maxsize=64)
 def region_data(region: str, contact: str) -> tuple[float, float]:
-    """Return (m_H kg, E_max J) of a region; an unknown region (a point cloud) gets the strictest of both."""
+    """Return (m_H kg, E_max J) of a region; an unknown region (a point cloud): the largest m_H, the smallest E_max.
+
+    The allowed closing speed sqrt(2 E_max / μ), μ = (1/m_H + 1/m_R)⁻¹, falls as m_H grows and as E_max falls, so
+    the table's largest m_H with its smallest E_max (not necessarily one region's) allows at most every region's
+    speed, whatever m_R: the bound for callers that do not know m_R. `contact_pairs`, which knows it, gives an
+    unknown-region pair the exact strictest region instead (`strictest_region_data`).
+    """
     if region in body_regions():
         return body_region(region).effective_mass_kg, max_transferred_energy(region, contact)
-    return (min(body_region(r).effective_mass_kg for r in body_regions()),
+    return (max(body_region(r).effective_mass_kg for r in body_regions()),
             min(max_transferred_energy(r, contact) for r in body_regions()))
+
+
+@functools.lru_cache(maxsize=4)
+def _table(contact: str) -> tuple[np.ndarray, np.ndarray]:
+    """Return (m_H kg, E_max J) of every ISO region (R,), in the table's order."""
+    names = body_regions()
+    return (np.array([body_region(r).effective_mass_kg for r in names]),
+            np.array([max_transferred_energy(r, contact) for r in names]))
+
+
+def strictest_region_data(m_robot: np.ndarray, contact: str) -> tuple[np.ndarray, np.ndarray]:
+    """Return per reflected mass m_R (P,) kg the (m_H kg, E_max J) (P,) of the ISO region allowing the lowest speed.
+
+    v_allowed² = 2 E_max (1/m_H + 1/m_R) + 2 a_b Δd: the braking credit does not depend on the region, so the
+    region minimising 2 E_max (1/m_H + 1/m_R) gives the lowest allowed speed and the highest E / E_allowed of all
+    regions for any closing speed (the face for light robots, the lower legs above about 40 kg quasi-static).
+    """
+    m_h, e_max = _table(contact)
+    speed_sq = 2.0 * e_max[None, :] * (1.0 / m_h[None, :] + 1.0 / np.asarray(m_robot, float)[:, None])
+    pick = np.argmin(speed_sq, axis=1)
+    return m_h[pick], e_max[pick]
 
 
 @dataclass(frozen=True)
@@ -235,6 +264,9 @@ def contact_pairs(bodies: RobotBodies, chol_M: np.ndarray, v: np.ndarray, human:
                    for k, b in zip(capsule.tolist(), behind.tolist()))
     data = np.array([region_data(reg, settings.contact) for reg in region])
     m_human, e_max = data[:, 0], data[:, 1]
+    unknown = np.array([reg not in body_regions() for reg in region])
+    if np.any(unknown):  # a point cloud: per pair the region that is strictest at its m_R
+        m_human[unknown], e_max[unknown] = strictest_region_data(m_robot[unknown], settings.contact)
     d_min = d.reshape(n_b, n_k).min(axis=1)[body]
     mu = 1.0 / (1.0 / m_human + 1.0 / m_robot)
     e_allowed = e_max + mu * settings.braking_decel_m_s2 * (d - d_min)
@@ -354,4 +386,5 @@ def qp_rows(pairs: Pairs, v: np.ndarray, dt: float, settings: SafetySettings,
 
 
 __all__ = ["CONTACTS", "RETREAT_FRACTION", "Actuation", "EnergyRowsBound", "Pairs", "RobotBodies", "SafetySettings",
-           "contact_pairs", "qp_rows", "region_data", "robot_bodies", "speed_cap"]
+           "contact_pairs", "qp_rows", "region_data", "robot_bodies", "speed_cap",
+           "strictest_region_data"]
