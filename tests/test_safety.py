@@ -16,6 +16,7 @@ from mpc_mass.safety.layer import (
     Actuation,
     Pairs,
     SafetySettings,
+    cloud_capsules,
     contact_pairs,
     qp_rows,
     region_data,
@@ -59,6 +60,37 @@ def test_a_point_cloud_gets_the_strictest_region_by_brute_force():
         np.testing.assert_allclose(np.sqrt(2.0 * e_max * (1.0 / m_h + 1.0 / m_r)), lowest, rtol=1e-12)
     # which region is strictest depends on m_R: the face for a light robot, the lower legs for a heavy one
     assert strictest_region_data(np.array([4.0, 100.0]), "quasi_static")[0].tolist() == [4.4, 75.0]
+
+
+def test_every_cloud_point_is_a_candidate_contact_with_its_strictest_region():
+    robot = load_robot("lwr4plus")
+    model, data = robot.model, robot.model.createData()
+    q = robot.q_from_angles(np.radians([10, 40, -20, -80, 30, 50, 0]))
+    v = np.random.default_rng(1).normal(scale=0.3, size=robot.nv)
+    pin.forwardKinematics(model, data, q, v, np.zeros(robot.nv))
+    pin.updateFramePlacements(model, data)
+    pin.computeJointJacobians(model, data, q)
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    x = data.oMf[robot.ee_frame_id].translation.copy()
+    points = x + np.array([[0.5, 0.0, 0.0], [0.0, 0.6, 0.1], [0.0, 0.0, -0.7]])
+    vh = np.array([-0.1, 0.05, 0.0])
+    pairs = contact_pairs(robot_bodies(model, data, v, robot.ee_frame_id), np.linalg.cholesky(M), v,
+                          cloud_capsules(points), np.broadcast_to(vh, (3, 2, 3)), SafetySettings())
+    J = pin.getFrameJacobian(model, data, robot.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)[:3]
+    d = np.linalg.norm(points - x, axis=1)
+    np.testing.assert_allclose(pairs.d, d, rtol=1e-12)
+    table = _iso_table()
+    for i, p in enumerate(points):
+        u = (p - x) / d[i]
+        m_r = 1.0 / (u @ J @ np.linalg.solve(M, J.T @ u))
+        # brute force over the file's regions: the lowest allowed speed² 2 E_max / μ + 2 a_b Δd (a_b = 1 m/s²)
+        lowest = min(r["force_quasi_static_N"] ** 2 / (r["spring_constant_N_per_mm"] * 1000.0)
+                     * (1.0 / r["effective_mass_kg"] + 1.0 / m_r) for r in table) + 2.0 * (d[i] - d.min())
+        assert pairs.m_robot[i] == pytest.approx(m_r, rel=1e-10)
+        assert pairs.allowed_speed[i] == pytest.approx(math.sqrt(lowest), rel=1e-10)
+        assert pairs.v_rel[i] == pytest.approx(u @ (J @ v) - u @ vh, rel=1e-10)
+    assert pairs.region == ("unknown",) * 3
 
 
 def _one_capsule(p0, p1, radius: float, region: str) -> CapsuleSet:

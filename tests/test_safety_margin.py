@@ -3,6 +3,7 @@ computed here by hand from the ISO table (`mpc_mass.safety.iso15066`)."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -10,7 +11,7 @@ import pytest
 
 from mpc_mass.model.capsules import CapsuleSet
 from mpc_mass.safety.iso15066 import body_region, max_transferred_energy
-from mpc_mass.safety.layer import Pairs, SafetySettings, speed_cap
+from mpc_mass.safety.layer import Pairs, SafetySettings, cloud_capsules, speed_cap
 from mpc_mass.safety.margin import perception_age, widen_pairs
 
 EX = np.array([1.0, 0.0, 0.0])
@@ -79,6 +80,23 @@ def test_credit_shrinks_by_twice_the_hidden_distance_and_the_strictest_region_co
     back = widen_pairs(pairs([0], [0.2], [0.0], region="back_shoulders"),
                        human(["back_shoulders"], ["chest"]), tau, settings)
     assert back.region == ("chest",)
+
+
+def test_a_cloud_point_keeps_its_strictest_region_under_the_margin():
+    # two cloud points (unknown region) at 0.2 and 0.9 m; `contact_pairs` gave them the strictest region at their
+    # m_R (here the face: 4.4 kg, 65² / 150 000 J). The margin keeps that (it is already the strictest of the whole
+    # table, whatever the person's turn), rather than the m_R-free bound (75 kg, the same E_max); it still
+    # shifts d by δ and cuts the credit by 2δ: δ = 2 m/s · 0.1 s = 0.2 m, Δd = 0.7 m, credit 0.3 m.
+    settings = SafetySettings(latency_margin=True, human_speed_max_m_s=2.0, braking_decel_m_s2=1.0)
+    p = dataclasses.replace(pairs([0, 1], [0.2, 0.9], [0.0, 0.0], m_robot=4.0, region="face"),
+                            region=("unknown", "unknown"))
+    wide = widen_pairs(p, cloud_capsules(np.zeros((2, 3))), 0.1, settings)
+    np.testing.assert_allclose(wide.m_human, [4.4, 4.4])
+    np.testing.assert_allclose(wide.e_max, [65.0**2 / 150e3] * 2, rtol=1e-12)
+    np.testing.assert_allclose(wide.d, [0.0, 0.7], atol=1e-12)
+    mu = 1.0 / (1.0 / 4.4 + 1.0 / 4.0)
+    np.testing.assert_allclose(wide.e_allowed, 65.0**2 / 150e3 + mu * np.array([0.0, 0.3]), rtol=1e-12)
+    assert wide.region == ("unknown", "unknown")
 
 
 def test_the_margin_keys_are_read_from_a_scenario_and_bad_values_name_the_key(tmp_path):

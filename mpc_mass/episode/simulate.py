@@ -182,7 +182,8 @@ class Episode:
         return Masses(m_kh, m_pr, m_u, point, m_point, energy_limit(perception.region), m_true)
 
     def safe(self, sensed: Sensed, path: PathState, data: pin.Data) -> Safe | None:
-        """Phase 3: the contact pairs (perceived and true human), the path-speed cap and the next path speed."""
+        """Phase 3: the contact pairs (perceived and true human; a point cloud's every point, `cloud_capsules`), the
+        path-speed cap, the next path speed and the QP's energy rows."""
         if self.path is None and not (self.safety.speed_scaling or self.safety.qp_rows):
             return None
         st, v = sensed.state, sensed.state.v
@@ -190,32 +191,40 @@ class Episode:
         links = self.geometry.capsules(data) if self.scenario.perception == "arm" else None
         bodies = iso_safety.robot_bodies(model, data, v, self.robot.ee_frame_id, links,
                                          self._link_frames if links is not None else ())
-        pairs = true_pairs = None
+        body = self.sensor.body
         if sensed.human.capsules is not None:
             # the perceived capsules' end-point velocities: the motion's at the sensed time (noise has none)
-            body = self.sensor.body
+            human = sensed.human.capsules
             velocities = end_velocities(body, self.motion, self.sensor.sensed_time(sensed.t))
-            pairs = iso_safety.contact_pairs(bodies, sensed.chol_M, v, sensed.human.capsules, velocities, self.safety)
-            true_pairs = pairs
-            if self.safety.latency_margin:
-                pairs = widen_pairs(pairs, sensed.human.capsules, self._perception_age, self.safety)
-            if not self.perfect:
-                true_pairs = iso_safety.contact_pairs(bodies, sensed.chol_M, v, body_at(body, self.motion, sensed.t),
-                                                      end_velocities(body, self.motion, sensed.t), self.safety)
+        else:  # a point cloud: every point a zero-radius capsule, moving with the cloud (its held frame's velocity)
+            human = iso_safety.cloud_capsules(sensed.human.points)
+            velocities = np.broadcast_to(self.sensor.velocity(sensed.t), (len(human), 2, 3))
+        pairs = iso_safety.contact_pairs(bodies, sensed.chol_M, v, human, velocities, self.safety)
+        true_pairs = pairs
+        if self.safety.latency_margin:
+            pairs = widen_pairs(pairs, human, self._perception_age, self.safety)
+        if not self.perfect:
+            if sensed.human.capsules is not None:
+                true_human, true_velocities = body_at(body, self.motion, sensed.t), end_velocities(body, self.motion,
+                                                                                                   sensed.t)
+            else:
+                true_human = iso_safety.cloud_capsules(self.truth.points(sensed.t))
+                true_velocities = np.broadcast_to(self.truth.velocity(sensed.t), (len(true_human), 2, 3))
+            true_pairs = iso_safety.contact_pairs(bodies, sensed.chol_M, v, true_human, true_velocities, self.safety)
         if self.path is None:
             target = TaskTarget(self.target, np.zeros(6), np.zeros(6), np.zeros(6))
             sdot_next, cap, limited = 0.0, math.inf, False
         else:
             tangent = self.path.segment(path).tangent
             cap = math.inf
-            if self.safety.speed_scaling and pairs is not None and not self.path.finished(path):
+            if self.safety.speed_scaling and not self.path.finished(path):
                 cap = iso_safety.speed_cap(pairs, st.J, v, tangent, self.safety)
             free = self.path.next_speed(path)
             sdot_next = self.path.next_speed(path, cap)
             limited = sdot_next < free - 1e-12
             target = self.path.target(path, sdot_next)
         rows = None
-        if self.safety.qp_rows and pairs is not None:
+        if self.safety.qp_rows:
             rows = iso_safety.qp_rows(pairs, v, self.settings.dt, self.safety, self._actuation(st))
         return Safe(target, sdot_next, cap, limited, pairs, true_pairs, rows)
 

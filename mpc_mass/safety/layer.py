@@ -45,6 +45,9 @@ Mechanisms (both on for path tasks by default, off for hold tasks):
   own closing speed to 0 where it can do more (which would let a retreating robot stop retreating).
   Such a tick still counts as a violation against the true human when E exceeds E_allowed.
 
+Point clouds (`cloud_capsules`): every cloud point is a candidate contact, a zero-radius human capsule moving with
+the cloud's velocity (`mpc_mass.human.recordings`: its centroid's); its region is unknown, so each pair gets the
+ISO region allowing the lowest closing speed at its own m_R (`strictest_region_data`).
 """
 
 from __future__ import annotations
@@ -56,6 +59,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from mpc_mass.human.perception import UNKNOWN_REGION
 from mpc_mass.model.capsules import TINY, CapsuleSet, point_to_segments, segment_pairs
 from mpc_mass.safety.iso15066 import CONTACT_TYPES, body_region, body_regions, max_transferred_energy
 
@@ -145,6 +149,13 @@ def strictest_region_data(m_robot: np.ndarray, contact: str) -> tuple[np.ndarray
     speed_sq = 2.0 * e_max[None, :] * (1.0 / m_h[None, :] + 1.0 / np.asarray(m_robot, float)[:, None])
     pick = np.argmin(speed_sq, axis=1)
     return m_h[pick], e_max[pick]
+
+
+def cloud_capsules(points: np.ndarray) -> CapsuleSet:
+    """Return a point cloud (N, 3) (m, world) as N zero-radius human capsules of unknown region (candidates)."""
+    pts = np.array(points, dtype=float).reshape(-1, 3)
+    n = len(pts)
+    return CapsuleSet(tuple(range(n)), (UNKNOWN_REGION,) * n, pts, pts.copy(), np.zeros(n), (None,) * n)
 
 
 @dataclass(frozen=True)
@@ -386,5 +397,5 @@ def qp_rows(pairs: Pairs, v: np.ndarray, dt: float, settings: SafetySettings,
 
 
 __all__ = ["CONTACTS", "RETREAT_FRACTION", "Actuation", "EnergyRowsBound", "Pairs", "RobotBodies", "SafetySettings",
-           "contact_pairs", "qp_rows", "region_data", "robot_bodies", "speed_cap",
+           "cloud_capsules", "contact_pairs", "qp_rows", "region_data", "robot_bodies", "speed_cap",
            "strictest_region_data"]

@@ -13,7 +13,7 @@ widened (`widen_pairs`), and the path-speed cap and the QP rows then run on the 
   most δ stays within δ of where it was, and the distance to a set is 1-Lipschitz), so the distance beyond the
   body's closest pair, Δd, is at least Δd − 2δ; the credit is μ a_b max(Δd − 2δ, 0); the logged d is d − δ;
 * region: the human may have turned, so each capsule gets the strictest of its front and back regions (the lower
-  E_max, the higher m_H);
+  E_max, the higher m_H); a cloud point keeps its pair's region data, already the strictest of the whole table;
 * the human's closing speed: the perceived velocity is τ old. The true closing speed −u·v_h is at most v_h,max
   (the speed bound) and at most −u·v_h,perceived + a_h,max τ (`human_accel_max_m_s2`, the bound on how much the
   human's velocity changes per second; default inf: the speed bound alone). The pair's human velocity is
@@ -36,6 +36,7 @@ import dataclasses
 import numpy as np
 
 from mpc_mass.model.capsules import CapsuleSet
+from mpc_mass.safety.iso15066 import body_regions
 from mpc_mass.safety.layer import Pairs, SafetySettings, region_data
 
 
@@ -56,6 +57,10 @@ def widen_pairs(pairs: Pairs, human: CapsuleSet, tau: float, settings: SafetySet
     delta = settings.human_speed_max_m_s * tau
     region, m_human, e_max = [], np.empty(len(pairs.d)), np.empty(len(pairs.d))
     for i, k in enumerate(pairs.capsule.tolist()):
+        if human.regions[k] not in body_regions():  # a cloud point: already the strictest region at its m_R
+            region.append(pairs.region[i])
+            m_human[i], e_max[i] = pairs.m_human[i], pairs.e_max[i]
+            continue
         names = [human.regions[k]] + ([human.back_regions[k]] if human.back_regions[k] is not None else [])
         data = [region_data(name, settings.contact) for name in names]
         j = int(np.argmin([e for _, e in data]))
