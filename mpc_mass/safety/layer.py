@@ -143,7 +143,7 @@ def strictest_region_data(m_robot: np.ndarray, contact: str) -> tuple[np.ndarray
 
     v_allowed² = 2 E_max (1/m_H + 1/m_R) + 2 a_b Δd: the braking credit does not depend on the region, so the
     region minimising 2 E_max (1/m_H + 1/m_R) gives the lowest allowed speed and the highest E / E_allowed of all
-    regions for any closing speed (the face for light robots, the lower legs above about 40 kg quasi-static).
+    regions for any closing speed (the face up to m_R ≈ 25 kg, the lower legs above, for either contact type).
     """
     m_h, e_max = _table(contact)
     speed_sq = 2.0 * e_max[None, :] * (1.0 / m_h[None, :] + 1.0 / np.asarray(m_robot, float)[:, None])
