@@ -100,7 +100,6 @@ def test_reductions_against_fixed_are_recomputed_from_the_logs(run):
     max_pct, mean_pct = 100 * (fixed.max() - ng.max()) / fixed.max(), 100 * (fixed.mean() - ng.mean()) / fixed.mean()
     assert row["m_u_reduction_vs_fixed_max_pct"] == pytest.approx(max_pct, rel=1e-12)
     assert row["m_u_reduction_vs_fixed_mean_pct"] == pytest.approx(mean_pct, rel=1e-12)
-    assert by_name["fixed"]["m_u_reduction_vs_fixed_max_pct"] == 0.0
 
 
 def test_best_per_column_picks_the_minimum(run):

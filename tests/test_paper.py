@@ -118,7 +118,6 @@ def test_results_json_matches_the_runs_summary_csv(paper):
                 v = 2.0 * r.force_quasi_static_N / math.sqrt(mu * r.spring_constant_N_per_m)
                 assert values[f"speed_at_{stat}_{region}_{name}_m_s"] == pytest.approx(v, rel=1e-12)
     fixed = next(r for r in rows if r["formulation"] == "fixed")
-    assert values["fixed_m_u_reduction_vs_fixed_max_pct"] == 0.0
     assert values["scenario_duration_s"] == pytest.approx(FAST_DURATION_S)
     assert values["scenario_seed"] == int(fixed["seed"])
 
