@@ -247,3 +247,31 @@ def test_the_reduced_rows_own_reference_converged_and_they_are_near_it():
     goals = r["mpc"]["goals"]
     assert goals["rti"]["m_u_vs_own_converged_pct"] > 0
     assert abs(goals["converged"]["m_u_vs_own_converged_pct"]) < 0.001
+
+
+def test_the_default_compare_table_of_the_committed_run_fits_in_120_columns():
+    """The committed default run's rows, printed as `compare` prints them: no line wider than 120 characters, and the
+    table holds the default columns' headers (the rest is `--columns all`)."""
+
+    from mpc_mass.compare_cli import ALL_COLUMNS, COMPARE_TABLE, compare_table_text
+    from mpc_mass.episode import columns
+
+    with open(ROOT / "paper" / "figures" / "compare" / "summary.csv", newline="") as fh:
+        rows = [{k: _number(v) for k, v in r.items()} for r in csv.DictReader(fh)]
+    text = compare_table_text(rows)
+    assert max(len(line) for line in text.splitlines()) <= 120
+    assert all(columns.get(n).label in text.splitlines()[0] for n in COMPARE_TABLE)
+    wide = compare_table_text(rows, ALL_COLUMNS)
+    assert max(len(line) for line in wide.splitlines()) > 120  # what the default leaves out
+
+
+def _number(value: str):
+    """Return a CSV cell as a float, a bool or the text."""
+    if value in ("True", "False"):
+        return value == "True"
+    for kind in (int, float):
+        try:
+            return kind(value)
+        except ValueError:
+            pass
+    return value
