@@ -7,6 +7,7 @@ import dataclasses
 
 import numpy as np
 import pinocchio as pin
+import pyarrow.parquet as pq
 import pytest
 
 from mpc_mass.bounds.clairvoyant import ClairvoyantSettings, check_plan, clairvoyant_bound, true_directions
@@ -137,9 +138,8 @@ def test_gap_columns_in_a_compare_run(tmp_path, episode):
         row = next(csv.DictReader(fh))
     bound = read_result(out / "clairvoyant.csv")
     assert len(bound.t) == 5 and bound.success
-    with open(out / "logs" / "fixed.csv", newline="") as fh:
-        log = [(float(r["t"]), float(r["m_u_true"])) for r in csv.DictReader(fh)]
-    t, m = np.array(log).T
+    table = pq.read_table(out / "logs" / "fixed.parquet", columns=["t", "m_u_true"])  # the log, read here
+    t, m = (np.asarray(table.column(c)) for c in ("t", "m_u_true"))
     at = [m[np.argmin(np.abs(t - tk))] for tk in (0.125, 0.25, 0.375)] + [m[-1]]  # the last knot takes the last tick
     expected = 100 * (np.mean(at) - bound.mean) / bound.mean
     assert float(row["gap_to_clairvoyant_pct"]) == pytest.approx(expected, rel=1e-3)

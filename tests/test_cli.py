@@ -62,7 +62,7 @@ def test_compare_table_takes_headers_formats_and_counters_from_the_registry(monk
     rows = [{**base, "formulation": "fixed", "m_u_min": 2.0, "m_u_max": 3.0, "m_u_mean": 2.5},
             {**base, "formulation": "mpc", "m_u_min": 1.5, "m_u_max": 2.123456, "m_u_mean": 2.0,
              "mpc_failures": 12, "oracle_search_failures": 399, "widget_resets": 2}]
-    monkeypatch.setattr(compare_module, "run_compare", lambda request, echo: (rows, {}, tmp_path))
+    monkeypatch.setattr(compare_module, "run_compare", lambda request, echo, on_progress=None: (rows, {}, tmp_path))
     changed = dataclasses.replace(columns.REGISTRY["m_u_max"], label="highest m_u [kg]", fmt=".5f")
     monkeypatch.setattr(columns, "REGISTRY", MappingProxyType({**columns.REGISTRY, "m_u_max": changed}))
     assert main(["compare", "--no-oracle"]) == 0

@@ -44,7 +44,7 @@ def test_every_documented_file_is_written(run):
     rows, logs, out = run
     assert (out / "summary.csv").is_file()
     for name in NAMES:
-        assert (out / "logs" / f"{name}.csv").is_file() and (out / "oracle" / f"{name}.csv").is_file()
+        assert (out / "logs" / f"{name}.parquet").is_file() and (out / "oracle" / f"{name}.csv").is_file()
     assert all((out / "figures" / fig).is_file() for fig in FIGURES)
     for fig in PAPER_FIGURES:
         width = imread(out / "figures" / fig).shape[1]

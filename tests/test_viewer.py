@@ -245,7 +245,7 @@ def run_five(run_dir, tmp_path_factory) -> Path:
     config["formulations"] = [{**entry, "name": n} for n in FIVE]
     (out / "config.json").write_text(json.dumps(config))
     for n in FIVE:
-        shutil.copy(run_dir / "logs" / "fixed.csv", out / "logs" / f"{n}.csv")
+        shutil.copy(run_dir / "logs" / "fixed.parquet", out / "logs" / f"{n}.parquet")
     return out
 
 

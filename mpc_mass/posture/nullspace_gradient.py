@@ -57,7 +57,7 @@ along the self-motion).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -67,7 +67,7 @@ from mpc_mass.model.link_capsules import offset_in_frame
 from mpc_mass.model.point_kinematics import symmetric_from_upper
 from mpc_mass.model.robots import Robot
 from mpc_mass.model.symbolic import SymbolicRobot
-from mpc_mass.posture import Context, Observation, PostureGenerator, PostureReference
+from mpc_mass.posture import ID_NEUTRAL_DEFAULT, Context, Observation, PostureGenerator, PostureReference
 
 
 @dataclass(frozen=True)
@@ -84,7 +84,8 @@ class Settings:
     definition: Literal["context", "khatib", "projected"] = "context"  # "context": the episode's definition
     max_step: float = 0.05  # rad, cap on ‖Δq‖ per iteration
     normalize: bool = False  # True: ‖Δq‖ = α Δt along the descent direction, whatever ‖∇m_u‖ (robot-independent)
-    normalize_floor: float = 0.0  # kg/rad, with normalize: steps shrink where ‖d‖ < this (0: a unit step always)
+    # kg/rad, with normalize: steps shrink where ‖d‖ < this (0: a unit step always; at 0 a sweep cell keeps its id)
+    normalize_floor: float = field(default=0.0, metadata={ID_NEUTRAL_DEFAULT: True})
     compiled: bool = True  # compiled C for ∇m_u (CasADi VM when False)
     direction: Literal["human", "motion"] = "human"  # m_u along u toward the human, or along the path's motion
     follow_target: bool = True  # path tasks, start "previous": first move q_des onto the moving target (one step)
