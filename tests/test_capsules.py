@@ -51,6 +51,7 @@ def _brute_force_distance(p0, p1, q0, q1, n=801):
     return float(np.sqrt(((a[:, None, :] - b[None, :, :]) ** 2).sum(-1)).min())
 
 
+@pytest.mark.slow
 def test_analytic_matches_coal_and_brute_force_on_random_pairs():
     rng = np.random.default_rng(12345)
     for i in range(60):

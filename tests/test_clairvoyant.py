@@ -46,6 +46,7 @@ def _at_knots(log, bound) -> np.ndarray:
     return log["m_u_true"][idx]
 
 
+@pytest.mark.slow
 def test_bound_lies_between_the_oracle_and_the_closed_loop(episode, closed_loop, lwr4plus):
     """mean: instantaneous oracle <= clairvoyant <= fixed and nullspace_gradient, at the same knots."""
     scenario, target, q0, bound = episode
@@ -60,6 +61,7 @@ def test_bound_lies_between_the_oracle_and_the_closed_loop(episode, closed_loop,
     assert bound.mean >= best.mean() - 1e-6
 
 
+@pytest.mark.slow
 def test_directions_are_the_closed_loop_true_directions(episode, closed_loop):
     """u_k: the log's u_true of the fixed episode (it holds the pose) at the knot times."""
     bound, log = episode[3], closed_loop["fixed"]
@@ -101,6 +103,7 @@ def test_plan_rechecked_with_pinocchio_at_the_knots(episode, lwr4plus):
     assert np.isfinite(check.m_u_fine_mean)
 
 
+@pytest.mark.slow
 def test_static_human_bound_reaches_the_lowest_reachable_posture(static_human_scenario, lwr4plus):
     """Human standing still: after the transient the plan sits at the lowest m_u of the self-motion manifold's
     branch through q0 (a continuation scan); the oracle's global minimum may lie on another branch, never higher."""
@@ -128,6 +131,7 @@ def test_max_objective_against_the_mean_objective(episode, lwr4plus):
     assert max_bound.mean >= mean_bound.mean - 1e-6
 
 
+@pytest.mark.slow
 def test_gap_columns_in_a_compare_run(tmp_path, episode):
     """`mpc-mass clairvoyant RUN_DIR` adds the gap to summary.csv, equal to a hand computation from the log."""
     out = tmp_path / "run"

@@ -35,6 +35,7 @@ def test_robots_command_prints_every_robot(capsys):
         assert name in out
 
 
+@pytest.mark.slow
 def test_bench_dynamics_json_has_the_documented_keys():
     command = [sys.executable, "-m", "mpc_mass.cli", "bench", "dynamics", "--json", "--robots", "ur5", "--batch", "50"]
     out = subprocess.run(command, capture_output=True, text=True, check=True).stdout
@@ -75,6 +76,7 @@ def test_compare_table_takes_headers_formats_and_counters_from_the_registry(monk
     assert f"  failed oracle searches: {columns.REGISTRY['oracle_search_failures'].description}" in out
 
 
+@pytest.mark.slow
 def test_compare_by_bare_name_without_oracle_writes_relative_paths(tmp_path, monkeypatch, capsys):
     """`--formulations fixed.toml` (a shipped file name) and `--no-oracle`: the message and config.json say so."""
     monkeypatch.chdir(tmp_path)

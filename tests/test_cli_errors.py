@@ -177,6 +177,7 @@ def test_an_empty_existing_folder_is_accepted(tmp_path, monkeypatch, capsys):
     assert "expected duration" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_overwrite_replaces_the_previous_run_and_keeps_other_files(tmp_path, capsys):
     """A run of fixed alone over a run of fixed and the gradient: no stale log, oracle or bound is left behind (a
     replay would show them); a file of the user's stays."""

@@ -9,6 +9,7 @@ from mpc_mass.compare import CompareRequest
 from mpc_mass.compare_cli import WALL_PER_ORACLE_INSTANT_S, WALL_PER_SIM_S, expected_duration_s
 
 
+@pytest.mark.slow
 def test_the_expected_duration_is_printed_first_and_adds_up_by_hand(tmp_path, capsys, monkeypatch):
     """Bare formulation names, 0.2 s, no oracle, one worker: 0.2 x (fixed's + the gradient's wall per sim s), times
     the machine's measured speed (here made 1.5), plus the compilation (here none), printed first with its basis."""

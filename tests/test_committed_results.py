@@ -147,6 +147,7 @@ def test_the_walker_makes_every_run_unsafe_and_unfinished():
     assert all(r["task_unfinished"] == "True" for r in walk.values())
 
 
+@pytest.mark.slow
 def test_the_diagnosis_of_mpc_path_on_the_panda():
     """`fixed`'s branch comes close to a singular posture (the smallest singular value of the end-effector Jacobian,
     by Pinocchio on the logged q, falls below a quarter of its start); with hard velocity and acceleration rows and the

@@ -21,6 +21,8 @@ from mpc_mass.episode.scenarios import get_scenario
 from mpc_mass.formulations import formulations_dir
 from mpc_mass.model.kinematics import frame_pose, pose_error
 
+pytestmark = pytest.mark.slow  # whole module: its fixtures run episodes or the paper
+
 FILES = tuple(str(formulations_dir() / f) for f in ("fixed.toml", "nullspace_gradient.toml"))
 NAMES = ("fixed", "nullspace_gradient")
 FIGURES = ("time_series.png", "mass_bounds.png", "tradeoff.png")

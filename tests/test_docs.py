@@ -205,6 +205,7 @@ def test_the_stated_environment_size_is_this_environments():
     assert 0.75 * docs.ENVIRONMENT_GB <= size_gb <= 1.5 * docs.ENVIRONMENT_GB, size_gb
 
 
+@pytest.mark.slow
 def test_the_stated_log_size_per_tick_is_a_short_runs(tmp_path):
     """The per-tick log size the README's output size is computed from is a 2 s `compare` run's, within 25 % (Parquet
     compresses a longer log a little better)."""

@@ -89,6 +89,7 @@ def test_no_switch_marks_when_the_region_never_changes():
     plt.close(fig)
 
 
+@pytest.mark.slow
 def test_mass_with_bounds_and_paper_panels_keep_legends_off_the_data(logs):
     for fig in (plot_mass_with_bounds(logs, _bounds()), plot_mass_grid(logs, _bounds()),
                 plot_episode_panels(logs, {n: n for n in NAMES}, bounds=_bounds())):
@@ -162,6 +163,7 @@ def _check_faceted(fig) -> None:
     assert sorted(shown) == sorted(TEN * per_quantity) and per_quantity >= 1
 
 
+@pytest.mark.slow
 def test_ten_formulations_are_faceted_with_legends_off_the_axis_labels():
     logs = _ten_logs()
     bounds = {n: _bounds()[NAMES[0]] for n in TEN}
@@ -189,6 +191,7 @@ def test_families_colour_the_shipped_formulations():
             assert (abs(hue[a] - hue[b]) < 0.02) == (families[a] == families[b]), (a, b)
 
 
+@pytest.mark.slow
 def test_tradeoff_point_labels_never_overlap():
     """Ten points, four on one spot and three within a hair of another: the renderer's boxes of the ten labels
     do not intersect, at the figure's dpi and at the 300 dpi it is saved at; the legend names each number."""

@@ -17,6 +17,8 @@ from mpc_mass.formulations import load_formulation
 from mpc_mass.model.kinematics import frame_pose, pose_error
 from mpc_mass.posture import PostureGenerator
 
+pytestmark = pytest.mark.slow  # whole module: its fixtures run episodes or rerun committed cells
+
 TIMING = ("gen_ms", "qp_ms", "gen_mpc_solve_ms", "gen_mpc_eval_ms")  # wall-clock columns: not compared
 POSE_TOL_MM = 5.0  # oracle_tracking jumps between optimal postures and loses ~3 mm doing so; the others < 0.1 mm
 
@@ -57,6 +59,7 @@ def runs(shipped_formulation, static_human_scenario):
     }
 
 
+@pytest.mark.slow
 def test_references_have_the_robot_shapes(runs):
     episode, checked, _ = runs["first"]
     robot = episode.robot

@@ -62,6 +62,7 @@ def test_the_motion_keeps_the_margin_s_bounds():
     assert np.linalg.norm(now, axis=-1).max() > 1.0  # a quick reach: the bounds are not vacuous
 
 
+@pytest.mark.slow
 def test_without_the_margin_the_true_human_sees_violations(episodes):
     scenario, log, row = episodes[False]
     ratio, _ = recomputed_ratios(scenario, log)
@@ -70,6 +71,7 @@ def test_without_the_margin_the_true_human_sees_violations(episodes):
     assert row["energy_violations"] == 0  # the layer holds for the human it perceives
 
 
+@pytest.mark.slow
 def test_with_the_margin_no_violation_against_the_true_human(episodes):
     scenario, log, row = episodes[True]
     ratio, _ = recomputed_ratios(scenario, log)
@@ -81,6 +83,7 @@ def test_with_the_margin_no_violation_against_the_true_human(episodes):
     assert np.all(log["speed_limited"][1:]) and np.max(log["path_s"]) < 1e-3
 
 
+@pytest.mark.slow
 def test_the_credit_part_alone_removes_these_violations_while_the_path_moves(episodes):
     """With a_h,max ≈ 0 the closing speed is the perceived one (an assumption the motion breaks): only the distance
     (credit over Δd − 2δ) and region parts act; here they alone remove the violations, and the path moves."""

@@ -78,6 +78,7 @@ def fixed_episode():
     return scenario, formulation, run_episode(scenario, formulation)
 
 
+@pytest.mark.slow
 def test_fixed_is_speed_limited_on_a_fifth_of_the_ticks_with_no_violation(fixed_episode):
     scenario, _, log = fixed_episode
     robot = scenario.load_robot()
@@ -92,6 +93,7 @@ def test_fixed_is_speed_limited_on_a_fifth_of_the_ticks_with_no_violation(fixed_
     assert np.max(ratio) > 0.9
 
 
+@pytest.mark.slow
 def test_the_qp_energy_rows_alone_hold_where_they_bind():
     base = get_scenario("pick-place").with_overrides(duration_s=1.5)
     scenario = dataclasses.replace(base, safety=dataclasses.replace(base.safety, speed_scaling=False))
@@ -161,6 +163,7 @@ def recomputed_cloud_ratios(scenario, log, t_frames, frames) -> np.ndarray:
     return ratios
 
 
+@pytest.mark.slow
 def test_a_recorded_point_cloud_is_speed_limited_and_within_its_limits(tmp_path):
     # the scenario's person as a point cloud walking toward the robot at 0.05 m/s (below the lowest allowed speed
     # of any region, 0.08 m/s: the robot alone is to be limited): every cloud point is a candidate contact

@@ -67,6 +67,7 @@ def test_static_prediction_holds_the_point(setup):
     np.testing.assert_allclose(ee_directions(gen, gen.parameters(obs)), np.tile(expected, (N + 1, 1)), atol=1e-12)
 
 
+@pytest.mark.slow
 def test_perfect_prediction_reads_the_scenario_motion(setup):
     _, target, _, motion, body = setup
     gen, obs = make(setup, prediction="perfect"), observation(setup, t=2.0)

@@ -47,6 +47,7 @@ def test_preview_stops_at_the_waypoint_and_comes_back_on_the_reverse_segment():
     assert np.allclose(seg.start.translation, preview[-1][0].translation)
 
 
+@pytest.mark.slow
 def test_the_plan_runs_along_the_predicted_target():
     """pick-place, 1 s: every plan's states (knots 1..N) put the end-effector within 4 mm of the target predicted
     for that knot (one Gauss-Newton step per interval toward the next knot's pose, exact to first order; the target
@@ -74,6 +75,7 @@ def test_the_plan_runs_along_the_predicted_target():
     assert np.nanmax(log["pos_err_mm"]) < 2.0
 
 
+@pytest.mark.slow
 def test_solves_stopped_at_the_iteration_cap_are_counted_and_were_unconverged():
     """pick-place, 1 s: the solves that end at max_iter are `mpc_iteration_caps` (the summary's counter), and one of
     them solved again from the same inputs with a 50-times larger cap needs more than max_iter iterations to meet

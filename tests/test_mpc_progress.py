@@ -65,6 +65,7 @@ def progress_episode():
     return episode, calls, log
 
 
+@pytest.mark.slow
 def test_predicted_cap_of_a_point_on_the_chest_by_hand(progress_episode):
     """The tool point at rest, a chest point 0.3 m away straight along the path tangent: the cap is (1 − margin) of
     the allowed closing speed sqrt(2 E_max / μ), E_max = F² / (2K) = 140² / (2 × 25 000) = 0.392 J (quasi-static
@@ -87,6 +88,7 @@ def test_predicted_cap_of_a_point_on_the_chest_by_hand(progress_episode):
     assert cap == pytest.approx((1.0 - margin) * math.sqrt(2.0 * 0.392 / mu), rel=1e-4)  # J⁺ damped by 1e-3
 
 
+@pytest.mark.slow
 def test_planned_speed_is_the_speed_the_safety_layer_then_applies(progress_episode):
     """Where the safety layer cuts the speed, the plan's speed for its first interval (at knot 1, 50 ms after the
     observation) is the path speed the simulator applies then to within 10 mm/s on average (4.6 mm/s measured),

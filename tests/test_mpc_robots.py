@@ -58,6 +58,7 @@ def test_self_motion_curvature_matches_casadis_exact_hessian(panda):
         np.testing.assert_allclose(J @ Z, 0.0, atol=1e-10)
 
 
+@pytest.mark.slow
 def test_rho_is_measured_per_robot_and_a_stated_value_wins(panda, tmp_path):
     robot, q0 = panda
     rho_panda = resolve_q_regularization("robot", robot, q0)
@@ -87,6 +88,7 @@ def test_bad_q_regularization_is_refused_with_the_choices(tmp_path):
         load_robot_toml(bad)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("name", "duration_s", "solves"), [("mpc", 0.75, 3), ("mpc_fatrop", 1.5, 2)])
 def test_panda_mpc_solves_converge_to_the_exact_hessian_optimum(name, duration_s, solves):
     """A short panda episode of a shipped MPC (IPOPT + Gauss–Newton; fatrop, whose second solve used to fail from
@@ -131,6 +133,7 @@ def test_a_formulation_number_still_reaches_the_solver(panda):
         resolve_q_regularization("robot", robot, q0))
 
 
+@pytest.mark.slow
 def test_oracle_tracking_stays_on_the_reachable_component_and_beats_fixed_on_panda():
     """On panda the whole manifold holds a shoulder-flipped branch of equal m_u; with `component = true` (shipped)
     every q_des is on the component traced from the start (re-traced here with a finer step), holds the pose, and

@@ -78,6 +78,7 @@ def test_projectors_annihilate_the_task_jacobian(lwr):
     np.testing.assert_allclose(N, np.eye(7) - np.linalg.pinv(J) @ J, atol=1e-10)  # = I − J⁺J (Moore–Penrose)
 
 
+@pytest.mark.slow
 def test_closed_loop_lowers_the_maximum_mass_against_fixed():
     """paper-circle, 3 s: the null-space descent's largest m_u, recomputed with Pinocchio from the logged q and u,
     is at least 15 % below `fixed`'s (measured: 3.18 vs 4.24 kg, -25 %), while the pose is held (< 5 mm)."""

@@ -86,6 +86,7 @@ def _check_plan(ocp: ReflectedMassOCP, target, w, E_max: float, u=U, tol=1e-6):
                 assert 0.5 * m * speed**2 <= E_max * (1 + 1e-6) + 1e-9
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(SOLVERS))
 def test_every_solver_returns_a_plan_satisfying_every_constraint(solutions, lwr, name):
     ocp, params, lbw, ubw, _, out = solutions
@@ -95,6 +96,7 @@ def test_every_solver_returns_a_plan_satisfying_every_constraint(solutions, lwr,
     assert solver.constraint_violation(result.w, params, lbw, ubw) < 1e-6
 
 
+@pytest.mark.slow
 def test_every_solver_reaches_the_same_optimum(solutions):
     costs = {name: result.f for name, (_, result) in solutions[-1].items()}
     ref = costs["ipopt-exact-vm"]
@@ -114,6 +116,7 @@ def test_plan_lowers_reflected_mass_but_never_below_the_oracle(solutions, lwr):
     assert reflected_mass(robot, robot.q_from_angles(theta[-1]), U) < m_now - 1e-4  # it does move downhill
 
 
+@pytest.mark.slow
 def test_without_the_mass_term_the_posture_is_kept(lwr):
     robot, target, q0 = lwr
     ocp = ReflectedMassOCP(robot, OCPSettings(horizon=N, w_mass=0.0))
@@ -134,6 +137,7 @@ def test_warm_start_reaches_the_cold_optimum(solutions):
         assert warm.iterations <= cold.iterations
 
 
+@pytest.mark.slow
 def test_an_active_energy_bound_is_respected(lwr):
     """A tight ISO limit (1e-5 J) binds at the elbow while the posture reconfigures; re-checked numerically."""
     robot, target, q0 = lwr
@@ -155,6 +159,7 @@ def test_an_active_energy_bound_is_respected(lwr):
     assert result.f > unconstrained.f
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["ipopt-gn-compiled", "sqp-gn-compiled", "fatrop-exact-vm"])
 def test_infeasible_requests_are_reported_not_raised(lwr, name):
     robot, target, q0 = lwr
@@ -236,6 +241,7 @@ def test_logged_cost_terms_sum_to_the_objective(solutions):
         assert result.costs["mass"] > 0
 
 
+@pytest.mark.slow
 def test_adding_a_cost_term_is_one_entry(lwr):
     """One `add_cost` line: the objective, the Gauss–Newton Hessian and the logged costs follow; g is unchanged."""
     robot, target, q0 = lwr

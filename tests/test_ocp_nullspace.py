@@ -57,6 +57,7 @@ def solved(fixture, request):
     return request.param, params, nbar, result, _ipopt(ocp, params, nbar)
 
 
+@pytest.mark.slow
 def test_sqp_reaches_the_optimum_of_ipopt_on_the_same_nlp(solved):
     _, params, nbar, result, (z_ref, f_ref, objective) = solved
     assert result.success and result.status == "Solve_Succeeded", result.status
@@ -66,6 +67,7 @@ def test_sqp_reaches_the_optimum_of_ipopt_on_the_same_nlp(solved):
     assert result.cost == pytest.approx(f_sqp, rel=1e-8)  # the QP model's cost is the NLP's at a converged point
 
 
+@pytest.mark.slow
 def test_the_energy_fixture_binds(fixture, solved):
     """The tight fixture has an active energy row (so the test above checks the energy rows' derivatives)."""
     robot, _, q0, ocp = fixture

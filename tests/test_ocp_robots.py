@@ -48,6 +48,7 @@ def ur5_solutions():
     return ocp, target, out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("solver", ["ipopt", "sqp_rti"])
 def test_ur5_plan_satisfies_every_constraint(ur5_solutions, solver):
     ocp, target, out = ur5_solutions

@@ -47,6 +47,7 @@ def test_oracle_holds_the_pose_and_its_projected_gradient_vanishes(setup, deg):
     assert res.m_u == pytest.approx(reflected_mass(robot, res.q, u), rel=1e-10)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("deg", DIRECTIONS_DEG[:2])
 def test_manifold_scan_agrees_with_multistart_nlp(setup, deg):
     """The scan of the optimum's self-motion component and of the start's never beats the NLP's minimum."""

@@ -59,6 +59,7 @@ def test_formulation_file_runs_at_5_hz_with_the_documented_defaults():
     assert f.settings == Settings(n_starts=6, definition="context", seed=0, component=True)
 
 
+@pytest.mark.slow
 def test_closed_loop_oracle_posture_holds_the_pose_and_is_no_heavier_than_the_measured_one(closed_loop, lwr):
     episode, calls, log = closed_loop
     robot, target, q0 = lwr

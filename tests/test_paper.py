@@ -31,6 +31,8 @@ from mpc_mass.paper.results import (
 from mpc_mass.plots.style import DOUBLE_COLUMN_IN, SINGLE_COLUMN_IN
 from mpc_mass.safety import iso15066
 
+pytestmark = pytest.mark.slow  # whole module: its fixtures run episodes or the paper
+
 ROOT = Path(__file__).resolve().parents[1]
 DPI = 300
 FIGURE_WIDTHS_IN = {"fig2_seed": DOUBLE_COLUMN_IN, "formulations_mass": DOUBLE_COLUMN_IN, "tradeoff": SINGLE_COLUMN_IN,

@@ -19,6 +19,8 @@ from mpc_mass.episode.simulate import SimSettings, run_episode
 from mpc_mass.formulations import load_formulation
 from mpc_mass.paper.results import parse_results_json
 
+pytestmark = pytest.mark.slow  # whole module: its fixtures run episodes or the paper
+
 ROOT = Path(__file__).resolve().parents[1]
 RERUN_S = 1.0
 SERIES = ("fixed", "nullspace_gradient", "nullspace_gradient_motion", "mpc_rti_fast")

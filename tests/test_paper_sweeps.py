@@ -13,6 +13,8 @@ import pytest
 from mpc_mass.paper.results import parse_results_json
 from mpc_mass.paper.sweeps import BEGIN, END, import_folder, sweeps_part, with_sweeps
 
+pytestmark = pytest.mark.slow  # whole module: its fixtures run episodes or rerun committed cells
+
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS_MD = ROOT / "paper" / "results.md"
 SWEEPS = ROOT / "paper" / "sweeps"

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 from mpc_mass.compare import ORACLE_PHASE, CompareRequest, run_compare
 from mpc_mass.compare_cli import ProgressBars
 from mpc_mass.sweep.progress import listening, reporter
@@ -22,6 +24,7 @@ def test_a_reporter_outside_any_listener_does_nothing_and_inside_calls_it():
     assert seen == {"a": [0.25], "b": [1.0]}
 
 
+@pytest.mark.slow
 def test_serial_compare_reports_every_hundredth_of_the_ticks_then_the_end(tmp_path):
     """0.2 s at 1 kHz = 200 ticks: fractions k/200 for k = 0, 2, …, 198 (every 1 %), then 1.0; the oracle's phase
     after it, one increasing report per sampled instant, ending at 1."""
@@ -34,6 +37,7 @@ def test_serial_compare_reports_every_hundredth_of_the_ticks_then_the_end(tmp_pa
     assert oracle[-1] == 1.0 and all(b > a for a, b in zip(oracle, oracle[1:]))
 
 
+@pytest.mark.slow
 def test_dask_workers_report_their_progress_to_this_process(tmp_path):
     """Two formulations on a local cluster of two workers: both names report, in increasing order."""
     seen, listener = _collect()

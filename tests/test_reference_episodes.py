@@ -13,6 +13,8 @@ import json
 import pytest
 from reference_episodes import FILE, MASS_RTOL, PATH_ATOL_M, cases, values
 
+pytestmark = pytest.mark.slow  # whole module: its fixtures run episodes or the paper
+
 REFERENCE = json.loads(FILE.read_text())
 
 

@@ -16,6 +16,7 @@ def test_sensor_latency_returns_the_delayed_pose():
     assert Sensor(m).pose(1.0) == m.pose(1.0)  # noise and latency off by default
 
 
+@pytest.mark.slow
 def test_sensor_noise_is_seeded_and_reproducible():
     m = Approach()
     times = np.arange(0.0, 2.0, 1e-3)

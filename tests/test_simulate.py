@@ -29,6 +29,7 @@ def fixed_runs():
     return scenario, run_episode(scenario, formulation, settings), run_episode(scenario, formulation, settings)
 
 
+@pytest.mark.slow
 def test_fixed_holds_the_pose_within_limits(fixed_runs):
     scenario, log, _ = fixed_runs
     robot = load_robot("lwr4plus")
@@ -47,6 +48,7 @@ def test_fixed_holds_the_pose_within_limits(fixed_runs):
     assert row["duration_s"] == pytest.approx(5.0)
 
 
+@pytest.mark.slow
 def test_same_seed_gives_identical_logs(fixed_runs):
     _, a, b = fixed_runs
     for key in a.columns:
@@ -104,6 +106,7 @@ def test_whole_arm_perception_finds_the_closest_link():
     assert log["d"][0] <= ee_only["d"][0] + 1e-12  # the whole arm is never farther than its flange
 
 
+@pytest.mark.slow
 def test_sensor_noise_is_seeded():
     """With sensor noise on: the same seed twice gives identical logs, another seed other human points."""
     base = get_scenario("paper-circle")

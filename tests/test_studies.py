@@ -12,6 +12,8 @@ import nbformat
 import pytest
 from nbclient import NotebookClient
 
+pytestmark = pytest.mark.slow  # whole module: its fixtures run episodes or the paper
+
 STUDIES = Path(__file__).resolve().parents[1] / "studies"
 NOTEBOOKS = sorted(STUDIES.glob("*.ipynb"))
 EXPECTED = ["01_reflected_mass", "02_formulations", "03_iso15066", "04_your_robot", "05_moving_task", "06_sweep",

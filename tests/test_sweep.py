@@ -107,6 +107,7 @@ def test_cells_are_distinct_and_stable(spec):
     assert [c.id for c in sweep_from_dict(SPEC, "elsewhere/other.toml").cells()] == [c.id for c in cells]
 
 
+@pytest.mark.slow
 def test_scheduler_local_cluster_and_serial_agree(spec, serial, dask_cluster, tmp_path):
     remote = run_sweep(spec, tmp_path / "remote", scheduler=dask_cluster.address, progress=False)
     local = run_sweep(spec, tmp_path / "local", workers=2, progress=False)
@@ -122,6 +123,7 @@ def test_scheduler_local_cluster_and_serial_agree(spec, serial, dask_cluster, tm
     assert [c["id"] for c in config["cells"]] == [c.id for c in spec.cells()] and "casadi" in config["versions"]
 
 
+@pytest.mark.slow
 def test_killed_worker_loses_no_cell(spec, serial, dask_cluster, tmp_path):
     out = tmp_path / "killed"
     state = {}
@@ -142,6 +144,7 @@ def test_killed_worker_loses_no_cell(spec, serial, dask_cluster, tmp_path):
     assert _values(result) == _values(serial)
 
 
+@pytest.mark.slow
 def test_resume_runs_only_the_missing_cells(spec, serial, tmp_path):
     out = tmp_path / "resumed"
     run_sweep(spec, out, scheduler="serial", progress=False)
@@ -163,6 +166,7 @@ def test_shipped_smoke_sweep_has_eight_short_cells():
     assert len(cells) >= 8 and len({c.id for c in cells}) == len(cells) and all(c.duration_s <= 1 for c in cells)
 
 
+@pytest.mark.slow
 def test_cli_runs_a_sweep_serially(tmp_path, capsys):
     from mpc_mass.cli import main
 
@@ -184,6 +188,7 @@ def _summary_m_u_mean(out: Path) -> float:
     return float(row["m_u_mean"])
 
 
+@pytest.mark.slow
 def test_a_rerun_without_resume_recomputes_every_cell(tmp_path, monkeypatch, capsys):
     """A stale cell file (a wrong m_u_mean) in the folder is rewritten with the true values by a rerun without
     --resume, and kept with --resume; the sweep is named as a shipped one (MPC_MASS_SWEEPS: a folder of one file)."""
@@ -328,6 +333,7 @@ def test_figures_show_the_values_of_stats_csv(serial):
         assert x == pytest.approx(np.mean(d), rel=1e-12) and len(d) == 4
 
 
+@pytest.mark.slow
 def test_shipped_study_sweeps_randomise_and_nest_in_the_1000_human_file():
     from mpc_mass.sweep.tune import load_tune
 

@@ -13,6 +13,8 @@ from mpc_mass.compare import CompareRequest, run_compare
 from mpc_mass.sweep import WALL_CLOCK_COLUMNS
 from mpc_mass.sweep.storage import WALL_CLOCK_LOG_COLUMNS
 
+pytestmark = pytest.mark.slow  # whole module: its fixtures run episodes or the paper
+
 FORMULATIONS = ("fixed", "nullspace_gradient")
 
 

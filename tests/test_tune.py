@@ -28,6 +28,7 @@ def tuned(tmp_path_factory):
     return out, run_tune(tune_from_dict(TINY, "tiny.toml"), out, scheduler="serial", progress=False)
 
 
+@pytest.mark.slow
 def test_test_score_is_a_rerun_of_the_chosen_values_on_the_test_seeds(tuned):
     from mpc_mass.episode.randomise import randomised
     from mpc_mass.episode.scenarios import get_scenario

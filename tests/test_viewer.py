@@ -22,6 +22,8 @@ from mpc_mass.viewer.geometry import link_names, link_placements, robot_parts, v
 from mpc_mass.viewer.replay import load_replay
 from mpc_mass.viewer.tracks import make_tracks
 
+pytestmark = pytest.mark.slow  # whole module: its fixtures run episodes or the paper
+
 
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory) -> Path:
