@@ -7,6 +7,7 @@ import json
 import os
 import shutil
 import sys
+import time
 from pathlib import Path
 
 from mpc_mass.episode import columns
@@ -138,14 +139,17 @@ COMPILE_S = 60.0
 
 def machine_speed() -> tuple[float, float]:
     """Return (this machine's cost now relative to the table's, `fixed`'s measured tick in ms): 0.3 s of `fixed` on
-    paper-circle, timed in this process."""
+    paper-circle in this process, its second half timed (the first ticks build and, on an empty cache, compile)."""
     from mpc_mass.episode.scenarios import get_scenario
     from mpc_mass.episode.simulate import SimSettings, run_episode
     from mpc_mass.formulations import load_formulation
 
     scenario = get_scenario("paper-circle").with_overrides(duration_s=CALIBRATION_S)
-    log = run_episode(scenario, load_formulation("fixed"), SimSettings(progress=False))
-    tick_ms = 1e3 * log.wall_time_s / max(log.n, 1)
+    stamps: list[tuple[float, float]] = []  # (fraction done, wall s): the second half's ticks are the ones timed
+    run_episode(scenario, load_formulation("fixed"), SimSettings(progress=False),
+                on_progress=lambda fraction: stamps.append((fraction, time.perf_counter())))
+    (f0, t0), (f1, t1) = next(s for s in stamps if s[0] >= 0.5), stamps[-1]
+    tick_ms = 1e3 * (t1 - t0) / max((f1 - f0) * round(CALIBRATION_S / SimSettings().dt), 1)
     return tick_ms / REFERENCE_FIXED_TICK_MS, tick_ms
 
 
@@ -268,6 +272,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     shown = table_columns(args.columns)
     check_out(args.out, args.overwrite)
     expected_duration_s(request)  # a bad scenario or robot fails here, before the calibration
+    print(f"timing {CALIBRATION_S:g} s of `fixed` here for the estimate …", file=sys.stderr, flush=True)
     print(estimate_line(request), file=sys.stderr)
     if args.out and args.overwrite and Path(args.out).is_dir():
         removed = remove_run_files(args.out)

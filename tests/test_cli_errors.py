@@ -187,8 +187,8 @@ def test_overwrite_replaces_the_previous_run_and_keeps_other_files(tmp_path, cap
     assert main(["compare", "--formulations", "fixed", "--duration", "0.2", "--no-oracle", "--workers", "1",
                  "--out", str(run), "--overwrite"]) == 0
     err = capsys.readouterr().err.splitlines()
-    assert err[0].startswith("expected duration: roughly")
-    assert err[1] == (f"--overwrite: removed the previous run's summary.csv, figures, oracle, logs, clairvoyant.csv,"
+    assert err[0].startswith("timing 0.3 s of `fixed`") and err[1].startswith("expected duration: roughly")
+    assert err[2] == (f"--overwrite: removed the previous run's summary.csv, figures, oracle, logs, clairvoyant.csv,"
                       f" config.json from {run}")
     assert sorted(p.name for p in (run / "logs").iterdir()) == ["fixed.parquet"]
     assert not (run / "oracle").exists() and not (run / "clairvoyant.csv").exists()

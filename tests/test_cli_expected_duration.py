@@ -23,9 +23,10 @@ def test_the_expected_duration_is_printed_first_and_adds_up_by_hand(tmp_path, ca
     err = capsys.readouterr().err.splitlines()
     by_hand = 1.5 * 0.2 * (0.4 + 0.7)
     assert (WALL_PER_SIM_S["fixed"], WALL_PER_SIM_S["nullspace_gradient"]) == (0.4, 0.7)
-    assert err[0] == (f"expected duration: roughly {by_hand:.1f} s (the table of wall s per simulated s x 1.50:"
+    assert err[0] == "timing 0.3 s of `fixed` here for the estimate …"
+    assert err[1] == (f"expected duration: roughly {by_hand:.1f} s (the table of wall s per simulated s x 1.50:"
                       " `fixed` ticks here in 0.60 ms, in 0.40 ms when the table was measured)")
-    assert err[1].startswith("running fixed")
+    assert err[2].startswith("running fixed")
 
 
 def test_the_oracle_instants_count_per_formulation():
