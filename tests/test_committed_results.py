@@ -16,6 +16,7 @@ import pytest
 
 from mpc_mass.episode.scenarios import get_scenario
 from mpc_mass.formulations import Formulation, load_formulation
+from mpc_mass.paper import docs
 from mpc_mass.paper.docs import MOVING_TARGET_PCT
 from mpc_mass.paper.moving import OTHER_SCENARIOS
 from mpc_mass.paper.results import parse_results_json
@@ -257,22 +258,10 @@ def test_the_default_compare_table_of_the_committed_run_fits_in_120_columns():
     from mpc_mass.compare_cli import ALL_COLUMNS, COMPARE_TABLE, compare_table_text
     from mpc_mass.episode import columns
 
-    with open(ROOT / "paper" / "figures" / "compare" / "summary.csv", newline="") as fh:
-        rows = [{k: _number(v) for k, v in r.items()} for r in csv.DictReader(fh)]
+    rows = docs.read_summary(ROOT / "paper" / "figures" / "compare")
     text = compare_table_text(rows)
     assert max(len(line) for line in text.splitlines()) <= 120
     assert all(columns.get(n).label in text.splitlines()[0] for n in COMPARE_TABLE)
     wide = compare_table_text(rows, ALL_COLUMNS)
     assert max(len(line) for line in wide.splitlines()) > 120  # what the default leaves out
 
-
-def _number(value: str):
-    """Return a CSV cell as a float, a bool or the text."""
-    if value in ("True", "False"):
-        return value == "True"
-    for kind in (int, float):
-        try:
-            return kind(value)
-        except ValueError:
-            pass
-    return value
