@@ -33,6 +33,11 @@ def static_human_scenario(paper_circle):
     return dataclasses.replace(paper_circle, name="static-human", human=human, duration_s=0.4)
 
 
+def pytest_configure(config):
+    """Register the `slow` marker here too: the wheel's CI stage runs tests away from pyproject.toml."""
+    config.addinivalue_line("markers", "slow: episodes, sweeps, notebooks and the paper (`-m 'not slow'` skips them)")
+
+
 def pytest_generate_tests(metafunc):
     """Parametrise `shipped_formulation` over every formulation file shipped with the package (by stem)."""
     if "shipped_formulation" in metafunc.fixturenames:
