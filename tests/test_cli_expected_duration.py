@@ -58,10 +58,19 @@ def test_a_path_scenario_counts_only_the_applying_formulations_at_the_path_rate(
 def test_the_calibration_times_fixed_here_and_an_empty_cache_adds_the_compilation(tmp_path, monkeypatch):
     """The speed is the measured tick over the table's 0.4 ms (by hand from the returned tick); the compile time is
     added only while the cache holds no library."""
+    import mpc_mass.compare_cli as compare_cli
     from mpc_mass.compare_cli import COMPILE_S, compile_estimate_s, machine_speed
 
+    class Clock:  # 3 ms of wall time per progress report: 3 ticks (1 % of the 300) per report, so 1 ms a tick
+        now = 0.0
+
+        def perf_counter(self):
+            self.now += 3e-3
+            return self.now
+
+    monkeypatch.setattr(compare_cli, "time", Clock())
     speed, tick_ms = machine_speed()
-    assert tick_ms > 0 and speed == pytest.approx(tick_ms / 0.4, rel=1e-12)
+    assert tick_ms == pytest.approx(1.0, rel=1e-9) and speed == pytest.approx(1.0 / 0.4, rel=1e-9)
     monkeypatch.setenv("MPC_MASS_CACHE", str(tmp_path))
     assert compile_estimate_s() == COMPILE_S
     (tmp_path / "some_function_0123.so").write_bytes(b"")

@@ -26,23 +26,28 @@ from mpc_mass.safety.iso15066 import body_region, body_regions, max_transferred_
 H = 1e-5  # s, central-difference step of the human's end points
 
 
+def tool_point(robot, data, log, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Return the logged tick k's (J_v 3×nv, M⁻¹, tool point m, v rad/s) from Pinocchio, independent of the layer."""
+    model, fid = robot.model, robot.ee_frame_id
+    q, v = robot.q_from_angles(log["q"][k]), log["v"][k]
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+    J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+    M = pin.crba(model, data, q)
+    return J, np.linalg.inv(np.triu(M) + np.triu(M, 1).T), data.oMf[fid].translation.copy(), v
+
+
 def recomputed_ratios(scenario, log) -> tuple[np.ndarray, np.ndarray]:
     """Return per tick the worst E / E_allowed over the tool point × every human capsule, and the worst E (J)."""
     robot = scenario.load_robot()
-    model, data, fid = robot.model, robot.model.createData(), robot.ee_frame_id
+    data = robot.model.createData()
     body = HumanBody.adult(height=scenario.human.height_m)
     motion = make_motion(scenario.human.motion, **scenario.human.params)
     safety = scenario.safety
     ratios, energies = np.zeros(log.n), np.zeros(log.n)
     for k in range(log.n):
         t = log["t"][k]
-        q, v = robot.q_from_angles(log["q"][k]), log["v"][k]
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
-        J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
-        M = pin.crba(model, data, q)
-        Minv = np.linalg.inv(np.triu(M) + np.triu(M, 1).T)
-        x = data.oMf[fid].translation
+        J, Minv, x, v = tool_point(robot, data, log, k)
         caps = body_at(body, motion, t)
         before, after = body_at(body, motion, t - H), body_at(body, motion, t + H)
         rows = []
@@ -134,24 +139,20 @@ def recomputed_cloud_ratios(scenario, log, t_frames, frames) -> np.ndarray:
     closest point as `scenarios/README.md` states it.
     """
     robot = scenario.load_robot()
-    model, data, fid = robot.model, robot.model.createData(), robot.ee_frame_id
+    data = robot.model.createData()
     m_h = np.array([body_region(r).effective_mass_kg for r in body_regions()])
     e_max = np.array([max_transferred_energy(r, scenario.safety.contact) for r in body_regions()])
     centroids = frames.mean(axis=1)
     ratios = np.zeros(log.n)
     for k in range(log.n):
         t = log["t"][k]
-        q, v = robot.q_from_angles(log["q"][k]), log["v"][k]
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
-        J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
-        M = pin.crba(model, data, q)
-        Lam_inv = J @ np.linalg.inv(np.triu(M) + np.triu(M, 1).T) @ J.T
+        J, Minv, x, v = tool_point(robot, data, log, k)
+        Lam_inv = J @ Minv @ J.T
         j = max(int(np.searchsorted(t_frames, t, side="right")) - 1, 0)
         vh = np.zeros(3)
         if j > 0:
             vh[:2] = (centroids[j, :2] - centroids[j - 1, :2]) / (t_frames[j] - t_frames[j - 1])
-        diff = frames[j] - data.oMf[fid].translation
+        diff = frames[j] - x
         d = np.linalg.norm(diff, axis=1)
         u = diff / d[:, None]
         m_r = 1.0 / np.einsum("pi,ij,pj->p", u, Lam_inv, u)

@@ -28,7 +28,7 @@ def test_the_licence_is_bsd_3_clause_as_an_spdx_expression():
 
 
 def test_the_citation_is_this_version_and_cites_the_seed_paper():
-    yaml = pytest.importorskip("yaml")
+    import yaml  # PyYAML: a dependency of dask
     cff = yaml.safe_load((ROOT / "CITATION.cff").read_text(encoding="utf-8"))
     assert cff["cff-version"] == "1.2.0" and cff["type"] == "software"
     assert cff["version"] == _pyproject()["project"]["version"] and cff["license"] == "BSD-3-Clause"
