@@ -151,15 +151,26 @@ COLUMNS: tuple[Column, ...] = (  # in summary.csv's order; counters follow, in t
     Column("path_speed_mean", "m/s", ".3f", "path speed [m/s]", "mean path speed ṡ until the task ended", False),
     Column("speed_limited_fraction", "", ".3f", "limited", "share of the ticks until the task ended where the"
            " safety layer cut the path speed below what the profile allowed", True),
-    Column("energy_margin_min", "", ".3f", "E margin min", "lowest 1 − E/E_allowed over the ticks and contact pairs,"
-           " against the true human", False),
-    Column("energy_violations_true", "ticks", "d", "E viol (true)", "ticks where some contact pair's energy exceeded"
-           " its allowed energy, recomputed against the true human", True, paper_label="energy viol. true [ticks]",
-           paper_fmt=".0f"),
+    Column("binding_clamping_fraction", "", ".3f", "clamp bound", "share of the speed-limited ticks whose binding"
+           " pair was a clamping contact (the rest: free)", None),
+    Column("binding_links", "links", "d", "bound links", "how many robot bodies (links, tool) were the binding pair"
+           " on some speed-limited tick", None, paper_fmt=".0f"),
     Column("path_error_max_mm", "mm", ".2f", "path err [mm]", "largest distance of the end-effector from the path's"
            " target", True),
+    # every task: the safety layer's pairs, against the true human (`mpc_mass.safety.layer`)
     Column("min_distance_m", "m", ".3f", "min dist [m]", "smallest surface distance between the robot's candidate"
-           " bodies and the true human", False),
+           " bodies (every link and the tool) and the true human", False),
+    Column("contact_violations", "ticks", "d", "contact viol", "ticks with a pair in contact (d <= the contact"
+           " tolerance) whose energy exceeds E_max, against the true human", True, paper_label="contact viol. [ticks]",
+           paper_fmt=".0f"),
+    Column("contact_violations_person", "ticks", "d", "of them person", "of those, ticks where the robot's own"
+           " closing speed was within what the limit leaves it beside the person's (the person's doing)", None,
+           paper_label="person-driven [ticks]", paper_fmt=".0f"),
+    Column("ssm_violations", "ticks", "d", "SSM viol", "ticks where the robot point of some pair closed faster than"
+           " that pair's allowed speed (it could not have stopped or touched within E_max), against the true human",
+           True, paper_label="SSM viol. [ticks]", paper_fmt=".0f"),
+    Column("speed_ratio_max", "", ".3f", "v/v_allowed max", "largest robot closing speed / allowed closing speed over"
+           " the ticks and pairs, against the true human", True),
     _counter("mpc_failures", "failed MPC solves", "a failed solve keeps the previous plan"),
     _counter("oracle_search_failures", "failed oracle searches", "no start converged; the previous q_des is kept"),
     Column("m_u_reduction_vs_fixed_instant_max_pct", "%", ".1f", "instant. max vs fixed [%]",
@@ -202,7 +213,8 @@ def summary_columns() -> tuple[str, ...]:
 
 
 PATH_COLUMNS = ("formulation", "task_time_s", "task_unfinished", "path_speed_mean", "speed_limited_fraction",
-                "energy_margin_min", "energy_violations_true", "path_error_max_mm", "min_distance_m", "m_u_mean")
+                "binding_links", "contact_violations", "ssm_violations", "path_error_max_mm", "min_distance_m",
+                "m_u_mean")
 
 
 def path_columns() -> tuple[str, ...]:

@@ -17,15 +17,28 @@ SCALARS = (
     "e_toward_human", "e_max", "gen_ms", "qp_ms",
     "m_u_true", "d_true",  # against the true human (m_u: the episode's definition, at the EE, along u_true)
 )
-# moving tasks (`mpc_mass.safety.layer`): path progress (m, m/s), the cap (m/s), the worst pair's μ (kg), v_rel (m/s),
-# E / E_allowed of the worst perceived and true pairs, the closest true pair's distance (m); NaN for hold tasks
-PATH_SCALARS = ("path_s", "path_sdot", "path_cap", "mu", "v_rel", "e_ratio", "e_ratio_true", "d_contact")
-PATH_POINTS = ("human_velocity", "target_position")
+# moving tasks: path progress (m, m/s), the cap (m/s); NaN / False for hold tasks' ticks
+PATH_SCALARS = ("path_s", "path_sdot", "path_cap")
+PATH_POINTS = ("target_position",)
 PATH_FLAGS = ("speed_limited",)
+# every task, the safety layer's contact pairs (`mpc_mass.safety.layer`): two pair families, `binding_*` (the
+# perceived pair with the least slack v_allowed − v_robot) and `closest_*` (the true pair with the smallest distance)
+PAIR_FAMILIES = ("binding", "closest")
+PAIR_SCALARS = ("d", "m_R", "mu", "v_rel", "v_robot", "v_allowed", "E", "E_max")  # m, kg, kg, m/s ×3, J, J
+PAIR_POINTS = ("robot_point", "u")
+PAIR_STRINGS = ("link", "region", "contact")  # contact: "clamping" or "free"
+# the largest v_robot / v_allowed over the perceived and the true pairs, the closest true distance (m), and per
+# tick: a true pair in contact above E_max (and whether the robot's own share was within its limit), a true pair
+# closing faster than allowed
+SAFETY_SCALARS = ("speed_ratio", "speed_ratio_true", "d_contact") + tuple(
+    f"{f}_{k}" for f in PAIR_FAMILIES for k in PAIR_SCALARS)
+SAFETY_POINTS = tuple(f"{f}_{k}" for f in PAIR_FAMILIES for k in PAIR_POINTS)
+SAFETY_STRINGS = tuple(f"{f}_{k}" for f in PAIR_FAMILIES for k in PAIR_STRINGS)
+SAFETY_FLAGS = ("contact_violation", "contact_violation_person", "ssm_violation")
 VECTORS = ("q", "v", "tau", "tau_requested")  # per DoF: q in rad (one angle per DoF), v rad/s, tau N m
-POINTS = ("u", "robot_point", "human_point", "u_true")  # world 3-vectors: unit directions, points in m
-STRINGS = ("region", "robot_link", "qp_status", "qp_solver")
-FLAGS = ("gen_ran",)
+POINTS = ("u", "robot_point", "human_point", "u_true") + SAFETY_POINTS  # world 3-vectors: directions, points in m
+STRINGS = ("region", "robot_link", "qp_status", "qp_solver") + SAFETY_STRINGS
+FLAGS = ("gen_ran",) + SAFETY_FLAGS
 
 
 def readable_mode() -> int:
@@ -69,7 +82,7 @@ class EpisodeLog:
     @classmethod
     def allocate(cls, n: int, nv: int, moving: bool = False) -> EpisodeLog:
         """Return an empty log for n ticks of a robot with nv DoF (with the moving-task columns if `moving`)."""
-        cols: dict[str, np.ndarray] = {k: np.full(n, np.nan) for k in SCALARS}
+        cols: dict[str, np.ndarray] = {k: np.full(n, np.nan) for k in SCALARS + SAFETY_SCALARS}
         cols.update({k: np.full((n, nv), np.nan) for k in VECTORS})
         cols.update({k: np.full((n, 3), np.nan) for k in POINTS})
         cols.update({k: np.empty(n, dtype=object) for k in STRINGS})

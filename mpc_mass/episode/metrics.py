@@ -100,14 +100,27 @@ def summarize(log: EpisodeLog, robot: Robot, *, formulation: str, scenario: str,
         row.update(bounds_summary(bounds))
     if log.task.get("kind") == "path":
         row.update(path_summary(log))
+    if "contact_violation" in log.columns and np.any(np.isfinite(log["d_contact"])):
+        row.update(safety_summary(log))
     return row
 
 
-def path_summary(log: EpisodeLog) -> dict:
-    """Return the moving-task columns of a path episode's log (`mpc_mass.episode.columns`): times s, speeds m/s, mm, m.
+def safety_summary(log: EpisodeLog) -> dict:
+    """Return the safety layer's columns of any episode (`mpc_mass.episode.columns`): violation ticks, ratio, m."""
+    contact = log["contact_violation"]
+    return {
+        "min_distance_m": float(np.nanmin(log["d_contact"])),
+        "contact_violations": int(np.sum(contact)),
+        "contact_violations_person": int(np.sum(contact & log["contact_violation_person"])),
+        "ssm_violations": int(np.sum(log["ssm_violation"])),
+        "speed_ratio_max": float(np.nanmax(log["speed_ratio_true"])),
+    }
 
-    The ticks until the task ended count for the speed columns; the energy columns use the log's `e_ratio_true`
-    (the worst pair's E / E_allowed against the true human) over the whole episode.
+
+def path_summary(log: EpisodeLog) -> dict:
+    """Return the moving-task columns of a path episode's log (`mpc_mass.episode.columns`): times s, speeds m/s, mm.
+
+    The ticks until the task ended count for the speed and binding columns.
     """
     task = log.task
     finished = task["finished_at_s"]
@@ -117,15 +130,15 @@ def path_summary(log: EpisodeLog) -> dict:
     else:
         task_time = float(finished)
         end = min(log.n, int(np.searchsorted(log["t"], finished - 1e-9)))
-    ratio = log["e_ratio_true"]
+    limited = log["speed_limited"][:end]
+    bound_contact = log["binding_contact"][:end][limited]
     return {
         "task_time_s": float(task_time), "task_unfinished": finished is None,
         "path_speed_mean": float(np.mean(log["path_sdot"][:end])) if end else 0.0,
-        "speed_limited_fraction": float(np.mean(log["speed_limited"][:end])) if end else 0.0,
-        "energy_margin_min": float(np.nanmin(1.0 - ratio)),
-        "energy_violations_true": int(np.sum(ratio > 1.0 + LIMIT_TOL)),
+        "speed_limited_fraction": float(np.mean(limited)) if end else 0.0,
+        "binding_clamping_fraction": float(np.mean(bound_contact == "clamping")) if bound_contact.size else 0.0,
+        "binding_links": int(len(set(log["binding_link"][:end][limited].tolist()))),
         "path_error_max_mm": float(np.max(log["pos_err_mm"])),
-        "min_distance_m": float(np.nanmin(log["d_contact"])),
     }
 
 

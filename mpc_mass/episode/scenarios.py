@@ -29,6 +29,7 @@ import pinocchio as pin
 from mpc_mass.formulations import _check_type, display_path
 from mpc_mass.model.kinematics import frame_pose, solve_ik
 from mpc_mass.model.robots import Payload, Robot, load_robot, registry, with_payload
+from mpc_mass.safety.contact import Surface
 from mpc_mass.safety.layer import SafetySettings
 from mpc_mass.shipped import did_you_mean, find_file, shipped_dir, shipped_files, unknown_name_message
 
@@ -36,7 +37,7 @@ PERCEPTIONS = ("ee", "arm")
 TASK_KINDS = ("hold", "path")
 PATH_MODES = ("back_and_forth", "loop")
 TOP_KEYS = ("name", "description", "robot", "duration_s", "seed", "perception", "task", "start_q_deg", "human",
-            "payload", "safety", "base_position_m")
+            "payload", "safety", "base_position_m", "surfaces")
 
 
 class ScenarioError(ValueError):
@@ -114,6 +115,7 @@ class Scenario:
     source: str = ""  # the file it was loaded from (relative to the working directory when inside it)
     safety: SafetySettings = SafetySettings()  # the ISO/TS 15066 safety layer (`[safety]`)
     base_position_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the robot base in the world (e.g. on a bench)
+    surfaces: tuple[Surface, ...] = ()  # the environment's rigid surfaces (`[[surfaces]]`): clamping contacts
 
     def __post_init__(self):
         if self.perception not in PERCEPTIONS:
@@ -252,7 +254,28 @@ def load_scenario(path: str | os.PathLike) -> Scenario:
         payload=_payload(spec["payload"], path) if "payload" in spec else None, source=display_path(path),
         safety=_safety(spec.get("safety", {}), path),
         base_position_m=_vector(spec.get("base_position_m", [0.0, 0.0, 0.0]), 3, path, "base_position_m"),
+        surfaces=_surfaces(spec.get("surfaces", []), path),
     )
+
+
+def _surfaces(items, path: Path) -> tuple[Surface, ...]:
+    """Return the `[[surfaces]]`: axis-aligned boxes (world, m) with a name, `center_m` and `half_extents_m`."""
+    if not isinstance(items, list):
+        raise ScenarioError(f"{path}: surfaces: expected an array of tables ([[surfaces]]), got {items!r}")
+    out = []
+    for i, table in enumerate(items):
+        key = f"surfaces[{i}]"
+        table = _table(table, path, key)
+        _unknown(table, ("name", "center_m", "half_extents_m"), path, f"{key}.")
+        for field in ("center_m", "half_extents_m"):
+            if field not in table:
+                raise ScenarioError(f"{path}: {key}.{field}: missing")
+        half = _vector(table["half_extents_m"], 3, path, f"{key}.half_extents_m")
+        if min(half) <= 0:
+            raise ScenarioError(f"{path}: {key}.half_extents_m: every half extent must be > 0 m, got {list(half)}")
+        out.append(Surface(_typed(table.get("name", f"surface_{i}"), str, path, f"{key}.name"),
+                           _vector(table["center_m"], 3, path, f"{key}.center_m"), half))
+    return tuple(out)
 
 
 def _safety(table, path: Path) -> SafetySettings:

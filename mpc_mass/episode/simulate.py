@@ -26,6 +26,7 @@ fallback torque, counted).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 import time
@@ -36,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from mpc_mass.control import ControlState, EnergyBound, QPSettings, TaskReference, TorqueQP
+from mpc_mass.control import ControlState, QPSettings, TaskReference, TorqueQP
 from mpc_mass.control.limits import BoxLimit
 from mpc_mass.episode.logs import EpisodeLog
 from mpc_mass.episode.path import PathProgress, PathState, TaskTarget
@@ -52,7 +53,7 @@ from mpc_mass.model.robots import Robot
 from mpc_mass.posture import Context, Observation, PostureReference, generator_module
 from mpc_mass.safety import layer as iso_safety
 from mpc_mass.safety.iso15066 import energy_limit
-from mpc_mass.safety.margin import perception_age, widen_pairs
+from mpc_mass.safety.margin import perception_age
 
 TIMINGS = ("simulated", "wall-clock")
 # A generator failing on more than this fraction of its calls, once it has been called this often, stops the
@@ -132,8 +133,15 @@ class Episode:
         self.generator = generator_module(formulation.generator).make_generator(
             self.robot, formulation.settings, context
         )
+        overrides = dict(formulation.qp_overrides)
+        if overrides.pop("energy_constraint", False):  # a hold task's energy rows: the safety layer's, on every pair
+            self.safety = dataclasses.replace(self.safety, qp_rows=True)
         rows = {"energy_rows": self.safety.rows} if self.safety.qp_rows else {}
-        self.qp = TorqueQP(self.robot, QPSettings(dt=settings.dt, **{**rows, **formulation.qp_overrides}))
+        self.qp = TorqueQP(self.robot, QPSettings(dt=settings.dt, **{**rows, **overrides}))
+        # the seed's energy at the EE (`e_toward_human`): transient limits unless the scenario forces quasi-static
+        self._ee_contact = "quasi_static" if self.safety.contact == "quasi_static" else "transient"
+        noise = 3.0 * spec.noise_std_m  # Z of the speed-and-separation law: 3 sigma of the position noise
+        self._uncertainty = noise if self.safety.distance_uncertainty_m is None else self.safety.distance_uncertainty_m
         self._link_frames = tuple(self.robot.model.getFrameId(seg.joint) for seg in self.geometry.segments)
         self.period = max(1, int(round(1.0 / (formulation.rate_hz * settings.dt))))
         self._pending: deque[tuple[int, PostureReference]] = deque()  # (tick it takes effect, reference)
@@ -179,19 +187,19 @@ class Episode:
             m_point = reflected_masses_along(point.lam_inv, u)[pick]
         else:
             point, m_point = ee, m_u
-        return Masses(m_kh, m_pr, m_u, point, m_point, energy_limit(perception.region), m_true)
+        return Masses(m_kh, m_pr, m_u, point, m_point, energy_limit(perception.region, self._ee_contact), m_true)
 
-    def safe(self, sensed: Sensed, path: PathState, data: pin.Data) -> Safe | None:
-        """Phase 3: the contact pairs (perceived and true human; a point cloud's every point, `cloud_capsules`), the
-        path-speed cap, the next path speed and the QP's energy rows."""
-        if self.path is None and not (self.safety.speed_scaling or self.safety.qp_rows):
-            return None
+    def safe(self, sensed: Sensed, path: PathState, data: pin.Data) -> Safe:
+        """Phase 3: the contact pairs of every robot body (perceived and true human; a point cloud's every point,
+        `cloud_capsules`), the path-speed cap, the next path speed and the QP's energy rows (when on)."""
         st, v = sensed.state, sensed.state.v
         model = self.robot.model
-        links = self.geometry.capsules(data) if self.scenario.perception == "arm" else None
-        bodies = iso_safety.robot_bodies(model, data, v, self.robot.ee_frame_id, links,
-                                         self._link_frames if links is not None else ())
+        links = self.geometry.capsules(data)
+        bodies = iso_safety.robot_bodies(model, data, v, self.robot.ee_frame_id, links, self._link_frames)
         body = self.sensor.body
+        actuation = self._actuation(st)
+        context = iso_safety.PairContext(self.scenario.surfaces, actuation, self._perception_age - self.settings.dt,
+                                         self.settings.dt, self._uncertainty)
         if sensed.human.capsules is not None:
             # the perceived capsules' end-point velocities: the motion's at the sensed time (noise has none)
             human = sensed.human.capsules
@@ -199,10 +207,8 @@ class Episode:
         else:  # a point cloud: every point a zero-radius capsule, moving with the cloud (its held frame's velocity)
             human = iso_safety.cloud_capsules(sensed.human.points)
             velocities = np.broadcast_to(self.sensor.velocity(sensed.t), (len(human), 2, 3))
-        pairs = iso_safety.contact_pairs(bodies, sensed.chol_M, v, human, velocities, self.safety)
+        pairs = iso_safety.contact_pairs(bodies, sensed.chol_M, v, human, velocities, self.safety, context)
         true_pairs = pairs
-        if self.safety.latency_margin:
-            pairs = widen_pairs(pairs, human, self._perception_age, self.safety)
         if not self.perfect:
             if sensed.human.capsules is not None:
                 true_human, true_velocities = body_at(body, self.motion, sensed.t), end_velocities(body, self.motion,
@@ -210,7 +216,10 @@ class Episode:
             else:
                 true_human = iso_safety.cloud_capsules(self.truth.points(sensed.t))
                 true_velocities = np.broadcast_to(self.truth.velocity(sensed.t), (len(true_human), 2, 3))
-            true_pairs = iso_safety.contact_pairs(bodies, sensed.chol_M, v, true_human, true_velocities, self.safety)
+            # the truth as it is now: no perception age, no distance uncertainty
+            truth = dataclasses.replace(context, age_s=0.0, uncertainty_m=0.0)
+            true_pairs = iso_safety.contact_pairs(bodies, sensed.chol_M, v, true_human, true_velocities, self.safety,
+                                                  truth)
         if self.path is None:
             target = TaskTarget(self.target, np.zeros(6), np.zeros(6), np.zeros(6))
             sdot_next, cap, limited = 0.0, math.inf, False
@@ -225,7 +234,7 @@ class Episode:
             target = self.path.target(path, sdot_next)
         rows = None
         if self.safety.qp_rows:
-            rows = iso_safety.qp_rows(pairs, v, self.settings.dt, self.safety, self._actuation(st))
+            rows = iso_safety.qp_rows(pairs, v, self.settings.dt, self.safety, actuation)
         return Safe(target, sdot_next, cap, limited, pairs, true_pairs, rows)
 
     def _actuation(self, state: ControlState) -> iso_safety.Actuation:
@@ -305,14 +314,7 @@ class Episode:
 
     def control(self, sensed: Sensed, masses: Masses, replanned: Replanned, safe: Safe | None = None) -> Controlled:
         """Phase 5: the shared QP at this tick's state, posture reference and (if on) ISO energy rows; τ saturated."""
-        energy = None
-        if safe is not None and safe.rows is not None:
-            energy = safe.rows
-        elif self.qp.settings.energy_constraint:
-            point = masses.point
-            energy = EnergyBound(
-                J_p=point.J_v, drift=point.drift, u=sensed.perception.u, m_u=masses.m_point, e_max=masses.e_max
-            )
+        energy = safe.rows if safe is not None else None
         q_des, v_des = replanned.reference.at(sensed.t, self.robot.q_from_angles)
         state = sensed.state
         if safe is not None:
@@ -365,24 +367,37 @@ class Episode:
         if tick.safe is not None:
             self._record_safety(k, tick.safe, target, path, log)
 
+    def _link_name(self, body: int) -> str:
+        """Return the name of robot body `body` of the pairs: "tool" (0) or the link capsule's joint."""
+        return "tool" if body == 0 else str(self.geometry.segments[body - 1].joint)
+
+    def _pair_values(self, family: str, pairs: iso_safety.Pairs, i: int) -> dict:
+        """Return the log values of pair i as the `family`_* columns (`mpc_mass.episode.logs.PAIR_FAMILIES`)."""
+        return {f"{family}_d": pairs.d[i], f"{family}_m_R": pairs.m_robot[i], f"{family}_mu": pairs.mu[i],
+                f"{family}_v_rel": pairs.v_rel[i], f"{family}_v_robot": pairs.v_robot[i],
+                f"{family}_v_allowed": pairs.v_allowed[i], f"{family}_E": pairs.energy[i],
+                f"{family}_E_max": pairs.e_max[i], f"{family}_robot_point": pairs.robot_point[i],
+                f"{family}_u": pairs.u[i], f"{family}_link": self._link_name(int(pairs.body[i])),
+                f"{family}_region": pairs.region[i],
+                f"{family}_contact": "clamping" if pairs.clamping[i] else "free"}
+
     def _record_safety(self, k: int, safe: Safe, target: pin.SE3, path: PathState | None, log: EpisodeLog) -> None:
-        """Log the moving-task columns: path progress, the worst contact pair (perceived), the true worst ratio."""
-        values = {"target_position": target.translation, "path_cap": min(safe.cap, 1e9),
-                  "speed_limited": safe.limited}
+        """Log the safety layer's columns (the binding perceived pair, the closest true pair, the violation flags)
+        and, on a path, its progress."""
+        values: dict = {}
         if path is not None:
-            values.update(path_s=self.path.progress(path), path_sdot=path.sdot)
-        pairs = safe.pairs
-        if pairs is not None:
-            i = pairs.worst()
-            values.update(
-                mu=pairs.mu[i], v_rel=pairs.v_rel[i], e_toward_human=pairs.energy[i], e_max=pairs.e_allowed[i],
-                m_u_point=pairs.m_robot[i], region=pairs.region[i], robot_point=pairs.robot_point[i],
-                human_point=pairs.human_point[i], human_velocity=pairs.human_velocity[i],
-                robot_link="tool" if pairs.body[i] == 0 else str(self.geometry.segments[pairs.body[i] - 1].joint),
-                e_ratio=float(np.max(pairs.energy / pairs.e_allowed)),
-                e_ratio_true=float(np.max(safe.true_pairs.energy / safe.true_pairs.e_allowed)),
-                d_contact=float(np.min(safe.true_pairs.d)),
-            )
+            values.update(path_s=self.path.progress(path), path_sdot=path.sdot, target_position=target.translation,
+                          path_cap=min(safe.cap, 1e9), speed_limited=safe.limited)
+        pairs, truth = safe.pairs, safe.true_pairs
+        hit = truth.in_contact_violations(self.safety.contact_tolerance_m)
+        values.update(self._pair_values("binding", pairs, pairs.binding()))
+        values.update(self._pair_values("closest", truth, truth.closest()))
+        values.update(
+            speed_ratio=float(np.max(pairs.speed_ratio)), speed_ratio_true=float(np.max(truth.speed_ratio)),
+            d_contact=float(np.min(truth.d)), contact_violation=bool(np.any(hit)),
+            contact_violation_person=bool(np.any(hit) and not np.any(hit & truth.robot_share_exceeded())),
+            ssm_violation=bool(np.any(truth.speed_ratio > 1.0 + 1e-6)),
+        )
         log.record(k, **values)
 
     def integrate(self, sensed: Sensed, tau: np.ndarray, data: pin.Data) -> tuple[np.ndarray, np.ndarray]:
@@ -398,8 +413,7 @@ class Episode:
         robot, st = self.robot, self.settings
         data = robot.model.createData()
         n = int(round(self.scenario.duration_s / st.dt))
-        moving = self.path is not None or bool(self.safety.speed_scaling or self.safety.qp_rows)
-        log = EpisodeLog.allocate(n, robot.nv, moving=moving)
+        log = EpisodeLog.allocate(n, robot.nv, moving=self.path is not None)
         self._generator_calls, self._first_failure = 0, ""
         q, v = self.q0.copy(), np.zeros(robot.nv)
         reference = PostureReference(self.q0.copy(), np.zeros(robot.nv))

@@ -49,6 +49,7 @@ class BodyRegion:
     force_quasi_static_N: float
     spring_constant_N_per_m: float
     effective_mass_kg: float
+    pressure_quasi_static_N_per_m2: float = float("inf")  # the smallest of the region's body locations
 
 
 @functools.lru_cache(maxsize=1)
@@ -62,6 +63,7 @@ def _load_regions() -> tuple[BodyRegion, ...]:
             force_quasi_static_N=float(r["force_quasi_static_N"]),
             spring_constant_N_per_m=float(r["spring_constant_N_per_mm"]) * _N_PER_MM_TO_N_PER_M,
             effective_mass_kg=float(r["effective_mass_kg"]),
+            pressure_quasi_static_N_per_m2=float(r.get("pressure_quasi_static_N_per_cm2", float("inf"))) * 1e4,
         )
         for r in table["region"]
     )
@@ -97,6 +99,11 @@ def max_contact_force(region: str | BodyRegion, contact: str = "transient") -> f
     """Return the maximum permissible contact force (N); transient = 2 x quasi-static."""
     f = body_region(region).force_quasi_static_N
     return _TRANSIENT_FACTOR * f if _check_contact(contact) == "transient" else f
+
+
+def contact_factor(contact: str) -> float:
+    """Return the factor of the quasi-static force and pressure limits a contact type allows (transient: 2)."""
+    return _TRANSIENT_FACTOR if _check_contact(contact) == "transient" else 1.0
 
 
 def _check_robot_mass(m_robot: float | npt.ArrayLike) -> np.ndarray:
@@ -149,6 +156,7 @@ __all__ = (
     "allowed_speed_table",
     "body_region",
     "body_regions",
+    "contact_factor",
     "max_contact_force",
     "max_relative_speed",
     "max_transferred_energy",

@@ -1,58 +1,48 @@
-"""The ISO/TS 15066 safety layer of moving tasks: candidate contacts, their energy, the path-speed cap, the QP rows.
+"""The ISO/TS 15066 safety layer: candidate contacts, their limits, the path-speed cap, the QP rows.
 
-Candidate contacts (`contact_pairs`). Every robot body is paired with every human capsule: the tool point (the
-end-effector frame's origin; the payload's own extent is not modelled) and, under arm perception, every link
-capsule (`mpc_mass.model.link_capsules`). For a pair, the robot point is the body's point closest to the capsule's axis
-(on the capsule surface for a link), the human point the closest point of the capsule's axis, and u the unit
-vector robot point → human point. Per pair, world frame, SI:
+Candidate contacts (`contact_pairs`): every robot body against every human capsule, whatever the perception
+setting (perception says what the robot knows of the person, not which robot parts can touch): the tool point (the
+end-effector frame's origin; the payload's extent is not modelled, its contact area may be declared) and every
+link capsule (`mpc_mass.model.link_capsules`). For a pair, the robot point is the body's point closest to the
+capsule's axis (on the capsule surface for a link), the human point the closest point of the capsule's surface, and
+u the unit vector robot point → human point. Per pair, world frame, SI:
 
 * w = uᵀ J_p (nv,): J_p the robot point's translational Jacobian (LOCAL_WORLD_ALIGNED, the point fixed in its
-  link), so that u·v_robot_point = w v;
-* m_R = (w M⁻¹ wᵀ)⁻¹ (kg): the Khatib reflected mass of the point along u, with the payload if the model carries
-  it (this layer always uses the Khatib definition, whatever the episode's `definition`);
-* the region: the capsule's ISO region, or its back region when u points along the person's forward axis;
-* μ = (1/m_H + 1/m_R)⁻¹ (kg), m_H the region's effective mass (`mpc_mass.safety.iso15066`);
+  link), so that the robot point's closing speed is v_robot = w v;
+* m_R = (w M⁻¹ wᵀ)⁻¹ (kg): the Khatib reflected mass of the point along u, with the payload and the rotor inertia
+  (`model.armature`) the model carries (this layer always uses the Khatib definition);
+* the region: the capsule's ISO region, or its back region when u points along the person's forward axis; the
+  contact type (clamping against a declared surface, or free), E_max, μ and the allowed relative speed at contact
+  v_c (`mpc_mass.safety.contact`);
 * v_rel = u·(v_robot_point − v_human_point) (m/s): the human point's velocity is interpolated between the
   capsule's end-point velocities at the axis parameter of the closest point (the spin of the surface offset is
-  ignored); only closing motion counts: E = ½ μ max(v_rel, 0)² (J);
-* E_allowed = E_max(region, contact) + μ a_b Δd (J), Δd ≥ 0 the pair's distance beyond the body's closest pair.
+  ignored); only closing motion counts: E = ½ μ max(v_rel, 0)² (J), the energy a contact would transfer now;
+* v_allowed (m/s): the largest robot closing speed from which the robot either stops before the person can reach
+  it or touches within E_max (`mpc_mass.safety.ssm`): b, the braking deceleration, is `braking_fraction` of the
+  largest deceleration of the point along u the torque limits give this tick (`Actuation.strongest_retreat`).
 
-Conservative choices, all stated here and in `scenarios/README.md`:
+The binding pair is the one with the least slack v_allowed − v_robot (the closest one while nothing closes).
 
-* every capsule of the human is a candidate contact, not only the closest one;
-* the closest pair of each robot body gets no braking credit (Δd = 0), even when it is far away; farther pairs get
-  the credit of braking at `braking_decel_m_s2` over their extra distance Δd only;
-* the contact type defaults to quasi-static (a clamping contact: half the transient force);
-* the cap aims at (1 − `margin`) of the allowed closing speed sqrt(2 E_allowed / μ), the QP rows at
-  (1 − `qp_margin`);
-* a point cloud has no regions: every pair gets the (m_H, E_max) of the region allowing the lowest closing speed
-  at its m_R (the strictest region for that pair, a minimum over the ISO table).
+Mechanisms (both on for path tasks by default, off for hold tasks; hold tasks compute and log the pairs anyway):
 
-Mechanisms (both on for path tasks by default, off for hold tasks):
-
-* path-speed scaling (`speed_cap`): the predicted closing speed one tick ahead is affine in the next path speed,
-  v_rel⁺ = w (N v + J⁺ ξ ṡ⁺) − u·v_h with J⁺ the pose task's damped pseudo-inverse and N = I − J⁺J (the task
-  velocity becomes ṡ⁺ ξ, the null-space velocity stays); the cap is the largest ṡ⁺ keeping it within the allowed
-  speed at every pair;
-* the QP's energy rows (`qp_rows`): on the `rows` pairs with the least slack, one-sided,
-  dt w a ≤ (1 − qp_margin) v_allowed + u·v_h − w v − dt u·(J̇_p v) (m/s), passed divided by dt
-  (`mpc_mass.control.EnergyRows`). Where the human alone closes faster than allowed, (1 − qp_margin) v_allowed +
-  u·v_h < 0 (a person walking into the arm), the row asks the robot point to retreat; it keeps that ordinary row
-  whenever the robot can meet it in one tick, its largest deceleration along u within the torque limits and the
-  QP's joint speed and range bounds (`Actuation.strongest_retreat`, exact over the torque box) being enough. Only
-  where even that deceleration falls short does the row ask for it instead (`RETREAT_FRACTION` of it, room for the
-  QP's margins): never for a retreat no torque gives (an infeasible QP), and never merely for braking the robot's
-  own closing speed to 0 where it can do more (which would let a retreating robot stop retreating).
-  Such a tick still counts as a violation against the true human when E exceeds E_allowed.
+* path-speed scaling (`speed_cap`): the robot point's closing speed one tick ahead is affine in the next path
+  speed, v⁺ = w (N v + J⁺ ξ ṡ⁺) with J⁺ the pose task's damped pseudo-inverse and N = I − J⁺J (the task velocity
+  becomes ṡ⁺ ξ, the null-space velocity stays); the cap is the largest ṡ⁺ keeping it within (1 − `margin`)
+  v_allowed at every pair;
+* the QP's rows (`qp_rows`): on the `rows` pairs with the least slack, one-sided,
+  dt w a ≤ (1 − qp_margin) v_allowed − w v − dt u·(J̇_p v) (m/s), passed divided by dt
+  (`mpc_mass.control.EnergyRows`). The ordinary row is kept whenever the robot can meet it in one tick (its largest
+  deceleration along u within the torque limits and the QP's joint speed and range bounds,
+  `Actuation.strongest_retreat`, exact over the torque box); where even that falls short the row asks for
+  `RETREAT_FRACTION` of it (room for the QP's margins), never for a deceleration no torque gives.
 
 Point clouds (`cloud_capsules`): every cloud point is a candidate contact, a zero-radius human capsule moving with
 the cloud's velocity (`mpc_mass.human.recordings`: its centroid's); its region is unknown, so each pair gets the
-ISO region allowing the lowest closing speed at its own m_R (`strictest_region_data`).
+ISO region allowing the lowest contact speed at its own m_R (`mpc_mass.safety.contact.pair_limits`).
 """
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 
@@ -61,29 +51,36 @@ import pinocchio as pin
 
 from mpc_mass.human.perception import UNKNOWN_REGION
 from mpc_mass.model.capsules import TINY, CapsuleSet, point_to_segments, segment_pairs
-from mpc_mass.safety.iso15066 import CONTACT_TYPES, body_region, body_regions, max_transferred_energy
+from mpc_mass.safety.contact import CONTACT_MODES, Surface, clamping, pair_limits
+from mpc_mass.safety.ssm import allowed_closing_speed
 
-CONTACTS = CONTACT_TYPES
+CONTACTS = CONTACT_MODES
 # The share of the robot point's deceleration capability (`Actuation.strongest_retreat`) a QP row asks for at most:
 # below 1 so that the QP's own tightening of its bounds (`QPSettings.constraint_margin`) leaves the row feasible.
 RETREAT_FRACTION = 0.9
+# The clamping test's thickness of a body part the perception gives no radius (a point cloud's point), m.
+CLOUD_THICKNESS_M = 0.10
 
 
 @dataclass(frozen=True)
 class SafetySettings:
-    """A scenario's `[safety]`: which mechanisms run and their conservative margins (SI)."""
+    """A scenario's `[safety]`: which mechanisms run, the contact model and the speed-and-separation terms (SI)."""
 
     speed_scaling: bool | None = None  # None: on for path tasks, off for hold tasks
     qp_rows: bool | None = None  # None: on for path tasks, off for hold tasks
-    contact: str = "quasi_static"  # ISO/TS 15066 contact type of the limits: "quasi_static" or "transient"
+    contact: str = "geometry"  # contact type: from the scenario's surfaces, or forced "quasi_static" / "transient"
     margin: float = 0.02  # the cap aims at (1 - margin) of the allowed closing speed
     qp_margin: float = 0.01  # the QP rows at (1 - qp_margin)
     rows: int = 4  # QP rows: the pairs with the least slack
-    braking_decel_m_s2: float = 1.0  # a_b of the braking credit of farther pairs
+    braking_fraction: float = 0.5  # the share of the torque-limited deceleration along u the stop may count on
+    braking_decel_m_s2: float = 1.0  # the deceleration assumed where the torque limits are not known (a planner)
     contact_range_m: float = math.inf  # pairs farther than this are not candidate contacts
-    latency_margin: bool = False  # widen the pairs for the perception's age (`mpc_mass.safety.margin`)
-    human_speed_max_m_s: float = 1.6  # v_h,max of the margin: ISO 13855's whole-body approach speed
-    human_accel_max_m_s2: float = math.inf  # a_h,max of the margin: how fast the human's velocity can change
+    latency_margin: bool = True  # count the perception's age τ (the person moved since; `mpc_mass.safety.ssm`)
+    human_speed_max_m_s: float = 1.6  # v_h,max: ISO 13855's whole-body approach speed
+    human_accel_max_m_s2: float = 11.5  # a_h,max: a minimum-jerk reach of 0.5 m in 0.5 s (inf: v_h,max at once)
+    distance_uncertainty_m: float | None = None  # Z; None: 3 sigma of the sensor's position noise
+    tool_contact_area_cm2: float = math.inf  # the tool's (or payload's) contact area for the pressure limit
+    contact_tolerance_m: float = 0.005  # a pair this close counts as in contact (the contact-violation count)
 
     def __post_init__(self):
         if self.contact not in CONTACTS:
@@ -93,11 +90,14 @@ class SafetySettings:
                 raise ValueError(f"{name}: must be in [0, 1), got {getattr(self, name)}")
         if isinstance(self.rows, bool) or not isinstance(self.rows, int) or self.rows < 1:
             raise ValueError(f"rows: must be an integer >= 1, got {self.rows!r}")
-        if not self.braking_decel_m_s2 >= 0:
-            raise ValueError(f"braking_decel_m_s2: must be >= 0, got {self.braking_decel_m_s2}")
-        if not self.contact_range_m > 0:
-            raise ValueError(f"contact_range_m: must be > 0, got {self.contact_range_m}")
-        for name in ("human_speed_max_m_s", "human_accel_max_m_s2"):
+        if not 0.0 <= self.braking_fraction <= 1.0:
+            raise ValueError(f"braking_fraction: must be in [0, 1], got {self.braking_fraction}")
+        for name in ("braking_decel_m_s2", "contact_tolerance_m"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name}: must be >= 0, got {getattr(self, name)}")
+        if self.distance_uncertainty_m is not None and not self.distance_uncertainty_m >= 0:
+            raise ValueError(f"distance_uncertainty_m: must be >= 0, got {self.distance_uncertainty_m}")
+        for name in ("contact_range_m", "human_speed_max_m_s", "human_accel_max_m_s2", "tool_contact_area_cm2"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}: must be > 0, got {getattr(self, name)}")
 
@@ -113,42 +113,6 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Return the row-wise cross products of (P, 3) arrays (np.cross without its axis handling)."""
     return np.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1], a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
                      a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], axis=1)
-
-
-@functools.lru_cache(maxsize=64)
-def region_data(region: str, contact: str) -> tuple[float, float]:
-    """Return (m_H kg, E_max J) of a region; an unknown region (a point cloud): the largest m_H, the smallest E_max.
-
-    The allowed closing speed sqrt(2 E_max / μ), μ = (1/m_H + 1/m_R)⁻¹, falls as m_H grows and as E_max falls, so
-    the table's largest m_H with its smallest E_max (not necessarily one region's) allows at most every region's
-    speed, whatever m_R: the bound for callers that do not know m_R. `contact_pairs`, which knows it, gives an
-    unknown-region pair the exact strictest region instead (`strictest_region_data`).
-    """
-    if region in body_regions():
-        return body_region(region).effective_mass_kg, max_transferred_energy(region, contact)
-    return (max(body_region(r).effective_mass_kg for r in body_regions()),
-            min(max_transferred_energy(r, contact) for r in body_regions()))
-
-
-@functools.lru_cache(maxsize=4)
-def _table(contact: str) -> tuple[np.ndarray, np.ndarray]:
-    """Return (m_H kg, E_max J) of every ISO region (R,), in the table's order."""
-    names = body_regions()
-    return (np.array([body_region(r).effective_mass_kg for r in names]),
-            np.array([max_transferred_energy(r, contact) for r in names]))
-
-
-def strictest_region_data(m_robot: np.ndarray, contact: str) -> tuple[np.ndarray, np.ndarray]:
-    """Return per reflected mass m_R (P,) kg the (m_H kg, E_max J) (P,) of the ISO region allowing the lowest speed.
-
-    v_allowed² = 2 E_max (1/m_H + 1/m_R) + 2 a_b Δd: the braking credit does not depend on the region, so the
-    region minimising 2 E_max (1/m_H + 1/m_R) gives the lowest allowed speed and the highest E / E_allowed of all
-    regions for any closing speed (the face up to m_R ≈ 25 kg, the lower legs above, for either contact type).
-    """
-    m_h, e_max = _table(contact)
-    speed_sq = 2.0 * e_max[None, :] * (1.0 / m_h[None, :] + 1.0 / np.asarray(m_robot, float)[:, None])
-    pick = np.argmin(speed_sq, axis=1)
-    return m_h[pick], e_max[pick]
 
 
 def cloud_capsules(points: np.ndarray) -> CapsuleSet:
@@ -194,6 +158,19 @@ def robot_bodies(model: pin.Model, data: pin.Data, v: np.ndarray, ee_frame: int,
     return RobotBodies(caps, origin, J[:, :3], J[:, 3:], acc[:, :3], acc[:, 3:], np.einsum("bij,j->bi", J[:, 3:], v))
 
 
+@dataclass(frozen=True)
+class PairContext:
+    """What the pairs' law needs besides the geometry: the environment's surfaces, what the robot can do this tick
+    (None: `braking_decel_m_s2`), the perception's age τ (s), the robot's reaction time T (s) and the distance
+    uncertainty Z (m)."""
+
+    surfaces: tuple[Surface, ...] = ()
+    actuation: Actuation | None = None
+    age_s: float = 0.0
+    reaction_s: float = 1e-3
+    uncertainty_m: float = 0.0
+
+
 @dataclass(frozen=True, eq=False)
 class Pairs:
     """Every (robot body, human capsule) candidate contact at one tick, as arrays over the P pairs (world, SI)."""
@@ -209,15 +186,16 @@ class Pairs:
     drift_u: np.ndarray  # (P,) u·(J̇_p v), m/s²
     m_robot: np.ndarray  # (P,) kg
     m_human: np.ndarray  # (P,) kg
-    e_max: np.ndarray  # (P,) J, the region's limit
-    e_allowed: np.ndarray  # (P,) J, with the braking credit
+    mu: np.ndarray  # (P,) kg: m_R for a clamping pair, (1/m_H + 1/m_R)⁻¹ for a free one
+    e_max: np.ndarray  # (P,) J, the region's limit for the pair's contact type
+    clamping: np.ndarray  # (P,) bool
+    v_contact: np.ndarray  # (P,) m/s, the allowed relative closing speed at contact, sqrt(2 E_max / μ)
+    brake: np.ndarray  # (P,) m/s², the braking deceleration along u the stop counts on
+    v_allowed: np.ndarray  # (P,) m/s, the allowed robot closing speed (`mpc_mass.safety.ssm`)
+    v_stop: np.ndarray  # (P,) m/s, its stop-before-contact part (0: no stop possible)
     region: tuple[str, ...]
-    v_rel: np.ndarray  # (P,) m/s, closing speed now
-
-    @property
-    def mu(self) -> np.ndarray:
-        """Return the reduced masses (P,), kg."""
-        return 1.0 / (1.0 / self.m_human + 1.0 / self.m_robot)
+    v_rel: np.ndarray  # (P,) m/s, relative closing speed now (robot and person)
+    v_robot: np.ndarray  # (P,) m/s, the robot point's own closing speed w v
 
     @property
     def energy(self) -> np.ndarray:
@@ -225,20 +203,36 @@ class Pairs:
         return 0.5 * self.mu * np.maximum(self.v_rel, 0.0) ** 2
 
     @property
-    def allowed_speed(self) -> np.ndarray:
-        """Return sqrt(2 E_allowed / μ) (P,), m/s."""
-        return np.sqrt(2.0 * self.e_allowed / self.mu)
+    def speed_ratio(self) -> np.ndarray:
+        """Return max(v_robot, 0) / v_allowed (P,): above 1 the robot closes faster than the pair allows."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = np.maximum(self.v_robot, 0.0) / self.v_allowed
+        return np.where(self.v_robot <= 0.0, 0.0, r)
 
-    def worst(self) -> int:
-        """Return the index of the pair with the highest E / E_allowed (the closest pair on a tie at zero)."""
-        ratio = self.energy / self.e_allowed
-        if not np.any(ratio > 0):
-            return int(np.argmin(self.d))
-        return int(np.argmax(ratio))
+    def binding(self) -> int:
+        """Return the index of the pair with the least slack v_allowed − v_robot (the closest one if none closes)."""
+        if not np.any(self.v_robot > 0.0):
+            return self.closest()
+        return int(np.argmin(self.v_allowed - np.maximum(self.v_robot, 0.0)))
+
+    def closest(self) -> int:
+        """Return the index of the pair with the smallest surface distance."""
+        return int(np.argmin(self.d))
+
+    def in_contact_violations(self, tolerance_m: float) -> np.ndarray:
+        """Return per pair (P,) whether it is in contact (d ≤ tolerance) with E > E_max (1e-6 relative)."""
+        return (self.d <= tolerance_m) & (self.energy > self.e_max * (1.0 + 1e-6))
+
+    def robot_share_exceeded(self) -> np.ndarray:
+        """Return per pair (P,) whether the robot's own closing speed exceeds what the limit leaves it beside the
+        person's closing speed now, v_c − max(−u·v_h, 0) (below that, an excess energy is the person's doing)."""
+        person = np.maximum(-np.einsum("pj,pj->p", self.u, self.human_velocity), 0.0)
+        return self.v_robot > np.maximum(self.v_contact - person, 0.0) * (1.0 + 1e-6)
 
 
 def contact_pairs(bodies: RobotBodies, chol_M: np.ndarray, v: np.ndarray, human: CapsuleSet,
-                  end_velocities: np.ndarray, settings: SafetySettings) -> Pairs:
+                  end_velocities: np.ndarray, settings: SafetySettings, context: PairContext = PairContext()
+                  ) -> Pairs:
     """Return every candidate contact pair between the robot bodies and the human capsules (see the module doc).
 
     end_velocities: (K, 2, 3) world velocities (m/s) of each human capsule's end points p0, p1.
@@ -254,10 +248,15 @@ def contact_pairs(bodies: RobotBodies, chol_M: np.ndarray, v: np.ndarray, human:
         dist = np.sqrt(np.maximum(dist2, 0.0))
     body, capsule = np.divmod(np.arange(n_b * n_k), n_k)
     s, t, dist = s.ravel(), t.ravel(), dist.ravel()
+    keep = dist - robot.radius[body] - human.radius[capsule] <= settings.contact_range_m
+    if not np.any(keep):
+        keep = dist - robot.radius[body] - human.radius[capsule] == np.min(dist - robot.radius[body]
+                                                                        - human.radius[capsule])
+    sel = np.flatnonzero(keep)
+    body, capsule, s, t, dist = body[sel], capsule[sel], s[sel], t[sel], dist[sel]
     p_axis = robot.p0[body] + s[:, None] * robot.axis[body]
     q_axis = human.p0[capsule] + t[:, None] * human.axis[capsule]
-    w = q_axis - p_axis
-    u = w / np.maximum(dist, TINY)[:, None]
+    u = (q_axis - p_axis) / np.maximum(dist, TINY)[:, None]
     u[dist <= TINY] = np.array([1.0, 0.0, 0.0])  # axes meet: any direction (a deep penetration, never expected)
     d = dist - robot.radius[body] - human.radius[capsule]
     robot_point = p_axis + robot.radius[body][:, None] * u
@@ -273,35 +272,43 @@ def contact_pairs(bodies: RobotBodies, chol_M: np.ndarray, v: np.ndarray, human:
     behind = u @ human.forward > 0.0
     region = tuple(human.back_regions[k] if (b and human.back_regions[k] is not None) else human.regions[k]
                    for k, b in zip(capsule.tolist(), behind.tolist()))
-    data = np.array([region_data(reg, settings.contact) for reg in region])
-    m_human, e_max = data[:, 0], data[:, 1]
-    unknown = np.array([reg not in body_regions() for reg in region])
-    if np.any(unknown):  # a point cloud: per pair the region that is strictest at its m_R
-        m_human[unknown], e_max[unknown] = strictest_region_data(m_robot[unknown], settings.contact)
-    d_min = d.reshape(n_b, n_k).min(axis=1)[body]
-    mu = 1.0 / (1.0 / m_human + 1.0 / m_robot)
-    e_allowed = e_max + mu * settings.braking_decel_m_s2 * (d - d_min)
-    keep = d <= settings.contact_range_m
-    if not np.any(keep):
-        keep = d == d.min()
-    v_rel = W @ v - np.einsum("pj,pj->p", u, vh)
-    sel = np.flatnonzero(keep)
-    return Pairs(body[sel], capsule[sel], u[sel], d[sel], robot_point[sel], human_point[sel], vh[sel], W[sel],
-                 np.einsum("pj,pj->p", u, drift)[sel], m_robot[sel], m_human[sel], e_max[sel], e_allowed[sel],
-                 tuple(region[i] for i in sel), v_rel[sel])
+    if settings.contact == "geometry":
+        thickness = np.where(human.radius[capsule] > 0.0, 2.0 * human.radius[capsule], CLOUD_THICKNESS_M)
+        clamp = clamping(human_point, u, thickness, context.surfaces)
+    else:
+        clamp = np.full(len(sel), settings.contact == "quasi_static")
+    area = np.where(body == 0, settings.tool_contact_area_cm2 * 1e-4, np.inf)
+    limits = pair_limits(region, clamp, m_robot, area)
+    v_robot = W @ v
+    if context.actuation is not None:
+        brake = -settings.braking_fraction * context.actuation.strongest_retreat(W)
+    else:
+        brake = np.full(len(sel), settings.braking_decel_m_s2)
+    closing_h = -np.einsum("pj,pj->p", u, vh)
+    v_allowed, _, v_stop = allowed_closing_speed(
+        d, closing_h, limits.v_contact, brake, reaction_s=context.reaction_s,
+        age_s=context.age_s if settings.latency_margin else 0.0, uncertainty_m=context.uncertainty_m,
+        human_speed_max=settings.human_speed_max_m_s, human_accel_max=settings.human_accel_max_m_s2)
+    # a robot point that cannot move along u (the base link: w = 0) has no closing speed to limit; the person
+    # walking into it is the person's doing (its energy is still computed, with μ of an immovable body)
+    immobile = np.linalg.norm(W, axis=1) < 1e-9
+    v_allowed = np.where(immobile, np.inf, v_allowed)
+    v_stop = np.where(immobile, np.inf, v_stop)
+    return Pairs(body, capsule, u, d, robot_point, human_point, vh, W, np.einsum("pj,pj->p", u, drift), m_robot,
+                 limits.m_human, limits.mu, limits.e_max, clamp, limits.v_contact, brake, v_allowed, v_stop,
+                 limits.region, v_robot - np.einsum("pj,pj->p", u, vh), v_robot)
 
 
 def speed_cap(pairs: Pairs, J: np.ndarray, v: np.ndarray, tangent: np.ndarray, settings: SafetySettings,
               damping: float = 1e-3) -> float:
-    """Return the largest path speed ṡ⁺ ≥ 0 (m/s, inf if none binds) keeping every pair's predicted closing speed
-    within (1 − margin) of its allowed speed one tick ahead (see the module docstring)."""
+    """Return the largest path speed ṡ⁺ ≥ 0 (m/s, inf if none binds) keeping every pair's robot closing speed
+    one tick ahead within (1 − margin) of its allowed speed (see the module docstring)."""
     JJt = J @ J.T + damping**2 * np.eye(J.shape[0])
     task = J.T @ np.linalg.solve(JJt, tangent)  # J⁺ ξ, rad per m of path
     null = v - J.T @ np.linalg.solve(JJt, J @ v)  # N v
-    vh_u = np.einsum("pj,pj->p", pairs.u, pairs.human_velocity)
-    alpha = pairs.W @ null - vh_u
+    alpha = pairs.W @ null
     beta = pairs.W @ task
-    limit = (1.0 - settings.margin) * pairs.allowed_speed
+    limit = (1.0 - settings.margin) * pairs.v_allowed
     binding = beta > 1e-12
     if not np.any(binding):
         return math.inf
@@ -371,22 +378,19 @@ class Actuation:
 
 def qp_rows(pairs: Pairs, v: np.ndarray, dt: float, settings: SafetySettings,
             actuation: Actuation | None = None) -> EnergyRowsBound:
-    """Return the energy rows on the `rows` pairs with the least slack (see the module docstring).
+    """Return the QP's rows on the `rows` pairs with the least slack (see the module docstring).
 
-    Row i is w a ≤ h_i, h_i = (own_i − w v⁺(a = 0)) / dt the ordinary row (own_i the closing speed the human's
-    motion leaves to the robot point, negative when the person alone closes too fast), kept whenever the robot can
-    meet it: h_i ≥ r_i, r_i ≤ 0 the lowest w a it surely reaches this tick (`Actuation.strongest_retreat`),
-    however hard the retreat it asks. Only where even r_i cannot meet it does the row ask for the most the robot
-    can do instead, w a ≤ f r_i (f = `RETREAT_FRACTION`, room for the QP's margins). Without `actuation` the
+    Row i is w a ≤ h_i, h_i = ((1 − qp_margin) v_allowed,i − w v⁺(a = 0)) / dt the ordinary row, kept whenever the
+    robot can meet it: h_i ≥ r_i, r_i ≤ 0 the lowest w a it surely reaches this tick
+    (`Actuation.strongest_retreat`). Only where even r_i cannot meet it does the row ask for the most the robot can
+    do instead, w a ≤ f r_i (f = `RETREAT_FRACTION`, room for the QP's margins). Without `actuation` the
     capability is unknown and the ordinary rows are returned.
     """
-    limit = (1.0 - settings.qp_margin) * pairs.allowed_speed
-    vh_u = np.einsum("pj,pj->p", pairs.u, pairs.human_velocity)
-    robot_free = pairs.W @ v + dt * pairs.drift_u  # the robot point's closing speed one tick ahead with a = 0
-    slack = limit - (robot_free - vh_u)
+    limit = (1.0 - settings.qp_margin) * pairs.v_allowed
+    robot_free = pairs.v_robot + dt * pairs.drift_u  # the robot point's closing speed one tick ahead with a = 0
+    slack = limit - robot_free
     pick = np.argsort(slack, kind="stable")[: settings.rows]
-    own = limit + vh_u  # the closing speed the human's own motion leaves to the robot point
-    h = (own[pick] - robot_free[pick]) / dt
+    h = np.minimum((limit[pick] - robot_free[pick]) / dt, 1e9)  # an immobile pair's row (inf) never binds
     if actuation is not None:
         reach = actuation.strongest_retreat(pairs.W[pick])
         short = h < reach
@@ -396,6 +400,6 @@ def qp_rows(pairs: Pairs, v: np.ndarray, dt: float, settings: SafetySettings,
     return EnergyRowsBound(pairs.W[pick], h)
 
 
-__all__ = ["CONTACTS", "RETREAT_FRACTION", "Actuation", "EnergyRowsBound", "Pairs", "RobotBodies", "SafetySettings",
-           "cloud_capsules", "contact_pairs", "qp_rows", "region_data", "robot_bodies", "speed_cap",
-           "strictest_region_data"]
+__all__ = ["CLOUD_THICKNESS_M", "CONTACTS", "RETREAT_FRACTION", "Actuation", "EnergyRowsBound", "PairContext",
+           "Pairs", "RobotBodies", "SafetySettings", "cloud_capsules", "contact_pairs", "qp_rows", "robot_bodies",
+           "speed_cap"]
