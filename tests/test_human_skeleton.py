@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy.interpolate import CubicSpline
 from human_reference import R_HAND, arm_lengths, shoulder
 
 from mpc_mass.human import (
@@ -73,9 +74,7 @@ def test_a_keypoint_recording_puts_every_limb_capsule_on_its_keypoints(tmp_path,
     assert rec.articulated
     idx = {n: i for i, n in enumerate(names)}
     for tq in (0.0, 0.4, 0.73, 1.31, 1.7):
-        k = min(int(np.searchsorted(t, tq, side="right")) - 1, len(t) - 2)
-        a = (tq - t[k]) / (t[k + 1] - t[k])
-        want = (1 - a) * kp[k] + a * kp[k + 1]  # linear interpolation by hand
+        want = CubicSpline(t, kp, axis=0)(tq)  # the recording's spline (not-a-knot), built independently
         caps = {c.name: c for c in body_at(body, rec, tq)}
         for side in ("left", "right"):
             if f"{side}_hand" not in idx:  # the documented default: in line with the forearm, rest proportion
@@ -164,7 +163,7 @@ def test_keypoint_recording_end_velocities_match_a_five_point_stencil_of_body_at
         c = body_at(body, rec, tk)
         return np.stack((c.p0, c.p1), axis=1)
 
-    for tq in (0.2, 0.81, 1.5):  # inside frames (the interpolation is linear there)
+    for tq in (0.2, 0.81, 1.5):  # inside frames (between frames: the spline's derivative)
         fd = (-ends(tq + 2 * h) + 8 * ends(tq + h) - 8 * ends(tq - h) + ends(tq - 2 * h)) / (12 * h)
         np.testing.assert_allclose(end_velocities(body, rec, tq), fd, atol=1e-6)
     assert not end_velocities(body, rec, 5.0).any()  # held after the last frame
