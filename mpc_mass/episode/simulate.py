@@ -129,6 +129,7 @@ class Episode:
             task_kind=self.task_kind,
             path=self.path,
             safety=self.safety,
+            free_axes=scenario.task.free_axes,
         )
         self.generator = generator_module(formulation.generator).make_generator(
             self.robot, formulation.settings, context
@@ -137,7 +138,8 @@ class Episode:
         if overrides.pop("energy_constraint", False):  # a hold task's energy rows: the safety layer's, on every pair
             self.safety = dataclasses.replace(self.safety, qp_rows=True)
         rows = {"energy_rows": self.safety.rows} if self.safety.qp_rows else {}
-        self.qp = TorqueQP(self.robot, QPSettings(dt=settings.dt, **{**rows, **overrides}))
+        self.qp = TorqueQP(self.robot, QPSettings(dt=settings.dt, **{**rows, **overrides}),
+                           free_axes=scenario.task.free_axes)
         # the seed's energy at the EE (`e_toward_human`): transient limits unless the scenario forces quasi-static
         self._ee_contact = "quasi_static" if self.safety.contact == "quasi_static" else "transient"
         noise = 3.0 * spec.noise_std_m  # Z of the speed-and-separation law: 3 sigma of the position noise
@@ -227,7 +229,8 @@ class Episode:
             tangent = self.path.segment(path).tangent
             cap = math.inf
             if self.safety.speed_scaling and not self.path.finished(path):
-                cap = iso_safety.speed_cap(pairs, st.J, v, tangent, self.safety)
+                axes, R = self.qp.pose_task.axes, st.placement.rotation  # the task's constrained rows of J and ξ
+                cap = iso_safety.speed_cap(pairs, axes.reduce(st.J, R), v, axes.reduce(tangent, R), self.safety)
             free = self.path.next_speed(path)
             sdot_next = self.path.next_speed(path, cap)
             limited = sdot_next < free - 1e-12
