@@ -9,14 +9,14 @@ limiting. Per pair, along its direction u (world frame, SI):
 * the person's closing speed toward the robot point is c₀ = max(−u·v_h, 0) as perceived; the perception is τ old
   (latency and held dropouts), so now it is at most c = min(v_h,max, c₀ + a_h τ), and from now on at most
   h(t) = min(v_h,max, c + a_h t) (v_h,max: `human_speed_max_m_s`, a_h: `human_accel_max_m_s2`; never below c₀);
-  within τ and later the person covers at most H(t) = min(v_h,max t, c t + ½ a_h t²);
+  within τ and later the person covers at most H(t) = ∫₀ᵗ h (a ramp, then v_h,max);
 * the perceived surface distance d is uncertain by Z (`distance_uncertainty_m`, e.g. 3σ of the sensor noise), and
-  the person may have come H_τ = min(v_h,max τ, c₀ τ + ½ a_h τ²) closer since: d₀ = d − Z − H_τ.
+  the person may have come H_τ (H from c₀ over τ) closer since: d₀ = d − Z − H_τ.
 
 Two ways to be allowed speed v:
 
 * **stop before contact** (SSM): v T + v² / (2 b) + H(t_s) ≤ d₀. The left side grows with v, so the largest v is a
-  root of a quadratic for each branch of H's minimum (`stop_speed`); no such v ≥ 0 when d₀ < H(T).
+  root of a quadratic on one of H's two pieces (`stop_speed`); no such v ≥ 0 when d₀ < H(T).
 * **touch within the limit** (PFL): whenever contact happens before the robot has stopped, the relative speed is at
   most v + h(T) (the robot's own speed only falls after T; the person's at most grows as h): v ≤ v_c − h(T), v_c
   the pair's allowed relative speed at contact (`mpc_mass.safety.contact`). This bound assumes a_h ≤ b (the robot
@@ -44,25 +44,37 @@ def _largest_root(a2: np.ndarray, a1: np.ndarray, a0: np.ndarray) -> np.ndarray:
 
 
 def covered(t: np.ndarray | float, c: np.ndarray, v_max: np.ndarray, a_max: float) -> np.ndarray:
-    """Return H(t) = min(v_max t, c t + ½ a_max t²) (m): the most the person closes in t seconds from speed c."""
+    """Return H(t) = ∫₀ᵗ min(v_max, c + a_max s) ds (m): the most the person closes in t seconds from speed c."""
     t = np.asarray(t, float)
-    ramp = c * t + 0.5 * a_max * t * t if math.isfinite(a_max) else np.full(np.broadcast(t, c).shape, np.inf)
-    return np.minimum(v_max * t, ramp)
+    if not math.isfinite(a_max):
+        return v_max * t
+    t_star = (v_max - c) / a_max  # when the person reaches v_max
+    ramp = c * t + 0.5 * a_max * t * t
+    return np.where(t <= t_star, ramp, v_max * t - (v_max - c) ** 2 / (2.0 * a_max))
 
 
 def stop_speed(d0: np.ndarray, c: np.ndarray, v_max: np.ndarray, b: np.ndarray, reaction_s: float,
                a_max: float) -> np.ndarray:
-    """Return the largest v ≥ 0 (P,) m/s with v T + v²/(2b) + H(T + v/b) ≤ d₀ (NaN where none, 0 where b = 0)."""
+    """Return the largest v ≥ 0 (P,) m/s with v T + v²/(2b) + H(T + v/b) ≤ d₀ (NaN where none).
+
+    H is piecewise (`covered`): a ramp until t* = (v_max − c)/a_max, then v_max t − (v_max − c)²/(2 a_max); each
+    piece gives a quadratic in v, and the root whose stop time t_s = T + v/b lies on its piece is the answer (D(v)
+    grows with v and is continuous, so exactly one piece holds it).
+    """
     T = reaction_s
     b = np.maximum(b, 1e-9)
-    # H = v_max t: v²/(2b) + v (T + v_max/b) + v_max T − d₀ ≤ 0
-    v1 = _largest_root(1.0 / (2.0 * b), T + v_max / b, v_max * T - d0)
+    # the v_max piece: v²/(2b) + v (T + v_max/b) + v_max T − offset − d₀ ≤ 0
+    offset = 0.0 if not math.isfinite(a_max) else (v_max - c) ** 2 / (2.0 * a_max)
+    v_cruise = _largest_root(1.0 / (2.0 * b), T + v_max / b, v_max * T - offset - d0)
     if not math.isfinite(a_max):
-        return v1
-    # H = c t + ½ a t², t = T + v/b: v² (1/(2b) + a/(2b²)) + v (T + (c + a T)/b) + c T + ½ a T² − d₀ ≤ 0
-    v2 = _largest_root(1.0 / (2.0 * b) + a_max / (2.0 * b * b), T + (c + a_max * T) / b,
-                       c * T + 0.5 * a_max * T * T - d0)
-    return np.fmax(v1, v2)
+        return v_cruise
+    # the ramp piece, t = T + v/b: v² (1/(2b) + a/(2b²)) + v (T + (c + a T)/b) + c T + ½ a T² − d₀ ≤ 0
+    v_ramp = _largest_root(1.0 / (2.0 * b) + a_max / (2.0 * b * b), T + (c + a_max * T) / b,
+                           c * T + 0.5 * a_max * T * T - d0)
+    t_star = (v_max - c) / a_max
+    on_ramp = T + np.nan_to_num(v_ramp, nan=np.inf) / b <= t_star
+    on_cruise = T + np.nan_to_num(v_cruise, nan=-np.inf) / b >= t_star
+    return np.where(on_ramp, v_ramp, np.where(on_cruise, v_cruise, np.nan))
 
 
 def allowed_closing_speed(d: np.ndarray, closing_h: np.ndarray, v_contact: np.ndarray, brake: np.ndarray, *,
