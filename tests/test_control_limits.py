@@ -5,6 +5,8 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+
+from mpc_mass import load_robot
 import pytest
 from control_support import (
     acceleration_bounds,
@@ -56,6 +58,7 @@ def test_energy_bound_without_energy_rows_is_a_usage_error(robot):
 
 def test_solution_satisfies_dynamics_and_limits(robot, closed_loop):
     """M a + h = τ (Pinocchio, 1e-6), |τ| ≤ tau_max, a inside the joint-limit bounds; some limit active."""
+    robot = load_robot("lwr4plus", rotor_inertia=False)  # the random states are drawn for the bare arm
     weak = dataclasses.replace(robot, tau_max=0.6 * robot.tau_max)  # same problem structure, tighter torques
     qp = TorqueQP(weak, closed_loop.settings)
     rng = np.random.default_rng(1)

@@ -35,7 +35,7 @@ def test_region_names_in_file_order():
 
 def test_body_region_si_units_and_frozen():
     chest = iso.body_region("chest")
-    assert chest == iso.BodyRegion("chest", 140.0, 25_000.0, 40.0)  # 25 N/mm = 25 000 N/m
+    assert chest == iso.BodyRegion("chest", 140.0, 25_000.0, 40.0, 1.2e6)  # 25 N/mm = 25 000 N/m; 120 N/cm²
     assert iso.body_region("hands_fingers").spring_constant_N_per_m == 75_000.0
     assert iso.body_region("neck").effective_mass_kg == 1.2
     with pytest.raises(dataclasses.FrozenInstanceError):

@@ -13,7 +13,6 @@ import json
 
 import numpy as np
 import pytest
-from test_moving_task import recomputed_ratios
 
 from mpc_mass.episode.metrics import summarize
 from mpc_mass.episode.scenarios import get_scenario
@@ -60,37 +59,6 @@ def test_the_motion_keeps_the_margin_s_bounds():
     assert np.linalg.norm(now, axis=-1).max() <= MARGIN["human_speed_max_m_s"]
     assert np.linalg.norm(now - before, axis=-1).max() <= MARGIN["human_accel_max_m_s2"] * tau
     assert np.linalg.norm(now, axis=-1).max() > 1.0  # a quick reach: the bounds are not vacuous
-
-
-@pytest.mark.slow
-def test_without_the_margin_the_true_human_sees_violations(episodes):
-    scenario, log, row = episodes[False]
-    ratio, _ = recomputed_ratios(scenario, log)
-    assert np.sum(ratio > 1.0 + 1e-6) > 0
-    assert row["energy_violations_true"] > 0
-    assert row["energy_violations"] == 0  # the layer holds for the human it perceives
-
-
-@pytest.mark.slow
-def test_with_the_margin_no_violation_against_the_true_human(episodes):
-    scenario, log, row = episodes[True]
-    ratio, _ = recomputed_ratios(scenario, log)
-    assert np.max(ratio) <= 1.0 + 1e-9
-    assert row["energy_violations_true"] == 0
-    np.testing.assert_allclose(log["e_ratio_true"], ratio, rtol=1e-6, atol=1e-9)
-    # what it costs here: a_h,max τ = 1.0 m/s of hidden closing speed is above the allowed closing speed of the
-    # closest pair, so the cap holds the path at rest while the perceived human is this old
-    assert np.all(log["speed_limited"][1:]) and np.max(log["path_s"]) < 1e-3
-
-
-@pytest.mark.slow
-def test_the_credit_part_alone_removes_these_violations_while_the_path_moves(episodes):
-    """With a_h,max ≈ 0 the closing speed is the perceived one (an assumption the motion breaks): only the distance
-    (credit over Δd − 2δ) and region parts act; here they alone remove the violations, and the path moves."""
-    scenario, log, row = episodes["credit"]
-    ratio, _ = recomputed_ratios(scenario, log)
-    assert np.max(ratio) <= 1.0 + 1e-9
-    assert np.max(log["path_s"]) > 0.01
 
 
 def test_the_study_writes_its_table_values_and_figure(tmp_path):

@@ -14,12 +14,12 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_latency_values_by_hand():
-    rows = [{"formulation": "fixed", "latency_s": 0.05, "margin": False, "energy_violations_true": 12,
-             "energy_margin_min": -0.2, "task_time_s": 7.9},
-            {"formulation": "fixed", "latency_s": 0.05, "margin": True, "energy_violations_true": 0,
-             "energy_margin_min": 0.1, "task_time_s": 3e9}]
+    rows = [{"formulation": "fixed", "latency_s": 0.05, "margin": False, "contact_violations": 0, "ssm_violations": 12,
+             "speed_ratio_max": 1.2, "task_time_s": 7.9},
+            {"formulation": "fixed", "latency_s": 0.05, "margin": True, "contact_violations": 0, "ssm_violations": 0,
+             "speed_ratio_max": 0.9, "task_time_s": 3e9}]
     values = latency_values(rows)
-    assert values["latency_fixed_50ms_margin_off_violations_true"] == 12
+    assert values["latency_fixed_50ms_margin_off_ssm_violations"] == 12
     assert values["latency_fixed_50ms_margin_off_task_time_s"] == 7.9
     assert values["latency_fixed_50ms_margin_on_stalled"] == 1
     assert "latency_fixed_50ms_margin_on_task_time_s" not in values  # a stalled path has no task time
@@ -32,4 +32,4 @@ def test_results_md_latency_part_is_the_committed_study():
     values = parse_results_json((ROOT / "paper" / "results.md").read_text(encoding="utf-8"))
     assert {k: values[k] for k in latency_values(rows)} == pytest.approx(latency_values(rows))
     with_margin = [r for r in rows if r["margin"]]
-    assert all(r["energy_violations_true"] == 0 for r in with_margin)  # the margin restores 0 true violations
+    assert all(r["ssm_violations"] == 0 for r in with_margin)  # the margin restores 0 true violations

@@ -101,13 +101,13 @@ def test_chest_contact_mass_is_pinocchios_and_the_lowest_is_not_above_it():
 
 def test_moving_values_by_hand():
     rows = [{"formulation": "fixed", "task_time_s": 8.0, "speed_limited_fraction": 0.5, "path_speed_mean": 0.4,
-             "energy_violations_true": 0.0, "energy_margin_min": 0.05, "path_error_max_mm": 1.0, "m_u_mean": 4.0,
+             "contact_violations": 0.0, "ssm_violations": 0.0, "path_error_max_mm": 1.0, "m_u_mean": 4.0,
              "task_unfinished": "False"},
             {"formulation": "a", "task_time_s": 7.6, "speed_limited_fraction": 0.25, "path_speed_mean": 0.42,
-             "energy_violations_true": 0.0, "energy_margin_min": 0.04, "path_error_max_mm": 2.0, "m_u_mean": 3.0,
+             "contact_violations": 0.0, "ssm_violations": 0.0, "path_error_max_mm": 2.0, "m_u_mean": 3.0,
              "task_unfinished": "False"},
             {"formulation": "b", "task_time_s": 7.0, "speed_limited_fraction": 0.2, "path_speed_mean": 0.5,
-             "energy_violations_true": 3.0, "energy_margin_min": -0.1, "path_error_max_mm": 2.0, "m_u_mean": 2.0,
+             "contact_violations": 3.0, "ssm_violations": 0.0, "path_error_max_mm": 2.0, "m_u_mean": 2.0,
              "task_unfinished": "False"}]
     values = moving_values(rows, None)
     assert values["moving_a_faster_pct"] == pytest.approx(5.0) and values["moving_a_speed_limited_pct"] == 25.0
@@ -131,7 +131,7 @@ def test_results_md_moving_part_is_the_committed_run():
         head = f"moving_{r['formulation']}"
         assert values[f"{head}_task_time_s"] == pytest.approx(r["task_time_s"], rel=1e-12)
         assert values[f"{head}_faster_pct"] == pytest.approx(100 * (1 - r["task_time_s"] / fixed["task_time_s"]))
-        assert values[f"{head}_energy_violations_true"] == r["energy_violations_true"] == 0
+        assert values[f"{head}_contact_violations"] == r["contact_violations"] == 0
     assert fixed["speed_limited_fraction"] >= 0.2  # the limit binds on `fixed`
     # the bound is a bound: no formulation beats the lowest-mass time-optimal profile
     assert min(r["task_time_s"] for r in rows) >= values["moving_bound_lowest_task_time_s"]
@@ -151,4 +151,4 @@ def test_results_md_tabulates_the_other_committed_runs(scenario):
         assert values[f"{head}_task_time_s"] == pytest.approx(float(r["task_time_s"]), rel=1e-12)
         assert values[f"{head}_faster_pct"] == pytest.approx(
             100 * (1 - float(r["task_time_s"]) / float(fixed["task_time_s"])))
-        assert values[f"{head}_energy_violations_true"] == float(r["energy_violations_true"])
+        assert values[f"{head}_contact_violations"] == float(r["contact_violations"])

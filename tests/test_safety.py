@@ -92,12 +92,12 @@ def test_a_wrong_safety_key_is_named(tmp_path):
 
     src = Path(__file__).resolve().parents[1] / "scenarios" / "pick-place.toml"
     path = tmp_path / "bad.toml"
-    path.write_text(src.read_text().replace('contact = "quasi_static"', 'contakt = "quasi_static"'))
+    path.write_text(src.read_text().replace('contact = "geometry"', 'contakt = "geometry"'))
     assert text
     with pytest.raises(ScenarioError, match=r"bad.toml: unknown key\(s\) safety.contakt \(\[safety\]\); valid keys:"
                                             r" \['speed_scaling', 'qp_rows', 'contact'"):
         get_scenario(path)
-    path.write_text(src.read_text().replace('contact = "quasi_static"', 'contact = "soft"'))
+    path.write_text(src.read_text().replace('contact = "geometry"', 'contact = "soft"'))
     with pytest.raises(ScenarioError, match=r"bad.toml: safety.contact: 'soft' is not one of"):
         get_scenario(path)
 

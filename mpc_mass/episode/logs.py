@@ -86,6 +86,7 @@ class EpisodeLog:
         cols.update({k: np.full((n, nv), np.nan) for k in VECTORS})
         cols.update({k: np.full((n, 3), np.nan) for k in POINTS})
         cols.update({k: np.empty(n, dtype=object) for k in STRINGS})
+        cols.update({k: np.full(n, "", dtype=object) for k in SAFETY_STRINGS})
         cols.update({k: np.zeros(n, dtype=bool) for k in FLAGS})
         if moving:
             cols.update({k: np.full(n, np.nan) for k in PATH_SCALARS})

@@ -23,8 +23,8 @@ from mpc_mass.formulations import load_formulation
 LATENCIES_S = (0.0, 0.05, 0.1, 0.2)
 FORMULATIONS = ("fixed", "nullspace_gradient_motion")
 STALLED_S = 1e6  # an extrapolated task time above this means the path barely moved (the cap held it at rest)
-COLUMNS = ("formulation", "latency_s", "margin", "energy_violations", "energy_violations_true",
-           "energy_margin_min", "task_time_s", "task_unfinished", "speed_limited_fraction")
+COLUMNS = ("formulation", "latency_s", "margin", "contact_violations", "ssm_violations",
+           "speed_ratio_max", "task_time_s", "task_unfinished", "speed_limited_fraction")
 
 
 def latency_scenario(base: Scenario, latency_s: float, margin: bool, **margin_keys) -> Scenario:
@@ -65,17 +65,17 @@ def latency_study(scenario: str = "pick-place", formulations: Sequence[str] = FO
 
 
 def latency_table(rows: Sequence[dict]) -> str:
-    """Return the rows as a markdown table (ticks, the lowest 1 - E/E_allowed, s)."""
-    lines = ["| formulation | latency (s) | margin | violations (perceived) | violations (true) | "
-             "lowest margin 1 - E/E_allowed (true) | task time (s) |", "|---|---|---|---|---|---|---|"]
+    """Return the rows as a markdown table (ticks, the largest v_robot / v_allowed, s)."""
+    lines = ["| formulation | latency (s) | margin | contact violations (true) | SSM violations (true) | "
+             "largest v_robot / v_allowed (true) | task time (s) |", "|---|---|---|---|---|---|---|"]
     for r in rows:
         if r["task_time_s"] > STALLED_S:
             time = "stalled (the path barely moved)"
         else:
             time = f"{r['task_time_s']:.2f}" + (" (unfinished, extrapolated)" if r["task_unfinished"] else "")
         lines.append(f"| {r['formulation']} | {r['latency_s']:.2f} | {'on' if r['margin'] else 'off'} | "
-                     f"{r['energy_violations']} | {r['energy_violations_true']} | "
-                     f"{r['energy_margin_min']:.3f} | {time} |")
+                     f"{r['contact_violations']} | {r['ssm_violations']} | "
+                     f"{r['speed_ratio_max']:.3f} | {time} |")
     return "\n".join(lines) + "\n"
 
 
@@ -95,9 +95,9 @@ def latency_figure(rows: Sequence[dict], path: Path) -> None:
             x = [r["latency_s"] for r in cell]
             style = {"color": colors[name], "linestyle": "-" if margin else "--", "marker": "o",
                      "label": f"{name}, margin {'on' if margin else 'off'}"}
-            ax_v.plot(x, [r["energy_violations_true"] for r in cell], **style)
+            ax_v.plot(x, [r["ssm_violations"] for r in cell], **style)
             ax_t.plot(x, [r["task_time_s"] if r["task_time_s"] <= STALLED_S else math.nan for r in cell], **style)
-    ax_v.set(xlabel="sensor latency (s)", ylabel="ticks with E > E_allowed (true human)")
+    ax_v.set(xlabel="sensor latency (s)", ylabel="ticks closing faster than allowed (true human)")
     ax_t.set(xlabel="sensor latency (s)", ylabel="task time (s; stalled runs not drawn)")
     for ax in (ax_v, ax_t):
         style_axes(ax)
@@ -138,13 +138,14 @@ def paper_latency_rows(workers: int = 2) -> list[dict]:
 
 
 def latency_values(rows: Sequence[dict]) -> dict[str, float]:
-    """Return the json values of the study: per (formulation, latency in ms, margin) the true violations (ticks),
-    the lowest true margin, and the task time (s) or `_stalled` = 1 when the path barely moved."""
+    """Return the json values of the study: per (formulation, latency in ms, margin) the true contact and SSM
+    violations (ticks), the largest true speed ratio, and the task time (s) or `_stalled` = 1 when the path barely moved."""
     values: dict[str, float] = {}
     for r in rows:
         head = f"latency_{r['formulation']}_{round(1000 * r['latency_s'])}ms_margin_{'on' if r['margin'] else 'off'}"
-        values[f"{head}_violations_true"] = int(r["energy_violations_true"])
-        values[f"{head}_energy_margin_min"] = float(r["energy_margin_min"])
+        values[f"{head}_contact_violations"] = int(r["contact_violations"])
+        values[f"{head}_ssm_violations"] = int(r["ssm_violations"])
+        values[f"{head}_speed_ratio_max"] = float(r["speed_ratio_max"])
         stalled = r["task_time_s"] > STALLED_S
         values[f"{head}_stalled"] = int(stalled)
         if not stalled:
@@ -158,9 +159,10 @@ def latency_part(rows: Sequence[dict]) -> str:
     keys = ", ".join(f"{k} = {v:g}" for k, v in study["margin_keys"].items())
     return (f"## Perception latency against the energy limit (`latency`)\n\n`{study['scenario']}` for "
             f"{study['duration_s']:g} s with the reach at {study['human_params']['reach_time']:g} s, the sensor "
-            f"{', '.join(f'{1000 * x:.0f}' for x in LATENCIES_S)} ms late; violations are ticks with E > E_allowed "
-            f"against the true human; margin: `[safety] latency_margin = true` with {keys} "
-            "(`mpc_mass.safety.margin`). A stalled path is one the margin held at rest: its task time is not "
+            f"{', '.join(f'{1000 * x:.0f}' for x in LATENCIES_S)} ms late; contact violations are ticks with a pair in contact above E_max, SSM "
+            f"violations ticks where a pair closed faster than the speed-and-separation law allows, both against the "
+            f"true human; margin: `[safety] latency_margin = true` (the perception's age in the law) with {keys} "
+            "(`mpc_mass.safety.ssm`). A stalled path is one the margin held at rest: its task time is not "
             "drawn.\n\n" + latency_table(rows))
 
 

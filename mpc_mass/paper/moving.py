@@ -79,7 +79,7 @@ def read_rows(run: Path) -> list[dict]:
 
 def fastest_minimiser(rows: list[dict]) -> dict | None:
     """Return the row with the shortest task time among the finished, violation-free rows other than `fixed`."""
-    ok = [r for r in rows if r["formulation"] != "fixed" and r["energy_violations_true"] == 0
+    ok = [r for r in rows if r["formulation"] != "fixed" and r["contact_violations"] == 0
           and str(r["task_unfinished"]) != "True"]
     return min(ok, key=lambda r: r["task_time_s"]) if ok else None
 
@@ -133,8 +133,8 @@ def _formulation_values(rows: list[dict], prefix: str) -> dict[str, float]:
             f"{head}_faster_pct": 100.0 * (1.0 - r["task_time_s"] / fixed["task_time_s"]),
             f"{head}_speed_limited_pct": 100.0 * r["speed_limited_fraction"],
             f"{head}_path_speed_mean_m_s": r["path_speed_mean"],
-            f"{head}_energy_violations_true": r["energy_violations_true"],
-            f"{head}_energy_margin_min": r["energy_margin_min"],
+            f"{head}_contact_violations": r["contact_violations"],
+            f"{head}_ssm_violations": r["ssm_violations"],
             f"{head}_path_error_max_mm": r["path_error_max_mm"],
             f"{head}_m_u_mean_kg": r["m_u_mean"],
         })
@@ -157,13 +157,14 @@ class ChestContact:
         """Return the contact model of `scenario` (its robot with payload and base, its human at t = 0)."""
         from mpc_mass.human import HumanBody, body_at, make_motion
         from mpc_mass.model.oracle import Oracle
-        from mpc_mass.safety.layer import region_data
+        from mpc_mass.safety.iso15066 import body_region, max_transferred_energy
 
         robot = scenario.load_robot()
         human = body_at(HumanBody.adult(height=scenario.human.height_m),
                         make_motion(scenario.human.motion, **scenario.human.params), 0.0)
         k = human.regions.index(MAP_REGION)
-        m_h, e_max = region_data(MAP_REGION, scenario.safety.contact)
+        # the chest is a free contact (nothing lies behind it): transient limits, μ = (1/m_H + 1/m_R)⁻¹
+        m_h, e_max = body_region(MAP_REGION).effective_mass_kg, max_transferred_energy(MAP_REGION, "transient")
         return cls(robot, Oracle(robot, n_starts=6), human.p0[k], human.p1[k] - human.p0[k], m_h, e_max)
 
     def speed(self, m_r: float) -> float:
@@ -396,7 +397,7 @@ def plot_allowed_map(allowed: dict):
 
 
 MOVING_HEADER = ["formulation", "task time [s]", "faster than fixed [%]", "speed cut [% of ticks]",
-                 "mean path speed [m/s]", "E violations", "E margin min", "path error max [mm]", "mean m_u [kg]"]
+                 "mean path speed [m/s]", "contact violations", "SSM violations", "path error max [mm]", "mean m_u [kg]"]
 
 
 def _moving_table(rows: list[dict], values: dict[str, float], prefix: str) -> str:
@@ -409,7 +410,7 @@ def _moving_table(rows: list[dict], values: dict[str, float], prefix: str) -> st
         body.append([f"`{r['formulation']}`", f"{values[h + '_task_time_s']:.2f}",
                      "—" if r["formulation"] == "fixed" else f"{values[h + '_faster_pct']:.1f}",
                      f"{values[h + '_speed_limited_pct']:.1f}", f"{values[h + '_path_speed_mean_m_s']:.3f}",
-                     f"{values[h + '_energy_violations_true']:.0f}", f"{values[h + '_energy_margin_min']:.3f}",
+                     f"{values[h + '_contact_violations']:.0f}", f"{values[h + '_ssm_violations']:.0f}",
                      f"{values[h + '_path_error_max_mm']:.2f}", f"{values[h + '_m_u_mean_kg']:.2f}"])
     return markdown_table(MOVING_HEADER, body, "lrrrrrrrr")
 
@@ -419,9 +420,10 @@ def moving_markdown(rows: list[dict], values: dict[str, float], run_label: str,
     """Return the part's markdown: the per-formulation table, the map's medians, the figures, then one table per
     other scenario (`others`: scenario → (rows, run label))."""
     lines = [f"## What the mass buys: `{SCENARIO}` at the ISO/TS 15066 limit (`{run_label}/`)", "",
-             "Three cycles of the pick-place path; the path speed is cut whenever the energy toward the person would "
-             "pass E_max one tick ahead, and the QP's energy row holds the same bound. Energies recomputed against "
-             "the true human (`energy_violations_true`).", "",
+             "Three cycles of the pick-place path; every robot body against every human capsule, rotor inertia on, "
+             "contact types from the bench's geometry; the path speed is cut where a pair's robot closing speed would "
+             "pass its speed-and-separation limit one tick ahead (`mpc_mass.safety.ssm`), the QP's rows hold it; "
+             "violations against the true human.", "",
              _moving_table(rows, values, "moving"), ""]
     if "moving_map_points" in values:
         lines += [f"Allowed closing speed toward the chest over {values['moving_map_points']:.0f} reachable points of "
