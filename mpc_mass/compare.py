@@ -61,6 +61,7 @@ class CompareRequest:
     wall_clock: bool = False
     workers: int | None = 1  # formulations run in parallel on this many local processes (None: one per core)
     log_format: str = "parquet"  # the per-tick logs: "parquet" (lossless, about half the size) or "csv"
+    rotor_inertia: bool | None = None  # None: the robot file's `[rotor] include`; False: the rigid links alone
 
     def __post_init__(self):
         if self.log_format not in LOG_FORMATS:
@@ -143,7 +144,7 @@ def _oracle(robot_key: tuple, definition: str, seed: int) -> Oracle:
 
 def _robot_key(scenario) -> tuple:
     """Return what of a scenario defines its robot (name, payload, base position), hashable."""
-    return scenario.robot, scenario.payload, tuple(scenario.base_position_m)
+    return scenario.robot, scenario.payload, tuple(scenario.base_position_m), scenario.rotor_inertia
 
 
 def run_formulation(scenario, formulation: Formulation, settings: SimSettings, out: str,
@@ -232,7 +233,7 @@ def run_compare(request: CompareRequest, echo=print, on_progress=None
     if len(set(names)) != len(names):
         raise ValueError(f"two formulations share a name: {names}; set `name` in one of the files")
     scenario = get_scenario(request.scenario).with_overrides(duration_s=request.duration_s, seed=request.seed,
-                                                             robot=request.robot)
+                                                             robot=request.robot, rotor_inertia=request.rotor_inertia)
     formulations = applying_formulations(formulations, scenario.task.kind, bool(request.formulations), echo)
     robot = scenario.load_robot()  # with the scenario's payload, if any
     if not request.formulations:  # a formulation named explicitly fails with its own error instead

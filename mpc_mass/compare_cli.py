@@ -267,7 +267,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         formulations=tuple(args.formulations or ()), robot=args.robot, scenario=args.scenario,
         duration_s=args.duration, seed=args.seed, definition=args.definition, out=args.out,
         oracle=not args.no_oracle, oracle_every_s=args.oracle_every, wall_clock=args.wall_clock,
-        workers=args.workers, log_format=args.log_format,
+        workers=args.workers, log_format=args.log_format, rotor_inertia=False if args.no_rotor_inertia else None,
     )
     shown = table_columns(args.columns)
     check_out(args.out, args.overwrite)
@@ -332,6 +332,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                         " config.json, logs/, oracle/, figures/, clairvoyant*.csv/.json) are removed just before the"
                         " run starts, anything else in it is kept; refused when the folder holds no compare run")
     p.add_argument("--no-oracle", action="store_true", help="skip the oracle bounds along the logs (faster)")
+    p.add_argument("--no-rotor-inertia", action="store_true",
+                   help="load the robot without its rotor inertia (zero armature), for comparison with the default")
     p.add_argument("--wall-clock", action="store_true",
                    help="real-time experiment: a reference takes effect after its measured compute time, not the"
                         " declared latency (results then depend on this machine and its load)")

@@ -149,6 +149,12 @@ def test_an_active_energy_bound_is_respected(lwr):
     result = OCPSolver(ocp, SOLVERS["ipopt-exact-vm"]).solve(params, lbw, ubw, w0)
     assert result.success
     _check_plan(ocp, target, result.w, E_max=1e-5)
+    # it binds exactly: the plan's largest E / E_max, recomputed with Pinocchio, is 1 (a row made stricter fails)
+    theta_c, v_c, _ = ocp.trajectory(result.w)
+    planned = [0.5 * reflected_mass(robot, robot.q_from_angles(theta_c[k]), U, frame=frame)
+               * float(U @ point_jacobian(robot, robot.q_from_angles(theta_c[k]), frame)[:3] @ v_c[k]) ** 2
+               for k in range(1, N + 1) for frame in ocp.points]
+    assert max(planned) / 1e-5 == pytest.approx(1.0, abs=1e-6)
     # the bound is active: without it the plan moves faster toward the human than 1e-5 J allows
     theta, v, _ = free.trajectory(unconstrained.w)
     elbow = ocp.points[-1]

@@ -147,7 +147,8 @@ def run_scenario(run_dir: Path) -> Scenario:
         raise ValueError(f"{path}: not a compare run's config.json with a 'scenario' ({exc})") from exc
     source = recorded.get("source") or ""
     base = get_scenario(source if source and Path(source).exists() else recorded["name"])
-    scenario = base.with_overrides(duration_s=recorded["duration_s"], seed=recorded["seed"], robot=recorded["robot"])
+    scenario = base.with_overrides(duration_s=recorded["duration_s"], seed=recorded["seed"], robot=recorded["robot"],
+                                   rotor_inertia=recorded.get("rotor_inertia"))
     if json.loads(json.dumps(dataclasses.asdict(scenario), default=str)) != recorded:
         raise ValueError(f"{path}: scenario {recorded['name']!r} is not the one this run recorded (the file changed?);"
                          " run `mpc-mass clairvoyant --scenario FILE` instead")

@@ -37,7 +37,7 @@ PERCEPTIONS = ("ee", "arm")
 TASK_KINDS = ("hold", "path")
 PATH_MODES = ("back_and_forth", "loop")
 TOP_KEYS = ("name", "description", "robot", "duration_s", "seed", "perception", "task", "start_q_deg", "human",
-            "payload", "safety", "base_position_m", "surfaces")
+            "payload", "safety", "base_position_m", "surfaces", "rotor_inertia")
 
 
 class ScenarioError(ValueError):
@@ -118,6 +118,7 @@ class Scenario:
     safety: SafetySettings = SafetySettings()  # the ISO/TS 15066 safety layer (`[safety]`)
     base_position_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the robot base in the world (e.g. on a bench)
     surfaces: tuple[Surface, ...] = ()  # the environment's rigid surfaces (`[[surfaces]]`): clamping contacts
+    rotor_inertia: bool | None = None  # None: the robot file's `[rotor] include`; False: rigid links alone
 
     def __post_init__(self):
         if self.perception not in PERCEPTIONS:
@@ -131,10 +132,13 @@ class Scenario:
         return self.task.q_deg if isinstance(self.task, HoldTask) else None
 
     def with_overrides(
-        self, *, duration_s: float | None = None, seed: int | None = None, robot: str | None = None
+        self, *, duration_s: float | None = None, seed: int | None = None, robot: str | None = None,
+        rotor_inertia: bool | None = None,
     ) -> Scenario:
-        """Return a copy with another duration, seed or robot (another robot holds its own home pose)."""
+        """Return a copy with another duration, seed, robot (another robot holds its own home pose) or rotor switch."""
         changes: dict = {}
+        if rotor_inertia is not None:
+            changes["rotor_inertia"] = bool(rotor_inertia)
         if duration_s is not None:
             changes["duration_s"] = float(duration_s)
         if seed is not None:
@@ -147,7 +151,7 @@ class Scenario:
 
     def load_robot(self) -> Robot:
         """Return the scenario's robot, carrying the payload if the scenario has one, on its base position."""
-        return build_robot(self.robot, self.payload, self.base_position_m)
+        return build_robot(self.robot, self.payload, self.base_position_m, self.rotor_inertia)
 
     def task_and_start(self, robot: Robot) -> tuple[pin.SE3, np.ndarray]:
         """Return the task pose (world placement of the EE) and the starting posture q0 (nq) that holds it."""
@@ -192,9 +196,11 @@ def with_base(robot: Robot, position_m) -> Robot:
 
 # ---------------------------------------------------------------------------------------------------- loading
 def build_robot(name: str, payload: Payload | None = None,
-                base_position_m: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Robot:
-    """Return robot `name` carrying `payload` (if any), its base at `base_position_m` (world, m)."""
-    robot = load_robot(name)
+                base_position_m: tuple[float, float, float] = (0.0, 0.0, 0.0),
+                rotor_inertia: bool | None = None) -> Robot:
+    """Return robot `name` carrying `payload` (if any), its base at `base_position_m` (world, m); `rotor_inertia`
+    None follows the robot file, False loads it without rotor inertia."""
+    robot = load_robot(name, rotor_inertia=rotor_inertia)
     robot = robot if payload is None else with_payload(robot, payload)
     return robot if not any(base_position_m) else with_base(robot, base_position_m)
 
@@ -257,6 +263,7 @@ def load_scenario(path: str | os.PathLike) -> Scenario:
         safety=_safety(spec.get("safety", {}), path),
         base_position_m=_vector(spec.get("base_position_m", [0.0, 0.0, 0.0]), 3, path, "base_position_m"),
         surfaces=_surfaces(spec.get("surfaces", []), path),
+        rotor_inertia=get("rotor_inertia", bool | None, None),
     )
 
 

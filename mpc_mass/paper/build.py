@@ -34,6 +34,7 @@ per simulated second here) for `FAST_DURATION_S` with sparse oracle samples.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 from collections.abc import Callable, Mapping, Sequence
@@ -64,6 +65,7 @@ from mpc_mass.paper.results import (
     paper_values,
     read_bounds_csv,
     results_markdown,
+    rigid_values,
     speed_tables,
     timeseries_csv_text,
 )
@@ -117,8 +119,10 @@ def _save(fig, out: Path, stem: str) -> list[Path]:
 
 def draw_paper(out: Path, rows: Sequence[Mapping], logs: Mapping[str, EpisodeLog],
                bounds: Mapping[str, Mapping[str, np.ndarray]], *, fast: bool, oracle_every_s: float,
-               results_md: Path, compare_dir: Path, echo: Callable[[str], None] = print) -> dict:
-    """Draw every figure into `out`, write timeseries.csv and results.md from one comparison's outputs; return them."""
+               results_md: Path, compare_dir: Path, echo: Callable[[str], None] = print,
+               rigid_rows: Sequence[Mapping] = ()) -> dict:
+    """Draw every figure into `out`, write timeseries.csv and results.md from one comparison's outputs (and the
+    seed's formulations without rotor inertia, `rigid_rows`); return them."""
     names = list(logs)
     figures: list[Path] = []
     with plt.rc_context(PAPER_RC):
@@ -137,6 +141,7 @@ def draw_paper(out: Path, rows: Sequence[Mapping], logs: Mapping[str, EpisodeLog
                           oracle_every_s=oracle_every_s)
     config = json.loads((compare_dir / "config.json").read_text(encoding="utf-8"))
     values.update({f"{f['name']}_rate_hz": float(f["rate_hz"]) for f in config["formulations"]})
+    values.update(rigid_values(rigid_rows))
     try:
         compare_label = compare_dir.relative_to(results_md.parent).as_posix()
     except ValueError:
@@ -153,6 +158,7 @@ def draw_paper(out: Path, rows: Sequence[Mapping], logs: Mapping[str, EpisodeLog
             "compare_dir": compare_dir, "values": values, "rows": list(rows)}
 
 
+RIGID_DIR = "compare-rigid"  # the seed's formulations with `rotor_inertia = False` (config.json, summary.csv)
 PAPER_WORKERS = 2  # formulations run in parallel (results do not depend on it; the wall-clock columns do)
 # the seed's experiment replayed (`mpc-mass animate`'s scene): fixed beside the seed's gradient
 REPLAY_FILE = "seed_replay.gif"
@@ -185,9 +191,16 @@ def write_paper(out: Path = Path("paper/figures"), fast: bool = False, results_m
                              workers=PAPER_WORKERS)
     rows, logs, _ = run_compare(request, echo=echo)
     bounds = {name: read_bounds_csv(compare_dir / "oracle" / f"{name}.csv") for name in logs}
+    rigid_rows: list = []
+    if not fast:  # the seed's own numbers come from its lab's model: the reproduction without rotor inertia too
+        rigid = dataclasses.replace(
+            request, formulations=tuple(str(formulations_dir() / f"{n}.toml") for n in FIG2_FORMULATIONS),
+            out=str(out / RIGID_DIR), oracle=False, rotor_inertia=False)
+        rigid_rows, rigid_logs, _ = run_compare(rigid, echo=echo)
+        shutil.rmtree(out / RIGID_DIR / "logs", ignore_errors=True)
     echo("drawing the figures")
     result = draw_paper(out, rows, logs, bounds, fast=fast, oracle_every_s=plan.oracle_every_s, results_md=results_md,
-                        compare_dir=compare_dir, echo=echo)
+                        compare_dir=compare_dir, echo=echo, rigid_rows=rigid_rows)
     result["replay"] = write_seed_replay(compare_dir, out / REPLAY_FILE, echo=echo)
     if not keep_logs:
         shutil.rmtree(compare_dir / "logs", ignore_errors=True)

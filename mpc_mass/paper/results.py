@@ -206,6 +206,12 @@ def _speed_table(values: Mapping[str, float], names: Sequence[str], stat: str) -
     return markdown_table(header, body)
 
 
+def rigid_values(rows: Sequence[Mapping]) -> dict[str, float]:
+    """Return `rigid_<formulation>_m_u_{min,max,mean}_kg` (kg) of a comparison run without rotor inertia."""
+    return {f"rigid_{r['formulation']}_m_u_{stat}_kg": float(r[f"m_u_{stat}"])
+            for r in rows for stat in ("min", "max", "mean")}
+
+
 def results_markdown(values: Mapping[str, float], names: Sequence[str], *, robot: str, fast: bool,
                      versions: Mapping[str, str], compare_dir: str) -> str:
     """Return results.md: the set-up, the tables behind every figure, and the json block of `values`."""
@@ -227,6 +233,18 @@ def results_markdown(values: Mapping[str, float], names: Sequence[str], *, robot
              f"{v['nullspace_gradient_m_u_reduction_vs_fixed_instant_max_pct']:.1f}"],
         ]
     seed_rows.append(["m_u definition", "eq. (2) (seed)", f"{DEFINITION}"])
+    header = ["", "seed (LWR 4+, real)", "this toolkit (lwr4plus, simulated, rotor inertia on)"]
+    if "rigid_fixed_m_u_min_kg" in v:  # the same episodes with the rigid links alone (`compare-rigid/`)
+        header.append("rotor inertia off")
+        rigid = {"fixed": 0, "nullspace_gradient": 1}
+        for row in seed_rows:
+            row.append("")
+        for name, i in rigid.items():
+            if f"rigid_{name}_m_u_min_kg" in v and i < len(seed_rows):
+                seed_rows[i][-1] = f"{v[f'rigid_{name}_m_u_min_kg']:.2f} / {v[f'rigid_{name}_m_u_max_kg']:.2f}"
+        if "rigid_nullspace_gradient_m_u_max_kg" in v and len(seed_rows) > 2:
+            cut = reduction_pct(v["rigid_fixed_m_u_max_kg"], v["rigid_nullspace_gradient_m_u_max_kg"])
+            seed_rows[2][-1] = f"{cut:.1f}"
     oracle_line = ""
     if "oracle_lower_min_kg" in v:
         oracle_line = (f"Along the `fixed` run's u, the oracle's lower bound spans {v['oracle_lower_min_kg']:.2f}–"
@@ -245,7 +263,7 @@ def results_markdown(values: Mapping[str, float], names: Sequence[str], *, robot
         f"Versions: {versions_text}.\n",
         f"Sources: sha256 {sources_digest()} (the simulation-relevant modules and data files that produced it).\n",
         "## The seed's Fig. 2 against this reproduction (`fig2_seed`)\n",
-        markdown_table(["", "seed (LWR 4+, real)", "this toolkit (lwr4plus, simulated)"], seed_rows, "lrr") + "\n",
+        markdown_table(header, seed_rows, "l" + "r" * (len(header) - 1)) + "\n",
         "## Reflected mass per formulation (`formulation_<name>`, `formulations_mass`)\n",
         oracle_line + _per_formulation_table(v, names, SUMMARY_TABLE) + "\n",
         "Reductions are against `fixed`: of the max and of the mean over the episode, and the largest at one instant "

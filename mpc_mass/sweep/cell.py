@@ -11,12 +11,12 @@ from mpc_mass.sweep.storage import write_cell
 
 
 @functools.lru_cache(maxsize=8)
-def _robot(name: str, payload, base_position_m: tuple[float, float, float]):
-    """Return the robot `name` with a scenario's payload (or None) on its base position (world, m), built once per
-    process (a Robot is read-only during an episode)."""
+def _robot(name: str, payload, base_position_m: tuple[float, float, float], rotor_inertia: bool | None = None):
+    """Return the robot `name` with a scenario's payload (or None) on its base position (world, m) and its rotor
+    switch, built once per process (a Robot is read-only during an episode)."""
     from mpc_mass.episode.scenarios import build_robot
 
-    return build_robot(name, payload, base_position_m)
+    return build_robot(name, payload, base_position_m, rotor_inertia)
 
 
 def run_cell(cell: Cell, out: str) -> dict:
@@ -37,7 +37,7 @@ def run_cell(cell: Cell, out: str) -> dict:
     drawn = {}
     if cell.randomise:
         scenario, drawn = randomised(scenario)
-    robot = _robot(scenario.robot, scenario.payload, tuple(scenario.base_position_m))
+    robot = _robot(scenario.robot, scenario.payload, tuple(scenario.base_position_m), scenario.rotor_inertia)
     log = run_episode(scenario, cell.formulation, SimSettings(definition=cell.definition, progress=False), robot)
     summary = summarize(log, robot, formulation=cell.formulation.name, scenario=scenario.name,
                         definition=cell.definition, seed=scenario.seed)
