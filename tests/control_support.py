@@ -106,11 +106,17 @@ def pose_error(pose: pin.SE3, target: pin.SE3) -> tuple[float, float]:
 
 
 def acceleration_bounds(robot, settings, q, v):
-    """Return (lo, hi) on a from the joint position (horizon T) and velocity limits, recomputed here."""
+    """Return (lo, hi) on a from the joint position (horizon T; stopping before the range at half the joint's own
+    torque-limited deceleration, never more than all of it) and velocity limits, recomputed here (Pinocchio)."""
     theta, T, dt = robot.angles(q), settings.limit_horizon_steps * settings.dt, settings.dt
-    lo = np.maximum(2 * (robot.q_min - theta - v * T) / T**2, (-robot.v_max - v) / dt)
-    hi = np.minimum(2 * (robot.q_max - theta - v * T) / T**2, (robot.v_max - v) / dt)
-    return lo, hi
+    M, h = dynamics(robot, q, v)
+    cap = np.maximum(robot.tau_max - np.abs(h), 0.0) / np.diag(M)
+    nxt = theta + v * dt
+    stop_hi = (np.sqrt(2 * 0.5 * cap * np.maximum(robot.q_max - nxt, 0.0)) - v) / dt
+    stop_lo = (-np.sqrt(2 * 0.5 * cap * np.maximum(nxt - robot.q_min, 0.0)) - v) / dt
+    pos_lo = np.minimum(np.maximum(2 * (robot.q_min - theta - v * T) / T**2, stop_lo), cap)
+    pos_hi = np.maximum(np.minimum(2 * (robot.q_max - theta - v * T) / T**2, stop_hi), -cap)
+    return np.maximum(pos_lo, (-robot.v_max - v) / dt), np.minimum(pos_hi, (robot.v_max - v) / dt)
 
 
 def ee_energy_bound(robot, q, v, u, e_max) -> EnergyBound:

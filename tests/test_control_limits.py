@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from control_support import (
     acceleration_bounds,
@@ -29,7 +30,7 @@ def test_limit_bounds_match_hand_formulas(robot):
     q, v = random_state(robot, rng, speed=1.0)
     state = TorqueQP(robot, settings).state(q, v)
     horizon = settings.limit_horizon_steps * settings.dt
-    lo_p, hi_p = JointPositionLimit(robot.q_min, robot.q_max, horizon).evaluate(state)
+    lo_p, hi_p = JointPositionLimit(robot.q_min, robot.q_max, horizon, robot.tau_max, settings.dt).evaluate(state)
     lo_v, hi_v = JointVelocityLimit(robot.v_max, settings.dt).evaluate(state)
     lo, hi = acceleration_bounds(robot, settings, q, v)
     np.testing.assert_allclose(np.maximum(lo_p, lo_v), lo, rtol=1e-12)
@@ -64,6 +65,7 @@ def test_solution_satisfies_dynamics_and_limits(robot, closed_loop):
     states = [random_state(robot, rng, speed=1.5) for _ in range(20)]
     theta = robot.angles(robot.q_home).copy()
     theta[1] = robot.q_max[1] - 0.01  # moving into the shoulder limit: the position bound binds
+    states.append((robot.q_from_angles(theta), np.eye(robot.nv)[1] * 0.3))  # slower: the stop bound, not T's
     v_edge = np.zeros(robot.nv)
     v_edge[1] = 1.5
     states.append((robot.q_from_angles(theta), v_edge))
@@ -74,7 +76,7 @@ def test_solution_satisfies_dynamics_and_limits(robot, closed_loop):
         M, h = dynamics(robot, q, v)
         np.testing.assert_allclose(M @ result.a + h, result.tau, atol=1e-6)
         assert np.all(np.abs(result.tau) <= weak.tau_max)
-        lo, hi = acceleration_bounds(robot, qp.settings, q, v)
+        lo, hi = acceleration_bounds(weak, qp.settings, q, v)
         assert np.all(result.a >= lo - 1e-9) and np.all(result.a <= hi + 1e-9)
         active += np.any(np.abs(result.tau) > 0.99 * weak.tau_max) or np.any(result.a > hi - 1e-2 * np.abs(hi))
     assert active >= 2, "the check should see active limits"
@@ -99,3 +101,29 @@ def test_energy_bound_is_enforced_where_it_binds(robot, closed_loop):
     assert energy > 0.99 * bound.e_max  # the bound is active: without it the speed would stay near 0.3 m/s
     free = solve(closed_loop, q, v, pose, q, v, None, target_twist=ee_twist)
     assert bound.predicted_speed(v, free.a, closed_loop.settings.dt) > 0.295
+
+
+def test_a_fast_joint_near_its_limit_stops_inside_its_range():
+    """The last joint of the LWR 4+ (rotor inertia on) at 3 rad/s, 0.15 rad from its limit, its posture target past
+    it: the QP never falls back and the joint stops inside the range, integrated with Pinocchio's ABA. The 10 ms
+    position bound alone asks for more deceleration than the joint's torque gives there (infeasible QP)."""
+    robot = load_robot("lwr4plus")
+    assert robot.model.armature[6] > 0
+    settings = QPSettings(solver="clarabel", weight_pose=1e-9)  # the posture task drives: nothing else brakes
+    qp = TorqueQP(robot, settings)
+    data = robot.model.createData()
+    theta = robot.angles(robot.q_home).copy()
+    theta[6] = robot.q_max[6] - 0.15
+    q, v = robot.q_from_angles(theta), np.eye(robot.nv)[6] * 3.0
+    q_des = robot.q_from_angles(np.where(np.arange(robot.nv) == 6, robot.q_max[6] + 0.5, theta))
+    pose = None
+    peak = -np.inf
+    for _ in range(400):
+        pin.framesForwardKinematics(robot.model, data, q)
+        pose = pose or data.oMf[robot.ee_frame_id].copy()
+        result = solve(qp, q, v, pose, q_des, np.zeros(robot.nv))
+        assert result.status == "optimal", result.solver_status
+        a = pin.aba(robot.model, data, q, v, np.clip(result.tau, -robot.tau_max, robot.tau_max))
+        q, v = pin.integrate(robot.model, q, v * settings.dt + 0.5 * a * settings.dt**2), v + a * settings.dt
+        peak = max(peak, robot.angles(q)[6])
+    assert peak <= robot.q_max[6] + 1e-6

@@ -5,7 +5,9 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import pinocchio as pin
 import pytest
+from safety_reference import contact_speed, iso_table
 
 from mpc_mass import load_robot
 from mpc_mass.episode.scenarios import get_scenario
@@ -43,10 +45,14 @@ def observation(setup, t=0.3, velocity=(0.4, -0.2, 0.0)) -> Observation:
 
 def ee_directions(gen: MPC, params: np.ndarray) -> np.ndarray:
     """The (N+1)×3 directions u_dir,k of the human from the EE read back from the packed parameter vector."""
+    return knot_params(gen, params)[:, :3]
+
+
+def knot_params(gen: MPC, params: np.ndarray) -> np.ndarray:
+    """The (N+1)×stride per-knot parameters: u_dir, U_pts, E, 1/m_H, c_h (per energy point), p_T, R_T."""
     nv, npts = gen.robot.nv, len(gen.ocp.points)
-    stride = 3 + 3 * npts + npts + 12  # u_dir, U_pts, E, p_T, R_T
-    knots = params[2 * nv:].reshape(N + 1, stride)
-    return knots[:, :3]
+    stride = 3 + 3 * npts + 3 * npts + 12
+    return params[2 * nv:].reshape(N + 1, stride)
 
 
 def unit(x):
@@ -177,3 +183,23 @@ def test_plan_at_is_the_double_integrator():
     got_theta, got_v = plan.at(2.3 - 1e-9)
     np.testing.assert_allclose(got_theta, [0.0875, -0.0875], atol=1e-9)
     np.testing.assert_allclose(got_v, [-0.35, 0.35], atol=1e-8)
+
+
+def test_the_energy_rows_get_the_layers_contact_law(setup):
+    # per energy point: E_max (transient: nothing to clamp against), 1/m_H of the region it faces and the person's
+    # closing speed max(-u·v_h, 0) toward it, by hand from the ISO table and the static prediction's direction
+    gen = make(setup, prediction="static")
+    obs = dataclasses.replace(observation(setup, velocity=(0.0, -0.5, 0.0)), region="chest")
+    robot, npts = gen.robot, len(gen.ocp.points)
+    k0 = knot_params(gen, gen.parameters(obs))[0]
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, obs.q)
+    e_max, _, _ = contact_speed("chest", False, 1.0)
+    for j, frame in enumerate(gen.ocp.points):
+        u = k0[3 + 3 * j:6 + 3 * j]
+        np.testing.assert_allclose(u, unit(obs.human_point - data.oMf[robot.model.getFrameId(frame)].translation),
+                                   atol=1e-12)
+        assert k0[3 + 3 * npts + j] == pytest.approx(e_max, rel=1e-12)
+        assert k0[3 + 4 * npts + j] == pytest.approx(1.0 / iso_table()["chest"]["effective_mass_kg"], rel=1e-12)
+        assert k0[3 + 5 * npts + j] == pytest.approx(max(0.5 * u[1], 0.0), rel=1e-12)
+        assert k0[3 + 5 * npts + j] > 0.1  # the person closes on every point: the term is not vacuous

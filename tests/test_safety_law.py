@@ -145,6 +145,27 @@ def test_a_tool_pair_by_hand_and_against_pinocchio():
     assert blind.v_allowed[0] > pairs.v_allowed[0] + 0.05
 
 
+def test_a_tool_sphere_moves_the_contact_point_onto_its_surface():
+    # the payload as a 5 cm sphere about the tool point: the gap is 5 cm shorter, and m_R is Khatib's mass at the
+    # sphere's surface point toward the chest (the tool frame's rotation moves it), by Pinocchio
+    robot, model, data, q, v, M = _robot_state([10, 40, -20, -80, 30, 50, 0])
+    x = data.oMf[robot.ee_frame_id].translation.copy()
+    centre = x + np.array([0.3, 0.0, 0.0])
+    human = CapsuleSet(("c",), ("chest",), np.array([centre - [0, 0, 0.2]]), np.array([centre + [0, 0, 0.2]]),
+                       np.array([0.15]), (None,))
+    act = Actuation(M, pin.rnea(model, data, q, v, np.zeros(robot.nv)), robot.tau_max)
+    settings = SafetySettings(tool_radius_m=0.05)
+    pairs = contact_pairs(robot_bodies(model, data, v, robot.ee_frame_id, tool_radius_m=0.05),
+                          np.linalg.cholesky(M), v, human, np.zeros((1, 2, 3)), settings, PairContext(actuation=act))
+    u = np.array([1.0, 0.0, 0.0])
+    w = u @ point_jacobian(model, data, robot.ee_frame_id, x + 0.05 * u)
+    assert pairs.d[0] == pytest.approx(0.10, abs=1e-12)
+    assert pairs.m_robot[0] == pytest.approx(1.0 / (w @ np.linalg.solve(M, w)), rel=1e-10)
+    assert pairs.v_robot[0] == pytest.approx(w @ v, rel=1e-10)
+    with pytest.raises(ValueError, match="tool_radius_m"):
+        SafetySettings(tool_radius_m=-0.01)
+
+
 def _pairs(W, v_allowed, v_robot=0.0, d=0.3, vh=(0.0, 0.0, 0.0), mu=3.0, e_max=1.0, v_c=0.8) -> Pairs:
     W = np.atleast_2d(np.asarray(W, float))
     n = len(W)

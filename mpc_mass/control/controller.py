@@ -113,7 +113,8 @@ class TorqueQP:
         self.torque_limit = TorqueLimit(robot.tau_max)
         self.energy_limit = EnergyLimit(nv, s.dt) if s.energy_constraint else None
         self.energy_rows = EnergyRows(nv, s.energy_rows) if s.energy_rows else None
-        self.limits = (self.torque_limit, JointPositionLimit(robot.q_min, robot.q_max, s.limit_horizon_steps * s.dt),
+        self.limits = (self.torque_limit, JointPositionLimit(robot.q_min, robot.q_max, s.limit_horizon_steps * s.dt,
+                                                                  robot.tau_max, s.dt),
                        JointVelocityLimit(robot.v_max, s.dt)) + ((self.energy_limit,) if self.energy_limit else ()) \
             + ((self.energy_rows,) if self.energy_rows else ())
         self.qp = QPProblem(nv, self.tasks, self.limits)

@@ -83,12 +83,18 @@ class TorqueLimit(BoxLimit):
 
 @dataclass(frozen=True, eq=False)
 class JointPositionLimit(BoxLimit):
-    """Joint range as acceleration bounds, rad/s²: q_min ≤ θ + v T + ½ a T² ≤ q_max over a horizon T.
+    """Joint range as acceleration bounds, rad/s²: q_min ≤ θ + v T + ½ a T² ≤ q_max over a horizon T, and a
+    joint that can still stop before its limit.
 
     Holding a constant over T = limit_horizon_steps · dt gives
     2 (q_min − θ − v T) / T² ≤ a ≤ 2 (q_max − θ − v T) / T². A horizon of a few
     ticks (default 10 ms) starts braking before the limit rather than in its
-    last tick. Continuous joints (±inf limits) get ±QP_NO_BOUND.
+    last tick. With `tau_max` and `dt` given, the joint's next speed must also let it stop before the limit at
+    b = brake_fraction · (tau_max − |h|) / M_jj (rad/s², the joint's own torque-limited deceleration at this
+    state, its coupling left to the fraction): v + a dt ≤ sqrt(2 b (q_max − θ − v dt)), and the mirror below
+    (Del Prete 2018's viability bound). Without it a fast joint near its limit asks for more deceleration than
+    its torque gives (with rotor inertia a heavy last joint does) and the QP is infeasible. Continuous joints
+    (±inf limits) get ±QP_NO_BOUND.
     """
 
     name: ClassVar[str] = "position_limit"
@@ -96,9 +102,14 @@ class JointPositionLimit(BoxLimit):
     q_min: np.ndarray  # (nv,) rad, −inf for a continuous joint
     q_max: np.ndarray  # (nv,) rad, +inf for a continuous joint
     horizon: float  # s, T
+    tau_max: np.ndarray | None = None  # (nv,) N m: with dt, the viability bound is on
+    dt: float = 0.0  # s, control period
+    brake_fraction: float = 0.5
 
     def __post_init__(self) -> None:
         _as_floats(self, "q_min", "q_max")
+        if self.tau_max is not None:
+            _as_floats(self, "tau_max")
 
     @property
     def nv(self) -> int:
@@ -112,7 +123,21 @@ class JointPositionLimit(BoxLimit):
         """Return the acceleration bounds (rad/s²) keeping θ inside [q_min, q_max] over the horizon."""
         T = self.horizon
         free = state.theta + state.v * T
-        return 2.0 * (self.q_min - free) / T**2, 2.0 * (self.q_max - free) / T**2
+        lo, hi = 2.0 * (self.q_min - free) / T**2, 2.0 * (self.q_max - free) / T**2
+        if self.tau_max is None or not self.dt > 0:
+            return lo, hi
+        dt, v = self.dt, state.v
+        capability = np.maximum(self.tau_max - np.abs(state.h), 0.0) / np.diag(state.M)
+        b = self.brake_fraction * capability
+        nxt = state.theta + v * dt
+        with np.errstate(invalid="ignore"):  # continuous joints: inf − inf
+            up = np.sqrt(2.0 * b * np.maximum(self.q_max - nxt, 0.0))
+            down = np.sqrt(2.0 * b * np.maximum(nxt - self.q_min, 0.0))
+        hi = np.minimum(hi, np.where(np.isfinite(self.q_max), (up - v) / dt, np.inf))
+        lo = np.maximum(lo, np.where(np.isfinite(self.q_min), (-down - v) / dt, -np.inf))
+        # never ask a joint for more than its torque can do: past viability (coupling) it brakes at full capability
+        # and may overshoot its range, which the episode counts (`joint_limit_violations`)
+        return np.minimum(lo, capability), np.maximum(hi, -capability)
 
 
 @dataclass(frozen=True, eq=False)

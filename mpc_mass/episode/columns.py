@@ -101,6 +101,8 @@ COLUMNS: tuple[Column, ...] = (  # in summary.csv's order; counters follow, in t
            "ticks where the energy toward the human exceeded its ISO/TS 15066 limit"),
     _ticks("qp_failures", "QP fail", "QP fail [ticks]", "ticks where no QP solver returned optimal"),
     _ticks("qp_rescues", "QP rescues", "QP rescues [ticks]", "ticks solved by a fallback QP solver"),
+    _ticks("qp_one_row", "QP 1 row", "QP one row [ticks]", "ticks whose safety rows together were infeasible, "
+           "solved with the least-slack pair's row alone"),
     Column("generator_calls", "calls", "d", "gen calls", "posture generator calls", kind="id"),
     Column("failed_calls_pct", "%", ".1f", "failed calls [%]", "generator calls that raised or reported a failed"
            " solve, % of its calls", True, paper_label="failed calls [%]"),

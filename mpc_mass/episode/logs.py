@@ -12,6 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
+# a tick whose QP was solved with the least-slack pair's row alone (the rows together were infeasible): its
+# `qp_solver` ends with this
+ONE_ROW_SUFFIX = "+one_row"
 SCALARS = (
     "t", "pos_err_mm", "ori_err_deg", "m_u", "m_u_khatib", "m_u_projected", "m_u_point", "d", "theta_deg",
     "e_toward_human", "e_max", "gen_ms", "qp_ms",

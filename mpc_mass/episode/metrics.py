@@ -20,7 +20,7 @@ import numpy as np
 import pinocchio as pin
 
 from mpc_mass.episode.columns import summary_columns
-from mpc_mass.episode.logs import EpisodeLog
+from mpc_mass.episode.logs import ONE_ROW_SUFFIX, EpisodeLog
 from mpc_mass.model.oracle import Oracle
 from mpc_mass.model.robots import Robot
 
@@ -74,6 +74,7 @@ def summarize(log: EpisodeLog, robot: Robot, *, formulation: str, scenario: str,
     gen = log["gen_ms"][log["gen_ran"]]
     m_u = log["m_u"]
     m_u_true = log["m_u_true"]  # along the direction to the true human: what perception faults are scored on
+    one_row = np.char.endswith(np.asarray(log["qp_solver"]).astype(str), ONE_ROW_SUFFIX)
     row = {
         "formulation": formulation, "robot": robot.name, "scenario": scenario, "definition": definition, "seed": seed,
         "duration_s": round(log.duration_s, 6),
@@ -85,7 +86,9 @@ def summarize(log: EpisodeLog, robot: Robot, *, formulation: str, scenario: str,
         "torque_limit_violations": torque_limit_violations(log, robot),
         "energy_violations": int(np.sum(log["e_toward_human"] > log["e_max"] * (1 + LIMIT_TOL))),
         "qp_failures": int(np.sum(log["qp_status"] != "optimal")),
-        "qp_rescues": int(np.sum((log["qp_status"] == "optimal") & (log["qp_solver"] != log.qp_backend))),
+        "qp_rescues": int(np.sum((log["qp_status"] == "optimal") & (log["qp_solver"] != log.qp_backend)
+                                 & ~one_row)),
+        "qp_one_row": int(np.sum(one_row)),
         "generator_failures": log.generator_failures,
         "generator_time_median_ms": float(np.median(gen)) if gen.size else 0.0,
         "generator_time_p99_ms": float(np.percentile(gen, 99)) if gen.size else 0.0,

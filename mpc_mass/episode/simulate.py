@@ -39,7 +39,7 @@ import pinocchio as pin
 
 from mpc_mass.control import ControlState, QPSettings, TaskReference, TorqueQP
 from mpc_mass.control.limits import BoxLimit
-from mpc_mass.episode.logs import EpisodeLog
+from mpc_mass.episode.logs import ONE_ROW_SUFFIX, EpisodeLog
 from mpc_mass.episode.path import PathProgress, PathState, TaskTarget
 from mpc_mass.episode.scenarios import PathTask, Scenario
 from mpc_mass.episode.tick import Controlled, Masses, Replanned, Safe, Sensed, TickRecord
@@ -130,6 +130,7 @@ class Episode:
             path=self.path,
             safety=self.safety,
             free_axes=scenario.task.free_axes,
+            surfaces=scenario.surfaces,
         )
         self.generator = generator_module(formulation.generator).make_generator(
             self.robot, formulation.settings, context
@@ -197,7 +198,8 @@ class Episode:
         st, v = sensed.state, sensed.state.v
         model = self.robot.model
         links = self.geometry.capsules(data)
-        bodies = iso_safety.robot_bodies(model, data, v, self.robot.ee_frame_id, links, self._link_frames)
+        bodies = iso_safety.robot_bodies(model, data, v, self.robot.ee_frame_id, links, self._link_frames,
+                                         self.safety.tool_radius_m)
         body = self.sensor.body
         actuation = self._actuation(st)
         context = iso_safety.PairContext(self.scenario.surfaces, actuation, self._perception_age - self.settings.dt,
@@ -325,6 +327,12 @@ class Episode:
         else:
             reference = TaskReference(self.target, q_des, v_des)
         result = self.qp.solve(state, reference, energy=energy)
+        if result.status != "optimal" and isinstance(energy, iso_safety.EnergyRowsBound) and len(energy.h) > 1:
+            # each row alone is reachable (`qp_rows`), several together with the torque box may not be: keep the
+            # least-slack pair's row rather than drop to the fallback torque, which would brake nothing; counted
+            one = self.qp.solve(state, reference, energy=iso_safety.EnergyRowsBound(energy.G_a[:1], energy.h[:1]))
+            if one.status == "optimal":
+                result = dataclasses.replace(one, backend=one.backend + ONE_ROW_SUFFIX)
         return Controlled(result, np.clip(result.tau, -self.robot.tau_max, self.robot.tau_max))
 
     def record(self, k: int, tick: TickRecord, data: pin.Data, log: EpisodeLog, path: PathState | None = None

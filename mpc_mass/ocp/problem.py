@@ -16,13 +16,14 @@ kinematics); the task pose at every knot k ≥ 1 (a band: |p − p_T|∞ ≤ pos
 |vee(R_Tᵀ R − Rᵀ R_T)/2|∞ ≤ orientation_tol; or equality; or the band with a
 penalised slack); joint position / velocity / acceleration bounds; torque limits
 through the symbolic RNEA at k < N; ISO/TS 15066 at every knot k ≥ 1 and every
-energy point j (the end-effector and the elbow by default): ½ m_u (u_jᵀ J_j v)² ≤ E_j,
-written dimensionless as (u_jᵀ J_j v)² / (2 E_j uⱼᵀ Λ_j⁻¹ u_j) − 1 ≤ 0 for the Khatib
-definition (Λ⁻¹ from the Lᵀ D L factors, no inverse).
+energy point j (the end-effector and the elbow by default): ½ μ_j (u_jᵀ J_j v + c_j)² ≤ E_j
+with μ_j = (1/m_H + 1/m_u)⁻¹ (m_u for a clamped part) and c_j the person's closing speed,
+written dimensionless as (u_jᵀ J_j v + c_j)² / (2 E_j (uⱼᵀ Λ_j⁻¹ u_j + 1/m_H)) − 1 ≤ 0 for
+the Khatib definition (Λ⁻¹ from the Lᵀ D L factors, no inverse).
 
 Parameters (changing every tick, no rebuild): measured θ, v; per knot the direction
-u_dir of the human from the mass point, per energy point its direction and its
-limit E_j, and the task pose.
+u_dir of the human from the mass point, per energy point its direction, its limit E_j,
+1/m_H and c_j, and the task pose.
 """
 
 from __future__ import annotations
@@ -161,8 +162,9 @@ class OCPProblem:
     # ---------------------------------------------------------------- parameters
     @property
     def n_knot_params(self) -> int:
-        """Return the per-knot parameter count: u_dir (3), U_pts (3·npts), E_pts (npts), p_T (3), R_T (9)."""
-        return 3 + 4 * len(self.points) + 12
+        """Return the per-knot parameter count: u_dir (3), U_pts (3·npts), E_pts, 1/m_H, c_h (npts each), p_T (3),
+        R_T (9)."""
+        return 3 + 6 * len(self.points) + 12
 
     @property
     def n_params(self) -> int:
@@ -170,22 +172,29 @@ class OCPProblem:
         return 2 * self.robot.nv + (self.horizon + 1) * self.n_knot_params
 
     def pack_params(self, q: np.ndarray, v: np.ndarray, target: pin.SE3 | list[pin.SE3], directions: np.ndarray,
-                    point_directions: np.ndarray, energy_max: np.ndarray) -> np.ndarray:
-        """Return the parameter vector: θ, v (measured), then per knot k: u_dir,k, U_pts,k, E, p_T, R_T (column-major).
+                    point_directions: np.ndarray, energy_max: np.ndarray, human_mass: np.ndarray | None = None,
+                    human_closing: np.ndarray | None = None) -> np.ndarray:
+        """Return the parameter vector: θ, v (measured), then per knot k: u_dir,k, U_pts,k, E, 1/m_H, c_h,k, p_T,
+        R_T (column-major).
 
         target: the task pose (world) of every knot, or one per knot (N+1, a moving target); directions: (N+1)×3
-        unit directions of the human from the mass point; point_directions: npts×(N+1)×3; energy_max: npts (J).
+        unit directions of the human from the mass point; point_directions: npts×(N+1)×3; energy_max: npts (J);
+        human_mass: m_H per point (kg, npts; inf for a clamped part; None: all inf, μ = m_u); human_closing: the
+        person's closing speed toward each point (m/s, npts or npts×(N+1); None: 0).
         """
         N, npts = self.horizon, len(self.points)
         directions = np.asarray(directions, dtype=float).reshape(N + 1, 3)
         point_directions = np.asarray(point_directions, dtype=float).reshape(npts, N + 1, 3)
         E = np.asarray(energy_max, dtype=float).reshape(npts)
+        inv_mh = np.zeros(npts) if human_mass is None else 1.0 / np.asarray(human_mass, dtype=float).reshape(npts)
+        closing = np.zeros((npts, N + 1)) if human_closing is None else np.broadcast_to(
+            np.asarray(human_closing, dtype=float).reshape(npts, -1), (npts, N + 1))
         targets = [target] * (N + 1) if isinstance(target, pin.SE3) else list(target)
         if len(targets) != N + 1:
             raise ValueError(f"pack_params: {len(targets)} targets for {N + 1} knots")
         poses = [np.r_[T.translation, T.rotation.reshape(-1, order="F")] for T in targets]
-        knots = [np.r_[directions[k], point_directions[:, k, :].T.reshape(-1, order="F"), E, poses[k]]
-                 for k in range(N + 1)]
+        knots = [np.r_[directions[k], point_directions[:, k, :].T.reshape(-1, order="F"), E, inv_mh, closing[:, k],
+                       poses[k]] for k in range(N + 1)]
         return np.concatenate([self.robot.angles(q), np.asarray(v, dtype=float)] + knots)
 
     # ---------------------------------------------------------------- the knot function
@@ -198,8 +207,9 @@ class OCPProblem:
         npts = len(self.points)
         return KnotSymbols(self.sym, self.definition, self.points, direction=pk[:3],
                            point_directions=ca.reshape(pk[3:3 + 3 * npts], 3, npts),
-                           energy_max=pk[3 + 3 * npts:3 + 4 * npts], p_T=pk[3 + 4 * npts:6 + 4 * npts],
-                           R_T=ca.reshape(pk[6 + 4 * npts:], 3, 3))
+                           energy_max=pk[3 + 3 * npts:3 + 4 * npts], human_inv_mass=pk[3 + 4 * npts:3 + 5 * npts],
+                           human_closing=pk[3 + 5 * npts:3 + 6 * npts], p_T=pk[3 + 6 * npts:6 + 6 * npts],
+                           R_T=ca.reshape(pk[6 + 6 * npts:], 3, 3))
 
     @cached_property
     def knot(self) -> ca.Function:

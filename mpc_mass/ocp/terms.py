@@ -61,7 +61,9 @@ class KnotSymbols:
     """The SX symbols a knot-function output is written in: the symbolic robot (q, v, a) and the knot's parameters.
 
     direction: unit direction of the human from the mass point (3); point_directions: 3×npts, one column per
-    energy point; energy_max: ISO/TS 15066 limits (J, npts); p_T (m), R_T (3×3): the task pose.
+    energy point; energy_max: ISO/TS 15066 limits (J, npts); human_inv_mass: 1/m_H of the body region each point
+    faces (1/kg, npts; 0 for a clamped part, μ = m_R); human_closing: the person's closing speed toward each point
+    (m/s, npts); p_T (m), R_T (3×3): the task pose.
     """
 
     sym: SymbolicRobot
@@ -70,6 +72,8 @@ class KnotSymbols:
     direction: ca.SX
     point_directions: ca.SX
     energy_max: ca.SX
+    human_inv_mass: ca.SX
+    human_closing: ca.SX
     p_T: ca.SX
     R_T: ca.SX
 
@@ -233,7 +237,9 @@ class TorqueBlock(ConstraintBlock):
 
 @dataclass(frozen=True)
 class EnergyBlock(ConstraintBlock):
-    """ISO/TS 15066 at every energy point, k ≥ 1: ½ m_u (uⱼᵀ Jⱼ v)² / E_j − 1 ≤ 0 (dimensionless)."""
+    """ISO/TS 15066 at every energy point, k ≥ 1: ½ μ (uⱼᵀ Jⱼ v + c_j)² / E_j − 1 ≤ 0 (dimensionless), the safety
+    layer's contact law without its stopping credit: μ = (1/m_H + 1/m_u)⁻¹ (m_u for a clamped part), c_j the
+    person's closing speed; two-sided, so a retreat faster than the contact speed is refused too."""
 
     output: ClassVar[str] = "energy"
 
@@ -246,14 +252,13 @@ class EnergyBlock(ConstraintBlock):
         sym, margins = ks.sym, []
         for j, frame in enumerate(ks.points):
             uj = ks.point_directions[:, j]
-            vel = ca.dot(uj, sym.frame_jacobian_expr(frame)[:3, :] @ sym.v)
-            # dimensionless: (½ m_u (uᵀ J v)²) / E_max − 1 ≤ 0, well scaled whatever E_max is
+            vel = ca.dot(uj, sym.frame_jacobian_expr(frame)[:3, :] @ sym.v) + ks.human_closing[j]
+            # dimensionless: (½ μ v_rel²) / E_max − 1 ≤ 0, well scaled whatever E_max is
             if ks.definition == "khatib":
                 inv_m = ca.fmax(sym.inverse_reflected_mass_expr(uj, frame), MIN_DENOMINATOR)
-                margins.append(vel**2 / (2 * ks.energy_max[j] * inv_m) - 1)
             else:
-                mj = ca.substitute(sym.reflected_mass_expr(sym.u, frame, "projected"), sym.u, uj)
-                margins.append(0.5 * mj * vel**2 / ks.energy_max[j] - 1)
+                inv_m = 1 / ca.substitute(sym.reflected_mass_expr(sym.u, frame, "projected"), sym.u, uj)
+            margins.append(vel**2 / (2 * ks.energy_max[j] * (inv_m + ks.human_inv_mass[j])) - 1)
         return ca.vertcat(*margins) if margins else ca.SX(0, 1)
 
 

@@ -39,6 +39,7 @@ class Context:
     path: Any = None
     safety: Any = None  # the episode's `mpc_mass.safety.layer.SafetySettings` (its path-speed cap can be predicted)
     free_axes: tuple[str, ...] = ()  # the tool rotations the task leaves free (`mpc_mass.control.TaskAxes`)
+    surfaces: tuple = ()  # the scenario's rigid surfaces (`mpc_mass.safety.contact.Surface`): clamping contacts
 
     def reject_free_axes(self, generator: str) -> None:
         """Raise ValueError when the task frees a tool axis: generator `generator` does not support that yet."""

@@ -35,10 +35,10 @@ import numpy as np
 import pinocchio as pin
 
 from mpc_mass.human import perceive
+from mpc_mass.model.reflected_mass import reflected_mass
 from mpc_mass.model.robots import Robot
 from mpc_mass.ocp import OCPSettings, OCPSolver, ReflectedMassOCP, SolverSettings
 from mpc_mass.posture import ID_NEUTRAL_DEFAULT, Context, Observation, Plan, PostureGenerator, PostureReference
-from mpc_mass.safety.iso15066 import energy_limit
 
 
 @dataclass(frozen=True)
@@ -129,15 +129,37 @@ class MPC(PostureGenerator):
             directions = np.array([_unit(h - T.translation, obs.u) for h, (T, _) in zip(human_ee, knots)])
             if self.settings.direction == "motion":
                 directions = np.array([_unit(xi[:3], d) for d, (_, xi) in zip(directions, knots)])
-        U_pts, E = [], []
+        U_pts, E, m_h, closing = [], [], [], []
         for fid in self._point_ids:
             p = data.oMf[fid].translation.copy()
             human, region = self._human_points(obs, p)
             U_pts.append([_unit(h - p, obs.u) for h in human])
-            E.append(energy_limit(region))
+            e_max, m_human = self._point_limit(obs.q, fid, human[0], U_pts[-1][0], region)
+            E.append(e_max)
+            m_h.append(m_human)
+            closing.append(max(-float(np.dot(U_pts[-1][0], obs.human_velocity)), 0.0))
         targets = self.context.target if knots[0][1] is None else self.pose_slots([T for T, _ in knots])
         U = np.array(U_pts, dtype=float).reshape(len(E), self.settings.ocp.horizon + 1, 3)  # (0, N+1, 3): no point
-        return self.ocp.pack_params(obs.q, obs.v, targets, directions, U, np.array(E, dtype=float))
+        return self.ocp.pack_params(obs.q, obs.v, targets, directions, U, np.array(E, dtype=float),
+                                    np.array(m_h, dtype=float), np.array(closing, dtype=float))
+
+    def _point_limit(self, q: np.ndarray, frame: int, human_point: np.ndarray, u: np.ndarray, region: str
+                     ) -> tuple[float, float]:
+        """Return the safety layer's ISO limit of an energy point facing `human_point` along u: E_max (J) and m_H
+        (kg; inf for a clamped part, whose row then uses μ = m_R), the contact type from the episode's
+        `[safety] contact` and surfaces, an unknown region's the strictest at the point's m_R."""
+        from mpc_mass.safety.contact import clamping, pair_limits
+        from mpc_mass.safety.layer import CLOUD_THICKNESS_M
+
+        safety = self.context.safety
+        mode = "transient" if safety is None else safety.contact
+        if mode == "geometry":  # the perception gives no body-part radius here: a point cloud's thickness
+            clamp = clamping(human_point[None, :], u[None, :], np.array([CLOUD_THICKNESS_M]), self.context.surfaces)
+        else:
+            clamp = np.array([mode == "quasi_static"])
+        m_r = reflected_mass(self.robot, q, u, frame=self.robot.model.frames[frame].name)
+        limit = pair_limits((region,), clamp, np.array([m_r]), np.array([np.inf]))
+        return float(limit.e_max[0]), (np.inf if clamp[0] else float(limit.m_human[0]))
 
     def pose_slots(self, targets: list[pin.SE3]) -> list[pin.SE3]:
         """Return the task pose each knot's parameters carry for a moving target: knot k's own (the pose band)."""

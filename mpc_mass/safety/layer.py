@@ -80,6 +80,7 @@ class SafetySettings:
     human_accel_max_m_s2: float = 11.5  # a_h,max: a minimum-jerk reach of 0.5 m in 0.5 s (inf: v_h,max at once)
     distance_uncertainty_m: float | None = None  # Z; None: 3 sigma of the sensor's position noise
     tool_contact_area_cm2: float = math.inf  # the tool's (or payload's) contact area for the pressure limit
+    tool_radius_m: float = 0.0  # the tool's (or payload's) extent: a sphere of this radius about the tool point
     contact_tolerance_m: float = 0.005  # a pair this close counts as in contact (the contact-violation count)
 
     def __post_init__(self):
@@ -92,7 +93,7 @@ class SafetySettings:
             raise ValueError(f"rows: must be an integer >= 1, got {self.rows!r}")
         if not 0.0 <= self.braking_fraction <= 1.0:
             raise ValueError(f"braking_fraction: must be in [0, 1], got {self.braking_fraction}")
-        for name in ("braking_decel_m_s2", "contact_tolerance_m"):
+        for name in ("braking_decel_m_s2", "contact_tolerance_m", "tool_radius_m"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name}: must be >= 0, got {getattr(self, name)}")
         if self.distance_uncertainty_m is not None and not self.distance_uncertainty_m >= 0:
@@ -138,19 +139,24 @@ class RobotBodies:
 
 
 def robot_bodies(model: pin.Model, data: pin.Data, v: np.ndarray, ee_frame: int,
-                 links: CapsuleSet | None = None, link_frames: tuple[int, ...] = ()) -> RobotBodies:
-    """Return the tool point (and the link capsules with their carrying frames); needs the tick's kinematics on data.
+                 links: CapsuleSet | None = None, link_frames: tuple[int, ...] = (),
+                 tool_radius_m: float = 0.0) -> RobotBodies:
+    """Return the tool (a sphere of `tool_radius_m` m about the tool point; a point at 0) and the link capsules with
+    their carrying frames; needs the tick's kinematics on data.
 
     `data` must hold forwardKinematics(q, v, 0), frame placements and computeJointJacobians.
     """
     frames = (ee_frame,) + tuple(link_frames)
     tool = CapsuleSet.points(data.oMf[ee_frame].translation[None, :].copy())
+    if tool_radius_m:
+        tool = CapsuleSet(tool.names, tool.regions, tool.p0, tool.p1, np.array([float(tool_radius_m)]),
+                          tool.back_regions)
     if links is None:
         caps = tool
     else:
         caps = CapsuleSet(("tool",) + tuple(links.names), ("robot",) * (len(links) + 1),
                           np.vstack([tool.p0, links.p0]), np.vstack([tool.p1, links.p1]),
-                          np.concatenate([[0.0], links.radius]), (None,) * (len(links) + 1))
+                          np.concatenate([tool.radius, links.radius]), (None,) * (len(links) + 1))
     J = np.array([pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED) for f in frames])
     acc = np.array([pin.getFrameClassicalAcceleration(model, data, f, pin.LOCAL_WORLD_ALIGNED).vector
                     for f in frames])
