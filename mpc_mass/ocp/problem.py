@@ -187,8 +187,9 @@ class OCPProblem:
         point_directions = np.asarray(point_directions, dtype=float).reshape(npts, N + 1, 3)
         E = np.asarray(energy_max, dtype=float).reshape(npts)
         inv_mh = np.zeros(npts) if human_mass is None else 1.0 / np.asarray(human_mass, dtype=float).reshape(npts)
-        closing = np.zeros((npts, N + 1)) if human_closing is None else np.broadcast_to(
-            np.asarray(human_closing, dtype=float).reshape(npts, -1), (npts, N + 1))
+        closing = np.zeros((npts, N + 1))
+        if human_closing is not None and npts:
+            closing = np.broadcast_to(np.asarray(human_closing, dtype=float).reshape(npts, -1), (npts, N + 1))
         targets = [target] * (N + 1) if isinstance(target, pin.SE3) else list(target)
         if len(targets) != N + 1:
             raise ValueError(f"pack_params: {len(targets)} targets for {N + 1} knots")

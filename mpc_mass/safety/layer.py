@@ -1,9 +1,9 @@
 """The ISO/TS 15066 safety layer: candidate contacts, their limits, the path-speed cap, the QP rows.
 
 Candidate contacts (`contact_pairs`): every robot body against every human capsule, whatever the perception
-setting (perception says what the robot knows of the person, not which robot parts can touch): the tool point (the
-end-effector frame's origin; the payload's extent is not modelled, its contact area may be declared) and every
-link capsule (`mpc_mass.model.link_capsules`). For a pair, the robot point is the body's point closest to the
+setting (perception says what the robot knows of the person, not which robot parts can touch): the tool (a sphere of
+`tool_radius_m` about the end-effector frame's origin, the payload's declared extent; a point at 0; its contact area
+may be declared) and every link capsule (`mpc_mass.model.link_capsules`). For a pair, the robot point is the body's point closest to the
 capsule's axis (on the capsule surface for a link), the human point the closest point of the capsule's surface, and
 u the unit vector robot point → human point. Per pair, world frame, SI:
 
