@@ -1,4 +1,4 @@
-"""`mpc-mass` command line: compare | paper | robots | bench | sweep | tune | clairvoyant | view | animate.
+"""`mpc-mass` command line: compare | paper | robots | bench | sweep | tune | clairvoyant | fixed-best | view | animate.
 
 Dispatch only: each command's arguments and run live beside what it runs (each module's `add_commands`).
 """

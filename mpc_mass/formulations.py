@@ -12,6 +12,11 @@ Format::
     [settings]                # the generator's Settings dataclass fields
     [qp]                      # optional overrides of the shared QP's settings (e.g. energy_constraint = true)
     tasks = ["hold", "path"]  # optional (default ["hold"]): the scenario task kinds the formulation applies to
+    start = "scenario"        # optional: where the episode starts, "scenario" (the scenario's start posture) or
+                              # "fixed_best" (the scenario's stored `[baselines] fixed_best_q_deg`); a generator
+                              # module may require one (its `START`, e.g. `fixed_best`)
+    [safety]                  # optional overrides of the scenario's `[safety]` (`SafetySettings` fields, e.g.
+                              # robot_mass = "iso_constant")
 
 Unknown keys and wrong types are errors that name the file, the key and the valid choices. `[qp] dt` is refused:
 the control period belongs to the simulator (`SimSettings.dt`), which passes it to the QP itself.
@@ -31,7 +36,8 @@ from pathlib import Path
 from mpc_mass.posture import generator_module
 from mpc_mass.shipped import find_file, shipped_dir, shipped_files, unknown_name_message
 
-TOP_KEYS = ("name", "description", "generator", "rate_hz", "latency_s", "settings", "qp", "tasks")
+TOP_KEYS = ("name", "description", "generator", "rate_hz", "latency_s", "settings", "qp", "tasks", "start", "safety")
+STARTS = ("scenario", "fixed_best")  # `mpc_mass.episode.scenarios.STARTS`
 TASK_KINDS = ("hold", "path")  # `mpc_mass.episode.scenarios.TASK_KINDS`
 PERIOD = "period"  # latency_s = "period": one generator period (1 / rate_hz)
 SIMULATOR_QP_KEYS = {"dt": "the control period belongs to the simulator (SimSettings.dt), which sets it for the QP"}
@@ -55,6 +61,8 @@ class Formulation:
     source: str = ""
     latency_s: float = 0.0  # s, the simulated compute latency of the generator (resolved from "period")
     tasks: tuple[str, ...] = ("hold",)  # the scenario task kinds it applies to
+    start: str = "scenario"  # where its episodes start (`STARTS`)
+    safety_overrides: dict = dataclasses.field(default_factory=dict)  # `[safety]`: over the scenario's settings
 
     def applies_to(self, task_kind: str) -> bool:
         """Return whether the formulation runs on a scenario whose task is `task_kind` ("hold" or "path")."""
@@ -66,6 +74,7 @@ class Formulation:
             "name": self.name, "generator": self.generator, "rate_hz": self.rate_hz, "latency_s": self.latency_s,
             "settings": dataclasses.asdict(self.settings), "qp": dict(self.qp_overrides),
             "description": self.description, "source": self.source, "tasks": list(self.tasks),
+            "start": self.start, "safety": dict(self.safety_overrides),
         }
 
 
@@ -174,8 +183,42 @@ def load_formulation(name_or_path: str | os.PathLike) -> Formulation:
     return Formulation(
         name=_check_type(spec.get("name", path.stem), str, f"{path}: name"), generator=spec["generator"],
         rate_hz=rate, settings=settings, qp_overrides=qp, description=spec.get("description", ""),
-        source=display_path(path), latency_s=latency, tasks=tasks,
+        source=display_path(path), latency_s=latency, tasks=tasks, start=_start(spec, module, path),
+        safety_overrides=_safety_overrides(spec.get("safety", {}), path),
     )
+
+
+def _start(spec: dict, module, path: Path) -> str:
+    """Return the formulation's `start`: given, else its generator's required one (`START`), else "scenario"."""
+    required = getattr(module, "START", None)
+    start = _check_type(spec.get("start", required or "scenario"), str, f"{path}: start")
+    if start not in STARTS:
+        raise ValueError(f"{path}: start: {start!r} is not one of {list(STARTS)}")
+    if required is not None and start != required:
+        raise ValueError(f"{path}: start: generator {spec['generator']!r} holds the {required!r} posture, so its "
+                         f"start must be {required!r} (got {start!r}); remove the key or set start = {required!r}")
+    return start
+
+
+def _safety_overrides(table, path: Path) -> dict:
+    """Return the `[safety]` overrides checked: `SafetySettings` fields of the right types and valid values."""
+    from mpc_mass.safety.layer import SafetySettings  # deferred, as the QP's settings
+
+    where = f"{path}: [safety]"
+    if not isinstance(table, dict):
+        raise TypeError(f"{where}: expected a table of SafetySettings fields, got {type(table).__name__} {table!r}")
+    fields = [f.name for f in dataclasses.fields(SafetySettings)]
+    unknown = sorted(set(table) - set(fields))
+    if unknown:
+        raise ValueError(f"{where}: unknown keys {unknown} ({', '.join('safety.' + k for k in unknown)}); valid "
+                         f"keys: {fields}")
+    hints = typing.get_type_hints(SafetySettings)
+    values = {k: _check_type(v, hints[k], f"{where}.{k}") for k, v in table.items()}
+    try:
+        SafetySettings(**values)
+    except ValueError as exc:
+        raise ValueError(f"{where}: safety.{exc}") from None
+    return values
 
 
 def _latency(value: object, rate_hz: float, path: Path) -> float:

@@ -1,4 +1,5 @@
-"""`mpc-mass clairvoyant`: its arguments and its run (a compare run folder, a scenario, or a finished sweep).
+"""`mpc-mass clairvoyant` (a compare run folder, a scenario, or a finished sweep) and `mpc-mass fixed-best`: their
+arguments and their runs.
 
 The solver's modules (CasADi, Pinocchio) are imported by the run, not here: the command line's help and usage
 errors stay light.
@@ -87,8 +88,34 @@ def _cmd_clairvoyant(args: argparse.Namespace) -> int:
     return run_cli(args)
 
 
+def run_fixed_best(args: argparse.Namespace, echo=print) -> int:
+    """Run `mpc-mass fixed-best`: scan the scenario's start pose's self-motion, print the table; `--write` stores the
+    best posture in the scenario file's `[baselines]`."""
+    from mpc_mass.bounds.posture_scan import format_scan, scan_fixed_best, with_baselines
+    from mpc_mass.episode.logs import write_atomic
+    from mpc_mass.episode.scenarios import get_scenario, scenario_path
+
+    scenario = get_scenario(args.scenario)
+    result = scan_fixed_best(scenario, postures=args.postures, samples=args.samples)
+    echo(format_scan(result))
+    if args.write:
+        path = scenario_path(args.scenario)
+        write_atomic(path, with_baselines(path.read_text(encoding="utf-8"), result))
+        echo(f"wrote [baselines] fixed_best_q_deg into {path}")
+    return 0
+
+
 def add_commands(sub: argparse._SubParsersAction) -> None:
-    """Add `clairvoyant` to the command line's subparsers."""
+    """Add `clairvoyant` and `fixed-best` to the command line's subparsers."""
     p = sub.add_parser("clairvoyant", help="the clairvoyant bound: one offline OCP over the episode, human known")
     add_arguments(p)
     p.set_defaults(func=_cmd_clairvoyant)
+    p = sub.add_parser("fixed-best", help="the fixed_best baseline's posture: scan the start pose's self-motion for "
+                       "the shortest time-optimal bound (path scenarios)")
+    p.add_argument("scenario", metavar="SCENARIO", type=scenario_name, help="a shipped scenario's name or a file")
+    p.add_argument("--write", action="store_true", help="store the best posture in the scenario file ([baselines] "
+                   "fixed_best_q_deg, which formulations with start = 'fixed_best' start from)")
+    p.add_argument("--postures", type=positive_int, default=21, help="postures spread along the self-motion "
+                   "(default 21; the start posture is added)")
+    p.add_argument("--samples", type=positive_int, default=41, help="bound samples per path leg (default 41)")
+    p.set_defaults(func=run_fixed_best)

@@ -37,7 +37,9 @@ PERCEPTIONS = ("ee", "arm")
 TASK_KINDS = ("hold", "path")
 PATH_MODES = ("back_and_forth", "loop")
 TOP_KEYS = ("name", "description", "robot", "duration_s", "seed", "perception", "task", "start_q_deg", "human",
-            "payload", "safety", "base_position_m", "surfaces")
+            "payload", "safety", "base_position_m", "surfaces", "baselines")
+BASELINE_KEYS = ("fixed_best_q_deg",)
+STARTS = ("scenario", "fixed_best")  # where an episode starts: `Scenario.task_and_start(robot, start)`
 
 
 class ScenarioError(ValueError):
@@ -101,6 +103,18 @@ Task = HoldTask | PathTask
 
 
 @dataclass(frozen=True)
+class Baselines:
+    """A scenario's `[baselines]`: what the baseline formulations need, computed offline and stored in the file.
+
+    `fixed_best_q_deg` (deg, per DoF): the `fixed_best` posture (`mpc_mass.bounds.posture_scan`), the constant
+    posture of the task pose's self-motion at t = 0 with the shortest time-optimal bound; written by
+    `mpc-mass fixed-best SCENARIO --write`.
+    """
+
+    fixed_best_q_deg: tuple[float, ...] | None = None
+
+
+@dataclass(frozen=True)
 class Scenario:
     """An episode's set-up: robot, task, starting posture, human, duration (s), seed and optional payload."""
 
@@ -118,6 +132,7 @@ class Scenario:
     safety: SafetySettings = SafetySettings()  # the ISO/TS 15066 safety layer (`[safety]`)
     base_position_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the robot base in the world (e.g. on a bench)
     surfaces: tuple[Surface, ...] = ()  # the environment's rigid surfaces (`[[surfaces]]`): clamping contacts
+    baselines: Baselines = Baselines()  # `[baselines]`: the offline answers of the baseline formulations
 
     def __post_init__(self):
         if self.perception not in PERCEPTIONS:
@@ -140,7 +155,7 @@ class Scenario:
         if seed is not None:
             changes["seed"] = int(seed)
         if robot is not None and robot != self.robot:
-            changes.update(robot=robot, start_q_deg=None)
+            changes.update(robot=robot, start_q_deg=None, baselines=Baselines())  # postures of another robot
             if isinstance(self.task, HoldTask):
                 changes["task"] = HoldTask(free_axes=self.task.free_axes)
         return dataclasses.replace(self, **changes)
@@ -149,8 +164,16 @@ class Scenario:
         """Return the scenario's robot, carrying the payload if the scenario has one, on its base position."""
         return build_robot(self.robot, self.payload, self.base_position_m)
 
-    def task_and_start(self, robot: Robot) -> tuple[pin.SE3, np.ndarray]:
-        """Return the task pose (world placement of the EE) and the starting posture q0 (nq) that holds it."""
+    def task_and_start(self, robot: Robot, start: str = "scenario") -> tuple[pin.SE3, np.ndarray]:
+        """Return the task pose (world placement of the EE) and the starting posture q0 (nq) that holds it.
+
+        `start` (a formulation's `start`): "scenario", the posture `start_q_deg` (or the task's) gives; "fixed_best",
+        the stored `[baselines] fixed_best_q_deg` (`fixed_best_start`).
+        """
+        if start not in STARTS:
+            raise ScenarioError(f"start: {start!r} is not one of {list(STARTS)}")
+        if start == "fixed_best":
+            return self.fixed_best_start(robot)
         if isinstance(self.task, PathTask):
             return self._path_start(robot)
         task_q = robot.q_home if self.task.q_deg is None else robot.q_from_angles(np.radians(self.task.q_deg))
@@ -159,6 +182,32 @@ class Scenario:
             return target, task_q.copy()
         return target, solve_ik(robot, target, robot.q_from_angles(np.radians(self.start_q_deg)))
 
+
+    def fixed_best_start(self, robot: Robot) -> tuple[pin.SE3, np.ndarray]:
+        """Return the task pose at t = 0 and the stored `fixed_best` posture holding it (polished by IK).
+
+        Raises ScenarioError naming the file, the key and the command that writes it when the scenario has no
+        `[baselines] fixed_best_q_deg`, or when the stored posture no longer holds the pose (the task changed).
+        """
+        where = f"scenario {self.name!r} ({self.source or 'no file'})"
+        fix = f"run `mpc-mass fixed-best {self.source or self.name} --write`"
+        stored = self.baselines.fixed_best_q_deg
+        if stored is None:
+            raise ScenarioError(f"{where}: a formulation with start = 'fixed_best' needs [baselines] "
+                                f"fixed_best_q_deg, which the scenario lacks; {fix} to compute and store it")
+        if len(stored) != robot.nv:
+            raise ScenarioError(f"{where}: baselines.fixed_best_q_deg has {len(stored)} angles, {robot.name} has "
+                                f"{robot.nv} DoF; {fix}")
+        target, _ = self.task_and_start(robot)
+        q = robot.q_from_angles(np.radians(stored))
+        try:
+            polished = solve_ik(robot, target, q)
+        except ValueError:
+            polished = None
+        if polished is None or np.max(np.abs(robot.angles(polished) - robot.angles(q))) > 1e-4:
+            raise ScenarioError(f"{where}: baselines.fixed_best_q_deg does not hold the task pose at t = 0 (the "
+                                f"task changed since it was written?); {fix} to recompute it")
+        return target, polished
 
     def _path_start(self, robot: Robot) -> tuple[pin.SE3, np.ndarray]:
         """Return the first waypoint's placement and the IK posture reaching it nearest to `start_q_deg` (or home)."""
@@ -257,7 +306,22 @@ def load_scenario(path: str | os.PathLike) -> Scenario:
         safety=_safety(spec.get("safety", {}), path),
         base_position_m=_vector(spec.get("base_position_m", [0.0, 0.0, 0.0]), 3, path, "base_position_m"),
         surfaces=_surfaces(spec.get("surfaces", []), path),
+        baselines=_baselines(spec.get("baselines", {}), path),
     )
+
+
+def _baselines(table, path: Path) -> Baselines:
+    """Return the `[baselines]`: `fixed_best_q_deg`, a list of finite angles (deg)."""
+    table = _table(table, path, "baselines")
+    _unknown(table, BASELINE_KEYS, path, "baselines.")
+    q = table.get("fixed_best_q_deg")
+    if q is None:
+        return Baselines()
+    q = _typed(q, tuple[float, ...], path, "baselines.fixed_best_q_deg")
+    if not q or not all(math.isfinite(v) for v in q):
+        raise ScenarioError(f"{path}: baselines.fixed_best_q_deg: expected finite angles in deg, one per DoF, got "
+                            f"{list(q)}")
+    return Baselines(fixed_best_q_deg=q)
 
 
 def _surfaces(items, path: Path) -> tuple[Surface, ...]:

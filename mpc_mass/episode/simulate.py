@@ -52,7 +52,7 @@ from mpc_mass.model.reflected_mass import reflected_masses_along
 from mpc_mass.model.robots import Robot
 from mpc_mass.posture import Context, Observation, PostureReference, generator_module
 from mpc_mass.safety import layer as iso_safety
-from mpc_mass.safety.iso15066 import energy_limit
+from mpc_mass.safety.iso15066 import energy_limit, iso_constant_mass
 from mpc_mass.safety.margin import perception_age
 
 TIMINGS = ("simulated", "wall-clock")
@@ -98,10 +98,18 @@ class Episode:
     ):
         self.scenario, self.formulation, self.settings = scenario, formulation, settings
         self.robot = robot or scenario.load_robot()  # with the scenario's payload, if any
-        self.target, self.q0 = scenario.task_and_start(self.robot)
+        # the start posture: the scenario's, or the stored `fixed_best` posture (the formulation's `start`)
+        self.target, self.q0 = scenario.task_and_start(self.robot, formulation.start)
         self.task_kind = scenario.task.kind
         self.path = PathProgress(scenario.task, settings.dt) if isinstance(scenario.task, PathTask) else None
-        self.safety = scenario.safety.resolved(self.task_kind)
+        # the scenario's [safety], under the formulation's [safety] overrides (e.g. iso_constant's robot_mass)
+        self.safety = dataclasses.replace(scenario.safety, **formulation.safety_overrides).resolved(self.task_kind)
+        # the violation counts always score the physics: the true pairs use the reflected mass
+        self._true_safety = dataclasses.replace(self.safety, robot_mass="reflected")
+        self.iso_mass_kg = None  # ISO/TS 15066 Annex A's M/2 + m_L (kg), for robot_mass = "iso_constant"
+        if self.safety.robot_mass == "iso_constant":
+            payload = scenario.payload.mass_kg if scenario.payload is not None else 0.0
+            self.iso_mass_kg = iso_constant_mass(self.robot.moving_mass - payload, payload)
         self._perception_age = perception_age(scenario.human.latency_s, scenario.human.dropout_rate_hz,
                                               scenario.human.dropout_max_s, settings.dt)
         spec = scenario.human
@@ -201,7 +209,7 @@ class Episode:
         body = self.sensor.body
         actuation = self._actuation(st)
         context = iso_safety.PairContext(self.scenario.surfaces, actuation, self._perception_age - self.settings.dt,
-                                         self.settings.dt, self._uncertainty)
+                                         self.settings.dt, self._uncertainty, self.iso_mass_kg)
         if sensed.human.capsules is not None:
             # the perceived capsules' end-point velocities: the motion's at the sensed time (noise has none)
             human = sensed.human.capsules
@@ -211,7 +219,10 @@ class Episode:
             velocities = np.broadcast_to(self.sensor.velocity(sensed.t), (len(human), 2, 3))
         pairs = iso_safety.contact_pairs(bodies, sensed.chol_M, v, human, velocities, self.safety, context)
         true_pairs = pairs
-        if not self.perfect:
+        if self.perfect and self.safety.robot_mass != "reflected":  # the same pairs with the reflected mass
+            true_pairs = iso_safety.contact_pairs(bodies, sensed.chol_M, v, human, velocities, self._true_safety,
+                                                  context)
+        elif not self.perfect:
             if sensed.human.capsules is not None:
                 true_human, true_velocities = body_at(body, self.motion, sensed.t), end_velocities(body, self.motion,
                                                                                                    sensed.t)
@@ -220,8 +231,8 @@ class Episode:
                 true_velocities = np.broadcast_to(self.truth.velocity(sensed.t), (len(true_human), 2, 3))
             # the truth as it is now: no perception age, no distance uncertainty
             truth = dataclasses.replace(context, age_s=0.0, uncertainty_m=0.0)
-            true_pairs = iso_safety.contact_pairs(bodies, sensed.chol_M, v, true_human, true_velocities, self.safety,
-                                                  truth)
+            true_pairs = iso_safety.contact_pairs(bodies, sensed.chol_M, v, true_human, true_velocities,
+                                                  self._true_safety, truth)
         if self.path is None:
             target = TaskTarget(self.target, np.zeros(6), np.zeros(6), np.zeros(6))
             sdot_next, cap, limited = 0.0, math.inf, False

@@ -28,11 +28,17 @@ from __future__ import annotations
 import csv
 import json
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from mpc_mass.bounds.path_time import (  # noqa: F401 (re-exported: the bound moved to mpc_mass.bounds)
+    MAP_REGION,
+    ChestContact,
+    bound_legs,
+    bound_times,
+    time_optimal_segment,
+)
 from mpc_mass.episode.logs import write_atomic
 from mpc_mass.paper.parts import with_part
 
@@ -40,7 +46,6 @@ SCENARIO = "pick-place"
 RUN_FOLDER = "moving"  # under the figures folder
 OTHER_SCENARIOS = ("pick-place-panda", "pick-place-walk")  # each run into `moving-<scenario>/`
 PREFIXES = ("moving_",)
-MAP_REGION = "chest"
 MAP_GRID = (13, 13)  # x, y points of the slice
 MAP_MARGIN_M = 0.25  # the slice extends this far beyond the path's waypoints in x and y
 FILES = ("moving_task_time", "moving_speed", "moving_allowed_speed_map")
@@ -141,59 +146,6 @@ def _formulation_values(rows: list[dict], prefix: str) -> dict[str, float]:
     return values
 
 
-@dataclass(frozen=True)
-class ChestContact:
-    """A scenario's robot, the person's chest as at t = 0 and its ISO data: the allowed closing speed at a pose."""
-
-    robot: object
-    oracle: object
-    chest_a: np.ndarray  # the chest capsule's axis: start (3,) and vector (3,), world m
-    chest_axis: np.ndarray
-    m_h: float  # kg
-    e_max: float  # J
-
-    @classmethod
-    def of(cls, scenario) -> ChestContact:
-        """Return the contact model of `scenario` (its robot with payload and base, its human at t = 0)."""
-        from mpc_mass.human import HumanBody, body_at, make_motion
-        from mpc_mass.model.oracle import Oracle
-        from mpc_mass.safety.iso15066 import body_region, max_transferred_energy
-
-        robot = scenario.load_robot()
-        human = body_at(HumanBody.adult(height=scenario.human.height_m),
-                        make_motion(scenario.human.motion, **scenario.human.params), 0.0)
-        k = human.regions.index(MAP_REGION)
-        # the chest is a free contact (nothing lies behind it): transient limits, μ = (1/m_H + 1/m_R)⁻¹
-        m_h, e_max = body_region(MAP_REGION).effective_mass_kg, max_transferred_energy(MAP_REGION, "transient")
-        return cls(robot, Oracle(robot, n_starts=6), human.p0[k], human.p1[k] - human.p0[k], m_h, e_max)
-
-    def speed(self, m_r: float) -> float:
-        """Return the allowed closing speed (m/s) of a reflected mass m_r (kg): sqrt(2 E_max (1/m_H + 1/m_R))."""
-        return float(np.sqrt(2.0 * self.e_max * (1.0 / self.m_h + 1.0 / m_r)))
-
-    def at(self, target, q_guess: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float] | None:
-        """Return (q, u, m_R at q, lowest m_R on the pose's self-motion) for the pose `target`, q by IK from
-        `q_guess`, u the unit vector to the chest; None when IK fails or leaves the joint limits."""
-        from mpc_mass.model.kinematics import frame_pose, solve_ik
-        from mpc_mass.model.reflected_mass import reflected_mass
-
-        robot = self.robot
-        try:
-            q = solve_ik(robot, target, q_guess, tol=1e-10, max_iter=200)
-        except ValueError:
-            return None
-        theta = robot.angles(q)
-        if np.any(theta < robot.q_min) or np.any(theta > robot.q_max):
-            return None
-        p = frame_pose(robot, q).translation
-        a, axis = self.chest_a, self.chest_axis
-        closest = a + np.clip((p - a) @ axis / (axis @ axis), 0.0, 1.0) * axis
-        u = (closest - p) / np.linalg.norm(closest - p)
-        m_q = float(reflected_mass(robot, q, u))
-        best = self.oracle.minimize(target, u, hints=[q])
-        return q, u, m_q, (min(best.m_u, m_q) if np.isfinite(best.m_u) else m_q)
-
-
 def allowed_speed_map(scenario_name: str = SCENARIO, grid: tuple[int, int] = MAP_GRID) -> dict:
     """Return the allowed closing speed (m/s) toward the chest over the path's horizontal slice (module docstring).
 
@@ -235,64 +187,9 @@ def allowed_speed_map(scenario_name: str = SCENARIO, grid: tuple[int, int] = MAP
     return out
 
 
-def time_optimal_segment(ds: float, v_max: np.ndarray, accel: float) -> float:
-    """Return the shortest time (s) over a rest-to-rest segment sampled every `ds` m with the speed bound `v_max`
-    (m/s, per sample) and the acceleration limit `accel` (m/s²): forward and backward passes of v² ≤ v_prev² + 2 a ds,
-    then the time of each interval at its mean speed."""
-    v = np.array(v_max, dtype=float)
-    v[0] = v[-1] = 0.0
-    for i in range(1, len(v)):
-        v[i] = min(v[i], np.sqrt(v[i - 1] ** 2 + 2.0 * accel * ds))
-    for i in range(len(v) - 2, -1, -1):
-        v[i] = min(v[i], np.sqrt(v[i + 1] ** 2 + 2.0 * accel * ds))
-    return float(np.sum(2.0 * ds / (v[1:] + v[:-1])))
-
-
 # (nominal peak path speed m/s, path acceleration limit m/s²) of the bound's sensitivity table: the shipped task's,
 # a faster acceleration, and the issue's 1.5 m/s (which joint 1 cannot follow on this path: `pick-place.toml`)
 BOUND_GRID = ((0.7, 3.0), (0.7, 6.0), (1.0, 3.0), (1.0, 6.0), (1.5, 10.0))
-
-
-def bound_legs(scenario, samples: int = 41) -> list[tuple[float, np.ndarray, np.ndarray]]:
-    """Return per leg of one cycle of `scenario`'s path (sample spacing ds in m, allowed ṡ in m/s per sample at the
-    postures IK reaches from the start, the same at the lowest-mass posture of every point): the closing-speed
-    bound over the closing part of the tangent, v(m_R) / max(t·u, 0) (inf where the leg does not close on the
-    chest), no nominal cap."""
-    import pinocchio as pin
-
-    task = scenario.task
-    contact = ChestContact.of(scenario)
-    target0, q = scenario.task_and_start(contact.robot)
-    points = [np.array(w.position_m) for w in task.waypoints]
-    legs = list(zip(points[:-1], points[1:]))
-    legs += [(b, a) for a, b in reversed(legs)] if task.mode == "back_and_forth" else [(points[-1], points[0])]
-    out = []
-    for a, b in legs:
-        length = float(np.linalg.norm(b - a))
-        tangent = (b - a) / length
-        fixed, lowest = np.full(samples, np.inf), np.full(samples, np.inf)
-        for i, f in enumerate(np.linspace(0.0, 1.0, samples)):
-            found = contact.at(pin.SE3(target0.rotation, a + f * (b - a)), q)
-            if found is None:
-                raise ValueError(f"{scenario.name}: a pose of the path is out of reach from the start posture")
-            q, u, m_q, m_low = found
-            closing = float(tangent @ u)
-            if closing > 1e-9:
-                fixed[i], lowest[i] = contact.speed(m_q) / closing, contact.speed(m_low) / closing
-        out.append((length / (samples - 1), fixed, lowest))
-    return out
-
-
-def bound_times(legs: list[tuple[float, np.ndarray, np.ndarray]], cycles: int, peak_speed_m_s: float,
-                accel_limit_m_s2: float) -> dict[str, float]:
-    """Return the time-optimal task time (s) over `cycles` of `legs` (`bound_legs`) at both kinds of posture under
-    a nominal peak and an acceleration limit, and the gain of the lowest-mass postures (%)."""
-    times = {"fixed": 0.0, "lowest": 0.0}
-    for ds, fixed, lowest in legs:
-        for key, allowed in (("fixed", fixed), ("lowest", lowest)):
-            times[key] += time_optimal_segment(ds, np.minimum(allowed, peak_speed_m_s), accel_limit_m_s2)
-    return {"fixed_s": cycles * times["fixed"], "lowest_s": cycles * times["lowest"],
-            "gain_pct": 100.0 * (1.0 - times["lowest"] / times["fixed"])}
 
 
 def task_time_bound(scenario_name: str = SCENARIO, samples: int = 41,

@@ -20,8 +20,10 @@ This module uses the formula (0.52 J), consistently with every other region,
 whose published rounded energies (face 0.11 J, lower arms 1.3 J, upper arms
 1.5 J, chest 1.6 J, abdomen 2.4 J, back 2.5 J) the formula reproduces.
 
-ISO's own robot mass model is m_R = M/2 + m_L; this project substitutes the
-configuration-dependent reflected mass along the contact direction for m_R.
+ISO's own robot mass model is m_R = M/2 + m_L (`iso_constant_mass`; the
+`iso_constant` baseline's, `SafetySettings.robot_mass`); this project otherwise
+substitutes the configuration-dependent reflected mass along the contact
+direction for m_R.
 """
 
 from __future__ import annotations
@@ -157,6 +159,7 @@ __all__ = (
     "body_region",
     "body_regions",
     "contact_factor",
+    "iso_constant_mass",
     "max_contact_force",
     "max_relative_speed",
     "max_transferred_energy",
@@ -169,3 +172,13 @@ def energy_limit(region: str, contact: str = "transient") -> float:
     if region in body_regions():
         return max_transferred_energy(region, contact)
     return min(max_transferred_energy(r, contact) for r in body_regions())
+
+
+def iso_constant_mass(moving_mass_kg: float, payload_kg: float = 0.0) -> float:
+    """Return ISO/TS 15066 Annex A's robot mass m_R = M/2 + m_L (kg): M the total mass of the robot's moving parts
+    (kg; `Robot.moving_mass` without the payload: every body a joint carries, the fixed base excluded, rotor
+    inertia not counted), m_L the effective payload (kg)."""
+    if not (moving_mass_kg > 0 and payload_kg >= 0):
+        raise ValueError(f"iso_constant_mass: M must be > 0 and m_L >= 0 kg, got {moving_mass_kg}, {payload_kg}")
+    return 0.5 * float(moving_mass_kg) + float(payload_kg)
+

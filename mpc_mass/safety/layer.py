@@ -10,7 +10,10 @@ u the unit vector robot point → human point. Per pair, world frame, SI:
 * w = uᵀ J_p (nv,): J_p the robot point's translational Jacobian (LOCAL_WORLD_ALIGNED, the point fixed in its
   link), so that the robot point's closing speed is v_robot = w v;
 * m_R = (w M⁻¹ wᵀ)⁻¹ (kg): the Khatib reflected mass of the point along u, with the payload and the rotor inertia
-  (`model.armature`) the model carries (this layer always uses the Khatib definition);
+  (`model.armature`) the model carries (this layer always uses the Khatib definition); with `robot_mass =
+  "iso_constant"` instead ISO/TS 15066 Annex A's constant m_R = M/2 + m_L for every pair (`PairContext.iso_mass_kg`,
+  `mpc_mass.safety.iso15066.iso_constant_mass`): v_c is then constant per region and contact type (the
+  `iso_constant` baseline; the simulator scores its violations on pairs with the reflected mass);
 * the region: the capsule's ISO region, or its back region when u points along the person's forward axis; the
   contact type (clamping against a declared surface, or free), E_max, μ and the allowed relative speed at contact
   v_c (`mpc_mass.safety.contact`);
@@ -55,6 +58,9 @@ from mpc_mass.safety.contact import CONTACT_MODES, Surface, clamping, pair_limit
 from mpc_mass.safety.ssm import allowed_closing_speed
 
 CONTACTS = CONTACT_MODES
+# The robot mass of the law: "reflected", the Khatib reflected mass of each pair's point along its u (the physics);
+# "iso_constant", ISO/TS 15066 Annex A's constant robot model m_R = M/2 + m_L for every pair (`iso_constant_mass`).
+ROBOT_MASSES = ("reflected", "iso_constant")
 # The share of the robot point's deceleration capability (`Actuation.strongest_retreat`) a QP row asks for at most:
 # below 1 so that the QP's own tightening of its bounds (`QPSettings.constraint_margin`) leaves the row feasible.
 RETREAT_FRACTION = 0.9
@@ -81,10 +87,15 @@ class SafetySettings:
     distance_uncertainty_m: float | None = None  # Z; None: 3 sigma of the sensor's position noise
     tool_contact_area_cm2: float = math.inf  # the tool's (or payload's) contact area for the pressure limit
     contact_tolerance_m: float = 0.005  # a pair this close counts as in contact (the contact-violation count)
+    # the m_R of the cap and rows: "reflected" (per pair) or "iso_constant" (M/2 + m_L for every pair, Annex A);
+    # the violation counts always use the reflected mass (the simulator's true pairs)
+    robot_mass: str = "reflected"
 
     def __post_init__(self):
         if self.contact not in CONTACTS:
             raise ValueError(f"contact: {self.contact!r} is not one of {list(CONTACTS)}")
+        if self.robot_mass not in ROBOT_MASSES:
+            raise ValueError(f"robot_mass: {self.robot_mass!r} is not one of {list(ROBOT_MASSES)}")
         for name in ("margin", "qp_margin"):
             if not 0.0 <= getattr(self, name) < 1.0:
                 raise ValueError(f"{name}: must be in [0, 1), got {getattr(self, name)}")
@@ -161,14 +172,15 @@ def robot_bodies(model: pin.Model, data: pin.Data, v: np.ndarray, ee_frame: int,
 @dataclass(frozen=True)
 class PairContext:
     """What the pairs' law needs besides the geometry: the environment's surfaces, what the robot can do this tick
-    (None: `braking_decel_m_s2`), the perception's age τ (s), the robot's reaction time T (s) and the distance
-    uncertainty Z (m)."""
+    (None: `braking_decel_m_s2`), the perception's age τ (s), the robot's reaction time T (s), the distance
+    uncertainty Z (m) and, for `robot_mass = "iso_constant"`, the constant robot mass M/2 + m_L (kg)."""
 
     surfaces: tuple[Surface, ...] = ()
     actuation: Actuation | None = None
     age_s: float = 0.0
     reaction_s: float = 1e-3
     uncertainty_m: float = 0.0
+    iso_mass_kg: float | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -268,6 +280,11 @@ def contact_pairs(bodies: RobotBodies, chol_M: np.ndarray, v: np.ndarray, human:
     drift = bodies.acc_lin[body] + _cross(bodies.acc_ang[body], r) + _cross(om, _cross(om, r))
     Z = np.linalg.inv(chol_M) @ W.T  # L⁻¹ wᵀ: w M⁻¹ wᵀ = ‖L⁻¹ wᵀ‖² (one 7×7 inverse beats a solve per call)
     m_robot = 1.0 / np.maximum(np.einsum("np,np->p", Z, Z), 1e-12)
+    if settings.robot_mass == "iso_constant":  # ISO/TS 15066 Annex A: one constant m_R for every pair
+        if context.iso_mass_kg is None or not context.iso_mass_kg > 0:
+            raise ValueError("robot_mass = 'iso_constant' needs PairContext.iso_mass_kg (M/2 + m_L, kg), got "
+                             f"{context.iso_mass_kg!r}")
+        m_robot = np.full(len(sel), float(context.iso_mass_kg))
     vh = (1.0 - t)[:, None] * end_velocities[capsule, 0] + t[:, None] * end_velocities[capsule, 1]
     behind = u @ human.forward > 0.0
     region = tuple(human.back_regions[k] if (b and human.back_regions[k] is not None) else human.regions[k]
@@ -400,6 +417,7 @@ def qp_rows(pairs: Pairs, v: np.ndarray, dt: float, settings: SafetySettings,
     return EnergyRowsBound(pairs.W[pick], h)
 
 
-__all__ = ["CLOUD_THICKNESS_M", "CONTACTS", "RETREAT_FRACTION", "Actuation", "EnergyRowsBound", "PairContext",
-           "Pairs", "RobotBodies", "SafetySettings", "cloud_capsules", "contact_pairs", "qp_rows", "robot_bodies",
+__all__ = ["CLOUD_THICKNESS_M", "CONTACTS", "RETREAT_FRACTION", "ROBOT_MASSES", "Actuation", "EnergyRowsBound",
+           "PairContext", "Pairs", "RobotBodies", "SafetySettings", "cloud_capsules", "contact_pairs", "qp_rows",
+           "robot_bodies",
            "speed_cap"]

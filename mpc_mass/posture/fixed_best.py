@@ -1,0 +1,40 @@
+"""`fixed_best`: the best constant posture, chosen offline — the posture reference is the episode's start posture.
+
+The posture is the scenario's stored `[baselines] fixed_best_q_deg` (`mpc_mass.bounds.posture_scan`: the posture
+of the task pose's self-motion at t = 0 with the shortest time-optimal bound, the person as the scenario declares
+them; `mpc-mass fixed-best SCENARIO --write`). Its module's `START` makes every formulation of this generator start
+there (`mpc_mass.formulations`), so the context's q0 is that posture; the generator holds it with zero velocity
+for the whole task, like `fixed` holds the scenario's start posture.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mpc_mass.model.robots import Robot
+from mpc_mass.posture import Context, Observation, PostureGenerator, PostureReference
+
+START = "fixed_best"  # the formulation's required `start` (`mpc_mass.episode.scenarios.Scenario.task_and_start`)
+
+
+@dataclass(frozen=True)
+class Settings:
+    """`fixed_best` has no parameters."""
+
+
+class FixedBest(PostureGenerator):
+    """Returns (q0, 0) at every step, q0 the stored fixed_best posture the episode starts from."""
+
+    def __init__(self, robot: Robot, context: Context):
+        self._reference = PostureReference(np.asarray(context.q0, dtype=float).copy(), np.zeros(robot.nv))
+
+    def make_step(self, obs: Observation) -> PostureReference:
+        """Return the fixed_best posture with zero velocity."""
+        return self._reference
+
+
+def make_generator(robot: Robot, settings: Settings, context: Context) -> FixedBest:
+    """Return the `fixed_best` generator."""
+    return FixedBest(robot, context)
