@@ -8,10 +8,13 @@ least 20 calls stops the episode with a RuntimeError; 75 % is survived.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from mpc_mass.episode.metrics import summarize
+from mpc_mass.episode.scenarios import Baselines
 from mpc_mass.episode.simulate import Episode, SimSettings
 from mpc_mass.formulations import load_formulation
 from mpc_mass.model.kinematics import frame_pose, pose_error
@@ -51,6 +54,10 @@ def _run(scenario, formulation, fail_every: int = 0):
 @pytest.fixture(scope="module")
 def runs(shipped_formulation, static_human_scenario):
     formulation = load_formulation(shipped_formulation)
+    if formulation.start == "fixed_best":  # a stored posture for the baseline to start from: the scenario's own
+        robot = static_human_scenario.load_robot()
+        q0 = np.degrees(robot.angles(static_human_scenario.task_and_start(robot)[1]))
+        static_human_scenario = dataclasses.replace(static_human_scenario, baselines=Baselines(tuple(q0.tolist())))
     return {
         "formulation": formulation,
         "first": _run(static_human_scenario, formulation),

@@ -101,7 +101,7 @@ def run_fixed_best(args: argparse.Namespace, echo=print) -> int:
     if args.write:
         path = scenario_path(args.scenario)
         write_atomic(path, with_baselines(path.read_text(encoding="utf-8"), result))
-        echo(f"wrote [baselines] fixed_best_q_deg into {path}")
+        echo(f"wrote [baselines] fixed_best_q_deg into {path.resolve()}")
     return 0
 
 

@@ -14,8 +14,9 @@ draw). It
    a sample from which the path leaves reach or the joint limits scores inf.
 
 The answer is the sample with the smallest bound task time (the start posture included, so it is never worse than
-the start). `mpc-mass fixed-best SCENARIO --write` stores it in the scenario file as `[baselines]
-fixed_best_q_deg`, which an episode of a formulation with `start = "fixed_best"` starts from and holds.
+the start; among ties the start posture, else the lowest m_R: where the limit never binds, every posture ties).
+`mpc-mass fixed-best SCENARIO --write` stores it in the scenario file as `[baselines] fixed_best_q_deg`, which an
+episode of a formulation with `start = "fixed_best"` starts from and holds.
 """
 
 from __future__ import annotations
@@ -157,8 +158,15 @@ def scan_fixed_best(scenario, postures: int = POSTURES, samples: int = 41, step_
         m_r = contact.at(target, q, lowest=False)[2]
         rows.append(ScanRow(tuple(float(v) for v in np.degrees(robot.angles(q))),
                             posture_bound(scenario, q, contact, samples), float(m_r), i == start_index))
-    times = np.array([r.bound_s for r in rows])
-    return ScanResult(scenario.name, tuple(rows), int(np.argmin(times)), len(curve), closed)
+    return ScanResult(scenario.name, tuple(rows), best_index(rows), len(curve), closed)
+
+
+def best_index(rows) -> int:
+    """Return the index of the row with the smallest bound time; among ties (1e-9 s) the start posture (nothing to
+    gain by moving), else the lowest m_R."""
+    shortest = min(r.bound_s for r in rows)
+    tied = [i for i, r in enumerate(rows) if r.bound_s <= shortest + 1e-9]
+    return min(tied, key=lambda i: (not rows[i].start, rows[i].m_r_kg))
 
 
 def format_scan(result: ScanResult) -> str:
@@ -199,5 +207,5 @@ def with_baselines(text: str, result: ScanResult) -> str:
     return "\n".join(out) + "\n"
 
 
-__all__ = ["ScanResult", "ScanRow", "format_scan", "null_direction", "posture_bound", "scan_fixed_best",
+__all__ = ["ScanResult", "ScanRow", "best_index", "format_scan", "null_direction", "posture_bound", "scan_fixed_best",
            "self_motion", "spread", "with_baselines"]

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from mpc_mass.episode.logs import EpisodeLog, log_path, read_log
-from mpc_mass.episode.scenarios import HoldTask, HumanSpec, PathTask, Scenario, Waypoint
+from mpc_mass.episode.scenarios import Baselines, HoldTask, HumanSpec, PathTask, Scenario, Waypoint
 from mpc_mass.model.robots import Payload, Robot
 from mpc_mass.safety.layer import SafetySettings
 
@@ -55,6 +55,8 @@ def scenario_from_dict(d: dict, where: str = "config.json") -> Scenario:
             perception=d.get("perception", "ee"), description=d.get("description", ""), payload=payload_obj,
             source=d.get("source", ""), base_position_m=tuple(d.get("base_position_m", (0.0, 0.0, 0.0))),
             **({"safety": SafetySettings(**d["safety"])} if d.get("safety") is not None else {}),
+            **({"baselines": Baselines(**{k: (None if v is None else tuple(v)) for k, v in d["baselines"].items()})}
+               if d.get("baselines") is not None else {}),
         )
     except (KeyError, TypeError) as exc:
         raise ReplayError(f"{where}: key 'scenario' does not describe a scenario ({exc!r})") from exc
