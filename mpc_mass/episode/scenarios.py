@@ -26,6 +26,7 @@ from typing import Literal
 import numpy as np
 import pinocchio as pin
 
+from mpc_mass.episode.baselines import BASELINE_KEYS, BaselineError, Baselines, fixed_best_start
 from mpc_mass.formulations import _check_type, display_path
 from mpc_mass.model.kinematics import frame_pose, solve_ik
 from mpc_mass.model.robots import Payload, Robot, load_robot, registry, with_payload
@@ -38,7 +39,6 @@ TASK_KINDS = ("hold", "path")
 PATH_MODES = ("back_and_forth", "loop")
 TOP_KEYS = ("name", "description", "robot", "duration_s", "seed", "perception", "task", "start_q_deg", "human",
             "payload", "safety", "base_position_m", "surfaces", "baselines")
-BASELINE_KEYS = ("fixed_best_q_deg",)
 STARTS = ("scenario", "fixed_best")  # where an episode starts: `Scenario.task_and_start(robot, start)`
 
 
@@ -100,18 +100,6 @@ class PathTask:
 
 
 Task = HoldTask | PathTask
-
-
-@dataclass(frozen=True)
-class Baselines:
-    """A scenario's `[baselines]`: what the baseline formulations need, computed offline and stored in the file.
-
-    `fixed_best_q_deg` (deg, per DoF): the `fixed_best` posture (`mpc_mass.bounds.posture_scan`), the constant
-    posture of the task pose's self-motion at t = 0 with the shortest time-optimal bound; written by
-    `mpc-mass fixed-best SCENARIO --write`.
-    """
-
-    fixed_best_q_deg: tuple[float, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -184,30 +172,12 @@ class Scenario:
 
 
     def fixed_best_start(self, robot: Robot) -> tuple[pin.SE3, np.ndarray]:
-        """Return the task pose at t = 0 and the stored `fixed_best` posture holding it (polished by IK).
-
-        Raises ScenarioError naming the file, the key and the command that writes it when the scenario has no
-        `[baselines] fixed_best_q_deg`, or when the stored posture no longer holds the pose (the task changed).
-        """
-        where = f"scenario {self.name!r} ({self.source or 'no file'})"
-        fix = f"run `mpc-mass fixed-best {self.source or self.name} --write`"
-        stored = self.baselines.fixed_best_q_deg
-        if stored is None:
-            raise ScenarioError(f"{where}: a formulation with start = 'fixed_best' needs [baselines] "
-                                f"fixed_best_q_deg, which the scenario lacks; {fix} to compute and store it")
-        if len(stored) != robot.nv:
-            raise ScenarioError(f"{where}: baselines.fixed_best_q_deg has {len(stored)} angles, {robot.name} has "
-                                f"{robot.nv} DoF; {fix}")
-        target, _ = self.task_and_start(robot)
-        q = robot.q_from_angles(np.radians(stored))
+        """Return the task pose at t = 0 and the stored `fixed_best` posture holding it (`baselines.fixed_best_start`:
+        a ScenarioError naming the file, the key and the command that writes it when it is missing or stale)."""
         try:
-            polished = solve_ik(robot, target, q)
-        except ValueError:
-            polished = None
-        if polished is None or np.max(np.abs(robot.angles(polished) - robot.angles(q))) > 1e-4:
-            raise ScenarioError(f"{where}: baselines.fixed_best_q_deg does not hold the task pose at t = 0 (the "
-                                f"task changed since it was written?); {fix} to recompute it")
-        return target, polished
+            return fixed_best_start(self, robot)
+        except BaselineError as exc:
+            raise ScenarioError(str(exc)) from None
 
     def _path_start(self, robot: Robot) -> tuple[pin.SE3, np.ndarray]:
         """Return the first waypoint's placement and the IK posture reaching it nearest to `start_q_deg` (or home)."""
