@@ -197,6 +197,20 @@ def supporting_formulations(formulations: list[Formulation], robot, echo=print) 
     return kept
 
 
+def startable_formulations(formulations: list[Formulation], scenario, robot, echo=print) -> list[Formulation]:
+    """Return the formulations whose start posture the scenario gives (`start = "fixed_best"` needs the scenario's
+    `[baselines] fixed_best_q_deg`); the others are skipped with a line giving the reason and the fix."""
+    kept = []
+    for f in formulations:
+        try:
+            if f.start != "scenario":
+                scenario.task_and_start(robot, f.start)
+            kept.append(f)
+        except ValueError as exc:
+            echo(f"skipping {f.name}: {exc}")
+    return kept
+
+
 def applying_formulations(formulations: list[Formulation], task_kind: str, named: bool, echo=print
                           ) -> list[Formulation]:
     """Return the formulations that apply to `task_kind` (their `tasks`); a non-applying one is skipped with a line,
@@ -236,7 +250,8 @@ def run_compare(request: CompareRequest, echo=print, on_progress=None
     formulations = applying_formulations(formulations, scenario.task.kind, bool(request.formulations), echo)
     robot = scenario.load_robot()  # with the scenario's payload, if any
     if not request.formulations:  # a formulation named explicitly fails with its own error instead
-        formulations = supporting_formulations(formulations, robot, echo)
+        formulations = startable_formulations(supporting_formulations(formulations, robot, echo), scenario, robot,
+                                              echo)
     if scenario.task.kind == "path" and request.oracle:
         echo("the oracle's bounds need a fixed task pose: skipped on a path task")
         request = dataclasses.replace(request, oracle=False)

@@ -262,3 +262,15 @@ def test_iso_constant_violations_are_counted_with_the_reflected_mass(tmp_path):
     assert np.all(log["binding_m_R"] == 1e-3)
     assert np.all(log["binding_E"] <= log["binding_E_max"])  # at 1 g the law's energies stay far below the limit
     assert np.all(log["closest_m_R"] > 1.0)  # the reflected mass: kilograms
+
+
+def test_compare_skips_fixed_best_on_a_scenario_without_the_stored_posture(short_path):
+    from mpc_mass.compare import startable_formulations
+
+    formulations = [load_formulation(n) for n in ("fixed", "fixed_best", "iso_constant")]
+    lines: list[str] = []
+    kept = startable_formulations(formulations, short_path, short_path.load_robot(), echo=lines.append)
+    assert [f.name for f in kept] == ["fixed"]
+    assert len(lines) == 2 and all("mpc-mass fixed-best" in line for line in lines)
+    full = get_scenario("pick-place")
+    assert len(startable_formulations(formulations, full, full.load_robot(), echo=lines.append)) == 3
