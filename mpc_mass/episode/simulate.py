@@ -10,7 +10,11 @@ The generator and the QP see the perceived human (the `Sensor`'s: latency, noise
 dropouts); the true human (`HumanBody.in_world(motion.pose(t))`, or the recorded
 cloud at t) is perceived too against the same robot shape, and logged as
 `m_u_true`, `d_true`, `u_true`, which the metrics score. With perfect perception
-the true pair is the perceived one (no second query).
+the true pair is the perceived one (no second query). The true contact pairs (the
+violation counts) always use the reflected mass: under a formulation's `[safety]
+robot_mass = "iso_constant"` (ISO's constant M/2 + m_L in the cap and the rows) they
+are computed a second time with it. The start posture is the formulation's `start`
+(`Scenario.task_and_start`): the scenario's, or its stored `fixed_best` posture.
 
 Integrator: semi-implicit (symplectic) Euler on the configuration manifold,
 v⁺ = v + a dt, q⁺ = integrate(q, v⁺ dt), with a = ABA(q, v, τ) and τ saturated
