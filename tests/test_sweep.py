@@ -424,6 +424,9 @@ def test_a_setting_added_at_its_neutral_default_keeps_the_cell_ids():
     full = load_formulation("mpc").as_dict()
     assert full["settings"]["direction"] == "human"
     del full["settings"]["direction"], full["source"], full["description"]
+    # the baselines' `start` and `[safety]` came after the committed sweeps too: at their defaults, out of the id
+    assert "start" not in described["formulation"] and "safety" not in described["formulation"]
+    del full["start"], full["safety"]
     by_hand = {**described, "formulation": full}
     text = json.dumps(by_hand, sort_keys=True, default=repr)
     assert cell.id == hashlib.sha256(text.encode()).hexdigest()[:16]

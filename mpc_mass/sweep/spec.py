@@ -86,6 +86,12 @@ class Cell:
         f.pop("source", None)  # where the file lay does not change the episode
         f.pop("description", None)
         f["settings"] = _id_content(self.formulation.settings)
+        # keys added after sweeps were committed (the baselines' start and [safety]): at their defaults they leave
+        # the ids what they were
+        if f.get("start") == "scenario":
+            del f["start"]
+        if not f.get("safety"):
+            f.pop("safety", None)
         out = {"robot": self.robot, "scenario": self.scenario, "seed": self.seed, "duration_s": self.duration_s,
                "definition": self.definition, "overrides": {k: v for k, v in self.overrides},
                "formulation": f}
