@@ -274,3 +274,21 @@ def test_compare_skips_fixed_best_on_a_scenario_without_the_stored_posture(short
     assert len(lines) == 2 and all("mpc-mass fixed-best" in line for line in lines)
     full = get_scenario("pick-place")
     assert len(startable_formulations(formulations, full, full.load_robot(), echo=lines.append)) == 3
+
+
+def test_the_fixed_best_command_writes_a_posture_episodes_can_start_from(tmp_path, capsys):
+    from mpc_mass.cli import main
+
+    text = scenario_path("pick-place").read_text(encoding="utf-8")
+    path = tmp_path / "mine.toml"
+    path.write_text(text[: text.index("[baselines]")], encoding="utf-8")
+    assert load_scenario(path).baselines.fixed_best_q_deg is None
+    assert main(["fixed-best", str(path), "--write", "--postures", "5", "--samples", "11"]) == 0
+    out = capsys.readouterr().out
+    assert "best (*)" in out and "wrote [baselines] fixed_best_q_deg" in out
+    scenario = load_scenario(path)
+    robot = scenario.load_robot()
+    target, q = scenario.task_and_start(robot, "fixed_best")
+    assert np.allclose(np.degrees(robot.angles(q)), scenario.baselines.fixed_best_q_deg, atol=1e-5)
+    assert main(["fixed-best", "paper-circle"]) == 2  # a hold task: no path bound to minimise
+    assert "fixed_best needs a path task" in capsys.readouterr().err
