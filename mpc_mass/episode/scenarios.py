@@ -26,6 +26,7 @@ from typing import Literal
 import numpy as np
 import pinocchio as pin
 
+from mpc_mass.episode.baselines import BASELINE_KEYS, BaselineError, Baselines, fixed_best_start
 from mpc_mass.formulations import _check_type, display_path
 from mpc_mass.model.kinematics import frame_pose, solve_ik
 from mpc_mass.model.robots import Payload, Robot, load_robot, registry, with_payload
@@ -37,7 +38,8 @@ PERCEPTIONS = ("ee", "arm")
 TASK_KINDS = ("hold", "path")
 PATH_MODES = ("back_and_forth", "loop")
 TOP_KEYS = ("name", "description", "robot", "duration_s", "seed", "perception", "task", "start_q_deg", "human",
-            "payload", "safety", "base_position_m", "surfaces", "rotor_inertia")
+            "payload", "safety", "base_position_m", "surfaces", "rotor_inertia", "baselines")
+STARTS = ("scenario", "fixed_best")  # where an episode starts: `Scenario.task_and_start(robot, start)`
 
 
 class ScenarioError(ValueError):
@@ -119,6 +121,7 @@ class Scenario:
     base_position_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the robot base in the world (e.g. on a bench)
     surfaces: tuple[Surface, ...] = ()  # the environment's rigid surfaces (`[[surfaces]]`): clamping contacts
     rotor_inertia: bool | None = None  # None: the robot file's `[rotor] include`; False: rigid links alone
+    baselines: Baselines = Baselines()  # `[baselines]`: the offline answers of the baseline formulations
 
     def __post_init__(self):
         if self.perception not in PERCEPTIONS:
@@ -136,15 +139,13 @@ class Scenario:
         rotor_inertia: bool | None = None,
     ) -> Scenario:
         """Return a copy with another duration, seed, robot (another robot holds its own home pose) or rotor switch."""
-        changes: dict = {}
-        if rotor_inertia is not None:
-            changes["rotor_inertia"] = bool(rotor_inertia)
+        changes: dict = {} if rotor_inertia is None else {"rotor_inertia": bool(rotor_inertia)}
         if duration_s is not None:
             changes["duration_s"] = float(duration_s)
         if seed is not None:
             changes["seed"] = int(seed)
         if robot is not None and robot != self.robot:
-            changes.update(robot=robot, start_q_deg=None)
+            changes.update(robot=robot, start_q_deg=None, baselines=Baselines())  # postures of another robot
             if isinstance(self.task, HoldTask):
                 changes["task"] = HoldTask(free_axes=self.task.free_axes)
         return dataclasses.replace(self, **changes)
@@ -153,8 +154,16 @@ class Scenario:
         """Return the scenario's robot, carrying the payload if the scenario has one, on its base position."""
         return build_robot(self.robot, self.payload, self.base_position_m, self.rotor_inertia)
 
-    def task_and_start(self, robot: Robot) -> tuple[pin.SE3, np.ndarray]:
-        """Return the task pose (world placement of the EE) and the starting posture q0 (nq) that holds it."""
+    def task_and_start(self, robot: Robot, start: str = "scenario") -> tuple[pin.SE3, np.ndarray]:
+        """Return the task pose (world placement of the EE) and the starting posture q0 (nq) that holds it.
+
+        `start` (a formulation's `start`): "scenario", the posture `start_q_deg` (or the task's) gives; "fixed_best",
+        the stored `[baselines] fixed_best_q_deg` (`fixed_best_start`).
+        """
+        if start not in STARTS:
+            raise ScenarioError(f"start: {start!r} is not one of {list(STARTS)}")
+        if start == "fixed_best":
+            return self.fixed_best_start(robot)
         if isinstance(self.task, PathTask):
             return self._path_start(robot)
         task_q = robot.q_home if self.task.q_deg is None else robot.q_from_angles(np.radians(self.task.q_deg))
@@ -163,6 +172,14 @@ class Scenario:
             return target, task_q.copy()
         return target, solve_ik(robot, target, robot.q_from_angles(np.radians(self.start_q_deg)))
 
+
+    def fixed_best_start(self, robot: Robot) -> tuple[pin.SE3, np.ndarray]:
+        """Return the task pose at t = 0 and the stored `fixed_best` posture holding it (`baselines.fixed_best_start`:
+        a ScenarioError naming the file, the key and the command that writes it when it is missing or stale)."""
+        try:
+            return fixed_best_start(self, robot)
+        except BaselineError as exc:
+            raise ScenarioError(str(exc)) from None
 
     def _path_start(self, robot: Robot) -> tuple[pin.SE3, np.ndarray]:
         """Return the first waypoint's placement and the IK posture reaching it nearest to `start_q_deg` (or home)."""
@@ -195,8 +212,7 @@ def with_base(robot: Robot, position_m) -> Robot:
 
 
 # ---------------------------------------------------------------------------------------------------- loading
-def build_robot(name: str, payload: Payload | None = None,
-                base_position_m: tuple[float, float, float] = (0.0, 0.0, 0.0),
+def build_robot(name: str, payload: Payload | None = None, base_position_m: tuple[float, float, float] = (0, 0, 0),
                 rotor_inertia: bool | None = None) -> Robot:
     """Return robot `name` carrying `payload` (if any), its base at `base_position_m` (world, m); `rotor_inertia`
     None follows the robot file, False loads it without rotor inertia."""
@@ -264,7 +280,22 @@ def load_scenario(path: str | os.PathLike) -> Scenario:
         base_position_m=_vector(spec.get("base_position_m", [0.0, 0.0, 0.0]), 3, path, "base_position_m"),
         surfaces=_surfaces(spec.get("surfaces", []), path),
         rotor_inertia=get("rotor_inertia", bool | None, None),
+        baselines=_baselines(spec.get("baselines", {}), path),
     )
+
+
+def _baselines(table, path: Path) -> Baselines:
+    """Return the `[baselines]`: `fixed_best_q_deg`, a list of finite angles (deg)."""
+    table = _table(table, path, "baselines")
+    _unknown(table, BASELINE_KEYS, path, "baselines.")
+    q = table.get("fixed_best_q_deg")
+    if q is None:
+        return Baselines()
+    q = _typed(q, tuple[float, ...], path, "baselines.fixed_best_q_deg")
+    if not q or not all(math.isfinite(v) for v in q):
+        raise ScenarioError(f"{path}: baselines.fixed_best_q_deg: expected finite angles in deg, one per DoF, got "
+                            f"{list(q)}")
+    return Baselines(fixed_best_q_deg=q)
 
 
 def _surfaces(items, path: Path) -> tuple[Surface, ...]:
