@@ -95,6 +95,8 @@ COLUMNS: tuple[Column, ...] = (  # in summary.csv's order; counters follow, in t
     Column("orientation_error_max_deg", "deg", ".4f", "orient err [deg]", "largest end-effector orientation error",
            True, paper_label="orient. err max [deg]", paper_fmt=".3f"),
     _ticks("joint_limit_violations", "q lim viol", "q-limit viol. [ticks]", "ticks with a joint outside its limits"),
+    Column("joint_speed_limit_fraction", "", ".3f", "at v lim", "share of the ticks with some joint at ≥ 99 % of its"
+           " speed limit", True),
     _ticks("torque_limit_violations", "tau lim viol", "τ-limit viol. [ticks]",
            "ticks where the QP asked for more than the torque limit"),
     _ticks("energy_violations", "E viol", "energy viol. [ticks]",

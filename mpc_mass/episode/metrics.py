@@ -29,6 +29,7 @@ BOUNDS_CSV_COLUMNS = ("t", "m_u", "m_u_oracle", "m_u_worst")  # then q_oracle_i,
 SUMMARY_COLUMNS = summary_columns()  # summary.csv's documented columns, from the registry (`mpc_mass.episode.columns`)
 
 LIMIT_TOL = 1e-9  # relative tolerance before a limit counts as violated
+JOINT_SPEED_LIMIT_SHARE = 0.99  # a joint this close to its speed limit counts as at it
 
 
 def joint_limit_violations(log: EpisodeLog, robot: Robot) -> int:
@@ -37,6 +38,11 @@ def joint_limit_violations(log: EpisodeLog, robot: Robot) -> int:
     span = robot.q_max - robot.q_min
     tol = LIMIT_TOL * np.where(np.isfinite(span), span, 1.0)
     return int(np.sum(np.any((q < robot.q_min - tol) | (q > robot.q_max + tol), axis=1)))
+
+
+def joint_speed_limit_fraction(log: EpisodeLog, robot: Robot) -> float:
+    """Return the share of ticks where some joint runs at ≥ 99 % of its speed limit (rad/s)."""
+    return float(np.mean(np.any(np.abs(log["v"]) >= JOINT_SPEED_LIMIT_SHARE * robot.v_max, axis=1)))
 
 
 def torque_limit_violations(log: EpisodeLog, robot: Robot) -> int:
@@ -83,6 +89,7 @@ def summarize(log: EpisodeLog, robot: Robot, *, formulation: str, scenario: str,
         "pose_error_max_mm": float(np.max(log["pos_err_mm"])),
         "orientation_error_max_deg": float(np.max(log["ori_err_deg"])),
         "joint_limit_violations": joint_limit_violations(log, robot),
+        "joint_speed_limit_fraction": joint_speed_limit_fraction(log, robot),
         "torque_limit_violations": torque_limit_violations(log, robot),
         "energy_violations": int(np.sum(log["e_toward_human"] > log["e_max"] * (1 + LIMIT_TOL))),
         "qp_failures": int(np.sum(log["qp_status"] != "optimal")),

@@ -69,6 +69,9 @@ def run_moving(figures: Path, workers: int = 2, echo: Callable[[str], None] = pr
     return out
 
 
+BASELINES = ("fixed", "fixed_best", "iso_constant")  # not minimisers: the rows a gain is measured against
+
+
 def read_rows(run: Path) -> list[dict]:
     """Return the summary rows of a moving run (`summary.csv`), numbers as floats where they parse."""
     with open(Path(run) / "summary.csv", newline="") as fh:
@@ -83,8 +86,9 @@ def read_rows(run: Path) -> list[dict]:
 
 
 def fastest_minimiser(rows: list[dict]) -> dict | None:
-    """Return the row with the shortest task time among the finished, violation-free rows other than `fixed`."""
-    ok = [r for r in rows if r["formulation"] != "fixed" and r["contact_violations"] == 0
+    """Return the row with the shortest task time among the finished, violation-free rows other than the baselines
+    (`BASELINES`)."""
+    ok = [r for r in rows if r["formulation"] not in BASELINES and r["contact_violations"] == 0
           and str(r["task_unfinished"]) != "True"]
     return min(ok, key=lambda r: r["task_time_s"]) if ok else None
 
@@ -130,9 +134,14 @@ def moving_values(rows: list[dict], allowed_map: dict | None, bound: dict | None
 def _formulation_values(rows: list[dict], prefix: str) -> dict[str, float]:
     """Return one run's per-formulation values, `<prefix>_<formulation>_<quantity>`."""
     fixed = next(r for r in rows if r["formulation"] == "fixed")
+    best = next((r for r in rows if r["formulation"] == "fixed_best"), None)
     values: dict[str, float] = {}
     for r in rows:
         head = f"{prefix}_{r['formulation']}"
+        if best is not None:
+            values[f"{head}_faster_than_fixed_best_pct"] = 100.0 * (1.0 - r["task_time_s"] / best["task_time_s"])
+        if "joint_speed_limit_fraction" in r:
+            values[f"{head}_joint_speed_limit_pct"] = 100.0 * r["joint_speed_limit_fraction"]
         values.update({
             f"{head}_task_time_s": r["task_time_s"],
             f"{head}_faster_pct": 100.0 * (1.0 - r["task_time_s"] / fixed["task_time_s"]),
@@ -293,9 +302,9 @@ def plot_allowed_map(allowed: dict):
     return fig
 
 
-MOVING_HEADER = ["formulation", "task time [s]", "faster than fixed [%]", "speed cut [% of ticks]",
-                 "mean path speed [m/s]", "contact violations", "SSM violations", "path error max [mm]",
-                 "mean m_u [kg]"]
+MOVING_HEADER = ["formulation", "task time [s]", "faster than fixed_best [%]", "faster than fixed [%]",
+                 "speed cut [% of ticks]", "at a joint-speed limit [% of ticks]", "mean path speed [m/s]",
+                 "contact violations", "SSM violations", "path error max [mm]", "mean m_u [kg]"]
 
 
 def _moving_table(rows: list[dict], values: dict[str, float], prefix: str) -> str:
@@ -305,12 +314,16 @@ def _moving_table(rows: list[dict], values: dict[str, float], prefix: str) -> st
     body = []
     for r in rows:
         h = f"{prefix}_{r['formulation']}"
+        vs_best = values.get(h + "_faster_than_fixed_best_pct")
+        at_limit = values.get(h + "_joint_speed_limit_pct")
         body.append([f"`{r['formulation']}`", f"{values[h + '_task_time_s']:.2f}",
+                     "—" if vs_best is None or r["formulation"] == "fixed_best" else f"{vs_best:.1f}",
                      "—" if r["formulation"] == "fixed" else f"{values[h + '_faster_pct']:.1f}",
-                     f"{values[h + '_speed_limited_pct']:.1f}", f"{values[h + '_path_speed_mean_m_s']:.3f}",
+                     f"{values[h + '_speed_limited_pct']:.1f}", "—" if at_limit is None else f"{at_limit:.1f}",
+                     f"{values[h + '_path_speed_mean_m_s']:.3f}",
                      f"{values[h + '_contact_violations']:.0f}", f"{values[h + '_ssm_violations']:.0f}",
                      f"{values[h + '_path_error_max_mm']:.2f}", f"{values[h + '_m_u_mean_kg']:.2f}"])
-    return markdown_table(MOVING_HEADER, body, "lrrrrrrrr")
+    return markdown_table(MOVING_HEADER, body, "l" + "r" * (len(MOVING_HEADER) - 1))
 
 
 def moving_markdown(rows: list[dict], values: dict[str, float], run_label: str,
