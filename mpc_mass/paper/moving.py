@@ -331,10 +331,13 @@ def moving_markdown(rows: list[dict], values: dict[str, float], run_label: str,
     """Return the part's markdown: the per-formulation table, the map's medians, the figures, then one table per
     other scenario (`others`: scenario → (rows, run label))."""
     lines = [f"## What the mass buys: `{SCENARIO}` at the ISO/TS 15066 limit (`{run_label}/`)", "",
-             "Three cycles of the pick-place path; every robot body against every human capsule, rotor inertia on, "
-             "contact types from the bench's geometry; the path speed is cut where a pair's robot closing speed would "
-             "pass its speed-and-separation limit one tick ahead (`mpc_mass.safety.ssm`), the QP's rows hold it; "
-             "violations against the true human.", "",
+             "Three cycles of the pick-place path; every robot body (the tool as a 5 cm sphere) against every "
+             "human capsule, rotor inertia on, contact types from the bench's geometry; the path speed is cut where "
+             "a pair's robot closing speed would pass its speed-and-separation limit one tick ahead "
+             "(`mpc_mass.safety.ssm`), the QP's rows hold it; violations against the true human. Baselines: "
+             "`fixed` (the scenario's start posture, held), `fixed_best` (the best constant posture of the start "
+             "pose's self-motion, `mpc-mass fixed-best`), `iso_constant` (`fixed_best`'s posture, the cap and rows "
+             "on ISO/TS 15066's constant m_R = M/2 + m_L). Every gain is stated against `fixed_best` first.", "",
              _moving_table(rows, values, "moving"), ""]
     if "moving_map_points" in values:
         lines += [f"Allowed closing speed toward the chest over {values['moving_map_points']:.0f} reachable points of "
@@ -343,8 +346,11 @@ def moving_markdown(rows: list[dict], values: dict[str, float], run_label: str,
                   f"{values['moving_map_lowest_median_m_s']:.3f} m/s at the lowest-mass posture (median gain "
                   f"{values['moving_map_gain_median_pct']:.1f} %).", ""]
     if "moving_bound_gain_pct" in values:
-        lines += ["What choosing postures can buy on this path at most (`mpc_mass.paper.moving.task_time_bound`: the "
-                  "time-optimal speed profile under the chest's energy limit, the person standing as at t = 0): "
+        lines += ["What choosing postures could buy on this path under the chest's contact limit alone "
+                  "(`mpc_mass.paper.moving.task_time_bound`: the time-optimal speed profile with the robot's closing "
+                  "speed toward the chest at most its allowed contact speed v_c, the person standing as at t = 0, "
+                  "no stop-before-contact credit; not a bound of the closed loop, whose speed-and-separation law "
+                  "also allows any speed it can stop from): "
                   f"{values['moving_bound_fixed_task_time_s']:.2f} s at the postures IK reaches from the start, "
                   f"{values['moving_bound_lowest_task_time_s']:.2f} s at the lowest-mass posture of every point, "
                   f"{values['moving_bound_gain_pct']:.1f} % faster; the away legs (no closing speed) run at the "

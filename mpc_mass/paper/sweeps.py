@@ -28,6 +28,8 @@ SWEEP_FILES = ("sweep.json", "summary.csv", "summary.parquet", "stats.csv")
 OPTIONAL_FILES = ("clairvoyant.csv",)  # `mpc-mass clairvoyant --sweep`'s bound on a subset of the humans
 FIGURES = ("box.png", "cdf.png", "forest.png")
 TUNE_FILE = "tune.json"
+# when the robot and safety model changed (rotor inertia on, whole-arm SSM+PFL law): older sweeps are flagged
+MODEL_CHANGE_UTC = "2026-12-24T00:00:00+00:00"
 PREFIXES = ("sweep_", "tune_")  # the json keys this part owns
 
 
@@ -146,13 +148,22 @@ def sweeps_part(root: Path) -> tuple[str, dict[str, float]]:
              "each folder's `figures/`. Statistics: `mpc_mass.sweep.stats` (percentile bootstrap of the mean, 2000 "
              "resamples, seed 0; paired differences per human against `fixed`; two-sided Wilcoxon signed-rank "
              "test, scipy; win rate: share of humans with a lower value than under `fixed`, a mass or on a path the "
-             "task time).", ""]
+             "task time).", "",
+             f"**Model caveat.** Every sweep and tune here dated before {MODEL_CHANGE_UTC[:10]} (each says its date "
+             "below; a tune without a date predates it) ran the previous robot and safety model: no rotor inertia, "
+             "the tool point alone as a candidate contact, a braking credit instead of the speed-and-separation law. "
+             "Their numbers are of that model and are not comparable with the tables above until rerun "
+             "(`mpc-mass sweep` / `mpc-mass tune` with the same files); the formulations tuned there keep those "
+             "settings.", ""]
     for folder in tunes:
         data = json.loads((folder / TUNE_FILE).read_text(encoding="utf-8"))
         parts.append(tune_markdown(data, f"sweeps/{folder.name}"))
         values.update(tune_values(data))
     for folder in sweeps:
         parts.append(sweep_markdown(folder).replace("## Sweep", "### Sweep", 1))
+        created = json.loads((folder / "sweep.json").read_text(encoding="utf-8")).get("created_utc", "")
+        if created < MODEL_CHANGE_UTC:
+            parts.append(f"*Run {created[:10] or 'undated'}: the previous model (see the caveat above).*\n")
         parts.append(f"Figures: `sweeps/{folder.name}/figures/` ({', '.join(FIGURES)}).\n")
         values.update(sweep_values(folder))
     return "\n".join(parts) + "\n", values
