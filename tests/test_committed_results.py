@@ -57,32 +57,37 @@ def test_the_paper_run_is_every_shipped_hold_formulation():
     assert set(paper_rows()) == hold
 
 
-def test_the_mpcs_lower_the_gap_to_the_oracle_below_the_gradients():
-    """Every hold MPC's gap to the oracle lies between SQP-RTI's and fatrop's, all below the seed's gradient's."""
-    gap = _f(paper_rows(), "oracle_gap_mean_pct")
-    assert min(gap[n] for n in HOLD_MPCS) == gap["mpc_rti"] and max(gap[n] for n in HOLD_MPCS) == gap["mpc_fatrop"]
-    assert gap["mpc_fatrop"] < gap["nullspace_gradient"]
+def test_with_rotor_inertia_every_mpc_but_ipopts_is_near_the_oracle_and_ipopt_fails_at_its_cap():
+    """Every hold MPC but `mpc` is within 2 % of the oracle on average, below the seed's gradient's gap; `mpc` (IPOPT,
+    50 iterations) fails on more than 90 % of its calls and so stays within a point of `fixed`'s gap."""
+    rows = paper_rows()
+    gap = _f(rows, "oracle_gap_mean_pct")
+    for n in HOLD_MPCS[1:]:
+        assert gap[n] < 2.0 and gap[n] < gap["nullspace_gradient"], n
+    assert float(rows["mpc"]["failed_calls_pct"]) > 90 and abs(gap["mpc"] - gap["fixed"]) < 1.0
 
 
 def test_the_freshest_plan_has_the_lowest_maximum_of_the_full_mpcs():
-    """SQP-RTI (the highest rate and shortest latency of the full-OCP MPCs) has the lowest max m_u of them; IPOPT's
-    and fatrop's are above the seed's gradient's; the normalised gradient (proportional near the minimum) has the
-    lowest max m_u of the run."""
+    """SQP-RTI (the highest rate and shortest latency of the full-OCP MPCs) has the lowest max m_u of them and the
+    seed's gradient a higher one; the normalised gradient has the lowest mean m_u of the run."""
     rows = paper_rows()
-    m_max = _f(rows, "m_u_max")
+    m_max, mean = _f(rows, "m_u_max"), _f(rows, "m_u_mean")
     assert min(("mpc", "mpc_rti", "mpc_fatrop"), key=m_max.get) == "mpc_rti"
-    assert min(m_max, key=m_max.get) == "nullspace_gradient_motion"
-    assert m_max["mpc"] > m_max["nullspace_gradient"] and m_max["mpc_fatrop"] > m_max["nullspace_gradient"]
+    assert m_max["nullspace_gradient"] > m_max["mpc_rti"]
+    assert min(mean, key=mean.get) == "nullspace_gradient_motion"
     f = {n: load_formulation(n) for n in ("mpc", "mpc_rti", "mpc_fatrop")}
     assert f["mpc_rti"].rate_hz > max(f["mpc"].rate_hz, f["mpc_fatrop"].rate_hz)
     assert f["mpc_rti"].latency_s < min(f["mpc"].latency_s, f["mpc_fatrop"].latency_s)
 
 
-def test_oracle_tracking_has_the_lowest_mean_not_the_lowest_max_and_the_tuned_gradient_passes_a_limit():
+def test_no_hold_formulation_passes_a_joint_limit_and_the_rigid_reproduction_brackets_the_seed():
+    """The joint range guarded as a joint that can still stop: no hold formulation leaves it; the seed's two
+    formulations without rotor inertia (`compare-rigid/`) span the seed's fixed band, far below the rotor-on masses."""
     rows = paper_rows()
-    mean, m_max = _f(rows, "m_u_mean"), _f(rows, "m_u_max")
-    assert min(mean, key=mean.get) == "oracle_tracking" and min(m_max, key=m_max.get) != "oracle_tracking"
-    assert float(rows["nullspace_gradient_tuned"]["joint_limit_violations"]) > 0
+    assert all(int(float(r["joint_limit_violations"])) == 0 for r in rows.values())
+    rigid = {r["formulation"]: r for r in _rows(ROOT / "paper" / "figures" / "compare-rigid")}
+    assert float(rigid["fixed"]["m_u_min"]) < 2.6 and float(rigid["fixed"]["m_u_max"]) > 4.3
+    assert float(rows["fixed"]["m_u_min"]) > 2 * float(rigid["fixed"]["m_u_max"])
 
 
 # --- the moving runs (docs/scenarios.md) ----------------------------------------------------------------------------

@@ -220,20 +220,26 @@ def test_contact_violations_and_who_drove_them_by_hand():
 
 
 @pytest.mark.slow
-def test_the_logged_pairs_match_an_independent_recompute_on_pick_place_walk():
-    # 3 s of the walker passing the arm, fixed posture: at 25 ticks, every robot body × every human capsule by coal,
-    # m_R from Pinocchio at coal's witness point, the law by brute force; the log's largest v_robot / v_allowed
-    # over all pairs, and the closest distance, must agree (a layer blind to the person's speed would not)
-    scenario = get_scenario("pick-place-walk").with_overrides(duration_s=3.0)
+@pytest.mark.parametrize("name, duration, ticks", [("pick-place-walk", 3.0, 25), ("pick-place", 2.0, 10),
+                                                   ("pick-place-panda", 2.0, 10)])
+def test_the_logged_pairs_match_an_independent_recompute(name, duration, ticks):
+    # a short episode of each moving scenario, fixed posture: at sampled ticks, every robot body (the tool as its
+    # declared sphere) × every human capsule by coal, m_R (rotor inertia on) from Pinocchio at coal's witness point,
+    # the contact type by a sampled ray against the scenario's surfaces, the law by brute force; the log's largest
+    # v_robot / v_allowed over all pairs, the closest distance and the contact-violation flag must agree (a layer
+    # blind to the person's speed would not: the walker closes on the arm)
+    scenario = get_scenario(name).with_overrides(duration_s=duration)
     episode = Episode(scenario, load_formulation("fixed"))
     log = episode.run()
     robot, model = episode.robot, episode.robot.model
+    assert np.all(model.armature > 0)
     data = model.createData()
     motion, body = episode.motion, episode.sensor.body
     settings = episode.safety
     frames = (robot.ee_frame_id,) + episode._link_frames
-    links = []
-    for k in np.linspace(100, log.n - 100, 25).astype(int):  # off the walk's start and turn (velocity kinks)
+    boxes = [(np.subtract(b.center_m, b.half_extents_m), np.add(b.center_m, b.half_extents_m))
+             for b in scenario.surfaces]
+    for k in np.linspace(100, log.n - 100, ticks).astype(int):  # off the walk's start and turn (velocity kinks)
         t = log["t"][k]
         q, v = robot.q_from_angles(log["q"][k]), log["v"][k]
         state = ControlState.compute(robot, data, q, v)
@@ -241,12 +247,12 @@ def test_the_logged_pairs_match_an_independent_recompute_on_pick_place_walk():
         act = episode._actuation(state)
         caps = body_at(body, motion, t)
         before, after = body_at(body, motion, t - 1e-5), body_at(body, motion, t + 1e-5)
-        tool = CapsuleSet.points(data.oMf[robot.ee_frame_id].translation[None, :].copy())
-        robot_caps = CapsuleSet(("tool",) + episode.geometry.capsules(data).names, ("robot",) * len(frames),
-                                np.vstack([tool.p0, episode.geometry.capsules(data).p0]),
-                                np.vstack([tool.p1, episode.geometry.capsules(data).p1]),
-                                np.concatenate([[0.0], episode.geometry.capsules(data).radius]), (None,) * len(frames))
-        ratios, dists = [], []
+        tool = data.oMf[robot.ee_frame_id].translation[None, :].copy()
+        links = episode.geometry.capsules(data)
+        robot_caps = CapsuleSet(("tool",) + links.names, ("robot",) * len(frames), np.vstack([tool, links.p0]),
+                                np.vstack([tool, links.p1]), np.concatenate([[settings.tool_radius_m], links.radius]),
+                                (None,) * len(frames))
+        ratios, dists, hits = [], [], []
         for i, j, dist, p_robot, p_human in coal_pairs(robot_caps, caps):
             u = (p_human - p_robot) / np.linalg.norm(p_human - p_robot)
             w = u @ point_jacobian(model, data, frames[i], p_robot)
@@ -258,7 +264,8 @@ def test_the_logged_pairs_match_an_independent_recompute_on_pick_place_walk():
             vel = ((1 - s) * (after.p0[j] - before.p0[j]) + s * (after.p1[j] - before.p1[j])) / 2e-5
             region = caps.back_regions[j] if caps.back_regions[j] is not None and u @ caps.forward > 0 \
                 else caps.regions[j]
-            _, _, v_c = contact_speed(region, False, m_r)  # no surface the walker can be clamped against here
+            clamped = any(ray_hits_box(p_human, u, 2.0 * caps.radius[j], lo, hi) for lo, hi in boxes)
+            e_max, mu, v_c = contact_speed(region, clamped, m_r)
             c = np.linalg.solve(state.M, w)
             a_star = np.linalg.solve(state.M, -np.sign(c) * robot.tau_max - state.h)
             with np.errstate(divide="ignore", invalid="ignore"):
@@ -268,7 +275,8 @@ def test_the_logged_pairs_match_an_independent_recompute_on_pick_place_walk():
                                                a_max=settings.human_accel_max_m_s2)
             ratios.append(max(w @ v, 0.0) / allowed if w @ v > 0 else 0.0)
             dists.append(dist)
+            hits.append(dist <= settings.contact_tolerance_m and 0.5 * mu * max(w @ v - u @ vel, 0.0) ** 2 > e_max)
         assert log["d_contact"][k] == pytest.approx(min(dists), abs=1e-6)
         assert log["speed_ratio_true"][k] == pytest.approx(max(ratios), rel=5e-3, abs=1e-4)
-        links.append(log["binding_link"][k])
-    assert np.max(log["speed_ratio_true"]) > 0.05  # the check is not vacuous: the arm closes on the walker
+        assert bool(log["contact_violation"][k]) == any(hits)
+    assert np.max(log["speed_ratio_true"]) > 0.05  # the check is not vacuous: the arm closes on a person
