@@ -105,52 +105,46 @@ def test_the_committed_moving_run_used_the_current_files(scenario):
         assert json.loads(json.dumps(current, default=str)) == recorded, recorded["name"]
 
 
-def test_on_pick_place_the_progress_mpc_is_fastest_below_the_target_with_the_smallest_path_error():
-    rows = {r["formulation"]: r for r in moving_rows("pick-place")}
+BASELINES = ("fixed", "fixed_best", "iso_constant")
+FAST_RECONFIGURING = ("nullspace_gradient_motion", "nullspace_gradient_tuned", "oracle_tracking")
+
+
+@pytest.mark.parametrize("scenario", list(RUNS))
+def test_under_the_whole_arm_law_no_baseline_is_slowed_and_no_run_touches_above_the_limit(scenario):
+    rows = {r["formulation"]: r for r in moving_rows(scenario)}
+    assert set(BASELINES) <= set(rows)
+    for name in BASELINES:
+        assert float(rows[name]["speed_limited_fraction"]) == 0.0 and int(float(rows[name]["ssm_violations"])) == 0
+    assert all(int(float(r["contact_violations"])) == 0 for r in rows.values())
+
+
+@pytest.mark.parametrize("scenario", list(RUNS))
+def test_no_minimiser_beats_the_best_constant_posture_and_the_fast_ones_break_the_ssm_law(scenario):
+    """Every minimiser's task time is at least `fixed_best`'s; the three that reconfigure fastest are slower and
+    close on the person faster than the speed-and-separation law allows on some ticks."""
+    rows = {r["formulation"]: r for r in moving_rows(scenario)}
     t = _f(rows, "task_time_s")
-    gain = {k: 100 * (1 - t[k] / t["fixed"]) for k in t}
-    best = min((k for k in t if k != "fixed"), key=t.get)
-    assert best == "mpc_progress" and gain[best] < MOVING_TARGET_PCT
-    error = _f(rows, "path_error_max_mm")
-    assert min(error, key=error.get) == best
-    assert all(float(r["energy_violations_true"]) == 0 for r in rows.values())
+    assert min(t[n] for n in t if n not in BASELINES) >= t["fixed_best"] - 1e-9
+    for name in FAST_RECONFIGURING:
+        assert t[name] > t["fixed_best"] and int(float(rows[name]["ssm_violations"])) > 0, name
 
 
 def test_planned_progress_buys_no_time():
-    """`mpc_progress` against `mpc_path` (the same MPC without planned progress): the same task time to 10 ms and
-    the same mean mass to 2 decimals on pick-place, the same task time to 2 decimals on the Panda."""
+    """`mpc_progress` against `mpc_path` (the same MPC without planned progress) on pick-place: the same task time to
+    10 ms and the same mean mass to 2 decimals."""
     rows = {r["formulation"]: r for r in moving_rows("pick-place")}
     t, m = _f(rows, "task_time_s"), _f(rows, "m_u_mean")
     assert abs(t["mpc_progress"] - t["mpc_path"]) < 0.01 and f"{m['mpc_progress']:.2f}" == f"{m['mpc_path']:.2f}"
-    panda = {r["formulation"]: float(r["task_time_s"]) for r in moving_rows("pick-place-panda")}
-    assert f"{panda['mpc_progress']:.2f}" == f"{panda['mpc_path']:.2f}"
 
 
 def test_the_path_mpcs_stop_most_solves_at_their_iteration_cap():
-    rows = {r["formulation"]: r for r in moving_rows("pick-place")}
-    path, progress = rows["mpc_path"], rows["mpc_progress"]
-    calls = int(float(path["generator_calls"]))
-    assert calls == int(float(progress["generator_calls"]))
-    for r in (path, progress):
-        assert calls / 2 < int(float(r["mpc_iteration_caps"])) < calls
-
-
-def test_on_the_panda_the_motion_gradient_gains_most_against_the_limits_and_oracle_tracking_is_slower():
-    panda = {r["formulation"]: r for r in moving_rows("pick-place-panda")}
-    t = _f(panda, "task_time_s")
-    best = min((k for k in t if k != "fixed"), key=t.get)
-    assert best == "nullspace_gradient_motion" and float(panda[best]["joint_limit_violations"]) > 0
-    assert t["oracle_tracking"] > t["fixed"]
-    error = _f(panda, "path_error_max_mm")
-    assert min(error, key=error.get) == "mpc_path"
-
-
-def test_the_walker_makes_every_run_unsafe_and_unfinished():
-    walk = {r["formulation"]: r for r in moving_rows("pick-place-walk")}
-    viol = [int(float(r["energy_violations_true"])) for r in walk.values()]
-    qp = [int(float(r["qp_failures"])) for r in walk.values()]
-    assert min(viol) > 0 and 0 <= min(qp) <= max(qp) < 100
-    assert all(r["task_unfinished"] == "True" for r in walk.values())
+    for scenario in RUNS:
+        rows = {r["formulation"]: r for r in moving_rows(scenario)}
+        path, progress = rows["mpc_path"], rows["mpc_progress"]
+        calls = int(float(path["generator_calls"]))
+        assert calls == int(float(progress["generator_calls"]))
+        for r in (path, progress):
+            assert calls / 2 < int(float(r["mpc_iteration_caps"])) < calls
 
 
 @pytest.mark.slow

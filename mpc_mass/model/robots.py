@@ -9,8 +9,8 @@ are per degree of freedom (length nv, ±inf for continuous joints);
 
 Rotor inertia. A robot file's `[rotor] armature_kg_m2` (per DoF: motor rotor inertia × gear ratio², seen at the
 joint) becomes `model.armature`, which Pinocchio's `crba`/`rnea`/`aba` and the symbolic transcription add on the
-diagonal of M. The loader applies it unless the file says `[rotor] include = false` (every shipped file does for
-now, see robots/README.md) or `load_robot(..., rotor_inertia=False)`; `rotor_inertia=True` applies it regardless.
+diagonal of M. The loader applies it unless the file says `[rotor] include = false` (of the shipped files only
+jaco2's, see robots/README.md) or `load_robot(..., rotor_inertia=False)`; `rotor_inertia=True` applies it regardless.
 """
 
 from __future__ import annotations

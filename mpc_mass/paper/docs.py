@@ -217,8 +217,22 @@ def compare_realtime(root: Path) -> str:
 
 
 MOVING_COLUMNS = (("task time [s]", "task_time_s", ".2f"), ("contact viol", "contact_violations", ".0f"),
+                  ("SSM viol", "ssm_violations", ".0f"), ("speed cut [%]", "speed_limited_fraction", "%"),
+                  ("at a joint-speed limit [%]", "joint_speed_limit_fraction", "%"),
                   ("path err max [mm]", "path_error_max_mm", ".2f"), ("mean m_u [kg]", "m_u_mean", ".2f"),
-                  ("q-limit ticks", "joint_limit_violations", ".0f"), ("QP fail ticks", "qp_failures", ".0f"))
+                  ("QP fail ticks", "qp_failures", ".0f"))
+
+
+def _cell(value, fmt: str) -> str:
+    """Return a table cell: a share as a percentage with one decimal ("%"), else the format spec's."""
+    return f"{100 * _num(value):.1f}" if fmt == "%" else format(_num(value), fmt)
+
+
+def _faster(r: dict, base: dict | None) -> str:
+    """Return how much faster than the row `base` the row `r` is (%), "—" for the row itself or without one."""
+    if base is None or r is base:
+        return "—"
+    return f"{100 * (1 - _num(r['task_time_s']) / _num(base['task_time_s'])):.1f}"
 
 
 def moving_table(scenario: str) -> Callable[[Path], str]:
@@ -226,15 +240,16 @@ def moving_table(scenario: str) -> Callable[[Path], str]:
 
     def render(root: Path) -> str:
         rows = read_summary(root / MOVING_RUNS[scenario])
-        fixed = by_name(rows)["fixed"]
+        named = by_name(rows)
+        fixed, best = named["fixed"], named.get("fixed_best")
         body = []
         for r in rows:
-            faster = "—" if r is fixed else f"{100 * (1 - _num(r['task_time_s']) / _num(fixed['task_time_s'])):.1f}"
             capped = _num(r.get("mpc_iteration_caps"))
             calls = f"{int(capped)} of {r['generator_calls']}" if capped == capped else "–"
-            body.append([f"`{r['formulation']}`", format(_num(r["task_time_s"]), ".2f"), faster]
-                        + [format(_num(r[k]), f) for _, k, f in MOVING_COLUMNS[1:]] + [calls])
-        header = ["formulation", "task time [s]", "faster than fixed [%]"] + [h for h, _, _ in MOVING_COLUMNS[1:]]
+            body.append([f"`{r['formulation']}`", format(_num(r["task_time_s"]), ".2f"), _faster(r, best),
+                         _faster(r, fixed)] + [_cell(r[k], f) for _, k, f in MOVING_COLUMNS[1:]] + [calls])
+        header = (["formulation", "task time [s]", "faster than fixed_best [%]", "faster than fixed [%]"]
+                  + [h for h, _, _ in MOVING_COLUMNS[1:]])
         unfinished = [r["formulation"] for r in rows if r.get("task_unfinished") is True]
         note = ("\n\nUnfinished within the episode (task time extrapolated): "
                 f"{'every formulation' if len(unfinished) == len(rows) else _names(unfinished)}.") if unfinished else ""
@@ -244,15 +259,19 @@ def moving_table(scenario: str) -> Callable[[Path], str]:
 
 
 def moving_target(root: Path) -> str:
-    """Whether the committed `pick-place` run meets the moving-task issue's target, and its fastest formulation."""
-    rows = by_name(read_summary(root / MOVING_RUNS["pick-place"]))
-    t_fixed = _num(rows["fixed"]["task_time_s"])
-    gains = {n: 100 * (1 - _num(r["task_time_s"]) / t_fixed) for n, r in rows.items()
-             if n != "fixed" and _num(r["contact_violations"]) == 0}
-    best = max(gains, key=gains.get)
-    return (f"The moving-task issue's target, {MOVING_TARGET_PCT:g} % faster than `fixed` with no energy violation "
-            f"against the true human, is {'met' if gains[best] >= MOVING_TARGET_PCT else 'not met'} on `pick-place`: "
-            f"the fastest formulation without a violation, `{best}`, is {gains[best]:.1f} % faster.")
+    """Whether a minimiser beats the best constant posture (`fixed_best`) on each committed moving run."""
+    parts = []
+    for scenario in MOVING_RUNS:
+        rows = by_name(read_summary(root / MOVING_RUNS[scenario]))
+        t_best = _num(rows["fixed_best"]["task_time_s"])
+        gains = {n: 100 * (1 - _num(r["task_time_s"]) / t_best) for n, r in rows.items()
+                 if n not in ("fixed", "fixed_best", "iso_constant") and _num(r["contact_violations"]) == 0}
+        best = max(gains, key=gains.get)
+        parts.append(f"on `{scenario}` the fastest minimiser without a contact violation, `{best}`, is "
+                     f"{gains[best]:.1f} % faster than `fixed_best` ({_num(rows['fixed_best']['task_time_s']):.2f} s; "
+                     f"`fixed` {_num(rows['fixed']['task_time_s']):.2f} s, `iso_constant` "
+                     f"{_num(rows['iso_constant']['task_time_s']):.2f} s)")
+    return "Against the best constant posture: " + "; ".join(parts) + "."
 
 
 def pick_place_sweep(root: Path) -> str:

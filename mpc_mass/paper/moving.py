@@ -149,6 +149,8 @@ def _formulation_values(rows: list[dict], prefix: str) -> dict[str, float]:
             f"{head}_path_speed_mean_m_s": r["path_speed_mean"],
             f"{head}_contact_violations": r["contact_violations"],
             f"{head}_ssm_violations": r["ssm_violations"],
+            f"{head}_min_distance_m": r["min_distance_m"],
+            f"{head}_binding_links": r["binding_links"],
             f"{head}_path_error_max_mm": r["path_error_max_mm"],
             f"{head}_m_u_mean_kg": r["m_u_mean"],
         })
