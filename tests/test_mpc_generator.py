@@ -203,3 +203,22 @@ def test_the_energy_rows_get_the_layers_contact_law(setup):
         assert k0[3 + 4 * npts + j] == pytest.approx(1.0 / iso_table()["chest"]["effective_mass_kg"], rel=1e-12)
         assert k0[3 + 5 * npts + j] == pytest.approx(max(0.5 * u[1], 0.0), rel=1e-12)
         assert k0[3 + 5 * npts + j] > 0.1  # the person closes on every point: the term is not vacuous
+
+
+@pytest.mark.slow
+def test_perfect_prediction_moves_the_limbs(setup):
+    # a person reaching (an articulated motion): the predicted closest points are those of the posed skeleton at
+    # every knot, not of the body moved rigidly, and they differ where the arm reaches
+    robot, target, q0, _, body = setup
+    reach = make_motion("stand_and_reach", x=0.9, y=0.3, reach_time=0.6, hold=0.2, period=2.0, phase=0.0)
+    gen = MPC(robot, Settings(ocp=OCPSettings(horizon=N, dt=DT), solver=SolverSettings(compiled=False),
+                              prediction="perfect"),
+              Context(target, q0, human_motion=reach, human_body=body, period_s=PERIOD))
+    obs = observation(setup, t=0.2)
+    ee = target.translation
+    steps = obs.t + np.arange(N + 1) * DT
+    posed = unit(np.array([perceive(body.skeleton.posed(reach, t), ee).human_point for t in steps]) - ee)
+    rigid = unit(np.array([perceive(body.in_world(reach.pose(t)), ee).human_point for t in steps]) - ee)
+    got = ee_directions(gen, gen.parameters(obs))
+    np.testing.assert_allclose(got, posed, atol=1e-12)
+    assert np.max(np.abs(got - rigid)) > 1e-3  # the limbs' motion is what differs

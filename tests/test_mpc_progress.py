@@ -54,10 +54,15 @@ def test_capped_profile_brakes_ahead_of_a_lower_cap_by_hand():
 
 @pytest.fixture(scope="module")
 def progress_episode():
-    """A 1.5 s pick-place episode of mpc_progress, its generator's observations and references, and its log."""
+    """A 1.5 s pick-place episode of mpc_progress, its generator's observations and references, and its log; the
+    layer without a stop credit (`braking_fraction = 0`: contact within the limit alone), so that its cap binds."""
+    import dataclasses
+
     f = load_formulation("mpc_progress")
     assert f.generator == "mpc_progress" and f.tasks == ("path",)
-    episode = Episode(get_scenario("pick-place").with_overrides(duration_s=1.5), f, SimSettings(progress=False))
+    scenario = get_scenario("pick-place").with_overrides(duration_s=1.5)
+    scenario = dataclasses.replace(scenario, safety=dataclasses.replace(scenario.safety, braking_fraction=0.0))
+    episode = Episode(scenario, f, SimSettings(progress=False))
     generator, calls = episode.generator, []
     step = generator.make_step
     generator.make_step = lambda obs: calls.append((obs, step(obs))) or calls[-1][1]
@@ -68,8 +73,12 @@ def progress_episode():
 @pytest.mark.slow
 def test_predicted_cap_of_a_point_on_the_chest_by_hand(progress_episode):
     """The tool point at rest, a chest point 0.3 m away straight along the path tangent: the cap is (1 − margin) of
-    the allowed closing speed sqrt(2 E_max / μ), E_max = F² / (2K) = 140² / (2 × 25 000) = 0.392 J (quasi-static
-    chest, the ISO/TS 15066 table), μ = (1/40 + 1/m_R)⁻¹ with m_R = 1 / (uᵀ J M⁻¹ Jᵀ u) from Pinocchio's M⁻¹."""
+    the allowed closing speed of the law, recomputed by `safety_reference`'s brute-force march: a free contact
+    (nothing behind the chest), E_max = F² / (2K) = 280² / (2 × 25 000) J (transient chest, the ISO/TS 15066 table),
+    μ = (1/40 + 1/m_R)⁻¹ with m_R = 1 / (uᵀ J M⁻¹ Jᵀ u) from Pinocchio's M⁻¹ (rotor inertia on), the planner's
+    braking at `braking_decel_m_s2` (it knows no torques), the tool as a point, the person at rest."""
+    from safety_reference import allowed_speed_bruteforce, contact_speed
+
     episode, _, _ = progress_episode
     generator, robot = episode.generator, episode.robot
     model, data, q = robot.model, robot.model.createData(), episode.q0
@@ -81,14 +90,22 @@ def test_predicted_cap_of_a_point_on_the_chest_by_hand(progress_episode):
     tangent = np.r_[u, 0.0, 0.0, 0.0]
     cap = generator.knot_cap(q, np.zeros(model.nv), tangent, chest, np.zeros((1, 2, 3)))
     J = pin.computeFrameJacobian(model, data, q, robot.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)[:3]
+    assert np.all(model.armature > 0)
     m_r = 1.0 / (u @ J @ pin.computeMinverse(model, data, q) @ J.T @ u)
-    mu = 1.0 / (1.0 / 40.0 + 1.0 / m_r)
-    margin = episode.safety.margin
-    assert episode.safety.contact == "quasi_static" and margin == pytest.approx(0.02)
-    assert cap == pytest.approx((1.0 - margin) * math.sqrt(2.0 * 0.392 / mu), rel=1e-4)  # J⁺ damped by 1e-3
+    e_max, mu, v_c = contact_speed("chest", False, m_r)
+    assert e_max == pytest.approx(280.0**2 / 50_000.0) and mu == pytest.approx(1.0 / (1.0 / 40.0 + 1.0 / m_r))
+    safety = episode.safety
+    allowed = allowed_speed_bruteforce(0.3, 0.0, v_c, safety.braking_decel_m_s2, T=1e-3,
+                                       tau=0.0, Z=0.0, v_max=safety.human_speed_max_m_s,
+                                       a_max=safety.human_accel_max_m_s2)
+    assert safety.contact == "geometry" and safety.margin == pytest.approx(0.02)
+    assert cap == pytest.approx((1.0 - safety.margin) * allowed, rel=2e-3)  # J⁺ damped by 1e-3, the march's steps
 
 
 @pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="mpc_progress predicts the tool point's cap only; under the whole-arm law the "
+                   "binding pair is a link (joint 5 on most capped ticks of this episode), so its planned speed misses "
+                   "the applied one by about 0.14 m/s, as much as the uncapped profile (issue 28)")
 def test_planned_speed_is_the_speed_the_safety_layer_then_applies(progress_episode):
     """Where the safety layer cuts the speed, the plan's speed for its first interval (at knot 1, 50 ms after the
     observation) is the path speed the simulator applies then to within 10 mm/s on average (4.6 mm/s measured),

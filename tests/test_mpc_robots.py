@@ -65,7 +65,7 @@ def test_rho_is_measured_per_robot_and_a_stated_value_wins(panda, tmp_path):
     lwr = load_robot("lwr4plus")
     _, q_lwr = get_scenario("paper-circle").task_and_start(lwr)
     rho_lwr = resolve_q_regularization("robot", lwr, q_lwr)
-    assert 0.3 < rho_panda < 0.4 and 0.6 < rho_lwr < 0.9  # 0.35 and 0.75 kg/rad² measured (2.0 used to be both)
+    assert 1.4 < rho_panda < 1.7 and 7.5 < rho_lwr < 8.5  # 1.57, 7.93 kg/rad² with rotors (0.35, 0.75 without)
     # the median over the manifold lies between the extreme curvatures met on it (exact Hessians, CasADi)
     U = horizontal_directions(36)
     largest = [np.abs(_exact_curvature(robot, q, U)).max() for q in scan_self_motion(robot, q0, step=0.5)]

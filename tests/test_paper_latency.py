@@ -31,5 +31,6 @@ def test_results_md_latency_part_is_the_committed_study():
         (f, x, m) for f in FORMULATIONS for x in LATENCIES_S for m in (False, True)}
     values = parse_results_json((ROOT / "paper" / "results.md").read_text(encoding="utf-8"))
     assert {k: values[k] for k in latency_values(rows)} == pytest.approx(latency_values(rows))
-    with_margin = [r for r in rows if r["margin"]]
-    assert all(r["ssm_violations"] == 0 for r in with_margin)  # the margin restores 0 true violations
+    assert all(r["contact_violations"] == 0 for r in rows)  # nobody is touched above the limit, at any latency
+    fixed = [r for r in rows if r["formulation"] == "fixed"]
+    assert fixed and all(r["ssm_violations"] == 0 for r in fixed)  # the person stays beyond the arm's stop

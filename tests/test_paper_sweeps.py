@@ -73,14 +73,14 @@ def test_results_md_sweep_numbers_equal_numpy_and_scipy_on_the_committed_rows(na
     assert checked >= 4  # two metrics of at least two variants against fixed
 
 
-def test_pick_place_sweep_task_times_equal_numpy_and_scipy_and_a_cell_reruns_to_its_time(tmp_path):
+def test_pick_place_sweep_task_times_equal_numpy_and_scipy():
     """The moving-task sweep (`studies/sweeps/pick_place.toml`): results.md's task-time statistics recomputed from
-    summary.csv (paired per person against `fixed`: mean, win rate, Wilcoxon p), its people none of a tuning's, and
-    the current code reruns its first `fixed` cell to the committed task time and masses."""
+    summary.csv (paired per person against `fixed`: mean, win rate, Wilcoxon p), its people none of a tuning's. No
+    cell is rerun: it ran the previous safety model (the tool point alone, a braking credit, no rotor inertia),
+    which the code no longer has; results.md flags it."""
     from scipy.stats import wilcoxon
 
     from mpc_mass.sweep import load_sweep
-    from mpc_mass.sweep.cell import run_cell
     from mpc_mass.sweep.tune import load_tune
 
     folder = ROOT / "studies" / "sweeps"
@@ -107,18 +107,19 @@ def test_pick_place_sweep_task_times_equal_numpy_and_scipy_and_a_cell_reruns_to_
     assert 0 not in spec.seeds  # nor the scored person
     cells = {c.id: c for c in spec.cells()}
     assert {r["cell_id"] for r in rows} == set(cells)
-    first = next(r for r in rows if r["variant"] == "fixed")
-    again = run_cell(cells[first["cell_id"]], str(tmp_path))
-    for metric in ("task_time_s", "m_u_mean", "m_u_max"):
-        assert again[metric] == pytest.approx(first[metric], rel=1e-9), metric
 
 
 @pytest.mark.parametrize("name", ["lwr4plus", "panda"])
-def test_committed_cells_are_the_shipped_sweep_files_and_rerun_to_the_same_masses(name, tmp_path):
+def test_committed_cells_are_the_shipped_sweep_files_and_rerun_to_the_same_masses(name, tmp_path, monkeypatch):
     """The committed rows are cells of `studies/sweeps/<name>.toml` as it is now (ids hash the resolved
-    formulations), and the current code reruns one `fixed` and one gradient cell to the committed masses."""
+    formulations), and the current code, without rotor inertia (the model they ran), reruns one `fixed` cell to the
+    committed masses to 1e-9 and one gradient cell to 1e-6 (the joint range's stop bound came since)."""
+    import mpc_mass.episode.scenarios as scenarios
     from mpc_mass.sweep import load_sweep
     from mpc_mass.sweep.cell import run_cell
+
+    shipped = scenarios.get_scenario
+    monkeypatch.setattr(scenarios, "get_scenario", lambda name: shipped(name).with_overrides(rotor_inertia=False))
 
     rows = _rows(SWEEPS / name)
     cells = {c.id: c for c in load_sweep(ROOT / "studies" / "sweeps" / f"{name}.toml").cells()}
@@ -128,7 +129,8 @@ def test_committed_cells_are_the_shipped_sweep_files_and_rerun_to_the_same_masse
     for r in short:
         again = run_cell(cells[r["cell_id"]], str(tmp_path))
         for metric in ("m_u_mean", "m_u_max"):
-            assert again[metric] == pytest.approx(r[metric], rel=1e-9), (r["variant"], metric)
+            rel = 1e-9 if r["variant"] == "fixed" else 1e-6
+            assert again[metric] == pytest.approx(r[metric], rel=rel), (r["variant"], metric)
 
 
 def test_the_tuned_file_is_the_tuning_record_and_its_test_humans_are_held_out():

@@ -4,6 +4,7 @@ calculations; the switch that turns it off; clear errors for a bad table."""
 from __future__ import annotations
 
 import dataclasses
+import re
 import tomllib
 import zlib
 
@@ -140,11 +141,13 @@ def test_reflected_mass_with_rotors_is_the_hand_value_and_never_lower(name):
 def test_keyword_and_file_switch_give_zero_armature(tmp_path):
     assert np.all(load_robot("panda", rotor_inertia=False).armature == 0)
     assert np.all(load_robot("panda", rotor_inertia=True).armature == REFERENCE["panda"]["armature_kg_m2"])
-    text = (robots_dir() / "panda.toml").read_text()  # shipped with include = false
-    off = _toml(tmp_path, "panda_off", text)
+    text = (robots_dir() / "panda.toml").read_text()  # shipped with include = true
+    assert np.all(load_robot("panda").armature == REFERENCE["panda"]["armature_kg_m2"])
+    assert np.all(load_robot("jaco2").armature == 0)  # the one shipped file with include = false
+    off = _toml(tmp_path, "panda_off", re.sub(r"(?m)^include = true.*$", "include = false", text))
     assert np.all(load_robot(off).armature == 0) and load_robot(off).rotor_source == ""
     assert np.all(load_robot(off, rotor_inertia=True).armature == REFERENCE["panda"]["armature_kg_m2"])
-    on = _toml(tmp_path, "panda_on", text.replace("include = false", "include = true"))
+    on = _toml(tmp_path, "panda_on", text)
     assert np.all(load_robot(on).armature == REFERENCE["panda"]["armature_kg_m2"])
     no_table = _toml(tmp_path, "panda_bare", text[: text.index("[rotor]")])
     assert np.all(load_robot(no_table).armature == 0)

@@ -142,6 +142,7 @@ def _formulation_values(rows: list[dict], prefix: str) -> dict[str, float]:
             values[f"{head}_faster_than_fixed_best_pct"] = 100.0 * (1.0 - r["task_time_s"] / best["task_time_s"])
         if "joint_speed_limit_fraction" in r:
             values[f"{head}_joint_speed_limit_pct"] = 100.0 * r["joint_speed_limit_fraction"]
+        values.update({f"{head}_{k}": r[k] for k in ("min_distance_m", "binding_links") if k in r})
         values.update({
             f"{head}_task_time_s": r["task_time_s"],
             f"{head}_faster_pct": 100.0 * (1.0 - r["task_time_s"] / fixed["task_time_s"]),
@@ -149,8 +150,7 @@ def _formulation_values(rows: list[dict], prefix: str) -> dict[str, float]:
             f"{head}_path_speed_mean_m_s": r["path_speed_mean"],
             f"{head}_contact_violations": r["contact_violations"],
             f"{head}_ssm_violations": r["ssm_violations"],
-            f"{head}_min_distance_m": r["min_distance_m"],
-            f"{head}_binding_links": r["binding_links"],
+
             f"{head}_path_error_max_mm": r["path_error_max_mm"],
             f"{head}_m_u_mean_kg": r["m_u_mean"],
         })

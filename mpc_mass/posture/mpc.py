@@ -34,7 +34,7 @@ from typing import Literal
 import numpy as np
 import pinocchio as pin
 
-from mpc_mass.human import perceive
+from mpc_mass.human import body_at, perceive
 from mpc_mass.model.reflected_mass import reflected_mass
 from mpc_mass.model.robots import Robot
 from mpc_mass.ocp import OCPSettings, OCPSolver, ReflectedMassOCP, SolverSettings
@@ -98,7 +98,8 @@ class MPC(PostureGenerator):
         perfect = self.context.human_motion is not None and self.context.human_body is not None
         if self.settings.prediction == "perfect" and perfect:
             body, motion = self.context.human_body, self.context.human_motion
-            found = [perceive(body.in_world(motion.pose(obs.t + s)), point) for s in steps.ravel()]
+            # the true future body, limbs included (a recording or an articulated motion moves them)
+            found = [perceive(body_at(body, motion, obs.t + s), point) for s in steps.ravel()]
             return np.array([p.human_point for p in found]), found[0].region
         if obs.human is None:
             closest, region = obs.human_point, obs.region
