@@ -196,7 +196,7 @@ def write_paper(out: Path = Path("paper/figures"), fast: bool = False, results_m
         rigid = dataclasses.replace(
             request, formulations=tuple(str(formulations_dir() / f"{n}.toml") for n in FIG2_FORMULATIONS),
             out=str(out / RIGID_DIR), oracle=False, rotor_inertia=False)
-        rigid_rows, rigid_logs, _ = run_compare(rigid, echo=echo)
+        rigid_rows, _, _ = run_compare(rigid, echo=echo)
         shutil.rmtree(out / RIGID_DIR / "logs", ignore_errors=True)
     echo("drawing the figures")
     result = draw_paper(out, rows, logs, bounds, fast=fast, oracle_every_s=plan.oracle_every_s, results_md=results_md,

@@ -236,15 +236,18 @@ def results_markdown(values: Mapping[str, float], names: Sequence[str], *, robot
     header = ["", "seed (LWR 4+, real)", "this toolkit (lwr4plus, simulated, rotor inertia on)"]
     if "rigid_fixed_m_u_min_kg" in v:  # the same episodes with the rigid links alone (`compare-rigid/`)
         header.append("rotor inertia off")
-        rigid = {"fixed": 0, "nullspace_gradient": 1}
-        for row in seed_rows:
-            row.append("")
-        for name, i in rigid.items():
-            if f"rigid_{name}_m_u_min_kg" in v and i < len(seed_rows):
-                seed_rows[i][-1] = f"{v[f'rigid_{name}_m_u_min_kg']:.2f} / {v[f'rigid_{name}_m_u_max_kg']:.2f}"
-        if "rigid_nullspace_gradient_m_u_max_kg" in v and len(seed_rows) > 2:
-            cut = reduction_pct(v["rigid_fixed_m_u_max_kg"], v["rigid_nullspace_gradient_m_u_max_kg"])
-            seed_rows[2][-1] = f"{cut:.1f}"
+
+        def span(name: str) -> str:
+            return f"{v[f'rigid_{name}_m_u_min_kg']:.2f} / {v[f'rigid_{name}_m_u_max_kg']:.2f}"
+
+        cells = [span("fixed")]
+        if "nullspace_gradient_m_u_max_kg" in v:  # its three rows: the range, the cut of the max, at one instant
+            has = "rigid_nullspace_gradient_m_u_max_kg" in v
+            cut = reduction_pct(v["rigid_fixed_m_u_max_kg"], v["rigid_nullspace_gradient_m_u_max_kg"]) if has else 0
+            cells += [span("nullspace_gradient"), f"{cut:.1f}"] if has else ["", ""]
+            cells.append("")
+        for row, cell in zip(seed_rows, cells + [""]):
+            row.append(cell)
     oracle_line = ""
     if "oracle_lower_min_kg" in v:
         oracle_line = (f"Along the `fixed` run's u, the oracle's lower bound spans {v['oracle_lower_min_kg']:.2f}–"

@@ -11,10 +11,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 from mpc_mass.model.robots import Robot
-from mpc_mass.posture import Context, Observation, PostureGenerator, PostureReference
+from mpc_mass.posture import Context
+from mpc_mass.posture.fixed import Fixed
 
 START = "fixed_best"  # the formulation's required `start` (`mpc_mass.episode.scenarios.Scenario.task_and_start`)
 
@@ -24,17 +23,7 @@ class Settings:
     """`fixed_best` has no parameters."""
 
 
-class FixedBest(PostureGenerator):
-    """Returns (q0, 0) at every step, q0 the stored fixed_best posture the episode starts from."""
-
-    def __init__(self, robot: Robot, context: Context):
-        self._reference = PostureReference(np.asarray(context.q0, dtype=float).copy(), np.zeros(robot.nv))
-
-    def make_step(self, obs: Observation) -> PostureReference:
-        """Return the fixed_best posture with zero velocity."""
-        return self._reference
-
-
-def make_generator(robot: Robot, settings: Settings, context: Context) -> FixedBest:
-    """Return the `fixed_best` generator."""
-    return FixedBest(robot, context)
+def make_generator(robot: Robot, settings: Settings, context: Context) -> Fixed:
+    """Return `fixed`'s generator: it holds the context's q0, here the stored fixed_best posture the episode starts
+    from."""
+    return Fixed(robot, context)

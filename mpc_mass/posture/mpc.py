@@ -39,6 +39,8 @@ from mpc_mass.model.reflected_mass import reflected_mass
 from mpc_mass.model.robots import Robot
 from mpc_mass.ocp import OCPSettings, OCPSolver, ReflectedMassOCP, SolverSettings
 from mpc_mass.posture import ID_NEUTRAL_DEFAULT, Context, Observation, Plan, PostureGenerator, PostureReference
+from mpc_mass.safety.contact import clamping, pair_limits
+from mpc_mass.safety.layer import CLOUD_THICKNESS_M
 
 
 @dataclass(frozen=True)
@@ -149,9 +151,6 @@ class MPC(PostureGenerator):
         """Return the safety layer's ISO limit of an energy point facing `human_point` along u: E_max (J) and m_H
         (kg; inf for a clamped part, whose row then uses μ = m_R), the contact type from the episode's
         `[safety] contact` and surfaces, an unknown region's the strictest at the point's m_R."""
-        from mpc_mass.safety.contact import clamping, pair_limits
-        from mpc_mass.safety.layer import CLOUD_THICKNESS_M
-
         safety = self.context.safety
         mode = "transient" if safety is None else safety.contact
         if mode == "geometry":  # the perception gives no body-part radius here: a point cloud's thickness

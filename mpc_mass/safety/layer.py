@@ -158,16 +158,13 @@ def robot_bodies(model: pin.Model, data: pin.Data, v: np.ndarray, ee_frame: int,
     `data` must hold forwardKinematics(q, v, 0), frame placements and computeJointJacobians.
     """
     frames = (ee_frame,) + tuple(link_frames)
-    tool = CapsuleSet.points(data.oMf[ee_frame].translation[None, :].copy())
-    if tool_radius_m:
-        tool = CapsuleSet(tool.names, tool.regions, tool.p0, tool.p1, np.array([float(tool_radius_m)]),
-                          tool.back_regions)
+    tool = data.oMf[ee_frame].translation[None, :].copy()
     if links is None:
-        caps = tool
+        caps = CapsuleSet.points(tool, tool_radius_m)
     else:
         caps = CapsuleSet(("tool",) + tuple(links.names), ("robot",) * (len(links) + 1),
-                          np.vstack([tool.p0, links.p0]), np.vstack([tool.p1, links.p1]),
-                          np.concatenate([tool.radius, links.radius]), (None,) * (len(links) + 1))
+                          np.vstack([tool, links.p0]), np.vstack([tool, links.p1]),
+                          np.concatenate([[float(tool_radius_m)], links.radius]), (None,) * (len(links) + 1))
     J = np.array([pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED) for f in frames])
     acc = np.array([pin.getFrameClassicalAcceleration(model, data, f, pin.LOCAL_WORLD_ALIGNED).vector
                     for f in frames])
