@@ -54,7 +54,7 @@ from mpc_mass.model.link_capsules import LinkCapsules
 from mpc_mass.model.point_kinematics import point_kinematics
 from mpc_mass.model.reflected_mass import reflected_masses_along
 from mpc_mass.model.robots import Robot
-from mpc_mass.posture import Context, Observation, PostureReference, generator_module
+from mpc_mass.posture import BindingPair, Context, Observation, PostureReference, generator_module
 from mpc_mass.safety import layer as iso_safety
 from mpc_mass.safety.iso15066 import energy_limit, iso_constant_mass
 from mpc_mass.safety.margin import perception_age
@@ -306,6 +306,7 @@ class Episode:
             target=safe.target.placement if safe is not None else None,
             motion_direction=safe.target.tangent[:3] if safe is not None and self.path is not None else None,
             path_state=path,
+            binding=self._binding(safe.pairs) if safe is not None and safe.pairs is not None else None,
         )
         t0 = time.perf_counter()
         self._generator_calls += 1
@@ -396,6 +397,12 @@ class Episode:
     def _link_name(self, body: int) -> str:
         """Return the name of robot body `body` of the pairs: "tool" (0) or the link capsule's joint."""
         return "tool" if body == 0 else str(self.geometry.segments[body - 1].joint)
+
+    def _binding(self, pairs: iso_safety.Pairs) -> BindingPair:
+        """Return the perceived binding pair of this tick as a generator sees it."""
+        i = pairs.binding()
+        return BindingPair(self._link_name(int(pairs.body[i])), pairs.robot_point[i].copy(), pairs.u[i].copy(),
+                           float(pairs.m_robot[i]), float(pairs.v_allowed[i]))
 
     def _pair_values(self, family: str, pairs: iso_safety.Pairs, i: int) -> dict:
         """Return the log values of pair i as the `family`_* columns (`mpc_mass.episode.logs.PAIR_FAMILIES`)."""

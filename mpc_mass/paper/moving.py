@@ -44,7 +44,7 @@ from mpc_mass.paper.parts import with_part
 
 SCENARIO = "pick-place"
 RUN_FOLDER = "moving"  # under the figures folder
-OTHER_SCENARIOS = ("pick-place-panda", "pick-place-walk")  # each run into `moving-<scenario>/`
+OTHER_SCENARIOS = ("pick-place-panda", "pick-place-walk", "pick-place-pfl")  # each run into `moving-<scenario>/`
 PREFIXES = ("moving_",)
 MAP_GRID = (13, 13)  # x, y points of the slice
 MAP_MARGIN_M = 0.25  # the slice extends this far beyond the path's waypoints in x and y

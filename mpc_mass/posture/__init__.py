@@ -21,6 +21,7 @@ from types import ModuleType
 from mpc_mass.posture.base import (
     CONTEXT_DEFINITION,
     ID_NEUTRAL_DEFAULT,
+    BindingPair,
     Context,
     Observation,
     Plan,
@@ -50,6 +51,7 @@ def generator_module(name: str) -> ModuleType:
 
 
 __all__ = [
+    "BindingPair",
     "CONTEXT_DEFINITION",
     "ID_NEUTRAL_DEFAULT",
     "Context",

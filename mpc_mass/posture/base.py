@@ -54,6 +54,17 @@ class Context:
 
 
 @dataclass(frozen=True)
+class BindingPair:
+    """The safety layer's binding contact pair at a tick (perceived; the least slack v_allowed − v_robot), world, SI."""
+
+    link: str  # "tool" (the tool sphere about the end-effector point) or the link capsule's joint frame
+    robot_point: np.ndarray  # the robot body's closest point to the person, m
+    u: np.ndarray  # unit direction robot point → person
+    m_robot: float  # the pair's reflected mass m_R, kg
+    v_allowed: float  # its allowed robot closing speed, m/s
+
+
+@dataclass(frozen=True)
 class Observation:
     """State and perception at one control tick (world frame, SI)."""
 
@@ -71,6 +82,7 @@ class Observation:
     target: pin.SE3 | None = None  # a path task's pose target at this tick (None: hold, the context's target)
     motion_direction: np.ndarray | None = None  # a path task's unit direction of motion of the EE, world (None: hold)
     path_state: Any = None  # a path task's `mpc_mass.episode.path.PathState` at this tick (None: hold)
+    binding: BindingPair | None = None  # a path task's binding contact pair this tick (None: no safety layer)
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,9 @@ previous q_des (`previous`, default: the reference integrates the descent over
 time); the reflected-mass `definition`; the `point` where m_u is taken (the
 end-effector, as the seed, or the robot point closest to the human: under
 end-effector perception that point is the end-effector, `Observation.robot_link
-== "ee"`); the `projector` and `normalize` (below).
+== "ee"`; or, on a path task, the safety layer's binding pair this tick, `Observation.binding`: the robot body
+whose allowed closing speed has the least slack, m_u at its point along its own u, which lowers the mass that
+limits the speed rather than the tool's); the `projector` and `normalize` (below).
 
 Projectors. g = ∇m_u is a covector (kg/rad), Δq a displacement (rad); a step
 must satisfy J Δq = 0 (the pose is held to first order) and gᵀ Δq < 0 (m_u
@@ -82,7 +84,7 @@ class Settings:
     start: Literal["previous", "measured"] = "previous"
     damping: float = 1e-3  # λ of the damped pseudo-inverse (m or rad, as J's rows)
     projector: Literal["kinematic", "dynamic"] = "kinematic"
-    point: Literal["ee", "closest"] = "ee"
+    point: Literal["ee", "closest", "binding"] = "ee"
     definition: Literal["context", "khatib", "projected"] = "context"  # "context": the episode's definition
     max_step: float = 0.05  # rad, cap on ‖Δq‖ per iteration
     normalize: bool = False  # True: ‖Δq‖ = α Δt along the descent direction, whatever ‖∇m_u‖ (robot-independent)
@@ -131,10 +133,13 @@ class NullspaceGradient(PostureGenerator):
         self._zero = np.zeros(robot.nv)
         self._axes = TaskAxes(context.free_axes)
 
-    def _gradient_function(self, obs: Observation):
+    def _point(self, obs: Observation) -> tuple[str, np.ndarray] | None:
+        """Return (link frame, world point m) where m_u is taken, None for the end-effector point (`point`)."""
         if self.settings.point == "closest" and obs.robot_link != "ee":
-            return self._sym.reflected_mass_gradient_at_point(obs.robot_link, self.definition)
-        return self._sym.reflected_mass_gradient(definition=self.definition)
+            return obs.robot_link, obs.robot_point
+        if self.settings.point == "binding" and obs.binding is not None and obs.binding.link != "tool":
+            return obs.binding.link, obs.binding.robot_point
+        return None
 
     def step(self, q: np.ndarray, u: np.ndarray, obs: Observation) -> tuple[np.ndarray, float]:
         """Return one iteration of eq. (3) from q (nq), and m_u (kg) at q."""
@@ -145,12 +150,12 @@ class NullspaceGradient(PostureGenerator):
         Minv = None
         if st.projector == "dynamic":
             Minv = symmetric_from_upper(pin.computeMinverse(model, data, q))
-        f = self._gradient_function(obs)
-        if st.point == "closest" and obs.robot_link != "ee":
-            offset = self._offset(q, obs)
-            m, g = f(q, u, offset)
+        point = self._point(obs)
+        if point is not None:
+            f = self._sym.reflected_mass_gradient_at_point(point[0], self.definition)
+            m, g = f(q, u, self._offset(q, *point))
         else:
-            m, g = f(q, u)
+            m, g = self._sym.reflected_mass_gradient(definition=self.definition)(q, u)
         direction = nullspace_descent(J, g, st.damping, Minv)
         if st.normalize:
             size = max(float(np.linalg.norm(direction)), st.normalize_floor)
@@ -161,10 +166,10 @@ class NullspaceGradient(PostureGenerator):
             dq *= st.max_step / norm
         return pin.integrate(model, q, dq), float(m)
 
-    def _offset(self, q: np.ndarray, obs: Observation) -> np.ndarray:
+    def _offset(self, q: np.ndarray, link: str, point: np.ndarray) -> np.ndarray:
         model, data = self.robot.model, self._data
         pin.framesForwardKinematics(model, data, q)
-        return offset_in_frame(data.oMf[model.getFrameId(obs.robot_link)], obs.robot_point)
+        return offset_in_frame(data.oMf[model.getFrameId(link)], point)
 
     def _onto_target(self, q: np.ndarray, target: pin.SE3) -> np.ndarray:
         """Return q moved by one damped Gauss–Newton step toward the EE placement `target` (world; a free axis: the
@@ -191,6 +196,8 @@ class NullspaceGradient(PostureGenerator):
         u = obs.u
         if st.direction == "motion" and obs.motion_direction is not None:
             u = np.asarray(obs.motion_direction, dtype=float)
+        if st.point == "binding" and obs.binding is not None:
+            u = obs.binding.u  # the binding pair's own direction: its m_R sets its allowed speed
         m = float("nan")
         for _ in range(st.iterations):
             q, m = self.step(q, u, obs)
