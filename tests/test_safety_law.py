@@ -221,7 +221,7 @@ def test_contact_violations_and_who_drove_them_by_hand():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name, duration, ticks", [("pick-place-walk", 3.0, 25), ("pick-place", 2.0, 10),
-                                                   ("pick-place-panda", 2.0, 10)])
+                                                   ("pick-place-panda", 2.0, 10), ("pick-place-pfl", 2.0, 10)])
 def test_the_logged_pairs_match_an_independent_recompute(name, duration, ticks):
     # a short episode of each moving scenario, fixed posture: at sampled ticks, every robot body (the tool as its
     # declared sphere) × every human capsule by coal, m_R (rotor inertia on) from Pinocchio at coal's witness point,
@@ -270,7 +270,7 @@ def test_the_logged_pairs_match_an_independent_recompute(name, duration, ticks):
             a_star = np.linalg.solve(state.M, -np.sign(c) * robot.tau_max - state.h)
             with np.errstate(divide="ignore", invalid="ignore"):
                 room = np.where(a_star > 0, act.a_hi / a_star, np.where(a_star < 0, act.a_lo / a_star, np.inf))
-            b = -0.5 * min(1.0, room.min()) * min(w @ a_star, 0.0)
+            b = -settings.braking_fraction * min(1.0, room.min()) * min(w @ a_star, 0.0)
             allowed = allowed_speed_bruteforce(dist, max(-u @ vel, 0.0), v_c, b, T=1e-3, tau=0.0, Z=0.0, v_max=1.6,
                                                a_max=settings.human_accel_max_m_s2)
             ratios.append(max(w @ v, 0.0) / allowed if w @ v > 0 else 0.0)

@@ -105,8 +105,29 @@ def run_fixed_best(args: argparse.Namespace, echo=print) -> int:
     return 0
 
 
+def run_arm_bound(args: argparse.Namespace, echo=print) -> int:
+    """Run `mpc-mass arm-bound`: print the scenario's whole-arm power-and-force-limiting bound task times."""
+    from mpc_mass.bounds.arm_bound import scenario_arm_bound
+    from mpc_mass.episode.scenarios import ScenarioError, get_scenario
+
+    scenario = get_scenario(args.scenario)
+    if scenario.task.kind != "path":
+        raise ScenarioError(f"scenario {scenario.name!r} ({scenario.source}): arm-bound needs a path task "
+                            f"(task.kind = 'path'), got {scenario.task.kind!r}")
+    times = scenario_arm_bound(scenario, samples=args.samples, postures=args.postures)
+    echo(f"{scenario.name}: whole-arm bound under power and force limiting (every body x every capsule at t = 0, "
+         "no stop credit, mpc_mass.bounds.arm_bound)")
+    labels = {"nominal_s": "nominal profile (no limit)", "start_s": "start posture's branch",
+              "fixed_best_s": "fixed_best's branch", "iso_constant_s": "fixed_best's branch, ISO's M/2 + m_L",
+              "best_s": f"per-sample best of {args.postures} self-motion postures"}
+    for key, label in labels.items():
+        echo(f"  {label:<48} {times[key]:8.3f} s")
+    echo(f"  per-sample best against fixed_best: {times['gain_pct']:.1f} % faster")
+    return 0
+
+
 def add_commands(sub: argparse._SubParsersAction) -> None:
-    """Add `clairvoyant` and `fixed-best` to the command line's subparsers."""
+    """Add `clairvoyant`, `fixed-best` and `arm-bound` to the command line's subparsers."""
     p = sub.add_parser("clairvoyant", help="the clairvoyant bound: one offline OCP over the episode, human known")
     add_arguments(p)
     p.set_defaults(func=_cmd_clairvoyant)
@@ -119,3 +140,10 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    "(default 21; the start posture is added)")
     p.add_argument("--samples", type=positive_int, default=41, help="bound samples per path leg (default 41)")
     p.set_defaults(func=run_fixed_best)
+    p = sub.add_parser("arm-bound", help="the whole-arm time-optimal bound of a path task under power and force "
+                       "limiting (every robot body, every region, no stop credit)")
+    p.add_argument("scenario", metavar="SCENARIO", type=scenario_name, help="a shipped scenario's name or a file")
+    p.add_argument("--postures", type=positive_int, default=15, help="self-motion postures per sample for the "
+                   "per-sample best (default 15)")
+    p.add_argument("--samples", type=positive_int, default=41, help="bound samples per path leg (default 41)")
+    p.set_defaults(func=run_arm_bound)

@@ -225,6 +225,42 @@ def task_time_bound(scenario_name: str = SCENARIO, samples: int = 41,
     return result
 
 
+ARM_BOUND_KEYS = ("nominal_s", "start_s", "fixed_best_s", "iso_constant_s", "best_s", "gain_pct")
+
+
+def arm_bound_values(scenarios: tuple[str, ...]) -> dict[str, float]:
+    """Return the whole-arm power-and-force-limiting bound (`mpc_mass.bounds.arm_bound.scenario_arm_bound`) of each
+    scenario as json values, `moving_arm_bound_<scenario>_<key>`."""
+    from mpc_mass.bounds.arm_bound import scenario_arm_bound
+    from mpc_mass.episode.scenarios import get_scenario
+
+    values = {}
+    for name in scenarios:
+        times = scenario_arm_bound(get_scenario(name))
+        values.update({f"moving_arm_bound_{name.replace('-', '_')}_{k}": times[k] for k in ARM_BOUND_KEYS})
+    return values
+
+
+def arm_bound_markdown(values: dict[str, float], scenarios: tuple[str, ...]) -> list[str]:
+    """Return results.md's lines of the whole-arm bound table (empty when the values hold none)."""
+    rows = [n for n in scenarios if f"moving_arm_bound_{n.replace('-', '_')}_best_s" in values]
+    if not rows:
+        return []
+    lines = ["What choosing postures could buy under power and force limiting with the whole arm "
+             "(`mpc-mass arm-bound`, `mpc_mass.bounds.arm_bound`: every robot body against every capsule of the "
+             "person standing as at t = 0, each pair's region and contact type, rotor inertia in m_R, the joints "
+             "following the path at J⁺ξ; ṡ ≤ min over closing pairs of v_c / β, no stop-before-contact credit, "
+             "so it is the bound of `pick-place-pfl`'s law, not of the speed-and-separation scenarios'; the "
+             "per-sample best picks each sample's best of 15 self-motion postures, transitions ignored):", "",
+             "| scenario | nominal [s] | start's branch [s] | fixed_best's branch [s] | iso_constant [s] | "
+             "per-sample best [s] | best vs fixed_best [%] |", "|---|---|---|---|---|---|---|"]
+    for n in rows:
+        v = {k: values[f"moving_arm_bound_{n.replace('-', '_')}_{k}"] for k in ARM_BOUND_KEYS}
+        lines.append(f"| `{n}` | {v['nominal_s']:.2f} | {v['start_s']:.2f} | {v['fixed_best_s']:.2f} | "
+                     f"{v['iso_constant_s']:.2f} | {v['best_s']:.2f} | {v['gain_pct']:.1f} |")
+    return lines + [""]
+
+
 def plot_task_time(rows: list[dict]):
     """Return a bar figure of task time (s) per formulation, each labelled with its gain over `fixed` (%)."""
     import matplotlib.pyplot as plt
@@ -369,6 +405,7 @@ def moving_markdown(rows: list[dict], values: dict[str, float], run_label: str,
                       "|---|---|---|"]
             lines += [f"| {v:g} | {a:g} | {values[bound_key(v, a)]:.1f} |" for v, a in grid]
             lines.append("")
+    lines += arm_bound_markdown(values, (SCENARIO,) + OTHER_SCENARIOS)
     lines.append("Figures: " + ", ".join(f"`{f}`" for f in FILES) + ".")
     for name, (other_rows, label) in (others or {}).items():
         lines += ["", f"### The same path: `{name}` (`{label}/`)", "",
@@ -398,6 +435,9 @@ def draw_moving(run: Path, figures: Path, results_md: Path, *, with_map: bool = 
     others = {name: read_rows(other_run_folder(figures, name)) for name in OTHER_SCENARIOS
               if (other_run_folder(figures, name) / "summary.csv").exists()}
     values = moving_values(rows, allowed, bound, others)
+    if with_map:
+        echo("moving: the whole-arm bounds (a self-motion scan per sample)")
+        values.update(arm_bound_values((SCENARIO,) + tuple(others)))
     with plt.rc_context(PAPER_RC):
         _save(plot_task_time(rows), figures, FILES[0])
         _save(plot_speed(logs, get_scenario(SCENARIO).task.peak_speed_m_s), figures, FILES[1])
