@@ -107,9 +107,11 @@ def test_the_committed_moving_run_used_the_current_files(scenario):
 
 BASELINES = ("fixed", "fixed_best", "iso_constant")
 FAST_RECONFIGURING = ("nullspace_gradient_motion", "nullspace_gradient_tuned", "oracle_tracking")
+PFL_ONLY = "pick-place-pfl"  # power and force limiting alone: no stop credit, the limit binds
+SSM_RUNS = [name for name in RUNS if name != PFL_ONLY]
 
 
-@pytest.mark.parametrize("scenario", list(RUNS))
+@pytest.mark.parametrize("scenario", SSM_RUNS)
 def test_under_the_whole_arm_law_no_baseline_is_slowed_and_no_run_touches_above_the_limit(scenario):
     rows = {r["formulation"]: r for r in moving_rows(scenario)}
     assert set(BASELINES) <= set(rows)
@@ -118,7 +120,7 @@ def test_under_the_whole_arm_law_no_baseline_is_slowed_and_no_run_touches_above_
     assert all(int(float(r["contact_violations"])) == 0 for r in rows.values())
 
 
-@pytest.mark.parametrize("scenario", list(RUNS))
+@pytest.mark.parametrize("scenario", SSM_RUNS)
 def test_no_minimiser_beats_the_best_constant_posture_and_the_fast_ones_break_the_ssm_law(scenario):
     """Every minimiser's task time is at least `fixed_best`'s; the three that reconfigure fastest are slower and
     close on the person faster than the speed-and-separation law allows on some ticks."""
@@ -127,6 +129,29 @@ def test_no_minimiser_beats_the_best_constant_posture_and_the_fast_ones_break_th
     assert min(t[n] for n in t if n not in BASELINES) >= t["fixed_best"] - 1e-9
     for name in FAST_RECONFIGURING:
         assert t[name] > t["fixed_best"] and int(float(rows[name]["ssm_violations"])) > 0, name
+
+
+def test_under_pfl_alone_the_limit_binds_and_the_bounds_lie_below_every_run():
+    """pick-place-pfl (no stop credit): the baselines are cut on more than half the ticks and finish seconds after the
+    nominal profile; no run touches the person above its limit; ISO's constant mass, below the arm's real one, runs
+    faster and breaks the law it claims when scored with the reflected mass. The whole-arm bound, recomputed here with
+    fewer self-motion postures (a slower bound than the committed one), lies below every run that keeps the law:
+    `fixed_best`'s branch below `fixed_best`, the per-sample best below every formulation, ISO's below
+    `iso_constant`."""
+    from mpc_mass.bounds.arm_bound import scenario_arm_bound
+
+    rows = {r["formulation"]: r for r in moving_rows(PFL_ONLY)}
+    t = _f(rows, "task_time_s")
+    for name in ("fixed", "fixed_best"):
+        assert float(rows[name]["speed_limited_fraction"]) > 0.5 and t[name] > 9.0, name
+        assert str(rows[name]["task_unfinished"]) == "False"
+    assert all(int(float(r["contact_violations"])) == 0 for r in rows.values())
+    assert t["iso_constant"] < t["fixed_best"] and int(float(rows["iso_constant"]["ssm_violations"])) > 1000
+    bound = scenario_arm_bound(get_scenario(PFL_ONLY), samples=41, postures=5)
+    assert bound["fixed_best_s"] <= t["fixed_best"]
+    assert bound["iso_constant_s"] <= t["iso_constant"]
+    assert all(bound["best_s"] <= t[n] for n in t if n != "iso_constant")
+    assert bound["best_s"] > 0.9 * t["fixed_best"]  # and it is close: the face binds, μ stays near m_H
 
 
 def test_planned_progress_buys_no_time():

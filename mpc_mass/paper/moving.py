@@ -249,8 +249,8 @@ def arm_bound_markdown(values: dict[str, float], scenarios: tuple[str, ...]) -> 
     lines = ["What choosing postures could buy under power and force limiting with the whole arm "
              "(`mpc-mass arm-bound`, `mpc_mass.bounds.arm_bound`: every robot body against every capsule of the "
              "person standing as at t = 0, each pair's region and contact type, rotor inertia in m_R, the joints "
-             "following the path at J⁺ξ; ṡ ≤ min over closing pairs of v_c / β, no stop-before-contact credit, "
-             "so it is the bound of `pick-place-pfl`'s law, not of the speed-and-separation scenarios'; the "
+             "following the path at J⁺ξ; ṡ ≤ min over closing pairs of v_c / β, no stop-before-contact credit: "
+             "the bound of a law without it, so of the scenarios with `braking_fraction = 0` only; the "
              "per-sample best picks each sample's best of 15 self-motion postures, transitions ignored):", "",
              "| scenario | nominal [s] | start's branch [s] | fixed_best's branch [s] | iso_constant [s] | "
              "per-sample best [s] | best vs fixed_best [%] |", "|---|---|---|---|---|---|---|"]
@@ -435,9 +435,10 @@ def draw_moving(run: Path, figures: Path, results_md: Path, *, with_map: bool = 
     others = {name: read_rows(other_run_folder(figures, name)) for name in OTHER_SCENARIOS
               if (other_run_folder(figures, name) / "summary.csv").exists()}
     values = moving_values(rows, allowed, bound, others)
-    if with_map:
-        echo("moving: the whole-arm bounds (a self-motion scan per sample)")
-        values.update(arm_bound_values((SCENARIO,) + tuple(others)))
+    if with_map:  # the bound of power and force limiting alone: of the scenarios whose law has no stop credit
+        pfl = tuple(n for n in (SCENARIO,) + tuple(others) if get_scenario(n).safety.braking_fraction == 0.0)
+        echo(f"moving: the whole-arm bounds of {', '.join(pfl) or 'no scenario'} (a self-motion scan per sample)")
+        values.update(arm_bound_values(pfl))
     with plt.rc_context(PAPER_RC):
         _save(plot_task_time(rows), figures, FILES[0])
         _save(plot_speed(logs, get_scenario(SCENARIO).task.peak_speed_m_s), figures, FILES[1])
