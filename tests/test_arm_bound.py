@@ -135,3 +135,28 @@ def test_arm_bound_on_a_hold_scenario_names_the_file_and_the_key(capsys):
     err = capsys.readouterr().err
     assert code != 0
     assert "paper-circle.toml" in err and "task.kind = 'path'" in err and "'hold'" in err, err
+
+
+@pytest.mark.slow
+def test_pfls_fixed_best_is_also_the_best_scanned_posture_of_the_whole_arm_bound():
+    """On pick-place-pfl the stored `fixed_best` posture (the chest scan's answer) is also the best of the scan's
+    postures under the whole-arm bound, so the baseline is the best constant posture of the law that binds."""
+    from mpc_mass.bounds.posture_scan import POSTURES, self_motion, spread
+
+    scenario = get_scenario("pick-place-pfl")
+    contact = ArmContact.of(scenario)
+    task = scenario.task
+    target, q0 = scenario.task_and_start(contact.robot)
+    q_best = scenario.task_and_start(contact.robot, start="fixed_best")[1]
+    curve, closed = self_motion(contact.robot, target, q0)
+
+    def branch_time(q):
+        try:
+            legs = arm_bound_legs(scenario, q, samples=41, postures=None, contact=contact)
+        except ValueError:
+            return math.inf
+        return arm_bound_times(legs, task.cycles, task.peak_speed_m_s, task.accel_limit_m_s2)["branch_s"]
+
+    best = branch_time(q_best)
+    others = [branch_time(q) for q in list(curve[spread(curve, contact.robot, POSTURES, closed)]) + [q0]]
+    assert np.isfinite(best) and best <= min(others) + 1e-9
