@@ -106,7 +106,8 @@ def test_the_committed_moving_run_used_the_current_files(scenario):
 
 
 BASELINES = ("fixed", "fixed_best", "iso_constant")
-FAST_RECONFIGURING = ("nullspace_gradient_motion", "nullspace_gradient_tuned", "oracle_tracking")
+FAST_RECONFIGURING = ("nullspace_gradient_motion", "nullspace_gradient_tuned", "oracle_tracking",
+                      "nullspace_gradient_binding")
 PFL_ONLY = "pick-place-pfl"  # power and force limiting alone: no stop credit, the limit binds
 SSM_RUNS = [name for name in RUNS if name != PFL_ONLY]
 
@@ -122,7 +123,7 @@ def test_under_the_whole_arm_law_no_baseline_is_slowed_and_no_run_touches_above_
 
 @pytest.mark.parametrize("scenario", SSM_RUNS)
 def test_no_minimiser_beats_the_best_constant_posture_and_the_fast_ones_break_the_ssm_law(scenario):
-    """Every minimiser's task time is at least `fixed_best`'s; the three that reconfigure fastest are slower and
+    """Every minimiser's task time is at least `fixed_best`'s; the four that reconfigure fastest are slower and
     close on the person faster than the speed-and-separation law allows on some ticks."""
     rows = {r["formulation"]: r for r in moving_rows(scenario)}
     t = _f(rows, "task_time_s")
