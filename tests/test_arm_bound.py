@@ -9,7 +9,6 @@ away from the person closes on no region with the tool, so it must stay uncapped
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -18,21 +17,16 @@ import pytest
 from safety_reference import coal_pairs, contact_speed, point_jacobian, ray_hits_box
 
 from mpc_mass.bounds.arm_bound import ArmContact, arm_bound_legs, arm_bound_times
-from mpc_mass.episode.scenarios import Baselines, PathTask, Waypoint, get_scenario
+from mpc_mass.episode.scenarios import get_scenario
 from mpc_mass.model.capsules import CapsuleSet
 from mpc_mass.model.kinematics import solve_ik
 from mpc_mass.model.link_capsules import LinkCapsules
 
 
 @pytest.fixture(scope="module")
-def short_pfl():
+def short_pfl(short_leg):
     """pick-place-pfl cut to one 0.15 m leg toward the person (one cycle back and forth)."""
-    base = get_scenario("pick-place-pfl")
-    a, b = (np.array(w.position_m) for w in base.task.waypoints)
-    end = a + 0.15 * (b - a) / np.linalg.norm(b - a)
-    task = PathTask((base.task.waypoints[0], Waypoint(tuple(end), base.task.waypoints[0].rpy_deg)),
-                    base.task.peak_speed_m_s, base.task.accel_limit_m_s2, cycles=1)
-    return dataclasses.replace(base, task=task, baselines=Baselines())
+    return short_leg("pick-place-pfl")
 
 
 def _independent_limits(scenario, q_start, samples: int) -> list[np.ndarray]:

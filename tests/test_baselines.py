@@ -21,9 +21,7 @@ from mpc_mass.bounds.posture_scan import scan_fixed_best, self_motion, spread, w
 from mpc_mass.episode.metrics import summarize
 from mpc_mass.episode.scenarios import (
     Baselines,
-    PathTask,
     ScenarioError,
-    Waypoint,
     get_scenario,
     load_scenario,
     scenario_path,
@@ -38,14 +36,9 @@ SETTINGS = SimSettings(progress=False)
 
 
 @pytest.fixture(scope="module")
-def short_path():
+def short_path(short_leg):
     """pick-place cut to one 0.15 m leg toward the person (one cycle back and forth)."""
-    base = get_scenario("pick-place")
-    a, b = (np.array(w.position_m) for w in base.task.waypoints)
-    end = a + 0.15 * (b - a) / np.linalg.norm(b - a)
-    task = PathTask((base.task.waypoints[0], Waypoint(tuple(end), base.task.waypoints[0].rpy_deg)),
-                    base.task.peak_speed_m_s, base.task.accel_limit_m_s2, cycles=1)
-    return dataclasses.replace(base, task=task, baselines=Baselines())
+    return short_leg("pick-place")
 
 
 def _brute_force_bound(scenario, q_start, samples: int = 41) -> float:

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from mpc_mass.bounds.path_time import path_legs, time_optimal_segment
+from mpc_mass.bounds.path_time import bound_times, path_legs
 from mpc_mass.bounds.posture_scan import self_motion, spread
 from mpc_mass.control import ControlState, TaskAxes
 from mpc_mass.model.capsules import CapsuleSet
@@ -151,13 +151,9 @@ def arm_bound_legs(scenario, q_start: np.ndarray, samples: int = 41, postures: i
 
 def arm_bound_times(legs, cycles: int, peak_speed_m_s: float, accel_limit_m_s2: float) -> dict[str, float]:
     """Return the time-optimal task time (s) over `cycles` of `legs` (`arm_bound_legs`) on the branch and at the
-    per-sample best postures, and the gain of the latter (%)."""
-    times = {"branch": 0.0, "best": 0.0}
-    for ds, branch, best in legs:
-        for key, allowed in (("branch", branch), ("best", best)):
-            times[key] += time_optimal_segment(ds, np.minimum(allowed, peak_speed_m_s), accel_limit_m_s2)
-    return {"branch_s": cycles * times["branch"], "best_s": cycles * times["best"],
-            "gain_pct": 100.0 * (1.0 - times["best"] / times["branch"])}
+    per-sample best postures, and the gain of the latter (%): `path_time.bound_times` under this module's names."""
+    times = bound_times(legs, cycles, peak_speed_m_s, accel_limit_m_s2)
+    return {"branch_s": times["fixed_s"], "best_s": times["lowest_s"], "gain_pct": times["gain_pct"]}
 
 
 def scenario_arm_bound(scenario, samples: int = 41, postures: int = POSTURES) -> dict[str, float]:
