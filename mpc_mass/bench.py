@@ -129,29 +129,76 @@ def bare_dynamics_ms(robot, n: int = 2000, seed: int = 0) -> float:
     return (time.perf_counter() - start) / n * 1e3
 
 
-def bench_sim(duration_s: float = 5.0, formulation: str = "fixed", scenario: str = "paper-circle") -> dict:
-    """Return the real-time factor of one episode (simulated s per wall s), its per-tick costs (ms, medians) and the
-    tick's cost over the bare dynamics it needs (`bare_dynamics_ms`, measured in the same run)."""
+def floor_tick_ms(robot, bodies: int, n: int = 2000, seed: int = 0) -> float:
+    """Return the mean wall time (ms) of the fewest calls from Python one tick needs, over `n` random states: forward
+    kinematics with velocities, frame placements, CRBA, the nonlinear effects, the joint Jacobians, one frame Jacobian
+    per candidate robot body (`bodies`), a Cholesky factor of M, one DAQP solve of the condensed QP (nv variables, the
+    torque rows) and ABA with the manifold integration. A benchmark reference, not a simulator."""
+    import daqp
+
+    model, data = robot.model, robot.model.createData()
+    rng = np.random.default_rng(seed)
+    states = [(robot.random_q(rng), rng.uniform(-1.0, 1.0, model.nv)) for _ in range(n)]
+    frames = [robot.ee_frame_id] * bodies
+    a0 = np.zeros(model.nv)
+    start = time.perf_counter()
+    for q, v in states:
+        pin.forwardKinematics(model, data, q, v, a0)
+        pin.updateFramePlacements(model, data)
+        M = pin.crba(model, data, q)
+        h = pin.nonLinearEffects(model, data, q, v)
+        pin.computeJointJacobians(model, data, q)
+        for f in frames:
+            pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED)
+        np.linalg.cholesky(M)
+        H = M.T @ M + np.eye(model.nv)
+        a, *_ = daqp.solve(H, -(M.T @ h), M, robot.tau_max - h, -robot.tau_max - h)
+        pin.integrate(model, q, (v + 1e-3 * pin.aba(model, data, q, v, M @ np.asarray(a) + h)) * 1e-3)
+    return (time.perf_counter() - start) / n * 1e3
+
+
+# the closed loop's benchmark scenarios: a hold task, and a moving task whose safety layer binds (whole-arm pairs)
+SIM_SCENARIOS = ("paper-circle", "pick-place")
+
+
+def bench_sim(duration_s: float = 5.0, formulation: str = "fixed", scenarios: tuple[str, ...] = SIM_SCENARIOS
+              ) -> dict:
+    """Return per scenario the real-time factor of one episode (simulated s per wall s), its per-tick costs (ms: the
+    mean of each phase of the tick, `mpc_mass.episode.tick.PHASES`; the QP's median) and the tick over the bare
+    dynamics (`bare_dynamics_ms`) and over the floor of Python calls (`floor_tick_ms`), both measured in the same run
+    right after the episode."""
     from mpc_mass.episode.scenarios import get_scenario
     from mpc_mass.episode.simulate import SimSettings, run_episode
     from mpc_mass.formulations import load_formulation
 
-    sc = get_scenario(scenario).with_overrides(duration_s=duration_s)
     chosen = load_formulation(formulation)  # a shipped name (`fixed`) or a formulation file
-    log = run_episode(sc, chosen, SimSettings(progress=False))
-    bare = bare_dynamics_ms(sc.load_robot())
-    tick_ms = log.wall_time_s / log.n * 1e3
-    qp_ms = float(np.median(log["qp_ms"]))
-    gen = log["gen_ms"][log["gen_ran"]]
-    return {
-        "scenario": scenario, "formulation": chosen.name, "robot": sc.robot, "duration_s": duration_s,
-        "realtime_factor": round(log.duration_s / log.wall_time_s, 3), "tick_ms": round(tick_ms, 4),
-        "qp_median_ms": round(qp_ms, 4), "qp_p99_ms": round(float(np.percentile(log["qp_ms"], 99)), 4),
-        "generator_median_ms": round(float(np.median(gen)), 4) if gen.size else 0.0,
-        "other_ms": round(tick_ms - qp_ms - (float(np.mean(log["gen_ms"]))), 4),
-        "qp_backend": log.qp_backend,
-        "bare_dynamics_ms": round(bare, 5), "tick_over_bare_dynamics": round(tick_ms / bare, 2),
-    }
+    rows = []
+    for name in scenarios:
+        sc = get_scenario(name).with_overrides(duration_s=duration_s)
+        log = run_episode(sc, chosen, SimSettings(progress=False))
+        robot = sc.load_robot()
+        pairs = _pair_count(sc, robot)
+        bare, floor = bare_dynamics_ms(robot), floor_tick_ms(robot, pairs[0])
+        tick_ms = log.wall_time_s / log.n * 1e3
+        phases = {k: round(v / log.n * 1e3, 4) for k, v in log.phase_wall_s.items()}
+        rows.append({
+            "scenario": name, "task": sc.task.kind, "formulation": chosen.name, "robot": sc.robot,
+            "duration_s": duration_s, "robot_bodies": pairs[0], "human_capsules": pairs[1],
+            "realtime_factor": round(log.duration_s / log.wall_time_s, 3), "tick_ms": round(tick_ms, 4),
+            "phase_ms": phases, "qp_median_ms": round(float(np.median(log["qp_ms"])), 4),
+            "qp_backend": log.qp_backend, "bare_dynamics_ms": round(bare, 5), "floor_ms": round(floor, 5),
+            "tick_over_bare_dynamics": round(tick_ms / bare, 2), "tick_over_floor": round(tick_ms / floor, 2),
+        })
+    return {"rows": rows}
+
+
+def _pair_count(scenario, robot) -> tuple[int, int]:
+    """Return (robot bodies, human capsules) of a scenario's candidate contacts: the tool and the link capsules, the
+    person's capsules."""
+    from mpc_mass.human import HumanBody
+    from mpc_mass.model.link_capsules import LinkCapsules
+
+    return 1 + len(LinkCapsules(robot).segments), len(HumanBody.adult(height=scenario.human.height_m).capsules)
 
 
 MPC_CONFIGS = {  # name → solver settings overrides ([settings.solver]) of formulations/mpc.toml
@@ -338,8 +385,9 @@ def ratios(result: dict) -> dict[str, float]:
     out = {}
     for row in result.get("dynamics", {}).get("robots", []):
         out[f"dynamics.{row['name']}.compiled_mu_grad_over_pinocchio_mu"] = row["ratio"]
-    if "sim" in result and "error" not in result["sim"]:
-        out["sim.fixed.realtime_factor"] = result["sim"]["realtime_factor"]
+    for row in result.get("sim", {}).get("rows", []):
+        out[f"sim.{row['scenario']}.tick_over_bare_dynamics"] = row["tick_over_bare_dynamics"]
+        out[f"sim.{row['scenario']}.tick_over_floor"] = row["tick_over_floor"]
     for row in result.get("mpc", {}).get("rows", []):
         out[f"mpc.{row['solver']}.N{row['N']}.ratio_to_gradient_step"] = row["ratio_to_gradient_step"]
     for run in result.get("sweep", {}).get("runs", []):
@@ -433,15 +481,19 @@ def markdown_tables(result: dict) -> str:
         parts.append("**Symbolic dynamics** (`bench dynamics`: compiled m_u + gradient over Pinocchio's numeric m_u,"
                      " best of CRBA and ABA)\n\n" + _md(rows))
     sim = result.get("sim", {})
-    if "tick_ms" in sim:
-        rows = [["formulation", "RT factor", "tick [ms]", "QP median [ms]", "rest [ms]", "bare dynamics [µs]",
-                 "tick / bare dynamics"],
-                [sim["formulation"], _fmt(sim["realtime_factor"], ".2f"), _fmt(sim["tick_ms"], ".3f"),
-                 _fmt(sim["qp_median_ms"], ".3f"), _fmt(sim["other_ms"], ".3f"),
-                 _fmt(None if sim.get("bare_dynamics_ms") is None else 1e3 * sim["bare_dynamics_ms"], ".1f"),
-                 _fmt(sim.get("tick_over_bare_dynamics"), ".0f")]]
-        parts.append(f"**Closed loop** (`bench sim`, {sim['robot']} / {sim['scenario']}, {sim['duration_s']:g} s at"
-                     " 1 kHz)\n\n" + _md(rows))
+    if sim.get("rows"):
+        phases = list(sim["rows"][0]["phase_ms"])
+        rows = [["scenario", "task", "pairs", "tick [ms]"] + [f"{p} [ms]" for p in phases]
+                + ["bare dynamics [µs]", "floor [µs]", "tick / bare dynamics", "tick / floor"]]
+        rows += [[r["scenario"], r["task"], f"{r['robot_bodies']} × {r['human_capsules']}", _fmt(r["tick_ms"], ".3f")]
+                 + [_fmt(r["phase_ms"].get(p), ".3f") for p in phases]
+                 + [_fmt(1e3 * r["bare_dynamics_ms"], ".1f"), _fmt(1e3 * r["floor_ms"], ".1f"),
+                    _fmt(r["tick_over_bare_dynamics"], ".0f"), _fmt(r["tick_over_floor"], ".1f")]
+                 for r in sim["rows"]]
+        first = sim["rows"][0]
+        parts.append(f"**Closed loop** (`bench sim`, `{first['formulation']}` on {first['robot']}, "
+                     f"{first['duration_s']:g} s at 1 kHz per scenario; phases: mean wall time per tick)\n\n"
+                     + _md(rows))
     sweep = result.get("sweep", {})
     if sweep.get("runs"):
         rows = [["workers", "cells", "wall [s]", "cells/s", "speed-up"]]

@@ -28,16 +28,17 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         if args.json:
             print(json.dumps(result))
             return 0
-        print(format_table([result], [
-            ("formulation", "formulation", "s"), ("realtime_factor", "RT factor", ".2f"),
-            ("tick_ms", "tick [ms]", ".3f"),
-            ("qp_median_ms", "QP med [ms]", ".3f"), ("qp_p99_ms", "QP p99 [ms]", ".3f"),
-            ("generator_median_ms", "gen med [ms]", ".3f"), ("other_ms", "rest [ms]", ".3f"),
-            ("qp_backend", "QP backend", "s"),
+        rows = result["rows"]
+        phases = list(rows[0]["phase_ms"])
+        table = [{**r, **{f"phase_{p}": v for p, v in r["phase_ms"].items()}} for r in rows]
+        print(format_table(table, [
+            ("scenario", "scenario", "s"), ("task", "task", "s"), ("realtime_factor", "RT factor", ".2f"),
+            ("tick_ms", "tick [ms]", ".3f")] + [(f"phase_{p}", p, ".3f") for p in phases] + [
+            ("tick_over_bare_dynamics", "x bare", ".0f"), ("tick_over_floor", "x floor", ".1f"),
         ]))
-        print(f"\n{result['robot']} / {result['scenario']}, {result['duration_s']:g} s at 1 kHz;"
-              " RT factor = simulated s per wall s;"
-              " rest = perception, kinematics, logging, integration (mean per tick)")
+        print(f"\n{rows[0]['formulation']} on {rows[0]['robot']}, {rows[0]['duration_s']:g} s at 1 kHz per scenario;"
+              " RT factor = simulated s per wall s; phases in ms per tick; x bare / x floor: the tick over the bare"
+              " dynamics / over the fewest Python calls a tick needs, both timed right after the episode")
         return 0
     if args.what == "mpc":
         from mpc_mass.bench import bench_mpc

@@ -75,7 +75,7 @@ def allowed_speed_bruteforce(d: float, c0: float, v_c: float, b: float, *, T: fl
     lo, hi = 0.0, 1.0
     while stops(hi) and hi < 1e4:
         lo, hi = hi, 2 * hi
-    for _ in range(40):
+    for _ in range(26):  # the bracket [lo, 2 lo] to 1.5e-8 of lo, far below the tests' tolerances
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if stops(mid) else (lo, mid)
     return max(pfl, lo)

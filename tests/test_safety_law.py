@@ -266,6 +266,11 @@ def test_the_logged_pairs_match_an_independent_recompute(name, duration, ticks):
                 else caps.regions[j]
             clamped = any(ray_hits_box(p_human, u, 2.0 * caps.radius[j], lo, hi) for lo, hi in boxes)
             e_max, mu, v_c = contact_speed(region, clamped, m_r)
+            dists.append(dist)
+            hits.append(dist <= settings.contact_tolerance_m and 0.5 * mu * max(w @ v - u @ vel, 0.0) ** 2 > e_max)
+            if w @ v <= 0:  # a receding robot point has ratio 0 whatever the law allows: no brute force needed
+                ratios.append(0.0)
+                continue
             c = np.linalg.solve(state.M, w)
             a_star = np.linalg.solve(state.M, -np.sign(c) * robot.tau_max - state.h)
             with np.errstate(divide="ignore", invalid="ignore"):
@@ -273,9 +278,7 @@ def test_the_logged_pairs_match_an_independent_recompute(name, duration, ticks):
             b = -settings.braking_fraction * min(1.0, room.min()) * min(w @ a_star, 0.0)
             allowed = allowed_speed_bruteforce(dist, max(-u @ vel, 0.0), v_c, b, T=1e-3, tau=0.0, Z=0.0, v_max=1.6,
                                                a_max=settings.human_accel_max_m_s2)
-            ratios.append(max(w @ v, 0.0) / allowed if w @ v > 0 else 0.0)
-            dists.append(dist)
-            hits.append(dist <= settings.contact_tolerance_m and 0.5 * mu * max(w @ v - u @ vel, 0.0) ** 2 > e_max)
+            ratios.append(w @ v / allowed)
         assert log["d_contact"][k] == pytest.approx(min(dists), abs=1e-6)
         assert log["speed_ratio_true"][k] == pytest.approx(max(ratios), rel=5e-3, abs=1e-4)
         assert bool(log["contact_violation"][k]) == any(hits)

@@ -74,6 +74,7 @@ class EpisodeLog:
     n: int
     generator_failures: int = 0
     wall_time_s: float = 0.0
+    phase_wall_s: dict[str, float] = field(default_factory=dict)  # per tick phase (`episode.tick.PHASES`), s
     qp_backend: str = ""
     counters: dict[str, int] = field(default_factory=dict)  # the generator's named counts at the episode's end
     timing: str = "simulated"  # how compute latency was modelled: "simulated" or "wall-clock" (`SimSettings`)

@@ -46,7 +46,7 @@ from mpc_mass.control.limits import BoxLimit
 from mpc_mass.episode.logs import ONE_ROW_SUFFIX, EpisodeLog
 from mpc_mass.episode.path import PathProgress, PathState, TaskTarget
 from mpc_mass.episode.scenarios import PathTask, Scenario
-from mpc_mass.episode.tick import Controlled, Masses, Replanned, Safe, Sensed, TickRecord
+from mpc_mass.episode.tick import Controlled, Masses, PhaseClock, Replanned, Safe, Sensed, TickRecord
 from mpc_mass.formulations import Formulation
 from mpc_mass.human import HumanBody, Sensor, body_at, end_velocities, make_motion
 from mpc_mass.model.kinematics import pose_error
@@ -454,24 +454,25 @@ class Episode:
         path = PathState() if self.path is not None else None
         wall0 = time.perf_counter()
         every = max(1, n // 100)
+        clock = PhaseClock()
         for k in self._progress(range(n)):
             if on_progress is not None and k % every == 0:
                 on_progress(k / n)
-            sensed = self.sense(k * st.dt, q, v, data)
-            masses = self.masses(sensed, data)
-            safe = self.safe(sensed, path, data)
-            replanned = self.replan(k, sensed, reference, log, safe, path)
+            sensed = clock.run("sense", self.sense, k * st.dt, q, v, data)
+            masses = clock.run("masses", self.masses, sensed, data)
+            safe = clock.run("safety", self.safe, sensed, path, data)
+            replanned = clock.run("generator", self.replan, k, sensed, reference, log, safe, path)
             reference = replanned.reference
-            controlled = self.control(sensed, masses, replanned, safe)
-            self.record(k, TickRecord(sensed, masses, replanned, controlled, safe), data, log, path)
-            q, v = self.integrate(sensed, controlled.tau, data)
+            controlled = clock.run("qp", self.control, sensed, masses, replanned, safe)
+            clock.run("record", self.record, k, TickRecord(sensed, masses, replanned, controlled, safe), data, log, path)
+            q, v = clock.run("integrate", self.integrate, sensed, controlled.tau, data)
             if path is not None:
                 path = self.path.advance(path, safe.sdot_next, (k + 1) * st.dt)
             if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
                 log.note(f"t={sensed.t:.3f}s state diverged; episode stopped")
                 log.truncate(k + 1)
                 break
-        log.wall_time_s = time.perf_counter() - wall0
+        log.wall_time_s, log.phase_wall_s = time.perf_counter() - wall0, clock.total
         if on_progress is not None:
             on_progress(1.0)
         log.qp_backend = self.qp.backend

@@ -3,6 +3,7 @@ the reference, the torque, the safety layer's pairs and cap, and the whole tick 
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -90,3 +91,22 @@ class TickRecord:
     replanned: Replanned
     controlled: Controlled
     safe: Safe | None = None
+
+
+# The tick's phases in the order the loop runs them (`PhaseClock`, `EpisodeLog.phase_wall_s`).
+PHASES = ("sense", "masses", "safety", "generator", "qp", "record", "integrate")
+
+
+class PhaseClock:
+    """The wall time of each phase of the tick, summed over an episode (s): reported beside the results (`mpc-mass
+    bench sim`), never read by the simulation."""
+
+    def __init__(self) -> None:
+        self.total = dict.fromkeys(PHASES, 0.0)
+
+    def run(self, phase: str, fn, *args):
+        """Return fn(*args), its wall time added to `phase`."""
+        start = time.perf_counter()
+        out = fn(*args)
+        self.total[phase] += time.perf_counter() - start
+        return out

@@ -13,7 +13,8 @@ from mpc_mass.bench import markdown_tables
 
 # the performance issue's goals that `bench all` does not record itself (its MPC goals are in the JSON's `goals`)
 DYNAMICS_GOAL_RATIO = 0.25  # compiled m_u + gradient over Pinocchio's numeric m_u, every 7-DoF robot
-TICK_GOAL_RATIO = 15.0  # a closed-loop tick over the bare dynamics it needs
+# a closed-loop tick over the bare dynamics it needs, per task kind (the performance issue's goals)
+TICK_GOAL_RATIOS = {"hold": 15.0, "path": 25.0}
 
 
 def _signed(value: float, digits: int) -> str:
@@ -86,14 +87,20 @@ def _dynamics(dyn: dict) -> str:
 
 
 def _sim(sim: dict) -> str:
-    text = (f"- **Closed loop** (`mpc-mass bench sim`): `{sim['formulation']}` on `{sim['scenario']}` with the "
-            f"`{sim['qp_backend']}` QP; the bare dynamics a tick needs (CRBA, frame Jacobian and ABA from Python) are "
-            "timed in the same run.")
-    if sim.get("tick_over_bare_dynamics") is not None:
-        x = sim["tick_over_bare_dynamics"]
-        text += (f" A tick costs {x:.0f} times the bare dynamics (the performance issue's goal: at most "
-                 f"{TICK_GOAL_RATIO:g}; {_met(x, TICK_GOAL_RATIO)}): the rest is the QP and the Python of perception, "
-                 "kinematics, the QP's assembly and checks, and logging.")
+    rows = sim["rows"]
+    first = rows[0]
+    text = (f"- **Closed loop** (`mpc-mass bench sim`): `{first['formulation']}` with the `{first['qp_backend']}` QP "
+            f"on {', '.join(f'`{r['scenario']}` (a {r['task']} task)' for r in rows)}, every robot body against "
+            "every capsule of the person as candidate contacts (the pairs column); each phase is the mean wall time "
+            "per tick of that phase of the loop (`mpc_mass.episode.tick.PHASES`). Timed right after each episode: "
+            "the bare dynamics a tick needs (CRBA, frame Jacobian and ABA from Python) and the floor, the fewest "
+            "Python calls a tick needs (kinematics, one frame Jacobian per robot body, CRBA, the nonlinear effects, "
+            "a Cholesky factor, one DAQP solve, ABA; `mpc_mass.bench.floor_tick_ms`).")
+    for r in rows:
+        x, goal = r["tick_over_bare_dynamics"], TICK_GOAL_RATIOS[r["task"]]
+        text += (f" On `{r['scenario']}` a tick costs {x:.0f} times the bare dynamics (the performance issue's goal "
+                 f"for a {r['task']} task: at most {goal:g}; {_met(x, goal)}) and {r['tick_over_floor']:.1f} times "
+                 "the floor.")
     return text
 
 
@@ -122,7 +129,7 @@ def benchmarks_page(result: dict) -> str:
         parts.append(_mpc(result["mpc"], m.get("packages", {})))
     if result.get("dynamics", {}).get("robots"):
         parts.append(_dynamics(result["dynamics"]))
-    if "tick_ms" in result.get("sim", {}):
+    if result.get("sim", {}).get("rows"):
         parts.append(_sim(result["sim"]))
     if result.get("sweep", {}).get("runs"):
         parts.append(_sweep(result["sweep"]))

@@ -44,6 +44,12 @@ class Surface:
         if min(self.half_extents_m) <= 0.0:
             raise ValueError(f"surface {self.name!r}: half_extents_m must be > 0, got {self.half_extents_m!r}")
 
+    @functools.cached_property
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Return the box's lower and upper corners (3,), m, world."""
+        return (np.asarray(self.center_m) - np.asarray(self.half_extents_m),
+                np.asarray(self.center_m) + np.asarray(self.half_extents_m))
+
 
 def clamping(human_point: np.ndarray, u: np.ndarray, thickness: np.ndarray, surfaces: tuple[Surface, ...]
              ) -> np.ndarray:
@@ -53,8 +59,7 @@ def clamping(human_point: np.ndarray, u: np.ndarray, thickness: np.ndarray, surf
     """
     hit = np.zeros(len(human_point), dtype=bool)
     for surface in surfaces:
-        lo = np.asarray(surface.center_m) - np.asarray(surface.half_extents_m)
-        hi = np.asarray(surface.center_m) + np.asarray(surface.half_extents_m)
+        lo, hi = surface.bounds
         with np.errstate(divide="ignore", invalid="ignore"):
             t0, t1 = (lo - human_point) / u, (hi - human_point) / u
         near, far = np.minimum(t0, t1), np.maximum(t0, t1)
@@ -78,11 +83,31 @@ def _table() -> tuple[tuple[str, ...], np.ndarray, np.ndarray, np.ndarray, np.nd
             np.array([r.pressure_quasi_static_N_per_m2 for r in rows]))
 
 
+@functools.lru_cache(maxsize=1)
+def _lookup() -> dict[str, int]:
+    """Return region name → its index in the ISO table."""
+    return {name: i for i, name in enumerate(_table()[0])}
+
+
 def region_index(regions: tuple[str, ...]) -> np.ndarray:
     """Return each region's index in the ISO table (P,), −1 for a region the perception does not know."""
-    names = _table()[0]
-    lookup = {name: i for i, name in enumerate(names)}
+    lookup = _lookup()
     return np.array([lookup.get(r, -1) for r in regions], dtype=int)
+
+
+NO_BACK = -2  # `capsule_regions`' index of a capsule without a back region
+
+
+@functools.lru_cache(maxsize=64)
+def capsule_regions(regions: tuple[str, ...], back_regions: tuple[str | None, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """Return per capsule (K,) the ISO table index of its region and of its back region (−1: a region the
+    perception does not know; `NO_BACK`: none), read-only (a person's capsule set keeps its names every tick)."""
+    lookup = _lookup()
+    front = np.array([lookup.get(r, -1) for r in regions], dtype=int)
+    back = np.array([NO_BACK if r is None else lookup.get(r, -1) for r in back_regions], dtype=int)
+    for arr in (front, back):
+        arr.setflags(write=False)
+    return front, back
 
 
 @dataclass(frozen=True, eq=False)
@@ -113,8 +138,12 @@ def pair_limits(regions: tuple[str, ...], clamp: np.ndarray, m_robot: np.ndarray
                 ) -> PairLimits:
     """Return each pair's ISO limit from its region (P,), contact type (clamping (P,) bool), m_R (P,) kg and the
     robot body's contact area (P,) m² (inf: none declared)."""
+    return pair_limits_at(region_index(regions), clamp, m_robot, area_m2)
+
+
+def pair_limits_at(idx: np.ndarray, clamp: np.ndarray, m_robot: np.ndarray, area_m2: np.ndarray) -> PairLimits:
+    """Return `pair_limits` for regions given by their ISO table index (P,) (−1: unknown, `region_index`)."""
     names = _table()[0]
-    idx = region_index(regions)
     unknown = idx < 0
     if np.any(unknown):  # every region at once: the lowest v_c per pair
         n_r = len(names)
@@ -126,4 +155,5 @@ def pair_limits(regions: tuple[str, ...], clamp: np.ndarray, m_robot: np.ndarray
     return PairLimits(m_h, e_max, mu, v_c, tuple(names[i] for i in idx.tolist()))
 
 
-__all__ = ["CONTACT_MODES", "PairLimits", "Surface", "clamping", "pair_limits", "region_index"]
+__all__ = ["CONTACT_MODES", "NO_BACK", "PairLimits", "Surface", "capsule_regions", "clamping", "pair_limits",
+           "pair_limits_at", "region_index"]

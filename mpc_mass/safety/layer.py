@@ -46,6 +46,7 @@ ISO region allowing the lowest contact speed at its own m_R (`mpc_mass.safety.co
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -54,7 +55,7 @@ import pinocchio as pin
 
 from mpc_mass.human.perception import UNKNOWN_REGION
 from mpc_mass.model.capsules import TINY, CapsuleSet, point_to_segments, segment_pairs
-from mpc_mass.safety.contact import CONTACT_MODES, Surface, clamping, pair_limits
+from mpc_mass.safety.contact import CONTACT_MODES, NO_BACK, Surface, capsule_regions, clamping, pair_limits_at
 from mpc_mass.safety.ssm import allowed_closing_speed
 
 CONTACTS = CONTACT_MODES
@@ -123,8 +124,20 @@ class SafetySettings:
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Return the row-wise cross products of (P, 3) arrays (np.cross without its axis handling)."""
-    return np.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1], a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
-                     a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], axis=1)
+    out = np.empty(a.shape)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
+@functools.lru_cache(maxsize=64)
+def _all_pairs(n_bodies: int, n_capsules: int) -> tuple[np.ndarray, np.ndarray]:
+    """Return the (body, capsule) indices (P,) of every pair, body-major, read-only."""
+    body, capsule = np.divmod(np.arange(n_bodies * n_capsules), n_capsules)
+    for arr in (body, capsule):
+        arr.setflags(write=False)
+    return body, capsule
 
 
 def cloud_capsules(points: np.ndarray) -> CapsuleSet:
@@ -261,14 +274,14 @@ def contact_pairs(bodies: RobotBodies, chol_M: np.ndarray, v: np.ndarray, human:
     else:
         s, t, dist2 = segment_pairs(robot, human)
         dist = np.sqrt(np.maximum(dist2, 0.0))
-    body, capsule = np.divmod(np.arange(n_b * n_k), n_k)
+    body, capsule = _all_pairs(n_b, n_k)
     s, t, dist = s.ravel(), t.ravel(), dist.ravel()
-    keep = dist - robot.radius[body] - human.radius[capsule] <= settings.contact_range_m
-    if not np.any(keep):
-        keep = dist - robot.radius[body] - human.radius[capsule] == np.min(dist - robot.radius[body]
-                                                                        - human.radius[capsule])
-    sel = np.flatnonzero(keep)
-    body, capsule, s, t, dist = body[sel], capsule[sel], s[sel], t[sel], dist[sel]
+    if math.isfinite(settings.contact_range_m):
+        gap = dist - robot.radius[body] - human.radius[capsule]
+        keep = gap <= settings.contact_range_m
+        sel = np.flatnonzero(keep if np.any(keep) else gap == np.min(gap))
+        body, capsule, s, t, dist = body[sel], capsule[sel], s[sel], t[sel], dist[sel]
+    n_pairs = len(body)
     p_axis = robot.p0[body] + s[:, None] * robot.axis[body]
     q_axis = human.p0[capsule] + t[:, None] * human.axis[capsule]
     u = (q_axis - p_axis) / np.maximum(dist, TINY)[:, None]
@@ -287,23 +300,24 @@ def contact_pairs(bodies: RobotBodies, chol_M: np.ndarray, v: np.ndarray, human:
         if context.iso_mass_kg is None or not context.iso_mass_kg > 0:
             raise ValueError("robot_mass = 'iso_constant' needs PairContext.iso_mass_kg (M/2 + m_L, kg), got "
                              f"{context.iso_mass_kg!r}")
-        m_robot = np.full(len(sel), float(context.iso_mass_kg))
+        m_robot = np.full(n_pairs, float(context.iso_mass_kg))
     vh = (1.0 - t)[:, None] * end_velocities[capsule, 0] + t[:, None] * end_velocities[capsule, 1]
-    behind = u @ human.forward > 0.0
-    region = tuple(human.back_regions[k] if (b and human.back_regions[k] is not None) else human.regions[k]
-                   for k, b in zip(capsule.tolist(), behind.tolist()))
+    front, back = capsule_regions(human.regions, human.back_regions)
+    back_k = back[capsule]
+    region = np.where((u @ human.forward > 0.0) & (back_k != NO_BACK), back_k, front[capsule])
     if settings.contact == "geometry":
         thickness = np.where(human.radius[capsule] > 0.0, 2.0 * human.radius[capsule], CLOUD_THICKNESS_M)
         clamp = clamping(human_point, u, thickness, context.surfaces)
     else:
-        clamp = np.full(len(sel), settings.contact == "quasi_static")
+        clamp = np.full(n_pairs, settings.contact == "quasi_static")
     area = np.where(body == 0, settings.tool_contact_area_cm2 * 1e-4, np.inf)
-    limits = pair_limits(region, clamp, m_robot, area)
+    limits = pair_limits_at(region, clamp, m_robot, area)
     v_robot = W @ v
     if context.actuation is not None:
-        brake = -settings.braking_fraction * context.actuation.strongest_retreat(W)
+        brake = (-settings.braking_fraction * context.actuation.strongest_retreat(W) if settings.braking_fraction > 0
+                 else np.zeros(n_pairs))  # no stop counted: nothing to brake with
     else:
-        brake = np.full(len(sel), settings.braking_decel_m_s2)
+        brake = np.full(n_pairs, settings.braking_decel_m_s2)
     closing_h = -np.einsum("pj,pj->p", u, vh)
     v_allowed, _, v_stop = allowed_closing_speed(
         d, closing_h, limits.v_contact, brake, reaction_s=context.reaction_s,

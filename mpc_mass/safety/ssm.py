@@ -72,8 +72,8 @@ def stop_speed(d0: np.ndarray, c: np.ndarray, v_max: np.ndarray, b: np.ndarray, 
     v_ramp = _largest_root(1.0 / (2.0 * b) + a_max / (2.0 * b * b), T + (c + a_max * T) / b,
                            c * T + 0.5 * a_max * T * T - d0)
     t_star = (v_max - c) / a_max
-    on_ramp = T + np.nan_to_num(v_ramp, nan=np.inf) / b <= t_star
-    on_cruise = T + np.nan_to_num(v_cruise, nan=-np.inf) / b >= t_star
+    on_ramp = T + np.where(np.isnan(v_ramp), np.inf, v_ramp) / b <= t_star
+    on_cruise = T + np.where(np.isnan(v_cruise), -np.inf, v_cruise) / b >= t_star
     return np.where(on_ramp, v_ramp, np.where(on_cruise, v_cruise, np.nan))
 
 
@@ -92,8 +92,11 @@ def allowed_closing_speed(d: np.ndarray, closing_h: np.ndarray, v_contact: np.nd
     d0 = d - uncertainty_m - covered(age_s, c0, v_max, human_accel_max)
     h_T = np.minimum(v_max, c + human_accel_max * reaction_s) if math.isfinite(human_accel_max) else v_max
     pfl = np.maximum(v_contact - h_T, 0.0)
-    stop = stop_speed(d0, c, v_max, brake, reaction_s, human_accel_max)
-    stop = np.where(np.isnan(stop) | (brake <= 0.0), 0.0, stop)
+    if np.all(brake <= 0.0):  # no braking counted (power and force limiting alone): no stop part
+        stop = np.zeros(np.shape(d))
+    else:
+        stop = stop_speed(d0, c, v_max, brake, reaction_s, human_accel_max)
+        stop = np.where(np.isnan(stop) | (brake <= 0.0), 0.0, stop)
     return np.maximum(pfl, stop), pfl, stop
 
 
