@@ -464,7 +464,8 @@ class Episode:
             replanned = clock.run("generator", self.replan, k, sensed, reference, log, safe, path)
             reference = replanned.reference
             controlled = clock.run("qp", self.control, sensed, masses, replanned, safe)
-            clock.run("record", self.record, k, TickRecord(sensed, masses, replanned, controlled, safe), data, log, path)
+            tick = TickRecord(sensed, masses, replanned, controlled, safe)
+            clock.run("record", self.record, k, tick, data, log, path)
             q, v = clock.run("integrate", self.integrate, sensed, controlled.tau, data)
             if path is not None:
                 path = self.path.advance(path, safe.sdot_next, (k + 1) * st.dt)

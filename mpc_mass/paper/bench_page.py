@@ -89,8 +89,9 @@ def _dynamics(dyn: dict) -> str:
 def _sim(sim: dict) -> str:
     rows = sim["rows"]
     first = rows[0]
+    where = ", ".join(f"`{r['scenario']}` (a {r['task']} task)" for r in rows)
     text = (f"- **Closed loop** (`mpc-mass bench sim`): `{first['formulation']}` with the `{first['qp_backend']}` QP "
-            f"on {', '.join(f'`{r['scenario']}` (a {r['task']} task)' for r in rows)}, every robot body against "
+            f"on {where}, every robot body against "
             "every capsule of the person as candidate contacts (the pairs column); each phase is the mean wall time "
             "per tick of that phase of the loop (`mpc_mass.episode.tick.PHASES`). Timed right after each episode: "
             "the bare dynamics a tick needs (CRBA, frame Jacobian and ABA from Python) and the floor, the fewest "
