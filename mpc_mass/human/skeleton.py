@@ -157,32 +157,41 @@ class Skeleton:
 
     def chain_keypoints(self, angles: np.ndarray) -> np.ndarray:
         """Return the (n_kp, 3) keypoints (body frame, m) for (4, 3) limb angles (rad; module docstring)."""
+        return self.chain_keypoints_many(np.asarray(angles, dtype=float)[None])[0]
+
+    def chain_keypoints_many(self, angles: np.ndarray) -> np.ndarray:
+        """Return (n, n_kp, 3) keypoints (body frame, m) for n sets of (4, 3) limb angles (n, 4, 3) (rad), each as
+        `chain_keypoints` gives it."""
         a = np.asarray(angles, dtype=float)
-        if not a.any():  # at rest (a hanging arm between reaches): nothing to turn
-            return self.rest_keypoints.copy()
-        c, s = np.cos(a), np.sin(a)  # (4, 3): azimuth, flexion, bend
-        ca, sa, cf, sf = c[:, 0], s[:, 0], c[:, 1], s[:, 1]
-        cb, sb = c[:, 2], s[:, 2] * _BEND_SIGN
+        out = np.broadcast_to(self.rest_keypoints, (len(a),) + self.rest_keypoints.shape).copy()
+        moved = a.reshape(len(a), -1).any(axis=1)  # at rest (a hanging arm between reaches): nothing to turn
+        if not moved.any():
+            return out
+        a = a[moved]
+        c, s = np.cos(a), np.sin(a)  # (m, 4, 3): azimuth, flexion, bend
+        ca, sa, cf, sf = c[..., 0], s[..., 0], c[..., 1], s[..., 1]
+        cb, sb = c[..., 2], s[..., 2] * _BEND_SIGN
         # R1 = Rz(az) Ry(-fl) and R2 = R1 Ry(-bend), minus the identity: exactly zero at rest
-        d1 = np.empty((4, 3, 3))
-        d1[:, 0, 0], d1[:, 0, 1], d1[:, 0, 2] = ca * cf - 1.0, -sa, -ca * sf
-        d1[:, 1, 0], d1[:, 1, 1], d1[:, 1, 2] = sa * cf, ca - 1.0, -sa * sf
-        d1[:, 2, 0], d1[:, 2, 1], d1[:, 2, 2] = sf, 0.0, cf - 1.0
+        d1 = np.empty(a.shape[:2] + (3, 3))
+        d1[..., 0, 0], d1[..., 0, 1], d1[..., 0, 2] = ca * cf - 1.0, -sa, -ca * sf
+        d1[..., 1, 0], d1[..., 1, 1], d1[..., 1, 2] = sa * cf, ca - 1.0, -sa * sf
+        d1[..., 2, 0], d1[..., 2, 1], d1[..., 2, 2] = sf, 0.0, cf - 1.0
         r1 = d1 + _EYE
         # R1 Ry(-b): columns 0 and 2 mix, column 1 is kept
-        d2 = np.empty((4, 3, 3))
-        d2[:, :, 0] = r1[:, :, 0] * cb[:, None] + r1[:, :, 2] * sb[:, None]
-        d2[:, :, 1] = r1[:, :, 1]
-        d2[:, :, 2] = r1[:, :, 2] * cb[:, None] - r1[:, :, 0] * sb[:, None]
+        d2 = np.empty_like(d1)
+        d2[..., 0] = r1[..., 0] * cb[..., None] + r1[..., 2] * sb[..., None]
+        d2[..., 1] = r1[..., 1]
+        d2[..., 2] = r1[..., 2] * cb[..., None] - r1[..., 0] * sb[..., None]
         d2 -= _EYE
         rest, seg = self.chain_rest, self.chain_segments
         mid = rest[:, 1] + (d1 @ seg[:, 0, :, None])[..., 0]
-        turned = (d2 @ seg[:, 1:].transpose(0, 2, 1)).transpose(0, 2, 1)  # (4, 2, 3)
-        end = rest[:, 2] + (mid - rest[:, 1]) + turned[:, 0]
-        tip = rest[:, 3] + (end - rest[:, 2]) + turned[:, 1]
-        out = self.rest_keypoints.copy()
-        out[_CHAIN_INDEX[:, 1]], out[_CHAIN_INDEX[:2, 2]], out[_CHAIN_INDEX[:2, 3]] = mid, end[:2], tip[:2]
-        out[_CHAIN_INDEX[2:, 2]] = end[2:]
+        turned = np.swapaxes(d2 @ np.swapaxes(seg[:, 1:], -1, -2), -1, -2)  # (m, 4, 2, 3)
+        end = rest[:, 2] + (mid - rest[:, 1]) + turned[..., 0, :]
+        tip = rest[:, 3] + (end - rest[:, 2]) + turned[..., 1, :]
+        posed = out[moved]
+        posed[:, _CHAIN_INDEX[:, 1]], posed[:, _CHAIN_INDEX[:2, 2]] = mid, end[:, :2]
+        posed[:, _CHAIN_INDEX[:2, 3]], posed[:, _CHAIN_INDEX[2:, 2]] = tip[:, :2], end[:, 2:]
+        out[moved] = posed
         return out
 
     def complete(self, names: tuple[str, ...], keypoints: np.ndarray) -> np.ndarray:
@@ -228,9 +237,10 @@ class Skeleton:
         w = float(motion.yaw_rate(t))
         rot = rot_z(float(yaw))
         if callable(getattr(motion, "limb_angles", None)):
-            k_dot = (self.chain_keypoints(motion.limb_angles(t + step))
-                     - self.chain_keypoints(motion.limb_angles(t - step))) / (2.0 * step)
-            local = self.rest_ends + self.weights @ (self.chain_keypoints(motion.limb_angles(t)) - self.rest_keypoints)
+            ahead, behind, now = self.chain_keypoints_many(
+                np.stack([motion.limb_angles(t + step), motion.limb_angles(t - step), motion.limb_angles(t)]))
+            k_dot = (ahead - behind) / (2.0 * step)
+            local = self.rest_ends + self.weights @ (now - self.rest_keypoints)
             v, arm = (self.weights @ k_dot) @ rot.T, local @ rot.T
             v[:, 0] += vx
             v[:, 1] += vy
