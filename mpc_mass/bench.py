@@ -212,8 +212,9 @@ REDUCED_CONFIGS = {  # name → the shipped formulation of the null-space-reduce
 }
 RTI, CONVERGED = "reduced_rti", "reduced_sqp"  # the rows the issue's goals are stated on (N = 20)
 # the reduced rows' own converged reference: the reduced SQP run to a tight step on the same reduced OCP (whose
-# fixed point is IPOPT's optimum of the same NLP: tests/test_ocp_nullspace.py)
-REDUCED_CONVERGED = {"max_iter": 100, "tol": 1e-10}
+# fixed point is IPOPT's optimum of the same NLP: tests/test_ocp_nullspace.py); with rotor inertia it took up to 130
+# iterations on 2026-12-24 (a cap of 100 stopped 95 of its 100 solves early)
+REDUCED_CONVERGED = {"max_iter": 400, "tol": 1e-10}
 
 
 def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 1.0, fatrop_duration_s: float = 0.5,
@@ -302,7 +303,7 @@ def bench_mpc(horizons: tuple[int, ...] = (10, 20, 40), duration_s: float = 1.0,
                 "ratio_to_gradient_step": round(float(np.median(solve)) / grad_ms, 2),
             })
     goals = {}
-    for key, name, limit in (("rti", RTI, 8.0), ("converged", CONVERGED, 25.0)):
+    for key, name, limit in (("rti", RTI, 3.0), ("converged", CONVERGED, 25.0)):  # the performance issue's goals
         row = next((r for r in rows if r["solver"] == name and r["N"] == 20), None)
         if row is not None:
             goals[key] = {"solver": name, "ratio_to_gradient_step": row["ratio_to_gradient_step"], "goal_ratio": limit,

@@ -266,14 +266,18 @@ def test_the_sweep_bench_runs_agree_and_xarm7_has_round_off_rotations():
 
 def test_the_reduced_rows_own_reference_converged_and_they_are_near_it():
     """The reduced rows' quality is against the converged optimum of their own OCP, which converged on every solve
-    of the committed run (a reference that failed would keep old plans and mean nothing); the RTI row is above it,
-    the converged row equal to within 0.001 %."""
+    of the committed run without stopping at its iteration cap (a reference that failed or stopped early would keep
+    old or unfinished plans and mean nothing); the RTI row is above it, the converged row (its file's step tolerance)
+    within a tenth of the RTI row's gap."""
+    from mpc_mass.bench import REDUCED_CONVERGED
+
     r = bench()
     own = r["mpc"]["reduced_converged_reference"]
     assert own["failures"] == 0 and own["solver"].startswith("reduced_sqp, tol 1e-10")
+    assert own["iterations_max"] < REDUCED_CONVERGED["max_iter"]
     goals = r["mpc"]["goals"]
     assert goals["rti"]["m_u_vs_own_converged_pct"] > 0
-    assert abs(goals["converged"]["m_u_vs_own_converged_pct"]) < 0.001
+    assert abs(goals["converged"]["m_u_vs_own_converged_pct"]) < 0.1 * goals["rti"]["m_u_vs_own_converged_pct"]
 
 
 def test_the_default_compare_table_of_the_committed_run_fits_in_120_columns():

@@ -4,7 +4,7 @@
   `task_time_s` (s); matplotlib's box (median, quartiles; whiskers at 1.5 IQR) computed from the summary rows.
 - `cdf.png`: per variant, the empirical CDF over cells of `m_u_mean` (solid) and `m_u_max` (dashed), kg; the
   legend beside the axes.
-- `forest.png`: per variant and metric, the mean paired difference against the baseline (`fixed`, same robot,
+- `forest.png`: per variant and metric, the mean paired difference against the baseline (`stats.csv`'s, same robot,
   scenario, duration and seed; kg, negative = lower mass) with its bootstrap 95 % CI, from `stats.csv`; the masses
   only (a path task's time is in `box.png` and `stats.csv`).
 
@@ -116,5 +116,6 @@ def sweep_figures(out: str | Path, dest: str | Path | None = None, rows: list[di
     paths = {"box": dest / "box.png", "cdf": dest / "cdf.png", "forest": dest / "forest.png"}
     save_figure(box_figure(rows), paths["box"], dpi=150)
     save_figure(cdf_figure(rows), paths["cdf"], dpi=150)
-    save_figure(forest_figure(stats), paths["forest"], dpi=150)
+    baseline = next((s["baseline"] for s in stats if s["kind"] == "paired_vs_baseline"), BASELINE)
+    save_figure(forest_figure(stats, baseline), paths["forest"], dpi=150)
     return paths

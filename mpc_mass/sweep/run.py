@@ -168,7 +168,7 @@ def run_sweep(spec: SweepSpec | str | os.PathLike, out: str | os.PathLike, sched
     write_config(out / "sweep.json", {"sweep": spec.as_dict()}, cells, scheduler, workers, resume)
     rows, ran, skipped = run_cells(cells, out, scheduler, workers, resume, progress)
     write_summary(out, list(rows))
-    write_stats(out, list(rows))
+    write_stats(out, list(rows), spec.baseline)
     if figures:
         from mpc_mass.sweep.figures import sweep_figures
 

@@ -8,6 +8,7 @@ Format::
     robots = ["lwr4plus"]              # optional; default: each scenario's own robot
     scenarios = ["paper-circle"]
     formulations = ["fixed", "nullspace_gradient"]   # shipped names or paths (relative to this file)
+    baseline = "fixed"                 # optional; the formulation stats.csv pairs every other one against
     seeds = [0, 1, 2, 3]               # or { start = 0, count = 4 }
     duration_s = 1.0                   # s, a number or a list of them; optional (default: the scenario's)
     definition = "khatib"              # reflected-mass definition, optional
@@ -45,8 +46,8 @@ from mpc_mass.model.robots import RobotError, load_robot
 from mpc_mass.posture import ID_NEUTRAL_DEFAULT
 from mpc_mass.shipped import find_file, unknown_name_message
 
-TOP_KEYS = ("name", "description", "robots", "scenarios", "formulations", "seeds", "duration_s", "definition",
-            "randomise", "overrides")
+TOP_KEYS = ("name", "description", "robots", "scenarios", "formulations", "baseline", "seeds", "duration_s",
+            "definition", "randomise", "overrides")
 DEFINITIONS = ("khatib", "projected")
 FORMULATION_FIELDS = ("latency_s", "rate_hz")  # top-level formulation fields an override may set
 
@@ -128,6 +129,7 @@ class SweepSpec:
     description: str = ""
     source: str = ""
     randomise: bool = False
+    baseline: str = "fixed"  # the formulation the paired statistics are against (`mpc_mass.sweep.stats`)
 
     def cells(self) -> list[Cell]:
         """Return every cell of the sweep, in a fixed order (robot, scenario, formulation, variant, duration, seed)."""
@@ -150,7 +152,7 @@ class SweepSpec:
                 "robots": list(self.robots), "scenarios": list(self.scenarios),
                 "formulations": [f.as_dict() for f in self.formulations], "seeds": list(self.seeds),
                 "durations_s": list(self.durations_s), "definition": self.definition, "randomise": self.randomise,
-                "overrides": {k: list(v) for k, v in self.overrides}}
+                "overrides": {k: list(v) for k, v in self.overrides}, "baseline": self.baseline}
 
 
 def _has_field(formulation: Formulation, key: str) -> bool:
@@ -294,6 +296,9 @@ def sweep_from_dict(spec: dict, where: str = "<sweep>", base: Path = Path(".")) 
     names = [f.name for f in formulations]
     if len(set(names)) != len(names):
         raise SweepFileError(f"{where}: formulations: two share a name: {names}; set `name` in one of the files")
+    baseline = spec.get("baseline", "fixed")
+    if "baseline" in spec and baseline not in names:
+        raise SweepFileError(f"{where}: baseline: {baseline!r} is not one of the sweep's formulations {names}")
     if "seeds" not in spec:
         raise SweepFileError(f"{where}: missing key 'seeds' (a list of integers or {{start, count}})")
     definition = spec.get("definition", "khatib")
@@ -333,7 +338,7 @@ def sweep_from_dict(spec: dict, where: str = "<sweep>", base: Path = Path(".")) 
         name=str(spec.get("name", Path(where).stem)), robots=robots, scenarios=scenarios, formulations=formulations,
         seeds=_seeds(spec["seeds"], where), durations_s=_durations(spec.get("duration_s"), where),
         overrides=tuple(overrides), definition=definition, description=str(spec.get("description", "")),
-        source=where, randomise=randomise,
+        source=where, randomise=randomise, baseline=baseline,
     )
 
 

@@ -1,6 +1,7 @@
 """A sweep's statistics (`stats.csv`): per variant median, IQR, mean with a seeded bootstrap 95 % CI of the masses
-(and of the task time on a path task); paired differences against the baseline (`fixed`) per seed with a bootstrap
-CI, Wilcoxon p-value and win rate (the share of pairs where the variant is lower: a lower mass, a shorter task)."""
+(and of the task time on a path task); paired differences against the baseline (the sweep file's `baseline`, default
+`fixed`) per seed with a bootstrap CI, Wilcoxon p-value and win rate (the share of pairs where the variant is lower:
+a lower mass, a shorter task)."""
 
 from __future__ import annotations
 
