@@ -241,6 +241,7 @@ GOOD = 'scenarios = ["paper-circle"]\nformulations = ["fixed", "nullspace_gradie
     (GOOD + "seeds = { start = 0, cnt = 3 }\n", ["seeds", "cnt", "count"]),
     (GOOD, ["missing key 'seeds'"]),
     (GOOD + "seeds = [0]\n[overrides]\nqp.dt = [0.002]\n", ["overrides.qp.dt", "simulator"]),
+    (GOOD + 'baseline = "fixed_best"\nseeds = [0]\n', ["baseline", "fixed_best", "fixed", "nullspace_gradient"]),
 ])
 def test_bad_sweep_file_names_file_key_and_choices(tmp_path, text, words):
     path = tmp_path / "bad.toml"
@@ -282,6 +283,31 @@ def test_stats_paired_against_fixed_are_seeded_and_signed():
     assert np.isnan(paired["m_u_max"]["wilcoxon_p"]) and paired["m_u_max"]["win_rate"] == 0.0  # no difference
     fixed = next(r for r in stats if r["variant"] == "fixed" and r["metric"] == "m_u_max")
     assert (fixed["median"], fixed["iqr"], fixed["mean"]) == (7.5, 3.5, 7.5)
+
+
+def test_a_sweep_names_its_baseline_and_the_stats_pair_against_it_by_hand(tmp_path):
+    """`baseline` (default `fixed`) is what `stats.csv` pairs against: 3 seeds where `ng` has 0.2, 0.1 and 0.3 kg
+    less than `best` give a mean difference of −0.2 kg against `best`, and `fixed` is then a variant like any."""
+    from mpc_mass.sweep.stats import sweep_stats
+
+    assert load_sweep(_write(tmp_path, GOOD + "seeds = [0]\n")).baseline == "fixed"
+    assert load_sweep(_write(tmp_path, GOOD + 'baseline = "nullspace_gradient"\nseeds = [0]\n')).baseline == \
+        "nullspace_gradient"
+    less = [0.2, 0.1, 0.3]
+    rows = [{"variant": v, "robot": "r", "scenario": "s", "duration_s": 1.0, "seed": k, "m_u_max": 4.0,
+             "m_u_mean": 3.0 + k - {"best": 0.0, "ng": less[k], "fixed": -1.0}[v]}
+            for v in ("fixed", "best", "ng") for k in range(3)]
+    paired = {r["variant"]: r for r in sweep_stats(rows, "best")
+              if r["kind"] == "paired_vs_baseline" and r["metric"] == "m_u_mean"}
+    assert set(paired) == {"fixed", "ng"} and {r["baseline"] for r in paired.values()} == {"best"}
+    assert paired["ng"]["mean"] == pytest.approx(-0.2, abs=1e-12) and paired["ng"]["win_rate"] == 1.0
+    assert paired["fixed"]["mean"] == pytest.approx(1.0, abs=1e-12) and paired["fixed"]["win_rate"] == 0.0
+
+
+def _write(folder, text: str):
+    path = folder / "sweep.toml"
+    path.write_text(text)
+    return path
 
 
 def test_stats_of_a_path_task_add_the_paired_task_time_by_hand():

@@ -275,23 +275,37 @@ def moving_target(root: Path) -> str:
     return "Against the best constant posture: " + "; ".join(parts) + "."
 
 
-def pick_place_sweep(root: Path) -> str:
-    """The pick-place sweep's task times paired per person against `fixed` (`paper/sweeps/pick_place/`)."""
-    folder = root / "paper" / "sweeps" / "pick_place"
+def paired_task_times(folder: Path, target_pct: float | None = None) -> str:
+    """A moving-task sweep's task times paired per person against its baseline (`stats.csv`'s), as a table; with
+    `target_pct`, whether each variant's interval reaches that gain over the baseline."""
     with open(folder / "stats.csv", newline="") as fh:
         stats = [r for r in csv.DictReader(fh) if r["kind"] == "paired_vs_baseline" and r["metric"] == "task_time_s"]
+    baseline = stats[0]["baseline"]
     with open(folder / "summary.csv", newline="") as fh:
-        times = [float(r["task_time_s"]) for r in csv.DictReader(fh) if r["variant"] == "fixed"]
-    mean_fixed = sum(times) / len(times)
+        times = [float(r["task_time_s"]) for r in csv.DictReader(fh) if r["variant"] == baseline]
+    mean_base = sum(times) / len(times)
     body = [[f"`{s['variant']}`", s["n"], f"{float(s['mean']):.3f}", f"[{float(s['ci_low']):.3f}, "
-             f"{float(s['ci_high']):.3f}]", f"{-100 * float(s['mean']) / mean_fixed:.1f}",
-             f"{-100 * float(s['ci_low']) / mean_fixed:.1f}", f"{100 * float(s['win_rate']):.0f}"] for s in stats]
-    reach = [s["variant"] for s in stats if -100 * float(s["ci_low"]) / mean_fixed >= MOVING_TARGET_PCT]
-    return (markdown_table(["variant", "people", "paired difference [s]", "95 % CI [s]", "shorter [% of fixed]",
-                            "CI's far end [% of fixed]", "shorter for [% of people]"], body)
-            + f"\n\n`fixed`'s mean task time over the same people: {mean_fixed:.3f} s. "
-            + (f"The intervals of {_names(reach)} reach" if reach else "No variant's interval reaches")
-            + f" the moving-task target of {MOVING_TARGET_PCT:g} %.")
+             f"{float(s['ci_high']):.3f}]", f"{-100 * float(s['mean']) / mean_base:.1f}",
+             f"{-100 * float(s['ci_low']) / mean_base:.1f}", f"{100 * float(s['win_rate']):.0f}"] for s in stats]
+    text = (markdown_table(["variant", "people", "paired difference [s]", "95 % CI [s]",
+                            f"shorter [% of {baseline}]", f"CI's far end [% of {baseline}]",
+                            "shorter for [% of people]"], body)
+            + f"\n\n`{baseline}`'s mean task time over the same people: {mean_base:.3f} s.")
+    if target_pct is not None:
+        reach = [s["variant"] for s in stats if -100 * float(s["ci_low"]) / mean_base >= target_pct]
+        text += ((f" The intervals of {_names(reach)} reach" if reach else " No variant's interval reaches")
+                 + f" the moving-task target of {target_pct:g} %.")
+    return text
+
+
+def pick_place_sweep(root: Path) -> str:
+    """The pick-place sweep's task times paired per person against `fixed` (`paper/sweeps/pick_place/`)."""
+    return paired_task_times(root / "paper" / "sweeps" / "pick_place", MOVING_TARGET_PCT)
+
+
+def pick_place_pfl_sweep(root: Path) -> str:
+    """The pick-place-pfl sweep's task times paired per person against `fixed_best` (`paper/sweeps/pick_place_pfl/`)."""
+    return paired_task_times(root / "paper" / "sweeps" / "pick_place_pfl")
 
 
 def tunings(root: Path) -> str:
@@ -352,6 +366,7 @@ FRAGMENTS: Mapping[str, Callable[[Path], str]] = MappingProxyType({
     "quickstart-costs": quickstart_costs,
     "first-hour": first_hour, "compare-table": compare_table, "compare-realtime": compare_realtime,
     **{f"moving-{name}": moving_table(name) for name in MOVING_RUNS}, "pick-place-sweep": pick_place_sweep,
+    "pick-place-pfl-sweep": pick_place_pfl_sweep,
     "moving-target": moving_target,
     "tunings": tunings, "formulation-descriptions": formulation_descriptions, "scenarios": scenario_list,
     "paper-plans": paper_plans,

@@ -6,7 +6,8 @@
 - `sweep_<name>_cells`, `sweep_<name>_humans` (distinct seeds), `sweep_<name>_duration_s`;
 - per variant and metric: `sweep_<name>_<variant>_<metric>_{median,q25,q75,mean,ci_low,ci_high}_<unit>` (kg for
   the masses, s for a path task's `task_time_s`: `mpc_mass.sweep.stats.UNITS`);
-- paired against `fixed`: `sweep_<name>_<variant>_vs_fixed_<metric>_{mean,ci_low,ci_high,median}_<unit>`,
+- paired against the sweep's baseline (`fixed` unless its file names another):
+  `sweep_<name>_<variant>_vs_<baseline>_<metric>_{mean,ci_low,ci_high,median}_<unit>`,
   `..._wilcoxon_p`, `..._win_rate_pct`, `..._n`;
 - with a `clairvoyant.csv` (`mpc_mass.bounds.sweep`): `sweep_<name>_<variant>_gap_to_clairvoyant_{mean,ci_low,
   ci_high}_pct` and `..._humans`.
@@ -23,7 +24,7 @@ from pathlib import Path
 from mpc_mass.bounds.sweep import FILE as CLAIRVOYANT_FILE
 from mpc_mass.bounds.sweep import gap_stats, read_clairvoyant
 from mpc_mass.sweep.figures import read_stats, read_summary
-from mpc_mass.sweep.stats import BASELINE, METRICS, UNITS
+from mpc_mass.sweep.stats import METRICS, UNITS
 
 
 def slug(text: str) -> str:
@@ -85,7 +86,7 @@ def sweep_markdown(out: str | Path) -> str:
     paired = [s for s in stats if s["kind"] == "paired_vs_baseline"]
     if paired:
         lower = "lower mass" if masses_only else "lower mass, shorter task"
-        lines += ["", f"Differences paired per human against `{BASELINE}` (negative: {lower}):", ""]
+        lines += ["", f"Differences paired per human against `{paired[0]['baseline']}` (negative: {lower}):", ""]
         lines.append(markdown_table(
             ["variant", "metric", "n", "mean", "95 % CI", "Wilcoxon p", "win rate [%]"],
             [[f"`{s['variant']}`", s["metric"], s["n"], f"{s['mean']:.3f}", f"[{s['ci_low']:.3f}, {s['ci_high']:.3f}]",

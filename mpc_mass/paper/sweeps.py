@@ -146,9 +146,9 @@ def sweeps_part(root: Path) -> tuple[str, dict[str, float]]:
              "Each sweep: every formulation on the same randomised humans (`[human.random]` of the scenario, drawn "
              "from the seed), one episode per (robot, human, formulation); the box, CDF and forest plots are in "
              "each folder's `figures/`. Statistics: `mpc_mass.sweep.stats` (percentile bootstrap of the mean, 2000 "
-             "resamples, seed 0; paired differences per human against `fixed`; two-sided Wilcoxon signed-rank "
-             "test, scipy; win rate: share of humans with a lower value than under `fixed`, a mass or on a path the "
-             "task time).", "",
+             "resamples, seed 0; paired differences per human against the sweep's baseline, `fixed` unless its file "
+             "names another (each table says which); two-sided Wilcoxon signed-rank test, scipy; win rate: share of "
+             "humans with a lower value than under the baseline, a mass or on a path the task time).", "",
              f"**Model caveat.** Every sweep and tune here dated before {MODEL_CHANGE_UTC[:10]} (each says its date "
              "below; a tune without a date predates it) ran the previous robot and safety model: no rotor inertia, "
              "the tool point alone as a candidate contact, a braking credit instead of the speed-and-separation law. "
