@@ -225,12 +225,12 @@ class Pairs:
     v_rel: np.ndarray  # (P,) m/s, relative closing speed now (robot and person)
     v_robot: np.ndarray  # (P,) m/s, the robot point's own closing speed w v
 
-    @property
+    @functools.cached_property
     def energy(self) -> np.ndarray:
         """Return E = ½ μ max(v_rel, 0)² (P,), J."""
         return 0.5 * self.mu * np.maximum(self.v_rel, 0.0) ** 2
 
-    @property
+    @functools.cached_property
     def speed_ratio(self) -> np.ndarray:
         """Return max(v_robot, 0) / v_allowed (P,): above 1 the robot closes faster than the pair allows."""
         with np.errstate(divide="ignore", invalid="ignore"):
