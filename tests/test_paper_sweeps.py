@@ -109,6 +109,41 @@ def test_pick_place_sweep_task_times_equal_numpy_and_scipy():
     assert {r["cell_id"] for r in rows} == set(cells)
 
 
+def test_the_pfl_sweep_is_paired_against_fixed_best_and_its_numbers_are_numpy_and_scipys():
+    """`studies/sweeps/pick_place_pfl.toml` (the current model): its rows are the cells of the file as it is now,
+    every person has both formulations, its people are none of a tuning's nor the scored one, and results.md's and
+    docs/scenarios.md's paired task times are recomputed here from summary.csv (mean, Wilcoxon p, win rate)."""
+    from scipy.stats import wilcoxon
+
+    from mpc_mass.paper.docs import pick_place_pfl_sweep
+    from mpc_mass.sweep import load_sweep
+    from mpc_mass.sweep.tune import load_tune
+
+    folder = ROOT / "studies" / "sweeps"
+    spec = load_sweep(folder / "pick_place_pfl.toml")
+    assert spec.baseline == "fixed_best" and spec.scenarios == ("pick-place-pfl",)
+    rows = _rows(SWEEPS / "pick_place_pfl")
+    assert {r["cell_id"] for r in rows} == {c.id for c in spec.cells()}
+    for tune in ("tune_nullspace_gradient_motion", "tune_mpc_path"):
+        record = load_tune(folder / f"{tune}.toml")
+        assert set(spec.seeds).isdisjoint(set(record.train_seeds) | set(record.test_seeds))
+    assert 0 not in spec.seeds and len(spec.seeds) >= 32
+    assert all(float(r["contact_violations"]) == 0 for r in rows)  # paper.md: no touch above the limit
+    base = {r["seed"]: float(r["task_time_s"]) for r in rows if r["variant"] == "fixed_best"}
+    values = parse_results_json(RESULTS_MD.read_text(encoding="utf-8"))
+    table = pick_place_pfl_sweep(ROOT)
+    assert table.rstrip() in (ROOT / "docs" / "scenarios.md").read_text(encoding="utf-8")
+    for variant in {r["variant"] for r in rows} - {"fixed_best"}:
+        d = np.array([float(r["task_time_s"]) - base[r["seed"]] for r in rows if r["variant"] == variant])
+        assert len(d) == len(base) == len(spec.seeds)
+        head = f"sweep_pick_place_pfl_{variant}_vs_fixed_best_task_time_s"
+        assert values[f"{head}_mean_s"] == pytest.approx(d.mean(), rel=1e-9) and values[f"{head}_n"] == len(d)
+        assert values[f"{head}_win_rate_pct"] == pytest.approx(100 * np.mean(d < 0))
+        assert values[f"{head}_wilcoxon_p"] == pytest.approx(wilcoxon(d).pvalue, rel=1e-9)
+        assert values[f"{head}_ci_low_s"] <= d.mean() <= values[f"{head}_ci_high_s"]
+        assert f"| `{variant}` | {len(d)} | {d.mean():.3f} |" in table
+
+
 @pytest.mark.parametrize("name", ["lwr4plus", "panda"])
 def test_committed_cells_are_the_shipped_sweep_files_and_rerun_to_the_same_masses(name, tmp_path, monkeypatch):
     """The committed rows are cells of `studies/sweeps/<name>.toml` as it is now (ids hash the resolved
