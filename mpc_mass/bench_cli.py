@@ -13,7 +13,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     from mpc_mass.bench import bench_dynamics, write_json
 
     if args.what == "all":
-        from mpc_mass.bench import bench_all, markdown_tables
+        from mpc_mass.bench import bench_all
+        from mpc_mass.paper.bench_page import markdown_tables
 
         result = bench_all(tuple(args.horizons or [20]), args.robots or None, args.batch, sweep_file=args.sweep)
         if args.out:

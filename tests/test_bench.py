@@ -5,7 +5,8 @@ from __future__ import annotations
 import json
 import os
 
-from mpc_mass.bench import machine, markdown_tables, per_round_ratios, ratios, write_json
+from mpc_mass.bench import machine, per_round_ratios, ratios, write_json
+from mpc_mass.paper.bench_page import markdown_tables
 
 RESULT = {  # the shape `bench_all` returns, with hand-written values
     "machine": {"cpu": "Test CPU 9000", "cores": 2, "date_utc": "2026-12-17 18:00", "load_average": [1.0, 2.0, 3.0],

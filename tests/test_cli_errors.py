@@ -46,7 +46,7 @@ ROBOTS = "known robots: ['jaco2', 'lwr4plus', 'lwr4plus_cad', 'panda', 'ur5', 'x
     (["tune", "tune_mpc_pat"], "argument TUNE: unknown tune 'tune_mpc_pat' (did you mean 'tune_mpc_path'?); known"
      " tunes: ['tune_mpc_path', 'tune_nullspace_gradient', 'tune_nullspace_gradient_motion']"),
     (["bench", "sweep", "--sweep", "pick-place"],
-     "argument --sweep: unknown sweep 'pick-place' (did you mean 'pick_place'?)"),
+     "argument --sweep: unknown sweep 'pick-place' (did you mean 'pick_place' or 'pick_place_pfl'?)"),
     (["animate", "run", "--out", "x.gif", "--fps", "0"], "argument --fps: must be a positive number, got '0'"),
 ])
 def test_a_bad_value_is_a_usage_error_naming_the_flag(argv, error, capsys):

@@ -1,4 +1,4 @@
-"""The benchmark page, `docs/benchmarks.md`: the tables of `mpc_mass.bench.markdown_tables` and what they time,
+"""The benchmark page, `docs/benchmarks.md`: the tables of a bench result (`markdown_tables`) and what they time,
 every figure rendered from one `mpc-mass bench all --json` result (the committed `paper/bench.json`).
 
 `python -m mpc_mass.paper.docs` writes it; tests/test_docs.py checks that the committed page is this function's
@@ -9,12 +9,80 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from mpc_mass.bench import markdown_tables
-
 # the performance issue's goals that `bench all` does not record itself (its MPC goals are in the JSON's `goals`)
 DYNAMICS_GOAL_RATIO = 0.25  # compiled m_u + gradient over Pinocchio's numeric m_u, every 7-DoF robot
 # a closed-loop tick over the bare dynamics it needs, per task kind (the performance issue's goals)
 TICK_GOAL_RATIOS = {"hold": 15.0, "path": 25.0}
+
+
+def _md(rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(rows[0]) + " |", "|" + "|".join("---" for _ in rows[0]) + "|"]
+    return "\n".join(lines + ["| " + " | ".join(r) + " |" for r in rows[1:]])
+
+
+def _fmt(value, spec: str) -> str:
+    return "–" if value is None else format(value, spec)
+
+
+def _pct(value) -> str:
+    return "–" if value is None else f"{value:+.2f} %"
+
+
+def markdown_tables(result: dict) -> str:
+    """Return the benchmark tables (Markdown) of a `bench all --json` result (docs/benchmarks.md shows them)."""
+    m = result["machine"]
+    parts = [f"Measured {m['date_utc']} UTC on {m['cpu']} ({m['cores']} logical cores, load average "
+             f"{', '.join(str(x) for x in m['load_average'] or [])} at the start), casadi {m['packages']['casadi']},"
+             f" pin {m['packages']['pin']}; `mpc-mass bench all --json --out FILE`, then "
+             "`python -m mpc_mass.paper.bench_page FILE`. Ratios are measured side by side in the same run."]
+    mpc = result.get("mpc", {})
+    if mpc.get("rows"):
+        ref = mpc["converged_reference"]
+        own = mpc.get("reduced_converged_reference")
+        rows = [["solver", "N", "median [ms]", "p99 [ms]", "iterations", "gradient step [ms]", "× gradient step",
+                 "m_u mean [kg]", "vs converged IPOPT"] + (["vs its OCP converged"] if own else [])]
+        rows += [[r["solver"], str(r["N"]), _fmt(r["solve_median_ms"], ".2f"), _fmt(r["solve_p99_ms"], ".2f"),
+                  _fmt(r["iterations_median"], ".0f"), _fmt(r.get("gradient_step_median_ms"), ".3f"),
+                  _fmt(r["ratio_to_gradient_step"], ".1f"), _fmt(r["m_u_mean"], ".4f"),
+                  _pct(r["m_u_vs_converged_pct"])] + ([_pct(r.get("m_u_vs_own_converged_pct"))] if own else [])
+                 for r in mpc["rows"]]
+        own_text = (f"; the reduced rows' own OCP converged ({own['solver']}, N = {own['N']}, {own['failures']} failed"
+                    f" solves, at most {own['iterations_max']} iterations): m_u mean {own['m_u_mean']:.4f} kg"
+                    ) if own else ""
+        parts.append(f"**MPC** (`bench mpc`, {mpc['robot']} / {mpc['scenario']}, {mpc['duration_s']:g} s closed loop,"
+                     f" replanning at {mpc['rate_hz']:g} Hz; the null-space gradient step timed right before and after"
+                     " each row (geometric mean);"
+                     f" converged reference {ref['solver']}, N = {ref['N']}: m_u mean {ref['m_u_mean']:.4f} kg"
+                     f"{own_text})\n\n"
+                     + _md(rows))
+    dyn = result.get("dynamics", {})
+    if dyn.get("robots"):
+        rows = [["robot", "nv", "Pinocchio m_u [µs]", "compiled m_u + gradient [µs]", "SX nodes", "ratio"]]
+        rows += [[r["name"], str(r["nv"]), _fmt(r["pinocchio_mu_us"], ".2f"), _fmt(r["compiled_mu_grad_us"], ".3f"),
+                  _fmt(r.get("nodes_mu_grad"), "d"), _fmt(r["ratio"], ".3f")] for r in dyn["robots"]]
+        parts.append("**Symbolic dynamics** (`bench dynamics`: compiled m_u + gradient over Pinocchio's numeric m_u,"
+                     " best of CRBA and ABA)\n\n" + _md(rows))
+    sim = result.get("sim", {})
+    if sim.get("rows"):
+        phases = list(sim["rows"][0]["phase_ms"])
+        rows = [["scenario", "task", "pairs", "tick [ms]"] + [f"{p} [ms]" for p in phases]
+                + ["bare dynamics [µs]", "floor [µs]", "tick / bare dynamics", "tick / floor"]]
+        rows += [[r["scenario"], r["task"], f"{r['robot_bodies']} × {r['human_capsules']}", _fmt(r["tick_ms"], ".3f")]
+                 + [_fmt(r["phase_ms"].get(p), ".3f") for p in phases]
+                 + [_fmt(1e3 * r["bare_dynamics_ms"], ".1f"), _fmt(1e3 * r["floor_ms"], ".1f"),
+                    _fmt(r["tick_over_bare_dynamics"], ".0f"), _fmt(r["tick_over_floor"], ".1f")]
+                 for r in sim["rows"]]
+        first = sim["rows"][0]
+        parts.append(f"**Closed loop** (`bench sim`, `{first['formulation']}` on {first['robot']}, "
+                     f"{first['duration_s']:g} s at 1 kHz per scenario; phases: mean wall time per tick)\n\n"
+                     + _md(rows))
+    sweep = result.get("sweep", {})
+    if sweep.get("runs"):
+        rows = [["workers", "cells", "wall [s]", "cells/s", "speed-up"]]
+        rows += [[str(r["workers"]), str(r["cells"]), _fmt(r["wall_s"], ".2f"), _fmt(r["cells_per_s"], ".3f"),
+                  _fmt(r["speedup"], ".2f")] for r in sweep["runs"]]
+        parts.append("**Sweep** (`bench sweep`, LocalCluster workers)\n\n" + _md(rows))
+    return "\n\n".join(parts) + "\n"
 
 
 def _signed(value: float, digits: int) -> str:
@@ -135,3 +203,14 @@ def benchmarks_page(result: dict) -> str:
     if result.get("sweep", {}).get("runs"):
         parts.append(_sweep(result["sweep"]))
     return "\n".join(p if p.endswith("\n") else p + "\n" for p in parts)
+
+
+if __name__ == "__main__":
+    import json
+    import sys
+
+    if len(sys.argv) != 2:
+        raise SystemExit("usage: python -m mpc_mass.paper.bench_page RESULT.json  (from `mpc-mass bench all --json "
+                         "--out FILE`)")
+    with open(sys.argv[1]) as fh:
+        print(markdown_tables(json.load(fh)), end="")
