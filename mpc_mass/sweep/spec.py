@@ -45,6 +45,7 @@ from mpc_mass.formulations import SIMULATOR_QP_KEYS, Formulation, load_formulati
 from mpc_mass.model.robots import RobotError, load_robot
 from mpc_mass.posture import ID_NEUTRAL_DEFAULT
 from mpc_mass.shipped import find_file, unknown_name_message
+from mpc_mass.sweep.stats import BASELINE
 
 TOP_KEYS = ("name", "description", "robots", "scenarios", "formulations", "baseline", "seeds", "duration_s",
             "definition", "randomise", "overrides")
@@ -129,7 +130,7 @@ class SweepSpec:
     description: str = ""
     source: str = ""
     randomise: bool = False
-    baseline: str = "fixed"  # the formulation the paired statistics are against (`mpc_mass.sweep.stats`)
+    baseline: str = BASELINE  # the formulation the paired statistics are against (`mpc_mass.sweep.stats`)
 
     def cells(self) -> list[Cell]:
         """Return every cell of the sweep, in a fixed order (robot, scenario, formulation, variant, duration, seed)."""
@@ -296,7 +297,7 @@ def sweep_from_dict(spec: dict, where: str = "<sweep>", base: Path = Path(".")) 
     names = [f.name for f in formulations]
     if len(set(names)) != len(names):
         raise SweepFileError(f"{where}: formulations: two share a name: {names}; set `name` in one of the files")
-    baseline = spec.get("baseline", "fixed")
+    baseline = spec.get("baseline", BASELINE)
     if "baseline" in spec and baseline not in names:
         raise SweepFileError(f"{where}: baseline: {baseline!r} is not one of the sweep's formulations {names}")
     if "seeds" not in spec:
