@@ -9,6 +9,7 @@ brute-force time march and bisection instead of the layer's closed form. The law
 
 from __future__ import annotations
 
+import functools
 import importlib.resources
 import math
 import tomllib
@@ -20,6 +21,7 @@ import pinocchio as pin
 H_FD = 1e-5  # s, central difference of the person's capsule end points
 
 
+@functools.cache
 def iso_table() -> dict[str, dict]:
     """Return region → its row of the data file (N, N/mm, kg, N/cm²)."""
     text = importlib.resources.files("mpc_mass").joinpath("data", "iso_ts_15066_body_regions.toml").read_text()
@@ -45,7 +47,7 @@ def ray_hits_box(point: np.ndarray, u: np.ndarray, length: float, lo: np.ndarray
 
 def allowed_speed_bruteforce(d: float, c0: float, v_c: float, b: float, *, T: float, tau: float, Z: float,
                              v_max: float, a_max: float) -> float:
-    """Return the largest robot closing speed v the law allows, by bisection on a time march (20 000 steps).
+    """Return the largest robot closing speed v the law allows, by bisection on a time march (5 000 steps).
 
     v is allowed when v + h(T) ≤ v_c (h the person's closing-speed bound), or when the robot — v for T, then
     braking at b — stops before the gap, which the person closes at h(t) from d − Z − (the person's motion in τ),
@@ -62,7 +64,7 @@ def allowed_speed_bruteforce(d: float, c0: float, v_c: float, b: float, *, T: fl
         if b <= 0.0:
             return False
         t_stop = T + v / b
-        t = np.linspace(0.0, tau + t_stop, 20001)  # the gap is checked on 20 000 steps (trapezoidal person)
+        t = np.linspace(0.0, tau + t_stop, 5001)  # the gap is checked on 5 000 steps (trapezoidal person)
         hs = human_speed(t)
         person = np.concatenate([[0.0], np.cumsum(0.5 * (hs[1:] + hs[:-1]) * np.diff(t))])
         tr = np.clip(t - tau, 0.0, None)

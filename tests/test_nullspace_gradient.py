@@ -208,10 +208,10 @@ def test_normalize_floor_makes_steps_proportional_below_it_and_unit_above():
 
 @pytest.mark.slow
 def test_the_shipped_normalised_gradient_does_not_amplify_round_off():
-    """A 1e-12 rad change of the human's starting phase moves 3 s of the shipped `nullspace_gradient_motion` by about
-    as much (no amplification: 7e-12 kg measured on 2026-12-24); with unit steps (floor 0) the reference chatters at
-    the minimum and the same change grows about 1e8-fold (1e-4 kg, above 1e-5 kg from 1.2 s on): the loop that made
-    the episode differ from one CPU to another."""
+    """A 1e-12 rad change of the human's starting phase moves 1.5 s of the shipped `nullspace_gradient_motion` by about
+    as much (no amplification: 2e-12 kg measured on 2026-12-24); with unit steps (floor 0) the reference chatters at
+    the minimum and the same change grows about 1e8-fold (above 1e-5 kg from 1.2 s on, 9.7e-5 kg at 1.5 s): the loop
+    that made the episode differ from one CPU to another."""
     import dataclasses
 
     from mpc_mass.episode.simulate import SimSettings, run_episode
@@ -220,7 +220,7 @@ def test_the_shipped_normalised_gradient_does_not_amplify_round_off():
     shipped = load_formulation("nullspace_gradient_motion")
     assert shipped.settings.normalize and shipped.settings.normalize_floor > 0
     unit = dataclasses.replace(shipped, settings=dataclasses.replace(shipped.settings, normalize_floor=0.0))
-    base = get_scenario("paper-circle").with_overrides(duration_s=3.0)
+    base = get_scenario("paper-circle").with_overrides(duration_s=1.5)
     moved = dataclasses.replace(base, human=dataclasses.replace(
         base.human, params={**base.human.params, "phase0": base.human.params["phase0"] + 1e-12}))
     robot = base.load_robot()

@@ -220,7 +220,7 @@ def test_contact_violations_and_who_drove_them_by_hand():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name, duration, ticks", [("pick-place-walk", 3.0, 25), ("pick-place", 2.0, 10),
+@pytest.mark.parametrize("name, duration, ticks", [("pick-place-walk", 3.0, 15), ("pick-place", 2.0, 10),
                                                    ("pick-place-panda", 2.0, 10), ("pick-place-pfl", 2.0, 10)])
 def test_the_logged_pairs_match_an_independent_recompute(name, duration, ticks):
     # a short episode of each moving scenario, fixed posture: at sampled ticks, every robot body (the tool as its

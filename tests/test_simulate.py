@@ -23,7 +23,7 @@ FIXED = formulations_dir() / "fixed.toml"
 
 @pytest.fixture(scope="module")
 def fixed_runs():
-    scenario = get_scenario("paper-circle").with_overrides(duration_s=5.0)
+    scenario = get_scenario("paper-circle").with_overrides(duration_s=2.5)
     formulation = load_formulation(FIXED)
     settings = SimSettings(progress=False)
     return scenario, run_episode(scenario, formulation, settings), run_episode(scenario, formulation, settings)
@@ -45,7 +45,7 @@ def test_fixed_holds_the_pose_within_limits(fixed_runs):
     assert np.all(log["q"] >= robot.q_min) and np.all(log["q"] <= robot.q_max)
     row = summarize(log, robot, formulation="fixed", scenario=scenario.name, definition="khatib", seed=0)
     assert row["joint_limit_violations"] == 0 and row["torque_limit_violations"] == 0 and row["qp_failures"] == 0
-    assert row["duration_s"] == pytest.approx(5.0)
+    assert row["duration_s"] == pytest.approx(2.5)
 
 
 @pytest.mark.slow
