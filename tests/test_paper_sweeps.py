@@ -111,8 +111,9 @@ def test_pick_place_sweep_task_times_equal_numpy_and_scipy():
 
 def test_the_pfl_sweep_is_paired_against_fixed_best_and_its_numbers_are_numpy_and_scipys():
     """`studies/sweeps/pick_place_pfl.toml` (the current model): its rows are the cells of the file as it is now,
-    every person has both formulations, its people are none of a tuning's nor the scored one, and results.md's and
-    docs/scenarios.md's paired task times are recomputed here from summary.csv (mean, Wilcoxon p, win rate)."""
+    every person has every formulation, its people are none of a tuning's nor the scored one, and results.md's and
+    docs/scenarios.md's paired task times (mean, Wilcoxon p, win rate) and docs/scenarios.md's violation counts are
+    recomputed here from summary.csv."""
     from scipy.stats import wilcoxon
 
     from mpc_mass.paper.docs import pick_place_pfl_sweep
@@ -129,6 +130,7 @@ def test_the_pfl_sweep_is_paired_against_fixed_best_and_its_numbers_are_numpy_an
         assert set(spec.seeds).isdisjoint(set(record.train_seeds) | set(record.test_seeds))
     assert 0 not in spec.seeds and len(spec.seeds) >= 32
     assert all(float(r["contact_violations"]) == 0 for r in rows)  # paper.md: no touch above the limit
+    assert {r["variant"] for r in rows} == {"fixed_best", "nullspace_gradient_tuned", "iso_constant"}
     base = {r["seed"]: float(r["task_time_s"]) for r in rows if r["variant"] == "fixed_best"}
     values = parse_results_json(RESULTS_MD.read_text(encoding="utf-8"))
     table = pick_place_pfl_sweep(ROOT)
@@ -142,6 +144,15 @@ def test_the_pfl_sweep_is_paired_against_fixed_best_and_its_numbers_are_numpy_an
         assert values[f"{head}_wilcoxon_p"] == pytest.approx(wilcoxon(d).pvalue, rel=1e-9)
         assert values[f"{head}_ci_low_s"] <= d.mean() <= values[f"{head}_ci_high_s"]
         assert f"| `{variant}` | {len(d)} | {d.mean():.3f} |" in table
+    for variant in {r["variant"] for r in rows}:  # the violations table beside it, recounted from summary.csv
+        mine = [r for r in rows if r["variant"] == variant]
+        ssm = np.array([float(r["ssm_violations"]) for r in mine])
+        touched = int(np.sum(np.array([float(r["contact_violations"]) for r in mine]) > 0))
+        mean_time = np.mean([float(r["task_time_s"]) for r in mine])
+        row = f"| `{variant}` | {len(mine)} | {mean_time:.3f} | {touched} | {int(np.sum(ssm > 0))} | {int(ssm.max())} |"
+        assert row in table, variant
+        if variant == "iso_constant":  # paper.md: every one of its episodes closes faster than the law allows
+            assert np.all(ssm > 0)
 
 
 @pytest.mark.parametrize("name", ["lwr4plus", "panda"])

@@ -282,7 +282,8 @@ def paired_task_times(folder: Path, target_pct: float | None = None) -> str:
         stats = [r for r in csv.DictReader(fh) if r["kind"] == "paired_vs_baseline" and r["metric"] == "task_time_s"]
     baseline = stats[0]["baseline"]
     with open(folder / "summary.csv", newline="") as fh:
-        times = [float(r["task_time_s"]) for r in csv.DictReader(fh) if r["variant"] == baseline]
+        summary = list(csv.DictReader(fh))
+    times = [float(r["task_time_s"]) for r in summary if r["variant"] == baseline]
     mean_base = sum(times) / len(times)
     body = [[f"`{s['variant']}`", s["n"], f"{float(s['mean']):.3f}", f"[{float(s['ci_low']):.3f}, "
              f"{float(s['ci_high']):.3f}]", f"{-100 * float(s['mean']) / mean_base:.1f}",
@@ -295,7 +296,26 @@ def paired_task_times(folder: Path, target_pct: float | None = None) -> str:
         reach = [s["variant"] for s in stats if -100 * float(s["ci_low"]) / mean_base >= target_pct]
         text += ((f" The intervals of {_names(reach)} reach" if reach else " No variant's interval reaches")
                  + f" the moving-task target of {target_pct:g} %.")
+    if summary and "ssm_violations" in summary[0]:
+        text += "\n\n" + _sweep_violations(summary)
     return text
+
+
+def _sweep_violations(summary: list[dict]) -> str:
+    """Per variant of a sweep's summary rows: its people, mean task time, and how many people had a contact
+    violation, an SSM violation tick (the true pairs' speed above the law's), the most such ticks, and the mean share
+    of ticks at a joint-speed limit."""
+    body = []
+    for variant in dict.fromkeys(r["variant"] for r in summary):
+        rows = [r for r in summary if r["variant"] == variant]
+        ssm = [int(float(r["ssm_violations"])) for r in rows]
+        body.append([f"`{variant}`", str(len(rows)), f"{sum(float(r['task_time_s']) for r in rows) / len(rows):.3f}",
+                     str(sum(float(r["contact_violations"]) > 0 for r in rows)), str(sum(n > 0 for n in ssm)),
+                     str(max(ssm)),
+                     f"{100 * sum(float(r['joint_speed_limit_fraction']) for r in rows) / len(rows):.1f}"])
+    return markdown_table(["variant", "people", "mean task time [s]", "people with a contact violation",
+                           "people with SSM violation ticks", "most SSM violation ticks of one person",
+                           "at a joint-speed limit [% of ticks, mean]"], body)
 
 
 def pick_place_sweep(root: Path) -> str:
