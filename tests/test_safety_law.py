@@ -29,6 +29,7 @@ from mpc_mass.safety.layer import (
     Actuation,
     PairContext,
     Pairs,
+    RobotBodies,
     SafetySettings,
     contact_pairs,
     qp_rows,
@@ -217,6 +218,43 @@ def test_contact_violations_and_who_drove_them_by_hand():
     assert moving.robot_share_exceeded().tolist() == [True]
     far = _pairs([1.0, 0, 0], 0.5, v_robot=0.9, d=0.05, v_c=0.816)
     assert far.in_contact_violations(0.005).tolist() == [False]
+
+
+def _near_axis_clamped_hand(v_joint: float, clamped_approach: str) -> Pairs:
+    """One robot point whose only joint moves it along u = −z by 1e-4 m per rad (M = 1 kg m²: m_R = 1e8 kg), 0.38 m
+    above a still hand that lies on a box (clamped), no stop credit: a link point near its joint axis, as at the
+    pick_place_pfl sweep's SSM violation ticks."""
+    tool = np.array([[0.0, 0.0, 0.5]])
+    bodies = RobotBodies(CapsuleSet.points(tool, 0.0), tool, np.array([[[0.0], [0.0], [-1e-4]]]), np.zeros((1, 3, 1)),
+                         np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3)))
+    hand = CapsuleSet(("hand",), ("hands_fingers",), np.array([[0.0, 0.0, 0.1]]), np.array([[0.0, 0.0, 0.1]]),
+                      np.array([0.02]), (None,))
+    bench = Surface("bench", (0.0, 0.0, 0.045), (0.5, 0.5, 0.045))  # its top 1 cm into the hand's thickness
+    settings = SafetySettings(braking_fraction=0.0, braking_decel_m_s2=0.0, clamped_approach=clamped_approach)
+    return contact_pairs(bodies, np.eye(1), np.array([v_joint]), hand, np.zeros((1, 2, 3)), settings,
+                         PairContext(surfaces=(bench,)))
+
+
+def test_a_clamped_pair_near_a_joint_axis_by_hand_under_both_clamped_approaches():
+    # by hand: m_R = 1 / (1e-4)² = 1e8 kg; the hand's quasi-static limit E = 140² / (2 · 75 000) J, clamped
+    # v_c = sqrt(2 E / m_R) = 5.1e-5 m/s; the approach margin h(T) = 11.5 m/s² · 1 ms = 0.0115 m/s is larger, so
+    # "added" (the default) allows 0 m/s and a creep of 1e-6 m/s (0.01 rad/s) breaks it; "free_contact" holds the
+    # robot alone to the clamped v_c and the robot plus h(T) to the free contact's (transient: twice the force,
+    # μ = (1/0.6 + 1/m_R)⁻¹ kg), so it allows the clamped v_c, which the creep is within
+    e_qs, _, v_clamped = contact_speed("hands_fingers", True, 1e8)
+    _, _, v_free = contact_speed("hands_fingers", False, 1e8)
+    assert e_qs == pytest.approx(140.0**2 / (2 * 75_000.0)) and v_clamped == pytest.approx(5.1e-5, rel=0.01)
+    h_T = 11.5 * 1e-3
+    for mode, allowed in (("added", max(v_clamped - h_T, 0.0)), ("free_contact", min(v_clamped, v_free - h_T))):
+        pairs = _near_axis_clamped_hand(0.01, mode)
+        assert bool(pairs.clamping[0]) and pairs.m_robot[0] == pytest.approx(1e8, rel=1e-9)
+        assert pairs.v_contact[0] == pytest.approx(v_clamped, rel=1e-9)  # the logged v_c is the clamped one
+        assert pairs.v_robot[0] == pytest.approx(1e-6, rel=1e-9)
+        assert pairs.v_allowed[0] == pytest.approx(allowed, rel=1e-9, abs=1e-15), mode
+    assert _near_axis_clamped_hand(0.01, "added").speed_ratio[0] == math.inf
+    assert _near_axis_clamped_hand(0.01, "free_contact").speed_ratio[0] == pytest.approx(1e-6 / v_clamped)
+    with pytest.raises(ValueError, match="clamped_approach.*'added', 'free_contact'"):
+        SafetySettings(clamped_approach="robot")
 
 
 @pytest.mark.slow

@@ -36,7 +36,8 @@ TUNINGS = ("tune_nullspace_gradient", "tune_nullspace_gradient_motion", "tune_mp
 # two where it can: the running virtual environment's size, and the log of a short compare run.
 ENVIRONMENT_GB = 2.4  # `du -sh .venv` after the quickstart's install (with the dev extra)
 LOG_BYTES_PER_TICK = 650  # bytes of a compare log (`logs/<formulation>.parquet`) per simulated control tick
-SUITE_MINUTES = (15, 21)  # minutes of `pytest -n 2` here: 16 min 33 s on 2026-12-24 (15 min 49 s to 20 min 16 s before)
+# `pytest -n 2` here: 12 min 33 s on 2026-12-24 with a warm compile cache (16-20 min before); an empty one adds it
+SUITE_MINUTES = (12, 18)
 CORES = 2  # the machine the estimates are for (`mpc_mass.compare_cli.expected_duration_s` with this many workers)
 MOVING_TARGET_PCT = 5.0  # the moving-task issue's goal: this much faster than `fixed`, no energy violation
 

@@ -22,7 +22,9 @@ the capsule's surface, and u the unit vector robot point → human point. Per pa
   ignored); only closing motion counts: E = ½ μ max(v_rel, 0)² (J), the energy a contact would transfer now;
 * v_allowed (m/s): the largest robot closing speed from which the robot either stops before the person can reach
   it or touches within E_max (`mpc_mass.safety.ssm`): b, the braking deceleration, is `braking_fraction` of the
-  largest deceleration of the point along u the torque limits give this tick (`Actuation.strongest_retreat`).
+  largest deceleration of the point along u the torque limits give this tick (`Actuation.strongest_retreat`);
+  with `clamped_approach = "free_contact"` a clamped pair holds the robot's own speed to its clamped v_c and the
+  speed plus the person's approach to its free contact's v_c (`CLAMPED_APPROACHES`).
 
 The binding pair is the one with the least slack v_allowed − v_robot (the closest one while nothing closes).
 
@@ -62,6 +64,10 @@ CONTACTS = CONTACT_MODES
 # The robot mass of the law: "reflected", the Khatib reflected mass of each pair's point along its u (the physics);
 # "iso_constant", ISO/TS 15066 Annex A's constant robot model m_R = M/2 + m_L for every pair (`iso_constant_mass`).
 ROBOT_MASSES = ("reflected", "iso_constant")
+# What a clamped pair's limit holds: "added", the robot's closing speed plus the person's possible approach h(T)
+# against the clamped v_c (every pair alike); "free_contact", the robot's own speed against the clamped v_c and the
+# speed plus h(T) against the free contact's v_c (a part that closes toward the robot leaves the surface behind it).
+CLAMPED_APPROACHES = ("added", "free_contact")
 # The share of the robot point's deceleration capability (`Actuation.strongest_retreat`) a QP row asks for at most:
 # below 1 so that the QP's own tightening of its bounds (`QPSettings.constraint_margin`) leaves the row feasible.
 RETREAT_FRACTION = 0.9
@@ -92,12 +98,15 @@ class SafetySettings:
     # the m_R of the cap and rows: "reflected" (per pair) or "iso_constant" (M/2 + m_L for every pair, Annex A);
     # the violation counts always use the reflected mass (the simulator's true pairs)
     robot_mass: str = "reflected"
+    clamped_approach: str = "added"  # CLAMPED_APPROACHES: whether a clamped pair's budget counts the person's approach
 
     def __post_init__(self):
         if self.contact not in CONTACTS:
             raise ValueError(f"contact: {self.contact!r} is not one of {list(CONTACTS)}")
         if self.robot_mass not in ROBOT_MASSES:
             raise ValueError(f"robot_mass: {self.robot_mass!r} is not one of {list(ROBOT_MASSES)}")
+        if self.clamped_approach not in CLAMPED_APPROACHES:
+            raise ValueError(f"clamped_approach: {self.clamped_approach!r} is not one of {list(CLAMPED_APPROACHES)}")
         for name in ("margin", "qp_margin"):
             if not 0.0 <= getattr(self, name) < 1.0:
                 raise ValueError(f"{name}: must be in [0, 1), got {getattr(self, name)}")
@@ -319,10 +328,16 @@ def contact_pairs(bodies: RobotBodies, chol_M: np.ndarray, v: np.ndarray, human:
     else:
         brake = np.full(n_pairs, settings.braking_decel_m_s2)
     closing_h = -np.einsum("pj,pj->p", u, vh)
+    v_contact, robot_only = limits.v_contact, None
+    if settings.clamped_approach == "free_contact" and np.any(clamp):  # the approach against the free contact's
+        free = pair_limits_at(region, np.zeros(n_pairs, dtype=bool), m_robot, area)
+        v_contact, robot_only = np.where(clamp, free.v_contact, limits.v_contact), np.where(clamp, limits.v_contact,
+                                                                                             np.inf)
     v_allowed, _, v_stop = allowed_closing_speed(
-        d, closing_h, limits.v_contact, brake, reaction_s=context.reaction_s,
+        d, closing_h, v_contact, brake, reaction_s=context.reaction_s,
         age_s=context.age_s if settings.latency_margin else 0.0, uncertainty_m=context.uncertainty_m,
-        human_speed_max=settings.human_speed_max_m_s, human_accel_max=settings.human_accel_max_m_s2)
+        human_speed_max=settings.human_speed_max_m_s, human_accel_max=settings.human_accel_max_m_s2,
+        robot_only_limit=robot_only)
     # a robot point that cannot move along u (the base link: w = 0) has no closing speed to limit; the person
     # walking into it is the person's doing (its energy is still computed, with μ of an immovable body)
     immobile = np.linalg.norm(W, axis=1) < 1e-9
@@ -434,7 +449,6 @@ def qp_rows(pairs: Pairs, v: np.ndarray, dt: float, settings: SafetySettings,
     return EnergyRowsBound(pairs.W[pick], h)
 
 
-__all__ = ["CLOUD_THICKNESS_M", "CONTACTS", "RETREAT_FRACTION", "ROBOT_MASSES", "Actuation", "EnergyRowsBound",
-           "PairContext", "Pairs", "RobotBodies", "SafetySettings", "cloud_capsules", "contact_pairs", "qp_rows",
-           "robot_bodies",
-           "speed_cap"]
+__all__ = ["CLAMPED_APPROACHES", "CLOUD_THICKNESS_M", "CONTACTS", "RETREAT_FRACTION", "ROBOT_MASSES", "Actuation",
+           "EnergyRowsBound", "PairContext", "Pairs", "RobotBodies", "SafetySettings", "cloud_capsules",
+           "contact_pairs", "qp_rows", "robot_bodies", "speed_cap"]

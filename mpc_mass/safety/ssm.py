@@ -23,6 +23,10 @@ Two ways to be allowed speed v:
   slows faster than the person can speed up); where a_h > b the relative speed can grow after T, up to h(t_s) at
   the stop, and that excess is the person's own speed hitting a robot that has (almost) stopped.
 
+A clamped pair may instead hold the robot's own speed to its clamped v_c and the speed plus the approach to the
+free contact's v_c (`robot_only_limit`, `SafetySettings.clamped_approach = "free_contact"`): a body part that
+closes toward the robot leaves the surface behind it, so it is clamped only at the robot's own speed.
+
 The allowed speed is the larger of the two (each alone is sufficient). Far pairs impose nothing (the stop branch
 allows any speed the robot can brake from), close pairs bind. What is not bounded: the person faster than v_h,max
 or accelerating harder than a_h, the robot's braking capability changing during the stop (hence a fraction of it),
@@ -79,11 +83,13 @@ def stop_speed(d0: np.ndarray, c: np.ndarray, v_max: np.ndarray, b: np.ndarray, 
 
 def allowed_closing_speed(d: np.ndarray, closing_h: np.ndarray, v_contact: np.ndarray, brake: np.ndarray, *,
                           reaction_s: float, age_s: float, uncertainty_m: float, human_speed_max: float,
-                          human_accel_max: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                          human_accel_max: float, robot_only_limit: np.ndarray | None = None
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Return per pair (P,) (allowed robot closing speed, its PFL part, its stop part; m/s) (module docstring).
 
     d: perceived surface distances (m); closing_h: the person's perceived closing speed −u·v_h (m/s); v_contact:
-    allowed relative speed at contact (m/s); brake: the robot point's braking deceleration along u (m/s², ≥ 0).
+    allowed relative speed at contact (m/s); brake: the robot point's braking deceleration along u (m/s², ≥ 0);
+    robot_only_limit: a limit (P,) m/s on the robot's own closing speed, the person's approach not added (inf: none).
     The stop part is 0 where no stop is possible (then the PFL part alone holds).
     """
     c0 = np.maximum(closing_h, 0.0)
@@ -92,6 +98,8 @@ def allowed_closing_speed(d: np.ndarray, closing_h: np.ndarray, v_contact: np.nd
     d0 = d - uncertainty_m - covered(age_s, c0, v_max, human_accel_max)
     h_T = np.minimum(v_max, c + human_accel_max * reaction_s) if math.isfinite(human_accel_max) else v_max
     pfl = np.maximum(v_contact - h_T, 0.0)
+    if robot_only_limit is not None:
+        pfl = np.minimum(pfl, robot_only_limit)
     if np.all(brake <= 0.0):  # no braking counted (power and force limiting alone): no stop part
         stop = np.zeros(np.shape(d))
     else:
