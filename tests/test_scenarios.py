@@ -81,6 +81,16 @@ def test_shipped_scenarios_are_the_repository_files():
     assert (ROOT / "mpc_mass" / "shipped" / "scenarios").is_symlink()
 
 
+def test_every_shipped_scenario_and_formulation_runs_the_default_clamped_approach():
+    """docs/safety.md: no shipped scenario (nor a formulation's [safety]) sets `clamped_approach` yet, so every
+    committed result ran the default law, "added"."""
+    from mpc_mass.formulations import shipped_formulations
+
+    assert all(get_scenario(name).safety.clamped_approach == "added" for name in scenario_names())
+    assert all(load_formulation(path).safety_overrides.get("clamped_approach", "added") == "added"
+               for path in shipped_formulations())
+
+
 def test_paper_circle_has_the_values_it_had_as_a_python_literal():
     """The literal of mpc_mass/episode/scenarios.py before the move to TOML, compared exactly."""
     import math
