@@ -9,15 +9,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from mpc_mass.paper.results import markdown_table
+
 # the performance issue's goals that `bench all` does not record itself (its MPC goals are in the JSON's `goals`)
 DYNAMICS_GOAL_RATIO = 0.25  # compiled m_u + gradient over Pinocchio's numeric m_u, every 7-DoF robot
 # a closed-loop tick over the bare dynamics it needs, per task kind (the performance issue's goals)
 TICK_GOAL_RATIOS = {"hold": 15.0, "path": 25.0}
-
-
-def _md(rows: list[list[str]]) -> str:
-    lines = ["| " + " | ".join(rows[0]) + " |", "|" + "|".join("---" for _ in rows[0]) + "|"]
-    return "\n".join(lines + ["| " + " | ".join(r) + " |" for r in rows[1:]])
 
 
 def _fmt(value, spec: str) -> str:
@@ -54,14 +51,14 @@ def markdown_tables(result: dict) -> str:
                      " each row (geometric mean);"
                      f" converged reference {ref['solver']}, N = {ref['N']}: m_u mean {ref['m_u_mean']:.4f} kg"
                      f"{own_text})\n\n"
-                     + _md(rows))
+                     + markdown_table(rows[0], rows[1:]))
     dyn = result.get("dynamics", {})
     if dyn.get("robots"):
         rows = [["robot", "nv", "Pinocchio m_u [µs]", "compiled m_u + gradient [µs]", "SX nodes", "ratio"]]
         rows += [[r["name"], str(r["nv"]), _fmt(r["pinocchio_mu_us"], ".2f"), _fmt(r["compiled_mu_grad_us"], ".3f"),
                   _fmt(r.get("nodes_mu_grad"), "d"), _fmt(r["ratio"], ".3f")] for r in dyn["robots"]]
         parts.append("**Symbolic dynamics** (`bench dynamics`: compiled m_u + gradient over Pinocchio's numeric m_u,"
-                     " best of CRBA and ABA)\n\n" + _md(rows))
+                     " best of CRBA and ABA)\n\n" + markdown_table(rows[0], rows[1:]))
     sim = result.get("sim", {})
     if sim.get("rows"):
         phases = list(sim["rows"][0]["phase_ms"])
@@ -75,13 +72,13 @@ def markdown_tables(result: dict) -> str:
         first = sim["rows"][0]
         parts.append(f"**Closed loop** (`bench sim`, `{first['formulation']}` on {first['robot']}, "
                      f"{first['duration_s']:g} s at 1 kHz per scenario; phases: mean wall time per tick)\n\n"
-                     + _md(rows))
+                     + markdown_table(rows[0], rows[1:]))
     sweep = result.get("sweep", {})
     if sweep.get("runs"):
         rows = [["workers", "cells", "wall [s]", "cells/s", "speed-up"]]
         rows += [[str(r["workers"]), str(r["cells"]), _fmt(r["wall_s"], ".2f"), _fmt(r["cells_per_s"], ".3f"),
                   _fmt(r["speedup"], ".2f")] for r in sweep["runs"]]
-        parts.append("**Sweep** (`bench sweep`, LocalCluster workers)\n\n" + _md(rows))
+        parts.append("**Sweep** (`bench sweep`, LocalCluster workers)\n\n" + markdown_table(rows[0], rows[1:]))
     return "\n\n".join(parts) + "\n"
 
 
