@@ -6,7 +6,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from mpc_mass.ocp.buffered import BufferedCall
+from mpc_mass.model.buffered import BufferedCall
 
 
 def _function() -> ca.Function:

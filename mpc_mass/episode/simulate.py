@@ -57,6 +57,7 @@ from mpc_mass.model.robots import Robot
 from mpc_mass.posture import BindingPair, Context, Observation, PostureReference, generator_module
 from mpc_mass.safety import layer as iso_safety
 from mpc_mass.safety.iso15066 import energy_limit, iso_constant_mass
+from mpc_mass.safety.kernel import PAIR_LAWS, pair_law
 from mpc_mass.safety.margin import perception_age
 
 TIMINGS = ("simulated", "wall-clock")
@@ -80,6 +81,7 @@ class SimSettings:
     definition: str = "khatib"  # the definition the generator minimises and `m_u` reports
     progress: bool | None = None  # None: a bar only when stderr is a terminal and the episode is > 3 s
     timing: str = "simulated"  # or "wall-clock"
+    pair_law: str = "compiled"  # `PAIR_LAWS`: the pair law's compiled call, or its NumPy reference (same law)
 
     def __post_init__(self):
         if not (0 < self.dt <= 0.01):
@@ -88,6 +90,8 @@ class SimSettings:
             raise ValueError(f"definition must be 'khatib' or 'projected', got {self.definition!r}")
         if self.timing not in TIMINGS:
             raise ValueError(f"timing must be one of {TIMINGS}, got {self.timing!r}")
+        if self.pair_law not in PAIR_LAWS:
+            raise ValueError(f"pair_law must be one of {PAIR_LAWS}, got {self.pair_law!r}")
 
 
 class Episode:
@@ -110,6 +114,7 @@ class Episode:
         self.safety = dataclasses.replace(scenario.safety, **formulation.safety_overrides).resolved(self.task_kind)
         # the violation counts always score the physics: the true pairs use the reflected mass
         self._true_safety = dataclasses.replace(self.safety, robot_mass="reflected")
+        self._pairs, self._true_pairs = (pair_law(law, settings.pair_law) for law in (self.safety, self._true_safety))
         self.iso_mass_kg = None  # ISO/TS 15066 Annex A's M/2 + m_L (kg), for robot_mass = "iso_constant"
         if self.safety.robot_mass == "iso_constant":
             payload = scenario.payload.mass_kg if scenario.payload is not None else 0.0
@@ -223,11 +228,10 @@ class Episode:
         else:  # a point cloud: every point a zero-radius capsule, moving with the cloud (its held frame's velocity)
             human = iso_safety.cloud_capsules(sensed.human.points)
             velocities = np.broadcast_to(self.sensor.velocity(sensed.t), (len(human), 2, 3))
-        pairs = iso_safety.contact_pairs(bodies, sensed.chol_M, v, human, velocities, self.safety, context)
+        pairs = self._pairs(bodies, sensed.chol_M, v, human, velocities, context)
         true_pairs = pairs
         if self.perfect and self.safety.robot_mass != "reflected":  # the same pairs with the reflected mass
-            true_pairs = iso_safety.contact_pairs(bodies, sensed.chol_M, v, human, velocities, self._true_safety,
-                                                  context)
+            true_pairs = self._true_pairs(bodies, sensed.chol_M, v, human, velocities, context)
         elif not self.perfect:
             if sensed.human.capsules is not None:
                 true_human, true_velocities = body_at(body, self.motion, sensed.t), end_velocities(body, self.motion,
@@ -237,8 +241,7 @@ class Episode:
                 true_velocities = np.broadcast_to(self.truth.velocity(sensed.t), (len(true_human), 2, 3))
             # the truth as it is now: no perception age, no distance uncertainty
             truth = dataclasses.replace(context, age_s=0.0, uncertainty_m=0.0)
-            true_pairs = iso_safety.contact_pairs(bodies, sensed.chol_M, v, true_human, true_velocities,
-                                                  self._true_safety, truth)
+            true_pairs = self._true_pairs(bodies, sensed.chol_M, v, true_human, true_velocities, truth)
         if self.path is None:
             target = TaskTarget(self.target, np.zeros(6), np.zeros(6), np.zeros(6))
             sdot_next, cap, limited = 0.0, math.inf, False

@@ -26,7 +26,7 @@ from typing import Literal
 import casadi as ca
 import numpy as np
 
-from mpc_mass.ocp.buffered import BufferedCall
+from mpc_mass.model.buffered import BufferedCall
 from mpc_mass.ocp.nullspace import NullspaceOCP
 from mpc_mass.ocp.regularization import resolve_q_regularization
 

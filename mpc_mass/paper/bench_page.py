@@ -63,11 +63,13 @@ def markdown_tables(result: dict) -> str:
     if sim.get("rows"):
         phases = list(sim["rows"][0]["phase_ms"])
         rows = [["scenario", "task", "pairs", "tick [ms]"] + [f"{p} [ms]" for p in phases]
-                + ["bare dynamics [µs]", "floor [µs]", "tick / bare dynamics", "tick / floor"]]
+                + ["bare dynamics [µs]", "floor [µs]", "tick / bare dynamics", "tick / floor",
+                   "tick, NumPy pair law [ms]", "NumPy / compiled"]]
         rows += [[r["scenario"], r["task"], f"{r['robot_bodies']} × {r['human_capsules']}", _fmt(r["tick_ms"], ".3f")]
                  + [_fmt(r["phase_ms"].get(p), ".3f") for p in phases]
                  + [_fmt(1e3 * r["bare_dynamics_ms"], ".1f"), _fmt(1e3 * r["floor_ms"], ".1f"),
-                    _fmt(r["tick_over_bare_dynamics"], ".0f"), _fmt(r["tick_over_floor"], ".1f")]
+                    _fmt(r["tick_over_bare_dynamics"], ".0f"), _fmt(r["tick_over_floor"], ".1f"),
+                    _fmt(r.get("tick_ms_numpy_pairs"), ".3f"), _fmt(r.get("numpy_pairs_over_compiled"), ".2f")]
                  for r in sim["rows"]]
         first = sim["rows"][0]
         parts.append(f"**Closed loop** (`bench sim`, `{first['formulation']}` on {first['robot']}, "
@@ -105,7 +107,7 @@ def _mpc(mpc: dict, packages: dict) -> str:
             "per replanning, HPIPM QP, Gauss–Newton Hessian, compiled. `reduced_rti` and `reduced_sqp` are "
             "`mpc_rti_fast.toml` and `mpc_fast.toml`: the null-space-reduced OCP (one self-motion control per "
             "interval), each SQP iteration one compiled linearisation and a dense DAQP QP in one CasADi call through "
-            "its evaluation buffer (`mpc_mass.ocp.buffered`); `reduced_sqp` iterates until the step and the gaps "
+            "its evaluation buffer (`mpc_mass.model.buffered`); `reduced_sqp` iterates until the step and the gaps "
             "are below its file's `tol`.")
     rti, conv = goals.get("rti"), goals.get("converged")
     if rti and conv:
