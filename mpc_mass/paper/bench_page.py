@@ -163,12 +163,16 @@ def _sim(sim: dict) -> str:
             "per tick of that phase of the loop (`mpc_mass.episode.tick.PHASES`). Timed right after each episode: "
             "the bare dynamics a tick needs (CRBA, frame Jacobian and ABA from Python) and the floor, the fewest "
             "Python calls a tick needs (kinematics, one frame Jacobian per robot body, CRBA, the nonlinear effects, "
-            "a Cholesky factor, one DAQP solve, ABA; `mpc_mass.bench.floor_tick_ms`).")
+            "a Cholesky factor, one DAQP solve, ABA; `mpc_mass.bench.floor_tick_ms`). The shipped tick evaluates the "
+            "pair law as one compiled call (`mpc_mass.safety.kernel`); the same episode is run again with its NumPy "
+            "reference (`SimSettings(pair_law=\"numpy\")`, the last two columns).")
     for r in rows:
         x, goal = r["tick_over_bare_dynamics"], TICK_GOAL_RATIOS[r["task"]]
         text += (f" On `{r['scenario']}` a tick costs {x:.0f} times the bare dynamics (the performance issue's goal "
                  f"for a {r['task']} task: at most {goal:g}; {_met(x, goal)}) and {r['tick_over_floor']:.1f} times "
                  "the floor.")
+        if r.get("numpy_pairs_over_compiled") is not None:
+            text += f" With the NumPy pair law its tick is {r['numpy_pairs_over_compiled']:.2f} times as long."
     return text
 
 
