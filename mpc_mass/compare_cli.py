@@ -119,20 +119,22 @@ def realtime_warnings(rows: list[dict], wall_clock: bool) -> list[str]:
 
 
 # rough wall s per simulated s of one worker process on this 2-core machine (the episodes of the README's 20 s run,
-# both cores busy, 2026-12-20), per oracle instant (one search per formulation and instant), and a local cluster's
-# start (worker imports, the robot's, the oracle's and the solvers' builds): the estimate `compare` prints first
-WALL_PER_SIM_S = {"fixed": 0.4, "nullspace_gradient": 0.7, "oracle_tracking": 0.7, "mpc": 0.8, "mpc_reduced": 0.9,
-                  "mpc_rti": 1.5, "mpc_fatrop": 0.8}
-WALL_PER_ORACLE_INSTANT_S = 0.17
+# both cores busy, 2026-12-24: 576 s in all, with the whole-arm safety layer and its compiled pair law), per oracle
+# instant (one search per formulation and instant), and a local cluster's start (worker imports, the robot's, the
+# oracle's and the solvers' builds): the estimate `compare` prints first
+WALL_PER_SIM_S = {"fixed": 3.4, "nullspace_gradient": 4.2, "oracle_tracking": 4.1, "mpc": 4.8, "mpc_reduced": 4.5,
+                  "mpc_rti": 6.0, "mpc_fatrop": 5.0}
+WALL_PER_ORACLE_INSTANT_S = 0.5
 # on a path the safety layer pairs every robot point with every human capsule each tick (pick-place: 1.1 ms a tick)
 WALL_PER_SIM_S_PATH = 2.0
 # per generator where a path costs more (`mpc-mass paper --moving`, 2026-12-21, two episodes at a time: mpc_path
 # 26.9 s and mpc_progress 49.9 s for 9 s of pick-place-panda; fixed 14.9 s)
 WALL_PER_SIM_S_PATH_BY_GENERATOR = {"mpc_reduced": 3.0, "mpc_progress": 5.5}
 CLUSTER_START_S = 20.0
-# the calibration: `fixed`'s tick on paper-circle when the table above was measured (0.4 wall s per simulated s), the
-# ticks timed here to scale it, and the compilation of every solver a default run needs on an empty cache
-REFERENCE_FIXED_TICK_MS = 0.4
+# the calibration: `fixed`'s tick on paper-circle when the table above was measured (timed by the same run's
+# calibration), the ticks timed here to scale it, and the compilation of every solver a default run needs on an empty
+# cache
+REFERENCE_FIXED_TICK_MS = 2.56
 CALIBRATION_S = 0.3
 COMPILE_S = 60.0
 
