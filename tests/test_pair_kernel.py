@@ -106,14 +106,11 @@ def test_the_compiled_law_equals_the_numpy_law_on_random_states_through_every_br
     assert min(seen.values()) > 0, seen  # every branch was compared
 
 
-def test_a_point_cloud_goes_to_the_numpy_law():
-    robot = load_robot("lwr4plus")
-    cloud = CapsuleSet.points(np.zeros((3, 3)))
-    cloud = dataclasses.replace(cloud, regions=("unknown",) * 3)
+def test_a_point_cloud_goes_to_the_numpy_law_and_a_bad_law_name_is_refused():
+    cloud = dataclasses.replace(CapsuleSet.points(np.zeros((3, 3))), regions=("unknown",) * 3)
     assert not kernel.PairKernel(SafetySettings()).supports(cloud)
     with pytest.raises(ValueError, match="pair_law.*'numpy'"):
         kernel.pair_law(SafetySettings(), "fortran")
-    assert robot.nv == 7
 
 
 @pytest.mark.parametrize("name", scenario_names())
