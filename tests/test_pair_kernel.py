@@ -31,6 +31,9 @@ def assert_same_pairs(want: Pairs, got: Pairs) -> None:
     for field in dataclasses.fields(Pairs):
         if field.name == "region":
             continue
+        if getattr(want, field.name) is None or getattr(got, field.name) is None:  # the retreat without actuation
+            assert getattr(want, field.name) is None and getattr(got, field.name) is None, field.name
+            continue
         a, b = np.asarray(getattr(want, field.name)), np.asarray(getattr(got, field.name))
         assert a.shape == b.shape, field.name
         if a.dtype.kind in "biu":

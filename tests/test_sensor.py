@@ -5,7 +5,19 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mpc_mass.human import Approach, Circle, HumanBody, Recorded, Sensor, StandAndReach, end_velocities
+from mpc_mass.human import (
+    REQUIRED_KEYPOINTS,
+    Approach,
+    Circle,
+    HumanBody,
+    Recorded,
+    Sensor,
+    StandAndReach,
+    WalkPast,
+    body_at,
+    end_velocities,
+    save_recording,
+)
 
 
 def test_sensor_latency_returns_the_delayed_pose():
@@ -126,3 +138,35 @@ def test_the_sensor_reports_the_end_velocities_of_the_frame_it_delivers():
     np.testing.assert_array_equal(late.end_velocities(0.25), end_velocities(body, m, 0.2))
     np.testing.assert_array_equal(late.end_velocities(0.42), end_velocities(body, m, 0.3))  # held from 0.3 s
     assert np.abs(late.end_velocities(0.25)).max() > 0.1
+
+
+def _keypoint_recording(tmp_path) -> Recorded:
+    """Return a two-frame keypoint recording: a person stepping 1 m along x while raising the head 0.1 m."""
+    others = [n for n in REQUIRED_KEYPOINTS if n not in ("left_hip", "right_hip", "head")]
+    names = ["left_hip", "right_hip", "head"] + others
+    kp0 = [[1.0, 0.4, 0.9], [1.0, 0.6, 0.9], [1.0, 0.5, 1.7]] + [[1.0, 0.5, 1.0]] * len(others)
+    kp1 = [[2.0, 0.4, 0.9], [2.0, 0.6, 0.9], [2.0, 0.5, 1.8]] + [[2.0, 0.5, 1.1]] * len(others)
+    return Recorded.from_file(save_recording(tmp_path / "kp.npz", [0.0, 2.0], keypoints=[kp0, kp1],
+                                             keypoint_names=names))
+
+
+def test_the_perceived_frame_carries_the_capsules_and_end_velocities_of_the_separate_calls(tmp_path):
+    # perceived(t) computes the posture and its velocities in one pass; the references are the separate calls
+    # (body_at and end_velocities, each posing the limbs on its own), with latency, a dropout and seeded noise
+    body = HumanBody.adult(1.7)
+    motions = [StandAndReach(x=1.0, y=0.2, arm="right", reach_time=0.8, hold=0.4, period=3.0),
+               WalkPast(closest_distance=1.0, bearing=0.0, half_length=2.1, speed=1.0, swing=0.3, step_length=0.7),
+               _keypoint_recording(tmp_path), Circle(radius=1.3, speed=0.4, phase0=0.3)]
+    for m in motions:
+        for sensor in (Sensor(m, body), Sensor(m, body, latency=0.05, noise_std=0.01, yaw_noise_std=0.02, seed=3,
+                                               dropout_gaps=((0.9, 1.1),))):
+            for t in (0.13, 0.47, 1.0, 1.61, 2.9):
+                got = sensor.perceived(t)
+                want = sensor.capsules(t)
+                for name in ("p0", "p1", "radius", "forward"):
+                    np.testing.assert_allclose(getattr(got.capsules, name), getattr(want, name), rtol=0, atol=1e-12)
+                np.testing.assert_allclose(got.end_velocities, sensor.end_velocities(t), rtol=0, atol=1e-12)
+            ts = 0.47
+            np.testing.assert_allclose(Sensor(m, body).perceived(ts).capsules.p0, body_at(body, m, ts).p0, atol=1e-12)
+    # the reaching arm moves: the comparison is not between zeros
+    assert np.abs(Sensor(motions[0], body).perceived(0.47).end_velocities).max() > 0.1

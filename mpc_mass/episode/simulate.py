@@ -48,7 +48,7 @@ from mpc_mass.episode.path import PathProgress, PathState, TaskTarget
 from mpc_mass.episode.scenarios import PathTask, Scenario
 from mpc_mass.episode.tick import Controlled, Masses, PhaseClock, Replanned, Safe, Sensed, TickRecord
 from mpc_mass.formulations import Formulation
-from mpc_mass.human import HumanBody, Sensor, body_at, end_velocities, make_motion
+from mpc_mass.human import HumanBody, Sensor, make_motion
 from mpc_mass.model.kinematics import pose_error
 from mpc_mass.model.link_capsules import LinkCapsules
 from mpc_mass.model.point_kinematics import point_kinematics
@@ -187,8 +187,9 @@ class Episode:
         shapes = self.geometry.capsules(data) if self.scenario.perception == "arm" else data.oMf[fid].translation.copy()
         human = self.sensor.perceived(t)  # capsules, or a recorded cloud (region unknown)
         perception = human.closest_to(shapes)
-        truth = perception if self.perfect else self.truth.perceived(t).closest_to(shapes)
-        return Sensed(t, state, np.linalg.cholesky(state.M), perception, human, truth)
+        true_human = human if self.perfect else self.truth.perceived(t)
+        truth = perception if self.perfect else true_human.closest_to(shapes)
+        return Sensed(t, state, np.linalg.cholesky(state.M), perception, human, truth, true_human)
 
     def masses(self, sensed: Sensed, data: pin.Data) -> Masses:
         """Phase 2: m_u at the EE (both definitions) and at the robot point facing the human, its ISO energy limit."""
@@ -217,14 +218,12 @@ class Episode:
         links = self.geometry.capsules(data)
         bodies = iso_safety.robot_bodies(model, data, v, self.robot.ee_frame_id, links, self._link_frames,
                                          self.safety.tool_radius_m)
-        body = self.sensor.body
         actuation = self._actuation(st)
         context = iso_safety.PairContext(self.scenario.surfaces, actuation, self._perception_age - self.settings.dt,
                                          self.settings.dt, self._uncertainty, self.iso_mass_kg)
         if sensed.human.capsules is not None:
             # the perceived capsules' end-point velocities: the motion's at the sensed time (noise has none)
-            human = sensed.human.capsules
-            velocities = end_velocities(body, self.motion, self.sensor.sensed_time(sensed.t))
+            human, velocities = sensed.human.capsules, sensed.human.end_velocities
         else:  # a point cloud: every point a zero-radius capsule, moving with the cloud (its held frame's velocity)
             human = iso_safety.cloud_capsules(sensed.human.points)
             velocities = np.broadcast_to(self.sensor.velocity(sensed.t), (len(human), 2, 3))
@@ -233,9 +232,8 @@ class Episode:
         if self.perfect and self.safety.robot_mass != "reflected":  # the same pairs with the reflected mass
             true_pairs = self._true_pairs(bodies, sensed.chol_M, v, human, velocities, context)
         elif not self.perfect:
-            if sensed.human.capsules is not None:
-                true_human, true_velocities = body_at(body, self.motion, sensed.t), end_velocities(body, self.motion,
-                                                                                                   sensed.t)
+            if sensed.true_human.capsules is not None:
+                true_human, true_velocities = sensed.true_human.capsules, sensed.true_human.end_velocities
             else:
                 true_human = iso_safety.cloud_capsules(self.truth.points(sensed.t))
                 true_velocities = np.broadcast_to(self.truth.velocity(sensed.t), (len(true_human), 2, 3))

@@ -20,7 +20,8 @@ from mpc_mass.safety import layer as iso_safety
 class Sensed:
     """Phase 1 of a tick: time (s), the control state (kinematics once), chol(M), the perception and the human.
 
-    `truth` is the closest pair to the true human (the perceived `perception` itself under perfect perception).
+    `truth` is the closest pair to the true human and `true_human` that human (the perceived `perception` and
+    `human` themselves under perfect perception).
     """
 
     t: float
@@ -29,6 +30,7 @@ class Sensed:
     perception: Perception
     human: PerceivedHuman
     truth: Perception
+    true_human: PerceivedHuman
 
 
 @dataclass(frozen=True)

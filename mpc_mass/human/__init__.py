@@ -40,7 +40,14 @@ from mpc_mass.human.perception import (
     perceive,
     perceive_points,
 )
-from mpc_mass.human.posing import body_at, end_velocities, human_point_velocity, is_articulated, point_velocity
+from mpc_mass.human.posing import (
+    body_and_velocities,
+    body_at,
+    end_velocities,
+    human_point_velocity,
+    is_articulated,
+    point_velocity,
+)
 from mpc_mass.human.recordings import Recorded, RecordingError, save_recording
 from mpc_mass.human.sensor import Sensor
 from mpc_mass.human.shared_work import StandAndReach, WalkPast, reach_toward
@@ -52,7 +59,7 @@ __all__ = [
     "StandAndReach", "WalkPast",
     "Approach", "BACKENDS", "Capsule", "CapsuleSet", "Circle", "HumanBody", "Motion", "PerceivedHuman", "Perception",
     "Pose", "REFERENCE_HEIGHT", "REGIONS", "RandomWalk", "Recorded", "RecordingError", "RobotShape", "Sensor",
-    "UNKNOWN_REGION", "Vec3", "body_at", "end_velocities", "human_point_velocity", "is_articulated",
-    "load_recording", "make_motion",
+    "UNKNOWN_REGION", "Vec3", "body_and_velocities", "body_at", "end_velocities", "human_point_velocity",
+    "is_articulated", "load_recording", "make_motion",
     "perceive", "perceive_points", "point_velocity", "reach_toward", "read_bvh", "save_recording",
 ]

@@ -178,10 +178,12 @@ def perceive_points(points: npt.ArrayLike, robot: RobotShape, body: CapsuleSet |
 
 @dataclass(frozen=True, eq=False)
 class PerceivedHuman:
-    """The human as the sensor delivers it at one instant: world capsules (m), or a point cloud (N, 3) (m, world)."""
+    """The human as the sensor delivers it at one instant: world capsules (m), or a point cloud (N, 3) (m, world);
+    with capsules, the (K, 2, 3) velocities of their end points (m/s, world) where the sensor gives them."""
 
     capsules: CapsuleSet | None = None
     points: np.ndarray | None = None
+    end_velocities: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if (self.capsules is None) == (self.points is None):

@@ -66,6 +66,14 @@ def end_velocities(body: HumanBody, motion: Motion, t: float) -> np.ndarray:
     return out
 
 
+def body_and_velocities(body: HumanBody, motion: Motion, t: float) -> tuple[CapsuleSet, np.ndarray]:
+    """Return (`body_at`, `end_velocities`) at t (s): the capsules (world, m) and their (K, 2, 3) end velocities
+    (m/s, world), an articulated motion's from one pass of its limb kinematics."""
+    if is_articulated(motion):
+        return body.skeleton.posed_and_velocities(motion, t, FD_STEP)
+    return body.in_world(motion.pose(t)), end_velocities(body, motion, t)
+
+
 def human_point_velocity(caps: CapsuleSet, v_ends: np.ndarray, point: np.ndarray) -> tuple[np.ndarray, int, float]:
     """Return (velocity (3,) m/s, capsule k, lambda) of the body at a world point on or near its surface.
 

@@ -15,7 +15,7 @@ from mpc_mass.human.body import HumanBody
 from mpc_mass.human.common import Pose, check_positive, check_seed, wrap
 from mpc_mass.human.motions import Motion
 from mpc_mass.human.perception import PerceivedHuman
-from mpc_mass.human.posing import body_at, end_velocities, is_articulated
+from mpc_mass.human.posing import body_and_velocities, body_at, end_velocities, is_articulated
 from mpc_mass.human.recordings import Recorded
 from mpc_mass.model.capsules import CapsuleSet
 
@@ -162,7 +162,10 @@ class Sensor:
         if not is_articulated(self.motion):
             return self.body.in_world(self.pose(t))
         ts = self.sensed_time(t)
-        caps = body_at(self.body, self.motion, ts)
+        return self._moved_by_noise(body_at(self.body, self.motion, ts), ts)
+
+    def _moved_by_noise(self, caps: CapsuleSet, ts: float) -> CapsuleSet:
+        """Return an articulated body's capsules at sensed time ts (s) moved rigidly by that frame's pose noise."""
         if self.noise_std > 0.0 or self.yaw_noise_std > 0.0:
             n = _standard_normal(self.seed, self._tick(ts), 3)
             x, y, _ = self.motion.pose(ts)
@@ -184,10 +187,15 @@ class Sensor:
         return end_velocities(self.body, self.motion, self.sensed_time(t))
 
     def perceived(self, t: float) -> PerceivedHuman:
-        """Return what the robot perceives at time t (s): a point-cloud recording's cloud, else the capsules."""
+        """Return what the robot perceives at time t (s): a point-cloud recording's cloud, else the capsules
+        (`capsules`) with their end velocities (`end_velocities`)."""
         if isinstance(self.motion, Recorded) and self.motion.kind == "points":
             return PerceivedHuman(points=self.points(t))
-        return PerceivedHuman(capsules=self.capsules(t))
+        if not is_articulated(self.motion):
+            return PerceivedHuman(capsules=self.capsules(t), end_velocities=self.end_velocities(t))
+        ts = self.sensed_time(t)
+        caps, velocities = body_and_velocities(self.body, self.motion, ts)
+        return PerceivedHuman(capsules=self._moved_by_noise(caps, ts), end_velocities=velocities)
 
     def points(self, t: float) -> np.ndarray:
         """Return the perceived point cloud (N, 3) (m, world) at time t (s) for a point-cloud `Recorded` motion."""

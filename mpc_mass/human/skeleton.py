@@ -232,24 +232,31 @@ class Skeleton:
         v = v_o + R W dK_local/dt + omega z x (R e_local) for limb angles, with dK_local/dt a central difference
         of the limb kinematics over +-`step` s and the body-frame motion (v_o, omega) the motion's own.
         """
-        x, y, yaw = motion.pose(t)
+        return self.posed_and_velocities(motion, t, step)[1]
+
+    def posed_and_velocities(self, motion: Any, t: float, step: float) -> tuple[CapsuleSet, np.ndarray]:
+        """Return (`posed(motion, t)`, `end_velocities(motion, t, step)`): the capsules (world, m) and their (K, 2, 3)
+        end velocities (m/s, world) from one pass of the limb kinematics (the posture and its two neighbours)."""
+        pose = motion.pose(t)
         vx, vy = motion.velocity(t)
         w = float(motion.yaw_rate(t))
-        rot = rot_z(float(yaw))
+        rot = rot_z(float(pose[2]))
         if callable(getattr(motion, "limb_angles", None)):
             ahead, behind, now = self.chain_keypoints_many(
                 np.stack([motion.limb_angles(t + step), motion.limb_angles(t - step), motion.limb_angles(t)]))
+            caps = self.in_world(pose, now)
             k_dot = (ahead - behind) / (2.0 * step)
             local = self.rest_ends + self.weights @ (now - self.rest_keypoints)
             v, arm = (self.weights @ k_dot) @ rot.T, local @ rot.T
             v[:, 0] += vx
             v[:, 1] += vy
         else:
+            caps = self.from_world(pose, motion.keypoint_names, motion.keypoints_at(t))
             v = self.weights @ self.complete(motion.keypoint_names, motion.keypoint_velocities(t))
             arm = (self.rest_ends - self.weights @ self.rest_keypoints) @ rot.T
         v[:, 0] -= w * arm[:, 1]
         v[:, 1] += w * arm[:, 0]
-        return v.reshape(-1, 2, 3)
+        return caps, v.reshape(-1, 2, 3)
 
     def posed(self, motion: Any, t: float) -> CapsuleSet:
         """Return the capsules (world frame, m) of an articulated motion at t (s): limb angles or world keypoints."""

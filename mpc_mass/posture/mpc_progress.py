@@ -32,7 +32,7 @@ import numpy as np
 import pinocchio as pin
 
 from mpc_mass.control import ControlState
-from mpc_mass.human.posing import body_at, end_velocities
+from mpc_mass.human.posing import body_and_velocities
 from mpc_mass.model.robots import Robot
 from mpc_mass.posture import Context, Observation, mpc_reduced
 from mpc_mass.safety import layer as iso_safety
@@ -75,7 +75,7 @@ class ProgressMPC(mpc_reduced.ReducedMPC):
         """Return the predicted human capsules (world, m) and their end velocities ((K, 2, 3), m/s) at time t (s)."""
         ctx = self.context
         if self.settings.prediction == "perfect" and ctx.human_motion is not None and ctx.human_body is not None:
-            return body_at(ctx.human_body, ctx.human_motion, t), end_velocities(ctx.human_body, ctx.human_motion, t)
+            return body_and_velocities(ctx.human_body, ctx.human_motion, t)
         caps = obs.human.capsules
         return caps, np.zeros((len(caps), 2, 3))
 

@@ -45,7 +45,7 @@ _HUMAN_ROWS = 22  # p0, p1, radius, end velocities v0, v1, front and back (m_H, 
 # the output rows per pair, in order (W's nv rows after "human_velocity")
 _OUT = ("u", 3), ("d", 1), ("robot_point", 3), ("human_point", 3), ("human_velocity", 3)
 _OUT_TAIL = ("drift_u", "m_robot", "m_human", "mu", "e_max", "clamping", "v_contact", "brake", "v_allowed", "v_stop",
-             "is_back", "v_rel", "v_robot")
+             "is_back", "v_rel", "v_robot", "retreat")
 
 
 def _body_rows(nv: int) -> int:
@@ -205,7 +205,7 @@ def _pair_law(nv: int, n_surfaces: int, accel_finite: bool) -> ca.Function:
     immobile = ca.norm_2(W) < 1e-9
     out = ca.vertcat(u, d, robot_point, human_point, vh, W, _dot(u, drift), m_r, m_h, mu, e_max, clamp,
                      v_c, brake, ca.if_else(immobile, ca.inf, v_allowed), ca.if_else(immobile, ca.inf, stop),
-                     is_back, v_robot - _dot(u, vh), v_robot)
+                     is_back, v_robot - _dot(u, vh), v_robot, reach)
     return ca.Function("pair_law", [body, human, g], [out])
 
 
@@ -296,12 +296,13 @@ class PairKernel:
         if key not in self._calls:
             self._calls[key] = BufferedCall(_compiled(*key))
         out = self._calls[key](body_in.T, human_in.T, glob)[0]
-        return _unpack(out, n_b, n_k, nv, human, st.contact_range_m, self._regions)
+        return _unpack(out, n_b, n_k, nv, human, st.contact_range_m, self._regions, act is not None)
 
 
 def _unpack(out: np.ndarray, n_b: int, n_k: int, nv: int, human: CapsuleSet, contact_range_m: float,
-            region_names: dict[bytes, tuple[str, ...]]) -> Pairs:
-    """Return the kernel's output rows (rows, P) as `Pairs`, keeping the pairs within `contact_range_m`."""
+            region_names: dict[bytes, tuple[str, ...]], actuated: bool) -> Pairs:
+    """Return the kernel's output rows (rows, P) as `Pairs`, keeping the pairs within `contact_range_m` (the
+    retreat only when the actuation was given)."""
     body, capsule = _all_pairs(n_b, n_k)
     if math.isfinite(contact_range_m):
         gap = out[3]
@@ -327,7 +328,7 @@ def _unpack(out: np.ndarray, n_b: int, n_k: int, nv: int, human: CapsuleSet, con
     return Pairs(body, capsule, rows["u"], rows["d"], rows["robot_point"], rows["human_point"],
                  rows["human_velocity"], W, rows["drift_u"], rows["m_robot"], rows["m_human"], rows["mu"],
                  rows["e_max"], clamp, rows["v_contact"], rows["brake"], rows["v_allowed"], rows["v_stop"],
-                 region_names[key], rows["v_rel"], rows["v_robot"])
+                 region_names[key], rows["v_rel"], rows["v_robot"], rows["retreat"] if actuated else None)
 
 
 def pair_law(settings: SafetySettings, law: str = "compiled"):

@@ -233,6 +233,9 @@ class Pairs:
     region: tuple[str, ...]
     v_rel: np.ndarray  # (P,) m/s, relative closing speed now (robot and person)
     v_robot: np.ndarray  # (P,) m/s, the robot point's own closing speed w v
+    # (P,) m/s², ≤ 0: the lowest w a the robot surely reaches this tick, `Actuation.strongest_retreat`'s closed form
+    # (None: the pairs were computed without the actuation)
+    retreat: np.ndarray | None = None
 
     @functools.cached_property
     def energy(self) -> np.ndarray:
@@ -322,8 +325,10 @@ def contact_pairs(bodies: RobotBodies, chol_M: np.ndarray, v: np.ndarray, human:
     area = np.where(body == 0, settings.tool_contact_area_cm2 * 1e-4, np.inf)
     limits = pair_limits_at(region, clamp, m_robot, area)
     v_robot = W @ v
+    retreat = None
     if context.actuation is not None:
-        brake = (-settings.braking_fraction * context.actuation.strongest_retreat(W) if settings.braking_fraction > 0
+        retreat = context.actuation.strongest_retreat(W)
+        brake = (-settings.braking_fraction * retreat if settings.braking_fraction > 0
                  else np.zeros(n_pairs))  # no stop counted: nothing to brake with
     else:
         brake = np.full(n_pairs, settings.braking_decel_m_s2)
@@ -345,7 +350,7 @@ def contact_pairs(bodies: RobotBodies, chol_M: np.ndarray, v: np.ndarray, human:
     v_stop = np.where(immobile, np.inf, v_stop)
     return Pairs(body, capsule, u, d, robot_point, human_point, vh, W, np.einsum("pj,pj->p", u, drift), m_robot,
                  limits.m_human, limits.mu, limits.e_max, clamp, limits.v_contact, brake, v_allowed, v_stop,
-                 limits.region, v_robot - np.einsum("pj,pj->p", u, vh), v_robot)
+                 limits.region, v_robot - np.einsum("pj,pj->p", u, vh), v_robot, retreat)
 
 
 def speed_cap(pairs: Pairs, J: np.ndarray, v: np.ndarray, tangent: np.ndarray, settings: SafetySettings,
@@ -431,9 +436,10 @@ def qp_rows(pairs: Pairs, v: np.ndarray, dt: float, settings: SafetySettings,
 
     Row i is w a ≤ h_i, h_i = ((1 − qp_margin) v_allowed,i − w v⁺(a = 0)) / dt the ordinary row, kept whenever the
     robot can meet it: h_i ≥ r_i, r_i ≤ 0 the lowest w a it surely reaches this tick
-    (`Actuation.strongest_retreat`). Only where even r_i cannot meet it does the row ask for the most the robot can
-    do instead, w a ≤ f r_i (f = `RETREAT_FRACTION`, room for the QP's margins). Without `actuation` the
-    capability is unknown and the ordinary rows are returned.
+    (`Actuation.strongest_retreat`; the pairs' own `retreat` where they carry it, so they must have been computed
+    with this `actuation`). Only where even r_i cannot meet it does the row ask for the most the robot can do
+    instead, w a ≤ f r_i (f = `RETREAT_FRACTION`, room for the QP's margins). Without `actuation` the capability
+    is unknown and the ordinary rows are returned.
     """
     limit = (1.0 - settings.qp_margin) * pairs.v_allowed
     robot_free = pairs.v_robot + dt * pairs.drift_u  # the robot point's closing speed one tick ahead with a = 0
@@ -441,7 +447,8 @@ def qp_rows(pairs: Pairs, v: np.ndarray, dt: float, settings: SafetySettings,
     pick = np.argsort(slack, kind="stable")[: settings.rows]
     h = np.minimum((limit[pick] - robot_free[pick]) / dt, 1e9)  # an immobile pair's row (inf) never binds
     if actuation is not None:
-        reach = actuation.strongest_retreat(pairs.W[pick])
+        reach = (actuation.strongest_retreat(pairs.W[pick]) if pairs.retreat is None
+                 else pairs.retreat[pick].copy())
         short = h < reach
         if np.any(short):  # the closed form may undervalue a row the acceleration box cuts: its exact optimum
             reach[short] = actuation.strongest_retreat(pairs.W[pick][short], exact=True)
