@@ -133,8 +133,9 @@ def test_arm_bound_on_a_hold_scenario_names_the_file_and_the_key(capsys):
 
 @pytest.mark.slow
 def test_pfls_fixed_best_is_also_the_best_scanned_posture_of_the_whole_arm_bound():
-    """On pick-place-pfl the stored `fixed_best` posture (the chest scan's answer) is also the best of the scan's
-    postures under the whole-arm bound, so the baseline is the best constant posture of the law that binds."""
+    """On pick-place-pfl the stored `fixed_best` posture (the chest scan's answer on pick-place) is also the best of
+    the scan's postures under the whole-arm bound, so the baseline is the best constant posture of the law that
+    binds (recomputed here from the curve, independently of the scan's `auto` choice)."""
     from mpc_mass.bounds.posture_scan import POSTURES, self_motion, spread
 
     scenario = get_scenario("pick-place-pfl")

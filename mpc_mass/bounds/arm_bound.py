@@ -33,7 +33,7 @@ import numpy as np
 import pinocchio as pin
 
 from mpc_mass.bounds.path_time import bound_times, path_legs
-from mpc_mass.bounds.posture_scan import self_motion, spread
+from mpc_mass.bounds.self_motion import self_motion, spread
 from mpc_mass.control import ControlState, TaskAxes
 from mpc_mass.model.capsules import CapsuleSet
 from mpc_mass.model.kinematics import solve_ik

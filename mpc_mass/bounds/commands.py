@@ -96,7 +96,7 @@ def run_fixed_best(args: argparse.Namespace, echo=print) -> int:
     from mpc_mass.episode.scenarios import get_scenario, scenario_path
 
     scenario = get_scenario(args.scenario)
-    result = scan_fixed_best(scenario, postures=args.postures, samples=args.samples)
+    result = scan_fixed_best(scenario, postures=args.postures, samples=args.samples, bound=args.bound)
     echo(format_scan(result))
     if args.write:
         path = scenario_path(args.scenario)
@@ -139,6 +139,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--postures", type=positive_int, default=21, help="postures spread along the self-motion "
                    "(default 21; the start posture is added)")
     p.add_argument("--samples", type=positive_int, default=41, help="bound samples per path leg (default 41)")
+    p.add_argument("--bound", choices=("auto", "chest", "arm"), default="auto", help="the speed limit of the bound: "
+                   "chest (the chest's contact speed at the tool), arm (the whole arm under power and force limiting, "
+                   "as arm-bound), auto (default: arm where the scenario's braking_fraction is 0, else chest)")
     p.set_defaults(func=run_fixed_best)
     p = sub.add_parser("arm-bound", help="the whole-arm time-optimal bound of a path task under power and force "
                        "limiting (every robot body, every region, no stop credit)")

@@ -9,9 +9,13 @@ draw). It
    (`self_motion`: a step of `step_rad` along the Jacobian's null vector, then Newton IK back onto the pose), until
    a joint comes within `margin_rad` of its limit, the curve closes on itself, or `max_steps` steps;
 2. spreads `postures` samples evenly along the curve's arc length (joint space), and adds the start posture;
-3. per sample, runs the bound from that posture (`bound_legs(..., q_start=q, lowest=False)`: IK by continuation
-   along the path, the chest's allowed closing speed, `bound_times`' time-optimal profile over the task's cycles);
-   a sample from which the path leaves reach or the joint limits scores inf.
+3. per sample, runs the bound from that posture, IK by continuation along the path and `bound_times`'
+   time-optimal profile over the task's cycles, under one of two speed limits (`BOUNDS`): `chest`, the chest's
+   allowed closing speed at the tool (`bound_legs(..., q_start=q, lowest=False)`), or `arm`, the whole-arm law
+   of power and force limiting (`mpc_mass.bounds.arm_bound`: every robot body against every capsule, each
+   pair's contact type and region). `auto` (the default) takes `arm` where the scenario's law gives no credit
+   for stopping before contact (`braking_fraction = 0`, the law the whole-arm bound is the bound of) and
+   `chest` elsewhere; a sample from which the path leaves reach or the joint limits scores inf.
 
 The answer is the sample with the smallest bound task time (the start posture included, so it is never worse than
 the start; among ties the start posture, else the lowest m_R: where the limit never binds, every posture ties).
@@ -25,71 +29,13 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
+from mpc_mass.bounds.arm_bound import ArmContact, arm_bound_legs, arm_bound_times
 from mpc_mass.bounds.path_time import ChestContact, bound_legs, bound_times
-from mpc_mass.model.kinematics import solve_ik
+from mpc_mass.bounds.self_motion import MARGIN_RAD, STEP_RAD, null_direction, self_motion, spread
 
 POSTURES = 21
-STEP_RAD = 0.02
-MARGIN_RAD = math.radians(2.0)
-MAX_STEPS = 2000
-
-
-def null_direction(robot, q: np.ndarray) -> np.ndarray:
-    """Return a unit vector (nv) spanning the end-effector Jacobian's null space at q (its last right singular
-    vector; for a 7-DoF arm away from singularities the null space is 1-D)."""
-    model, data = robot.model, robot.model.createData()
-    J = pin.computeFrameJacobian(model, data, q, robot.ee_frame_id, pin.LOCAL)
-    return np.linalg.svd(J)[2][-1]
-
-
-def _within(robot, q: np.ndarray, margin: float) -> bool:
-    theta = robot.angles(q)
-    return bool(np.all(theta >= robot.q_min + margin) and np.all(theta <= robot.q_max - margin))
-
-
-def self_motion(robot, target: pin.SE3, q0: np.ndarray, step_rad: float = STEP_RAD, margin_rad: float = MARGIN_RAD,
-                max_steps: int = MAX_STEPS) -> tuple[np.ndarray, bool]:
-    """Return (postures (K, nq) along the self-motion of `target` through q0, in order along the curve; whether the
-    curve closed on itself). Every posture holds `target` (IK to 1e-12) and keeps `margin_rad` from the joint
-    limits (q0 is kept wherever it is)."""
-    q0 = solve_ik(robot, target, q0)
-    branches, closed = [], False
-    for sign in (1.0, -1.0):
-        q, n_prev, chain = q0, sign * null_direction(robot, q0), []
-        for k in range(max_steps):
-            n = null_direction(robot, q)
-            n = n if n @ n_prev >= 0.0 else -n
-            try:
-                q_next = solve_ik(robot, target, pin.integrate(robot.model, q, step_rad * n))
-            except ValueError:
-                break
-            dist = np.linalg.norm(robot.angles(q_next) - robot.angles(q))
-            if not _within(robot, q_next, margin_rad) or dist > 3.0 * step_rad:
-                break  # a limit, or the IK jumped off the curve (a singularity)
-            if k > 5 and np.linalg.norm(robot.angles(q_next) - robot.angles(q0)) < 0.75 * step_rad:
-                closed = True  # back at the start: the whole curve is in this branch
-                break
-            chain.append(q_next)
-            q, n_prev = q_next, n
-        branches.append(chain)
-        if closed:
-            break
-    if closed:
-        return np.array([q0] + branches[0]), True
-    back = branches[1][::-1] if len(branches) > 1 else []
-    return np.array(back + [q0] + branches[0]), False
-
-
-def spread(postures: np.ndarray, robot, count: int, closed: bool = False) -> np.ndarray:
-    """Return the indices of `count` postures spread evenly along the arc length of the ordered `postures`."""
-    theta = np.array([robot.angles(q) for q in postures])
-    pts = np.vstack([theta, theta[:1]]) if closed else theta
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
-    marks = np.linspace(0.0, arc[-1], count, endpoint=not closed)
-    idx = np.minimum(np.searchsorted(arc, marks), len(postures) - 1)
-    return np.unique(idx)
+BOUNDS = ("auto", "chest", "arm")  # the speed limit the scan's bound uses (module docstring, step 3)
 
 
 @dataclass(frozen=True)
@@ -112,6 +58,7 @@ class ScanResult:
     best: int
     curve_points: int
     closed: bool
+    bound: str = "chest"  # the speed limit of the bound (`BOUNDS`, resolved: "chest" or "arm")
 
     @property
     def best_row(self) -> ScanRow:
@@ -137,16 +84,38 @@ def posture_bound(scenario, q: np.ndarray, contact: ChestContact, samples: int =
     return bound_times(legs, task.cycles, task.peak_speed_m_s, task.accel_limit_m_s2)["fixed_s"]
 
 
+def arm_posture_bound(scenario, q: np.ndarray, contact, samples: int = 41) -> float:
+    """Return the whole-arm bound task time (s) of the path from the constant posture q (`arm_bound`'s branch; inf
+    when the path leaves reach or the joint limits from it)."""
+    task = scenario.task
+    try:
+        legs = arm_bound_legs(scenario, q, samples, None, contact)
+    except ValueError:
+        return math.inf
+    return arm_bound_times(legs, task.cycles, task.peak_speed_m_s, task.accel_limit_m_s2)["branch_s"]
+
+
+def resolve_bound(scenario, bound: str = "auto") -> str:
+    """Return the scan's speed limit for `scenario` ("chest" or "arm"; `auto`: module docstring, step 3)."""
+    if bound not in BOUNDS:
+        raise ValueError(f"fixed_best bound {bound!r} is not one of {list(BOUNDS)}")
+    if bound != "auto":
+        return bound
+    return "arm" if scenario.safety.resolved("path").braking_fraction == 0 else "chest"
+
+
 def scan_fixed_best(scenario, postures: int = POSTURES, samples: int = 41, step_rad: float = STEP_RAD,
-                    margin_rad: float = MARGIN_RAD) -> ScanResult:
-    """Return the scan of `scenario`'s start pose's self-motion (module docstring); raises ValueError for a hold
-    task (no path: no bound to minimise)."""
+                    margin_rad: float = MARGIN_RAD, bound: str = "auto") -> ScanResult:
+    """Return the scan of `scenario`'s start pose's self-motion under `bound` (`BOUNDS`; module docstring); raises
+    ValueError for a hold task (no path: no bound to minimise)."""
     from mpc_mass.episode.scenarios import PathTask
 
     if not isinstance(scenario.task, PathTask):
         raise ValueError(f"scenario {scenario.name!r}: fixed_best needs a path task (the bound it minimises is a "
                          "path's task time); this one holds a pose")
+    bound = resolve_bound(scenario, bound)
     contact = ChestContact.of(scenario)
+    arm = ArmContact.of(scenario) if bound == "arm" else None
     robot = contact.robot
     target, q_start = scenario.task_and_start(robot)
     curve, closed = self_motion(robot, target, q_start, step_rad, margin_rad)
@@ -156,9 +125,10 @@ def scan_fixed_best(scenario, postures: int = POSTURES, samples: int = 41, step_
     for i in picked:
         q = curve[i]
         m_r = contact.at(target, q, lowest=False)[2]
-        rows.append(ScanRow(tuple(float(v) for v in np.degrees(robot.angles(q))),
-                            posture_bound(scenario, q, contact, samples), float(m_r), i == start_index))
-    return ScanResult(scenario.name, tuple(rows), best_index(rows), len(curve), closed)
+        time = posture_bound(scenario, q, contact, samples) if arm is None else arm_posture_bound(scenario, q, arm,
+                                                                                                    samples)
+        rows.append(ScanRow(tuple(float(v) for v in np.degrees(robot.angles(q))), time, float(m_r), i == start_index))
+    return ScanResult(scenario.name, tuple(rows), best_index(rows), len(curve), closed, bound)
 
 
 def best_index(rows) -> int:
@@ -172,7 +142,8 @@ def best_index(rows) -> int:
 def format_scan(result: ScanResult) -> str:
     """Return the scan's table as text: one posture per line, the best and the start marked."""
     lines = [f"fixed_best scan of {result.scenario}: {len(result.rows)} postures of a self-motion curve of "
-             f"{result.curve_points} points ({'closed' if result.closed else 'ended at joint limits'})",
+             f"{result.curve_points} points ({'closed' if result.closed else 'ended at joint limits'}), "
+             f"bound: {_BOUND_NAMES[result.bound]}",
              f"{'':3} {'bound [s]':>9} {'m_R [kg]':>8}  q [deg]"]
     for i, r in enumerate(result.rows):
         mark = ("*" if i == result.best else " ") + ("s" if r.start else " ")
@@ -180,6 +151,9 @@ def format_scan(result: ScanResult) -> str:
     lines.append(f"best (*): {result.best_row.bound_s:.3f} s; start posture (s): {result.start_row.bound_s:.3f} s "
                  f"({result.gain_pct:.1f} % shorter)")
     return "\n".join(lines)
+
+
+_BOUND_NAMES = {"chest": "the chest's contact speed at the tool", "arm": "the whole arm under power and force limiting"}
 
 
 def with_baselines(text: str, result: ScanResult) -> str:
@@ -201,11 +175,12 @@ def with_baselines(text: str, result: ScanResult) -> str:
             f"# fixed_best (`mpc-mass fixed-best {result.scenario} --write`, mpc_mass.bounds.posture_scan): the",
             "# constant posture of the first waypoint's self-motion with the shortest time-optimal bound, "
             f"{best.bound_s:.3f} s",
+            f"# (bound: {_BOUND_NAMES[result.bound]})",
             f"# (the start posture's: {start.bound_s:.3f} s; m_R toward the chest {best.m_r_kg:.2f} kg, "
             f"start {start.m_r_kg:.2f} kg)",
             f"fixed_best_q_deg = [{angles}]"]
     return "\n".join(out) + "\n"
 
 
-__all__ = ["ScanResult", "ScanRow", "best_index", "format_scan", "null_direction", "posture_bound", "scan_fixed_best",
-           "self_motion", "spread", "with_baselines"]
+__all__ = ["BOUNDS", "ScanResult", "ScanRow", "arm_posture_bound", "best_index", "format_scan", "null_direction",
+           "posture_bound", "resolve_bound", "scan_fixed_best", "self_motion", "spread", "with_baselines"]
