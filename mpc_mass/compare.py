@@ -182,15 +182,21 @@ def score_formulation(log: EpisodeLog, scenario, formulation: Formulation, setti
     return row, log, bounds, oracle_s
 
 
-def supporting_formulations(formulations: list[Formulation], robot, echo=print) -> list[Formulation]:
+def supporting_formulations(formulations: list[Formulation], robot, echo=print, free_axes: tuple[str, ...] = ()
+                            ) -> list[Formulation]:
     """Return the formulations whose generator runs on `robot` (a generator module's optional
-    `unsupported(robot) -> reason | None`); the others are skipped with a line giving the reason."""
+    `unsupported(robot) -> reason | None`) and, where the task frees tool axes, takes them (its module's optional
+    `free_axes_refusal(settings) -> reason | None`); the others are skipped with a line giving the reason."""
     from mpc_mass.posture import generator_module
 
     kept = []
     for f in formulations:
-        check = getattr(generator_module(f.generator), "unsupported", None)
+        module = generator_module(f.generator)
+        check = getattr(module, "unsupported", None)
         reason = check(robot) if check is not None else None
+        refusal = getattr(module, "free_axes_refusal", None)
+        if reason is None and free_axes and refusal is not None and refusal(f.settings) is not None:
+            reason = f"{refusal(f.settings)}; the scenario's task frees {list(free_axes)}"
         if reason is None:
             kept.append(f)
         else:
@@ -251,8 +257,8 @@ def run_compare(request: CompareRequest, echo=print, on_progress=None
     formulations = applying_formulations(formulations, scenario.task.kind, bool(request.formulations), echo)
     robot = scenario.load_robot()  # with the scenario's payload, if any
     if not request.formulations:  # a formulation named explicitly fails with its own error instead
-        formulations = startable_formulations(supporting_formulations(formulations, robot, echo), scenario, robot,
-                                              echo)
+        formulations = startable_formulations(supporting_formulations(formulations, robot, echo,
+                                                                      scenario.task.free_axes), scenario, robot, echo)
     if scenario.task.kind == "path" and request.oracle:
         echo("the oracle's bounds need a fixed task pose: skipped on a path task")
         request = dataclasses.replace(request, oracle=False)

@@ -109,7 +109,8 @@ BASELINES = ("fixed", "fixed_best", "iso_constant")
 FAST_RECONFIGURING = ("nullspace_gradient_motion", "nullspace_gradient_tuned", "oracle_tracking",
                       "nullspace_gradient_binding")
 PFL_ONLY = "pick-place-pfl"  # power and force limiting alone: no stop credit, the limit binds
-SSM_RUNS = [name for name in RUNS if name != PFL_ONLY]
+SIDE_PASS = "side-pass-pfl"  # the same law, a pass in front of the person, the tool's yaw free
+SSM_RUNS = [name for name in RUNS if name not in (PFL_ONLY, SIDE_PASS)]
 
 
 @pytest.mark.parametrize("scenario", SSM_RUNS)
@@ -155,6 +156,29 @@ def test_under_pfl_alone_the_limit_binds_and_the_bounds_lie_below_every_run():
     assert bound["best_s"] > 0.9 * t["fixed_best"]  # and it is close: the face binds, μ stays near m_H
 
 
+def test_on_the_side_pass_a_constant_posture_buys_most_and_the_bounds_lie_below_every_run():
+    """side-pass-pfl (no stop credit, the yaw free): the MPCs and oracle_tracking, which hold the 6-D pose, did not
+    run; `fixed_best` (the whole-arm scan's posture) is more than 5 % faster than the start posture held; no run
+    touches the person above its limit; the fastest law-keeping minimiser gains under 2 % over `fixed_best`; the
+    whole-arm bound, recomputed here with fewer self-motion postures, lies below every run that keeps the law, and
+    ISO's below `iso_constant`, which breaks the law when scored with the reflected mass."""
+    from mpc_mass.bounds.arm_bound import scenario_arm_bound
+
+    rows = {r["formulation"]: r for r in moving_rows(SIDE_PASS)}
+    assert not {"mpc_path", "mpc_progress", "oracle_tracking"} & set(rows) and set(BASELINES) <= set(rows)
+    t = _f(rows, "task_time_s")
+    assert all(str(r["task_unfinished"]) == "False" for r in rows.values())
+    assert all(int(float(r["contact_violations"])) == 0 for r in rows.values())
+    assert t["fixed_best"] < 0.95 * t["fixed"]
+    keeping = [n for n in t if n not in BASELINES and int(float(rows[n]["ssm_violations"])) == 0]
+    assert keeping and min(t[n] for n in keeping) > 0.98 * t["fixed_best"]
+    assert int(float(rows["iso_constant"]["ssm_violations"])) > 1000
+    bound = scenario_arm_bound(get_scenario(SIDE_PASS), samples=41, postures=5)
+    assert bound["fixed_best_s"] <= t["fixed_best"] and bound["iso_constant_s"] <= t["iso_constant"]
+    assert all(bound["best_s"] <= t[n] for n in t if n != "iso_constant")
+    assert bound["start_s"] > bound["fixed_best_s"] + 0.2  # the start posture is a poor constant one
+
+
 def test_planned_progress_buys_no_time():
     """`mpc_progress` against `mpc_path` (the same MPC without planned progress) on pick-place: the same task time to
     10 ms and the same mean mass to 0.02 kg."""
@@ -164,7 +188,7 @@ def test_planned_progress_buys_no_time():
 
 
 def test_the_path_mpcs_stop_most_solves_at_their_iteration_cap():
-    for scenario in RUNS:
+    for scenario in (name for name in RUNS if name != SIDE_PASS):  # the side pass frees the yaw: no MPC runs
         rows = {r["formulation"]: r for r in moving_rows(scenario)}
         path, progress = rows["mpc_path"], rows["mpc_progress"]
         calls = int(float(path["generator_calls"]))

@@ -181,3 +181,28 @@ def test_a_default_compare_skips_the_formulations_whose_generator_cannot_run_on_
                      "null-space-reduced MPC would have no control)"]
     assert [f.name for f in supporting_formulations(both, load_robot("lwr4plus"), lines.append)] == [
         "fixed", "mpc_rti_fast"]
+
+
+def test_a_default_compare_skips_exactly_the_formulations_that_refuse_a_free_tool_axis():
+    """On a task that frees the tool's yaw (`side-pass-pfl`) the skip list is the set of formulations whose episode
+    refuses to start (their generator's own check, `Context.reject_free_axes`), and no other."""
+    from mpc_mass.compare import applying_formulations, supporting_formulations
+    from mpc_mass.episode.scenarios import get_scenario
+    from mpc_mass.episode.simulate import Episode, SimSettings
+    from mpc_mass.formulations import load_formulation, shipped_formulations
+
+    scenario = get_scenario("side-pass-pfl")
+    assert scenario.task.free_axes == ("yaw",)
+    robot = scenario.load_robot()
+    path = applying_formulations([load_formulation(p) for p in shipped_formulations()], "path", False, lambda _: None)
+    lines: list[str] = []
+    kept = {f.name for f in supporting_formulations(path, robot, lines.append, scenario.task.free_axes)}
+    refused = set()
+    for f in path:
+        try:
+            Episode(scenario, f, SimSettings(progress=False), robot=robot)
+        except ValueError as exc:
+            assert "free" in str(exc), (f.name, exc)
+            refused.add(f.name)
+    assert refused and kept and kept == {f.name for f in path} - refused
+    assert len(lines) == len(refused) and all("frees ['yaw']" in line for line in lines)

@@ -44,7 +44,8 @@ from mpc_mass.paper.parts import with_part
 
 SCENARIO = "pick-place"
 RUN_FOLDER = "moving"  # under the figures folder
-OTHER_SCENARIOS = ("pick-place-panda", "pick-place-walk", "pick-place-pfl")  # each run into `moving-<scenario>/`
+# each run into `moving-<scenario>/`: pick-place's path on another robot, person or law, and a side pass
+OTHER_SCENARIOS = ("pick-place-panda", "pick-place-walk", "pick-place-pfl", "side-pass-pfl")
 PREFIXES = ("moving_",)
 MAP_GRID = (13, 13)  # x, y points of the slice
 MAP_MARGIN_M = 0.25  # the slice extends this far beyond the path's waypoints in x and y
@@ -223,6 +224,17 @@ def task_time_bound(scenario_name: str = SCENARIO, samples: int = 41,
     result["grid"] = [dict(peak_speed_m_s=v, accel_limit_m_s2=a, **bound_times(legs, task.cycles, v, a))
                       for v, a in grid]
     return result
+
+
+def _path_heading(name: str) -> str:
+    """Return "The same path" for a scenario on `SCENARIO`'s waypoints (or an unknown name), else "Another path"."""
+    from mpc_mass.episode.scenarios import ScenarioError, get_scenario
+
+    try:
+        same = get_scenario(name).task.waypoints == get_scenario(SCENARIO).task.waypoints
+    except ScenarioError:
+        return "The same path"
+    return "The same path" if same else "Another path"
 
 
 ARM_BOUND_KEYS = ("nominal_s", "start_s", "fixed_best_s", "iso_constant_s", "best_s", "gain_pct")
@@ -408,7 +420,7 @@ def moving_markdown(rows: list[dict], values: dict[str, float], run_label: str,
     lines += arm_bound_markdown(values, (SCENARIO,) + OTHER_SCENARIOS)
     lines.append("Figures: " + ", ".join(f"`{f}`" for f in FILES) + ".")
     for name, (other_rows, label) in (others or {}).items():
-        lines += ["", f"### The same path: `{name}` (`{label}/`)", "",
+        lines += ["", f"### {_path_heading(name)}: `{name}` (`{label}/`)", "",
                   _moving_table(other_rows, values, f"moving_{scenario_key(name)}")]
     return "\n".join(lines) + "\n"
 

@@ -73,6 +73,12 @@ def _unit(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
     return v / n if n > 1e-9 else fallback
 
 
+def free_axes_refusal(settings: Settings) -> str | None:
+    """Return why a formulation of this generator refuses a task that frees a tool axis (`Context.reject_free_axes`;
+    `mpc-mass compare` skips it on such a scenario): its OCP holds the full 6-D tool pose."""
+    return "its OCP holds the full 6-D tool pose"
+
+
 class MPC(PostureGenerator):
     """Receding-horizon posture planner; `make_step` solves once and returns the plan as the reference."""
 

@@ -37,6 +37,8 @@ from mpc_mass.model.robots import Robot
 from mpc_mass.posture import Context, Observation, mpc_reduced
 from mpc_mass.safety import layer as iso_safety
 
+free_axes_refusal = mpc_reduced.free_axes_refusal  # its OCP holds the 6-D pose too (`mpc.MPC`)
+
 
 @dataclass(frozen=True)
 class Settings(mpc_reduced.Settings):

@@ -32,6 +32,8 @@ from mpc_mass.ocp.dense_sqp import DenseSQP, DenseSQPSettings
 from mpc_mass.ocp.nullspace import TASK_DIM, NullspaceOCP
 from mpc_mass.posture import Context, Observation, Plan, PostureReference, mpc
 
+free_axes_refusal = mpc.free_axes_refusal  # its OCP holds the 6-D pose too (`mpc.MPC`)
+
 
 @dataclass(frozen=True)
 class Settings(mpc.Settings):

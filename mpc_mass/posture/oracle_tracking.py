@@ -106,6 +106,11 @@ class OracleTracking(PostureGenerator):
         return bool(np.min(np.linalg.norm(self._component - self.robot.angles(q), axis=1)) < ON_COMPONENT_RAD)
 
 
+def free_axes_refusal(settings: Settings) -> str | None:
+    """Return why a formulation with these settings refuses a task that frees a tool axis (None: it runs one)."""
+    return "component = true traces a 1-D self-motion (a 6-D task)" if settings.component else None
+
+
 def make_generator(robot: Robot, settings: Settings, context: Context) -> OracleTracking:
     """Return the oracle-tracking generator."""
     return OracleTracking(robot, settings, context)
