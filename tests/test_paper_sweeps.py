@@ -109,36 +109,44 @@ def test_pick_place_sweep_task_times_equal_numpy_and_scipy():
     assert {r["cell_id"] for r in rows} == set(cells)
 
 
-def test_the_pfl_sweep_is_paired_against_fixed_best_and_its_numbers_are_numpy_and_scipys():
-    """`studies/sweeps/pick_place_pfl.toml` (the current model): its rows are the cells of the file as it is now,
+@pytest.mark.parametrize("name, scenario, variants", [
+    ("pick_place_pfl", "pick-place-pfl", {"fixed_best", "nullspace_gradient_tuned", "iso_constant"}),
+    ("side_pass_pfl", "side-pass-pfl",
+     {"fixed_best", "nullspace_gradient_motion", "nullspace_gradient", "iso_constant"}),
+])
+def test_the_pfl_sweeps_are_paired_against_fixed_best_and_their_numbers_are_numpy_and_scipys(name, scenario, variants):
+    """`studies/sweeps/<name>.toml` (the current model): its rows are the cells of the file as it is now,
     every person has every formulation, its people are none of a tuning's nor the scored one, and results.md's and
     docs/scenarios.md's paired task times (mean, Wilcoxon p, win rate) and docs/scenarios.md's violation counts are
     recomputed here from summary.csv."""
     from scipy.stats import wilcoxon
 
-    from mpc_mass.paper.docs import pick_place_pfl_sweep
+    from mpc_mass.paper.docs import baseline_sweep
     from mpc_mass.sweep import load_sweep
     from mpc_mass.sweep.tune import load_tune
 
     folder = ROOT / "studies" / "sweeps"
-    spec = load_sweep(folder / "pick_place_pfl.toml")
-    assert spec.baseline == "fixed_best" and spec.scenarios == ("pick-place-pfl",)
-    rows = _rows(SWEEPS / "pick_place_pfl")
+    spec = load_sweep(folder / f"{name}.toml")
+    assert spec.baseline == "fixed_best" and spec.scenarios == (scenario,)
+    rows = _rows(SWEEPS / name)
     assert {r["cell_id"] for r in rows} == {c.id for c in spec.cells()}
     for tune in ("tune_nullspace_gradient_motion", "tune_mpc_path"):
         record = load_tune(folder / f"{tune}.toml")
         assert set(spec.seeds).isdisjoint(set(record.train_seeds) | set(record.test_seeds))
     assert 0 not in spec.seeds and len(spec.seeds) >= 32
+    if name == "side_pass_pfl":  # docs/scenarios.md: none of the other sweeps' people either
+        others = [load_sweep(f) for f in folder.glob("*.toml") if f.stem != name and not f.stem.startswith("tune_")]
+        assert others and all(set(spec.seeds).isdisjoint(o.seeds) for o in others)
     assert all(float(r["contact_violations"]) == 0 for r in rows)  # paper.md: no touch above the limit
-    assert {r["variant"] for r in rows} == {"fixed_best", "nullspace_gradient_tuned", "iso_constant"}
+    assert {r["variant"] for r in rows} == variants
     base = {r["seed"]: float(r["task_time_s"]) for r in rows if r["variant"] == "fixed_best"}
     values = parse_results_json(RESULTS_MD.read_text(encoding="utf-8"))
-    table = pick_place_pfl_sweep(ROOT)
+    table = baseline_sweep(name)(ROOT)
     assert table.rstrip() in (ROOT / "docs" / "scenarios.md").read_text(encoding="utf-8")
     for variant in {r["variant"] for r in rows} - {"fixed_best"}:
         d = np.array([float(r["task_time_s"]) - base[r["seed"]] for r in rows if r["variant"] == variant])
         assert len(d) == len(base) == len(spec.seeds)
-        head = f"sweep_pick_place_pfl_{variant}_vs_fixed_best_task_time_s"
+        head = f"sweep_{name}_{variant}_vs_fixed_best_task_time_s"
         assert values[f"{head}_mean_s"] == pytest.approx(d.mean(), rel=1e-9) and values[f"{head}_n"] == len(d)
         assert values[f"{head}_win_rate_pct"] == pytest.approx(100 * np.mean(d < 0))
         assert values[f"{head}_wilcoxon_p"] == pytest.approx(wilcoxon(d).pvalue, rel=1e-9)

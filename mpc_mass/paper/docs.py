@@ -325,9 +325,14 @@ def pick_place_sweep(root: Path) -> str:
     return paired_task_times(root / "paper" / "sweeps" / "pick_place", MOVING_TARGET_PCT)
 
 
-def pick_place_pfl_sweep(root: Path) -> str:
-    """The pick-place-pfl sweep's task times paired per person against `fixed_best` (`paper/sweeps/pick_place_pfl/`)."""
-    return paired_task_times(root / "paper" / "sweeps" / "pick_place_pfl")
+def baseline_sweep(name: str) -> Callable[[Path], str]:
+    """Return the fragment of a committed sweep's task times paired per person against its own baseline
+    (`paper/sweeps/<name>/`, the sweep file's `baseline`: `fixed_best` for the power-and-force-limiting sweeps)."""
+
+    def render(root: Path) -> str:
+        return paired_task_times(root / "paper" / "sweeps" / name)
+
+    return render
 
 
 def tunings(root: Path) -> str:
@@ -388,7 +393,7 @@ FRAGMENTS: Mapping[str, Callable[[Path], str]] = MappingProxyType({
     "quickstart-costs": quickstart_costs,
     "first-hour": first_hour, "compare-table": compare_table, "compare-realtime": compare_realtime,
     **{f"moving-{name}": moving_table(name) for name in MOVING_RUNS}, "pick-place-sweep": pick_place_sweep,
-    "pick-place-pfl-sweep": pick_place_pfl_sweep,
+    "pick-place-pfl-sweep": baseline_sweep("pick_place_pfl"), "side-pass-pfl-sweep": baseline_sweep("side_pass_pfl"),
     "moving-target": moving_target,
     "tunings": tunings, "formulation-descriptions": formulation_descriptions, "scenarios": scenario_list,
     "paper-plans": paper_plans,
