@@ -187,16 +187,15 @@ def supporting_formulations(formulations: list[Formulation], robot, echo=print, 
     """Return the formulations whose generator runs on `robot` (a generator module's optional
     `unsupported(robot) -> reason | None`) and, where the task frees tool axes, takes them (its module's optional
     `free_axes_refusal(settings) -> reason | None`); the others are skipped with a line giving the reason."""
-    from mpc_mass.posture import generator_module
+    from mpc_mass.posture import free_axes_refusal, generator_module
 
     kept = []
     for f in formulations:
-        module = generator_module(f.generator)
-        check = getattr(module, "unsupported", None)
+        check = getattr(generator_module(f.generator), "unsupported", None)
         reason = check(robot) if check is not None else None
-        refusal = getattr(module, "free_axes_refusal", None)
-        if reason is None and free_axes and refusal is not None and refusal(f.settings) is not None:
-            reason = f"{refusal(f.settings)}; the scenario's task frees {list(free_axes)}"
+        refusal = free_axes_refusal(f.generator, f.settings) if reason is None and free_axes else None
+        if refusal is not None:
+            reason = f"{refusal}; the scenario's task frees {list(free_axes)}"
         if reason is None:
             kept.append(f)
         else:

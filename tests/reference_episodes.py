@@ -25,11 +25,10 @@ def cases() -> list[tuple[str, str]]:
     """Return (scenario, formulation) for every shipped scenario and every shipped formulation that applies to it."""
     from mpc_mass.episode.scenarios import get_scenario, shipped_scenarios
     from mpc_mass.formulations import load_formulation, shipped_formulations
-    from mpc_mass.posture import generator_module
+    from mpc_mass.posture import free_axes_refusal
 
     def runs(formulation, scenario) -> bool:  # applies to the task, and takes its free tool axes if it frees any
-        refusal = getattr(generator_module(formulation.generator), "free_axes_refusal", None)
-        free_ok = not scenario.task.free_axes or refusal is None or refusal(formulation.settings) is None
+        free_ok = not scenario.task.free_axes or free_axes_refusal(formulation.generator, formulation.settings) is None
         return formulation.applies_to(scenario.task.kind) and free_ok
 
     out = []

@@ -287,56 +287,14 @@ def test_the_fixed_best_command_writes_a_posture_episodes_can_start_from(tmp_pat
     assert "fixed_best needs a path task" in capsys.readouterr().err
 
 
-SIDE_PASS = """description = "a side pass in front of a person under power and force limiting alone"
-robot = "lwr4plus"
-duration_s = 9.0
-base_position_m = [0.0, 0.0, 0.75]
-start_q_deg = [-64.5, -49.5, -121.4, -57.1, -40.5, 91.1, -18.8]
-
-[payload]
-mass_kg = 1.0
-
-[task]
-kind = "path"
-peak_speed_m_s = 0.7
-accel_limit_m_s2 = 3.0
-cycles = 1
-free_axes = ["yaw"]
-
-[[task.waypoints]]
-position_m = [0.5, -0.4, 1.25]
-rpy_deg = [180.0, 0.0, 0.0]
-
-[[task.waypoints]]
-position_m = [0.5, 0.4, 1.25]
-rpy_deg = [180.0, 0.0, 0.0]
-
-[human]
-motion = "stand_and_reach"
-height_m = 1.75
-
-[human.params]
-x = 0.95
-y = 0.0
-arm = "right"
-elevation = -0.3
-azimuth = -0.6
-
-[safety]
-braking_fraction = 0.0
-tool_radius_m = 0.05
-"""
-
-
-def test_a_pfl_scenarios_scan_ranks_postures_by_the_whole_arm_bound(tmp_path):
-    """Under power and force limiting alone the face binds through the arm's links, which the chest's bound does not
-    see (every posture ties there); `auto` scans with the whole-arm bound: each row's time is the whole-arm bound from
-    that row's stored angles, the best is their minimum and beats the start posture, which the chest scan keeps."""
+def test_a_pfl_scenarios_scan_ranks_postures_by_the_whole_arm_bound():
+    """On `side-pass-pfl` (power and force limiting alone) the face binds through the arm's links, which the chest's
+    bound does not see (every posture ties there); `auto` scans with the whole-arm bound: each row's time is the
+    whole-arm bound from that row's stored angles, the best is their minimum and beats the start posture, which the
+    chest scan keeps."""
     from mpc_mass.bounds.arm_bound import ArmContact, arm_bound_legs, arm_bound_times
 
-    path = tmp_path / "side-pass.toml"
-    path.write_text(SIDE_PASS, encoding="utf-8")
-    scenario = load_scenario(path)
+    scenario = get_scenario("side-pass-pfl")
     arm = scan_fixed_best(scenario, postures=7, samples=21)
     chest = scan_fixed_best(scenario, postures=7, samples=21, bound="chest")
     assert arm.bound == "arm" and chest.bound == "chest"
@@ -358,4 +316,5 @@ def test_a_pfl_scenarios_scan_ranks_postures_by_the_whole_arm_bound(tmp_path):
     assert arm.best_row.bound_s < arm.start_row.bound_s - 0.1  # the face's limit depends on the posture
     assert chest.best_row.start  # the chest never binds: every posture ties and the start is kept
     assert whole_arm(chest.best_row.q_deg) > arm.best_row.bound_s + 0.1
-    assert "bound: the whole arm under power and force limiting" in with_baselines(SIDE_PASS, arm)
+    text = scenario_path("side-pass-pfl").read_text(encoding="utf-8")
+    assert "bound: the whole arm under power and force limiting" in with_baselines(text, arm)

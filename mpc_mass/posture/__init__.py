@@ -50,6 +50,13 @@ def generator_module(name: str) -> ModuleType:
     return importlib.import_module(f"{__name__}.{name}")
 
 
+def free_axes_refusal(generator: str, settings: object) -> str | None:
+    """Return why generator `generator` with `settings` refuses a task that frees a tool axis (its module's optional
+    `free_axes_refusal(settings)`), None when it takes one."""
+    refusal = getattr(generator_module(generator), "free_axes_refusal", None)
+    return refusal(settings) if refusal is not None else None
+
+
 __all__ = [
     "BindingPair",
     "CONTEXT_DEFINITION",
@@ -60,5 +67,6 @@ __all__ = [
     "PostureGenerator",
     "PostureReference",
     "available",
+    "free_axes_refusal",
     "generator_module",
 ]
