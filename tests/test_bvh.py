@@ -122,15 +122,16 @@ def _fk(frame: int) -> dict[str, np.ndarray]:
     return pos
 
 
-def _expected(frame: int, scale=0.01, x=0.0, y=0.0, yaw=0.0, center=True) -> dict[str, np.ndarray]:
-    """Return each mapped keypoint's world position (m) by the declared transform of the hand FK."""
+def _expected(frame: int, scale=0.01, x=0.0, y=0.0, yaw=0.0, center=True, first=0) -> dict[str, np.ndarray]:
+    """Return each mapped keypoint's world position (m) by the declared transform of the hand FK (centred on frame
+    `first`'s mid-hip point)."""
     def world(f):
         nodes = _fk(f)
         return {k: scale * BVH_TO_WORLD @ np.mean([nodes[n] for n in v], axis=0) for k, v in MAP.items()}
 
     c = np.zeros(3)
     if center:
-        w0 = world(0)
+        w0 = world(first)
         c[:2] = 0.5 * (w0["left_hip"] + w0["right_hip"])[:2]
     rz = _rot("Z", math.degrees(yaw))
     return {k: rz @ (v - c) + np.array([x, y, 0.0]) for k, v in world(frame).items()}
@@ -150,6 +151,32 @@ def test_imported_keypoints_are_the_joints_world_positions_by_hand(tmp_path):
                   + rec.keypoints[0, rec.keypoint_names.index("right_hip")])
     np.testing.assert_allclose(hips[:2], (1.2, -0.4), atol=1e-12)
     assert hips[2] == pytest.approx(0.90)  # Hips at 95 cm, hip joints 5 cm below
+
+
+def test_first_frame_drops_a_leading_rest_frame_and_recentres_on_the_first_kept_one(tmp_path):
+    """Frame 0 of the hand-made file has no rotation (as the CMU conversions' first frame); `first_frame = 1` keeps
+    frames 1 and 2 at t = 0 and one frame time, centred on frame 1's mid-hip point, and a scenario takes the key."""
+    path = _write(tmp_path, _bvh_text())
+    rec = read_bvh(path, units="cm", x=0.3, yaw=-0.7, first_frame=1)
+    np.testing.assert_allclose(rec.t, [0.0, FRAME_TIME], rtol=0, atol=1e-15)
+    for kept, f in enumerate((1, 2)):
+        want = _expected(f, x=0.3, yaw=-0.7, first=1)
+        for k, name in enumerate(rec.keypoint_names):
+            np.testing.assert_allclose(rec.keypoints[kept, k], want[name], atol=1e-9, rtol=0, err_msg=f"{name} {f}")
+    scaled = read_bvh(path, height_m=1.6, first_frame=2)  # the height scale from the first kept frame
+    rest = HumanBody.adult(1.6).skeleton.rest_keypoints
+    k = {n: i for i, n in enumerate(scaled.keypoint_names)}
+    rise = scaled.keypoints[0, k["head"], 2] - 0.5 * (scaled.keypoints[0, k["left_ankle"], 2]
+                                                      + scaled.keypoints[0, k["right_ankle"], 2])
+    assert rise == pytest.approx(rest[KEYPOINTS.index("head"), 2] - rest[KEYPOINTS.index("left_ankle"), 2], rel=1e-12)
+    motion = make_motion("recorded", path=path, units="cm", first_frame=1)
+    np.testing.assert_allclose(motion.keypoints, read_bvh(path, units="cm", first_frame=1).keypoints, atol=0)
+    for bad, pattern in ((3, r"key 'first_frame': 3 is not below the file's 3 frame"),
+                         (-1, r"key 'first_frame': expected an integer >= 0"),
+                         (1.0, r"key 'first_frame': expected an integer >= 0"),
+                         (True, r"key 'first_frame': expected an integer >= 0")):
+        with pytest.raises(RecordingError, match=pattern):
+            read_bvh(path, first_frame=bad)
 
 
 def test_the_rest_pose_by_hand_faces_world_x_with_the_left_on_y(tmp_path):
@@ -227,7 +254,7 @@ def test_missing_files_and_options_on_other_formats(tmp_path):
     with pytest.raises(RecordingError, match=r"nowhere\.bvh: cannot open"):
         read_bvh(tmp_path / "nowhere.bvh")
     with pytest.raises(ValueError, match=r"motion 'recorded' has no parameter\(s\) scale; its parameters: path, "
-                                         r"joint_map, units, height_m, up, x, y, yaw, center"):
+                                         r"joint_map, units, height_m, up, x, y, yaw, center, first_frame"):
         make_motion("recorded", path=tmp_path / "a.bvh", scale=2.0)
     with pytest.raises(RecordingError, match=r"a\.npz: key\(s\) 'units' apply to \.bvh recordings only"):
         make_motion("recorded", path=tmp_path / "a.npz", units="cm")
@@ -270,3 +297,50 @@ def test_a_scenario_names_a_bvh_person_and_a_short_episode_runs(tmp_path):
     body = HumanBody.adult(scenario.human.height_m)
     assert log["d"][0] == pytest.approx(perceive(body_at(body, motion, 0.0), ee).d, abs=1e-9)
     assert np.all(np.isfinite(log["d"]))
+
+
+RECORDED = Path(__file__).resolve().parents[1] / "studies" / "recorded"
+
+
+@pytest.mark.parametrize("clip", ["07_01", "02_02"])
+def test_the_recorded_studies_clips_match_their_checksums_start_at_rest_and_outrun_the_laws_person(clip):
+    """studies/recorded/README.md's clips (not committed: skipped without them): their sha256 is the README's, their
+    frame 0 is a reference pose of whole-degree angles from which every keypoint jumps to frame 1 (why the
+    scenarios set `first_frame = 1`): the largest keypoint step 0 → 1 is many times the one 1 → 2; once imported
+    as the scenarios do, the
+    person's capsule ends move faster than the law's bound on the person (`human_speed_max_m_s`) while the clip
+    plays (docs/scenarios.md), and stand still after it."""
+    import hashlib
+    import re
+
+    from mpc_mass.episode.scenarios import get_scenario
+    from mpc_mass.human.posing import body_and_velocities
+
+    path = RECORDED / "clips" / f"{clip}.bvh"
+    if not path.is_file():
+        pytest.skip(f"{path} is not here (studies/recorded/README.md says where to get it)")
+    digest = re.search(rf"([0-9a-f]{{64}})  clips/{clip}\.bvh", (RECORDED / "README.md").read_text()).group(1)
+    assert hashlib.sha256(path.read_bytes()).hexdigest() == digest
+    lines = path.read_text().splitlines()
+    frames = int(next(ln for ln in lines if ln.startswith("Frames:")).split()[1])
+    first = np.array([float(v) for v in lines[lines.index("MOTION") + 3].split()])
+    assert np.all(first[3:] == np.round(first[3:])) and np.mean(first[3:] == 0) > 0.8  # rotations after the position
+    scenario = get_scenario(RECORDED / f"pick-place-pfl-cmu{clip}.toml")
+    assert scenario.human.params["first_frame"] == 1
+    raw = read_bvh(path, **{**{k: v for k, v in scenario.human.params.items() if k != "path"}, "first_frame": 0})
+    steps = np.linalg.norm(np.diff(raw.keypoints[:3], axis=0), axis=-1).max(axis=1)  # m per frame
+    assert steps[0] > 10 * steps[1] and steps[0] * 120 > 20.0  # m/s at 120 Hz: tens of metres per second
+    motion = make_motion(scenario.human.motion, **scenario.human.params)
+    assert motion.t[-1] == pytest.approx((frames - 2) / 120, rel=1e-12) and motion.t[-1] < 3.0  # 120 Hz, frame 0 gone
+    body = HumanBody.adult(scenario.human.height_m)
+    playing = max(np.abs(body_and_velocities(body, motion, t)[1]).max() for t in np.arange(0.1, motion.t[-1], 0.05))
+    assert playing > scenario.safety.resolved("path").human_speed_max_m_s
+    assert np.abs(body_and_velocities(body, motion, motion.t[-1] + 1.0)[1]).max() == 0.0
+    # docs/scenarios.md: on the side pass every placement's walker ends beyond the bench's end (y up to 0.8 m)
+    side = get_scenario(RECORDED / f"side-pass-pfl-cmu{clip}.toml")
+    walk = make_motion(side.human.motion, **side.human.params)
+    k = list(walk.keypoint_names)
+    hips = 0.5 * (walk.keypoints[:, k.index("left_hip")] + walk.keypoints[:, k.index("right_hip")])
+    lowest_start = side.human.random["y"].args[0]
+    bench_end = max(s.center_m[1] + s.half_extents_m[1] for s in side.surfaces)
+    assert lowest_start + math.cos(0.2) * (hips[-1, 1] - hips[0, 1]) > bench_end + 1.0  # yaw within 0.2 rad

@@ -109,43 +109,67 @@ def test_pick_place_sweep_task_times_equal_numpy_and_scipy():
     assert {r["cell_id"] for r in rows} == set(cells)
 
 
-@pytest.mark.parametrize("name, scenario, variants", [
-    ("pick_place_pfl", "pick-place-pfl", {"fixed_best", "nullspace_gradient_tuned", "iso_constant"}),
-    ("side_pass_pfl", "side-pass-pfl",
+RECORDED = ROOT / "studies" / "recorded"
+PFL_SWEEPS = [  # (sweep, its file, its scenarios, its variants)
+    ("pick_place_pfl", ROOT / "studies" / "sweeps" / "pick_place_pfl.toml", ("pick-place-pfl",),
+     {"fixed_best", "nullspace_gradient_tuned", "iso_constant"}),
+    ("side_pass_pfl", ROOT / "studies" / "sweeps" / "side_pass_pfl.toml", ("side-pass-pfl",),
      {"fixed_best", "nullspace_gradient_motion", "nullspace_gradient", "iso_constant"}),
-])
-def test_the_pfl_sweeps_are_paired_against_fixed_best_and_their_numbers_are_numpy_and_scipys(name, scenario, variants):
-    """`studies/sweeps/<name>.toml` (the current model): its rows are the cells of the file as it is now,
-    every person has every formulation, its people are none of a tuning's nor the scored one, and results.md's and
-    docs/scenarios.md's paired task times (mean, Wilcoxon p, win rate) and docs/scenarios.md's violation counts are
-    recomputed here from summary.csv."""
+    ("pfl_cmu", RECORDED / "pfl_cmu.toml",
+     ("studies/recorded/pick-place-pfl-cmu07_01.toml", "studies/recorded/pick-place-pfl-cmu02_02.toml"),
+     {"fixed_best", "nullspace_gradient_tuned", "iso_constant"}),
+    ("side_pass_pfl_cmu", RECORDED / "side_pass_pfl_cmu.toml",
+     ("studies/recorded/side-pass-pfl-cmu07_01.toml", "studies/recorded/side-pass-pfl-cmu02_02.toml"),
+     {"fixed_best", "nullspace_gradient_motion", "nullspace_gradient", "iso_constant"}),
+]
+CLIPS = ("07_01.bvh", "02_02.bvh")  # studies/recorded/README.md: not committed
+
+
+@pytest.mark.parametrize("name, path, scenarios, variants", PFL_SWEEPS)
+def test_the_pfl_sweeps_are_paired_against_fixed_best_and_their_numbers_are_numpy_and_scipys(name, path, scenarios,
+                                                                                               variants):
+    """The committed rows of a power-and-force-limiting sweep: every person (scenario, seed) has every formulation,
+    no touch above the limit, and results.md's and docs/scenarios.md's paired task times (mean, Wilcoxon p, win
+    rate) and docs/scenarios.md's violation counts recomputed here from summary.csv; where the sweep file loads (the
+    recorded one needs its clips, which are not committed), its rows are the cells of the file as it is now and its
+    people are none of a tuning's nor the scored one."""
     from scipy.stats import wilcoxon
 
     from mpc_mass.paper.docs import baseline_sweep
     from mpc_mass.sweep import load_sweep
     from mpc_mass.sweep.tune import load_tune
 
-    folder = ROOT / "studies" / "sweeps"
-    spec = load_sweep(folder / f"{name}.toml")
-    assert spec.baseline == "fixed_best" and spec.scenarios == (scenario,)
     rows = _rows(SWEEPS / name)
-    assert {r["cell_id"] for r in rows} == {c.id for c in spec.cells()}
-    for tune in ("tune_nullspace_gradient_motion", "tune_mpc_path"):
-        record = load_tune(folder / f"{tune}.toml")
-        assert set(spec.seeds).isdisjoint(set(record.train_seeds) | set(record.test_seeds))
-    assert 0 not in spec.seeds and len(spec.seeds) >= 32
-    if name == "side_pass_pfl":  # docs/scenarios.md: none of the other sweeps' people either
-        others = [load_sweep(f) for f in folder.glob("*.toml") if f.stem != name and not f.stem.startswith("tune_")]
-        assert others and all(set(spec.seeds).isdisjoint(o.seeds) for o in others)
-    assert all(float(r["contact_violations"]) == 0 for r in rows)  # paper.md: no touch above the limit
+    assert {r["scenario"] for r in rows} == {Path(s).stem for s in scenarios}
+    people = {(r["scenario"], r["seed"]) for r in rows}
+    assert len(people) >= (32 if len(scenarios) == 1 else 20)
+    if path.parent != RECORDED or all((RECORDED / "clips" / f).is_file() for f in CLIPS):
+        folder = ROOT / "studies" / "sweeps"
+        spec = load_sweep(path)
+        assert spec.baseline == "fixed_best" and spec.scenarios == scenarios
+        assert {r["cell_id"] for r in rows} == {c.id for c in spec.cells()}
+        for tune in ("tune_nullspace_gradient_motion", "tune_mpc_path"):
+            record = load_tune(folder / f"{tune}.toml")
+            assert set(spec.seeds).isdisjoint(set(record.train_seeds) | set(record.test_seeds))
+        assert 0 not in spec.seeds
+        if name == "side_pass_pfl":  # docs/scenarios.md: none of the other sweeps' people either
+            others = [load_sweep(f) for f in folder.glob("*.toml") if f.stem != name and not f.stem.startswith("tune_")]
+            assert others and all(set(spec.seeds).isdisjoint(o.seeds) for o in others)
+    if path.parent != RECORDED:  # paper.md: no scripted person touched above the limit (the recorded: its table)
+        assert all(float(r["contact_violations"]) == 0 for r in rows)
     assert {r["variant"] for r in rows} == variants
-    base = {r["seed"]: float(r["task_time_s"]) for r in rows if r["variant"] == "fixed_best"}
+    if name == "side_pass_pfl_cmu":  # docs/scenarios.md: only ISO's model finishes; all touch as many
+        assert all(r["task_unfinished"] == "True" for r in rows if r["variant"] != "iso_constant")
+        assert len({sum(float(r["contact_violations"]) > 0 for r in rows if r["variant"] == v) for v in variants}) == 1
+    base = {(r["scenario"], r["seed"]): float(r["task_time_s"]) for r in rows if r["variant"] == "fixed_best"}
+    assert set(base) == people
     values = parse_results_json(RESULTS_MD.read_text(encoding="utf-8"))
     table = baseline_sweep(name)(ROOT)
     assert table.rstrip() in (ROOT / "docs" / "scenarios.md").read_text(encoding="utf-8")
     for variant in {r["variant"] for r in rows} - {"fixed_best"}:
-        d = np.array([float(r["task_time_s"]) - base[r["seed"]] for r in rows if r["variant"] == variant])
-        assert len(d) == len(base) == len(spec.seeds)
+        d = np.array([float(r["task_time_s"]) - base[(r["scenario"], r["seed"])] for r in rows
+                      if r["variant"] == variant])
+        assert len(d) == len(base)
         head = f"sweep_{name}_{variant}_vs_fixed_best_task_time_s"
         assert values[f"{head}_mean_s"] == pytest.approx(d.mean(), rel=1e-9) and values[f"{head}_n"] == len(d)
         assert values[f"{head}_win_rate_pct"] == pytest.approx(100 * np.mean(d < 0))
@@ -159,7 +183,7 @@ def test_the_pfl_sweeps_are_paired_against_fixed_best_and_their_numbers_are_nump
         mean_time = np.mean([float(r["task_time_s"]) for r in mine])
         row = f"| `{variant}` | {len(mine)} | {mean_time:.3f} | {touched} | {int(np.sum(ssm > 0))} | {int(ssm.max())} |"
         assert row in table, variant
-        if variant == "iso_constant":  # paper.md: every one of its episodes closes faster than the law allows
+        if variant == "iso_constant" and path.parent != RECORDED:  # paper.md: all close faster than allowed
             assert np.all(ssm > 0)
 
 

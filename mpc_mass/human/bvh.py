@@ -13,7 +13,10 @@ tests/test_bvh.py, and its errors name the file and line; ``bvhio`` pins exact v
 ``bvh`` has no forward kinematics). As pybvh reads it: the root has 3 position then 3 rotation channels (any
 order in the file), every other joint 3 rotation channels (a file with position channels on other joints is
 refused with pybvh's message); an End Site is the node ``EndSite<joint>``; a ``Frame Time`` within 0.01 % of 1/N s
-is taken as exactly 1/N s (the usual 6-digit truncation of 1/30 or 1/120). Frame k is at t = k * frame time.
+is taken as exactly 1/N s (the usual 6-digit truncation of 1/30 or 1/120). ``first_frame`` (default 0) drops the
+frames before it: the CMU database's BVH conversions start with a reference pose (whole-degree angles, most of them
+0), not the actor's, from which the limbs jump to the recorded pose within one frame; ``first_frame = 1`` skips it.
+The kept frame k is at t = k * frame time, and the scale and the centre below are taken from the first kept frame.
 
 Mapping
 -------
@@ -64,7 +67,7 @@ AXES: Mapping[str, np.ndarray] = MappingProxyType({
     "y": np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]),
     "z": np.eye(3),
 })
-BVH_OPTIONS: tuple[str, ...] = ("joint_map", "units", "height_m", "up", "x", "y", "yaw", "center")
+BVH_OPTIONS: tuple[str, ...] = ("joint_map", "units", "height_m", "up", "x", "y", "yaw", "center", "first_frame")
 
 
 def read_bvh(
@@ -78,6 +81,7 @@ def read_bvh(
     y: float = 0.0,
     yaw: float = 0.0,
     center: bool = True,
+    first_frame: int = 0,
 ) -> Recorded:
     """Return the keypoint recording of a .bvh file (mapping, units and transform in the module docstring)."""
     p = Path(path)
@@ -92,11 +96,13 @@ def read_bvh(
         raise RecordingError(f"{p}: key 'height_m': expected a finite number > 0 (m), got {height_m!r}")
     if not isinstance(center, bool):
         raise RecordingError(f"{p}: key 'center': expected true or false, got {center!r}")
+    if isinstance(first_frame, bool) or not isinstance(first_frame, int) or first_frame < 0:
+        raise RecordingError(f"{p}: key 'first_frame': expected an integer >= 0 (a frame index), got {first_frame!r}")
     mapping = _mapping(p, joint_map)
     stat = _stat(p)
     frozen = tuple(sorted((k, tuple(v)) for k, v in mapping.items()))
     return _read(str(p.resolve()), stat, frozen, scale, height_m, up, float(x), float(y), float(yaw), center,
-                 str(p))
+                 first_frame, str(p))
 
 
 def _stat(p: Path) -> tuple[int, int]:
@@ -144,7 +150,8 @@ def _mapping(p: Path, joint_map: Mapping[str, Any] | None) -> dict[str, list[str
 
 @lru_cache(maxsize=8)
 def _read(resolved: str, stat: tuple[int, int], mapping: tuple[tuple[str, tuple[str, ...]], ...], scale: float,
-          height_m: float | None, up: str, x: float, y: float, yaw: float, center: bool, shown: str) -> Recorded:
+          height_m: float | None, up: str, x: float, y: float, yaw: float, center: bool, first_frame: int,
+          shown: str) -> Recorded:
     """Return the recording (cached per file version and options; a `Recorded` is immutable)."""
     import warnings
 
@@ -159,6 +166,10 @@ def _read(resolved: str, stat: tuple[int, int], mapping: tuple[tuple[str, tuple[
         raise RecordingError(f"{shown}: cannot read as BVH ({exc})") from None
     if positions.ndim == 2:
         positions = positions[None]
+    if first_frame >= len(positions):
+        raise RecordingError(f"{shown}: key 'first_frame': {first_frame} is not below the file's "
+                             f"{len(positions)} frame(s)")
+    positions = positions[first_frame:]
     nodes = [n.name for n in bvh.nodes]
     index = _node_index(nodes)
     explicit = dict(mapping)

@@ -394,6 +394,7 @@ FRAGMENTS: Mapping[str, Callable[[Path], str]] = MappingProxyType({
     "first-hour": first_hour, "compare-table": compare_table, "compare-realtime": compare_realtime,
     **{f"moving-{name}": moving_table(name) for name in MOVING_RUNS}, "pick-place-sweep": pick_place_sweep,
     "pick-place-pfl-sweep": baseline_sweep("pick_place_pfl"), "side-pass-pfl-sweep": baseline_sweep("side_pass_pfl"),
+    "pfl-cmu-sweep": baseline_sweep("pfl_cmu"), "side-pass-pfl-cmu-sweep": baseline_sweep("side_pass_pfl_cmu"),
     "moving-target": moving_target,
     "tunings": tunings, "formulation-descriptions": formulation_descriptions, "scenarios": scenario_list,
     "paper-plans": paper_plans,
