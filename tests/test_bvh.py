@@ -137,6 +137,15 @@ def _expected(frame: int, scale=0.01, x=0.0, y=0.0, yaw=0.0, center=True, first=
     return {k: rz @ (v - c) + np.array([x, y, 0.0]) for k, v in world(frame).items()}
 
 
+def _rise_error(rec, height_m: float) -> float:
+    """Return (the first frame's head height above its mean ankle) / (`HumanBody.adult(height_m)`'s) − 1."""
+    rest = HumanBody.adult(height_m).skeleton.rest_keypoints
+    k = {n: i for i, n in enumerate(rec.keypoint_names)}
+    rise = rec.keypoints[0, k["head"], 2] - 0.5 * (rec.keypoints[0, k["left_ankle"], 2]
+                                                   + rec.keypoints[0, k["right_ankle"], 2])
+    return rise / (rest[KEYPOINTS.index("head"), 2] - rest[KEYPOINTS.index("left_ankle"), 2]) - 1.0
+
+
 def test_imported_keypoints_are_the_joints_world_positions_by_hand(tmp_path):
     path = _write(tmp_path, _bvh_text())
     rec = read_bvh(path, units="cm", x=1.2, y=-0.4, yaw=0.5)
@@ -154,7 +163,7 @@ def test_imported_keypoints_are_the_joints_world_positions_by_hand(tmp_path):
 
 
 def test_first_frame_drops_a_leading_rest_frame_and_recentres_on_the_first_kept_one(tmp_path):
-    """Frame 0 of the hand-made file has no rotation (as the CMU conversions' first frame); `first_frame = 1` keeps
+    """Frame 0 of the hand-made file has no rotation (a reference pose, like CMU's); `first_frame = 1` keeps
     frames 1 and 2 at t = 0 and one frame time, centred on frame 1's mid-hip point, and a scenario takes the key."""
     path = _write(tmp_path, _bvh_text())
     rec = read_bvh(path, units="cm", x=0.3, yaw=-0.7, first_frame=1)
@@ -164,11 +173,7 @@ def test_first_frame_drops_a_leading_rest_frame_and_recentres_on_the_first_kept_
         for k, name in enumerate(rec.keypoint_names):
             np.testing.assert_allclose(rec.keypoints[kept, k], want[name], atol=1e-9, rtol=0, err_msg=f"{name} {f}")
     scaled = read_bvh(path, height_m=1.6, first_frame=2)  # the height scale from the first kept frame
-    rest = HumanBody.adult(1.6).skeleton.rest_keypoints
-    k = {n: i for i, n in enumerate(scaled.keypoint_names)}
-    rise = scaled.keypoints[0, k["head"], 2] - 0.5 * (scaled.keypoints[0, k["left_ankle"], 2]
-                                                      + scaled.keypoints[0, k["right_ankle"], 2])
-    assert rise == pytest.approx(rest[KEYPOINTS.index("head"), 2] - rest[KEYPOINTS.index("left_ankle"), 2], rel=1e-12)
+    assert _rise_error(scaled, 1.6) == pytest.approx(0.0, abs=1e-12)
     motion = make_motion("recorded", path=path, units="cm", first_frame=1)
     np.testing.assert_allclose(motion.keypoints, read_bvh(path, units="cm", first_frame=1).keypoints, atol=0)
     for bad, pattern in ((3, r"key 'first_frame': 3 is not below the file's 3 frame"),
@@ -218,12 +223,7 @@ def test_the_default_map_is_cmu_style_and_an_override_map_replaces_entries(tmp_p
 
 def test_height_scaling_and_the_frame_time_from_the_file(tmp_path):
     rec = read_bvh(_write(tmp_path, _bvh_text(frame_time=0.0083333)), height_m=1.6)
-    rest = HumanBody.adult(1.6).skeleton.rest_keypoints
-    k = {n: i for i, n in enumerate(rec.keypoint_names)}
-    rise = rec.keypoints[0, k["head"], 2] - 0.5 * (rec.keypoints[0, k["left_ankle"], 2]
-                                                   + rec.keypoints[0, k["right_ankle"], 2])
-    want = rest[KEYPOINTS.index("head"), 2] - rest[KEYPOINTS.index("left_ankle"), 2]
-    assert rise == pytest.approx(want, rel=1e-12)
+    assert _rise_error(rec, 1.6) == pytest.approx(0.0, abs=1e-12)
     assert rec.t[1] == pytest.approx(1 / 120, rel=1e-12)  # 0.0083333: 120 Hz truncated, read as 1/120 s
     assert read_bvh(_write(tmp_path, _bvh_text(frame_time=0.05), "b.bvh")).t[2] == pytest.approx(0.1, rel=1e-12)
 
@@ -307,9 +307,9 @@ def test_the_recorded_studies_clips_match_their_checksums_start_at_rest_and_outr
     """studies/recorded/README.md's clips (not committed: skipped without them): their sha256 is the README's, their
     frame 0 is a reference pose of whole-degree angles from which every keypoint jumps to frame 1 (why the
     scenarios set `first_frame = 1`): the largest keypoint step 0 → 1 is many times the one 1 → 2; once imported
-    as the scenarios do, the
-    person's capsule ends move faster than the law's bound on the person (`human_speed_max_m_s`) while the clip
-    plays (docs/scenarios.md), and stand still after it."""
+    as the scenarios do, the person's capsule ends move faster than the law's bound on the person
+    (`human_speed_max_m_s`) while the clip plays (docs/scenarios.md), and stand still after it; on the side pass
+    every placement's walker ends beyond the bench's end."""
     import hashlib
     import re
 
@@ -333,14 +333,16 @@ def test_the_recorded_studies_clips_match_their_checksums_start_at_rest_and_outr
     motion = make_motion(scenario.human.motion, **scenario.human.params)
     assert motion.t[-1] == pytest.approx((frames - 2) / 120, rel=1e-12) and motion.t[-1] < 3.0  # 120 Hz, frame 0 gone
     body = HumanBody.adult(scenario.human.height_m)
-    playing = max(np.abs(body_and_velocities(body, motion, t)[1]).max() for t in np.arange(0.1, motion.t[-1], 0.05))
+    playing = max(np.linalg.norm(body_and_velocities(body, motion, t)[1], axis=-1).max()
+                  for t in np.arange(0.1, motion.t[-1], 0.05))  # m/s, the fastest capsule end
     assert playing > scenario.safety.resolved("path").human_speed_max_m_s
     assert np.abs(body_and_velocities(body, motion, motion.t[-1] + 1.0)[1]).max() == 0.0
-    # docs/scenarios.md: on the side pass every placement's walker ends beyond the bench's end (y up to 0.8 m)
     side = get_scenario(RECORDED / f"side-pass-pfl-cmu{clip}.toml")
     walk = make_motion(side.human.motion, **side.human.params)
     k = list(walk.keypoint_names)
     hips = 0.5 * (walk.keypoints[:, k.index("left_hip")] + walk.keypoints[:, k.index("right_hip")])
+    dx, dy = hips[-1, :2] - hips[0, :2]  # the walk at the declared yaw
+    turn = max(abs(a - side.human.params["yaw"]) for a in side.human.random["yaw"].args)  # the draws' largest turn
     lowest_start = side.human.random["y"].args[0]
     bench_end = max(s.center_m[1] + s.half_extents_m[1] for s in side.surfaces)
-    assert lowest_start + math.cos(0.2) * (hips[-1, 1] - hips[0, 1]) > bench_end + 1.0  # yaw within 0.2 rad
+    assert lowest_start + dy * math.cos(turn) - abs(dx) * math.sin(turn) > bench_end + 1.0  # least end y
