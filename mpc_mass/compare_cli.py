@@ -128,8 +128,9 @@ WALL_PER_ORACLE_INSTANT_S = 0.5
 # on a path the safety layer pairs every robot point with every human capsule each tick (pick-place: 1.1 ms a tick)
 WALL_PER_SIM_S_PATH = 2.0
 # per generator where a path costs more (`mpc-mass paper --moving`, 2026-12-21, two episodes at a time: mpc_path
-# 26.9 s and mpc_progress 49.9 s for 9 s of pick-place-panda; fixed 14.9 s)
-WALL_PER_SIM_S_PATH_BY_GENERATOR = {"mpc_reduced": 3.0, "mpc_progress": 5.5}
+# 26.9 s and mpc_progress 49.9 s for 9 s of pick-place-panda; fixed 14.9 s; 2026-12-24, beside a sweep:
+# nullspace_progress 33 s for 12 s of side-pass-pfl, fixed_best 24.5 s)
+WALL_PER_SIM_S_PATH_BY_GENERATOR = {"mpc_reduced": 3.0, "mpc_progress": 5.5, "nullspace_progress": 2.7}
 CLUSTER_START_S = 20.0
 # the calibration: `fixed`'s tick on paper-circle when the table above was measured (timed by the same run's
 # calibration), the ticks timed here to scale it, and the compilation of every solver a default run needs on an empty

@@ -113,6 +113,8 @@ def _solver(f) -> str:
                 + (f" at most, tol {s.solver.tol:g}" if s.solver.max_iter > 1 else ""))
     if generator == "nullspace_gradient":
         return f"gradient step, α = {s.alpha:.3g}" + (" (normalised)" if s.normalize else "")
+    if generator == "nullspace_progress":
+        return f"soft-min cap ascent, α = {s.alpha:.3g}"
     if generator == "oracle_tracking":
         return f"multi-start IPOPT, {s.n_starts} starts"
     return "–"

@@ -121,6 +121,23 @@ def nullspace_descent(J: np.ndarray, g: np.ndarray, damping: float, Minv: np.nda
     return -(nullspace_projector(J, damping, Minv) @ (Minv @ g))  # = −M⁻¹ N_Mᵀ g, see the module docstring
 
 
+def onto_target(robot: Robot, data: pin.Data, axes: TaskAxes, q: np.ndarray, target: pin.SE3, damping: float
+                ) -> np.ndarray:
+    """Return q (nq) moved by one damped Gauss–Newton step toward the EE placement `target` (world; a free axis: the
+    task's constrained coordinates only, `TaskAxes.error` and S J); `data` is scratch."""
+    model, fid = robot.model, robot.ee_frame_id
+    pin.framesForwardKinematics(model, data, q)
+    if axes.free_axes:
+        pose = data.oMf[fid].copy()
+        err = axes.error(pose, target)
+        J = axes.reduce(pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED), pose.rotation)
+    else:
+        err = pin.log6(data.oMf[fid].actInv(target)).vector
+        J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL)
+    dq = J.T @ np.linalg.solve(J @ J.T + damping**2 * np.eye(len(err)), err)
+    return pin.integrate(model, q, dq)
+
+
 class NullspaceGradient(PostureGenerator):
     """The seed's generator: q_des ← q_des − α N ∇m_u Δt, iterated, held as the posture reference."""
 
@@ -171,28 +188,12 @@ class NullspaceGradient(PostureGenerator):
         pin.framesForwardKinematics(model, data, q)
         return offset_in_frame(data.oMf[model.getFrameId(link)], point)
 
-    def _onto_target(self, q: np.ndarray, target: pin.SE3) -> np.ndarray:
-        """Return q moved by one damped Gauss–Newton step toward the EE placement `target` (world; a free axis: the
-        task's constrained coordinates only, `TaskAxes.error` and S J)."""
-        model, data, fid = self.robot.model, self._data, self.robot.ee_frame_id
-        pin.framesForwardKinematics(model, data, q)
-        if self._axes.free_axes:
-            pose = data.oMf[fid].copy()
-            err = self._axes.error(pose, target)
-            J = self._axes.reduce(pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED),
-                                  pose.rotation)
-        else:
-            err = pin.log6(data.oMf[fid].actInv(target)).vector
-            J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL)
-        dq = J.T @ np.linalg.solve(J @ J.T + self.settings.damping**2 * np.eye(len(err)), err)
-        return pin.integrate(model, q, dq)
-
     def make_step(self, obs: Observation) -> PostureReference:
         """Return q_des after `iterations` steps of eq. (3) along the perceived u (or the motion), v_des = 0."""
         st = self.settings
         q = obs.q.copy() if st.start == "measured" else self._q_des
         if obs.target is not None and st.start == "previous" and st.follow_target:
-            q = self._onto_target(q, obs.target)
+            q = onto_target(self.robot, self._data, self._axes, q, obs.target, st.damping)
         u = obs.u
         if st.direction == "motion" and obs.motion_direction is not None:
             u = np.asarray(obs.motion_direction, dtype=float)

@@ -353,15 +353,21 @@ def contact_pairs(bodies: RobotBodies, chol_M: np.ndarray, v: np.ndarray, human:
                  limits.region, v_robot - np.einsum("pj,pj->p", u, vh), v_robot, retreat)
 
 
+def closing_rates(pairs: Pairs, J: np.ndarray, v: np.ndarray, tangent: np.ndarray, damping: float = 1e-3
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Return (α, β) per pair (P,): the robot closing speed one tick ahead is α + β ṡ⁺ (m/s; β in m/s per m/s of
+    path speed), α = w N v from the null-space velocity and β = w J⁺ ξ from the task (J, ξ: the task's rows)."""
+    JJt = J @ J.T + damping**2 * np.eye(J.shape[0])
+    task = J.T @ np.linalg.solve(JJt, tangent)  # J⁺ ξ, rad per m of path
+    null = v - J.T @ np.linalg.solve(JJt, J @ v)  # N v
+    return pairs.W @ null, pairs.W @ task
+
+
 def speed_cap(pairs: Pairs, J: np.ndarray, v: np.ndarray, tangent: np.ndarray, settings: SafetySettings,
               damping: float = 1e-3) -> float:
     """Return the largest path speed ṡ⁺ ≥ 0 (m/s, inf if none binds) keeping every pair's robot closing speed
     one tick ahead within (1 − margin) of its allowed speed (see the module docstring)."""
-    JJt = J @ J.T + damping**2 * np.eye(J.shape[0])
-    task = J.T @ np.linalg.solve(JJt, tangent)  # J⁺ ξ, rad per m of path
-    null = v - J.T @ np.linalg.solve(JJt, J @ v)  # N v
-    alpha = pairs.W @ null
-    beta = pairs.W @ task
+    alpha, beta = closing_rates(pairs, J, v, tangent, damping)
     limit = (1.0 - settings.margin) * pairs.v_allowed
     binding = beta > 1e-12
     if not np.any(binding):
@@ -457,5 +463,5 @@ def qp_rows(pairs: Pairs, v: np.ndarray, dt: float, settings: SafetySettings,
 
 
 __all__ = ["CLAMPED_APPROACHES", "CLOUD_THICKNESS_M", "CONTACTS", "RETREAT_FRACTION", "ROBOT_MASSES", "Actuation",
-           "EnergyRowsBound", "PairContext", "Pairs", "RobotBodies", "SafetySettings", "cloud_capsules",
-           "contact_pairs", "qp_rows", "robot_bodies", "speed_cap"]
+           "EnergyRowsBound", "PairContext", "Pairs", "RobotBodies", "SafetySettings", "closing_rates",
+           "cloud_capsules", "contact_pairs", "qp_rows", "robot_bodies", "speed_cap"]
