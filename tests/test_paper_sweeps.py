@@ -20,6 +20,7 @@ RESULTS_MD = ROOT / "paper" / "results.md"
 SWEEPS = ROOT / "paper" / "sweeps"
 COMMITTED = sorted(p for p in SWEEPS.glob("*/sweep.json")) if SWEEPS.is_dir() else []
 PAPER_SWEEPS = ("lwr4plus", "lwr4plus_cad", "panda")  # the studies the paper quotes
+THOUSAND = "paper_1000_lwr4plus"  # the part of paper_1000.toml that was run: lwr4plus, 1000 humans, the current model
 
 
 def _rows(folder: Path) -> list[dict]:
@@ -40,7 +41,7 @@ def test_the_paper_quotes_the_three_studies_and_the_tuning():
     assert {"fixed", "nullspace_gradient", "nullspace_gradient_tuned", "mpc"} <= variants
 
 
-@pytest.mark.parametrize("name", PAPER_SWEEPS)
+@pytest.mark.parametrize("name", PAPER_SWEEPS + (THOUSAND,))
 def test_results_md_sweep_numbers_equal_numpy_and_scipy_on_the_committed_rows(name):
     """Medians, means, paired means, win rates and Wilcoxon p-values, recomputed here from summary.csv."""
     from scipy.stats import wilcoxon
@@ -114,13 +115,13 @@ PFL_SWEEPS = [  # (sweep, its file, its scenarios, its variants)
     ("pick_place_pfl", ROOT / "studies" / "sweeps" / "pick_place_pfl.toml", ("pick-place-pfl",),
      {"fixed_best", "nullspace_gradient_tuned", "iso_constant"}),
     ("side_pass_pfl", ROOT / "studies" / "sweeps" / "side_pass_pfl.toml", ("side-pass-pfl",),
-     {"fixed_best", "nullspace_gradient_motion", "nullspace_gradient", "iso_constant"}),
+     {"fixed_best", "nullspace_gradient_motion", "nullspace_gradient", "iso_constant", "nullspace_progress"}),
     ("pfl_cmu", RECORDED / "pfl_cmu.toml",
      ("studies/recorded/pick-place-pfl-cmu07_01.toml", "studies/recorded/pick-place-pfl-cmu02_02.toml"),
      {"fixed_best", "nullspace_gradient_tuned", "iso_constant"}),
     ("side_pass_pfl_cmu", RECORDED / "side_pass_pfl_cmu.toml",
      ("studies/recorded/side-pass-pfl-cmu07_01.toml", "studies/recorded/side-pass-pfl-cmu02_02.toml"),
-     {"fixed_best", "nullspace_gradient_motion", "nullspace_gradient", "iso_constant"}),
+     {"fixed_best", "nullspace_gradient_motion", "nullspace_gradient", "iso_constant", "nullspace_progress"}),
 ]
 CLIPS = ("07_01.bvh", "02_02.bvh")  # studies/recorded/README.md: not committed
 
@@ -209,6 +210,28 @@ def test_committed_cells_are_the_shipped_sweep_files_and_rerun_to_the_same_masse
         for metric in ("m_u_mean", "m_u_max"):
             rel = 1e-9 if r["variant"] == "fixed" else 1e-6
             assert again[metric] == pytest.approx(r[metric], rel=rel), (r["variant"], metric)
+
+
+@pytest.mark.slow
+def test_the_thousand_people_are_cells_of_paper_1000_and_rerun_to_the_same_masses(tmp_path):
+    """The 1000-person rows are cells of both `paper_1000_lwr4plus.toml` and `paper_1000.toml` (same ids, so a
+    --resume with the full file reuses them), one per (formulation, seed) for seeds 0-999, and the current code
+    (the current model: rotor inertia on) reruns a `fixed` and a gradient cell to the committed masses."""
+    from mpc_mass.sweep import load_sweep
+    from mpc_mass.sweep.cell import run_cell
+
+    rows = _rows(SWEEPS / THOUSAND)
+    part = {c.id: c for c in load_sweep(ROOT / "studies" / "sweeps" / f"{THOUSAND}.toml").cells()}
+    full = {c.id for c in load_sweep(ROOT / "studies" / "sweeps" / "paper_1000.toml").cells()}
+    assert {r["cell_id"] for r in rows} == set(part) and set(part) <= full
+    for variant in ("fixed", "nullspace_gradient", "nullspace_gradient_tuned"):
+        assert sorted(int(r["seed"]) for r in rows if r["variant"] == variant) == list(range(1000))
+    created = json.loads((SWEEPS / THOUSAND / "sweep.json").read_text(encoding="utf-8"))["created_utc"]
+    assert created >= "2026-12-24"  # after the model change (rotor inertia, whole-arm law)
+    for r in (r for r in rows if r["seed"] == "7" and r["variant"] in ("fixed", "nullspace_gradient")):
+        again = run_cell(part[r["cell_id"]], str(tmp_path))
+        for metric in ("m_u_mean", "m_u_max"):
+            assert again[metric] == pytest.approx(r[metric], rel=1e-9), (r["variant"], metric)
 
 
 def test_the_tuned_file_is_the_tuning_record_and_its_test_humans_are_held_out():

@@ -70,9 +70,6 @@ class CapsuleSet:
     back_regions: tuple[str | None, ...]
     forward: np.ndarray = field(default_factory=lambda: _EX.copy())
     coal_shapes: CoalShapes | None = field(default=None, repr=False)
-    axis: np.ndarray = field(init=False, repr=False)
-    axis_sq: np.ndarray = field(init=False, repr=False)
-    inv_axis_sq: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         k = len(self.names)
@@ -83,13 +80,24 @@ class CapsuleSet:
             )
         if k == 0:
             raise ValueError("CapsuleSet needs at least one capsule")
-        axis = self.p1 - self.p0
-        axis_sq = np.einsum("ij,ij->i", axis, axis)
-        inv = np.zeros_like(axis_sq)
-        np.divide(1.0, axis_sq, out=inv, where=axis_sq > TINY)
-        object.__setattr__(self, "axis", axis)
-        object.__setattr__(self, "axis_sq", axis_sq)
-        object.__setattr__(self, "inv_axis_sq", inv)
+
+    # the axes on first use: a tick builds several sets whose axes only the NumPy geometry reads
+    @functools.cached_property
+    def axis(self) -> np.ndarray:
+        """Return p1 − p0 (K, 3), m."""
+        return self.p1 - self.p0
+
+    @functools.cached_property
+    def axis_sq(self) -> np.ndarray:
+        """Return |p1 − p0|² (K,), m²."""
+        return np.einsum("ij,ij->i", self.axis, self.axis)
+
+    @functools.cached_property
+    def inv_axis_sq(self) -> np.ndarray:
+        """Return 1 / |p1 − p0|² (K,), 0 for a zero-length axis (a sphere), m⁻²."""
+        inv = np.zeros_like(self.axis_sq)
+        np.divide(1.0, self.axis_sq, out=inv, where=self.axis_sq > TINY)
+        return inv
 
     @classmethod
     def of(cls, items: CapsuleSet | Sequence[Capsule | tuple]) -> CapsuleSet:
