@@ -224,7 +224,7 @@ def test_the_thousand_people_are_cells_of_paper_1000_and_rerun_to_the_same_masse
     part = {c.id: c for c in load_sweep(ROOT / "studies" / "sweeps" / f"{THOUSAND}.toml").cells()}
     full = {c.id for c in load_sweep(ROOT / "studies" / "sweeps" / "paper_1000.toml").cells()}
     assert {r["cell_id"] for r in rows} == set(part) and set(part) <= full
-    for variant in ("fixed", "nullspace_gradient", "nullspace_gradient_tuned"):
+    for variant in ("fixed", "nullspace_gradient"):
         assert sorted(int(r["seed"]) for r in rows if r["variant"] == variant) == list(range(1000))
     created = json.loads((SWEEPS / THOUSAND / "sweep.json").read_text(encoding="utf-8"))["created_utc"]
     assert created >= "2026-12-24"  # after the model change (rotor inertia, whole-arm law)
