@@ -17,6 +17,7 @@ pytestmark = pytest.mark.slow  # whole module: its fixtures run episodes or reru
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS_MD = ROOT / "paper" / "results.md"
+PAPER_MD = ROOT / "paper" / "paper.md"
 SWEEPS = ROOT / "paper" / "sweeps"
 COMMITTED = sorted(p for p in SWEEPS.glob("*/sweep.json")) if SWEEPS.is_dir() else []
 PAPER_SWEEPS = ("lwr4plus", "lwr4plus_cad", "panda")  # the studies the paper quotes
@@ -71,7 +72,7 @@ def test_results_md_sweep_numbers_equal_numpy_and_scipy_on_the_committed_rows(na
             if np.any(d != 0):
                 assert values[f"{head}_wilcoxon_p"] == pytest.approx(wilcoxon(d).pvalue, rel=1e-9)
             checked += 1
-    assert checked >= 4  # two metrics of at least two variants against fixed
+    assert checked == 2 * (len({r["variant"] for r in rows}) - 1) >= 2  # two metrics of every variant but fixed
 
 
 def test_pick_place_sweep_task_times_equal_numpy_and_scipy():
@@ -210,6 +211,20 @@ def test_committed_cells_are_the_shipped_sweep_files_and_rerun_to_the_same_masse
         for metric in ("m_u_mean", "m_u_max"):
             rel = 1e-9 if r["variant"] == "fixed" else 1e-6
             assert again[metric] == pytest.approx(r[metric], rel=rel), (r["variant"], metric)
+
+
+def test_what_paper_md_says_of_the_thousand_humans_in_words():
+    """Section 8: the seed's gradient never raises a human's maximum over `fixed`'s, and where it does not lower it
+    the two tie exactly; it lowers every human's mean."""
+    rows = _rows(SWEEPS / THOUSAND)
+    fixed = {r["seed"]: r for r in rows if r["variant"] == "fixed"}
+    grad = [r for r in rows if r["variant"] == "nullspace_gradient"]
+    d_max = np.array([r["m_u_max"] - fixed[r["seed"]]["m_u_max"] for r in grad])
+    d_mean = np.array([r["m_u_mean"] - fixed[r["seed"]]["m_u_mean"] for r in grad])
+    assert len(grad) == 1000 and np.all(d_max <= 0.0) and np.all(d_mean < 0.0)
+    assert 0 < np.sum(d_max == 0.0) == 1000 - np.sum(d_max < 0.0)
+    assert "for the others the maximum is the starting posture's and ties exactly" in PAPER_MD.read_text(
+        encoding="utf-8").replace("\n", " ")
 
 
 @pytest.mark.slow
