@@ -57,8 +57,8 @@ def test_each_pairs_cap_is_its_allowed_speed_over_the_closing_speed_the_path_giv
     robot, probe = gen.robot, gen._probe
     model, data = robot.model, robot.model.createData()
     tangent = gen._path.segment(obs.path_state).tangent
-    pairs = probe.pairs(obs.q, obs.human)
-    caps = probe.caps(obs.q, tangent, obs.human)
+    pairs = probe.pairs(obs.q, obs.human, obs.human_velocity)
+    caps = probe.caps(obs.q, tangent, obs.human, obs.human_velocity)
     axes = TaskAxes(get_scenario(SCENARIO).task.free_axes)
     fid = robot.ee_frame_id
     J = pin.computeFrameJacobian(model, data, obs.q, fid, pin.LOCAL_WORLD_ALIGNED)

@@ -130,15 +130,11 @@ class JointPositionLimit(BoxLimit):
         capability = np.maximum(self.tau_max - np.abs(state.h), 0.0) / np.diag(state.M)
         b = self.brake_fraction * capability
         nxt = state.theta + v * dt
-        if self.unbounded:
-            with np.errstate(invalid="ignore"):  # continuous joints: inf − inf
-                up = np.sqrt(2.0 * b * np.maximum(self.q_max - nxt, 0.0))
-                down = np.sqrt(2.0 * b * np.maximum(nxt - self.q_min, 0.0))
-            hi = np.minimum(hi, np.where(np.isfinite(self.q_max), (up - v) / dt, np.inf))
-            lo = np.maximum(lo, np.where(np.isfinite(self.q_min), (-down - v) / dt, -np.inf))
-        else:  # every joint bounded: the same bounds without the continuous joints' masks
-            hi = np.minimum(hi, (np.sqrt(2.0 * b * np.maximum(self.q_max - nxt, 0.0)) - v) / dt)
-            lo = np.maximum(lo, (-np.sqrt(2.0 * b * np.maximum(nxt - self.q_min, 0.0)) - v) / dt)
+        with np.errstate(invalid="ignore"):  # continuous joints: inf − inf
+            up = np.sqrt(2.0 * b * np.maximum(self.q_max - nxt, 0.0))
+            down = np.sqrt(2.0 * b * np.maximum(nxt - self.q_min, 0.0))
+        hi = np.minimum(hi, np.where(np.isfinite(self.q_max), (up - v) / dt, np.inf))
+        lo = np.maximum(lo, np.where(np.isfinite(self.q_min), (-down - v) / dt, -np.inf))
         # never ask a joint for more than its torque can do: past viability (coupling) it brakes at full capability
         # and may overshoot its range, which the episode counts (`joint_limit_violations`)
         return np.minimum(lo, capability), np.maximum(hi, -capability)

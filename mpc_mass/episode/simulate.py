@@ -221,12 +221,9 @@ class Episode:
         actuation = self._actuation(st)
         context = iso_safety.PairContext(self.scenario.surfaces, actuation, self._perception_age - self.settings.dt,
                                          self.settings.dt, self._uncertainty, self.iso_mass_kg)
-        if sensed.human.capsules is not None:
-            # the perceived capsules' end-point velocities: the motion's at the sensed time (noise has none)
-            human, velocities = sensed.human.capsules, sensed.human.end_velocities
-        else:  # a point cloud: every point a zero-radius capsule, moving with the cloud (its held frame's velocity)
-            human = iso_safety.cloud_capsules(sensed.human.points)
-            velocities = np.broadcast_to(self.sensor.velocity(sensed.t), (len(human), 2, 3))
+        # capsules with the motion's end-point velocities at the sensed time (noise has none), or a point cloud's
+        # points moving with the cloud (its held frame's velocity)
+        human, velocities = iso_safety.perceived_candidates(sensed.human, self.sensor.velocity(sensed.t))
         pairs = self._pairs(bodies, sensed.chol_M, v, human, velocities, context)
         true_pairs = pairs
         if self.perfect and self.safety.robot_mass != "reflected":  # the same pairs with the reflected mass

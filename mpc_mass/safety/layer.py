@@ -156,6 +156,16 @@ def cloud_capsules(points: np.ndarray) -> CapsuleSet:
     return CapsuleSet(tuple(range(n)), (UNKNOWN_REGION,) * n, pts, pts.copy(), np.zeros(n), (None,) * n)
 
 
+def perceived_candidates(human, cloud_velocity: np.ndarray) -> tuple[CapsuleSet, np.ndarray]:
+    """Return the perceived person (a `PerceivedHuman`) as candidate capsules (world, m) and their (K, 2, 3) end
+    velocities (m/s): its capsules with the sensor's end velocities, or a cloud's points as zero-radius capsules moving
+    with the cloud at `cloud_velocity` (3,)."""
+    if human.capsules is not None:
+        return human.capsules, human.end_velocities
+    capsules = cloud_capsules(human.points)
+    return capsules, np.broadcast_to(cloud_velocity, (len(capsules), 2, 3))
+
+
 @dataclass(frozen=True)
 class RobotBodies:
     """The robot's candidate bodies at one tick: their world capsules (a point is a zero-length capsule), and per
@@ -464,4 +474,4 @@ def qp_rows(pairs: Pairs, v: np.ndarray, dt: float, settings: SafetySettings,
 
 __all__ = ["CLAMPED_APPROACHES", "CLOUD_THICKNESS_M", "CONTACTS", "RETREAT_FRACTION", "ROBOT_MASSES", "Actuation",
            "EnergyRowsBound", "PairContext", "Pairs", "RobotBodies", "SafetySettings", "closing_rates",
-           "cloud_capsules", "contact_pairs", "qp_rows", "robot_bodies", "speed_cap"]
+           "cloud_capsules", "contact_pairs", "perceived_candidates", "qp_rows", "robot_bodies", "speed_cap"]

@@ -19,6 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from mpc_mass.model.link_capsules import LinkCapsules
+from mpc_mass.model.point_kinematics import symmetric_from_upper
 from mpc_mass.model.robots import Robot
 from mpc_mass.safety.layer import (
     Actuation,
@@ -26,7 +27,7 @@ from mpc_mass.safety.layer import (
     Pairs,
     SafetySettings,
     closing_rates,
-    cloud_capsules,
+    perceived_candidates,
     robot_bodies,
 )
 
@@ -70,35 +71,26 @@ class PostureProbe:
         self._reduce = reduce or (lambda x, R: x)
         self._surfaces, self._dt = tuple(surfaces), dt
 
-    def pairs(self, q: np.ndarray, human, end_velocities: np.ndarray | None = None,
-              human_velocity: np.ndarray | None = None) -> Pairs:
+    def pairs(self, q: np.ndarray, human, human_velocity: np.ndarray) -> Pairs:
         """Return the pairs at posture q (nq) at rest (v = 0) against `human` (a `PerceivedHuman`: capsules with their
-        end velocities, or a cloud moving at `human_velocity`), the stop credit from the torque limits at q."""
+        end velocities, or a cloud moving at `human_velocity`, m/s), the stop credit from the torque limits at q."""
         model, data, robot = self.robot.model, self._data, self.robot
         zero = np.zeros(model.nv)
         pin.forwardKinematics(model, data, q, zero, zero)
         pin.updateFramePlacements(model, data)
         pin.computeJointJacobians(model, data, q)
-        M = pin.crba(model, data, q)
-        M = np.triu(M) + np.triu(M, 1).T
+        M = symmetric_from_upper(pin.crba(model, data, q))
         actuation = Actuation(M, pin.computeGeneralizedGravity(model, data, q).copy(), robot.tau_max)
         bodies = robot_bodies(model, data, zero, robot.ee_frame_id, self._geometry.capsules(data), self._link_frames,
                               self.settings.tool_radius_m)
-        if human.capsules is not None:
-            capsules, velocities = human.capsules, human.end_velocities
-            if velocities is None:
-                velocities = np.zeros((len(capsules), 2, 3))
-        else:
-            capsules = cloud_capsules(human.points)
-            velocity = np.zeros(3) if human_velocity is None else human_velocity
-            velocities = np.broadcast_to(velocity, (len(capsules), 2, 3))
+        capsules, velocities = perceived_candidates(human, human_velocity)
         context = PairContext(self._surfaces, actuation, 0.0, self._dt, 0.0)
         return self._law(bodies, np.linalg.cholesky(M), zero, capsules, velocities, context)
 
-    def caps(self, q: np.ndarray, tangent: np.ndarray, human, human_velocity: np.ndarray | None = None,
-             damping: float = 1e-3) -> np.ndarray:
+    def caps(self, q: np.ndarray, tangent: np.ndarray, human, human_velocity: np.ndarray, damping: float = 1e-3
+             ) -> np.ndarray:
         """Return `pair_caps` (P,) m/s at posture q for the path tangent ξ (6,: m/m, rad/m, world axes)."""
-        pairs = self.pairs(q, human, human_velocity=human_velocity)
+        pairs = self.pairs(q, human, human_velocity)
         fid = self.robot.ee_frame_id
         R = self._data.oMf[fid].rotation
         J = self._reduce(pin.getFrameJacobian(self.robot.model, self._data, fid, pin.LOCAL_WORLD_ALIGNED), R)
