@@ -214,17 +214,25 @@ def test_committed_cells_are_the_shipped_sweep_files_and_rerun_to_the_same_masse
 
 
 def test_what_paper_md_says_of_the_thousand_humans_in_words():
-    """Section 8: the seed's gradient never raises a human's maximum over `fixed`'s, and where it does not lower it
-    the two tie exactly; it lowers every human's mean."""
+    """Section 8: neither gradient raises a human's maximum over `fixed`'s, and where one does not lower it the two
+    tie exactly (the same humans for both); both lower every human's mean, the tuned one below the seed's."""
     rows = _rows(SWEEPS / THOUSAND)
-    fixed = {r["seed"]: r for r in rows if r["variant"] == "fixed"}
-    grad = [r for r in rows if r["variant"] == "nullspace_gradient"]
-    d_max = np.array([r["m_u_max"] - fixed[r["seed"]]["m_u_max"] for r in grad])
-    d_mean = np.array([r["m_u_mean"] - fixed[r["seed"]]["m_u_mean"] for r in grad])
-    assert len(grad) == 1000 and np.all(d_max <= 0.0) and np.all(d_mean < 0.0)
-    assert 0 < np.sum(d_max == 0.0) == 1000 - np.sum(d_max < 0.0)
-    assert "for the others the maximum is the starting posture's and ties exactly" in PAPER_MD.read_text(
-        encoding="utf-8").replace("\n", " ")
+    by = {v: {r["seed"]: r for r in rows if r["variant"] == v}
+          for v in ("fixed", "nullspace_gradient", "nullspace_gradient_tuned")}
+    fixed, ties = by["fixed"], []
+    for variant in ("nullspace_gradient", "nullspace_gradient_tuned"):
+        grad = by[variant]
+        d_max = np.array([grad[s]["m_u_max"] - fixed[s]["m_u_max"] for s in sorted(fixed)])
+        d_mean = np.array([grad[s]["m_u_mean"] - fixed[s]["m_u_mean"] for s in sorted(fixed)])
+        assert len(grad) == 1000 and np.all(d_max <= 0.0) and np.all(d_mean < 0.0), variant
+        assert 0 < np.sum(d_max == 0.0) == 1000 - np.sum(d_max < 0.0)
+        ties.append(d_max == 0.0)
+    assert np.array_equal(*ties)
+    tuned, seed = by["nullspace_gradient_tuned"], by["nullspace_gradient"]
+    assert all(tuned[s]["m_u_mean"] < seed[s]["m_u_mean"] for s in fixed)
+    text = PAPER_MD.read_text(encoding="utf-8").replace("\n", " ")
+    assert "for the others the maximum is the starting posture's and ties exactly" in text
+    assert "lower than the seed's gradient for every human" in text and "the same ties" in text
 
 
 @pytest.mark.slow
@@ -239,11 +247,11 @@ def test_the_thousand_people_are_cells_of_paper_1000_and_rerun_to_the_same_masse
     part = {c.id: c for c in load_sweep(ROOT / "studies" / "sweeps" / f"{THOUSAND}.toml").cells()}
     full = {c.id for c in load_sweep(ROOT / "studies" / "sweeps" / "paper_1000.toml").cells()}
     assert {r["cell_id"] for r in rows} == set(part) and set(part) <= full
-    for variant in ("fixed", "nullspace_gradient"):
+    for variant in ("fixed", "nullspace_gradient", "nullspace_gradient_tuned"):
         assert sorted(int(r["seed"]) for r in rows if r["variant"] == variant) == list(range(1000))
     created = json.loads((SWEEPS / THOUSAND / "sweep.json").read_text(encoding="utf-8"))["created_utc"]
     assert created >= "2026-12-24"  # after the model change (rotor inertia, whole-arm law)
-    for r in (r for r in rows if r["seed"] == "7" and r["variant"] in ("fixed", "nullspace_gradient")):
+    for r in (r for r in rows if r["seed"] == "7"):
         again = run_cell(part[r["cell_id"]], str(tmp_path))
         for metric in ("m_u_mean", "m_u_max"):
             assert again[metric] == pytest.approx(r[metric], rel=1e-9), (r["variant"], metric)
@@ -263,7 +271,7 @@ def test_the_tuned_file_is_the_tuning_record_and_its_test_humans_are_held_out():
     best = min(record["candidates"], key=lambda c: c["train_score"])
     assert best["values"] == record["chosen"] and best["train_score"] == record["train_score"]
     seeds = set(record["train_seeds"]) | set(record["test_seeds"])
-    for name in PAPER_SWEEPS:
+    for name in PAPER_SWEEPS + (THOUSAND,):
         assert seeds.isdisjoint(load_sweep(ROOT / "studies" / "sweeps" / f"{name}.toml").seeds)
 
 
