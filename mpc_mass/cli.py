@@ -1,4 +1,5 @@
-"""`mpc-mass` command line: compare | paper | robots | bench | sweep | tune | clairvoyant | fixed-best | view | animate.
+"""`mpc-mass` command line: compare | paper | robots | bench | sweep | tune | clairvoyant | path-clairvoyant |
+fixed-best | arm-bound | view | animate.
 
 Dispatch only: each command's arguments and run live beside what it runs (each module's `add_commands`).
 """

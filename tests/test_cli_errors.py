@@ -44,10 +44,13 @@ ROBOTS = "known robots: ['jaco2', 'lwr4plus', 'lwr4plus_cad', 'panda', 'ur5', 'x
     (["sweep", "tune_mpc_path"], "argument SWEEP: unknown sweep 'tune_mpc_path'; known sweeps: ['lwr4plus', "),
     (["sweep", "smoke.toml", "--workers", "-2"], "argument --workers: must be an integer >= 1, got '-2'"),
     (["tune", "tune_mpc_pat"], "argument TUNE: unknown tune 'tune_mpc_pat' (did you mean 'tune_mpc_path'?); known"
-     " tunes: ['tune_mpc_path', 'tune_nullspace_gradient', 'tune_nullspace_gradient_motion']"),
+     " tunes: ['tune_mpc_path', 'tune_nullspace_gradient', 'tune_nullspace_gradient_motion', 'tune_side_pass_pfl']"),
     (["bench", "sweep", "--sweep", "pick-place"],
      "argument --sweep: unknown sweep 'pick-place' (did you mean 'pick_place' or 'pick_place_pfl'?)"),
     (["animate", "run", "--out", "x.gif", "--fps", "0"], "argument --fps: must be a positive number, got '0'"),
+    (["path-clairvoyant", "side-pass-pfl", "--samples", "0"], "argument --samples: must be an integer >= 1, got '0'"),
+    (["path-clairvoyant", "side-pass-pf"],
+     "argument SCENARIO: unknown scenario 'side-pass-pf' (did you mean 'side-pass-pfl'"),
 ])
 def test_a_bad_value_is_a_usage_error_naming_the_flag(argv, error, capsys):
     with pytest.raises(SystemExit) as exc:
@@ -195,6 +198,13 @@ def test_overwrite_replaces_the_previous_run_and_keeps_other_files(tmp_path, cap
     assert (run / "notes.md").read_text() == "mine"
     assert (run / "summary.csv").read_text().splitlines()[1].startswith("fixed,")
     assert json.loads((run / "config.json").read_text())["formulations"][0]["name"] == "fixed"
+
+
+def test_path_clairvoyant_refuses_a_hold_task_naming_the_command_for_it(capsys):
+    assert main(["path-clairvoyant", "paper-circle"]) == 2
+    err = capsys.readouterr().err
+    assert "scenario 'paper-circle'" in err and "path-clairvoyant needs a path task (task.kind = 'path'), got 'hold'" \
+        in err and "a hold task: mpc-mass clairvoyant" in err, err
 
 
 def test_clairvoyant_out_naming_a_file_is_refused_naming_out(tmp_path, capsys, monkeypatch):

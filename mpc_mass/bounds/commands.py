@@ -126,8 +126,46 @@ def run_arm_bound(args: argparse.Namespace, echo=print) -> int:
     return 0
 
 
+def run_path_clairvoyant(args: argparse.Namespace, echo=print) -> int:
+    """Run `mpc-mass path-clairvoyant`: print the path task's branch and free-posture plan times and the gain between
+    them (`mpc_mass.bounds.path_clairvoyant`); `--json FILE` writes them with their checks."""
+    import dataclasses
+
+    from mpc_mass.bounds.path_clairvoyant import PathClairvoyantSettings
+    from mpc_mass.bounds.path_plan_check import posture_gain
+    from mpc_mass.episode.logs import write_atomic
+    from mpc_mass.episode.provenance import package_versions
+    from mpc_mass.episode.scenarios import ScenarioError, get_scenario
+
+    scenario = get_scenario(args.scenario)
+    if scenario.task.kind != "path":
+        raise ScenarioError(f"scenario {scenario.name!r} ({scenario.source}): path-clairvoyant needs a path task "
+                            f"(task.kind = 'path'), got {scenario.task.kind!r}; a hold task: mpc-mass clairvoyant")
+    settings = PathClairvoyantSettings(samples=args.samples)
+    result = posture_gain(scenario, settings)
+    echo(f"{scenario.name}: the clairvoyant path NLP ({args.samples} samples per segment, the person known, "
+         "mpc_mass.bounds.path_clairvoyant)")
+    for key in ("branch", "free"):
+        plan, check = result[key], result[f"{key}_check"]
+        echo(f"  {key:<7} {plan.task_time_s:8.3f} s  {plan.status} ({plan.iterations} iterations, {plan.wall_s:.0f} s)"
+             f"  pair ratio {check.pair_ratio:.4f} at the samples, {check.pair_ratio_mid:.4f} halfway")
+    echo(f"  free posture against the branch: {result['gain_pct']:.2f} % faster")
+    if args.json:
+        record = {"scenario": scenario.name, "robot": scenario.robot, "settings": dataclasses.asdict(settings),
+                  "gain_pct": result["gain_pct"], "versions": package_versions()}
+        for key in ("branch", "free"):
+            plan = result[key]
+            record[key] = {"task_time_s": plan.task_time_s, "status": plan.status, "iterations": plan.iterations,
+                           "wall_s": plan.wall_s, "pairs_kept": plan.pairs_kept, "t": plan.t.tolist(),
+                           "c": plan.c.tolist(), "theta": plan.theta.tolist(),
+                           "check": dataclasses.asdict(result[f"{key}_check"])}
+        write_atomic(Path(args.json), json.dumps(record, indent=1))
+        echo(f"wrote {args.json}")
+    return 0
+
+
 def add_commands(sub: argparse._SubParsersAction) -> None:
-    """Add `clairvoyant`, `fixed-best` and `arm-bound` to the command line's subparsers."""
+    """Add `clairvoyant`, `fixed-best`, `arm-bound` and `path-clairvoyant` to the command line's subparsers."""
     p = sub.add_parser("clairvoyant", help="the clairvoyant bound: one offline OCP over the episode, human known")
     add_arguments(p)
     p.set_defaults(func=_cmd_clairvoyant)
@@ -150,3 +188,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    "per-sample best (default 15)")
     p.add_argument("--samples", type=positive_int, default=41, help="bound samples per path leg (default 41)")
     p.set_defaults(func=run_arm_bound)
+    p = sub.add_parser("path-clairvoyant", help="a path task's clairvoyant NLP: the free posture against the start "
+                       "posture's branch on one grid, the person's motion known (minutes per solve)")
+    p.add_argument("scenario", metavar="SCENARIO", type=scenario_name, help="a shipped scenario's name or a file")
+    p.add_argument("--samples", type=positive_int, default=20, help="samples per path segment (default 20)")
+    p.add_argument("--json", metavar="FILE", help="write both plans, their checks and the gain to FILE")
+    p.set_defaults(func=run_path_clairvoyant)

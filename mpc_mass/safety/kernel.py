@@ -117,8 +117,12 @@ def _stop_speed(d0, c, v_max, b, T, a_max, accel_finite: bool):
     return ca.if_else(on_ramp, v_ramp, v_cruise), ca.logic_or(on_ramp, on_cruise)
 
 
-def _pair_law(nv: int, n_surfaces: int, accel_finite: bool) -> ca.Function:
-    """Return the SX function (body column, human column, globals) → one pair's output column (module doc)."""
+def _pair_law(nv: int, n_surfaces: int, accel_finite: bool, parallel: float = 0.0) -> ca.Function:
+    """Return the SX function (body column, human column, globals) → one pair's output column (module doc).
+
+    `parallel` > 0 floors the axes' closest-point denominator at that share of |d1|² |d2|² (near-parallel axes
+    then take nearly the same closest points as parallel ones): bounded derivatives for an optimiser. 0 is the exact
+    law the loop uses."""
     body = ca.SX.sym("body", _body_rows(nv))
     human = ca.SX.sym("human", _HUMAN_ROWS)
     n_glob = 5 * nv + nv * nv + 3 + 6 * n_surfaces + len(_SCALARS)
@@ -148,7 +152,8 @@ def _pair_law(nv: int, n_surfaces: int, accel_finite: bool) -> ca.Function:
     bb = _dot(d1, d2)
     c = _dot(d1, rp0) - _dot(d1, hp0)
     f = _dot(rp0, d2) - _dot(d2, hp0)
-    s = _clip01((bb * f - c * ee) / ca.fmax(aa * ee - bb * bb, 1e-18))
+    floor = 1e-18 if parallel == 0.0 else parallel * aa * ee + 1e-18
+    s = _clip01((bb * f - c * ee) / ca.fmax(aa * ee - bb * bb, floor))
     t = _clip01((bb * s + f) * inv_e)
     s = _clip01((bb * t - c) * inv_a)
     pq2 = _dot(rp0, rp0) + _dot(hp0, hp0) - 2.0 * _dot(rp0, hp0)

@@ -1,0 +1,74 @@
+"""The path task's clairvoyant NLP (`mpc_mass.bounds.path_clairvoyant`) on a short side pass: its fixed-posture plan
+against the time-optimal passes on a standing person, its free plan re-checked with Pinocchio and the NumPy law."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from mpc_mass.bounds.path_clairvoyant import PathClairvoyant, PathClairvoyantSettings, interval_times, topp_speeds
+from mpc_mass.bounds.path_plan_check import check_plan
+from mpc_mass.episode.scenarios import get_scenario
+
+SAMPLES = 4
+
+
+def _short_pass(standing: bool):
+    """Return side-pass-pfl with one cycle; `standing`: the person's arm hangs for the whole task (a still person)."""
+    sc = get_scenario("side-pass-pfl")
+    params = dict(sc.human.params)
+    if standing:
+        params.update(period=1000.0, phase=10.0)  # the reach (2 s of each 1000 s cycle) is over before t = 0
+    return dataclasses.replace(sc, task=dataclasses.replace(sc.task, cycles=1),
+                               human=dataclasses.replace(sc.human, params=params))
+
+
+def test_topp_passes_by_hand():
+    """Two intervals of 1 m from rest to rest, accel 2 m/s², the middle capped at 1 m/s: c = (0, 1, 0) and each
+    interval takes 2 Δs / (0 + 1) = 2 s; uncapped the middle reaches √(2 a Δs) = 2 m/s."""
+    ds, rest = np.array([1.0, 1.0]), np.array([True, False, True])
+    c = topp_speeds(np.array([np.inf, 1.0, np.inf]), ds, rest, peak=10.0, accel=2.0)
+    assert c == pytest.approx([0.0, 1.0, 0.0]) and interval_times(c, ds) == pytest.approx([2.0, 2.0])
+    assert topp_speeds(np.full(3, np.inf), ds, rest, 10.0, 2.0)[1] == pytest.approx(2.0)
+
+
+@pytest.fixture(scope="module")
+def standing():
+    sc = _short_pass(standing=True)
+    return PathClairvoyant(sc, PathClairvoyantSettings(samples=SAMPLES, posture="branch"))
+
+
+def test_the_fixed_posture_nlp_is_the_time_optimal_profile_on_a_still_person(standing):
+    """With the posture fixed and the person still, every cap is a constant: IPOPT's plan must take the time of
+    the forward and backward passes (an independent algorithm) over the caps the NumPy law gives."""
+    plan = standing.solve()
+    assert plan.ok, plan.status
+    g, task = standing.grid, standing.scenario.task
+    caps = standing.caps(plan.theta, np.zeros(len(g.rest)))
+    c = topp_speeds(caps, g.ds, g.rest, task.peak_speed_m_s, task.accel_limit_m_s2)
+    free_run = topp_speeds(np.full(len(caps), np.inf), g.ds, g.rest, task.peak_speed_m_s, task.accel_limit_m_s2)
+    assert np.any(c < free_run - 0.05)  # the caps bind somewhere: not the acceleration limit alone
+    assert plan.task_time_s == pytest.approx(float(np.sum(interval_times(c, g.ds))), rel=1e-5)
+
+
+@pytest.mark.slow
+def test_the_free_plan_is_no_slower_and_meets_what_it_claims_outside_the_nlp():
+    """On the moving person: the free posture's plan is at most the branch's time, and re-checked with Pinocchio's
+    kinematics and the NumPy pair law it holds the pose, the joint ranges and speeds, the path acceleration, the
+    timing and every pair's limit at the samples (the midpoints are reported, not claimed)."""
+    sc = _short_pass(standing=False)
+    branch = PathClairvoyant(sc, PathClairvoyantSettings(samples=SAMPLES, posture="branch"))
+    free = PathClairvoyant(sc, PathClairvoyantSettings(samples=SAMPLES, posture="free"))
+    b, f = branch.solve(), free.solve()
+    assert b.ok and f.ok, (b.status, f.status)
+    assert f.task_time_s <= b.task_time_s + 1e-6
+    for pc, plan in ((branch, b), (free, f)):
+        chk = check_plan(pc, plan)
+        assert chk.pose_error_m < 1e-6 and chk.pose_error_rad < 1e-6
+        assert chk.joint_range_rad <= 1e-8 and chk.joint_speed_ratio <= 1.0 + 1e-6
+        assert chk.accel_ratio <= 1.0 + 1e-6 and chk.timing_m >= -1e-7
+        assert chk.pair_ratio <= 1.0 + 1e-4
+        assert math.isfinite(chk.pair_ratio_mid) and chk.pose_error_mid_m < 0.05
