@@ -31,6 +31,13 @@ def _cmd_paper(args: argparse.Namespace) -> int:
         values = write_sweeps(results_md, tuple(args.sweeps))
         print(f"wrote the sweeps part ({len(values)} values) of {results_md}")
         return 0
+    if args.path_clairvoyant is not None:
+        from mpc_mass.paper.path_clairvoyant import write_path_clairvoyant
+
+        results_md = _part_results_md(args, "path-clairvoyant")
+        values = write_path_clairvoyant(results_md, tuple(args.path_clairvoyant))
+        print(f"wrote the path-clairvoyant part ({len(values)} values) of {results_md}")
+        return 0
     if args.latency:
         from mpc_mass.paper.latency import write_paper_latency
 
@@ -73,4 +80,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--sweeps", nargs="*", metavar="DIR",
                    help="only the sweeps part of results.md: import these finished sweep / tune folders into"
                         " sweeps/ beside it, then rewrite the part from every folder there (no comparison is run)")
+    p.add_argument("--path-clairvoyant", nargs="*", metavar="FILE",
+                   help="only the path-clairvoyant part: import these `mpc-mass path-clairvoyant --json` records into"
+                        " path_clairvoyant/ beside results.md, replay every record's plans in the loop (three"
+                        " episodes each) and rewrite the part")
     p.set_defaults(func=_cmd_paper)

@@ -1,0 +1,120 @@
+"""The path-clairvoyant part of `paper/results.md`: the committed `mpc-mass path-clairvoyant --json` records under
+`paper/path_clairvoyant/`, each with its plans replayed in the closed loop.
+
+`mpc-mass paper --path-clairvoyant [FILE ...]` copies the records given into `paper/path_clairvoyant/` (as
+`<scenario>_<samples>.json`), then for every record there runs three episodes of its scenario (seed and duration
+as the scenario file gives them): `fixed_best`, and `plan_replay` on the record's branch and free plans
+(`mpc_mass.posture.plan_replay`: the plan's angles at the path's arclength, the loop's own speed and safety
+layer), and rewrites the part. Values, per record, prefix `path_clairvoyant_<scenario>_<samples>_`:
+`branch_s`, `free_s` (the NLP's task times), `gain_pct` (100 (1 − free / branch)), `{branch,free}_pair_ratio_mid`
+(the worst pair's closing over its limit halfway between samples, re-checked with the NumPy law),
+`fixed_best_s`, `replay_{branch,free}_s` (the loop's task times), `replay_free_gain_pct` (100 (1 − replay_free /
+fixed_best)), `replay_free_{ssm,contact}_violations` (ticks) and `replay_free_joint_speed_limit_pct`.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+from mpc_mass.episode.logs import write_atomic
+from mpc_mass.paper.parts import with_part
+
+NAME, PREFIXES = "path-clairvoyant", ("path_clairvoyant_",)
+
+
+def records_dir(results_md: Path) -> Path:
+    """Return the folder of the committed records: `path_clairvoyant/` beside results.md."""
+    return Path(results_md).parent / "path_clairvoyant"
+
+
+def import_record(src: str | Path, root: Path) -> Path:
+    """Copy a `mpc-mass path-clairvoyant --json` record into `root` as `<scenario>_<samples>.json`; return it."""
+    src = Path(src)
+    try:
+        record = json.loads(src.read_text(encoding="utf-8"))
+        name = f"{record['scenario']}_{record['settings']['samples']}.json"
+        record["free"]["theta"], record["branch"]["theta"], record["arclength_m"]  # noqa: B018
+    except (OSError, KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"{src}: not a `mpc-mass path-clairvoyant --json` record ({exc})") from None
+    root.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(src, root / name)
+    return root / name
+
+
+def replay_values(record_path: Path) -> dict[str, float]:
+    """Return the record's values (module doc), its three closed-loop episodes run now."""
+    from mpc_mass.episode.metrics import summarize
+    from mpc_mass.episode.scenarios import get_scenario
+    from mpc_mass.episode.simulate import run_episode
+    from mpc_mass.formulations import Formulation, load_formulation
+    from mpc_mass.posture.plan_replay import Settings
+
+    record = json.loads(Path(record_path).read_text(encoding="utf-8"))
+    scenario = get_scenario(record["scenario"])
+    robot = scenario.load_robot()
+    values = {"branch_s": record["branch"]["task_time_s"], "free_s": record["free"]["task_time_s"],
+              "gain_pct": 100.0 * (1.0 - record["free"]["task_time_s"] / record["branch"]["task_time_s"]),
+              "branch_pair_ratio_mid": record["branch"]["check"]["pair_ratio_mid"],
+              "free_pair_ratio_mid": record["free"]["check"]["pair_ratio_mid"]}
+    base = load_formulation("fixed_best")
+    runs = {"fixed_best": base}
+    for plan in ("branch", "free"):
+        runs[f"replay_{plan}"] = Formulation(
+            name=f"plan_replay_{plan}", description="a path clairvoyant plan's postures replayed",
+            generator="plan_replay", settings=Settings(plan_file=str(record_path), plan=plan), rate_hz=1000.0,
+            qp_overrides={}, source=str(record_path), latency_s=0.0, tasks=("path",), start="fixed_best")
+    rows = {}
+    for key, formulation in runs.items():
+        log = run_episode(scenario, formulation, robot=robot)
+        rows[key] = summarize(log, robot, formulation=formulation.name, scenario=scenario.name,
+                              definition="khatib", seed=scenario.seed)
+    values["fixed_best_s"] = float(rows["fixed_best"]["task_time_s"])
+    for plan in ("branch", "free"):
+        values[f"replay_{plan}_s"] = float(rows[f"replay_{plan}"]["task_time_s"])
+    free = rows["replay_free"]
+    values["replay_free_gain_pct"] = 100.0 * (1.0 - values["replay_free_s"] / values["fixed_best_s"])
+    values["replay_free_ssm_violations"] = float(free["ssm_violations"])
+    values["replay_free_contact_violations"] = float(free["contact_violations"])
+    values["replay_free_joint_speed_limit_pct"] = 100.0 * float(free["joint_speed_limit_fraction"])
+    return values
+
+
+def _key(record_path: Path) -> str:
+    return "path_clairvoyant_" + Path(record_path).stem.replace("-", "_") + "_"
+
+
+def path_clairvoyant_part(root: Path) -> tuple[str, dict[str, float]]:
+    """Return the part's markdown and values from every record in `root` (episodes run now)."""
+    rows, values = [], {}
+    for path in sorted(Path(root).glob("*.json")):
+        v = replay_values(path)
+        values.update({_key(path) + k: x for k, x in v.items()})
+        rows.append(f"| `{path.stem}` | {v['branch_s']:.3f} | {v['free_s']:.3f} | {v['gain_pct']:.2f} | "
+                    f"{v['free_pair_ratio_mid']:.2f} | {v['fixed_best_s']:.3f} | {v['replay_branch_s']:.3f} | "
+                    f"{v['replay_free_s']:.3f} | {v['replay_free_gain_pct']:.2f} | "
+                    f"{int(v['replay_free_ssm_violations'])} / {int(v['replay_free_contact_violations'])} |")
+    if not rows:
+        return "", {}
+    head = ("## The path clairvoyant NLP and its plans replayed in the loop\n\n"
+            "Records in `path_clairvoyant/` (`mpc-mass path-clairvoyant SCENARIO --samples N --json FILE`, then "
+            "`mpc-mass paper --path-clairvoyant FILE`); NLP: the grid's task times on `fixed_best`'s branch and with "
+            "the posture free, the free plan's worst pair ratio halfway between samples; loop: the scenario's "
+            "seed, `fixed_best` and `plan_replay` of each plan.\n\n"
+            "| record (scenario_samples) | NLP branch [s] | NLP free [s] | NLP gain [%] | free: pair ratio halfway | "
+            "loop fixed_best [s] | loop replay branch [s] | loop replay free [s] | replay free vs fixed_best [%] | "
+            "replay free SSM / contact viol [ticks] |\n| :--- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: "
+            "| ---: |\n")
+    return head + "\n".join(rows) + "\n", values
+
+
+def write_path_clairvoyant(results_md: Path, imports: tuple[str | Path, ...] = ()) -> dict[str, float]:
+    """Import `imports` (records) beside `results_md`, rewrite its path-clairvoyant part; return the part's values."""
+    results_md = Path(results_md)
+    root = records_dir(results_md)
+    for src in imports:
+        import_record(src, root)
+    part, values = path_clairvoyant_part(root)
+    write_atomic(results_md, with_part(results_md.read_text(encoding="utf-8"), NAME, part, values, PREFIXES))
+    return values
