@@ -1,15 +1,24 @@
 """The path task's clairvoyant NLP (`mpc_mass.bounds.path_clairvoyant`) on a short side pass: its fixed-posture plan
-against the time-optimal passes on a standing person, its free plan re-checked with Pinocchio and the NumPy law."""
+against the time-optimal passes on a standing person, its free plan re-checked with Pinocchio and the NumPy law; the
+committed records (`paper/path_clairvoyant/`) re-checked and their loop replays run again."""
 
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from mpc_mass.bounds.path_clairvoyant import PathClairvoyant, PathClairvoyantSettings, interval_times, topp_speeds
+from mpc_mass.bounds.path_clairvoyant import (
+    PathClairvoyant,
+    PathClairvoyantSettings,
+    PathPlan,
+    interval_times,
+    topp_speeds,
+)
 from mpc_mass.bounds.path_plan_check import check_plan
 from mpc_mass.episode.scenarios import get_scenario
 
@@ -72,3 +81,62 @@ def test_the_free_plan_is_no_slower_and_meets_what_it_claims_outside_the_nlp():
         assert chk.accel_ratio <= 1.0 + 1e-6 and chk.timing_m >= -1e-7
         assert chk.pair_ratio <= 1.0 + 1e-4
         assert math.isfinite(chk.pair_ratio_mid) and chk.pose_error_mid_m < 0.05
+
+
+# ---------------------------------------------------------------- the committed records (paper/path_clairvoyant/)
+ROOT = Path(__file__).resolve().parents[1]
+RECORDS = sorted((ROOT / "paper" / "path_clairvoyant").glob("*.json"))
+
+
+def _values() -> dict[str, float]:
+    from mpc_mass.paper.results import parse_results_json
+
+    return parse_results_json((ROOT / "paper" / "results.md").read_text(encoding="utf-8"))
+
+
+def _plan(record: dict, key: str) -> PathPlan:
+    p = record[key]
+    t = np.asarray(p["t"])
+    return PathPlan(t, np.asarray(p["theta"]), np.asarray(p["c"]), float(t[-1]), key, p["status"], p["iterations"],
+                    p["wall_s"], p["pairs_kept"], 1)
+
+
+def test_there_are_records_and_results_md_quotes_their_times_and_gain():
+    assert RECORDS, "no committed path clairvoyant record"
+    values = _values()
+    for path in RECORDS:
+        record = json.loads(path.read_text(encoding="utf-8"))
+        key = "path_clairvoyant_" + path.stem.replace("-", "_") + "_"
+        b, f = record["branch"]["task_time_s"], record["free"]["task_time_s"]
+        assert values[key + "branch_s"] == b and values[key + "free_s"] == f
+        assert values[key + "gain_pct"] == pytest.approx(100.0 * (b - f) / b, rel=1e-12)
+        assert record["free"]["t"][-1] == pytest.approx(f, rel=1e-12)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", RECORDS, ids=[p.stem for p in RECORDS])
+def test_a_committed_free_plan_rechecked_with_pinocchio_holds_the_pose_and_the_pairs_at_its_samples(path):
+    """The committed plan, re-checked now by Pinocchio's kinematics and the NumPy pair law (not the NLP's symbolic
+    law): the pose and every pair's limit at the samples, as results.md's table claims; and its time is its grid's."""
+    record = json.loads(path.read_text(encoding="utf-8"))
+    sc = get_scenario(record["scenario"])
+    pc = PathClairvoyant(sc, PathClairvoyantSettings(samples=record["settings"]["samples"], posture="free"))
+    plan = _plan(record, "free")
+    assert np.asarray(record["arclength_m"]) == pytest.approx(np.r_[0.0, np.cumsum(pc.grid.ds)], abs=1e-12)
+    chk = check_plan(pc, plan)
+    assert chk.pose_error_m < 1e-6 and chk.joint_range_rad <= 1e-8 and chk.joint_speed_ratio <= 1.0 + 1e-6
+    assert chk.pair_ratio <= 1.0 + 1e-3 and chk.timing_m >= -1e-6
+    assert chk.pair_ratio_mid == pytest.approx(_values()["path_clairvoyant_" + path.stem.replace("-", "_")
+                                                         + "_free_pair_ratio_mid"], rel=1e-9)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", RECORDS, ids=[p.stem for p in RECORDS])
+def test_the_replayed_free_plan_runs_again_to_results_md_time(path):
+    """A second run of the loop replaying the committed free plan gives results.md's task time and violations."""
+    from mpc_mass.paper.path_clairvoyant import replay_values
+
+    values, key = _values(), "path_clairvoyant_" + path.stem.replace("-", "_") + "_"
+    again = replay_values(path, only=("replay_free",))
+    assert again["replay_free_s"] == pytest.approx(values[key + "replay_free_s"], rel=1e-9)
+    assert again["replay_free_ssm_violations"] == values[key + "replay_free_ssm_violations"]

@@ -43,8 +43,11 @@ def import_record(src: str | Path, root: Path) -> Path:
     return root / name
 
 
-def replay_values(record_path: Path) -> dict[str, float]:
-    """Return the record's values (module doc), its three closed-loop episodes run now."""
+RUNS = ("fixed_best", "replay_branch", "replay_free")  # the closed-loop episodes of one record
+
+
+def replay_values(record_path: Path, only: tuple[str, ...] = RUNS) -> dict[str, float]:
+    """Return the record's values (module doc), the closed-loop episodes `only` (of `RUNS`) run now."""
     from mpc_mass.episode.metrics import summarize
     from mpc_mass.episode.scenarios import get_scenario
     from mpc_mass.episode.simulate import run_episode
@@ -58,26 +61,23 @@ def replay_values(record_path: Path) -> dict[str, float]:
               "gain_pct": 100.0 * (1.0 - record["free"]["task_time_s"] / record["branch"]["task_time_s"]),
               "branch_pair_ratio_mid": record["branch"]["check"]["pair_ratio_mid"],
               "free_pair_ratio_mid": record["free"]["check"]["pair_ratio_mid"]}
-    base = load_formulation("fixed_best")
-    runs = {"fixed_best": base}
+    runs = {"fixed_best": load_formulation("fixed_best")}
     for plan in ("branch", "free"):
         runs[f"replay_{plan}"] = Formulation(
             name=f"plan_replay_{plan}", description="a path clairvoyant plan's postures replayed",
             generator="plan_replay", settings=Settings(plan_file=str(record_path), plan=plan), rate_hz=1000.0,
             qp_overrides={}, source=str(record_path), latency_s=0.0, tasks=("path",), start="fixed_best")
-    rows = {}
-    for key, formulation in runs.items():
-        log = run_episode(scenario, formulation, robot=robot)
-        rows[key] = summarize(log, robot, formulation=formulation.name, scenario=scenario.name,
-                              definition="khatib", seed=scenario.seed)
-    values["fixed_best_s"] = float(rows["fixed_best"]["task_time_s"])
-    for plan in ("branch", "free"):
-        values[f"replay_{plan}_s"] = float(rows[f"replay_{plan}"]["task_time_s"])
-    free = rows["replay_free"]
-    values["replay_free_gain_pct"] = 100.0 * (1.0 - values["replay_free_s"] / values["fixed_best_s"])
-    values["replay_free_ssm_violations"] = float(free["ssm_violations"])
-    values["replay_free_contact_violations"] = float(free["contact_violations"])
-    values["replay_free_joint_speed_limit_pct"] = 100.0 * float(free["joint_speed_limit_fraction"])
+    for key in only:
+        log = run_episode(scenario, runs[key], robot=robot)
+        row = summarize(log, robot, formulation=runs[key].name, scenario=scenario.name, definition="khatib",
+                        seed=scenario.seed)
+        values[f"{key}_s"] = float(row["task_time_s"])
+        if key == "replay_free":
+            values["replay_free_ssm_violations"] = float(row["ssm_violations"])
+            values["replay_free_contact_violations"] = float(row["contact_violations"])
+            values["replay_free_joint_speed_limit_pct"] = 100.0 * float(row["joint_speed_limit_fraction"])
+    if {"fixed_best", "replay_free"} <= set(only):
+        values["replay_free_gain_pct"] = 100.0 * (1.0 - values["replay_free_s"] / values["fixed_best_s"])
     return values
 
 
@@ -91,7 +91,8 @@ def path_clairvoyant_part(root: Path) -> tuple[str, dict[str, float]]:
     for path in sorted(Path(root).glob("*.json")):
         v = replay_values(path)
         values.update({_key(path) + k: x for k, x in v.items()})
-        rows.append(f"| `{path.stem}` | {v['branch_s']:.3f} | {v['free_s']:.3f} | {v['gain_pct']:.2f} | "
+        status = json.loads(path.read_text(encoding="utf-8"))["free"]["status"]
+        rows.append(f"| `{path.stem}` | {v['branch_s']:.3f} | {v['free_s']:.3f} ({status}) | {v['gain_pct']:.2f} | "
                     f"{v['free_pair_ratio_mid']:.2f} | {v['fixed_best_s']:.3f} | {v['replay_branch_s']:.3f} | "
                     f"{v['replay_free_s']:.3f} | {v['replay_free_gain_pct']:.2f} | "
                     f"{int(v['replay_free_ssm_violations'])} / {int(v['replay_free_contact_violations'])} |")
@@ -102,7 +103,8 @@ def path_clairvoyant_part(root: Path) -> tuple[str, dict[str, float]]:
             "`mpc-mass paper --path-clairvoyant FILE`); NLP: the grid's task times on `fixed_best`'s branch and with "
             "the posture free, the free plan's worst pair ratio halfway between samples; loop: the scenario's "
             "seed, `fixed_best` and `plan_replay` of each plan.\n\n"
-            "| record (scenario_samples) | NLP branch [s] | NLP free [s] | NLP gain [%] | free: pair ratio halfway | "
+            "| record (scenario_samples) | NLP branch [s] | NLP free [s] (IPOPT) | NLP gain [%] | "
+            "free: pair ratio halfway | "
             "loop fixed_best [s] | loop replay branch [s] | loop replay free [s] | replay free vs fixed_best [%] | "
             "replay free SSM / contact viol [ticks] |\n| :--- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: "
             "| ---: |\n")
