@@ -48,3 +48,50 @@ def test_a_bad_plan_file_names_the_setting_and_the_choices(tmp_path):
         PlanReplay(robot, Settings(plan_file=str(path), plan="best"), context)
     with pytest.raises(ValueError, match="needs a path task"):
         PlanReplay(robot, Settings(plan_file=str(path)), Context(target=pin.SE3.Identity(), q0=robot.q_home))
+
+
+def test_the_ik_branch_holds_the_path_at_every_sample_and_moves_continuously():
+    """`branch_following`'s branch: Pinocchio's forward kinematics of every sample is the path's placement there
+    (1e-9 m, 1e-9 rad), and no joint jumps between neighbouring samples (a continuation, not a second IK branch)."""
+    from mpc_mass.episode.path import PathProgress
+    from mpc_mass.episode.scenarios import get_scenario
+    from mpc_mass.posture.branch_following import ik_branch
+
+    sc = get_scenario("side-pass-pfl")
+    robot = sc.load_robot()
+    _, q0 = sc.task_and_start(robot, start="fixed_best")
+    progress = PathProgress(sc.task, 1e-3)
+    segments = [progress.cycle[i % len(progress.cycle)] for i in range(progress.n_segments)]
+    schedule = ik_branch(robot, segments, q0, samples=5)
+    data = robot.model.createData()
+    k = 0
+    for seg in segments:
+        for j in range(1, 6):
+            k += 1
+            pin.framesForwardKinematics(robot.model, data, robot.q_from_angles(schedule.theta[k]))
+            err = pin.log6(seg.placement(seg.length * j / 5).actInv(data.oMf[robot.ee_frame_id])).vector
+            assert np.linalg.norm(err) < 1e-9
+    assert schedule.arclength[-1] == pytest.approx(sum(s.length for s in segments), rel=1e-12)
+    assert np.max(np.abs(np.diff(schedule.theta, axis=0))) < 0.5  # rad between samples a few cm apart
+
+
+@pytest.mark.slow
+def test_branch_following_runs_to_the_committed_replay_of_the_clairvoyant_records_branch():
+    """Two constructions of fixed_best's branch, the path clairvoyant's grid (the committed record's branch plan,
+    replayed) and the generator's own continuation from the episode's path, give the same episode."""
+    from pathlib import Path
+
+    from mpc_mass.episode.metrics import summarize
+    from mpc_mass.episode.scenarios import get_scenario
+    from mpc_mass.episode.simulate import run_episode
+    from mpc_mass.formulations import load_formulation
+    from mpc_mass.paper.results import parse_results_json
+
+    root = Path(__file__).resolve().parents[1]
+    values = parse_results_json((root / "paper" / "results.md").read_text(encoding="utf-8"))
+    sc = get_scenario("side-pass-pfl")
+    robot = sc.load_robot()
+    f = load_formulation("branch_following")
+    row = summarize(run_episode(sc, f, robot=robot), robot, formulation=f.name, scenario=sc.name,
+                    definition="khatib", seed=sc.seed)
+    assert row["task_time_s"] == pytest.approx(values["path_clairvoyant_side_pass_pfl_20_replay_branch_s"], rel=1e-12)

@@ -29,7 +29,8 @@ def test_sweep_and_tune_files_share_the_sweeps_folder_by_prefix():
     sweeps, tunes = shipped_files("sweeps"), shipped_files("tunes")
     assert shipped_dir("tunes") == shipped_dir("sweeps")
     assert {"smoke", "lwr4plus", "pick_place", "paper_1000"} <= set(sweeps)
-    assert set(tunes) == {"tune_mpc_path", "tune_nullspace_gradient", "tune_nullspace_gradient_motion"}
+    assert set(tunes) == {"tune_mpc_path", "tune_nullspace_gradient", "tune_nullspace_gradient_motion",
+                          "tune_side_pass_pfl"}
     assert set(sweeps) | set(tunes) == {p.stem for p in shipped_dir("sweeps").glob("*.toml")}
     assert (shipped_dir("sweeps") / "README.md").is_file()
 

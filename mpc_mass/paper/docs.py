@@ -117,6 +117,8 @@ def _solver(f) -> str:
         return f"soft-min cap ascent, α = {s.alpha:.3g}"
     if generator == "oracle_tracking":
         return f"multi-start IPOPT, {s.n_starts} starts"
+    if generator == "branch_following":
+        return f"IK branch, {s.samples} points per segment"
     return "–"
 
 

@@ -30,6 +30,24 @@ class Settings:
     plan: str = "free"  # "free" (the clairvoyant posture) or "branch" (fixed_best's branch: a check of the replay)
 
 
+@dataclass(frozen=True, eq=False)
+class ArclengthSchedule:
+    """Joint angles θ_i (n, nv) rad at path arclengths L_i (n,) m over a whole path task, linear in between."""
+
+    arclength: np.ndarray
+    theta: np.ndarray
+
+    def reference(self, robot: Robot, obs: Observation) -> PostureReference:
+        """Return (q(θ(L)), dθ/dL ṡ) at the observed path's arclength L (m; clipped to the schedule)."""
+        state, L_i = obs.path_state, self.arclength
+        L = float(np.clip(state.done_length + state.s, L_i[0], L_i[-1]))
+        i = int(np.clip(np.searchsorted(L_i, L, side="right") - 1, 0, len(L_i) - 2))
+        w = (L - L_i[i]) / (L_i[i + 1] - L_i[i])
+        theta = (1.0 - w) * self.theta[i] + w * self.theta[i + 1]
+        slope = (self.theta[i + 1] - self.theta[i]) / (L_i[i + 1] - L_i[i])
+        return PostureReference(robot.q_from_angles(theta), slope * state.sdot, info={"schedule_arclength_m": L})
+
+
 class PlanReplay(PostureGenerator):
     """Returns the plan's angles at the path's arclength, and their rate along the path times ṡ."""
 
@@ -40,9 +58,8 @@ class PlanReplay(PostureGenerator):
         path = Path(settings.plan_file)
         try:
             record = json.loads(path.read_text(encoding="utf-8"))
-            plan = record[settings.plan]
-            self._L = np.asarray(record["arclength_m"], dtype=float)
-            self._theta = np.asarray(plan["theta"], dtype=float)
+            self._schedule = ArclengthSchedule(np.asarray(record["arclength_m"], dtype=float),
+                                               np.asarray(record[settings.plan]["theta"], dtype=float))
         except (OSError, KeyError, ValueError) as exc:
             raise ValueError(f"plan_replay: settings.plan_file = {settings.plan_file!r}: not a path-clairvoyant "
                              f"record with plan {settings.plan!r} ('free' or 'branch') and arclength_m ({exc})"
@@ -51,13 +68,7 @@ class PlanReplay(PostureGenerator):
 
     def make_step(self, obs: Observation) -> PostureReference:
         """Return (q(θ(L)), dθ/dL ṡ) at the path's arclength L (m) now."""
-        state = obs.path_state
-        L = float(np.clip(state.done_length + state.s, self._L[0], self._L[-1]))
-        i = int(np.clip(np.searchsorted(self._L, L, side="right") - 1, 0, len(self._L) - 2))
-        w = (L - self._L[i]) / (self._L[i + 1] - self._L[i])
-        theta = (1.0 - w) * self._theta[i] + w * self._theta[i + 1]
-        slope = (self._theta[i + 1] - self._theta[i]) / (self._L[i + 1] - self._L[i])
-        return PostureReference(self._robot.q_from_angles(theta), slope * state.sdot, info={"plan_arclength_m": L})
+        return self._schedule.reference(self._robot, obs)
 
 
 def make_generator(robot: Robot, settings: Settings, context: Context) -> PlanReplay:
