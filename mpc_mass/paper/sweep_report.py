@@ -6,7 +6,8 @@
 - `sweep_<name>_cells`, `sweep_<name>_humans` (distinct seeds), `sweep_<name>_duration_s`;
 - per variant and metric: `sweep_<name>_<variant>_<metric>_{median,q25,q75,mean,ci_low,ci_high}_<unit>` (kg for
   the masses, s for a path task's `task_time_s`: `mpc_mass.sweep.stats.UNITS`);
-- paired against the sweep's baseline (`fixed` unless its file names another):
+- paired against the sweep's baseline (`fixed` unless its file names another), and against each of
+  `SECOND_BASELINES` the sweep holds (recomputed here from the summary rows, not in `stats.csv`):
   `sweep_<name>_<variant>_vs_<baseline>_<metric>_{mean,ci_low,ci_high,median}_<unit>`,
   `..._wilcoxon_p`, `..._win_rate_pct`, `..._n`;
 - with a `clairvoyant.csv` (`mpc_mass.bounds.sweep`): `sweep_<name>_<variant>_gap_to_clairvoyant_{mean,ci_low,
@@ -24,7 +25,9 @@ from pathlib import Path
 from mpc_mass.bounds.sweep import FILE as CLAIRVOYANT_FILE
 from mpc_mass.bounds.sweep import gap_stats, read_clairvoyant
 from mpc_mass.sweep.figures import read_stats, read_summary
-from mpc_mass.sweep.stats import METRICS, UNITS
+from mpc_mass.sweep.stats import METRICS, UNITS, sweep_stats
+
+SECOND_BASELINES = ("branch_following",)  # no-strategy baselines every variant is also paired against, where swept
 
 
 def slug(text: str) -> str:
@@ -37,6 +40,10 @@ def sweep_values(out: str | Path) -> dict[str, float]:
     out = Path(out)
     name = slug(json.loads((out / "sweep.json").read_text())["sweep"]["name"])
     rows, stats = read_summary(out), read_stats(out)
+    primary = {s["baseline"] for s in stats if s["kind"] == "paired_vs_baseline"}
+    for second in SECOND_BASELINES:
+        if second not in primary and any(r["variant"] == second for r in rows):
+            stats += [s for s in sweep_stats(rows, second) if s["kind"] == "paired_vs_baseline"]
     durations = sorted({r["duration_s"] for r in rows})
     values: dict[str, float] = {f"sweep_{name}_cells": len(rows),
                                 f"sweep_{name}_humans": len({r["seed"] for r in rows})}
