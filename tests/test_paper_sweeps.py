@@ -116,13 +116,15 @@ PFL_SWEEPS = [  # (sweep, its file, its scenarios, its variants)
     ("pick_place_pfl", ROOT / "studies" / "sweeps" / "pick_place_pfl.toml", ("pick-place-pfl",),
      {"fixed_best", "nullspace_gradient_tuned", "iso_constant"}),
     ("side_pass_pfl", ROOT / "studies" / "sweeps" / "side_pass_pfl.toml", ("side-pass-pfl",),
-     {"fixed_best", "nullspace_gradient_motion", "nullspace_gradient", "iso_constant", "nullspace_progress"}),
+     {"fixed_best", "nullspace_gradient_motion", "nullspace_gradient", "iso_constant", "nullspace_progress",
+      "branch_following"}),
     ("pfl_cmu", RECORDED / "pfl_cmu.toml",
      ("studies/recorded/pick-place-pfl-cmu07_01.toml", "studies/recorded/pick-place-pfl-cmu02_02.toml"),
      {"fixed_best", "nullspace_gradient_tuned", "iso_constant"}),
     ("side_pass_pfl_cmu", RECORDED / "side_pass_pfl_cmu.toml",
      ("studies/recorded/side-pass-pfl-cmu07_01.toml", "studies/recorded/side-pass-pfl-cmu02_02.toml"),
-     {"fixed_best", "nullspace_gradient_motion", "nullspace_gradient", "iso_constant", "nullspace_progress"}),
+     {"fixed_best", "nullspace_gradient_motion", "nullspace_gradient", "iso_constant", "nullspace_progress",
+      "branch_following"}),
 ]
 CLIPS = ("07_01.bvh", "02_02.bvh")  # studies/recorded/README.md: not committed
 
@@ -178,6 +180,16 @@ def test_the_pfl_sweeps_are_paired_against_fixed_best_and_their_numbers_are_nump
         assert values[f"{head}_wilcoxon_p"] == pytest.approx(wilcoxon(d).pvalue, rel=1e-9)
         assert values[f"{head}_ci_low_s"] <= d.mean() <= values[f"{head}_ci_high_s"]
         assert f"| `{variant}` | {len(d)} | {d.mean():.3f} |" in table
+    follow = {(r["scenario"], r["seed"]): float(r["task_time_s"]) for r in rows if r["variant"] == "branch_following"}
+    for variant in ({r["variant"] for r in rows} - {"branch_following"}) if follow else ():  # the second baseline
+        d = np.array([float(r["task_time_s"]) - follow[(r["scenario"], r["seed"])] for r in rows
+                      if r["variant"] == variant])
+        head = f"sweep_{name}_{variant}_vs_branch_following_task_time_s"
+        assert len(d) == len(follow) and values[f"{head}_mean_s"] == pytest.approx(d.mean(), rel=1e-9)
+        assert values[f"{head}_win_rate_pct"] == pytest.approx(100 * np.mean(d < 0))
+        assert values[f"{head}_ci_low_s"] <= d.mean() <= values[f"{head}_ci_high_s"]
+        if np.any(d != 0):
+            assert values[f"{head}_wilcoxon_p"] == pytest.approx(wilcoxon(d).pvalue, rel=1e-9)
     for variant in {r["variant"] for r in rows}:  # the violations table beside it, recounted from summary.csv
         mine = [r for r in rows if r["variant"] == variant]
         ssm = np.array([float(r["ssm_violations"]) for r in mine])
