@@ -27,7 +27,8 @@ ROBOTS = "known robots: ['jaco2', 'lwr4plus', 'lwr4plus_cad', 'panda', 'ur5', 'x
     (["compare", "--formulations", "fixed", "nulspace_gradient"],
      "argument --formulations: unknown formulation 'nulspace_gradient' (did you mean 'nullspace_gradient'"),
     (["compare", "--formulations", "no_such_formulation.toml"],
-     "argument --formulations: unknown formulation 'no_such_formulation.toml'; known formulations: ['fixed', "),
+     "argument --formulations: unknown formulation 'no_such_formulation.toml'; known formulations: "
+     "['branch_following', "),
     (["bench", "sim", "--formulation", "fixd"],
      "argument --formulation: unknown formulation 'fixd' (did you mean 'fixed'?)"),
     (["bench", "sim", "--duration", "-5"], "argument --duration: must be a positive number, got '-5'"),
