@@ -120,7 +120,7 @@ PFL_SWEEPS = [  # (sweep, its file, its scenarios, its variants)
       "branch_following"}),
     ("pfl_cmu", RECORDED / "pfl_cmu.toml",
      ("studies/recorded/pick-place-pfl-cmu07_01.toml", "studies/recorded/pick-place-pfl-cmu02_02.toml"),
-     {"fixed_best", "nullspace_gradient_tuned", "iso_constant"}),
+     {"fixed_best", "nullspace_gradient_tuned", "iso_constant", "branch_following"}),
     ("side_pass_pfl_cmu", RECORDED / "side_pass_pfl_cmu.toml",
      ("studies/recorded/side-pass-pfl-cmu07_01.toml", "studies/recorded/side-pass-pfl-cmu02_02.toml"),
      {"fixed_best", "nullspace_gradient_motion", "nullspace_gradient", "iso_constant", "nullspace_progress",

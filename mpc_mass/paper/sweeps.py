@@ -85,12 +85,15 @@ def metric_unit(metric: str) -> str:
     return get(metric).unit
 
 
-def tune_values(data: dict) -> dict[str, float]:
+def tune_values(data: dict, folder: str | None = None) -> dict[str, float]:
     """Return the json values of a tune.json (scores of `metric` in its unit, the test gain in %, the chosen
-    values)."""
+    values): keys `tune_<formulation>_…` for a folder named `tune_<formulation>` (or none given), else
+    `<folder>_<formulation>_…` (a tune of several formulations, or a second tune of one)."""
     values: dict[str, float] = {}
     for name, r in data["results"].items():
         head = f"tune_{_slug(name)}"
+        if folder is not None and folder != head:
+            head = f"{_slug(folder)}_{_slug(name)}"
         unit = metric_unit(r["metric"])
         for k in ("train_score", "test_score", "untuned_train_score", "untuned_test_score"):
             if r.get(k) is not None:
@@ -158,7 +161,7 @@ def sweeps_part(root: Path) -> tuple[str, dict[str, float]]:
     for folder in tunes:
         data = json.loads((folder / TUNE_FILE).read_text(encoding="utf-8"))
         parts.append(tune_markdown(data, f"sweeps/{folder.name}"))
-        values.update(tune_values(data))
+        values.update(tune_values(data, folder.name))
     for folder in sweeps:
         parts.append(sweep_markdown(folder).replace("## Sweep", "### Sweep", 1))
         created = json.loads((folder / "sweep.json").read_text(encoding="utf-8")).get("created_utc", "")
