@@ -117,7 +117,7 @@ PFL_SWEEPS = [  # (sweep, its file, its scenarios, its variants)
      {"fixed_best", "nullspace_gradient_tuned", "iso_constant"}),
     ("side_pass_pfl", ROOT / "studies" / "sweeps" / "side_pass_pfl.toml", ("side-pass-pfl",),
      {"fixed_best", "nullspace_gradient_motion", "nullspace_gradient", "iso_constant", "nullspace_progress",
-      "branch_following"}),
+      "branch_following", "nullspace_progress_tuned"}),
     ("pfl_cmu", RECORDED / "pfl_cmu.toml",
      ("studies/recorded/pick-place-pfl-cmu07_01.toml", "studies/recorded/pick-place-pfl-cmu02_02.toml"),
      {"fixed_best", "nullspace_gradient_tuned", "iso_constant", "branch_following"}),
@@ -152,7 +152,7 @@ def test_the_pfl_sweeps_are_paired_against_fixed_best_and_their_numbers_are_nump
         spec = load_sweep(path)
         assert spec.baseline == "fixed_best" and spec.scenarios == scenarios
         assert {r["cell_id"] for r in rows} == {c.id for c in spec.cells()}
-        for tune in ("tune_nullspace_gradient_motion", "tune_mpc_path"):
+        for tune in ("tune_nullspace_gradient_motion", "tune_mpc_path", "tune_side_pass_pfl"):
             record = load_tune(folder / f"{tune}.toml")
             assert set(spec.seeds).isdisjoint(set(record.train_seeds) | set(record.test_seeds))
         assert 0 not in spec.seeds
@@ -267,6 +267,26 @@ def test_the_thousand_people_are_cells_of_paper_1000_and_rerun_to_the_same_masse
         again = run_cell(part[r["cell_id"]], str(tmp_path))
         for metric in ("m_u_mean", "m_u_max"):
             assert again[metric] == pytest.approx(r[metric], rel=1e-9), (r["variant"], metric)
+
+
+@pytest.mark.parametrize("tune, formulation, tuned", [
+    ("tune_nullspace_gradient", "nullspace_gradient", "nullspace_gradient_tuned"),
+    ("tune_side_pass_pfl", "nullspace_progress", "nullspace_progress_tuned"),
+])
+def test_a_shipped_tuned_file_holds_its_tuning_records_choice_the_best_training_candidate(tune, formulation, tuned):
+    """The shipped tuned file's values are the record's chosen ones, the candidate with the best training score; its
+    training and test people are disjoint."""
+    from mpc_mass.formulations import load_formulation
+
+    record = json.loads((SWEEPS / tune / "tune.json").read_text(encoding="utf-8"))["results"][formulation]
+    f = load_formulation(tuned)
+    for key, value in record["chosen"].items():
+        section, field = key.split(".")
+        got = getattr(f.settings, field) if section == "settings" else f.qp_overrides[field]
+        assert got == pytest.approx(value, rel=1e-12), key
+    best = min(record["candidates"], key=lambda c: c["train_score"])
+    assert best["values"] == record["chosen"] and best["train_score"] == record["train_score"]
+    assert set(record["train_seeds"]).isdisjoint(record["test_seeds"]) and 0 not in record["test_seeds"]
 
 
 def test_the_tuned_file_is_the_tuning_record_and_its_test_humans_are_held_out():

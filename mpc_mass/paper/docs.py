@@ -32,7 +32,8 @@ MOVING_RUNS = MappingProxyType({"pick-place": "paper/figures/moving", "pick-plac
                                 "pick-place-walk": "paper/figures/moving-pick-place-walk",
                                 "pick-place-pfl": "paper/figures/moving-pick-place-pfl",
                                 "side-pass-pfl": "paper/figures/moving-side-pass-pfl"})
-TUNINGS = ("tune_nullspace_gradient", "tune_nullspace_gradient_motion", "tune_mpc_path")  # under paper/sweeps/
+TUNINGS = ("tune_nullspace_gradient", "tune_nullspace_gradient_motion", "tune_mpc_path",
+           "tune_side_pass_pfl")  # under paper/sweeps/
 # Measured on this project's 2-core development machine (AMD EPYC, shared). tests/test_docs.py re-measures the first
 # two where it can: the running virtual environment's size, and the log of a short compare run.
 ENVIRONMENT_GB = 2.4  # `du -sh .venv` after the quickstart's install (with the dev extra)
