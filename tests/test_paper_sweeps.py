@@ -289,19 +289,12 @@ def test_a_shipped_tuned_file_holds_its_tuning_records_choice_the_best_training_
     assert set(record["train_seeds"]).isdisjoint(record["test_seeds"]) and 0 not in record["test_seeds"]
 
 
-def test_the_tuned_file_is_the_tuning_record_and_its_test_humans_are_held_out():
-    from mpc_mass.formulations import load_formulation
+def test_the_tuned_gradients_humans_are_none_of_the_hold_sweeps():
+    """The seed gradient's tuning people (its file's values are checked above) are held out of every hold sweep."""
     from mpc_mass.sweep import load_sweep
 
-    data = json.loads((SWEEPS / "tune_nullspace_gradient" / "tune.json").read_text(encoding="utf-8"))
-    record = data["results"]["nullspace_gradient"]
-    tuned = load_formulation("nullspace_gradient_tuned")
-    for key, value in record["chosen"].items():
-        section, field = key.split(".")
-        got = getattr(tuned.settings, field) if section == "settings" else tuned.qp_overrides[field]
-        assert got == pytest.approx(value, rel=1e-12), key
-    best = min(record["candidates"], key=lambda c: c["train_score"])
-    assert best["values"] == record["chosen"] and best["train_score"] == record["train_score"]
+    record = json.loads((SWEEPS / "tune_nullspace_gradient" / "tune.json").read_text(encoding="utf-8"))
+    record = record["results"]["nullspace_gradient"]
     seeds = set(record["train_seeds"]) | set(record["test_seeds"])
     for name in PAPER_SWEEPS + (THOUSAND,):
         assert seeds.isdisjoint(load_sweep(ROOT / "studies" / "sweeps" / f"{name}.toml").seeds)
