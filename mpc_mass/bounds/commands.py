@@ -131,9 +131,7 @@ def run_path_clairvoyant(args: argparse.Namespace, echo=print) -> int:
     them (`mpc_mass.bounds.path_clairvoyant`); `--json FILE` writes them with their checks."""
     import dataclasses
 
-    import numpy as np
-
-    from mpc_mass.bounds.path_clairvoyant import PathClairvoyantSettings, PathGrid
+    from mpc_mass.bounds.path_clairvoyant import PathClairvoyantSettings
     from mpc_mass.bounds.path_plan_check import posture_gain
     from mpc_mass.episode.logs import write_atomic
     from mpc_mass.episode.provenance import package_versions
@@ -153,9 +151,8 @@ def run_path_clairvoyant(args: argparse.Namespace, echo=print) -> int:
              f"  pair ratio {check.pair_ratio:.4f} at the samples, {check.pair_ratio_mid:.4f} halfway")
     echo(f"  free posture against the branch: {result['gain_pct']:.2f} % faster")
     if args.json:
-        ds = PathGrid.of(scenario.task, settings.samples).ds
         record = {"scenario": scenario.name, "robot": scenario.robot, "settings": dataclasses.asdict(settings),
-                  "gain_pct": result["gain_pct"], "arclength_m": [0.0, *np.cumsum(ds).tolist()],
+                  "gain_pct": result["gain_pct"], "arclength_m": result["arclength_m"].tolist(),
                   "versions": package_versions()}
         for key in ("branch", "free"):
             plan = result[key]

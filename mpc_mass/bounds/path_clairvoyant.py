@@ -48,7 +48,6 @@ import numpy as np
 import pinocchio as pin
 
 from mpc_mass.control import TaskAxes
-from mpc_mass.model.kinematics import solve_ik
 from mpc_mass.model.symbolic import SymbolicRobot
 from mpc_mass.safety import kernel
 from mpc_mass.safety import layer as iso_safety
@@ -201,16 +200,16 @@ class PathClairvoyant:
         return iso_safety.contact_pairs(bodies, np.linalg.cholesky(M), qdot, human, vel, c.settings, context)
 
     def branch(self, q_start: np.ndarray) -> np.ndarray:
-        """Return the angles (S, nv) rad IK reaches at every sample by continuation from q_start; ValueError when
-        the path leaves reach or the joint limits."""
-        q, out = np.asarray(q_start, float).copy(), []
-        for target in self.grid.targets:
-            q = solve_ik(self.robot, target, q, tol=1e-12, max_iter=200)
-            theta = self.robot.angles(q)
-            if np.any(theta < self.robot.q_min) or np.any(theta > self.robot.q_max):
-                raise ValueError(f"{self.scenario.name}: the path leaves the joint limits from the start posture")
-            out.append(theta)
-        return np.array(out)
+        """Return the angles (S, nv) rad IK reaches at every sample by continuation from q_start (`branch_following`'s
+        `ik_branch` over the grid's segments); ValueError when the path leaves reach or the joint limits."""
+        from mpc_mass.episode.path import segments_of
+        from mpc_mass.posture.branch_following import ik_branch
+
+        task = self.scenario.task
+        theta = ik_branch(self.robot, segments_of(task) * task.cycles, q_start, self.settings.samples).theta
+        if np.any(theta < self.robot.q_min) or np.any(theta > self.robot.q_max):
+            raise ValueError(f"{self.scenario.name}: the path leaves the joint limits from the start posture")
+        return theta
 
     def ratios(self, theta: np.ndarray, c: np.ndarray, tau: np.ndarray | None = None) -> np.ndarray:
         """Return per interior sample and pair closing / ((1 − margin) allowed) at the plan (2 per sample: the

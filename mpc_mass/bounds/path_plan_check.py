@@ -79,7 +79,8 @@ def posture_gain(scenario, settings: PathClairvoyantSettings = PathClairvoyantSe
     branch_pc = PathClairvoyant(scenario, dataclasses.replace(settings, posture="branch"))
     free_pc = PathClairvoyant(scenario, dataclasses.replace(settings, posture="free"))
     branch, free = branch_pc.solve(), free_pc.solve()
-    return {"branch": branch, "free": free, "branch_check": check_plan(branch_pc, branch),
+    return {"branch": branch, "free": free, "arclength_m": np.r_[0.0, np.cumsum(free_pc.grid.ds)],
+            "branch_check": check_plan(branch_pc, branch),
             "free_check": check_plan(free_pc, free),
             "gain_pct": 100.0 * (1.0 - free.task_time_s / branch.task_time_s)}
 
