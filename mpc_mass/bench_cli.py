@@ -5,7 +5,14 @@ from __future__ import annotations
 import argparse
 import json
 
-from mpc_mass.shipped.arguments import formulation_name, positive_float, positive_int, robot_name, sweep_name
+from mpc_mass.shipped.arguments import (
+    formulation_name,
+    positive_float,
+    positive_int,
+    robot_name,
+    scenario_name,
+    sweep_name,
+)
 from mpc_mass.tables import format_table
 
 
@@ -40,6 +47,26 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         print(f"\n{rows[0]['formulation']} on {rows[0]['robot']}, {rows[0]['duration_s']:g} s at 1 kHz per scenario;"
               " RT factor = simulated s per wall s; phases in ms per tick; x bare / x floor: the tick over the bare"
               " dynamics / over the fewest Python calls a tick needs, both timed right after the episode")
+        return 0
+    if args.what == "counts":
+        from mpc_mass.bench.counts import bench_counts
+
+        result = bench_counts(args.formulation, tuple(args.scenarios) if args.scenarios else None)
+        if args.out:
+            write_json(result, args.out)
+        if args.json:
+            print(json.dumps(result))
+            return 0
+        print(format_table(result["rows"], [
+            ("scenario", "scenario", "s"), ("tick_instructions", "tick [instr]", ",d"),
+            ("bare_dynamics_instructions", "bare dynamics [instr]", ",d"),
+            ("floor_instructions", "floor [instr]", ",d"),
+            ("tick_over_bare_dynamics", "x bare", ".1f"), ("tick_over_floor", "x floor", ".2f"),
+        ]))
+        lengths = result["rows"][0]["lengths"]
+        print(f"\n{result['rows'][0]['formulation']}; {result['counter']}: per tick, the difference of episodes of"
+              f" {lengths[0]} and {lengths[1]} ticks; per call / state, of as many bare-dynamics calls and floor"
+              " states (mpc_mass.bench.counts); repeatable to within 1 %, not a time")
         return 0
     if args.what == "mpc":
         from mpc_mass.bench import bench_mpc
@@ -110,9 +137,12 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 def add_commands(sub: argparse._SubParsersAction) -> None:
     """Add `bench` to the command line's subparsers."""
     p = sub.add_parser("bench", help="benchmarks (medians and ratios measured in one run)")
-    p.add_argument("what", choices=["dynamics", "sim", "mpc", "sweep", "all"],
-                   help="what to benchmark (all: every benchmark, one JSON with the machine's description)")
-    p.add_argument("--out", help="mpc, all: also write the JSON result to this file (atomically)")
+    p.add_argument("what", choices=["dynamics", "sim", "counts", "mpc", "sweep", "all"],
+                   help="what to benchmark (counts: the tick's instructions under valgrind's callgrind; all: every"
+                        " benchmark but counts, one JSON with the machine's description)")
+    p.add_argument("--out", help="counts, mpc, all: also write the JSON result to this file (atomically)")
+    p.add_argument("--scenarios", nargs="+", type=scenario_name, metavar="SCENARIO",
+                   help="counts: scenario names or files (default paper-circle pick-place)")
     p.add_argument("--solvers", nargs="+", help="mpc: solver rows (default: all)")
     p.add_argument("--sweep", type=sweep_name, metavar="NAME_OR_FILE",
                    help="sweep: a shipped sweep name or a sweep file (default smoke)")
@@ -123,6 +153,6 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=positive_float, default=5.0,
                    help="sim: episode length in s (default 5; mpc: 1)")
     p.add_argument("--formulation", default="fixed", type=formulation_name,
-                   help="sim: shipped formulation name or formulation file (default fixed)")
+                   help="sim, counts: shipped formulation name or formulation file (default fixed)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_bench)

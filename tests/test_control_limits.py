@@ -49,6 +49,29 @@ def test_limit_bounds_match_hand_formulas(robot):
     np.testing.assert_allclose(h, [s - free, s + free], atol=1e-12)
 
 
+def test_acceleration_box_is_each_states_own(robot):
+    """`TorqueQP.acceleration_box` (the safety layer's actuation) equals the hand formulas' box at each of two states
+    asked in turn, and again after the QP prepared the first: its once-per-state data are never another state's."""
+    settings = QPSettings()
+    qp = TorqueQP(robot, settings)
+    rng = np.random.default_rng(11)
+    states = [qp.state(*random_state(robot, rng, speed=1.5)) for _ in range(2)]
+    for state in states + states[:1]:
+        lo, hi = acceleration_bounds(robot, settings, state.q, state.v)
+        box = qp.acceleration_box(state)
+        np.testing.assert_allclose(box[0], lo, rtol=1e-12)
+        np.testing.assert_allclose(box[1], hi, rtol=1e-12)
+        qp.prepare(state, _holding(state))
+        assert qp.limit_data(state)[1] is qp.limit_data(state)[1]  # computed once for this state
+
+
+def _holding(state):
+    """Return a task reference holding the state's own end-effector pose and posture."""
+    from mpc_mass.control import TaskReference
+
+    return TaskReference(state.placement, state.q, np.zeros_like(state.v))
+
+
 def test_energy_bound_without_energy_rows_is_a_usage_error(robot):
     qp = TorqueQP(robot, QPSettings(solver="clarabel"))
     bound = ee_energy_bound(robot, robot.q_home, np.zeros(robot.nv), [1, 0, 0], 1.0)

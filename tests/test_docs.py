@@ -75,8 +75,9 @@ def test_the_committed_pages_are_their_generated_text():
 
 def test_the_benchmark_page_is_the_committed_json_rendered():
     result = json.loads(_read(ROOT / docs.BENCH_JSON))
+    counts = json.loads(_read(ROOT / docs.BENCH_COUNTS_JSON))
     page = _read(ROOT / docs.BENCH_PAGE)
-    assert page == benchmarks_page(result)
+    assert page == benchmarks_page(result, counts)
     m = result["machine"]
     assert f"{m['date_utc']} UTC on {m['cpu']}" in page  # its date and CPU come from the JSON
 

@@ -119,6 +119,8 @@ class TorqueQP:
             + ((self.energy_rows,) if self.energy_rows else ())
         self.qp = QPProblem(nv, self.tasks, self.limits)
         self._backend = self._make_backend()
+        self._boxes_of: ControlState | None = None  # the state whose box-limit data `_boxes` holds
+        self._boxes: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
     def _make_backend(self) -> CvxpyBackend | CodegenBackend | DenseBackend:
         """Return the backend the settings ask for ("auto": the dense DAQP one; "cvxpygen": the generated OSQP,
@@ -153,13 +155,33 @@ class TorqueQP:
         """Return the `ControlState` of configuration q (nq) and velocity v (nv, rad/s)."""
         return ControlState.compute(self.robot, self._data, q, v)
 
+    def limit_data(self, state: ControlState, energy: EnergyBound | None = None) -> tuple:
+        """Return each limit's untightened data at `state`, in `limits` order (`evaluate(state, energy)`): the box
+        limits', which depend on the state alone, computed once per state (the safety layer asks for them too)."""
+        if self._boxes_of is not state:
+            self._boxes_of = state
+            self._boxes = {i: limit.evaluate(state) for i, limit in enumerate(self.limits)
+                           if isinstance(limit, BoxLimit)}
+        return tuple(self._boxes[i] if i in self._boxes else limit.evaluate(state, energy)
+                     for i, limit in enumerate(self.limits))
+
+    def acceleration_box(self, state: ControlState) -> tuple[np.ndarray, np.ndarray]:
+        """Return the intersection (lo, hi) of the box limits on the accelerations at `state`, untightened (rad/s²;
+        ±inf without any)."""
+        lo, hi = np.full(self.robot.nv, -np.inf), np.full(self.robot.nv, np.inf)
+        self.limit_data(state)
+        for i, (l_lim, h_lim) in self._boxes.items():
+            if self.limits[i].block == "a":
+                lo, hi = np.maximum(lo, l_lim), np.minimum(hi, h_lim)
+        return lo, hi
+
     def prepare(self, state: ControlState, reference: TaskReference, energy: EnergyBound | None = None) -> TickData:
         """Return this tick's state, untightened limit data and QP parameter values (arguments as in `solve`)."""
         values: dict[str, np.ndarray] = {}
         for task in self.tasks:
             values[f"A_{task.name}"], values[f"b_{task.name}"] = task.objective(state, reference)
         values["M"], values["nle"] = state.M, state.h
-        evaluated = tuple(limit.evaluate(state, energy) for limit in self.limits)
+        evaluated = self.limit_data(state, energy)
         margin = self.settings.constraint_margin
         boxes: dict[str, list] = {}
         for limit, data in zip(self.limits, evaluated):

@@ -42,7 +42,6 @@ import numpy as np
 import pinocchio as pin
 
 from mpc_mass.control import ControlState, QPSettings, TaskReference, TorqueQP
-from mpc_mass.control.limits import BoxLimit
 from mpc_mass.episode.logs import ONE_ROW_SUFFIX, EpisodeLog
 from mpc_mass.episode.path import PathProgress, PathState, TaskTarget
 from mpc_mass.episode.scenarios import PathTask, Scenario
@@ -257,11 +256,7 @@ class Episode:
 
     def _actuation(self, state: ControlState) -> iso_safety.Actuation:
         """Return what the robot can do this tick: M, h, its torque limits and the QP's joint acceleration box."""
-        lo, hi = np.full(self.robot.nv, -np.inf), np.full(self.robot.nv, np.inf)
-        for limit in self.qp.limits:
-            if isinstance(limit, BoxLimit) and limit.block == "a":
-                l_lim, h_lim = limit.evaluate(state)
-                lo, hi = np.maximum(lo, l_lim), np.minimum(hi, h_lim)
+        lo, hi = self.qp.acceleration_box(state)
         return iso_safety.Actuation(state.M, state.h, self.robot.tau_max, lo, hi)
 
     def replan(self, k: int, sensed: Sensed, previous: PostureReference, log: EpisodeLog,

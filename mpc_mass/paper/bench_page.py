@@ -184,8 +184,39 @@ def _sweep(sweep: dict) -> str:
             f"values {agree}.")
 
 
-def benchmarks_page(result: dict) -> str:
-    """Return `docs/benchmarks.md` for a `bench all --json` result."""
+def _counts(counts: dict) -> str:
+    """Return the instruction-count section of a `bench counts --json` result: its table and what it counts."""
+    rows, m = counts["rows"], counts.get("machine", {})
+    lengths = rows[0]["lengths"]
+    table = markdown_table(
+        ["scenario", "formulation", "tick [instructions]", "bare dynamics [instructions]", "floor [instructions]",
+         "tick / bare dynamics", "tick / floor"],
+        [[r["scenario"], f"`{r['formulation']}`", f"{r['tick_instructions']:,}", f"{r['bare_dynamics_instructions']:,}",
+          f"{r['floor_instructions']:,}", f"{r['tick_over_bare_dynamics']:.1f}", f"{r['tick_over_floor']:.2f}"]
+         for r in rows], "llrrrrr")
+    text = (f"**Instruction counts** (`mpc-mass bench counts`, {counts['counter']}; counted {m.get('date_utc', '?')} "
+            f"UTC, mpc_mass {m.get('packages', {}).get('mpc_mass', '?')}: the committed `paper/bench_counts.json`)\n\n"
+            f"{table}\n\n"
+            "The same three quantities as the closed-loop table, counted instead of timed "
+            "(`mpc_mass.bench.counts`): per tick the difference of two episodes of "
+            f"{lengths[0]} and {lengths[1]} ticks over the difference of the lengths, per call and per state the same "
+            "for as many bare-dynamics calls and floor states, each piece counted alone in one process under "
+            "callgrind. The counts repeat from one process to the next to within 1 % whatever the machine is doing "
+            "(`tests/test_bench_counts.py` checks it on a plain loop), "
+            "so a change of the code shows in them where the wall-time ratios above drown it. They are not times: "
+            "the tick's instructions are mostly NumPy's and the interpreter's dispatch, which run faster per "
+            "instruction than the compiled dynamics, so the wall-time ratios above are larger.")
+    for r in rows:
+        task = "hold" if r["scenario"] == "paper-circle" else "path"
+        goal = TICK_GOAL_RATIOS[task]
+        text += (f" On `{r['scenario']}` a tick executes {r['tick_over_bare_dynamics']:.0f} times the bare "
+                 f"dynamics' instructions (the performance issue's goal, for times: at most {goal:g}; "
+                 f"{_met(r['tick_over_bare_dynamics'], goal)}).")
+    return text + "\n"
+
+
+def benchmarks_page(result: dict, counts: dict | None = None) -> str:
+    """Return `docs/benchmarks.md` for a `bench all --json` result and, if given, a `bench counts --json` one."""
     m = result["machine"]
     parts = [
         "# Benchmarks\n",
@@ -195,8 +226,10 @@ def benchmarks_page(result: dict) -> str:
         "the next, which is why every figure that matters is a ratio of two things timed side by side in the same "
         "run. Medians unless stated.\n",
         markdown_tables(result),
-        "## What each row times\n",
     ]
+    if counts is not None:
+        parts.append(_counts(counts))
+    parts.append("## What each row times\n")
     if result.get("mpc", {}).get("rows"):
         parts.append(_mpc(result["mpc"], m.get("packages", {})))
     if result.get("dynamics", {}).get("robots"):

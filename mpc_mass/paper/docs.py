@@ -26,6 +26,7 @@ from mpc_mass.paper.results import markdown_table
 BLOCK_PATTERN = re.compile(r"<!-- (table|text):([A-Za-z0-9_-]+):begin -->\n(.*?)<!-- \1:\2:end -->", re.DOTALL)
 PAGES = ("README.md", "docs/*.md", "paper/README.md")  # the pages whose blocks are generated (globs below the root)
 BENCH_JSON, BENCH_PAGE = "paper/bench.json", "docs/benchmarks.md"
+BENCH_COUNTS_JSON = "paper/bench_counts.json"  # `mpc-mass bench counts --json --out` (optional)
 COMPARE_RUN = "paper/figures/compare"  # the committed `mpc-mass paper` comparison
 MOVING_RUNS = MappingProxyType({"pick-place": "paper/figures/moving", "pick-place-panda":
                                 "paper/figures/moving-pick-place-panda",
@@ -437,7 +438,10 @@ def expected_files(root: Path) -> dict[Path, str]:
     from mpc_mass.paper.bench_page import benchmarks_page
 
     root = Path(root)
-    out = {root / BENCH_PAGE: benchmarks_page(json.loads((root / BENCH_JSON).read_text(encoding="utf-8")))}
+    counts = root / BENCH_COUNTS_JSON
+    out = {root / BENCH_PAGE: benchmarks_page(json.loads((root / BENCH_JSON).read_text(encoding="utf-8")),
+                                              json.loads(counts.read_text(encoding="utf-8")) if counts.is_file()
+                                              else None)}
     cache: dict[str, str] = {}
     for page in pages(root):
         if page not in out:

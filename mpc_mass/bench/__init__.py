@@ -1,4 +1,5 @@
-"""Benchmarks printed by `mpc-mass bench …`: medians and ratios measured side by side in one run."""
+"""Benchmarks printed by `mpc-mass bench …`: medians and ratios measured side by side in one run (wall times; the
+instruction counts of `bench counts` are in `mpc_mass.bench.counts`)."""
 
 from __future__ import annotations
 
@@ -110,38 +111,42 @@ def bench_dynamics(robot_names: list[str] | None = None, batch: int = 2000, seed
     return {"batch": batch, "robots": rows}
 
 
-def bare_dynamics_ms(robot, n: int = 2000, seed: int = 0) -> float:
-    """Return the mean wall time (ms) of the dynamics one closed-loop tick needs, measured over `n` random
-    configurations: Pinocchio's CRBA, the end-effector's frame Jacobian and ABA (each called from Python)."""
-    import time
-
-    import pinocchio as pin
-
+def bare_dynamics_calls(robot, qs: list[np.ndarray]) -> None:
+    """Run the dynamics one closed-loop tick needs once per configuration of `qs`: Pinocchio's CRBA, the
+    end-effector's frame Jacobian and ABA (each called from Python, at rest with zero torque)."""
     model, data = robot.model, robot.model.createData()
-    rng = np.random.default_rng(seed)
-    qs = [robot.random_q(rng) for _ in range(n)]
     v, tau, fid = np.zeros(model.nv), np.zeros(model.nv), robot.ee_frame_id
-    start = time.perf_counter()
     for q in qs:
         pin.crba(model, data, q)
         pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
         pin.aba(model, data, q, v, tau)
+
+
+def bare_dynamics_ms(robot, n: int = 2000, seed: int = 0) -> float:
+    """Return the mean wall time (ms) of `bare_dynamics_calls` per configuration, over `n` random configurations."""
+    rng = np.random.default_rng(seed)
+    qs = [robot.random_q(rng) for _ in range(n)]
+    start = time.perf_counter()
+    bare_dynamics_calls(robot, qs)
     return (time.perf_counter() - start) / n * 1e3
 
 
-def floor_tick_ms(robot, bodies: int, n: int = 2000, seed: int = 0) -> float:
-    """Return the mean wall time (ms) of the fewest calls from Python one tick needs, over `n` random states: forward
-    kinematics with velocities, frame placements, CRBA, the nonlinear effects, the joint Jacobians, one frame Jacobian
-    per candidate robot body (`bodies`), a Cholesky factor of M, one DAQP solve of the condensed QP (nv variables, the
-    torque rows) and ABA with the manifold integration. A benchmark reference, not a simulator."""
+def random_states(robot, n: int, seed: int = 0) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Return `n` random (q, v) states of `robot` (configuration; joint speeds uniform in ±1 rad/s)."""
+    rng = np.random.default_rng(seed)
+    return [(robot.random_q(rng), rng.uniform(-1.0, 1.0, robot.model.nv)) for _ in range(n)]
+
+
+def floor_calls(robot, states: list[tuple[np.ndarray, np.ndarray]], bodies: int) -> None:
+    """Run, once per state, the fewest calls from Python one tick needs: forward kinematics with velocities, frame
+    placements, CRBA, the nonlinear effects, the joint Jacobians, one frame Jacobian per candidate robot body
+    (`bodies`), a Cholesky factor of M, one DAQP solve of the condensed QP (nv variables, the torque rows) and ABA
+    with the manifold integration. A benchmark reference, not a simulator."""
     import daqp
 
     model, data = robot.model, robot.model.createData()
-    rng = np.random.default_rng(seed)
-    states = [(robot.random_q(rng), rng.uniform(-1.0, 1.0, model.nv)) for _ in range(n)]
     frames = [robot.ee_frame_id] * bodies
     a0 = np.zeros(model.nv)
-    start = time.perf_counter()
     for q, v in states:
         pin.forwardKinematics(model, data, q, v, a0)
         pin.updateFramePlacements(model, data)
@@ -154,6 +159,13 @@ def floor_tick_ms(robot, bodies: int, n: int = 2000, seed: int = 0) -> float:
         H = M.T @ M + np.eye(model.nv)
         a, *_ = daqp.solve(H, -(M.T @ h), M, robot.tau_max - h, -robot.tau_max - h)
         pin.integrate(model, q, (v + 1e-3 * pin.aba(model, data, q, v, M @ np.asarray(a) + h)) * 1e-3)
+
+
+def floor_tick_ms(robot, bodies: int, n: int = 2000, seed: int = 0) -> float:
+    """Return the mean wall time (ms) of `floor_calls` per state, over `n` random states."""
+    states = random_states(robot, n, seed)
+    start = time.perf_counter()
+    floor_calls(robot, states, bodies)
     return (time.perf_counter() - start) / n * 1e3
 
 
@@ -180,7 +192,7 @@ def bench_sim(duration_s: float = 5.0, formulation: str = "fixed", scenarios: tu
         numpy_log = run_episode(sc, chosen, SimSettings(progress=False, pair_law="numpy"))
         numpy_ms = numpy_log.wall_time_s / numpy_log.n * 1e3
         robot = sc.load_robot()
-        pairs = _pair_count(sc, robot)
+        pairs = pair_count(sc, robot)
         bare, floor = bare_dynamics_ms(robot), floor_tick_ms(robot, pairs[0])
         tick_ms = log.wall_time_s / log.n * 1e3
         phases = {k: round(v / log.n * 1e3, 4) for k, v in log.phase_wall_s.items()}
@@ -197,7 +209,7 @@ def bench_sim(duration_s: float = 5.0, formulation: str = "fixed", scenarios: tu
     return {"rows": rows}
 
 
-def _pair_count(scenario, robot) -> tuple[int, int]:
+def pair_count(scenario, robot) -> tuple[int, int]:
     """Return (robot bodies, human capsules) of a scenario's candidate contacts: the tool and the link capsules, the
     person's capsules."""
     from mpc_mass.human import HumanBody
