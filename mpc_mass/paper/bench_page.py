@@ -204,8 +204,9 @@ def _counts(counts: dict) -> str:
             "callgrind. The counts repeat from one process to the next to within 1 % whatever the machine is doing "
             "(`tests/test_bench_counts.py` checks it on a plain loop), "
             "so a change of the code shows in them where the wall-time ratios above drown it. They are not times: "
-            "the tick's instructions are mostly NumPy's and the interpreter's dispatch, which run faster per "
-            "instruction than the compiled dynamics, so the wall-time ratios above are larger.")
+            "a tick's instructions, mostly the interpreter's and NumPy's dispatch, and the bare dynamics', "
+            "Pinocchio's compiled code, do not take the same time each, so these ratios are not the wall-time "
+            "ratios above.")
     for r in rows:
         task = "hold" if r["scenario"] == "paper-circle" else "path"
         goal = TICK_GOAL_RATIOS[task]
