@@ -21,6 +21,7 @@ from mpc_mass.bounds.path_clairvoyant import (
 )
 from mpc_mass.bounds.path_plan_check import check_plan
 from mpc_mass.episode.scenarios import get_scenario
+from mpc_mass.paper.path_clairvoyant import usable
 
 SAMPLES = 4
 
@@ -101,6 +102,13 @@ def _plan(record: dict, key: str) -> PathPlan:
                     p["wall_s"], p["pairs_kept"], 1)
 
 
+def test_a_plan_is_replayed_only_if_it_holds_the_path_the_pairs_and_the_timing():
+    ok = {"pose_error_m": 1e-12, "pair_ratio": 0.999, "timing_m": 0.0}
+    assert usable(ok)
+    for key, bad in (("pose_error_m", 0.2), ("pair_ratio", 1.12), ("timing_m", -0.1)):  # the 40-sample free plan's
+        assert not usable({**ok, key: bad}), key
+
+
 def test_there_are_records_and_results_md_quotes_their_times_and_gain():
     assert RECORDS, "no committed path clairvoyant record"
     values = _values()
@@ -124,8 +132,13 @@ def test_a_committed_free_plan_rechecked_with_pinocchio_holds_the_pose_and_the_p
     plan = _plan(record, "free")
     assert np.asarray(record["arclength_m"]) == pytest.approx(np.r_[0.0, np.cumsum(pc.grid.ds)], abs=1e-12)
     chk = check_plan(pc, plan)
-    assert chk.pose_error_m < 1e-6 and chk.joint_range_rad <= 1e-8 and chk.joint_speed_ratio <= 1.0 + 1e-6
-    assert chk.pair_ratio <= 1.0 + 1e-3 and chk.timing_m >= -1e-6
+    if usable(record["free"]["check"]):
+        assert chk.pose_error_m < 1e-6 and chk.joint_range_rad <= 1e-8 and chk.joint_speed_ratio <= 1.0 + 1e-6
+        assert chk.pair_ratio <= 1.0 + 1e-3 and chk.timing_m >= -1e-6
+    else:  # an NLP stopped far from feasible: the re-check finds what the record says, and results.md replays nothing
+        assert not usable(dataclasses.asdict(chk))
+        assert chk.pose_error_m == pytest.approx(record["free"]["check"]["pose_error_m"], rel=1e-9)
+        assert "path_clairvoyant_" + path.stem.replace("-", "_") + "_replay_free_s" not in _values()
     assert chk.pair_ratio_mid == pytest.approx(_values()["path_clairvoyant_" + path.stem.replace("-", "_")
                                                          + "_free_pair_ratio_mid"], rel=1e-9)
 
@@ -137,6 +150,8 @@ def test_the_replayed_free_plan_runs_again_to_results_md_time(path):
     from mpc_mass.paper.path_clairvoyant import replay_values
 
     values, key = _values(), "path_clairvoyant_" + path.stem.replace("-", "_") + "_"
+    if not usable(json.loads(path.read_text(encoding="utf-8"))["free"]["check"]):
+        pytest.skip("this record's free plan breaks its constraints: it is not replayed (checked above)")
     again = replay_values(path, only=("replay_free",))
     assert again["replay_free_s"] == pytest.approx(values[key + "replay_free_s"], rel=1e-9)
     assert again["replay_free_ssm_violations"] == values[key + "replay_free_ssm_violations"]

@@ -6,8 +6,9 @@
 as the scenario file gives them): `fixed_best`, and `plan_replay` on the record's branch and free plans
 (`mpc_mass.posture.plan_replay`: the plan's angles at the path's arclength, the loop's own speed and safety
 layer), and rewrites the part. Values, per record, prefix `path_clairvoyant_<scenario>_<samples>_`:
-`branch_s`, `free_s` (the NLP's task times), `gain_pct` (100 (1 − free / branch)), `{branch,free}_pair_ratio_mid`
-(the worst pair's closing over its limit halfway between samples, re-checked with the NumPy law),
+`branch_s`, `free_s` (the NLP's task times), `gain_pct` (100 (1 − free / branch)), `{branch,free}_pair_ratio` and
+`{branch,free}_pair_ratio_mid` (the worst pair's closing over its limit at the samples and halfway between them,
+re-checked with the NumPy law; above 1 the plan breaks the law there),
 `fixed_best_s`, `replay_{branch,free}_s` (the loop's task times), `replay_free_gain_pct` (100 (1 − replay_free /
 fixed_best)), `replay_free_{ssm,contact}_violations` (ticks) and `replay_free_joint_speed_limit_pct`.
 """
@@ -44,6 +45,15 @@ def import_record(src: str | Path, root: Path) -> Path:
 
 
 RUNS = ("fixed_best", "replay_branch", "replay_free")  # the closed-loop episodes of one record
+# a plan is replayed only if its re-check holds the path (m), the pair law at the samples and the sample timing (m)
+USABLE_POSE_ERROR_M, USABLE_PAIR_RATIO, USABLE_TIMING_M = 1e-3, 1.001, -1e-6
+
+
+def usable(check: dict) -> bool:
+    """Return whether a plan's re-check (`path_plan_check.PlanCheck` as recorded) holds the path, the pair law at the
+    samples and the samples' timing: a plan that does not (an NLP stopped far from feasible) is not replayed."""
+    return (check["pose_error_m"] <= USABLE_POSE_ERROR_M and check["pair_ratio"] <= USABLE_PAIR_RATIO
+            and check["timing_m"] >= USABLE_TIMING_M)
 
 
 def replay_values(record_path: Path, only: tuple[str, ...] = RUNS) -> dict[str, float]:
@@ -59,15 +69,18 @@ def replay_values(record_path: Path, only: tuple[str, ...] = RUNS) -> dict[str, 
     robot = scenario.load_robot()
     values = {"branch_s": record["branch"]["task_time_s"], "free_s": record["free"]["task_time_s"],
               "gain_pct": 100.0 * (1.0 - record["free"]["task_time_s"] / record["branch"]["task_time_s"]),
-              "branch_pair_ratio_mid": record["branch"]["check"]["pair_ratio_mid"],
-              "free_pair_ratio_mid": record["free"]["check"]["pair_ratio_mid"]}
+              **{f"{plan}_pair_ratio{where}": record[plan]["check"][f"pair_ratio{where}"]
+                 for plan in ("branch", "free") for where in ("", "_mid")}}
     runs = {"fixed_best": load_formulation("fixed_best")}
     for plan in ("branch", "free"):
         runs[f"replay_{plan}"] = Formulation(
             name=f"plan_replay_{plan}", description="a path clairvoyant plan's postures replayed",
             generator="plan_replay", settings=Settings(plan_file=str(record_path), plan=plan), rate_hz=1000.0,
             qp_overrides={}, source=str(record_path), latency_s=0.0, tasks=("path",), start="fixed_best")
+    values["free_pose_error_m"] = record["free"]["check"]["pose_error_m"]
     for key in only:
+        if key.startswith("replay_") and not usable(record[key.removeprefix("replay_")]["check"]):
+            continue
         log = run_episode(scenario, runs[key], robot=robot)
         row = summarize(log, robot, formulation=runs[key].name, scenario=scenario.name, definition="khatib",
                         seed=scenario.seed)
@@ -76,7 +89,7 @@ def replay_values(record_path: Path, only: tuple[str, ...] = RUNS) -> dict[str, 
             values["replay_free_ssm_violations"] = float(row["ssm_violations"])
             values["replay_free_contact_violations"] = float(row["contact_violations"])
             values["replay_free_joint_speed_limit_pct"] = 100.0 * float(row["joint_speed_limit_fraction"])
-    if {"fixed_best", "replay_free"} <= set(only):
+    if {"fixed_best_s", "replay_free_s"} <= set(values):
         values["replay_free_gain_pct"] = 100.0 * (1.0 - values["replay_free_s"] / values["fixed_best_s"])
     return values
 
@@ -92,22 +105,27 @@ def path_clairvoyant_part(root: Path) -> tuple[str, dict[str, float]]:
         v = replay_values(path)
         values.update({_key(path) + k: x for k, x in v.items()})
         status = json.loads(path.read_text(encoding="utf-8"))["free"]["status"]
+        replayed = "replay_free_s" in v
+        free_loop = (f"{v['replay_free_s']:.3f} | {v['replay_free_gain_pct']:.2f} | "
+                     f"{int(v['replay_free_ssm_violations'])} / {int(v['replay_free_contact_violations'])}"
+                     if replayed else "not replayed | – | –")
         rows.append(f"| `{path.stem}` | {v['branch_s']:.3f} | {v['free_s']:.3f} ({status}) | {v['gain_pct']:.2f} | "
-                    f"{v['free_pair_ratio_mid']:.2f} | {v['fixed_best_s']:.3f} | {v['replay_branch_s']:.3f} | "
-                    f"{v['replay_free_s']:.3f} | {v['replay_free_gain_pct']:.2f} | "
-                    f"{int(v['replay_free_ssm_violations'])} / {int(v['replay_free_contact_violations'])} |")
+                    f"{v['free_pair_ratio']:.2f} / {v['free_pair_ratio_mid']:.2f} | {v['free_pose_error_m']:.2g} | "
+                    f"{v['fixed_best_s']:.3f} | {v['replay_branch_s']:.3f} | {free_loop} |")
     if not rows:
         return "", {}
     head = ("## The path clairvoyant NLP and its plans replayed in the loop\n\n"
             "Records in `path_clairvoyant/` (`mpc-mass path-clairvoyant SCENARIO --samples N --json FILE`, then "
-            "`mpc-mass paper --path-clairvoyant FILE`); NLP: the grid's task times on `fixed_best`'s branch and with "
-            "the posture free, the free plan's worst pair ratio halfway between samples; loop: the scenario's "
-            "seed, `fixed_best` and `plan_replay` of each plan.\n\n"
+            "`mpc-mass paper --path-clairvoyant FILE`); NLP: the grid's task times on `fixed_best`'s branch and "
+            "with the posture free, the free plan's worst pair ratio (closing speed over its limit, re-checked with "
+            "the NumPy law) at the samples and halfway between them, and its largest distance from the path; a plan "
+            f"is replayed only if it holds the path to {USABLE_POSE_ERROR_M * 1e3:g} mm, the pair law at the samples "
+            "and their timing; loop: the scenario's seed, `fixed_best` and `plan_replay` of each plan.\n\n"
             "| record (scenario_samples) | NLP branch [s] | NLP free [s] (IPOPT) | NLP gain [%] | "
-            "free: pair ratio halfway | "
+            "free: pair ratio at samples / halfway | free: off the path [m] | "
             "loop fixed_best [s] | loop replay branch [s] | loop replay free [s] | replay free vs fixed_best [%] | "
             "replay free SSM / contact viol [ticks] |\n| :--- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: "
-            "| ---: |\n")
+            "| ---: | ---: |\n")
     return head + "\n".join(rows) + "\n", values
 
 
