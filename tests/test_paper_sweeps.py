@@ -114,7 +114,7 @@ def test_pick_place_sweep_task_times_equal_numpy_and_scipy():
 RECORDED = ROOT / "studies" / "recorded"
 PFL_SWEEPS = [  # (sweep, its file, its scenarios, its variants)
     ("pick_place_pfl", ROOT / "studies" / "sweeps" / "pick_place_pfl.toml", ("pick-place-pfl",),
-     {"fixed_best", "nullspace_gradient_tuned", "iso_constant"}),
+     {"fixed_best", "nullspace_gradient_tuned", "iso_constant", "branch_following", "nullspace_progress_tuned"}),
     ("side_pass_pfl", ROOT / "studies" / "sweeps" / "side_pass_pfl.toml", ("side-pass-pfl",),
      {"fixed_best", "nullspace_gradient_motion", "nullspace_gradient", "iso_constant", "nullspace_progress",
       "branch_following", "nullspace_progress_tuned"}),

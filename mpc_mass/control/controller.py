@@ -118,9 +118,9 @@ class TorqueQP:
                        JointVelocityLimit(robot.v_max, s.dt)) + ((self.energy_limit,) if self.energy_limit else ()) \
             + ((self.energy_rows,) if self.energy_rows else ())
         self.qp = QPProblem(nv, self.tasks, self.limits)
-        self._backend = self._make_backend()
         self._boxes_of: ControlState | None = None  # the state whose box-limit data `_boxes` holds
         self._boxes: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._backend = self._make_backend()  # the generated backend's sample tick already asks for limit data
 
     def _make_backend(self) -> CvxpyBackend | CodegenBackend | DenseBackend:
         """Return the backend the settings ask for ("auto": the dense DAQP one; "cvxpygen": the generated OSQP,
