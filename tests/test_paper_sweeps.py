@@ -120,11 +120,11 @@ PFL_SWEEPS = [  # (sweep, its file, its scenarios, its variants)
       "branch_following", "nullspace_progress_tuned"}),
     ("pfl_cmu", RECORDED / "pfl_cmu.toml",
      ("studies/recorded/pick-place-pfl-cmu07_01.toml", "studies/recorded/pick-place-pfl-cmu02_02.toml"),
-     {"fixed_best", "nullspace_gradient_tuned", "iso_constant", "branch_following"}),
+     {"fixed_best", "nullspace_gradient_tuned", "iso_constant", "branch_following", "nullspace_progress_tuned"}),
     ("side_pass_pfl_cmu", RECORDED / "side_pass_pfl_cmu.toml",
      ("studies/recorded/side-pass-pfl-cmu07_01.toml", "studies/recorded/side-pass-pfl-cmu02_02.toml"),
      {"fixed_best", "nullspace_gradient_motion", "nullspace_gradient", "iso_constant", "nullspace_progress",
-      "branch_following"}),
+      "branch_following", "nullspace_progress_tuned"}),
 ]
 CLIPS = ("07_01.bvh", "02_02.bvh")  # studies/recorded/README.md: not committed
 
