@@ -22,6 +22,14 @@ def test_per_unit_and_dump_totals_by_hand():
         dump_totals("events: Ir\n")
 
 
+def test_without_valgrind_the_command_says_how_to_get_it(monkeypatch, capsys):
+    from mpc_mass.cli import main
+
+    monkeypatch.setattr(shutil, "which", lambda name: None)
+    assert main(["bench", "counts", "--scenarios", "paper-circle"]) == 2
+    assert "apt-get install valgrind" in capsys.readouterr().err
+
+
 def test_probe_does_each_piece_at_each_length_between_markers(monkeypatch):
     """Dump k + 1 is what ran between markers k and k + 1: the parser pairs dumps 2, 3 with the first piece at the
     two lengths, and so on; the probe must run the pieces in that order, one per marker interval."""

@@ -30,10 +30,10 @@ _TOTALS = re.compile(r"^totals:\s*(\d+)", re.MULTILINE)
 
 
 def valgrind() -> str:
-    """Return the path of `valgrind`, or raise RuntimeError saying how to get it."""
+    """Return the path of `valgrind`, or raise FileNotFoundError saying how to get it."""
     path = shutil.which("valgrind")
     if path is None:
-        raise RuntimeError("bench counts needs valgrind's callgrind on PATH (Debian: apt-get install valgrind)")
+        raise FileNotFoundError("bench counts needs valgrind's callgrind on PATH (Debian: apt-get install valgrind)")
     return path
 
 
