@@ -10,7 +10,9 @@ layer), and rewrites the part. Values, per record, prefix `path_clairvoyant_<sce
 `{branch,free}_pair_ratio_mid` (the worst pair's closing over its limit at the samples and halfway between them,
 re-checked with the NumPy law; above 1 the plan breaks the law there),
 `fixed_best_s`, `replay_{branch,free}_s` (the loop's task times), `replay_free_gain_pct` (100 (1 − replay_free /
-fixed_best)), `replay_free_{ssm,contact}_violations` (ticks) and `replay_free_joint_speed_limit_pct`.
+fixed_best)), `replay_free_{ssm,contact}_violations` (ticks) and `replay_free_joint_speed_limit_pct`; a plan
+whose re-check breaks the path, the pair law at the samples or their timing (`usable`) is not replayed, and its
+replay values are absent.
 """
 
 from __future__ import annotations
@@ -106,12 +108,13 @@ def path_clairvoyant_part(root: Path) -> tuple[str, dict[str, float]]:
         values.update({_key(path) + k: x for k, x in v.items()})
         status = json.loads(path.read_text(encoding="utf-8"))["free"]["status"]
         replayed = "replay_free_s" in v
+        branch_loop = f"{v['replay_branch_s']:.3f}" if "replay_branch_s" in v else "not replayed"
         free_loop = (f"{v['replay_free_s']:.3f} | {v['replay_free_gain_pct']:.2f} | "
                      f"{int(v['replay_free_ssm_violations'])} / {int(v['replay_free_contact_violations'])}"
                      if replayed else "not replayed | – | –")
         rows.append(f"| `{path.stem}` | {v['branch_s']:.3f} | {v['free_s']:.3f} ({status}) | {v['gain_pct']:.2f} | "
                     f"{v['free_pair_ratio']:.2f} / {v['free_pair_ratio_mid']:.2f} | {v['free_pose_error_m']:.2g} | "
-                    f"{v['fixed_best_s']:.3f} | {v['replay_branch_s']:.3f} | {free_loop} |")
+                    f"{v['fixed_best_s']:.3f} | {branch_loop} | {free_loop} |")
     if not rows:
         return "", {}
     head = ("## The path clairvoyant NLP and its plans replayed in the loop\n\n"
