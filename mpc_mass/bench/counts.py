@@ -74,11 +74,13 @@ def bench_counts(formulation: str = "fixed", scenarios: tuple[str, ...] | None =
     (`bench.bare_dynamics_calls`) and per state of the floor (`bench.floor_calls`) on its robot, and the tick over
     both, with the machine's description (the counts hardly depend on it; the package versions do)."""
     from mpc_mass.bench import SIM_SCENARIOS, machine
+    from mpc_mass.episode.scenarios import get_scenario
 
     rows = []
     for name in scenarios or SIM_SCENARIOS:
         per = {piece: per_unit(c, lengths) for piece, c in piece_counts(name, formulation, lengths).items()}
-        rows.append({"scenario": name, "formulation": formulation, "lengths": list(lengths),
+        rows.append({"scenario": name, "task": get_scenario(name).task.kind, "formulation": formulation,
+                     "lengths": list(lengths),
                      "tick_instructions": round(per["tick"]), "bare_dynamics_instructions": round(per["bare"]),
                      "floor_instructions": round(per["floor"]),
                      "tick_over_bare_dynamics": round(per["tick"] / per["bare"], 2),

@@ -155,22 +155,26 @@ class TorqueQP:
         """Return the `ControlState` of configuration q (nq) and velocity v (nv, rad/s)."""
         return ControlState.compute(self.robot, self._data, q, v)
 
-    def limit_data(self, state: ControlState, energy: EnergyBound | None = None) -> tuple:
-        """Return each limit's untightened data at `state`, in `limits` order (`evaluate(state, energy)`): the box
-        limits', which depend on the state alone, computed once per state (the safety layer asks for them too)."""
+    def _box_data(self, state: ControlState) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+        """Return the box limits' (lo, hi) at `state` by their index in `limits`: they depend on the state alone and
+        are computed once per state (the safety layer's actuation and the QP both ask for them)."""
         if self._boxes_of is not state:
             self._boxes_of = state
             self._boxes = {i: limit.evaluate(state) for i, limit in enumerate(self.limits)
                            if isinstance(limit, BoxLimit)}
-        return tuple(self._boxes[i] if i in self._boxes else limit.evaluate(state, energy)
-                     for i, limit in enumerate(self.limits))
+        return self._boxes
+
+    def limit_data(self, state: ControlState, energy: EnergyBound | None = None) -> tuple:
+        """Return each limit's untightened data at `state`, in `limits` order (`evaluate(state, energy)`; the box
+        limits' once per state)."""
+        boxes = self._box_data(state)
+        return tuple(boxes[i] if i in boxes else limit.evaluate(state, energy) for i, limit in enumerate(self.limits))
 
     def acceleration_box(self, state: ControlState) -> tuple[np.ndarray, np.ndarray]:
         """Return the intersection (lo, hi) of the box limits on the accelerations at `state`, untightened (rad/s²;
         ±inf without any)."""
         lo, hi = np.full(self.robot.nv, -np.inf), np.full(self.robot.nv, np.inf)
-        self.limit_data(state)
-        for i, (l_lim, h_lim) in self._boxes.items():
+        for i, (l_lim, h_lim) in self._box_data(state).items():
             if self.limits[i].block == "a":
                 lo, hi = np.maximum(lo, l_lim), np.minimum(hi, h_lim)
         return lo, hi

@@ -208,8 +208,7 @@ def _counts(counts: dict) -> str:
             "Pinocchio's compiled code, do not take the same time each, so these ratios are not the wall-time "
             "ratios above.")
     for r in rows:
-        task = "hold" if r["scenario"] == "paper-circle" else "path"
-        goal = TICK_GOAL_RATIOS[task]
+        goal = TICK_GOAL_RATIOS[r["task"]]
         text += (f" On `{r['scenario']}` a tick executes {r['tick_over_bare_dynamics']:.0f} times the bare "
                  f"dynamics' instructions (the performance issue's goal, for times: at most {goal:g}; "
                  f"{_met(r['tick_over_bare_dynamics'], goal)}).")
