@@ -165,8 +165,40 @@ def run_path_clairvoyant(args: argparse.Namespace, echo=print) -> int:
     return 0
 
 
+def run_walk_bound(args: argparse.Namespace, echo=print) -> int:
+    """Run `mpc-mass walk-bound`: print a hold scenario's walk bound (`mpc_mass.bounds.walk_bound`); `--json FILE`
+    writes its summary with the settings and versions."""
+    from mpc_mass.bounds.walk_bound import walk_bound
+    from mpc_mass.episode.logs import write_atomic
+    from mpc_mass.episode.provenance import package_versions
+    from mpc_mass.episode.scenarios import ScenarioError, get_scenario
+
+    scenario = get_scenario(args.scenario)
+    if scenario.task.kind != "hold":
+        raise ScenarioError(f"scenario {scenario.name!r} ({scenario.source}): walk-bound needs a hold task "
+                            f"(task.kind = 'hold'), got {scenario.task.kind!r}; a path task: mpc-mass arm-bound")
+    rotor = None if args.rotor is None else args.rotor == "on"
+    scenario = scenario.with_overrides(robot=args.robot, rotor_inertia=rotor)
+    summary = walk_bound(scenario, step_s=args.step, postures=args.postures).summary()
+    echo(f"{scenario.name} on {summary['robot']} (rotor inertia {'on' if summary['rotor_inertia'] else 'off'}): the "
+         "end-effector's allowed contact speed, mean over the person's declared motion (mpc_mass.bounds.walk_bound)")
+    for key, label in (("start_mean_m_s", "start posture held"), ("constant_mean_m_s", "best constant posture"),
+                       ("tracking_mean_m_s", "best posture path within the joint speeds"),
+                       ("free_mean_m_s", "best posture at every sample (free)")):
+        echo(f"  {label:<44} {summary[key]:7.3f} m/s")
+    echo(f"  posture path against the best constant posture: {summary['tracking_vs_constant_pct']:.1f} % faster")
+    echo("  closest regions: " + ", ".join(f"{k} {100 * v:.0f} %" for k, v in summary["regions"].items()))
+    if args.json:
+        record = {**summary, "settings": {"step_s": args.step, "postures": args.postures},
+                  "versions": package_versions()}
+        write_atomic(Path(args.json), json.dumps(record, indent=1))
+        echo(f"wrote {args.json}")
+    return 0
+
+
 def add_commands(sub: argparse._SubParsersAction) -> None:
-    """Add `clairvoyant`, `fixed-best`, `arm-bound` and `path-clairvoyant` to the command line's subparsers."""
+    """Add `clairvoyant`, `fixed-best`, `arm-bound`, `path-clairvoyant` and `walk-bound` to the command line's
+    subparsers."""
     p = sub.add_parser("clairvoyant", help="the clairvoyant bound: one offline OCP over the episode, human known")
     add_arguments(p)
     p.set_defaults(func=_cmd_clairvoyant)
@@ -195,3 +227,14 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--samples", type=positive_int, default=20, help="samples per path segment (default 20)")
     p.add_argument("--json", metavar="FILE", help="write both plans, their checks and the gain to FILE")
     p.set_defaults(func=run_path_clairvoyant)
+    p = sub.add_parser("walk-bound", help="a hold task's bound while the person moves: the end-effector's allowed "
+                       "contact speed, best constant posture against the best posture path (seconds)")
+    p.add_argument("scenario", metavar="SCENARIO", type=scenario_name, help="a shipped scenario's name or a file")
+    p.add_argument("--robot", type=robot_name, help="robot name (default: the scenario's; another robot holds its "
+                   "home pose)")
+    p.add_argument("--rotor", choices=("on", "off"), help="rotor inertia (default: the robot file's)")
+    p.add_argument("--step", type=positive_float, default=0.1, metavar="S", help="s between samples (default 0.1)")
+    p.add_argument("--postures", type=positive_int, default=120, help="postures spread along the self-motion "
+                   "(default 120; the start posture is added)")
+    p.add_argument("--json", metavar="FILE", help="write the summary, settings and versions to FILE")
+    p.set_defaults(func=run_walk_bound)

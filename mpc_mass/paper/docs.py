@@ -22,6 +22,7 @@ from pathlib import Path
 from types import MappingProxyType
 
 from mpc_mass.paper.results import markdown_table
+from mpc_mass.paper.walk_bound import walk_bound_table
 
 BLOCK_PATTERN = re.compile(r"<!-- (table|text):([A-Za-z0-9_-]+):begin -->\n(.*?)<!-- \1:\2:end -->", re.DOTALL)
 PAGES = ("README.md", "docs/*.md", "paper/README.md")  # the pages whose blocks are generated (globs below the root)
@@ -403,7 +404,7 @@ FRAGMENTS: Mapping[str, Callable[[Path], str]] = MappingProxyType({
     "pfl-cmu-sweep": baseline_sweep("pfl_cmu"), "side-pass-pfl-cmu-sweep": baseline_sweep("side_pass_pfl_cmu"),
     "moving-target": moving_target,
     "tunings": tunings, "formulation-descriptions": formulation_descriptions, "scenarios": scenario_list,
-    "paper-plans": paper_plans,
+    "paper-plans": paper_plans, "walk-bound": walk_bound_table,
 })
 
 

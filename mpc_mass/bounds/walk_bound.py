@@ -1,0 +1,135 @@
+"""What choosing postures could buy while the person moves around a held pose: the allowed contact speed of the
+end-effector's pair over the pose's self-motion and the person's declared motion, the best constant posture against
+the best posture path the joint speeds allow.
+
+The contact model is the seed's: the end-effector alone (its flange point) against the person's closest capsule,
+that capsule's ISO/TS 15066 region, the Khatib reflected mass along u (rotor inertia as the scenario says) and the
+allowed relative speed F / sqrt(mu K) of `mpc_mass.safety.iso15066.max_relative_speed` (transient contact unless the
+scenario forces quasi-static). The pose is held, so u and the region at time t are the same for every posture.
+
+The score of a posture path is the mean over the samples of its allowed speed: the distance per second a tool whose
+speed is capped there all the time could cover. `tracking` is the best path (dynamic programming over the sampled
+postures) whose every joint moves at most its speed limit between samples; `free` lets the posture jump. Both are
+upper bounds of what a posture strategy buys under this contact model (the cap binding at every instant, no joint
+acceleration limits, the other robot bodies ignored), not a simulated result.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mpc_mass.bounds.self_motion import self_motion, spread
+from mpc_mass.human import HumanBody, Sensor, make_motion
+from mpc_mass.model.reflected_mass import inverse_apparent_mass, reflected_mass_from_inverse
+from mpc_mass.safety.iso15066 import max_relative_speed
+
+STEP_S = 0.1  # s between time samples
+POSTURES = 120  # postures spread along the self-motion
+
+
+@dataclass(frozen=True)
+class WalkBound:
+    """The allowed speeds (m/s) of `postures` (K, nq) at the sample `times_s` (T,), `speeds` (K, T), with the
+    closest region per sample; `start` the index of the scenario's start posture, `path` the tracking path (T,)."""
+
+    scenario: str
+    robot: str
+    rotor_inertia: bool
+    times_s: np.ndarray
+    postures: np.ndarray
+    speeds: np.ndarray
+    regions: tuple[str, ...]
+    start: int
+    path: np.ndarray
+
+    @property
+    def start_mean(self) -> float:
+        """Mean allowed speed (m/s) of the scenario's start posture held throughout."""
+        return float(self.speeds[self.start].mean())
+
+    @property
+    def best_constant(self) -> int:
+        """Index of the posture with the highest mean allowed speed when held throughout."""
+        return int(np.argmax(self.speeds.mean(axis=1)))
+
+    @property
+    def constant_mean(self) -> float:
+        """Mean allowed speed (m/s) of the best constant posture."""
+        return float(self.speeds[self.best_constant].mean())
+
+    @property
+    def tracking_mean(self) -> float:
+        """Mean allowed speed (m/s) along the best joint-speed-feasible posture path."""
+        return float(self.speeds[self.path, np.arange(len(self.times_s))].mean())
+
+    @property
+    def free_mean(self) -> float:
+        """Mean over the samples of the best posture's allowed speed (m/s), the posture free to jump."""
+        return float(self.speeds.max(axis=0).mean())
+
+    def summary(self) -> dict:
+        """Return the means (m/s), the gains (%) and the regions' shares of the samples, for a record."""
+        def pct(a: float, b: float) -> float:
+            return 100.0 * (a / b - 1.0)
+
+        names, counts = np.unique(np.array(self.regions), return_counts=True)
+        return {"scenario": self.scenario, "robot": self.robot, "rotor_inertia": self.rotor_inertia,
+                "samples": len(self.times_s), "postures": len(self.postures), "start_mean_m_s": self.start_mean,
+                "constant_mean_m_s": self.constant_mean, "tracking_mean_m_s": self.tracking_mean,
+                "free_mean_m_s": self.free_mean, "constant_vs_start_pct": pct(self.constant_mean, self.start_mean),
+                "tracking_vs_constant_pct": pct(self.tracking_mean, self.constant_mean),
+                "free_vs_constant_pct": pct(self.free_mean, self.constant_mean),
+                "regions": {str(n): int(c) / len(self.regions) for n, c in zip(names, counts)}}
+
+
+def best_path(speeds: np.ndarray, reachable: np.ndarray) -> np.ndarray:
+    """Return the posture indices (T,) maximising the summed `speeds` (K, T) over paths whose consecutive indices
+    i -> j have `reachable[i, j]` (any start)."""
+    K, T = speeds.shape
+    value, back = speeds[:, 0].copy(), np.zeros((T, K), dtype=int)
+    for t in range(1, T):
+        options = np.where(reachable, value[:, None], -np.inf)  # (from i, to j)
+        back[t] = np.argmax(options, axis=0)
+        value = options[back[t], np.arange(K)] + speeds[:, t]
+    path = np.zeros(T, dtype=int)
+    path[-1] = int(np.argmax(value))
+    for t in range(T - 1, 0, -1):
+        path[t - 1] = back[t, path[t]]
+    return path
+
+
+def walk_bound(scenario, robot=None, step_s: float = STEP_S, postures: int = POSTURES) -> WalkBound:
+    """Return the walk bound of a hold scenario (module doc): its pose's self-motion through the start posture, the
+    person's declared motion (no perception latency, noise or randomisation) sampled every `step_s` s."""
+    if scenario.task.kind != "hold":
+        raise ValueError(f"scenario {scenario.name!r}: walk-bound needs a hold task, got {scenario.task.kind!r}")
+    robot = robot or scenario.load_robot()
+    target, q0 = scenario.task_and_start(robot)
+    curve, closed = self_motion(robot, target, q0)
+    theta = np.array([robot.angles(q) for q in curve])
+    nearest = int(np.argmin(np.linalg.norm(theta - robot.angles(q0), axis=1)))  # the start posture itself
+    keep = np.union1d(spread(curve, robot, postures, closed), [nearest])
+    curve, theta = curve[keep], theta[keep]
+    start = int(np.argmin(np.linalg.norm(theta - robot.angles(q0), axis=1)))
+    spec = scenario.human
+    sensor = Sensor(make_motion(spec.motion, **spec.params), HumanBody.adult(height=spec.height_m))
+    times = np.arange(0.0, scenario.duration_s, step_s)
+    seen = [sensor.perceived(float(t)).closest_to(target.translation.copy()) for t in times]
+    U, regions = np.array([p.u for p in seen]), tuple(str(p.region) for p in seen)
+    contact = "quasi_static" if scenario.safety.contact == "quasi_static" else "transient"
+    speeds = np.empty((len(curve), len(times)))
+    for k, q in enumerate(curve):
+        m = reflected_mass_from_inverse(inverse_apparent_mass(robot, q), U, "khatib")
+        for region in set(regions):
+            cols = np.array([r == region for r in regions])
+            speeds[k, cols] = max_relative_speed(region, m[cols], contact)
+    step = np.abs(theta[:, None, :] - theta[None, :, :])  # (from, to, joint)
+    reachable = np.all(step <= robot.v_max * step_s + 1e-12, axis=2)
+    rotor = bool(np.any(robot.model.armature > 0))
+    path = best_path(speeds, reachable)
+    return WalkBound(scenario.name, robot.name, rotor, times, curve, speeds, regions, start, path)
+
+
+__all__ = ["POSTURES", "STEP_S", "WalkBound", "best_path", "walk_bound"]

@@ -1,0 +1,109 @@
+"""The walk bound (`mpc_mass.bounds.walk_bound`): its posture path against brute force, its allowed speeds against
+Pinocchio and the ISO table by hand, its postures and path re-checked outside it, the committed records rerun."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from mpc_mass.bounds.walk_bound import best_path, walk_bound
+from mpc_mass.episode.scenarios import get_scenario
+from mpc_mass.model.kinematics import frame_pose
+
+ROOT = Path(__file__).resolve().parents[1]
+RECORDS = sorted((ROOT / "paper" / "walk_bound").glob("*.json"))
+REGIONS = {r["name"]: r for r in tomllib.loads(
+    (ROOT / "mpc_mass" / "data" / "iso_ts_15066_body_regions.toml").read_text())["region"]}
+
+
+@pytest.fixture(scope="module")
+def bound():
+    return walk_bound(get_scenario("paper-circle").with_overrides(duration_s=6.0), step_s=0.2, postures=40)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_best_path_is_the_best_of_every_feasible_path(seed):
+    """Independent reference: every path of a small instance enumerated."""
+    rng = np.random.default_rng(seed)
+    K, T = 4, 5
+    speeds = rng.uniform(0.2, 1.0, size=(K, T))
+    reachable = rng.uniform(size=(K, K)) < 0.5
+    np.fill_diagonal(reachable, True)
+    feasible = [p for p in itertools.product(range(K), repeat=T)
+                if all(reachable[a, b] for a, b in zip(p, p[1:]))]
+    best = max(sum(speeds[k, t] for t, k in enumerate(p)) for p in feasible)
+    path = best_path(speeds, reachable)
+    assert all(reachable[a, b] for a, b in zip(path, path[1:]))
+    assert speeds[path, np.arange(T)].sum() == pytest.approx(best, rel=1e-12)
+
+
+def test_allowed_speeds_are_pinocchio_and_the_iso_table_by_hand(bound):
+    """m_R = 1 / (uᵀ J M⁻¹ Jᵀ u) with Pinocchio's CRBA (armature included) and Jacobian, then F / sqrt(mu K) with the
+    region's values read from the data file (transient: twice the quasi-static force)."""
+    scenario = get_scenario("paper-circle")
+    robot = scenario.load_robot()
+    target, _ = scenario.task_and_start(robot)
+    model, data = robot.model, robot.model.createData()
+    from mpc_mass.human import HumanBody, Sensor, make_motion
+
+    spec = scenario.human
+    sensor = Sensor(make_motion(spec.motion, **spec.params), HumanBody.adult(height=spec.height_m))
+    for k in (0, bound.start, len(bound.postures) - 1):
+        q = bound.postures[k]
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        J = pin.computeFrameJacobian(model, data, q, robot.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)[:3]
+        for t_index in (0, 7, len(bound.times_s) - 1):
+            seen = sensor.perceived(float(bound.times_s[t_index])).closest_to(target.translation.copy())
+            u = (seen.human_point - target.translation) / np.linalg.norm(seen.human_point - target.translation)
+            m_r = 1.0 / float(u @ J @ np.linalg.solve(M, J.T @ u))
+            region = REGIONS[bound.regions[t_index]]
+            assert region["name"] == seen.region
+            m_h, K = region["effective_mass_kg"], region["spring_constant_N_per_mm"] * 1e3
+            mu = m_h * m_r / (m_h + m_r)
+            v = 2.0 * region["force_quasi_static_N"] / np.sqrt(mu * K)
+            assert bound.speeds[k, t_index] == pytest.approx(v, rel=1e-9)
+
+
+def test_postures_hold_the_pose_and_the_path_keeps_the_joint_speeds(bound):
+    """Re-checked outside the bound: Pinocchio's FK of every posture, the path's joint steps against v_max."""
+    scenario = get_scenario("paper-circle")
+    robot = scenario.load_robot()
+    target, q0 = scenario.task_and_start(robot)
+    for q in bound.postures:
+        pose = frame_pose(robot, q)
+        assert np.linalg.norm(pose.translation - target.translation) < 1e-9
+        assert np.linalg.norm(pin.log3(pose.rotation.T @ target.rotation)) < 1e-9
+    theta = np.array([robot.angles(q) for q in bound.postures[bound.path]])
+    assert np.all(np.abs(np.diff(theta, axis=0)) <= robot.v_max * 0.2 + 1e-12)
+    assert np.allclose(robot.angles(bound.postures[bound.start]), robot.angles(q0), atol=1e-9)
+    # the best constant posture is one feasible path, the free choice bounds every path
+    assert bound.start_mean <= bound.constant_mean <= bound.tracking_mean <= bound.free_mean + 1e-15
+
+
+def test_a_path_task_is_refused_with_its_name():
+    with pytest.raises(ValueError, match="pick-place.*hold task"):
+        walk_bound(get_scenario("pick-place"))
+
+
+@pytest.mark.parametrize("record", RECORDS, ids=[r.stem for r in RECORDS])
+def test_committed_records_rerun(record):
+    """Second run: each committed record's numbers from the bound computed again with its settings."""
+    saved = json.loads(record.read_text())
+    scenario = get_scenario(saved["scenario"]).with_overrides(robot=saved["robot"],
+                                                               rotor_inertia=saved["rotor_inertia"])
+    again = walk_bound(scenario, **saved["settings"]).summary()
+    for key in ("start_mean_m_s", "constant_mean_m_s", "tracking_mean_m_s", "free_mean_m_s",
+                "tracking_vs_constant_pct"):
+        assert again[key] == pytest.approx(saved[key], rel=1e-9), key
+    assert again["regions"] == pytest.approx(saved["regions"])
+
+
+def test_the_records_cover_the_shipped_redundant_arms():
+    assert {json.loads(r.read_text())["robot"] for r in RECORDS} >= {"lwr4plus", "lwr4plus_cad", "panda", "xarm7"}
