@@ -32,6 +32,7 @@ ALL_COLUMNS = (
     "generator_time_median_ms", "generator_time_p99_ms", "latency_s", "budget_misses", "realtime_ok",
     "qp_time_median_ms", "realtime_factor",
     "oracle_gap_mean_pct", "range_position_mean", "m_u_reduction_vs_fixed_max_pct", "m_u_reduction_vs_fixed_mean_pct",
+    "m_u_reduction_vs_fixed_best_max_pct", "m_u_reduction_vs_fixed_best_mean_pct",
 )
 
 

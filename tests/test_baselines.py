@@ -283,8 +283,6 @@ def test_the_fixed_best_command_writes_a_posture_episodes_can_start_from(tmp_pat
     robot = scenario.load_robot()
     target, q = scenario.task_and_start(robot, "fixed_best")
     assert np.allclose(np.degrees(robot.angles(q)), scenario.baselines.fixed_best_q_deg, atol=1e-5)
-    assert main(["fixed-best", "paper-circle"]) == 2  # a hold task: no path bound to minimise
-    assert "fixed_best needs a path task" in capsys.readouterr().err
 
 
 def test_a_pfl_scenarios_scan_ranks_postures_by_the_whole_arm_bound():

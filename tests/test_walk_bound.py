@@ -87,6 +87,49 @@ def test_postures_hold_the_pose_and_the_path_keeps_the_joint_speeds(bound):
     assert bound.start_mean <= bound.constant_mean <= bound.tracking_mean <= bound.free_mean + 1e-15
 
 
+def test_the_fixed_best_command_stores_the_highest_mean_speed_of_a_hold_task(tmp_path, capsys):
+    """`mpc-mass fixed-best` on a hold task writes the posture whose mean allowed speed, recomputed by hand from
+    Pinocchio and the ISO table for every sampled posture, is the highest; an episode of `fixed_best` starts there."""
+    from mpc_mass.cli import main
+    from mpc_mass.episode.scenarios import load_scenario, scenario_path
+    from mpc_mass.episode.simulate import Episode, SimSettings
+    from mpc_mass.formulations import load_formulation
+    from mpc_mass.human import HumanBody, Sensor, make_motion
+
+    text = scenario_path("paper-circle").read_text(encoding="utf-8")
+    path = tmp_path / "circle.toml"
+    path.write_text(text[: text.index("[baselines]")].replace("duration_s = 20.0", "duration_s = 4.0"))
+    assert main(["fixed-best", str(path), "--write", "--postures", "30"]) == 0
+    assert "wrote [baselines] fixed_best_q_deg" in capsys.readouterr().out
+    scenario = load_scenario(path)
+    robot = scenario.load_robot()
+    target, _ = scenario.task_and_start(robot)
+    bound = walk_bound(scenario, postures=30)
+    spec = scenario.human
+    sensor = Sensor(make_motion(spec.motion, **spec.params), HumanBody.adult(height=spec.height_m))
+    seen = [sensor.perceived(float(t)).closest_to(target.translation.copy()) for t in bound.times_s]
+    model, data = robot.model, robot.model.createData()
+    means = []
+    for q in bound.postures:
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        J = pin.computeFrameJacobian(model, data, q, robot.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)[:3]
+        speeds = []
+        for p in seen:
+            region = REGIONS[p.region]
+            m_r = 1.0 / float(p.u @ J @ np.linalg.solve(M, J.T @ p.u))
+            mu = 1.0 / (1.0 / region["effective_mass_kg"] + 1.0 / m_r)
+            speeds.append(2.0 * region["force_quasi_static_N"] / np.sqrt(mu * region["spring_constant_N_per_mm"] * 1e3))
+        means.append(np.mean(speeds))
+    best = int(np.argmax(means))
+    np.testing.assert_allclose(scenario.baselines.fixed_best_q_deg, np.degrees(robot.angles(bound.postures[best])),
+                               atol=1e-5)
+    assert means[best] > means[bound.start]
+    log = Episode(scenario.with_overrides(duration_s=0.05), load_formulation("fixed_best"),
+                  SimSettings(progress=False)).run()
+    np.testing.assert_allclose(np.degrees(log["q"][0]), scenario.baselines.fixed_best_q_deg, atol=1e-5)
+
+
 def test_a_path_task_is_refused_with_its_name():
     with pytest.raises(ValueError, match="pick-place.*hold task"):
         walk_bound(get_scenario("pick-place"))

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 
 from mpc_mass.shipped.arguments import positive_float, positive_int, robot_name, scenario_name
@@ -90,17 +91,32 @@ def _cmd_clairvoyant(args: argparse.Namespace) -> int:
 
 def run_fixed_best(args: argparse.Namespace, echo=print) -> int:
     """Run `mpc-mass fixed-best`: scan the scenario's start pose's self-motion, print the table; `--write` stores the
-    best posture in the scenario file's `[baselines]`."""
-    from mpc_mass.bounds.posture_scan import format_scan, scan_fixed_best, with_baselines
+    best posture in the scenario file's `[baselines]` (a hold task: the walk bound's best constant posture)."""
     from mpc_mass.episode.logs import write_atomic
     from mpc_mass.episode.scenarios import get_scenario, scenario_path
 
     scenario = get_scenario(args.scenario)
-    result = scan_fixed_best(scenario, postures=args.postures, samples=args.samples, bound=args.bound)
-    echo(format_scan(result))
+    if scenario.task.kind == "hold":
+        from mpc_mass.bounds.walk_bound import POSTURES, walk_bound, with_hold_baselines
+
+        result = walk_bound(scenario, postures=args.postures or POSTURES)
+        echo(f"fixed_best of {scenario.name} (a hold task, mpc_mass.bounds.walk_bound): {len(result.postures)} "
+             "postures of the held pose's self-motion, the mean allowed contact speed at the end-effector over the "
+             "declared motion [m/s], q [deg]")
+        for label, k, speed in (("start posture", result.start, result.start_mean),
+                                ("best constant", result.best_constant, result.constant_mean)):
+            angles = ", ".join(f"{math.degrees(v):.1f}" for v in result.theta[k])
+            echo(f"  {label:<14} {speed:.4f}  [{angles}]")
+        update = with_hold_baselines
+    else:
+        from mpc_mass.bounds.posture_scan import format_scan, scan_fixed_best, with_baselines
+
+        result = scan_fixed_best(scenario, postures=args.postures or 21, samples=args.samples, bound=args.bound)
+        echo(format_scan(result))
+        update = with_baselines
     if args.write:
         path = scenario_path(args.scenario)
-        write_atomic(path, with_baselines(path.read_text(encoding="utf-8"), result))
+        write_atomic(path, update(path.read_text(encoding="utf-8"), result))
         echo(f"wrote [baselines] fixed_best_q_deg into {path.resolve()}")
     return 0
 
@@ -203,12 +219,12 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     add_arguments(p)
     p.set_defaults(func=_cmd_clairvoyant)
     p = sub.add_parser("fixed-best", help="the fixed_best baseline's posture: scan the start pose's self-motion for "
-                       "the shortest time-optimal bound (path scenarios)")
+                       "the shortest time-optimal bound (path tasks) or the highest mean allowed speed (hold tasks)")
     p.add_argument("scenario", metavar="SCENARIO", type=scenario_name, help="a shipped scenario's name or a file")
     p.add_argument("--write", action="store_true", help="store the best posture in the scenario file ([baselines] "
                    "fixed_best_q_deg, which formulations with start = 'fixed_best' start from)")
-    p.add_argument("--postures", type=positive_int, default=21, help="postures spread along the self-motion "
-                   "(default 21; the start posture is added)")
+    p.add_argument("--postures", type=positive_int, help="postures spread along the self-motion (default 21 on a "
+                   "path, 120 on a hold task; the start posture is added)")
     p.add_argument("--samples", type=positive_int, default=41, help="bound samples per path leg (default 41)")
     p.add_argument("--bound", choices=("auto", "chest", "arm"), default="auto", help="the speed limit of the bound: "
                    "chest (the chest's contact speed at the tool), arm (the whole arm under power and force limiting, "

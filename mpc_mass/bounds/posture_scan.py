@@ -156,31 +156,34 @@ def format_scan(result: ScanResult) -> str:
 _BOUND_NAMES = {"chest": "the chest's contact speed at the tool", "arm": "the whole arm under power and force limiting"}
 
 
-def with_baselines(text: str, result: ScanResult) -> str:
+def replace_baselines(text: str, q_deg, comments: list[str]) -> str:
     """Return a scenario file's text with its `[baselines]` table (replaced if there is one, else appended) holding
-    the scan's best posture; the rest of the file, comments included, is kept."""
-    lines = text.splitlines()
+    `fixed_best_q_deg = q_deg` (deg) under the `comments` lines; the rest of the file, comments included, is kept."""
     out, inside = [], False
-    for line in lines:
-        header = line.strip().startswith("[")
-        if header:
+    for line in text.splitlines():
+        if line.strip().startswith("["):
             inside = line.strip() == "[baselines]"
         if not inside:
             out.append(line)
     while out and not out[-1].strip():
         out.pop()
-    best, start = result.best_row, result.start_row
-    angles = ", ".join(f"{v:.6f}" for v in best.q_deg)
-    out += ["", "[baselines]",
-            f"# fixed_best (`mpc-mass fixed-best {result.scenario} --write`, mpc_mass.bounds.posture_scan): the",
-            "# constant posture of the first waypoint's self-motion with the shortest time-optimal bound, "
-            f"{best.bound_s:.3f} s",
-            f"# (bound: {_BOUND_NAMES[result.bound]})",
-            f"# (the start posture's: {start.bound_s:.3f} s; m_R toward the chest {best.m_r_kg:.2f} kg, "
-            f"start {start.m_r_kg:.2f} kg)",
-            f"fixed_best_q_deg = [{angles}]"]
+    angles = ", ".join(f"{v:.6f}" for v in q_deg)
+    out += ["", "[baselines]", *(f"# {c}" for c in comments), f"fixed_best_q_deg = [{angles}]"]
     return "\n".join(out) + "\n"
 
 
+def with_baselines(text: str, result: ScanResult) -> str:
+    """Return a scenario file's text with its `[baselines]` holding the scan's best posture (`replace_baselines`)."""
+    best, start = result.best_row, result.start_row
+    return replace_baselines(text, best.q_deg, [
+        f"fixed_best (`mpc-mass fixed-best {result.scenario} --write`, mpc_mass.bounds.posture_scan): the",
+        "constant posture of the first waypoint's self-motion with the shortest time-optimal bound, "
+        f"{best.bound_s:.3f} s",
+        f"(bound: {_BOUND_NAMES[result.bound]})",
+        f"(the start posture's: {start.bound_s:.3f} s; m_R toward the chest {best.m_r_kg:.2f} kg, "
+        f"start {start.m_r_kg:.2f} kg)"])
+
+
 __all__ = ["BOUNDS", "ScanResult", "ScanRow", "arm_posture_bound", "best_index", "format_scan", "null_direction",
-           "posture_bound", "resolve_bound", "scan_fixed_best", "self_motion", "spread", "with_baselines"]
+           "posture_bound", "replace_baselines", "resolve_bound", "scan_fixed_best", "self_motion", "spread",
+           "with_baselines"]

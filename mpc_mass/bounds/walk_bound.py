@@ -31,14 +31,16 @@ POSTURES = 120  # postures spread along the self-motion
 
 @dataclass(frozen=True)
 class WalkBound:
-    """The allowed speeds (m/s) of `postures` (K, nq) at the sample `times_s` (T,), `speeds` (K, T), with the
-    closest region per sample; `start` the index of the scenario's start posture, `path` the tracking path (T,)."""
+    """The allowed speeds (m/s) of `postures` (K, nq; `theta` their joint angles, rad) at the sample `times_s` (T,),
+    `speeds` (K, T), with the closest region per sample; `start` the index of the scenario's start posture, `path`
+    the tracking path (T,)."""
 
     scenario: str
     robot: str
     rotor_inertia: bool
     times_s: np.ndarray
     postures: np.ndarray
+    theta: np.ndarray
     speeds: np.ndarray
     regions: tuple[str, ...]
     start: int
@@ -82,6 +84,17 @@ class WalkBound:
                 "tracking_vs_constant_pct": pct(self.tracking_mean, self.constant_mean),
                 "free_vs_constant_pct": pct(self.free_mean, self.constant_mean),
                 "regions": {str(n): int(c) / len(self.regions) for n, c in zip(names, counts)}}
+
+
+def with_hold_baselines(text: str, bound: WalkBound) -> str:
+    """Return a hold scenario file's text with `[baselines] fixed_best_q_deg`: the walk bound's best constant
+    posture (deg), the highest mean allowed speed at the end-effector over the declared motion."""
+    from mpc_mass.bounds.posture_scan import replace_baselines
+
+    return replace_baselines(text, [float(v) for v in np.degrees(bound.theta[bound.best_constant])], [
+        f"fixed_best (`mpc-mass fixed-best {bound.scenario} --write`, mpc_mass.bounds.walk_bound): the constant",
+        "posture of the held pose's self-motion with the highest mean allowed contact speed at the end-effector over",
+        f"the declared motion, {bound.constant_mean:.4f} m/s (the start posture's: {bound.start_mean:.4f} m/s)"])
 
 
 def best_path(speeds: np.ndarray, reachable: np.ndarray) -> np.ndarray:
@@ -129,7 +142,7 @@ def walk_bound(scenario, robot=None, step_s: float = STEP_S, postures: int = POS
     reachable = np.all(step <= robot.v_max * step_s + 1e-12, axis=2)
     rotor = bool(np.any(robot.model.armature > 0))
     path = best_path(speeds, reachable)
-    return WalkBound(scenario.name, robot.name, rotor, times, curve, speeds, regions, start, path)
+    return WalkBound(scenario.name, robot.name, rotor, times, curve, theta, speeds, regions, start, path)
 
 
-__all__ = ["POSTURES", "STEP_S", "WalkBound", "best_path", "walk_bound"]
+__all__ = ["POSTURES", "STEP_S", "WalkBound", "best_path", "walk_bound", "with_hold_baselines"]

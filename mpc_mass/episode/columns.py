@@ -147,6 +147,10 @@ COLUMNS: tuple[Column, ...] = (  # in summary.csv's order; counters follow, in t
            False),
     Column("m_u_reduction_vs_fixed_mean_pct", "%", ".1f", "mean vs fixed [%]", "reduction of mean m_u against fixed",
            False),
+    Column("m_u_reduction_vs_fixed_best_max_pct", "%", ".1f", "max vs fixed_best [%]",
+           "reduction of max m_u against fixed_best (the best constant posture), when it ran", False),
+    Column("m_u_reduction_vs_fixed_best_mean_pct", "%", ".1f", "mean vs fixed_best [%]",
+           "reduction of mean m_u against fixed_best (the best constant posture), when it ran", False),
     # moving tasks (path scenarios only; absent from a hold task's row)
     Column("task_time_s", "s", ".2f", "task time [s]", "time to finish the scenario's cycles (extrapolated from the"
            " progress when unfinished: see task_unfinished)", True, True),

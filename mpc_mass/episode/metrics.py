@@ -226,15 +226,18 @@ def reduction_pct(baseline: float, value: float) -> float:
 
 
 def add_reductions(rows: list[dict], baseline: str) -> list[dict]:
-    """Return copies of rows with m_u_reduction_vs_fixed_{max,mean}_pct (%) against the row named `baseline`."""
+    """Return copies of rows with m_u_reduction_vs_fixed_{max,mean}_pct (%) against the row named `baseline` and,
+    when a `fixed_best` row is there too, m_u_reduction_vs_fixed_best_{max,mean}_pct (%) against it."""
     matches = [r for r in rows if r["formulation"] == baseline]
     if len(matches) != 1:
         names = [r["formulation"] for r in rows]
         raise ValueError(f"baseline {baseline!r} must name exactly one row; formulations: {names}")
-    base = matches[0]
-    return [{**r,
-             "m_u_reduction_vs_fixed_max_pct": reduction_pct(base["m_u_max"], r["m_u_max"]),
-             "m_u_reduction_vs_fixed_mean_pct": reduction_pct(base["m_u_mean"], r["m_u_mean"])} for r in rows]
+    bases = {"fixed": matches[0]}
+    best = [r for r in rows if r["formulation"] == "fixed_best"]
+    if len(best) == 1 and "m_u_max" in best[0]:
+        bases["fixed_best"] = best[0]
+    return [{**r, **{f"m_u_reduction_vs_{name}_{stat}_pct": reduction_pct(base[f"m_u_{stat}"], r[f"m_u_{stat}"])
+                     for name, base in bases.items() for stat in ("max", "mean")}} for r in rows]
 
 
 def bounds_csv_text(bounds: Mapping[str, np.ndarray]) -> str:

@@ -78,8 +78,8 @@ from mpc_mass.plots.style import (
 
 FIG2_FORMULATIONS = ("fixed", "nullspace_gradient")
 # every shipped formulation of hold tasks, in the comparison's order (the path ones run in `mpc-mass paper --moving`)
-FULL_FORMULATIONS = ("fixed", "nullspace_gradient", "nullspace_gradient_motion", "oracle_tracking", "mpc", "mpc_rti",
-                     "mpc_fatrop", "mpc_rti_fast", "mpc_fast", "nullspace_gradient_tuned")
+FULL_FORMULATIONS = ("fixed", "fixed_best", "nullspace_gradient", "nullspace_gradient_motion", "oracle_tracking", "mpc",
+                     "mpc_rti", "mpc_fatrop", "mpc_rti_fast", "mpc_fast", "nullspace_gradient_tuned")
 FAST_FORMULATIONS = ("fixed", "nullspace_gradient", "oracle_tracking", "mpc_rti")
 FAST_DURATION_S = 1.5
 FAST_ORACLE_EVERY_S = 0.75

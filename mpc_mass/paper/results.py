@@ -53,7 +53,8 @@ JSON_BLOCK_PATTERN = re.compile(r"```json\n(.*?)\n```", re.DOTALL)
 # results.md's per-formulation tables: registry column names (json key, header and format from the registry)
 SUMMARY_TABLE = (
     "m_u_min", "m_u_max", "m_u_mean", "m_u_reduction_vs_fixed_max_pct", "m_u_reduction_vs_fixed_mean_pct",
-    "m_u_reduction_vs_fixed_instant_max_pct", "m_u_oracle_mean", "oracle_gap_mean_pct", "range_position_mean",
+    "m_u_reduction_vs_fixed_instant_max_pct", "m_u_reduction_vs_fixed_best_max_pct",
+    "m_u_reduction_vs_fixed_best_mean_pct", "m_u_oracle_mean", "oracle_gap_mean_pct", "range_position_mean",
 )
 QUALITY_TABLE = (
     "pose_error_max_mm", "orientation_error_max_deg", "joint_limit_violations", "joint_limit_excess_max_deg",

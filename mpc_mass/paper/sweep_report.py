@@ -27,7 +27,8 @@ from mpc_mass.bounds.sweep import gap_stats, read_clairvoyant
 from mpc_mass.sweep.figures import read_stats, read_summary
 from mpc_mass.sweep.stats import METRICS, UNITS, sweep_stats
 
-SECOND_BASELINES = ("branch_following",)  # no-strategy baselines every variant is also paired against, where swept
+# no-strategy baselines every variant is also paired against, where swept (the best constant posture, the branch)
+SECOND_BASELINES = ("fixed_best", "branch_following")
 
 
 def slug(text: str) -> str:
@@ -35,15 +36,23 @@ def slug(text: str) -> str:
     return re.sub(r"[^0-9a-zA-Z]+", "_", text).strip("_").lower()
 
 
+def with_second_baselines(rows: list[dict], stats: list[dict]) -> list[dict]:
+    """Return `stats` (a sweep's `stats.csv` rows) with the paired rows against each of `SECOND_BASELINES` the sweep
+    holds and does not already pair against, recomputed from its summary `rows`."""
+    primary = {s["baseline"] for s in stats if s["kind"] == "paired_vs_baseline"}
+    out = list(stats)
+    for second in SECOND_BASELINES:
+        if second not in primary and any(r["variant"] == second for r in rows):
+            out += [s for s in sweep_stats(rows, second) if s["kind"] == "paired_vs_baseline"]
+    return out
+
+
 def sweep_values(out: str | Path) -> dict[str, float]:
     """Return the flat json values of a sweep folder (kg, s, %, p-values; see the module docstring)."""
     out = Path(out)
     name = slug(json.loads((out / "sweep.json").read_text())["sweep"]["name"])
-    rows, stats = read_summary(out), read_stats(out)
-    primary = {s["baseline"] for s in stats if s["kind"] == "paired_vs_baseline"}
-    for second in SECOND_BASELINES:
-        if second not in primary and any(r["variant"] == second for r in rows):
-            stats += [s for s in sweep_stats(rows, second) if s["kind"] == "paired_vs_baseline"]
+    rows = read_summary(out)
+    stats = with_second_baselines(rows, read_stats(out))
     durations = sorted({r["duration_s"] for r in rows})
     values: dict[str, float] = {f"sweep_{name}_cells": len(rows),
                                 f"sweep_{name}_humans": len({r["seed"] for r in rows})}
@@ -76,7 +85,8 @@ def sweep_markdown(out: str | Path) -> str:
 
     out = Path(out)
     config = json.loads((out / "sweep.json").read_text())["sweep"]
-    rows, stats = read_summary(out), read_stats(out)
+    rows = read_summary(out)
+    stats = with_second_baselines(rows, read_stats(out))
     masses_only = all(s["metric"] in METRICS for s in stats)
     robots = sorted({r["robot"] for r in rows})
     durations = sorted({r["duration_s"] for r in rows})
@@ -90,10 +100,11 @@ def sweep_markdown(out: str | Path) -> str:
         ["variant", "metric", "n", "median", "IQR", "mean", "95 % CI"],
         [[f"`{s['variant']}`", s["metric"], s["n"], f"{s['median']:.3f}", f"{s['iqr']:.3f}", f"{s['mean']:.3f}",
           f"[{s['ci_low']:.3f}, {s['ci_high']:.3f}]"] for s in per], "llrrrrr"))
-    paired = [s for s in stats if s["kind"] == "paired_vs_baseline"]
-    if paired:
+    paired_all = [s for s in stats if s["kind"] == "paired_vs_baseline"]
+    for baseline in dict.fromkeys(s["baseline"] for s in paired_all):
+        paired = [s for s in paired_all if s["baseline"] == baseline]
         lower = "lower mass" if masses_only else "lower mass, shorter task"
-        lines += ["", f"Differences paired per human against `{paired[0]['baseline']}` (negative: {lower}):", ""]
+        lines += ["", f"Differences paired per human against `{baseline}` (negative: {lower}):", ""]
         lines.append(markdown_table(
             ["variant", "metric", "n", "mean", "95 % CI", "Wilcoxon p", "win rate [%]"],
             [[f"`{s['variant']}`", s["metric"], s["n"], f"{s['mean']:.3f}", f"[{s['ci_low']:.3f}, {s['ci_high']:.3f}]",
