@@ -75,7 +75,7 @@ def write(tmp_path: Path, text: str, name: str = "s.toml") -> Path:
 # ------------------------------------------------------------------------------------------------ shipped files
 def test_shipped_scenarios_are_the_repository_files():
     assert set(scenario_names()) == {"approach", "paper-circle", "pick-place", "pick-place-panda", "pick-place-pfl",
-                                    "pick-place-walk", "side-pass-pfl"}
+                                    "pick-place-walk", "side-pass-pfl", "xarm7-circle"}
     assert {p.name: p.read_bytes() for p in shipped_scenarios()} == {
         p.name: p.read_bytes() for p in (ROOT / "scenarios").glob("*.toml")}
     assert (ROOT / "mpc_mass" / "shipped" / "scenarios").is_symlink()

@@ -150,3 +150,59 @@ def test_committed_records_rerun(record):
 
 def test_the_records_cover_the_shipped_redundant_arms():
     assert {json.loads(r.read_text())["robot"] for r in RECORDS} >= {"lwr4plus", "lwr4plus_cad", "panda", "xarm7"}
+
+
+def test_logged_mean_speed_is_the_iso_table_by_hand():
+    rng = np.random.default_rng(3)
+    names = ["chest", "thighs_knees", "hands_fingers", "face"]
+    regions = np.array([names[i] for i in rng.integers(0, len(names), size=50)], dtype=object)
+    m = rng.uniform(1.0, 30.0, size=50)
+    by_hand = []
+    for mi, r in zip(m, regions):
+        reg = REGIONS[r]
+        mu = 1.0 / (1.0 / reg["effective_mass_kg"] + 1.0 / mi)
+        by_hand.append(2.0 * reg["force_quasi_static_N"] / np.sqrt(mu * reg["spring_constant_N_per_mm"] * 1e3))
+    from mpc_mass.bounds.walk_bound import logged_mean_speed
+
+    assert logged_mean_speed(m, regions) == pytest.approx(np.mean(by_hand), rel=1e-12)
+
+
+def test_a_compare_run_is_scored_at_its_logged_masses(tmp_path):
+    """A short run of `fixed_best` and `fixed` on xarm7-circle: `fixed_best`'s logged mean speed is the one of its
+    stored posture by hand (Pinocchio, the person's closest point at each tick, the ISO table), and the scores are
+    refused for another scenario's bound."""
+    from mpc_mass.bounds.walk_bound import score_run
+    from mpc_mass.cli import main
+    from mpc_mass.human import HumanBody, Sensor, make_motion
+
+    out = tmp_path / "run"
+    assert main(["compare", "--scenario", "xarm7-circle", "--formulations", "fixed_best", "fixed", "--duration",
+                 "1", "--no-oracle", "--workers", "1", "--out", str(out)]) == 0
+    scenario = get_scenario("xarm7-circle").with_overrides(duration_s=1.0)
+    bound = walk_bound(scenario, step_s=0.05, postures=30)
+    rows = {r["formulation"]: r for r in score_run(bound, out)}
+    robot = scenario.load_robot()
+    target, q = scenario.task_and_start(robot, "fixed_best")
+    model, data = robot.model, robot.model.createData()
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    J = pin.computeFrameJacobian(model, data, q, robot.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)[:3]
+    spec = scenario.human
+    sensor = Sensor(make_motion(spec.motion, **spec.params), HumanBody.adult(height=spec.height_m))
+    speeds = []
+    for t in np.arange(1000) * 1e-3:
+        p = sensor.perceived(float(t)).closest_to(target.translation.copy())
+        reg = REGIONS[p.region]
+        m_r = 1.0 / float(p.u @ J @ np.linalg.solve(M, J.T @ p.u))
+        mu = 1.0 / (1.0 / reg["effective_mass_kg"] + 1.0 / m_r)
+        speeds.append(2.0 * reg["force_quasi_static_N"] / np.sqrt(mu * reg["spring_constant_N_per_mm"] * 1e3))
+    assert rows["fixed_best"]["mean_speed_m_s"] == pytest.approx(np.mean(speeds), rel=1e-4)
+    room = bound.tracking_mean - bound.constant_mean
+    assert room > 0
+    for r in rows.values():
+        assert r["share_of_room_pct"] == pytest.approx(100 * (r["mean_speed_m_s"] - bound.constant_mean) / room)
+    with pytest.raises(ValueError, match="not of the bound's"):
+        score_run(walk_bound(get_scenario("paper-circle").with_overrides(duration_s=1.0), step_s=0.1, postures=10),
+                  out)
+    with pytest.raises(ValueError, match="the bound covers 2 s"):
+        score_run(walk_bound(scenario.with_overrides(duration_s=2.0), step_s=0.1, postures=10), out)

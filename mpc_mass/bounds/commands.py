@@ -184,7 +184,7 @@ def run_path_clairvoyant(args: argparse.Namespace, echo=print) -> int:
 def run_walk_bound(args: argparse.Namespace, echo=print) -> int:
     """Run `mpc-mass walk-bound`: print a hold scenario's walk bound (`mpc_mass.bounds.walk_bound`); `--json FILE`
     writes its summary with the settings and versions."""
-    from mpc_mass.bounds.walk_bound import walk_bound
+    from mpc_mass.bounds.walk_bound import score_run, walk_bound
     from mpc_mass.episode.logs import write_atomic
     from mpc_mass.episode.provenance import package_versions
     from mpc_mass.episode.scenarios import ScenarioError, get_scenario
@@ -195,7 +195,8 @@ def run_walk_bound(args: argparse.Namespace, echo=print) -> int:
                             f"(task.kind = 'hold'), got {scenario.task.kind!r}; a path task: mpc-mass arm-bound")
     rotor = None if args.rotor is None else args.rotor == "on"
     scenario = scenario.with_overrides(robot=args.robot, rotor_inertia=rotor)
-    summary = walk_bound(scenario, step_s=args.step, postures=args.postures).summary()
+    bound = walk_bound(scenario, step_s=args.step, postures=args.postures)
+    summary = bound.summary()
     echo(f"{scenario.name} on {summary['robot']} (rotor inertia {'on' if summary['rotor_inertia'] else 'off'}): the "
          "end-effector's allowed contact speed, mean over the person's declared motion (mpc_mass.bounds.walk_bound)")
     for key, label in (("start_mean_m_s", "start posture held"), ("constant_mean_m_s", "best constant posture"),
@@ -204,9 +205,20 @@ def run_walk_bound(args: argparse.Namespace, echo=print) -> int:
         echo(f"  {label:<44} {summary[key]:7.3f} m/s")
     echo(f"  posture path against the best constant posture: {summary['tracking_vs_constant_pct']:.1f} % faster")
     echo("  closest regions: " + ", ".join(f"{k} {100 * v:.0f} %" for k, v in summary["regions"].items()))
+    scored = None
+    if args.run:
+        contact = "quasi_static" if scenario.safety.contact == "quasi_static" else "transient"
+        scored = score_run(bound, args.run, contact)
+        echo(f"  the run {args.run}: mean allowed speed at the end-effector, its gain over the best constant posture "
+             "and its share of the posture path's room")
+        for r in scored:
+            echo(f"    {r['formulation']:<26} {r['mean_speed_m_s']:7.3f} m/s  {r['vs_constant_pct']:+6.1f} %  "
+                 f"{r['share_of_room_pct']:6.0f} % of the room")
     if args.json:
         record = {**summary, "settings": {"step_s": args.step, "postures": args.postures},
                   "versions": package_versions()}
+        if scored is not None:
+            record["run"] = {"dir": str(args.run), "formulations": scored}
         write_atomic(Path(args.json), json.dumps(record, indent=1))
         echo(f"wrote {args.json}")
     return 0
@@ -252,5 +264,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--step", type=positive_float, default=0.1, metavar="S", help="s between samples (default 0.1)")
     p.add_argument("--postures", type=positive_int, default=120, help="postures spread along the self-motion "
                    "(default 120; the start posture is added)")
-    p.add_argument("--json", metavar="FILE", help="write the summary, settings and versions to FILE")
+    p.add_argument("--run", metavar="RUN_DIR", help="also score a `mpc-mass compare` run of the scenario: each "
+                   "formulation's mean allowed speed at the end-effector from its log, and its share of the room")
+    p.add_argument("--json", metavar="FILE", help="write the summary, settings, versions (and --run's scores) to FILE")
     p.set_defaults(func=run_walk_bound)

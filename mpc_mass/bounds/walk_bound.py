@@ -86,6 +86,53 @@ class WalkBound:
                 "regions": {str(n): int(c) / len(self.regions) for n, c in zip(names, counts)}}
 
 
+def logged_mean_speed(m_u: np.ndarray, regions, contact: str = "transient") -> float:
+    """Return the mean over ticks of the allowed contact speed (m/s) at logged reflected masses `m_u` (kg) toward
+    the logged `regions` (the bound's law at the episode's own masses)."""
+    m_u, regions = np.asarray(m_u, dtype=float), np.asarray(regions, dtype=object)
+    speeds = np.empty(len(m_u))
+    for region in set(regions.tolist()):
+        cols = regions == region
+        speeds[cols] = max_relative_speed(str(region), m_u[cols], contact)
+    return float(speeds.mean())
+
+
+def score_run(bound: WalkBound, run_dir, contact: str = "transient") -> list[dict]:
+    """Return per formulation of a `mpc-mass compare` run of the bound's scenario its mean allowed speed at the
+    end-effector (m/s; its log's `m_u_true`, the Khatib mass along the true u, and `region`) and its share of the
+    bound's room: 100 (speed − best constant) / (tracking − best constant) (%). ValueError for a run of another
+    scenario, robot or duration, another definition, or a perceived person that is not the true one."""
+    import json
+    from pathlib import Path
+
+    from mpc_mass.episode.logs import log_path, read_log
+
+    run_dir = Path(run_dir)
+    config = json.loads((run_dir / "config.json").read_text(encoding="utf-8"))
+    scenario, human = config["scenario"], config["scenario"]["human"]
+    if (scenario["name"], config["robot"]) != (bound.scenario, bound.robot):
+        raise ValueError(f"{run_dir}: a run of {scenario['name']!r} on {config['robot']!r}, not of the bound's "
+                         f"{bound.scenario!r} on {bound.robot!r}")
+    if config["definition"] != "khatib" or human.get("latency_s") or human.get("noise_std_m") \
+            or human.get("dropout_rate_hz"):
+        raise ValueError(f"{run_dir}: the bound scores the Khatib mass of a perfectly perceived person; this run has "
+                         f"definition {config['definition']!r} and latency/noise/dropouts {human.get('latency_s')}/"
+                         f"{human.get('noise_std_m')}/{human.get('dropout_rate_hz')}")
+    span = len(bound.times_s) * (bound.times_s[1] - bound.times_s[0]) if len(bound.times_s) > 1 else 0.0
+    if abs(float(scenario["duration_s"]) - span) > 1e-6:
+        raise ValueError(f"{run_dir}: a run of {scenario['duration_s']} s, the bound covers {span:g} s (give the bound "
+                         "the run's duration)")
+    room = bound.tracking_mean - bound.constant_mean
+    rows = []
+    for entry in config["formulations"]:
+        log = read_log(log_path(run_dir / "logs", entry["name"]))
+        speed = logged_mean_speed(log["m_u_true"], log["region"], contact)
+        rows.append({"formulation": entry["name"], "mean_speed_m_s": speed,
+                     "vs_constant_pct": 100.0 * (speed / bound.constant_mean - 1.0),
+                     "share_of_room_pct": 100.0 * (speed - bound.constant_mean) / room if room > 0 else float("nan")})
+    return rows
+
+
 def with_hold_baselines(text: str, bound: WalkBound) -> str:
     """Return a hold scenario file's text with `[baselines] fixed_best_q_deg`: the walk bound's best constant
     posture (deg), the highest mean allowed speed at the end-effector over the declared motion."""
@@ -145,4 +192,5 @@ def walk_bound(scenario, robot=None, step_s: float = STEP_S, postures: int = POS
     return WalkBound(scenario.name, robot.name, rotor, times, curve, theta, speeds, regions, start, path)
 
 
-__all__ = ["POSTURES", "STEP_S", "WalkBound", "best_path", "walk_bound", "with_hold_baselines"]
+__all__ = ["POSTURES", "STEP_S", "WalkBound", "best_path", "logged_mean_speed", "score_run", "walk_bound",
+           "with_hold_baselines"]
