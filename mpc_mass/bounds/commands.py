@@ -213,7 +213,7 @@ def run_walk_bound(args: argparse.Namespace, echo=print) -> int:
              "and its share of the posture path's room")
         for r in scored:
             echo(f"    {r['formulation']:<26} {r['mean_speed_m_s']:7.3f} m/s  {r['vs_constant_pct']:+6.1f} %  "
-                 f"{r['share_of_room_pct']:6.0f} % of the room")
+                 f"{r['share_of_room_pct']:6.0f} % of the room, lowest {r['lowest_speed_m_s']:.3f} m/s")
     if args.json:
         record = {**summary, "settings": {"step_s": args.step, "postures": args.postures},
                   "versions": package_versions()}

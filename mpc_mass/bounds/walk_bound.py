@@ -86,20 +86,26 @@ class WalkBound:
                 "regions": {str(n): int(c) / len(self.regions) for n, c in zip(names, counts)}}
 
 
-def logged_mean_speed(m_u: np.ndarray, regions, contact: str = "transient") -> float:
-    """Return the mean over ticks of the allowed contact speed (m/s) at logged reflected masses `m_u` (kg) toward
-    the logged `regions` (the bound's law at the episode's own masses)."""
+def logged_speeds(m_u: np.ndarray, regions, contact: str = "transient") -> np.ndarray:
+    """Return per tick the allowed contact speed (m/s) at logged reflected masses `m_u` (kg) toward the logged
+    `regions` (the bound's law at the episode's own masses)."""
     m_u, regions = np.asarray(m_u, dtype=float), np.asarray(regions, dtype=object)
     speeds = np.empty(len(m_u))
     for region in set(regions.tolist()):
         cols = regions == region
         speeds[cols] = max_relative_speed(str(region), m_u[cols], contact)
-    return float(speeds.mean())
+    return speeds
+
+
+def logged_mean_speed(m_u: np.ndarray, regions, contact: str = "transient") -> float:
+    """Return the mean over ticks of `logged_speeds` (m/s)."""
+    return float(logged_speeds(m_u, regions, contact).mean())
 
 
 def score_run(bound: WalkBound, run_dir, contact: str = "transient") -> list[dict]:
     """Return per formulation of a `mpc-mass compare` run of the bound's scenario its mean allowed speed at the
-    end-effector (m/s; its log's `m_u_true`, the Khatib mass along the true u, and `region`) and its share of the
+    end-effector (m/s; its log's `m_u_true`, the Khatib mass along the true u, and `region`), its lowest (m/s: the
+    speed a constant limit would have to keep) and its share of the
     bound's room: 100 (speed − best constant) / (tracking − best constant) (%). ValueError for a run of another
     scenario, robot or duration, another definition, or a perceived person that is not the true one."""
     import json
@@ -126,8 +132,9 @@ def score_run(bound: WalkBound, run_dir, contact: str = "transient") -> list[dic
     rows = []
     for entry in config["formulations"]:
         log = read_log(log_path(run_dir / "logs", entry["name"]))
-        speed = logged_mean_speed(log["m_u_true"], log["region"], contact)
-        rows.append({"formulation": entry["name"], "mean_speed_m_s": speed,
+        speeds = logged_speeds(log["m_u_true"], log["region"], contact)
+        speed = float(speeds.mean())
+        rows.append({"formulation": entry["name"], "mean_speed_m_s": speed, "lowest_speed_m_s": float(speeds.min()),
                      "vs_constant_pct": 100.0 * (speed / bound.constant_mean - 1.0),
                      "share_of_room_pct": 100.0 * (speed - bound.constant_mean) / room if room > 0 else float("nan")})
     return rows
@@ -192,5 +199,5 @@ def walk_bound(scenario, robot=None, step_s: float = STEP_S, postures: int = POS
     return WalkBound(scenario.name, robot.name, rotor, times, curve, theta, speeds, regions, start, path)
 
 
-__all__ = ["POSTURES", "STEP_S", "WalkBound", "best_path", "logged_mean_speed", "score_run", "walk_bound",
-           "with_hold_baselines"]
+__all__ = ["POSTURES", "STEP_S", "WalkBound", "best_path", "logged_mean_speed", "logged_speeds", "score_run",
+           "walk_bound", "with_hold_baselines"]

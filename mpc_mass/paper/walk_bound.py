@@ -28,10 +28,12 @@ def walk_bound_table(root: Path) -> str:
             continue
         lines += ["", f"`{r['scenario']}` on `{r['robot']}`, its comparison (`mpc-mass compare`, the seed's person, "
                   f"{r['samples'] * r['settings']['step_s']:g} s) scored at each formulation's logged masses: the mean "
-                  "allowed speed at the end-effector, its gain over the best constant posture and its share of the "
-                  "posture path's room (`mpc-mass walk-bound --run`):", "",
-                  "| formulation | mean allowed speed [m/s] | vs best constant [%] | share of the room [%] |",
-                  "| :--- | ---: | ---: | ---: |"]
+                  "allowed speed at the end-effector, its gain over the best constant posture, its share of the "
+                  "posture path's room and the lowest allowed speed of the episode (what a constant limit would have "
+                  "to keep; `mpc-mass walk-bound --run`):", "",
+                  "| formulation | mean allowed speed [m/s] | vs best constant [%] | share of the room [%] "
+                  "| lowest allowed speed [m/s] |",
+                  "| :--- | ---: | ---: | ---: | ---: |"]
         lines += [f"| `{f['formulation']}` | {f['mean_speed_m_s']:.3f} | {f['vs_constant_pct']:.1f} "
-                  f"| {f['share_of_room_pct']:.0f} |" for f in r["run"]["formulations"]]
+                  f"| {f['share_of_room_pct']:.0f} | {f['lowest_speed_m_s']:.3f} |" for f in r["run"]["formulations"]]
     return "\n".join(lines)
