@@ -190,13 +190,16 @@ class OCPProblem:
         closing = np.zeros((npts, N + 1))
         if human_closing is not None and npts:
             closing = np.broadcast_to(np.asarray(human_closing, dtype=float).reshape(npts, -1), (npts, N + 1))
-        targets = [target] * (N + 1) if isinstance(target, pin.SE3) else list(target)
-        if len(targets) != N + 1:
-            raise ValueError(f"pack_params: {len(targets)} targets for {N + 1} knots")
-        poses = [np.r_[T.translation, T.rotation.reshape(-1, order="F")] for T in targets]
-        knots = [np.r_[directions[k], point_directions[:, k, :].T.reshape(-1, order="F"), E, inv_mh, closing[:, k],
-                       poses[k]] for k in range(N + 1)]
-        return np.concatenate([self.robot.angles(q), np.asarray(v, dtype=float)] + knots)
+        if isinstance(target, pin.SE3):
+            poses = np.broadcast_to(np.r_[target.translation, target.rotation.reshape(-1, order="F")], (N + 1, 12))
+        else:
+            if len(target) != N + 1:
+                raise ValueError(f"pack_params: {len(target)} targets for {N + 1} knots")
+            poses = np.array([np.r_[T.translation, T.rotation.reshape(-1, order="F")] for T in target])
+        # one row per knot: u_dir, every point's direction (point by point), E, 1/m_H, c_h, p_T, R_T
+        knots = np.hstack([directions, point_directions.transpose(1, 0, 2).reshape(N + 1, 3 * npts),
+                           np.broadcast_to(E, (N + 1, npts)), np.broadcast_to(inv_mh, (N + 1, npts)), closing.T, poses])
+        return np.concatenate([self.robot.angles(q), np.asarray(v, dtype=float), knots.ravel()])
 
     # ---------------------------------------------------------------- the knot function
     def _knot_outputs(self) -> list:
