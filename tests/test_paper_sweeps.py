@@ -375,3 +375,33 @@ def test_what_paper_md_says_of_the_mpc_on_panda_and_of_the_cad_inertias():
     values = parse_results_json(RESULTS_MD.read_text(encoding="utf-8"))
     ratio = values["sweep_lwr4plus_cad_fixed_m_u_mean_median_kg"] / values["sweep_lwr4plus_fixed_m_u_mean_median_kg"]
     assert 0.15 < ratio < 0.25
+
+
+HOLD_VS_FIXED_BEST = ("paper_1000_lwr4plus", "xarm7_circle")  # hold sweeps with the best constant posture swept
+
+
+@pytest.mark.parametrize("name", HOLD_VS_FIXED_BEST)
+def test_hold_sweeps_pair_every_variant_against_fixed_best_as_numpy_and_scipy_do(name):
+    """results.md's differences paired per human against `fixed_best` (the mass metrics: mean, win rate, Wilcoxon
+    p), recomputed from the committed summary.csv; every human has every variant; the sweep's cells are its file's."""
+    from scipy.stats import wilcoxon
+
+    from mpc_mass.sweep import load_sweep
+
+    values = parse_results_json(RESULTS_MD.read_text(encoding="utf-8"))
+    rows = _rows(SWEEPS / name)
+    spec = load_sweep(ROOT / "studies" / "sweeps" / f"{name}.toml")
+    assert {r["cell_id"] for r in rows} == {c.id for c in spec.cells()}
+    best = {r["seed"]: r for r in rows if r["variant"] == "fixed_best"}
+    variants = {r["variant"] for r in rows} - {"fixed_best"}
+    assert best and variants
+    for variant in variants:
+        sel = [r for r in rows if r["variant"] == variant]
+        assert {r["seed"] for r in sel} == set(best)
+        for metric in ("m_u_mean", "m_u_max"):
+            d = np.array([r[metric] - best[r["seed"]][metric] for r in sel])
+            head = f"sweep_{name}_{variant}_vs_fixed_best_{metric}"
+            assert values[f"{head}_n"] == d.size
+            assert values[f"{head}_mean_kg"] == pytest.approx(d.mean(), rel=1e-9, abs=1e-12)
+            assert values[f"{head}_win_rate_pct"] == pytest.approx(100 * np.mean(d < 0))
+            assert values[f"{head}_wilcoxon_p"] == pytest.approx(wilcoxon(d).pvalue, rel=1e-9)

@@ -184,7 +184,7 @@ def run_path_clairvoyant(args: argparse.Namespace, echo=print) -> int:
 def run_walk_bound(args: argparse.Namespace, echo=print) -> int:
     """Run `mpc-mass walk-bound`: print a hold scenario's walk bound (`mpc_mass.bounds.walk_bound`); `--json FILE`
     writes its summary with the settings and versions."""
-    from mpc_mass.bounds.walk_bound import score_run, walk_bound
+    from mpc_mass.bounds.walk_bound import contact_of, score_run, walk_bound
     from mpc_mass.episode.logs import write_atomic
     from mpc_mass.episode.provenance import package_versions
     from mpc_mass.episode.scenarios import ScenarioError, get_scenario
@@ -207,8 +207,7 @@ def run_walk_bound(args: argparse.Namespace, echo=print) -> int:
     echo("  closest regions: " + ", ".join(f"{k} {100 * v:.0f} %" for k, v in summary["regions"].items()))
     scored = None
     if args.run:
-        contact = "quasi_static" if scenario.safety.contact == "quasi_static" else "transient"
-        scored = score_run(bound, args.run, contact)
+        scored = score_run(bound, args.run, contact_of(scenario))
         echo(f"  the run {args.run}: mean allowed speed at the end-effector, its gain over the best constant posture "
              "and its share of the posture path's room")
         for r in scored:

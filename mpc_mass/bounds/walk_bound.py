@@ -86,6 +86,12 @@ class WalkBound:
                 "regions": {str(n): int(c) / len(self.regions) for n, c in zip(names, counts)}}
 
 
+def contact_of(scenario) -> str:
+    """Return the contact type of the end-effector's limit: quasi-static where the scenario forces it, else
+    transient (as the loop's `e_toward_human`)."""
+    return "quasi_static" if scenario.safety.contact == "quasi_static" else "transient"
+
+
 def logged_speeds(m_u: np.ndarray, regions, contact: str = "transient") -> np.ndarray:
     """Return per tick the allowed contact speed (m/s) at logged reflected masses `m_u` (kg) toward the logged
     `regions` (the bound's law at the episode's own masses)."""
@@ -105,9 +111,9 @@ def logged_mean_speed(m_u: np.ndarray, regions, contact: str = "transient") -> f
 def score_run(bound: WalkBound, run_dir, contact: str = "transient") -> list[dict]:
     """Return per formulation of a `mpc-mass compare` run of the bound's scenario its mean allowed speed at the
     end-effector (m/s; its log's `m_u_true`, the Khatib mass along the true u, and `region`), its lowest (m/s: the
-    speed a constant limit would have to keep) and its share of the
-    bound's room: 100 (speed − best constant) / (tracking − best constant) (%). ValueError for a run of another
-    scenario, robot or duration, another definition, or a perceived person that is not the true one."""
+    speed a constant limit would have to keep) and its share of the bound's room, 100 (speed − best constant) /
+    (tracking − best constant) (%). ValueError for a run of another scenario, robot or duration, another
+    definition, or a perceived person that is not the true one."""
     import json
     from pathlib import Path
 
@@ -185,13 +191,9 @@ def walk_bound(scenario, robot=None, step_s: float = STEP_S, postures: int = POS
     times = np.arange(0.0, scenario.duration_s, step_s)
     seen = [sensor.perceived(float(t)).closest_to(target.translation.copy()) for t in times]
     U, regions = np.array([p.u for p in seen]), tuple(str(p.region) for p in seen)
-    contact = "quasi_static" if scenario.safety.contact == "quasi_static" else "transient"
-    speeds = np.empty((len(curve), len(times)))
-    for k, q in enumerate(curve):
-        m = reflected_mass_from_inverse(inverse_apparent_mass(robot, q), U, "khatib")
-        for region in set(regions):
-            cols = np.array([r == region for r in regions])
-            speeds[k, cols] = max_relative_speed(region, m[cols], contact)
+    contact = contact_of(scenario)
+    speeds = np.array([logged_speeds(reflected_mass_from_inverse(inverse_apparent_mass(robot, q), U, "khatib"),
+                                     regions, contact) for q in curve])
     step = np.abs(theta[:, None, :] - theta[None, :, :])  # (from, to, joint)
     reachable = np.all(step <= robot.v_max * step_s + 1e-12, axis=2)
     rotor = bool(np.any(robot.model.armature > 0))
@@ -199,5 +201,5 @@ def walk_bound(scenario, robot=None, step_s: float = STEP_S, postures: int = POS
     return WalkBound(scenario.name, robot.name, rotor, times, curve, theta, speeds, regions, start, path)
 
 
-__all__ = ["POSTURES", "STEP_S", "WalkBound", "best_path", "logged_mean_speed", "logged_speeds", "score_run",
-           "walk_bound", "with_hold_baselines"]
+__all__ = ["POSTURES", "STEP_S", "WalkBound", "best_path", "contact_of", "logged_mean_speed", "logged_speeds",
+           "score_run", "walk_bound", "with_hold_baselines"]
