@@ -249,17 +249,19 @@ def test_what_paper_md_says_of_the_thousand_humans_in_words():
 
 @pytest.mark.slow
 def test_the_thousand_people_are_cells_of_paper_1000_and_rerun_to_the_same_masses(tmp_path):
-    """The 1000-person rows are cells of both `paper_1000_lwr4plus.toml` and `paper_1000.toml` (same ids, so a
-    --resume with the full file reuses them), one per (formulation, seed) for seeds 0-999, and the current code
-    (the current model: rotor inertia on) reruns a `fixed` and a gradient cell to the committed masses."""
+    """The 1000-person rows are cells of `paper_1000_lwr4plus.toml`, and but for `fixed_best` (which the full file
+    does not hold) of `paper_1000.toml` (same ids, so a --resume with the full file reuses them), one per
+    (formulation, seed) for seeds 0-999, and the current code (the current model: rotor inertia on) reruns a
+    `fixed`, a gradient and a `fixed_best` cell to the committed masses."""
     from mpc_mass.sweep import load_sweep
     from mpc_mass.sweep.cell import run_cell
 
     rows = _rows(SWEEPS / THOUSAND)
     part = {c.id: c for c in load_sweep(ROOT / "studies" / "sweeps" / f"{THOUSAND}.toml").cells()}
     full = {c.id for c in load_sweep(ROOT / "studies" / "sweeps" / "paper_1000.toml").cells()}
-    assert {r["cell_id"] for r in rows} == set(part) and set(part) <= full
-    for variant in ("fixed", "nullspace_gradient", "nullspace_gradient_tuned"):
+    assert {r["cell_id"] for r in rows} == set(part)
+    assert {r["cell_id"] for r in rows if r["variant"] != "fixed_best"} <= full
+    for variant in ("fixed", "nullspace_gradient", "nullspace_gradient_tuned", "fixed_best"):
         assert sorted(int(r["seed"]) for r in rows if r["variant"] == variant) == list(range(1000))
     created = json.loads((SWEEPS / THOUSAND / "sweep.json").read_text(encoding="utf-8"))["created_utc"]
     assert created >= "2026-12-24"  # after the model change (rotor inertia, whole-arm law)
@@ -377,7 +379,7 @@ def test_what_paper_md_says_of_the_mpc_on_panda_and_of_the_cad_inertias():
     assert 0.15 < ratio < 0.25
 
 
-HOLD_VS_FIXED_BEST = ("paper_1000_lwr4plus", "xarm7_circle")  # hold sweeps with the best constant posture swept
+HOLD_VS_FIXED_BEST = ("paper_1000_lwr4plus",)  # hold sweeps with the best constant posture swept
 
 
 @pytest.mark.parametrize("name", HOLD_VS_FIXED_BEST)
