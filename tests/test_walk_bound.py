@@ -206,3 +206,49 @@ def test_a_compare_run_is_scored_at_its_logged_masses(tmp_path):
                   out)
     with pytest.raises(ValueError, match="the bound covers 2 s"):
         score_run(walk_bound(scenario.with_overrides(duration_s=2.0), step_s=0.1, postures=10), out)
+
+
+def test_a_sweep_is_scored_per_human_at_its_cells_masses(tmp_path):
+    """Two randomised xarm7-circle people, 1 s: each `fixed_best` cell's mean allowed speed is the one of the stored
+    posture by hand against that person's circle (the randomised scenario rebuilt here), and the statistics are the
+    rows' means."""
+    from mpc_mass.bounds.walk_sweep import read_walk_bound, sweep_walk_bound, walk_stats
+    from mpc_mass.episode.randomise import randomised
+    from mpc_mass.human import HumanBody, Sensor, make_motion
+    from mpc_mass.sweep.run import run_sweep
+    from mpc_mass.sweep.spec import sweep_from_dict
+
+    spec = sweep_from_dict({"name": "walk_test", "robots": ["xarm7"], "scenarios": ["xarm7-circle"],
+                            "formulations": ["fixed_best", "nullspace_gradient_motion"], "baseline": "fixed_best",
+                            "seeds": {"start": 60100, "count": 2}, "duration_s": 1.0, "randomise": True})
+    out = tmp_path / "sweep"
+    run_sweep(spec, out, scheduler="serial", progress=False, figures=False)
+    rows = sweep_walk_bound(out, step_s=0.05, postures=20, echo=lambda _: None)
+    read = read_walk_bound(out)
+    assert len(read) == len(rows) == 4
+    for a, b in zip(read, rows):
+        assert a["variant"] == b["variant"] and a["seed"] == b["seed"]
+        assert a["mean_speed_m_s"] == pytest.approx(b["mean_speed_m_s"], rel=1e-12)
+    for seed in (60100, 60101):
+        scenario, _ = randomised(get_scenario("xarm7-circle").with_overrides(duration_s=1.0, seed=seed))
+        robot = scenario.load_robot()
+        target, q = scenario.task_and_start(robot, "fixed_best")
+        model, data = robot.model, robot.model.createData()
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        J = pin.computeFrameJacobian(model, data, q, robot.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)[:3]
+        spec_h = scenario.human
+        sensor = Sensor(make_motion(spec_h.motion, **spec_h.params), HumanBody.adult(height=spec_h.height_m))
+        speeds = []
+        for t in np.arange(1000) * 1e-3:
+            p = sensor.perceived(float(t)).closest_to(target.translation.copy())
+            reg = REGIONS[p.region]
+            m_r = 1.0 / float(p.u @ J @ np.linalg.solve(M, J.T @ p.u))
+            mu = 1.0 / (1.0 / reg["effective_mass_kg"] + 1.0 / m_r)
+            speeds.append(2.0 * reg["force_quasi_static_N"] / np.sqrt(mu * reg["spring_constant_N_per_mm"] * 1e3))
+        row = next(r for r in rows if r["seed"] == seed and r["variant"] == "fixed_best")
+        assert row["mean_speed_m_s"] == pytest.approx(np.mean(speeds), rel=1e-4)
+        assert row["lowest_speed_m_s"] == pytest.approx(np.min(speeds), rel=1e-3)
+    for s in walk_stats(rows):
+        sel = [r for r in rows if r["variant"] == s["variant"]]
+        assert s["n"] == 2 and s["gain_mean_pct"] == pytest.approx(np.mean([r["vs_constant_pct"] for r in sel]))

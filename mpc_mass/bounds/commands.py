@@ -189,6 +189,18 @@ def run_walk_bound(args: argparse.Namespace, echo=print) -> int:
     from mpc_mass.episode.provenance import package_versions
     from mpc_mass.episode.scenarios import ScenarioError, get_scenario
 
+    if (args.sweep is None) == (args.scenario is None):
+        raise ValueError("give a SCENARIO or --sweep SWEEP_DIR (one of them)")
+    if args.sweep is not None:
+        from mpc_mass.bounds.walk_sweep import FILE, sweep_walk_bound, walk_stats
+
+        rows = sweep_walk_bound(args.sweep, step_s=args.step, postures=args.postures, echo=echo)
+        for s in walk_stats(rows):
+            echo(f"  {s['variant']:<26} {s['n']} humans: {s['gain_mean_pct']:+.1f} % over the best constant posture "
+                 f"(room {s['room_mean_pct']:.1f} %), {s['share_mean_pct']:.0f} % of the room, lowest speed "
+                 f"{s['lowest_mean_m_s']:.3f} m/s on average")
+        echo(f"wrote {Path(args.sweep) / FILE}")
+        return 0
     scenario = get_scenario(args.scenario)
     if scenario.task.kind != "hold":
         raise ScenarioError(f"scenario {scenario.name!r} ({scenario.source}): walk-bound needs a hold task "
@@ -256,7 +268,10 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run_path_clairvoyant)
     p = sub.add_parser("walk-bound", help="a hold task's bound while the person moves: the end-effector's allowed "
                        "contact speed, best constant posture against the best posture path (seconds)")
-    p.add_argument("scenario", metavar="SCENARIO", type=scenario_name, help="a shipped scenario's name or a file")
+    p.add_argument("scenario", metavar="SCENARIO", nargs="?", type=scenario_name,
+                   help="a shipped scenario's name or a file (or --sweep)")
+    p.add_argument("--sweep", metavar="SWEEP_DIR", help="instead: bound every human of a finished hold sweep and score "
+                   "its cells (walk_bound.csv there; mpc_mass.bounds.walk_sweep)")
     p.add_argument("--robot", type=robot_name, help="robot name (default: the scenario's; another robot holds its "
                    "home pose)")
     p.add_argument("--rotor", choices=("on", "off"), help="rotor inertia (default: the robot file's)")

@@ -86,6 +86,15 @@ class WalkBound:
                 "regions": {str(n): int(c) / len(self.regions) for n, c in zip(names, counts)}}
 
 
+def person_seen_from(scenario, point: np.ndarray, times: np.ndarray) -> tuple[np.ndarray, tuple[str, ...]]:
+    """Return, at each time (s), the unit direction (world) from `point` (m, world) to the scenario's declared person
+    (no latency, noise or dropouts) and the region of the closest capsule: (T, 3), T names."""
+    spec = scenario.human
+    sensor = Sensor(make_motion(spec.motion, **spec.params), HumanBody.adult(height=spec.height_m))
+    seen = [sensor.perceived(float(t)).closest_to(np.array(point, dtype=float)) for t in times]
+    return np.array([p.u for p in seen]), tuple(str(p.region) for p in seen)
+
+
 def contact_of(scenario) -> str:
     """Return the contact type of the end-effector's limit: quasi-static where the scenario forces it, else
     transient (as the loop's `e_toward_human`)."""
@@ -186,11 +195,8 @@ def walk_bound(scenario, robot=None, step_s: float = STEP_S, postures: int = POS
     keep = np.union1d(spread(curve, robot, postures, closed), [nearest])
     curve, theta = curve[keep], theta[keep]
     start = int(np.argmin(np.linalg.norm(theta - robot.angles(q0), axis=1)))
-    spec = scenario.human
-    sensor = Sensor(make_motion(spec.motion, **spec.params), HumanBody.adult(height=spec.height_m))
     times = np.arange(0.0, scenario.duration_s, step_s)
-    seen = [sensor.perceived(float(t)).closest_to(target.translation.copy()) for t in times]
-    U, regions = np.array([p.u for p in seen]), tuple(str(p.region) for p in seen)
+    U, regions = person_seen_from(scenario, target.translation, times)
     contact = contact_of(scenario)
     speeds = np.array([logged_speeds(reflected_mass_from_inverse(inverse_apparent_mass(robot, q), U, "khatib"),
                                      regions, contact) for q in curve])
@@ -202,4 +208,4 @@ def walk_bound(scenario, robot=None, step_s: float = STEP_S, postures: int = POS
 
 
 __all__ = ["POSTURES", "STEP_S", "WalkBound", "best_path", "contact_of", "logged_mean_speed", "logged_speeds",
-           "score_run", "walk_bound", "with_hold_baselines"]
+           "person_seen_from", "score_run", "walk_bound", "with_hold_baselines"]

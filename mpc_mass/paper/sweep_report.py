@@ -24,6 +24,8 @@ from pathlib import Path
 
 from mpc_mass.bounds.sweep import FILE as CLAIRVOYANT_FILE
 from mpc_mass.bounds.sweep import gap_stats, read_clairvoyant
+from mpc_mass.bounds.walk_sweep import FILE as WALK_FILE
+from mpc_mass.bounds.walk_sweep import read_walk_bound, walk_stats
 from mpc_mass.sweep.figures import read_stats, read_summary
 from mpc_mass.sweep.stats import METRICS, UNITS, sweep_stats
 
@@ -75,6 +77,12 @@ def sweep_values(out: str | Path) -> dict[str, float]:
         head = f"sweep_{name}_{slug(s['variant'])}_gap_to_clairvoyant"
         values.update({f"{head}_mean_pct": s["mean_pct"], f"{head}_ci_low_pct": s["ci_low_pct"],
                        f"{head}_ci_high_pct": s["ci_high_pct"], f"{head}_humans": s["n"]})
+    for s in walk_stats(read_walk_bound(out)):
+        head = f"sweep_{name}_{slug(s['variant'])}_walk"
+        values.update({f"{head}_humans": s["n"], f"{head}_room_mean_pct": s["room_mean_pct"],
+                       f"{head}_lowest_mean_m_s": s["lowest_mean_m_s"],
+                       **{f"{head}_{k}": s[k] for k in ("gain_mean_pct", "gain_ci_low_pct", "gain_ci_high_pct",
+                                                        "share_mean_pct", "share_ci_low_pct", "share_ci_high_pct")}})
     return values
 
 
@@ -122,6 +130,20 @@ def sweep_markdown(out: str | Path) -> str:
             ["variant", "humans", "bound mean [kg]", "gap mean [%]", "95 % CI [%]", "gap median [%]"],
             [[f"`{s['variant']}`", s["n"], f"{s['bound_mean_kg']:.3f}", f"{s['mean_pct']:.1f}",
               f"[{s['ci_low_pct']:.1f}, {s['ci_high_pct']:.1f}]", f"{s['median_pct']:.1f}"] for s in gaps], "lrrrrr"))
+    walk = walk_stats(read_walk_bound(out))
+    if walk:
+        lines += ["", f"Against the walk bound (`{WALK_FILE}`: per human the best constant posture and the best "
+                  "posture path within the joint speeds, the end-effector's allowed contact speed; "
+                  "`mpc-mass walk-bound --sweep`), each variant's mean allowed speed at its logged masses: its gain "
+                  "over the best constant posture, its share of the bound's room, and the episode's lowest allowed "
+                  "speed:", ""]
+        lines.append(markdown_table(
+            ["variant", "humans", "room [%]", "gain mean [%]", "95 % CI [%]", "share of the room [%]", "95 % CI [%]",
+             "lowest speed mean [m/s]"],
+            [[f"`{s['variant']}`", s["n"], f"{s['room_mean_pct']:.1f}", f"{s['gain_mean_pct']:.1f}",
+              f"[{s['gain_ci_low_pct']:.1f}, {s['gain_ci_high_pct']:.1f}]", f"{s['share_mean_pct']:.0f}",
+              f"[{s['share_ci_low_pct']:.0f}, {s['share_ci_high_pct']:.0f}]", f"{s['lowest_mean_m_s']:.3f}"]
+             for s in walk], "lrrrrrrr"))
     return "\n".join(lines) + "\n"
 
 

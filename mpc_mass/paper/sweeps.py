@@ -25,7 +25,7 @@ from mpc_mass.paper.parts import markers, with_part
 
 BEGIN, END = markers("sweeps")
 SWEEP_FILES = ("sweep.json", "summary.csv", "summary.parquet", "stats.csv")
-OPTIONAL_FILES = ("clairvoyant.csv",)  # `mpc-mass clairvoyant --sweep`'s bound on a subset of the humans
+OPTIONAL_FILES = ("clairvoyant.csv", "walk_bound.csv")  # `mpc-mass clairvoyant --sweep`, `mpc-mass walk-bound --sweep`
 FIGURES = ("box.png", "cdf.png", "forest.png")
 TUNE_FILE = "tune.json"
 # when the robot and safety model changed (rotor inertia on, whole-arm SSM+PFL law): older sweeps are flagged
