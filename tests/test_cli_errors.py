@@ -23,7 +23,8 @@ ROBOTS = "known robots: ['jaco2', 'lwr4plus', 'lwr4plus_cad', 'panda', 'ur5', 'x
     (["compare", "--robot", "pandaa"], f"argument --robot: unknown robot 'pandaa' (did you mean 'panda'?); {ROBOTS}"),
     (["compare", "--robot", "kuka"], f"argument --robot: unknown robot 'kuka'; {ROBOTS}"),
     (["compare", "--scenario", "paper-circel"],
-     "argument --scenario: unknown scenario 'paper-circel' (did you mean 'paper-circle' or 'xarm7-circle'?); known scenarios: ["),
+     "argument --scenario: unknown scenario 'paper-circel' (did you mean 'paper-circle' or 'xarm7-circle'?); "
+     "known scenarios: ["),
     (["compare", "--formulations", "fixed", "nulspace_gradient"],
      "argument --formulations: unknown formulation 'nulspace_gradient' (did you mean 'nullspace_gradient'"),
     (["compare", "--formulations", "no_such_formulation.toml"],
@@ -79,8 +80,8 @@ def test_a_file_path_is_still_accepted_where_a_name_is(tmp_path, capsys):
 
 @pytest.mark.parametrize("load, name, message", [
     ("formulation", "nulspace_gradient", "unknown formulation 'nulspace_gradient' (did you mean 'nullspace_gradient'"),
-    ("scenario", "paper-circel", "unknown scenario 'paper-circel' (did you mean 'paper-circle' or 'xarm7-circle'?); known scenarios: "
-                                 "['approach', 'paper-circle', "),
+    ("scenario", "paper-circel", "unknown scenario 'paper-circel' (did you mean 'paper-circle' or 'xarm7-circle'?); "
+                                 "known scenarios: ['approach', 'paper-circle', "),
     ("robot", "pandaa", f"unknown robot 'pandaa' (did you mean 'panda'?); {ROBOTS}"),
     ("robot", "lwr4plus-cad", "unknown robot 'lwr4plus-cad' (did you mean 'lwr4plus_cad' or 'lwr4plus'?)"),
     ("sweep", "pandas.toml", "unknown sweep 'pandas.toml' (did you mean 'panda'?); known sweeps: ['lwr4plus', "),

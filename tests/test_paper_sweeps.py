@@ -379,7 +379,7 @@ def test_what_paper_md_says_of_the_mpc_on_panda_and_of_the_cad_inertias():
     assert 0.15 < ratio < 0.25
 
 
-HOLD_VS_FIXED_BEST = ("paper_1000_lwr4plus",)  # hold sweeps with the best constant posture swept
+HOLD_VS_FIXED_BEST = ("paper_1000_lwr4plus", "xarm7_circle")  # hold sweeps with the best constant posture swept
 
 
 @pytest.mark.parametrize("name", HOLD_VS_FIXED_BEST)
@@ -407,3 +407,28 @@ def test_hold_sweeps_pair_every_variant_against_fixed_best_as_numpy_and_scipy_do
             assert values[f"{head}_mean_kg"] == pytest.approx(d.mean(), rel=1e-9, abs=1e-12)
             assert values[f"{head}_win_rate_pct"] == pytest.approx(100 * np.mean(d < 0))
             assert values[f"{head}_wilcoxon_p"] == pytest.approx(wilcoxon(d).pvalue, rel=1e-9)
+
+
+def test_the_xarm7_sweeps_walk_bound_table_is_numpys_and_its_bounds_rerun():
+    """results.md's walk-bound values of the xarm7 sweep: the means of the committed walk_bound.csv (numpy), and one
+    human's bound (best constant, posture path) computed again on the scenario rebuilt from the seed."""
+    from mpc_mass.bounds.walk_bound import walk_bound
+    from mpc_mass.bounds.walk_sweep import read_walk_bound
+    from mpc_mass.episode.randomise import randomised
+    from mpc_mass.episode.scenarios import get_scenario
+
+    values = parse_results_json(RESULTS_MD.read_text(encoding="utf-8"))
+    rows = read_walk_bound(SWEEPS / "xarm7_circle")
+    assert len(rows) == 64 and len({r["seed"] for r in rows}) == 16
+    for variant in {r["variant"] for r in rows}:
+        sel = [r for r in rows if r["variant"] == variant]
+        head = f"sweep_xarm7_circle_{variant}_walk"
+        assert values[f"{head}_gain_mean_pct"] == pytest.approx(np.mean([r["vs_constant_pct"] for r in sel]))
+        assert values[f"{head}_share_mean_pct"] == pytest.approx(np.mean([r["share_of_room_pct"] for r in sel]))
+        assert values[f"{head}_lowest_mean_m_s"] == pytest.approx(np.mean([r["lowest_speed_m_s"] for r in sel]))
+    first = rows[0]
+    scenario, _ = randomised(get_scenario("xarm7-circle").with_overrides(duration_s=first["duration_s"],
+                                                                          seed=first["seed"]))
+    bound = walk_bound(scenario, postures=120)
+    assert bound.constant_mean == pytest.approx(first["constant_mean_m_s"], rel=1e-12)
+    assert bound.tracking_mean == pytest.approx(first["tracking_mean_m_s"], rel=1e-12)
