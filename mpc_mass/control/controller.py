@@ -278,7 +278,7 @@ class TorqueQP:
         """Return g(q) − K_d v saturated to ±tau_max (N m); non-finite entries become 0."""
         model = self.robot.model
         with np.errstate(all="ignore"):
-            g = pin.computeGeneralizedGravity(model, self._data, q) if np.all(np.isfinite(q)) else np.zeros(model.nv)
+            g = pin.computeGeneralizedGravity(model, self._data, q) if np.isfinite(q).all() else np.zeros(model.nv)
             tau = np.nan_to_num(g - self.settings.fallback_damping * v, nan=0.0, posinf=0.0, neginf=0.0)
         return np.clip(tau, -self.torque_limit.tau_max, self.torque_limit.tau_max)
 
@@ -292,4 +292,4 @@ class TorqueQP:
                 a = np.linalg.solve(tick.state.M, tau - tick.state.h)
             except np.linalg.LinAlgError:
                 return zeros
-        return a if np.all(np.isfinite(a)) else zeros
+        return a if np.isfinite(a).all() else zeros

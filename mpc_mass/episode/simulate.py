@@ -419,10 +419,10 @@ class Episode:
         values.update(self._pair_values("binding", pairs, pairs.binding()))
         values.update(self._pair_values("closest", truth, truth.closest()))
         values.update(
-            speed_ratio=float(np.max(pairs.speed_ratio)), speed_ratio_true=float(np.max(truth.speed_ratio)),
-            d_contact=float(np.min(truth.d)), contact_violation=bool(np.any(hit)),
-            contact_violation_person=bool(np.any(hit) and not np.any(hit & truth.robot_share_exceeded())),
-            ssm_violation=bool(np.any(truth.speed_ratio > 1.0 + 1e-6)),
+            speed_ratio=float(pairs.speed_ratio.max()), speed_ratio_true=float(truth.speed_ratio.max()),
+            d_contact=float(truth.d.min()), contact_violation=bool(hit.any()),
+            contact_violation_person=bool(hit.any() and not (hit & truth.robot_share_exceeded()).any()),
+            ssm_violation=bool((truth.speed_ratio > 1.0 + 1e-6).any()),
         )
         log.record(k, **values)
 
@@ -462,7 +462,7 @@ class Episode:
             q, v = clock.run("integrate", self.integrate, sensed, controlled.tau, data)
             if path is not None:
                 path = self.path.advance(path, safe.sdot_next, (k + 1) * st.dt)
-            if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+            if not (np.isfinite(q).all() and np.isfinite(v).all()):
                 log.note(f"t={sensed.t:.3f}s state diverged; episode stopped")
                 log.truncate(k + 1)
                 break

@@ -281,7 +281,7 @@ class PairKernel:
         if act is not None:
             lo = np.full(nv, -np.inf) if act.a_lo is None else np.asarray(act.a_lo, float)
             hi = np.full(nv, np.inf) if act.a_hi is None else np.asarray(act.a_hi, float)
-            ok = not (np.any(np.abs(act.nle) > act.tau_max) or np.any(lo > 0.0) or np.any(hi < 0.0))
+            ok = not ((np.abs(act.nle) > act.tau_max).any() or (lo > 0.0).any() or (hi < 0.0).any())
             vectors = [act.nle, act.tau_max, lo, hi]
         else:
             ok, vectors = False, [np.zeros(nv)] * 4
@@ -312,7 +312,7 @@ def _unpack(out: np.ndarray, n_b: int, n_k: int, nv: int, human: CapsuleSet, con
     if math.isfinite(contact_range_m):
         gap = out[3]
         keep = gap <= contact_range_m
-        sel = np.flatnonzero(keep if np.any(keep) else gap == np.min(gap))
+        sel = np.flatnonzero(keep if keep.any() else gap == gap.min())
         body, capsule, out = body[sel], capsule[sel], out[:, sel]
     rows, i = {}, 0
     for name, n in _OUT:

@@ -261,7 +261,7 @@ class Pairs:
 
     def binding(self) -> int:
         """Return the index of the pair with the least slack v_allowed − v_robot (the closest one if none closes)."""
-        if not np.any(self.v_robot > 0.0):
+        if not (self.v_robot > 0.0).any():
             return self.closest()
         return int(np.argmin(self.v_allowed - np.maximum(self.v_robot, 0.0)))
 
@@ -301,7 +301,7 @@ def contact_pairs(bodies: RobotBodies, chol_M: np.ndarray, v: np.ndarray, human:
     if math.isfinite(settings.contact_range_m):
         gap = dist - robot.radius[body] - human.radius[capsule]
         keep = gap <= settings.contact_range_m
-        sel = np.flatnonzero(keep if np.any(keep) else gap == np.min(gap))
+        sel = np.flatnonzero(keep if keep.any() else gap == gap.min())
         body, capsule, s, t, dist = body[sel], capsule[sel], s[sel], t[sel], dist[sel]
     n_pairs = len(body)
     p_axis = robot.p0[body] + s[:, None] * robot.axis[body]
@@ -422,7 +422,7 @@ class Actuation:
         nv = W.shape[1]
         lo = np.full(nv, -np.inf) if self.a_lo is None else np.asarray(self.a_lo, float)
         hi = np.full(nv, np.inf) if self.a_hi is None else np.asarray(self.a_hi, float)
-        if np.any(np.abs(self.nle) > self.tau_max) or np.any(lo > 0.0) or np.any(hi < 0.0):
+        if (np.abs(self.nle) > self.tau_max).any() or (lo > 0.0).any() or (hi < 0.0).any():
             return np.zeros(len(W))
         C = np.linalg.solve(self.M, W.T).T  # (r, nv): rows c = M⁻¹ wᵀ
         A = np.linalg.solve(self.M, (-np.sign(C) * self.tau_max[None, :] - self.nle[None, :]).T).T  # a* per row
