@@ -124,7 +124,8 @@ def realtime_warnings(rows: list[dict], wall_clock: bool) -> list[str]:
 # instant (one search per formulation and instant), and a local cluster's start (worker imports, the robot's, the
 # oracle's and the solvers' builds): the estimate `compare` prints first
 WALL_PER_SIM_S = {"fixed": 3.4, "nullspace_gradient": 4.2, "oracle_tracking": 4.1, "mpc": 4.8, "mpc_reduced": 4.5,
-                  "mpc_rti": 6.0, "mpc_fatrop": 5.0}
+                  "mpc_rti": 6.0, "mpc_fatrop": 5.0,
+                  "fixed_best": 3.4}  # fixed_best: `fixed`'s generator and loop (not timed on its own)
 WALL_PER_ORACLE_INSTANT_S = 0.5
 # on a path the safety layer pairs every robot point with every human capsule each tick (pick-place: 1.1 ms a tick)
 WALL_PER_SIM_S_PATH = 2.0
