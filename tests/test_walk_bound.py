@@ -22,6 +22,29 @@ REGIONS = {r["name"]: r for r in tomllib.loads(
     (ROOT / "mpc_mass" / "data" / "iso_ts_15066_body_regions.toml").read_text())["region"]}
 
 
+def _speeds_by_hand(scenario, q: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Return the flange's transient allowed speed (m/s) at posture q toward the scenario's declared person at each
+    time: m_R = 1 / (uᵀ J M⁻¹ Jᵀ u) from Pinocchio's CRBA and Jacobian, F / sqrt(mu K) from the data file."""
+    from mpc_mass.human import HumanBody, Sensor, make_motion
+
+    robot = scenario.load_robot()
+    target, _ = scenario.task_and_start(robot)
+    model, data = robot.model, robot.model.createData()
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    J = pin.computeFrameJacobian(model, data, q, robot.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)[:3]
+    spec = scenario.human
+    sensor = Sensor(make_motion(spec.motion, **spec.params), HumanBody.adult(height=spec.height_m))
+    speeds = []
+    for t in times:
+        p = sensor.perceived(float(t)).closest_to(target.translation.copy())
+        reg = REGIONS[p.region]
+        m_r = 1.0 / float(p.u @ J @ np.linalg.solve(M, J.T @ p.u))
+        mu = 1.0 / (1.0 / reg["effective_mass_kg"] + 1.0 / m_r)
+        speeds.append(2.0 * reg["force_quasi_static_N"] / np.sqrt(mu * reg["spring_constant_N_per_mm"] * 1e3))
+    return np.array(speeds)
+
+
 @pytest.fixture(scope="module")
 def bound():
     return walk_bound(get_scenario("paper-circle").with_overrides(duration_s=6.0), step_s=0.2, postures=40)
@@ -94,7 +117,6 @@ def test_the_fixed_best_command_stores_the_highest_mean_speed_of_a_hold_task(tmp
     from mpc_mass.episode.scenarios import load_scenario, scenario_path
     from mpc_mass.episode.simulate import Episode, SimSettings
     from mpc_mass.formulations import load_formulation
-    from mpc_mass.human import HumanBody, Sensor, make_motion
 
     text = scenario_path("paper-circle").read_text(encoding="utf-8")
     path = tmp_path / "circle.toml"
@@ -103,24 +125,8 @@ def test_the_fixed_best_command_stores_the_highest_mean_speed_of_a_hold_task(tmp
     assert "wrote [baselines] fixed_best_q_deg" in capsys.readouterr().out
     scenario = load_scenario(path)
     robot = scenario.load_robot()
-    target, _ = scenario.task_and_start(robot)
     bound = walk_bound(scenario, postures=30)
-    spec = scenario.human
-    sensor = Sensor(make_motion(spec.motion, **spec.params), HumanBody.adult(height=spec.height_m))
-    seen = [sensor.perceived(float(t)).closest_to(target.translation.copy()) for t in bound.times_s]
-    model, data = robot.model, robot.model.createData()
-    means = []
-    for q in bound.postures:
-        M = pin.crba(model, data, q)
-        M = np.triu(M) + np.triu(M, 1).T
-        J = pin.computeFrameJacobian(model, data, q, robot.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)[:3]
-        speeds = []
-        for p in seen:
-            region = REGIONS[p.region]
-            m_r = 1.0 / float(p.u @ J @ np.linalg.solve(M, J.T @ p.u))
-            mu = 1.0 / (1.0 / region["effective_mass_kg"] + 1.0 / m_r)
-            speeds.append(2.0 * region["force_quasi_static_N"] / np.sqrt(mu * region["spring_constant_N_per_mm"] * 1e3))
-        means.append(np.mean(speeds))
+    means = [_speeds_by_hand(scenario, q, bound.times_s).mean() for q in bound.postures]
     best = int(np.argmax(means))
     np.testing.assert_allclose(scenario.baselines.fixed_best_q_deg, np.degrees(robot.angles(bound.postures[best])),
                                atol=1e-5)
@@ -173,7 +179,6 @@ def test_a_compare_run_is_scored_at_its_logged_masses(tmp_path):
     refused for another scenario's bound."""
     from mpc_mass.bounds.walk_bound import score_run
     from mpc_mass.cli import main
-    from mpc_mass.human import HumanBody, Sensor, make_motion
 
     out = tmp_path / "run"
     assert main(["compare", "--scenario", "xarm7-circle", "--formulations", "fixed_best", "fixed", "--duration",
@@ -181,21 +186,8 @@ def test_a_compare_run_is_scored_at_its_logged_masses(tmp_path):
     scenario = get_scenario("xarm7-circle").with_overrides(duration_s=1.0)
     bound = walk_bound(scenario, step_s=0.05, postures=30)
     rows = {r["formulation"]: r for r in score_run(bound, out)}
-    robot = scenario.load_robot()
-    target, q = scenario.task_and_start(robot, "fixed_best")
-    model, data = robot.model, robot.model.createData()
-    M = pin.crba(model, data, q)
-    M = np.triu(M) + np.triu(M, 1).T
-    J = pin.computeFrameJacobian(model, data, q, robot.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)[:3]
-    spec = scenario.human
-    sensor = Sensor(make_motion(spec.motion, **spec.params), HumanBody.adult(height=spec.height_m))
-    speeds = []
-    for t in np.arange(1000) * 1e-3:
-        p = sensor.perceived(float(t)).closest_to(target.translation.copy())
-        reg = REGIONS[p.region]
-        m_r = 1.0 / float(p.u @ J @ np.linalg.solve(M, J.T @ p.u))
-        mu = 1.0 / (1.0 / reg["effective_mass_kg"] + 1.0 / m_r)
-        speeds.append(2.0 * reg["force_quasi_static_N"] / np.sqrt(mu * reg["spring_constant_N_per_mm"] * 1e3))
+    _, q = scenario.task_and_start(scenario.load_robot(), "fixed_best")
+    speeds = _speeds_by_hand(scenario, q, np.arange(1000) * 1e-3)
     assert rows["fixed_best"]["mean_speed_m_s"] == pytest.approx(np.mean(speeds), rel=1e-4)
     room = bound.tracking_mean - bound.constant_mean
     assert room > 0
@@ -214,7 +206,6 @@ def test_a_sweep_is_scored_per_human_at_its_cells_masses(tmp_path):
     rows' means."""
     from mpc_mass.bounds.walk_sweep import read_walk_bound, sweep_walk_bound, walk_stats
     from mpc_mass.episode.randomise import randomised
-    from mpc_mass.human import HumanBody, Sensor, make_motion
     from mpc_mass.sweep.run import run_sweep
     from mpc_mass.sweep.spec import sweep_from_dict
 
@@ -231,21 +222,8 @@ def test_a_sweep_is_scored_per_human_at_its_cells_masses(tmp_path):
         assert a["mean_speed_m_s"] == pytest.approx(b["mean_speed_m_s"], rel=1e-12)
     for seed in (60100, 60101):
         scenario, _ = randomised(get_scenario("xarm7-circle").with_overrides(duration_s=1.0, seed=seed))
-        robot = scenario.load_robot()
-        target, q = scenario.task_and_start(robot, "fixed_best")
-        model, data = robot.model, robot.model.createData()
-        M = pin.crba(model, data, q)
-        M = np.triu(M) + np.triu(M, 1).T
-        J = pin.computeFrameJacobian(model, data, q, robot.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)[:3]
-        spec_h = scenario.human
-        sensor = Sensor(make_motion(spec_h.motion, **spec_h.params), HumanBody.adult(height=spec_h.height_m))
-        speeds = []
-        for t in np.arange(1000) * 1e-3:
-            p = sensor.perceived(float(t)).closest_to(target.translation.copy())
-            reg = REGIONS[p.region]
-            m_r = 1.0 / float(p.u @ J @ np.linalg.solve(M, J.T @ p.u))
-            mu = 1.0 / (1.0 / reg["effective_mass_kg"] + 1.0 / m_r)
-            speeds.append(2.0 * reg["force_quasi_static_N"] / np.sqrt(mu * reg["spring_constant_N_per_mm"] * 1e3))
+        _, q = scenario.task_and_start(scenario.load_robot(), "fixed_best")
+        speeds = _speeds_by_hand(scenario, q, np.arange(1000) * 1e-3)
         row = next(r for r in rows if r["seed"] == seed and r["variant"] == "fixed_best")
         assert row["mean_speed_m_s"] == pytest.approx(np.mean(speeds), rel=1e-4)
         assert row["lowest_speed_m_s"] == pytest.approx(np.min(speeds), rel=1e-3)

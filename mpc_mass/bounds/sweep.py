@@ -37,11 +37,36 @@ def sweep_clairvoyant(out: str | Path, humans: int = 10, settings=None, echo=pri
 
     from mpc_mass.bounds.clairvoyant import ClairvoyantSettings, clairvoyant_bound
     from mpc_mass.bounds.files import at_knots
-    from mpc_mass.episode.randomise import randomised
-    from mpc_mass.episode.scenarios import get_scenario
 
     out = Path(out)
     settings = settings or ClairvoyantSettings()
+    rows = []
+    for scenario, cells in seed_scenarios(out, humans):
+        c = cells[0]["cell"]
+        robot_name, scenario_name, duration, seed = c["robot"], c["scenario"], c["duration_s"], c["seed"]
+        robot = scenario.load_robot()
+        result = clairvoyant_bound(scenario, robot, settings)
+        echo(f"seed {seed} ({robot_name}, {scenario_name}, {duration:g} s): {result.status}, bound mean "
+             f"{result.mean:.4f} kg in {result.wall_time_s:.1f} s")
+        for r in cells:
+            table = pq.read_table(out / "cells" / f"{r['id']}.parquet", columns=["t", "m_u_true"])
+            m = at_knots(result, table["t"].to_numpy(), table["m_u_true"].to_numpy())
+            gap = 100.0 * (m.mean() - result.mean) / result.mean if result.success else float("nan")
+            rows.append({"robot": robot_name, "scenario": scenario_name, "seed": seed, "duration_s": duration,
+                         "variant": r["row"]["variant"], "m_u_clairvoyant_mean": result.mean,
+                         "m_u_at_knots_mean": float(m.mean()), "gap_to_clairvoyant_pct": gap,
+                         "bound_success": bool(result.success), "bound_wall_time_s": result.wall_time_s})
+    write_rows(out / FILE, COLUMNS, rows)
+    return rows
+
+
+def seed_scenarios(out: Path, humans: int | None = None) -> list[tuple]:
+    """Return per seed of a finished sweep folder (the first `humans` seeds, default all; per robot, scenario and
+    duration) its scenario rebuilt as its cells ran it and its cells' records sorted by variant; ValueError for a
+    folder without cells or a seed whose human is not the one its cells ran."""
+    from mpc_mass.episode.randomise import randomised
+    from mpc_mass.episode.scenarios import get_scenario
+
     records = _records(out)
     if not records:
         raise ValueError(f"{out}: no finished cells (cells/*.json); is it a sweep folder?")
@@ -51,40 +76,37 @@ def sweep_clairvoyant(out: str | Path, humans: int = 10, settings=None, echo=pri
         c = r["cell"]
         if c["seed"] in seeds:
             groups.setdefault((c["robot"], c["scenario"], c["duration_s"], c["seed"], c["randomise"]), []).append(r)
-    rows = []
+    out_list = []
     for (robot_name, scenario_name, duration, seed, randomise), cells in sorted(groups.items()):
         scenario = get_scenario(scenario_name).with_overrides(duration_s=duration, seed=seed, robot=robot_name)
         if randomise:
             scenario, _ = randomised(scenario)
         if any(r["human_params"] != scenario.human.params for r in cells):
             raise ValueError(f"{out}: seed {seed}'s human is not the one its cells ran (the scenario file changed?)")
-        robot = scenario.load_robot()
-        result = clairvoyant_bound(scenario, robot, settings)
-        echo(f"seed {seed} ({robot_name}, {scenario_name}, {duration:g} s): {result.status}, bound mean "
-             f"{result.mean:.4f} kg in {result.wall_time_s:.1f} s")
-        for r in sorted(cells, key=lambda r: r["row"]["variant"]):
-            table = pq.read_table(out / "cells" / f"{r['id']}.parquet", columns=["t", "m_u_true"])
-            m = at_knots(result, table["t"].to_numpy(), table["m_u_true"].to_numpy())
-            gap = 100.0 * (m.mean() - result.mean) / result.mean if result.success else float("nan")
-            rows.append({"robot": robot_name, "scenario": scenario_name, "seed": seed, "duration_s": duration,
-                         "variant": r["row"]["variant"], "m_u_clairvoyant_mean": result.mean,
-                         "m_u_at_knots_mean": float(m.mean()), "gap_to_clairvoyant_pct": gap,
-                         "bound_success": bool(result.success), "bound_wall_time_s": result.wall_time_s})
+        out_list.append((scenario, sorted(cells, key=lambda r: r["row"]["variant"])))
+    return out_list
+
+
+def write_rows(path: Path, columns: tuple[str, ...], rows: list[dict]) -> None:
+    """Write `rows` as a CSV file with `columns`, atomically."""
     buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=COLUMNS)
+    writer = csv.DictWriter(buf, fieldnames=columns)
     writer.writeheader()
     writer.writerows(rows)
-    write_atomic(out / FILE, buf.getvalue())
-    return rows
+    write_atomic(path, buf.getvalue())
+
+
+def read_rows(path: Path) -> list[dict]:
+    """Return a CSV file's rows as dicts of strings, [] when there is no file."""
+    if not Path(path).is_file():
+        return []
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
 
 
 def read_clairvoyant(out: str | Path) -> list[dict]:
     """Return the rows of a sweep folder's clairvoyant.csv (numbers as floats), [] when it has none."""
-    path = Path(out) / FILE
-    if not path.is_file():
-        return []
-    with open(path, newline="") as fh:
-        rows = list(csv.DictReader(fh))
+    rows = read_rows(Path(out) / FILE)
     for r in rows:
         for k in ("m_u_clairvoyant_mean", "m_u_at_knots_mean", "gap_to_clairvoyant_pct", "bound_wall_time_s",
                   "duration_s"):

@@ -12,15 +12,12 @@ vs_constant_pct, share_of_room_pct` (speeds in m/s, the last two in %).
 
 from __future__ import annotations
 
-import csv
-import io
 from pathlib import Path
 
 import numpy as np
 
-from mpc_mass.bounds.sweep import _records
+from mpc_mass.bounds.sweep import read_rows, seed_scenarios, write_rows
 from mpc_mass.bounds.walk_bound import STEP_S, contact_of, logged_speeds, person_seen_from, walk_bound
-from mpc_mass.episode.logs import write_atomic
 
 FILE = "walk_bound.csv"
 COLUMNS = ("robot", "scenario", "seed", "duration_s", "variant", "constant_mean_m_s", "tracking_mean_m_s",
@@ -32,24 +29,11 @@ def sweep_walk_bound(out: str | Path, step_s: float = STEP_S, postures: int = 60
     atomically; return its rows (module docstring). ValueError for a folder without cells or with a path task."""
     import pyarrow.parquet as pq
 
-    from mpc_mass.episode.randomise import randomised
-    from mpc_mass.episode.scenarios import get_scenario
-
     out = Path(out)
-    records = _records(out)
-    if not records:
-        raise ValueError(f"{out}: no finished cells (cells/*.json); is it a sweep folder?")
-    groups: dict[tuple, list[dict]] = {}
-    for r in records:
-        c = r["cell"]
-        groups.setdefault((c["robot"], c["scenario"], c["duration_s"], c["seed"], c["randomise"]), []).append(r)
     rows = []
-    for (robot_name, scenario_name, duration, seed, randomise), cells in sorted(groups.items()):
-        scenario = get_scenario(scenario_name).with_overrides(duration_s=duration, seed=seed, robot=robot_name)
-        if randomise:
-            scenario, _ = randomised(scenario)
-        if any(r["human_params"] != scenario.human.params for r in cells):
-            raise ValueError(f"{out}: seed {seed}'s human is not the one its cells ran (the scenario file changed?)")
+    for scenario, cells in seed_scenarios(out):
+        c = cells[0]["cell"]
+        robot_name, scenario_name, duration, seed = c["robot"], c["scenario"], c["duration_s"], c["seed"]
         if scenario.task.kind != "hold" or scenario.human.latency_s or scenario.human.noise_std_m \
                 or scenario.human.dropout_rate_hz:
             raise ValueError(f"{out}: {scenario_name} is not a hold task with a perfectly perceived person")
@@ -59,7 +43,7 @@ def sweep_walk_bound(out: str | Path, step_s: float = STEP_S, postures: int = 60
         ticks = None
         echo(f"seed {seed} ({robot_name}, {scenario_name}): best constant {bound.constant_mean:.4f} m/s, posture "
              f"path {bound.tracking_mean:.4f} m/s")
-        for r in sorted(cells, key=lambda r: r["row"]["variant"]):
+        for r in cells:
             table = pq.read_table(out / "cells" / f"{r['id']}.parquet", columns=["t", "m_u_true"])
             t = table["t"].to_numpy()
             if ticks is None or not np.array_equal(ticks[0], t):  # every variant of a seed logs the same ticks
@@ -72,21 +56,13 @@ def sweep_walk_bound(out: str | Path, step_s: float = STEP_S, postures: int = 60
                          "lowest_speed_m_s": float(speeds.min()),
                          "vs_constant_pct": 100.0 * (mean / bound.constant_mean - 1.0),
                          "share_of_room_pct": 100.0 * (mean - bound.constant_mean) / room if room > 0 else np.nan})
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=COLUMNS)
-    writer.writeheader()
-    writer.writerows(rows)
-    write_atomic(out / FILE, buf.getvalue())
+    write_rows(out / FILE, COLUMNS, rows)
     return rows
 
 
 def read_walk_bound(out: str | Path) -> list[dict]:
     """Return the rows of a sweep folder's walk_bound.csv (numbers as floats, seeds as ints), [] when it has none."""
-    path = Path(out) / FILE
-    if not path.is_file():
-        return []
-    with open(path, newline="") as fh:
-        rows = list(csv.DictReader(fh))
+    rows = read_rows(Path(out) / FILE)
     for r in rows:
         for k in COLUMNS[5:] + ("duration_s",):
             r[k] = float(r[k])
