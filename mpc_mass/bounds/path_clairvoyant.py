@@ -154,7 +154,7 @@ class PathClairvoyant:
     """One scenario's path-task NLP: the grid, the symbolic robot bodies, the person's table and the pair law."""
 
     def __init__(self, scenario, settings: PathClairvoyantSettings = PathClairvoyantSettings(),
-                 dt: float = 1e-3) -> None:
+                 dt: float = 1e-3, pair_law: str = "numpy") -> None:
         from mpc_mass.bounds.arm_bound import ArmContact
         from mpc_mass.human import HumanBody, make_motion
 
@@ -169,6 +169,7 @@ class PathClairvoyant:
                              "clairvoyant bound states power and force limiting alone; valid: 0")
         self.robot = self.contact.robot
         self.context = dataclasses.replace(self.contact.context, reaction_s=dt)
+        self._law = kernel.pair_law(law, pair_law)  # `kernel.PAIR_LAWS`: the NumPy reference or the compiled kernel
         self.body = HumanBody.adult(height=scenario.human.height_m)
         self.motion = make_motion(scenario.human.motion, **scenario.human.params)
         self.grid = PathGrid.of(scenario.task, settings.samples)
@@ -182,8 +183,9 @@ class PathClairvoyant:
 
         return body_and_velocities(self.body, self.motion, t)
 
-    def pairs_at(self, q: np.ndarray, qdot: np.ndarray, t: float) -> iso_safety.Pairs:
-        """Return every pair at posture q moving at qdot (rad/s) against the true person at t (the NumPy law)."""
+    def bodies_at(self, q: np.ndarray, qdot: np.ndarray) -> tuple:
+        """Return (the robot bodies at posture q moving at qdot (rad/s), chol(M), the pair context with the
+        actuation known, as in the loop: with braking_fraction = 0 the law gives no stop credit)."""
         c = self.contact
         model = self.robot.model
         data = model.createData()
@@ -192,12 +194,17 @@ class PathClairvoyant:
         pin.updateFramePlacements(model, data)
         bodies = iso_safety.robot_bodies(model, data, qdot, self.robot.ee_frame_id, c.geometry.capsules(data),
                                          c.link_frames, c.settings.tool_radius_m)
-        human, vel = self.human_at(t)
         M = pin.crba(model, data, q)
-        # the actuation known (as in the loop): with braking_fraction = 0 the law gives no stop credit
         context = dataclasses.replace(self.context, actuation=iso_safety.Actuation(M, np.zeros(model.nv),
                                                                                    self.robot.tau_max))
-        return iso_safety.contact_pairs(bodies, np.linalg.cholesky(M), qdot, human, vel, c.settings, context)
+        return bodies, np.linalg.cholesky(M), context
+
+    def pairs_at(self, q: np.ndarray, qdot: np.ndarray, t: float) -> iso_safety.Pairs:
+        """Return every pair at posture q moving at qdot (rad/s) against the true person at t (the law this
+        instance was built with: NumPy by default, `pair_law = "compiled"` the loop's compiled kernel)."""
+        bodies, chol, context = self.bodies_at(q, qdot)
+        human, vel = self.human_at(t)
+        return self._law(bodies, chol, qdot, human, vel, context)
 
     def branch(self, q_start: np.ndarray) -> np.ndarray:
         """Return the angles (S, nv) rad IK reaches at every sample by continuation from q_start (`branch_following`'s

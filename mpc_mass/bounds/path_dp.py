@@ -1,0 +1,277 @@
+"""The posture-path bound of a path task: dynamic programming over path samples, IK branches and path speeds, the
+person's motion known (`mpc-mass path-bound`).
+
+The clairvoyant NLP (`mpc_mass.bounds.path_clairvoyant`) frees the posture continuously but is local: IPOPT stops
+where it stops, and its answer moves with the grid (on `side-pass-pfl` 4.4 % at 20 samples per segment, 0.1 % at
+40). This bound states the same minimum-time problem on a finite set of choices and solves it globally by dynamic
+programming:
+
+* the path: `PathGrid` (every segment of every cycle, `samples` intervals each, at rest at the segment ends);
+* the postures: `postures` IK branches, postures spread along the self-motion of the first pose through
+  `fixed_best`'s posture (itself among them), each continued along the whole path by IK
+  (`branch_following.ik_branch`); on a task whose yaw is free, the same again with the tool turned about its own
+  axis by each of `yaw_offsets_deg`; a branch that leaves reach or the joint limits is dropped;
+* the path speed: `speeds` levels in [0, the task's peak speed], evenly spaced in c², 0 at rest samples;
+* a step from sample i on branch j at speed c_a to sample i + 1 on branch j' at speed c_b is allowed when
+  |c_b² − c_a²| ≤ 2 a Δs (the task's path acceleration), c_a + c_b > 0, the joints' speed |D| c within v_max at
+  both ends (D = (θ_j'[i+1] − θ_j[i]) / Δs, rad per m of path: a switch of branch is joint motion like any other),
+  and every robot body's closing speed toward every capsule of the person, W_p D c, within (1 − margin) of the
+  pair's allowed speed at both ends (the loop's NumPy pair law: every body, every capsule, perfect perception,
+  power and force limiting; the person at the step's departure time, read at the two points of a `time_step_s`
+  grid around it, the lower); the step takes the shortest time from c_a to c_b with the path acceleration within
+  its limit and the speed in between at most the lower of the two ends' caps (`interval_time`: accelerate, cruise,
+  decelerate), so that a coarse grid does not crawl between samples;
+* the value: the earliest arrival time at every (sample, branch, speed); the answer, the earliest at the last sample.
+
+`branch_s` is the same program on `fixed_best`'s branch alone (a constant posture reference, followed exactly),
+`constant_s` the best single branch, `free_s` with switching; `gain_pct` = 1 − free_s / branch_s is what a
+posture strategy could buy over `fixed_best` within this model. What it is and is not: a global optimum on its
+grid, not a bound of the loop. The postures are a finite set and the speeds a grid (both make it slower than the
+continuous problem), the earliest arrival per state is kept (a later one could meet a person who has moved away),
+the pairs are checked at the samples only, and joint accelerations and torques are not limited (a branch switch
+is a jump of the joints' speed: faster than the loop); its absolute times are the grid's,
+which is why a formulation's capture is measured against the ratio of two runs of the same program.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from mpc_mass.bounds.path_clairvoyant import PathClairvoyant, PathClairvoyantSettings
+from mpc_mass.bounds.self_motion import self_motion, spread
+
+POSTURES = 9
+SPEEDS = 30
+
+
+@dataclass(frozen=True)
+class PathBoundSettings:
+    """The program's grid: samples per segment, branches, yaw offsets (yaw-free tasks), speed levels, time grid."""
+
+    samples: int = 20
+    postures: int = POSTURES
+    yaw_offsets_deg: tuple[float, ...] = (-30.0, 30.0)  # besides 0, where the task frees the yaw
+    speeds: int = SPEEDS
+    time_step_s: float = 0.1
+
+    def __post_init__(self) -> None:
+        if self.samples < 2 or self.postures < 1 or self.speeds < 3 or not self.time_step_s > 0:
+            raise ValueError(f"samples >= 2, postures >= 1, speeds >= 3 and time_step_s > 0 are needed, got "
+                             f"{self.samples}, {self.postures}, {self.speeds}, {self.time_step_s}")
+
+
+@dataclass(frozen=True, eq=False)
+class PathDPPlan:
+    """One program's answer: its task time (s), and per sample the branch, the path speed (m/s), the time (s)."""
+
+    task_time_s: float
+    branch: np.ndarray
+    speed: np.ndarray
+    t: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class PathBound:
+    """The bound of one scenario: the branches' angles (B, S, nv) rad, fixed_best's index, the plans."""
+
+    scenario: str
+    robot: str
+    settings: PathBoundSettings
+    theta: np.ndarray
+    fixed_best: int
+    branch: PathDPPlan
+    constant: tuple[PathDPPlan, ...]
+    free: PathDPPlan
+    wall_s: float
+
+    def summary(self) -> dict:
+        """Return the task times (s), the gain of the free plan over fixed_best's branch and over the best single
+        branch (%), the branches' count and how often the free plan switches branch."""
+        best = min(self.constant, key=lambda p: p.task_time_s)
+        return {"scenario": self.scenario, "robot": self.robot, "branches": len(self.theta),
+                "branch_s": self.branch.task_time_s, "constant_s": best.task_time_s, "free_s": self.free.task_time_s,
+                "gain_pct": 100.0 * (1.0 - self.free.task_time_s / self.branch.task_time_s),
+                "gain_vs_constant_pct": 100.0 * (1.0 - self.free.task_time_s / best.task_time_s),
+                "switches": int(np.count_nonzero(np.diff(self.free.branch))), "wall_s": self.wall_s}
+
+
+@dataclass(frozen=True)
+class _Turned:
+    """A path segment with the tool turned about its own z axis by `yaw` rad (the placement's local frame)."""
+
+    segment: object
+    yaw: float
+
+    @property
+    def length(self) -> float:
+        return self.segment.length
+
+    def placement(self, s: float) -> pin.SE3:
+        return self.segment.placement(s) * pin.SE3(pin.rpy.rpyToMatrix(0.0, 0.0, self.yaw), np.zeros(3))
+
+
+def interval_time(c0, c1, top, accel: float, ds: float):
+    """Return the shortest time (s) over ds (m) from path speed c0 to c1 (m/s) with |path acceleration| ≤ accel
+    (m/s²) and speeds ≤ top (m/s) in between: accelerate, cruise at the top if reached, decelerate; inf where no
+    such motion exists (c0 = c1 = 0, or an end above the top or out of the acceleration's reach). Broadcasts."""
+    c0, c1, top = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (c0, c1, top)))
+    v = np.minimum(top, np.sqrt(np.maximum(accel * ds + 0.5 * (c0**2 + c1**2), 0.0)))
+    feasible = (v > 0.0) & (c0 <= v + 1e-12) & (c1 <= v + 1e-12) & (np.abs(c1**2 - c0**2) <= 2 * accel * ds + 1e-12)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cruise = np.maximum(ds - (2.0 * v**2 - c0**2 - c1**2) / (2.0 * accel), 0.0)
+        t = (2.0 * v - c0 - c1) / accel + cruise / v
+    return np.where(feasible, t, np.inf)
+
+
+class PathDP:
+    """One scenario's program (module docstring): its branches, its cached pair tables and the forward pass."""
+
+    def __init__(self, scenario, settings: PathBoundSettings = PathBoundSettings()) -> None:
+        self.scenario, self.settings = scenario, settings
+        self.nlp = PathClairvoyant(scenario, PathClairvoyantSettings(samples=settings.samples), pair_law="compiled")
+        self.robot, self.grid = self.nlp.robot, self.nlp.grid
+        levels = np.linspace(0.0, 1.0, settings.speeds)
+        self.levels = scenario.task.peak_speed_m_s * np.sqrt(levels)  # evenly spaced in c²
+        self._tables: dict[tuple[int, int, int], tuple[np.ndarray, np.ndarray]] = {}
+        self._bodies: dict[tuple[int, int], tuple] = {}
+        self._people: dict[int, tuple] = {}
+        self._still = np.zeros(self.robot.nv)
+        self._keep = 1.0 - self.nlp.contact.settings.margin
+        self.theta, self.fixed_best = self.branches()
+
+    def branches(self) -> tuple[np.ndarray, int]:
+        """Return the branches' angles (B, S, nv) rad in curve order per yaw offset, and fixed_best's index."""
+        from mpc_mass.episode.path import segments_of
+        from mpc_mass.posture.branch_following import ik_branch
+
+        sc, robot, st = self.scenario, self.robot, self.settings
+        stored = sc.baselines.fixed_best_q_deg is not None
+        _, q0 = sc.task_and_start(robot, start="fixed_best" if stored else "scenario")
+        segments = segments_of(sc.task) * sc.task.cycles
+        yaws = [0.0] + ([math.radians(y) for y in st.yaw_offsets_deg] if sc.task.free_axes else [])
+        out, fixed = [], -1
+        for yaw in yaws:
+            turned = [_Turned(s, yaw) for s in segments]
+            target = turned[0].placement(0.0)
+            start = q0 if yaw == 0.0 else self._solve(target, q0)
+            if start is None:
+                continue
+            curve, closed = self_motion(robot, target, start)
+            picks = set(spread(curve, robot, st.postures, closed).tolist())
+            own = int(np.argmin([np.linalg.norm(robot.angles(q) - robot.angles(start)) for q in curve]))
+            for k in sorted(picks | {own}):
+                try:
+                    theta = ik_branch(robot, turned, curve[k], st.samples).theta
+                except ValueError:
+                    continue
+                if np.any(theta < robot.q_min) or np.any(theta > robot.q_max):
+                    continue
+                if yaw == 0.0 and k == own:
+                    fixed = len(out)
+                out.append(theta)
+        if fixed < 0:
+            raise ValueError(f"{sc.name}: fixed_best's branch leaves reach or the joint limits along the path")
+        return np.array(out), fixed
+
+    def _solve(self, target: pin.SE3, q: np.ndarray) -> np.ndarray | None:
+        from mpc_mass.model.kinematics import solve_ik
+
+        try:
+            return solve_ik(self.robot, target, q, tol=1e-12, max_iter=200)
+        except ValueError:
+            return None
+
+    def table(self, i: int, j: int, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """Return (W (P, nv): every pair's uᵀ J_p, (1 − margin) v_allowed (P,) m/s) at sample i on branch j against
+        the person at k time steps (the loop's compiled pair law; cached, the bodies per sample and branch)."""
+        key = (i, j, k)
+        if key not in self._tables:
+            if (i, j) not in self._bodies:
+                self._bodies[(i, j)] = self.nlp.bodies_at(self.robot.q_from_angles(self.theta[j, i]), self._still)
+            if k not in self._people:
+                self._people[k] = self.nlp.human_at(k * self.settings.time_step_s)
+            pairs = self.nlp._law(*self._bodies[(i, j)][:2], self._still, *self._people[k], self._bodies[(i, j)][2])
+            self._tables[key] = (pairs.W, self._keep * pairs.v_allowed)
+        return self._tables[key]
+
+    def caps(self, i: int, branches: np.ndarray, t: float, D: np.ndarray) -> np.ndarray:
+        """Return per row b the largest path speed (m/s) at sample i on branch `branches[b]` with its joints moving
+        at D[b] (rad per m of path) at which every pair keeps (1 − margin) of its allowed speed against the person
+        at the two time-grid points around t (s), the lower; inf where nothing closes."""
+        k = int(math.floor(t / self.settings.time_step_s))
+        out = np.full(len(branches), np.inf)
+        for b, j in enumerate(branches):
+            for kk in (k, k + 1):
+                W, allowed = self.table(i, int(j), kk)
+                beta = W @ D[b]
+                closing = beta > 1e-12
+                if np.any(closing):
+                    out[b] = min(out[b], float(np.min(allowed[closing] / beta[closing])))
+        return out
+
+    def solve(self, allowed: np.ndarray | None = None) -> PathDPPlan:
+        """Return the earliest plan over the branches `allowed` (default: all), the forward pass of the docstring,
+        from rest on fixed_best's branch (where it is allowed; else on the first allowed)."""
+        g, accel, v_max = self.grid, self.scenario.task.accel_limit_m_s2, self.robot.v_max
+        B, S = self.theta.shape[:2]
+        allowed = np.arange(B) if allowed is None else np.asarray(allowed)
+        c, L, h = self.levels, len(self.levels), self.settings.time_step_s
+        T = np.full((S, B, L), np.inf)
+        # at rest at t = 0 on fixed_best's branch (the episode's start posture), or on the one branch allowed
+        T[0, self.fixed_best if self.fixed_best in allowed else int(allowed[0]), 0] = 0.0
+        parent = np.full((S, B, L, 2), -1, dtype=int)
+        for i in range(S - 1):
+            ds = float(g.ds[i])
+            end = np.arange(L) == 0 if g.rest[i + 1] else np.ones(L, dtype=bool)
+            for j in np.flatnonzero(np.isfinite(T[i]).any(axis=1)):
+                D = (self.theta[allowed, i + 1] - self.theta[j, i]) / ds  # (B', nv) rad per m of path
+                with np.errstate(divide="ignore"):
+                    joint_cap = np.min(np.where(np.abs(D) > 1e-12, v_max / np.abs(D), np.inf), axis=1)
+                near = joint_cap >= c[1]  # a step needs a nonzero speed at one end: below c[1] no level moves
+                to, D, joint_cap = allowed[near], D[near], joint_cap[near]
+                levels = np.flatnonzero(np.isfinite(T[i, j]))
+                for k in np.unique(np.floor(T[i, j, levels] / h).astype(int)):
+                    group = levels[np.floor(T[i, j, levels] / h).astype(int) == k]
+                    t_mid = (k + 0.5) * h
+                    dep = np.minimum(self.caps(i, np.full(len(to), j), t_mid, D), joint_cap)  # (B',)
+                    arr = np.minimum(self.caps(i + 1, to, t_mid, D), joint_cap)
+                    ca, t0 = c[group], T[i, j, group]  # (A,)
+                    # both ends and the way between within the lower end's cap (`interval_time`: inf where not)
+                    top = np.minimum(np.minimum(dep, arr), self.scenario.task.peak_speed_m_s)
+                    tau = interval_time(ca[:, None, None], c[None, None, :], top[None, :, None], accel, ds)
+                    t1 = np.where(end[None, None, :], t0[:, None, None] + tau, np.inf)  # (A, B', L)
+                    arrive = t1.min(axis=0)
+                    src = group[t1.argmin(axis=0)]
+                    better = arrive < T[i + 1, to]
+                    if np.any(better):
+                        rows, cols = np.nonzero(better)
+                        T[i + 1, to[rows], cols] = arrive[rows, cols]
+                        parent[i + 1, to[rows], cols, 0] = j
+                        parent[i + 1, to[rows], cols, 1] = src[rows, cols]
+        j, a = np.unravel_index(np.argmin(T[-1]), T[-1].shape)
+        total = float(T[-1, j, a])
+        if not math.isfinite(total):
+            raise ValueError(f"{self.scenario.name}: no plan of the program reaches the path's end")
+        branch, speed, times = np.zeros(S, dtype=int), np.zeros(S), np.zeros(S)
+        for i in range(S - 1, -1, -1):
+            branch[i], speed[i], times[i] = j, c[a], T[i, j, a]
+            j, a = parent[i, j, a]
+        return PathDPPlan(total, branch, speed, times)
+
+
+def path_bound(scenario, settings: PathBoundSettings = PathBoundSettings()) -> PathBound:
+    """Return the posture-path bound of `scenario` (a path task under power and force limiting)."""
+    start = time.perf_counter()
+    dp = PathDP(scenario, settings)
+    constant = tuple(dp.solve(np.array([j])) for j in range(len(dp.theta)))
+    free = dp.solve()
+    return PathBound(scenario.name, scenario.robot, settings, dp.theta, dp.fixed_best, constant[dp.fixed_best],
+                     constant, free, time.perf_counter() - start)
+
+
+__all__ = ["PathBound", "PathBoundSettings", "PathDP", "PathDPPlan", "interval_time", "path_bound"]

@@ -1,0 +1,206 @@
+"""The posture-path bound (`mpc_mass.bounds.path_dp`): its program against brute-force enumeration, its plan
+re-checked outside it with Pinocchio and the pair law at the plan's own joint velocities, a single branch against
+the time-optimal profile of the same caps, and the committed records rerun."""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import json
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from mpc_mass.bounds.path_clairvoyant import PathClairvoyant, PathClairvoyantSettings, interval_times, topp_speeds
+from mpc_mass.bounds.path_dp import PathBoundSettings, PathDP, path_bound
+from mpc_mass.episode.scenarios import get_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+RECORDS = sorted((ROOT / "paper" / "path_bound").glob("*.json"))
+STATIC = 1e6  # s: a time grid this coarse reads the person at t = 0 (and at 1e6 s) for the whole task
+
+
+def _one_cycle(name: str):
+    sc = get_scenario(name)
+    return dataclasses.replace(sc, task=dataclasses.replace(sc.task, cycles=1))
+
+
+def _numpy_law(dp: PathDP) -> PathClairvoyant:
+    """Return the same scenario's pairs under the NumPy pair law (the program itself uses the compiled kernel)."""
+    return PathClairvoyant(dp.scenario, PathClairvoyantSettings(samples=dp.settings.samples))
+
+
+def _interval_time_by_hand(c0: float, c1: float, top: float, accel: float, ds: float, n: int = 4000) -> float:
+    """Return the shortest time (s) over ds from c0 to c1 under |acceleration| ≤ accel and speed ≤ top, by the
+    forward-backward passes on a fine grid of n steps (inf where the ends cannot be met)."""
+    h = ds / n
+    c = np.full(n + 1, top)
+    c[0], c[-1] = c0, c1
+    for k in range(1, n + 1):
+        c[k] = min(c[k], np.sqrt(c[k - 1] ** 2 + 2 * accel * h))
+    for k in range(n - 1, -1, -1):
+        c[k] = min(c[k], np.sqrt(c[k + 1] ** 2 + 2 * accel * h))
+    if c[0] < c0 - 1e-9 or c[-1] < c1 - 1e-9 or np.any(c[1:] + c[:-1] <= 0):
+        return np.inf
+    return float(np.sum(2 * h / (c[1:] + c[:-1])))
+
+
+def _step_time(dp: PathDP, ref: PathClairvoyant, i: int, q_from: np.ndarray, q_to: np.ndarray, c0: float, c1: float,
+               t0: float) -> float:
+    """Return the time (s) of the step from sample i (angles q_from, speed c0 m/s) to i + 1 (q_to, c1), inf where it
+    breaks a limit, by hand: the joint speeds, every pair under the NumPy law at the step's joint velocity per m/s
+    of path (not the program's compiled W tables) at the two time-grid points around t0, the acceleration."""
+    robot, ds, task = dp.robot, float(dp.grid.ds[i]), dp.scenario.task
+    D = (q_to - q_from) / ds
+    moving = np.abs(D) > 1e-12
+    top = min(task.peak_speed_m_s, float(np.min(robot.v_max[moving] / np.abs(D[moving]))) if moving.any() else np.inf)
+    keep, h = 1.0 - ref.contact.settings.margin, dp.settings.time_step_s
+    caps = []
+    for theta in (q_from, q_to):
+        cap = np.inf
+        for t in (np.floor(t0 / h) * h, (np.floor(t0 / h) + 1) * h):
+            pairs = ref.pairs_at(robot.q_from_angles(theta), D, t)  # v_robot per m/s of path
+            closing = pairs.v_robot > 1e-12
+            if closing.any():
+                cap = min(cap, float(np.min(keep * pairs.v_allowed[closing] / pairs.v_robot[closing])))
+        caps.append(cap)
+    if c0 > min(top, caps[0]) + 1e-12 or c1 > min(top, caps[1]) + 1e-12:
+        return np.inf
+    return _interval_time_by_hand(c0, c1, min(top, *caps), task.accel_limit_m_s2, ds)
+
+
+def test_the_program_is_the_best_of_every_feasible_plan():
+    """Independent reference: every branch sequence and speed sequence of a small instance enumerated, each step
+    checked by hand with the pair law at its own joint velocities."""
+    dp = PathDP(_one_cycle("side-pass-pfl"), PathBoundSettings(samples=2, postures=4, yaw_offsets_deg=(), speeds=4,
+                                                               time_step_s=STATIC))
+    B, S = dp.theta.shape[:2]
+    assert B >= 3 and S == 5 and list(np.flatnonzero(dp.grid.rest)) == [0, 2, 4]
+    levels, ref = dp.levels, _numpy_law(dp)
+    best = np.inf
+    cache: dict = {}
+    for seq in itertools.product(range(B), repeat=S - 1):
+        branches = (dp.fixed_best, *seq)
+        for mid in itertools.product(range(len(levels)), repeat=2):
+            speeds = (0.0, levels[mid[0]], 0.0, levels[mid[1]], 0.0)
+            t = 0.0
+            for i in range(S - 1):
+                key = (i, branches[i], branches[i + 1], speeds[i], speeds[i + 1])
+                if key not in cache:
+                    cache[key] = _step_time(dp, ref, i, dp.theta[branches[i], i], dp.theta[branches[i + 1], i + 1],
+                                            speeds[i], speeds[i + 1], 0.0)
+                t += cache[key]
+                if not np.isfinite(t):
+                    break
+            best = min(best, t)
+    plan = dp.solve()
+    assert np.isfinite(best)
+    assert plan.task_time_s == pytest.approx(best, rel=1e-4)  # the by-hand interval times: a fine grid's
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_forward_pass_is_the_best_plan_on_random_pair_tables(seed):
+    """Independent reference: every plan of a small instance enumerated, on random pair tables (so that any end of a
+    step, departure or arrival, and any branch switch can be the one that binds), each step's caps by hand. The
+    tables do not change with time here (where they do, the earliest arrival per state is not always the best)."""
+    dp = PathDP(_one_cycle("side-pass-pfl"), PathBoundSettings(samples=2, postures=4, yaw_offsets_deg=(), speeds=5,
+                                                               time_step_s=0.2))
+    B, S = dp.theta.shape[:2]
+    rng = np.random.default_rng(seed)
+    W = rng.normal(size=(S, B, 6, dp.robot.nv))  # (sample, branch, pair, joint)
+    allowed = rng.uniform(0.5, 3.0, size=(S, B, 6))
+    dp.table = lambda i, j, k: (W[i, j], allowed[i, j])
+    task, levels = dp.scenario.task, dp.levels
+
+    def step(i, j0, j1, c0, c1):
+        ds = float(dp.grid.ds[i])
+        D = (dp.theta[j1, i + 1] - dp.theta[j0, i]) / ds
+        top = min(task.peak_speed_m_s, float(np.min(dp.robot.v_max / np.maximum(np.abs(D), 1e-300))))
+        for sample, j in ((i, j0), (i + 1, j1)):
+            beta = W[sample, j] @ D
+            closing = beta > 1e-12
+            if closing.any():
+                top = min(top, float(np.min(allowed[sample, j][closing] / beta[closing])))
+        if c0 > top + 1e-12 or c1 > top + 1e-12:
+            return np.inf
+        return _interval_time_by_hand(c0, c1, top, task.accel_limit_m_s2, ds, n=400)
+
+    best = np.inf
+    for seq in itertools.product(range(B), repeat=S - 1):
+        branches = (dp.fixed_best, *seq)
+        for mid in itertools.product(range(len(levels)), repeat=2):
+            speeds = (0.0, levels[mid[0]], 0.0, levels[mid[1]], 0.0)
+            t = 0.0
+            for i in range(S - 1):
+                t += step(i, branches[i], branches[i + 1], speeds[i], speeds[i + 1])
+                if not np.isfinite(t):
+                    break
+            best = min(best, t)
+    assert np.isfinite(best)
+    assert dp.solve().task_time_s == pytest.approx(best, rel=1e-3)
+
+
+@pytest.fixture(scope="module")
+def side_pass():
+    return path_bound(get_scenario("side-pass-pfl"), PathBoundSettings(samples=4, postures=3, speeds=8))
+
+
+def test_the_free_plan_keeps_every_limit_rechecked_outside_the_program(side_pass):
+    """Independent re-check: every branch sample's pose by Pinocchio's forward kinematics, the plan's times from its
+    speeds, and every step's joint speeds, path acceleration and pairs by hand."""
+    bound = side_pass
+    sc = get_scenario("side-pass-pfl")
+    dp = PathDP(sc, bound.settings)
+    np.testing.assert_allclose(dp.theta, bound.theta, atol=0)
+    model = dp.robot.model
+    data = model.createData()
+    for theta in bound.theta:
+        for target, angles in zip(dp.grid.targets, theta):
+            pin.framesForwardKinematics(model, data, dp.robot.q_from_angles(angles))
+            placed = data.oMf[dp.robot.ee_frame_id]
+            np.testing.assert_allclose(placed.translation, target.translation, atol=1e-9)
+            np.testing.assert_allclose(placed.rotation[:, 2], target.rotation[:, 2], atol=1e-9)  # yaw free
+    plan, ref = bound.free, _numpy_law(dp)
+    assert plan.branch[0] == bound.fixed_best and plan.speed[dp.grid.rest].max() == 0.0
+    assert plan.task_time_s == pytest.approx(plan.t[-1], rel=1e-12)
+    for i in range(len(plan.t) - 1):
+        tau = _step_time(dp, ref, i, bound.theta[plan.branch[i], i], bound.theta[plan.branch[i + 1], i + 1],
+                         plan.speed[i], plan.speed[i + 1], plan.t[i])
+        assert plan.t[i + 1] - plan.t[i] == pytest.approx(tau, rel=1e-4)
+    s = bound.summary()
+    assert s["free_s"] <= s["constant_s"] + 1e-12 <= s["branch_s"] + 2e-12  # the free plan may hold one branch
+
+
+def test_one_branch_matches_the_time_optimal_profile_of_its_caps_on_a_fine_grid():
+    """Independent reference: the forward-backward time-optimal profile (`topp_speeds`) on the same branch, each
+    interval cut into 50 with the lower end's cap inside, under the caps `PathClairvoyant.caps` computes with the
+    NumPy law; the program's speed levels and interval times differ from it by the discretisation only."""
+    sc = _one_cycle("side-pass-pfl")
+    dp = PathDP(sc, PathBoundSettings(samples=10, postures=1, yaw_offsets_deg=(), speeds=80, time_step_s=STATIC))
+    theta, g, task, m = dp.theta[dp.fixed_best], dp.grid, sc.task, 50
+    S = len(theta)
+    ref = _numpy_law(dp)
+    caps = np.minimum(ref.caps(theta, np.zeros(S)), ref.caps(theta, np.full(S, STATIC)))
+    fine_caps = [caps[i] if k == 0 else min(caps[i], caps[i + 1]) for i in range(S - 1) for k in range(m)]
+    fine_rest = [bool(g.rest[i]) and k == 0 for i in range(S - 1) for k in range(m)]
+    fine_ds = np.repeat(g.ds / m, m)
+    c = topp_speeds(np.array(fine_caps + [caps[-1]]), fine_ds, np.array(fine_rest + [bool(g.rest[-1])]),
+                    task.peak_speed_m_s, task.accel_limit_m_s2)
+    assert np.any(np.abs(np.diff(c**2)) >= 2 * task.accel_limit_m_s2 * fine_ds - 1e-9)  # the acceleration binds
+    assert np.min(caps[~g.rest]) < task.peak_speed_m_s  # and so do the pairs
+    topp = float(np.sum(interval_times(c, fine_ds)))
+    plan = dp.solve(np.array([dp.fixed_best]))
+    assert np.all(plan.speed <= caps + 1e-9)
+    assert plan.task_time_s == pytest.approx(topp, rel=0.02)
+
+
+@pytest.mark.parametrize("path", RECORDS, ids=[p.stem for p in RECORDS])
+def test_committed_records_rerun(path):
+    """A second run: each committed record's times recomputed at its own settings."""
+    record = json.loads(path.read_text())
+    settings = PathBoundSettings(**{k: tuple(v) if isinstance(v, list) else v for k, v in record["settings"].items()})
+    summary = path_bound(get_scenario(record["scenario"]), settings).summary()
+    for key in ("branch_s", "constant_s", "free_s", "gain_pct"):
+        assert summary[key] == pytest.approx(record[key], rel=1e-9, abs=1e-9)
