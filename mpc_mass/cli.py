@@ -1,5 +1,5 @@
 """`mpc-mass` command line: compare | paper | robots | bench | sweep | tune | clairvoyant | path-clairvoyant |
-fixed-best | arm-bound | view | animate.
+path-bound | walk-bound | fixed-best | arm-bound | view | animate.
 
 Dispatch only: each command's arguments and run live beside what it runs (each module's `add_commands`).
 """

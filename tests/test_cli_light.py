@@ -96,12 +96,16 @@ def test_from_mpc_mass_import_works_in_a_fresh_interpreter():
 
 def test_the_light_defaults_agree_with_the_modules_they_mirror():
     """The command modules keep two constants of heavy modules instead of importing them."""
+    import dataclasses
+
     from mpc_mass.bounds.clairvoyant import ClairvoyantSettings
-    from mpc_mass.bounds.commands import KNOT_DT_S
+    from mpc_mass.bounds.commands import KNOT_DT_S, PATH_BOUND
+    from mpc_mass.bounds.path_dp import PathBoundSettings
     from mpc_mass.viewer import tracks
     from mpc_mass.viewer.commands import ANIMATE_FPS, LAYOUTS, MAX_SHOWN
     from mpc_mass.viewer.tracks import LAYOUTS as TRACK_LAYOUTS
 
     assert KNOT_DT_S == ClairvoyantSettings.knot_dt
+    assert PATH_BOUND == dataclasses.asdict(PathBoundSettings())
     assert LAYOUTS == TRACK_LAYOUTS
     assert (MAX_SHOWN, ANIMATE_FPS) == (tracks.MAX_SHOWN, tracks.ANIMATE_FPS)

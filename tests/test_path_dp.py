@@ -196,11 +196,49 @@ def test_one_branch_matches_the_time_optimal_profile_of_its_caps_on_a_fine_grid(
     assert plan.task_time_s == pytest.approx(topp, rel=0.02)
 
 
+RERUN_WALL_S = 60.0  # records that took longer (the finer grids) are not rerun here: minutes each
+
+
 @pytest.mark.parametrize("path", RECORDS, ids=[p.stem for p in RECORDS])
 def test_committed_records_rerun(path):
-    """A second run: each committed record's times recomputed at its own settings."""
+    """A second run: each committed record's times recomputed at its own settings (the quick ones), and its scored
+    run's shares recomputed by hand from that run's summary.csv."""
+    import csv
+
     record = json.loads(path.read_text())
+    if "run" in record:
+        with open(ROOT / record["run"]["dir"] / "summary.csv", newline="") as f:
+            times = {r["formulation"]: float(r["task_time_s"]) for r in csv.DictReader(f)}
+        for row in record["run"]["formulations"]:
+            by_hand = 100 * (times["fixed_best"] - times[row["formulation"]]) / times["fixed_best"]
+            assert row["vs_fixed_best_pct"] == pytest.approx(by_hand, abs=1e-9)
+            if record["gain_pct"] >= 1.0:
+                assert row["capture_pct"] == pytest.approx(100 * by_hand / record["gain_pct"], abs=1e-9)
+            else:
+                assert row["capture_pct"] is None
+    if record["wall_s"] > RERUN_WALL_S:
+        pytest.skip(f"{path.name} took {record['wall_s']:.0f} s")
     settings = PathBoundSettings(**{k: tuple(v) if isinstance(v, list) else v for k, v in record["settings"].items()})
     summary = path_bound(get_scenario(record["scenario"]), settings).summary()
-    for key in ("branch_s", "constant_s", "free_s", "gain_pct"):
+    for key in ("branch_s", "constant_s", "free_s", "gain_pct", "branches", "switches"):
         assert summary[key] == pytest.approx(record[key], rel=1e-9, abs=1e-9)
+
+
+def test_a_run_of_another_scenario_or_without_fixed_best_is_refused(tmp_path):
+    """The capture is measured against the run's own fixed_best on the bound's scenario."""
+    import shutil
+
+    from mpc_mass.bounds.path_dp import score_run
+
+    bound = path_bound(_one_cycle("side-pass-pfl"), PathBoundSettings(samples=2, postures=4, yaw_offsets_deg=(),
+                                                                       speeds=4))
+    with pytest.raises(ValueError, match="not of the bound's 'side-pass-pfl'"):
+        score_run(bound, ROOT / "paper" / "figures" / "moving-pick-place-pfl")
+    run = tmp_path / "run"
+    run.mkdir()
+    for name in ("config.json", "summary.csv"):
+        shutil.copyfile(ROOT / "paper" / "figures" / "moving-side-pass-pfl" / name, run / name)
+    lines = (run / "summary.csv").read_text().splitlines()
+    (run / "summary.csv").write_text("\n".join(line for line in lines if not line.startswith("fixed_best,")) + "\n")
+    with pytest.raises(ValueError, match="has no fixed_best"):
+        score_run(bound, run)

@@ -15,6 +15,9 @@ from pathlib import Path
 from mpc_mass.shipped.arguments import positive_float, positive_int, robot_name, scenario_name
 
 KNOT_DT_S = 0.1  # s, the default of --knot-dt: `ClairvoyantSettings.knot_dt` (a test checks they agree)
+# the defaults of `mpc-mass path-bound` (`path_dp.PathBoundSettings`'s; a test checks they agree)
+PATH_BOUND = {"samples": 10, "postures": 25, "speeds": 30, "yaw_offsets_deg": (-30.0, -15.0, 15.0, 30.0),
+              "time_step_s": 0.1}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -181,6 +184,47 @@ def run_path_clairvoyant(args: argparse.Namespace, echo=print) -> int:
     return 0
 
 
+def run_path_bound(args: argparse.Namespace, echo=print) -> int:
+    """Run `mpc-mass path-bound`: print a path scenario's posture-path bound (`mpc_mass.bounds.path_dp`), with
+    `--run` a compare run's capture of it; `--json FILE` writes them with the free plan and the versions."""
+    import dataclasses
+
+    from mpc_mass.bounds.path_dp import PathBoundSettings, path_bound, score_run
+    from mpc_mass.episode.logs import write_atomic
+    from mpc_mass.episode.provenance import package_versions
+    from mpc_mass.episode.scenarios import ScenarioError, get_scenario
+
+    scenario = get_scenario(args.scenario)
+    if scenario.task.kind != "path":
+        raise ScenarioError(f"scenario {scenario.name!r} ({scenario.source}): path-bound needs a path task "
+                            f"(task.kind = 'path'), got {scenario.task.kind!r}; a hold task: mpc-mass walk-bound")
+    settings = PathBoundSettings(samples=args.samples, postures=args.postures, speeds=args.speeds,
+                                 yaw_offsets_deg=tuple(args.yaw_offsets), time_step_s=args.time_step)
+    bound = path_bound(scenario, settings)
+    s = bound.summary()
+    echo(f"{scenario.name}: the posture-path bound ({s['branches']} IK branches, {args.samples} samples per segment, "
+         f"{args.speeds} speed levels, the person known, every pair under power and force limiting; "
+         f"mpc_mass.bounds.path_dp; {s['wall_s']:.0f} s)")
+    for key, label in (("branch_s", "fixed_best's branch alone"), ("constant_s", "the best single branch"),
+                       ("free_s", "branches switched freely")):
+        echo(f"  {label:<28} {s[key]:8.3f} s")
+    echo(f"  free against fixed_best's branch: {s['gain_pct']:.2f} % faster ({s['switches']} switches)")
+    scored = score_run(bound, args.run) if args.run else None
+    for r in scored or ():
+        echo(f"    {r['formulation']:<28} {r['task_time_s']:7.3f} s  {r['vs_fixed_best_pct']:+6.2f} % vs fixed_best  "
+             + ("" if r["capture_pct"] is None else f"{r['capture_pct']:6.0f} % of the bound's gain  ")
+             + f"contact/SSM violation ticks {r['contact_violations']}/{r['ssm_violations']}")
+    if args.json:
+        plan = bound.free
+        record = {**s, "settings": dataclasses.asdict(settings), "versions": package_versions(),
+                  "free_plan": {"branch": plan.branch.tolist(), "speed": plan.speed.tolist(), "t": plan.t.tolist()}}
+        if scored is not None:
+            record["run"] = {"dir": str(args.run), "formulations": scored}
+        write_atomic(Path(args.json), json.dumps(record, indent=1))
+        echo(f"wrote {args.json}")
+    return 0
+
+
 def run_walk_bound(args: argparse.Namespace, echo=print) -> int:
     """Run `mpc-mass walk-bound`: print a hold scenario's walk bound (`mpc_mass.bounds.walk_bound`); `--json FILE`
     writes its summary with the settings and versions."""
@@ -236,8 +280,8 @@ def run_walk_bound(args: argparse.Namespace, echo=print) -> int:
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
-    """Add `clairvoyant`, `fixed-best`, `arm-bound`, `path-clairvoyant` and `walk-bound` to the command line's
-    subparsers."""
+    """Add `clairvoyant`, `fixed-best`, `arm-bound`, `path-clairvoyant`, `path-bound` and `walk-bound` to the command
+    line's subparsers."""
     p = sub.add_parser("clairvoyant", help="the clairvoyant bound: one offline OCP over the episode, human known")
     add_arguments(p)
     p.set_defaults(func=_cmd_clairvoyant)
@@ -266,6 +310,25 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--samples", type=positive_int, default=20, help="samples per path segment (default 20)")
     p.add_argument("--json", metavar="FILE", help="write both plans, their checks and the gain to FILE")
     p.set_defaults(func=run_path_clairvoyant)
+    p = sub.add_parser("path-bound", help="a path task's posture-path bound: dynamic programming over IK branches, "
+                       "path samples and speeds, the person's motion known (a minute or two)")
+    p.add_argument("scenario", metavar="SCENARIO", type=scenario_name, help="a shipped scenario's name or a file")
+    p.add_argument("--samples", type=positive_int, default=PATH_BOUND["samples"],
+                   help=f"samples per path segment (default {PATH_BOUND['samples']})")
+    p.add_argument("--postures", type=positive_int, default=PATH_BOUND["postures"], help="IK branches spread along "
+                   f"the first pose's self-motion per yaw offset (default {PATH_BOUND['postures']}; fixed_best's too)")
+    p.add_argument("--speeds", type=positive_int, default=PATH_BOUND["speeds"],
+                   help=f"path-speed levels (default {PATH_BOUND['speeds']})")
+    p.add_argument("--yaw-offsets", type=float, nargs="*", default=list(PATH_BOUND["yaw_offsets_deg"]),
+                   metavar="DEG", help="on a yaw-free task, the tool turned about its axis by these besides 0 "
+                   f"(default {' '.join(f'{y:g}' for y in PATH_BOUND['yaw_offsets_deg'])})")
+    p.add_argument("--time-step", type=positive_float, default=PATH_BOUND["time_step_s"], metavar="S",
+                   help=f"s between the person's samples (default {PATH_BOUND['time_step_s']:g})")
+    p.add_argument("--run", metavar="RUN_DIR", help="also score a `mpc-mass compare` run of the scenario: each "
+                   "formulation's task time against its fixed_best and its share of the bound's gain")
+    p.add_argument("--json", metavar="FILE", help="write the summary, the free plan, settings, versions (and --run's "
+                   "scores) to FILE")
+    p.set_defaults(func=run_path_bound)
     p = sub.add_parser("walk-bound", help="a hold task's bound while the person moves: the end-effector's allowed "
                        "contact speed, best constant posture against the best posture path (seconds)")
     p.add_argument("scenario", metavar="SCENARIO", nargs="?", type=scenario_name,

@@ -45,17 +45,19 @@ import pinocchio as pin
 from mpc_mass.bounds.path_clairvoyant import PathClairvoyant, PathClairvoyantSettings
 from mpc_mass.bounds.self_motion import self_motion, spread
 
-POSTURES = 9
+POSTURES = 25
 SPEEDS = 30
+# below this gain over fixed_best (%) a share of it says nothing (a formulation's noise is larger): none is given
+MIN_GAIN_PCT = 1.0
 
 
 @dataclass(frozen=True)
 class PathBoundSettings:
     """The program's grid: samples per segment, branches, yaw offsets (yaw-free tasks), speed levels, time grid."""
 
-    samples: int = 20
+    samples: int = 10
     postures: int = POSTURES
-    yaw_offsets_deg: tuple[float, ...] = (-30.0, 30.0)  # besides 0, where the task frees the yaw
+    yaw_offsets_deg: tuple[float, ...] = (-30.0, -15.0, 15.0, 30.0)  # besides 0, where the task frees the yaw
     speeds: int = SPEEDS
     time_step_s: float = 0.1
 
@@ -85,14 +87,14 @@ class PathBound:
     theta: np.ndarray
     fixed_best: int
     branch: PathDPPlan
-    constant: tuple[PathDPPlan, ...]
+    constant: tuple[PathDPPlan | None, ...]  # per branch held alone (None: it cannot reach the end)
     free: PathDPPlan
     wall_s: float
 
     def summary(self) -> dict:
         """Return the task times (s), the gain of the free plan over fixed_best's branch and over the best single
         branch (%), the branches' count and how often the free plan switches branch."""
-        best = min(self.constant, key=lambda p: p.task_time_s)
+        best = min((p for p in self.constant if p is not None), key=lambda p: p.task_time_s)
         return {"scenario": self.scenario, "robot": self.robot, "branches": len(self.theta),
                 "branch_s": self.branch.task_time_s, "constant_s": best.task_time_s, "free_s": self.free.task_time_s,
                 "gain_pct": 100.0 * (1.0 - self.free.task_time_s / self.branch.task_time_s),
@@ -214,9 +216,10 @@ class PathDP:
                     out[b] = min(out[b], float(np.min(allowed[closing] / beta[closing])))
         return out
 
-    def solve(self, allowed: np.ndarray | None = None) -> PathDPPlan:
+    def solve(self, allowed: np.ndarray | None = None) -> PathDPPlan | None:
         """Return the earliest plan over the branches `allowed` (default: all), the forward pass of the docstring,
-        from rest on fixed_best's branch (where it is allowed; else on the first allowed)."""
+        from rest on fixed_best's branch (where it is allowed; else on the first allowed); None where no plan
+        reaches the path's end (a branch through a singular posture, whose joints would need unbounded speed)."""
         g, accel, v_max = self.grid, self.scenario.task.accel_limit_m_s2, self.robot.v_max
         B, S = self.theta.shape[:2]
         allowed = np.arange(B) if allowed is None else np.asarray(allowed)
@@ -256,7 +259,7 @@ class PathDP:
         j, a = np.unravel_index(np.argmin(T[-1]), T[-1].shape)
         total = float(T[-1, j, a])
         if not math.isfinite(total):
-            raise ValueError(f"{self.scenario.name}: no plan of the program reaches the path's end")
+            return None
         branch, speed, times = np.zeros(S, dtype=int), np.zeros(S), np.zeros(S)
         for i in range(S - 1, -1, -1):
             branch[i], speed[i], times[i] = j, c[a], T[i, j, a]
@@ -270,8 +273,44 @@ def path_bound(scenario, settings: PathBoundSettings = PathBoundSettings()) -> P
     dp = PathDP(scenario, settings)
     constant = tuple(dp.solve(np.array([j])) for j in range(len(dp.theta)))
     free = dp.solve()
+    if constant[dp.fixed_best] is None or free is None:
+        raise ValueError(f"{scenario.name}: no plan of the program reaches the path's end from fixed_best's posture")
     return PathBound(scenario.name, scenario.robot, settings, dp.theta, dp.fixed_best, constant[dp.fixed_best],
                      constant, free, time.perf_counter() - start)
 
 
-__all__ = ["PathBound", "PathBoundSettings", "PathDP", "PathDPPlan", "interval_time", "path_bound"]
+def score_run(bound: PathBound, run_dir) -> list[dict]:
+    """Return per formulation of a `mpc-mass compare` run of the bound's scenario its task time (s; NaN where the task
+    did not finish), its contact and SSM violation ticks, its gain over the run's own `fixed_best` (%) and the share
+    of the bound's gain over `fixed_best` it captures (%; None where the bound gains less than `MIN_GAIN_PCT`).
+    ValueError for a run of another scenario or robot, or one without `fixed_best`."""
+    import csv
+    import json
+    from pathlib import Path
+
+    run_dir = Path(run_dir)
+    config = json.loads((run_dir / "config.json").read_text(encoding="utf-8"))
+    if (config["scenario"]["name"], config["robot"]) != (bound.scenario, bound.robot):
+        raise ValueError(f"{run_dir}: a run of {config['scenario']['name']!r} on {config['robot']!r}, not of the "
+                         f"bound's {bound.scenario!r} on {bound.robot!r}")
+    with open(run_dir / "summary.csv", newline="", encoding="utf-8") as f:
+        rows = {r["formulation"]: r for r in csv.DictReader(f)}
+    if "fixed_best" not in rows:
+        raise ValueError(f"{run_dir}: the run has no fixed_best (formulations: {sorted(rows)}); the capture is "
+                         "measured against it")
+
+    def task_time(row: dict) -> float:
+        return math.nan if row["task_unfinished"] == "True" else float(row["task_time_s"])
+
+    base, gain = task_time(rows["fixed_best"]), bound.summary()["gain_pct"]
+    out = []
+    for name, row in rows.items():
+        t = task_time(row)
+        vs = 100.0 * (1.0 - t / base)
+        out.append({"formulation": name, "task_time_s": t, "contact_violations": int(row["contact_violations"]),
+                    "ssm_violations": int(row["ssm_violations"]), "vs_fixed_best_pct": vs,
+                    "capture_pct": 100.0 * vs / gain if gain >= MIN_GAIN_PCT else None})
+    return out
+
+
+__all__ = ["PathBound", "PathBoundSettings", "PathDP", "PathDPPlan", "interval_time", "path_bound", "score_run"]

@@ -38,6 +38,13 @@ def _cmd_paper(args: argparse.Namespace) -> int:
         values = write_path_clairvoyant(results_md, tuple(args.path_clairvoyant))
         print(f"wrote the path-clairvoyant part ({len(values)} values) of {results_md}")
         return 0
+    if args.path_bound is not None:
+        from mpc_mass.paper.path_bound import write_path_bound
+
+        results_md = _part_results_md(args, "path-bound")
+        values = write_path_bound(results_md, tuple(args.path_bound))
+        print(f"wrote the path-bound part ({len(values)} values) of {results_md}")
+        return 0
     if args.latency:
         from mpc_mass.paper.latency import write_paper_latency
 
@@ -84,4 +91,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    help="only the path-clairvoyant part: import these `mpc-mass path-clairvoyant --json` records into"
                         " path_clairvoyant/ beside results.md, replay every record's plans in the loop (three"
                         " episodes each) and rewrite the part")
+    p.add_argument("--path-bound", nargs="*", metavar="FILE",
+                   help="only the path-bound part: import these `mpc-mass path-bound --json` records into path_bound/"
+                        " beside results.md and rewrite the part from every record there (nothing is run)")
     p.set_defaults(func=_cmd_paper)

@@ -21,6 +21,7 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from types import MappingProxyType
 
+from mpc_mass.paper.path_bound import path_bound_table
 from mpc_mass.paper.results import markdown_table
 from mpc_mass.paper.walk_bound import walk_bound_table
 
@@ -404,7 +405,7 @@ FRAGMENTS: Mapping[str, Callable[[Path], str]] = MappingProxyType({
     "pfl-cmu-sweep": baseline_sweep("pfl_cmu"), "side-pass-pfl-cmu-sweep": baseline_sweep("side_pass_pfl_cmu"),
     "moving-target": moving_target,
     "tunings": tunings, "formulation-descriptions": formulation_descriptions, "scenarios": scenario_list,
-    "paper-plans": paper_plans, "walk-bound": walk_bound_table,
+    "paper-plans": paper_plans, "walk-bound": walk_bound_table, "path-bound": path_bound_table,
 })
 
 
