@@ -242,3 +242,41 @@ def test_a_run_of_another_scenario_or_without_fixed_best_is_refused(tmp_path):
     (run / "summary.csv").write_text("\n".join(line for line in lines if not line.startswith("fixed_best,")) + "\n")
     with pytest.raises(ValueError, match="has no fixed_best"):
         score_run(bound, run)
+
+
+def test_a_sweep_is_scored_per_person_against_its_own_bound_and_fixed_best(tmp_path):
+    """`path_sweep` on a two-person sweep folder written by hand: each seed's bound equals the bound of that seed's
+    randomised scenario computed directly, and the gains and the pooled share are the hand's."""
+    from mpc_mass.bounds.path_sweep import path_stats, read_path_bound, sweep_path_bound
+    from mpc_mass.episode.randomise import randomised
+
+    settings = PathBoundSettings(samples=2, postures=4, yaw_offsets_deg=(), speeds=4)
+    base = get_scenario("side-pass-pfl")
+    times = {0: {"fixed_best": 9.0, "other": 8.9}, 1: {"fixed_best": 9.2, "other": 9.25}}
+    (tmp_path / "cells").mkdir()
+    for seed, variants in times.items():
+        person = randomised(base.with_overrides(seed=seed))[0].human.params
+        for variant, t in variants.items():
+            cell = {"robot": base.robot, "scenario": base.name, "seed": seed, "duration_s": base.duration_s,
+                    "randomise": True}
+            row = {"variant": variant, "task_time_s": t, "task_unfinished": False, "contact_violations": 0,
+                   "ssm_violations": 0}
+            (tmp_path / "cells" / f"{seed}{variant}.json").write_text(json.dumps(
+                {"id": f"{seed}{variant}", "cell": cell, "human_params": person, "row": row}))
+    sweep_path_bound(tmp_path, settings, echo=lambda _: None)
+    rows = read_path_bound(tmp_path)
+    assert len(rows) == 4
+    bounds = {s: path_bound(randomised(base.with_overrides(seed=s))[0], settings).summary()["gain_pct"]
+              for s in times}
+    for r in rows:
+        assert r["gain_pct"] == pytest.approx(bounds[r["seed"]], rel=1e-12)
+        t = times[r["seed"]]
+        assert r["vs_fixed_best_pct"] == pytest.approx(100 * (t["fixed_best"] - t[r["variant"]]) / t["fixed_best"])
+    other = next(s for s in path_stats(rows) if s["variant"] == "other")
+    gains = [100 * (t["fixed_best"] - t["other"]) / t["fixed_best"] for t in times.values()]
+    assert other["share_pct"] == pytest.approx(100 * np.mean(gains) / np.mean(list(bounds.values())))
+    assert other["share_ci_low_pct"] <= other["share_pct"] <= other["share_ci_high_pct"]
+    for p in (tmp_path / "cells").glob("*fixed_best.json"):
+        p.unlink()
+    with pytest.raises(ValueError, match="no finished fixed_best cell"):
+        sweep_path_bound(tmp_path, settings, echo=lambda _: None)

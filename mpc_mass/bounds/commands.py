@@ -194,12 +194,24 @@ def run_path_bound(args: argparse.Namespace, echo=print) -> int:
     from mpc_mass.episode.provenance import package_versions
     from mpc_mass.episode.scenarios import ScenarioError, get_scenario
 
+    if (args.scenario is None) == (args.sweep is None):
+        raise ValueError("give a SCENARIO or --sweep SWEEP_DIR (one of them)")
+    settings = PathBoundSettings(samples=args.samples, postures=args.postures, speeds=args.speeds,
+                                 yaw_offsets_deg=tuple(args.yaw_offsets), time_step_s=args.time_step)
+    if args.sweep is not None:
+        from mpc_mass.bounds.path_sweep import FILE, path_stats, sweep_path_bound
+
+        rows = sweep_path_bound(args.sweep, settings, humans=args.humans, echo=echo)
+        for r in path_stats(rows):
+            echo(f"  {r['variant']:<28} {r['n']:3d} people  {r['gain_mean_pct']:+6.2f} % vs fixed_best, bound "
+                 f"{r['bound_mean_pct']:.2f} %: {r['share_pct']:.0f} % of it (95 % CI {r['share_ci_low_pct']:.0f} to "
+                 f"{r['share_ci_high_pct']:.0f}), {r['contact_people']} people with a contact violation")
+        echo(f"wrote {Path(args.sweep) / FILE}")
+        return 0
     scenario = get_scenario(args.scenario)
     if scenario.task.kind != "path":
         raise ScenarioError(f"scenario {scenario.name!r} ({scenario.source}): path-bound needs a path task "
                             f"(task.kind = 'path'), got {scenario.task.kind!r}; a hold task: mpc-mass walk-bound")
-    settings = PathBoundSettings(samples=args.samples, postures=args.postures, speeds=args.speeds,
-                                 yaw_offsets_deg=tuple(args.yaw_offsets), time_step_s=args.time_step)
     bound = path_bound(scenario, settings)
     s = bound.summary()
     echo(f"{scenario.name}: the posture-path bound ({s['branches']} IK branches, {args.samples} samples per segment, "
@@ -312,7 +324,11 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run_path_clairvoyant)
     p = sub.add_parser("path-bound", help="a path task's posture-path bound: dynamic programming over IK branches, "
                        "path samples and speeds, the person's motion known (a minute or two)")
-    p.add_argument("scenario", metavar="SCENARIO", type=scenario_name, help="a shipped scenario's name or a file")
+    p.add_argument("scenario", metavar="SCENARIO", nargs="?", type=scenario_name,
+                   help="a shipped scenario's name or a file (or --sweep)")
+    p.add_argument("--sweep", metavar="SWEEP_DIR", help="instead: bound every person of a finished path sweep and "
+                   "score its cells against their fixed_best (path_bound.csv there; mpc_mass.bounds.path_sweep)")
+    p.add_argument("--humans", type=positive_int, help="with --sweep: only the first n seeds (default all)")
     p.add_argument("--samples", type=positive_int, default=PATH_BOUND["samples"],
                    help=f"samples per path segment (default {PATH_BOUND['samples']})")
     p.add_argument("--postures", type=positive_int, default=PATH_BOUND["postures"], help="IK branches spread along "

@@ -139,7 +139,7 @@ class PathDP:
         self.robot, self.grid = self.nlp.robot, self.nlp.grid
         levels = np.linspace(0.0, 1.0, settings.speeds)
         self.levels = scenario.task.peak_speed_m_s * np.sqrt(levels)  # evenly spaced in c²
-        self._tables: dict[tuple[int, int, int], tuple[np.ndarray, np.ndarray]] = {}
+        self._tables: dict[tuple[int, int], tuple[dict, dict]] = {}  # (sample, time step) → per branch W, allowed
         self._bodies: dict[tuple[int, int], tuple] = {}
         self._people: dict[int, tuple] = {}
         self._still = np.zeros(self.robot.nv)
@@ -190,16 +190,24 @@ class PathDP:
 
     def table(self, i: int, j: int, k: int) -> tuple[np.ndarray, np.ndarray]:
         """Return (W (P, nv): every pair's uᵀ J_p, (1 − margin) v_allowed (P,) m/s) at sample i on branch j against
-        the person at k time steps (the loop's compiled pair law; cached, the bodies per sample and branch)."""
-        key = (i, j, k)
-        if key not in self._tables:
-            if (i, j) not in self._bodies:
-                self._bodies[(i, j)] = self.nlp.bodies_at(self.robot.q_from_angles(self.theta[j, i]), self._still)
-            if k not in self._people:
-                self._people[k] = self.nlp.human_at(k * self.settings.time_step_s)
-            pairs = self.nlp._law(*self._bodies[(i, j)][:2], self._still, *self._people[k], self._bodies[(i, j)][2])
-            self._tables[key] = (pairs.W, self._keep * pairs.v_allowed)
-        return self._tables[key]
+        the person at k time steps (the loop's compiled pair law; the bodies cached per sample and branch)."""
+        if (i, j) not in self._bodies:
+            self._bodies[(i, j)] = self.nlp.bodies_at(self.robot.q_from_angles(self.theta[j, i]), self._still)
+        if k not in self._people:
+            self._people[k] = self.nlp.human_at(k * self.settings.time_step_s)
+        bodies, chol, context = self._bodies[(i, j)]
+        pairs = self.nlp._law(bodies, chol, self._still, *self._people[k], context)
+        return pairs.W, self._keep * pairs.v_allowed
+
+    def _stacked(self, i: int, k: int, branches: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Return `table` of sample i at time step k stacked over `branches` ((B', P, nv), (B', P)); cached."""
+        if (i, k) not in self._tables:
+            self._tables[(i, k)] = ({}, {})
+        Ws, allowed = self._tables[(i, k)]
+        for j in branches:
+            if int(j) not in Ws:
+                Ws[int(j)], allowed[int(j)] = self.table(i, int(j), k)
+        return np.array([Ws[int(j)] for j in branches]), np.array([allowed[int(j)] for j in branches])
 
     def caps(self, i: int, branches: np.ndarray, t: float, D: np.ndarray) -> np.ndarray:
         """Return per row b the largest path speed (m/s) at sample i on branch `branches[b]` with its joints moving
@@ -207,13 +215,12 @@ class PathDP:
         at the two time-grid points around t (s), the lower; inf where nothing closes."""
         k = int(math.floor(t / self.settings.time_step_s))
         out = np.full(len(branches), np.inf)
-        for b, j in enumerate(branches):
-            for kk in (k, k + 1):
-                W, allowed = self.table(i, int(j), kk)
-                beta = W @ D[b]
-                closing = beta > 1e-12
-                if np.any(closing):
-                    out[b] = min(out[b], float(np.min(allowed[closing] / beta[closing])))
+        for kk in (k, k + 1):
+            W, allowed = self._stacked(i, kk, branches)
+            beta = np.einsum("bpn,bn->bp", W, D)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ratio = np.where(beta > 1e-12, allowed / beta, np.inf)
+            out = np.minimum(out, ratio.min(axis=1))
         return out
 
     def solve(self, allowed: np.ndarray | None = None) -> PathDPPlan | None:
