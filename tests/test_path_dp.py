@@ -142,6 +142,27 @@ def test_the_forward_pass_is_the_best_plan_on_random_pair_tables(seed):
     assert dp.solve().task_time_s == pytest.approx(best, rel=1e-3)
 
 
+def test_a_blocked_start_waits_for_the_person():
+    """Hand calculation: with the first sample's pairs allowing no closing speed until the third time step (a
+    person in the way), the plan waits there at rest and is that much later than the same plan unblocked."""
+    dp = PathDP(_one_cycle("side-pass-pfl"), PathBoundSettings(samples=2, postures=4, yaw_offsets_deg=(), speeds=5,
+                                                               time_step_s=0.2, wait_s=1.0))
+    B, S = dp.theta.shape[:2]
+    rng = np.random.default_rng(3)
+    W = np.abs(rng.normal(size=(S, B, 6, dp.robot.nv)))  # every pair closes on any forward joint motion
+    allowed = rng.uniform(0.5, 3.0, size=(S, B, 6))
+    dp.table = lambda i, j, k: (W[i, j], allowed[i, j])
+    free = dp.solve()
+    dp = PathDP(dp.scenario, dp.settings)
+    dp.table = lambda i, j, k: (W[i, j], allowed[i, j] * (0.0 if i == 0 and k < 3 else 1.0))
+    blocked = dp.solve()
+    assert blocked.wait[0] == pytest.approx(0.6) and np.all(blocked.wait[1:] == 0.0)
+    assert blocked.task_time_s == pytest.approx(free.task_time_s + 0.6, rel=1e-12)
+    dp = PathDP(dp.scenario, dataclasses.replace(dp.settings, wait_s=0.4))
+    dp.table = lambda i, j, k: (W[i, j], allowed[i, j] * (0.0 if i == 0 and k < 3 else 1.0))
+    assert dp.solve() is None  # waiting longer than wait_s is not considered
+
+
 @pytest.fixture(scope="module")
 def side_pass():
     return path_bound(get_scenario("side-pass-pfl"), PathBoundSettings(samples=4, postures=3, speeds=8))
@@ -165,10 +186,12 @@ def test_the_free_plan_keeps_every_limit_rechecked_outside_the_program(side_pass
     plan, ref = bound.free, _numpy_law(dp)
     assert plan.branch[0] == bound.fixed_best and plan.speed[dp.grid.rest].max() == 0.0
     assert plan.task_time_s == pytest.approx(plan.t[-1], rel=1e-12)
+    assert np.all(plan.wait[plan.speed > 0] == 0.0)  # a wait only at rest
     for i in range(len(plan.t) - 1):
+        depart = plan.t[i] + plan.wait[i]
         tau = _step_time(dp, ref, i, bound.theta[plan.branch[i], i], bound.theta[plan.branch[i + 1], i + 1],
-                         plan.speed[i], plan.speed[i + 1], plan.t[i])
-        assert plan.t[i + 1] - plan.t[i] == pytest.approx(tau, rel=1e-4)
+                         plan.speed[i], plan.speed[i + 1], depart)
+        assert plan.t[i + 1] - depart == pytest.approx(tau, rel=1e-4)
     s = bound.summary()
     assert s["free_s"] <= s["constant_s"] + 1e-12 <= s["branch_s"] + 2e-12  # the free plan may hold one branch
 

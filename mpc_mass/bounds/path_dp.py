@@ -60,21 +60,26 @@ class PathBoundSettings:
     yaw_offsets_deg: tuple[float, ...] = (-30.0, -15.0, 15.0, 30.0)  # besides 0, where the task frees the yaw
     speeds: int = SPEEDS
     time_step_s: float = 0.1
+    wait_s: float = 2.0  # the longest wait at rest for the person to move (at a segment's end, or where blocked)
 
     def __post_init__(self) -> None:
-        if self.samples < 2 or self.postures < 1 or self.speeds < 3 or not self.time_step_s > 0:
-            raise ValueError(f"samples >= 2, postures >= 1, speeds >= 3 and time_step_s > 0 are needed, got "
-                             f"{self.samples}, {self.postures}, {self.speeds}, {self.time_step_s}")
+        if self.samples < 2 or self.postures < 1 or self.speeds < 3 or not self.time_step_s > 0 \
+                or not self.wait_s >= 0:
+            raise ValueError(f"samples >= 2, postures >= 1, speeds >= 3, time_step_s > 0 and wait_s >= 0 are "
+                             f"needed, got {self.samples}, {self.postures}, {self.speeds}, {self.time_step_s}, "
+                             f"{self.wait_s}")
 
 
 @dataclass(frozen=True, eq=False)
 class PathDPPlan:
-    """One program's answer: its task time (s), and per sample the branch, the path speed (m/s), the time (s)."""
+    """One program's answer: its task time (s), and per sample the branch, the path speed (m/s), the arrival time
+    (s) and the wait there before the next step (s; at rest only)."""
 
     task_time_s: float
     branch: np.ndarray
     speed: np.ndarray
     t: np.ndarray
+    wait: np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
@@ -128,6 +133,20 @@ def interval_time(c0, c1, top, accel: float, ds: float):
         cruise = np.maximum(ds - (2.0 * v**2 - c0**2 - c1**2) / (2.0 * accel), 0.0)
         t = (2.0 * v - c0 - c1) / accel + cruise / v
     return np.where(feasible, t, np.inf)
+
+
+@dataclass(frozen=True, eq=False)
+class _Step:
+    """The steps from sample i on branch j to the branches `to` of sample i + 1: their joint motion D (B', nv; rad
+    per m of path), its speed cap (B',; m/s), the levels allowed on arrival (L,; bool) and the sample spacing (m)."""
+
+    i: int
+    j: int
+    to: np.ndarray
+    D: np.ndarray
+    joint_cap: np.ndarray
+    end: np.ndarray
+    ds: float
 
 
 class PathDP:
@@ -223,18 +242,41 @@ class PathDP:
             out = np.minimum(out, ratio.min(axis=1))
         return out
 
+    def _relax(self, T: np.ndarray, parent: np.ndarray, step: _Step, group: np.ndarray, t0: np.ndarray, wait: int
+               ) -> bool:
+        """Relax the steps of `step` from its levels `group` departing at the times t0 (s, within one time step):
+        lower T and set parent where they arrive earlier; return whether any reaches the next sample."""
+        c, h, i, j, to = self.levels, self.settings.time_step_s, step.i, step.j, step.to
+        t_mid = (math.floor(t0[0] / h) + 0.5) * h
+        dep = np.minimum(self.caps(i, np.full(len(to), j), t_mid, step.D), step.joint_cap)  # (B',)
+        arr = np.minimum(self.caps(i + 1, to, t_mid, step.D), step.joint_cap)
+        # both ends and the way between within the lower end's cap (`interval_time`: inf where not)
+        top = np.minimum(np.minimum(dep, arr), self.scenario.task.peak_speed_m_s)
+        tau = interval_time(c[group][:, None, None], c[None, None, :], top[None, :, None],
+                            self.scenario.task.accel_limit_m_s2, step.ds)
+        t1 = np.where(step.end[None, None, :], t0[:, None, None] + tau, np.inf)  # (A, B', L)
+        arrive = t1.min(axis=0)
+        better = arrive < T[i + 1, to]
+        if np.any(better):
+            rows, cols = np.nonzero(better)
+            T[i + 1, to[rows], cols] = arrive[rows, cols]
+            parent[i + 1, to[rows], cols] = np.stack(
+                [np.full(len(rows), j), group[t1.argmin(axis=0)][rows, cols], np.full(len(rows), wait)], axis=1)
+        return bool(np.isfinite(arrive).any())
+
     def solve(self, allowed: np.ndarray | None = None) -> PathDPPlan | None:
         """Return the earliest plan over the branches `allowed` (default: all), the forward pass of the docstring,
         from rest on fixed_best's branch (where it is allowed; else on the first allowed); None where no plan
         reaches the path's end (a branch through a singular posture, whose joints would need unbounded speed)."""
-        g, accel, v_max = self.grid, self.scenario.task.accel_limit_m_s2, self.robot.v_max
+        g, v_max = self.grid, self.robot.v_max
         B, S = self.theta.shape[:2]
         allowed = np.arange(B) if allowed is None else np.asarray(allowed)
         c, L, h = self.levels, len(self.levels), self.settings.time_step_s
         T = np.full((S, B, L), np.inf)
         # at rest at t = 0 on fixed_best's branch (the episode's start posture), or on the one branch allowed
         T[0, self.fixed_best if self.fixed_best in allowed else int(allowed[0]), 0] = 0.0
-        parent = np.full((S, B, L, 2), -1, dtype=int)
+        parent = np.full((S, B, L, 3), -1, dtype=int)  # (branch, level, wait steps) of the step that arrived
+        waits = int(round(self.settings.wait_s / h))
         for i in range(S - 1):
             ds = float(g.ds[i])
             end = np.arange(L) == 0 if g.rest[i + 1] else np.ones(L, dtype=bool)
@@ -244,34 +286,26 @@ class PathDP:
                     joint_cap = np.min(np.where(np.abs(D) > 1e-12, v_max / np.abs(D), np.inf), axis=1)
                 near = joint_cap >= c[1]  # a step needs a nonzero speed at one end: below c[1] no level moves
                 to, D, joint_cap = allowed[near], D[near], joint_cap[near]
+
+                step = _Step(i, j, to, D, joint_cap, end, ds)
                 levels = np.flatnonzero(np.isfinite(T[i, j]))
-                for k in np.unique(np.floor(T[i, j, levels] / h).astype(int)):
-                    group = levels[np.floor(T[i, j, levels] / h).astype(int) == k]
-                    t_mid = (k + 0.5) * h
-                    dep = np.minimum(self.caps(i, np.full(len(to), j), t_mid, D), joint_cap)  # (B',)
-                    arr = np.minimum(self.caps(i + 1, to, t_mid, D), joint_cap)
-                    ca, t0 = c[group], T[i, j, group]  # (A,)
-                    # both ends and the way between within the lower end's cap (`interval_time`: inf where not)
-                    top = np.minimum(np.minimum(dep, arr), self.scenario.task.peak_speed_m_s)
-                    tau = interval_time(ca[:, None, None], c[None, None, :], top[None, :, None], accel, ds)
-                    t1 = np.where(end[None, None, :], t0[:, None, None] + tau, np.inf)  # (A, B', L)
-                    arrive = t1.min(axis=0)
-                    src = group[t1.argmin(axis=0)]
-                    better = arrive < T[i + 1, to]
-                    if np.any(better):
-                        rows, cols = np.nonzero(better)
-                        T[i + 1, to[rows], cols] = arrive[rows, cols]
-                        parent[i + 1, to[rows], cols, 0] = j
-                        parent[i + 1, to[rows], cols, 1] = src[rows, cols]
+                ks = np.floor(T[i, j, levels] / h).astype(int)
+                moved = {int(k): self._relax(T, parent, step, levels[ks == k], T[i, j, levels[ks == k]], 0)
+                         for k in np.unique(ks)}
+                if np.isfinite(T[i, j, 0]) and (g.rest[i] or not moved[int(math.floor(T[i, j, 0] / h))]):
+                    for m in range(1, waits + 1):  # at rest: wait for the person (at a segment's end, or blocked)
+                        self._relax(T, parent, step, np.array([0]), np.array([T[i, j, 0] + m * h]), m)
         j, a = np.unravel_index(np.argmin(T[-1]), T[-1].shape)
         total = float(T[-1, j, a])
         if not math.isfinite(total):
             return None
-        branch, speed, times = np.zeros(S, dtype=int), np.zeros(S), np.zeros(S)
+        branch, speed, times, wait = np.zeros(S, dtype=int), np.zeros(S), np.zeros(S), np.zeros(S)
         for i in range(S - 1, -1, -1):
             branch[i], speed[i], times[i] = j, c[a], T[i, j, a]
-            j, a = parent[i, j, a]
-        return PathDPPlan(total, branch, speed, times)
+            j, a, m = parent[i, j, a]
+            if i > 0:
+                wait[i - 1] = m * h
+        return PathDPPlan(total, branch, speed, times, wait)
 
 
 def path_bound(scenario, settings: PathBoundSettings = PathBoundSettings()) -> PathBound:

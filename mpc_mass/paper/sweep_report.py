@@ -22,6 +22,8 @@ import json
 import re
 from pathlib import Path
 
+from mpc_mass.bounds.path_sweep import FILE as PATH_FILE
+from mpc_mass.bounds.path_sweep import path_stats, read_path_bound
 from mpc_mass.bounds.sweep import FILE as CLAIRVOYANT_FILE
 from mpc_mass.bounds.sweep import gap_stats, read_clairvoyant
 from mpc_mass.bounds.walk_sweep import FILE as WALK_FILE
@@ -83,6 +85,11 @@ def sweep_values(out: str | Path) -> dict[str, float]:
                        f"{head}_lowest_mean_m_s": s["lowest_mean_m_s"],
                        **{f"{head}_{k}": s[k] for k in ("gain_mean_pct", "gain_ci_low_pct", "gain_ci_high_pct",
                                                         "share_mean_pct", "share_ci_low_pct", "share_ci_high_pct")}})
+    for s in path_stats(read_path_bound(out)):
+        head = f"sweep_{name}_{slug(s['variant'])}_path_bound"
+        values.update({f"{head}_humans": s["n"], f"{head}_contact_people": s["contact_people"],
+                       **{f"{head}_{k}": s[k] for k in ("gain_mean_pct", "bound_mean_pct", "share_pct",
+                                                        "share_ci_low_pct", "share_ci_high_pct")}})
     return values
 
 
@@ -144,6 +151,18 @@ def sweep_markdown(out: str | Path) -> str:
               f"[{s['gain_ci_low_pct']:.1f}, {s['gain_ci_high_pct']:.1f}]", f"{s['share_mean_pct']:.0f}",
               f"[{s['share_ci_low_pct']:.0f}, {s['share_ci_high_pct']:.0f}]", f"{s['lowest_mean_m_s']:.3f}"]
              for s in walk], "lrrrrrrr"))
+    paths = path_stats(read_path_bound(out))
+    if paths:
+        lines += ["", f"Against the posture-path bound (`{PATH_FILE}`: per human the program's gain of the branches "
+                  "switched freely over `fixed_best`'s branch alone; `mpc-mass path-bound --sweep`), each variant's "
+                  "task time against the same human's `fixed_best`: its mean gain, the bound's mean gain, and the "
+                  "share of the one in the other (the ratio of the means, paired bootstrap CI over the humans):", ""]
+        lines.append(markdown_table(
+            ["variant", "humans", "gain over fixed_best [%]", "bound's gain [%]", "share of the bound's gain [%]",
+             "95 % CI [%]", "humans with a contact violation"],
+            [[f"`{s['variant']}`", s["n"], f"{s['gain_mean_pct']:.2f}", f"{s['bound_mean_pct']:.2f}",
+              f"{s['share_pct']:.0f}", f"[{s['share_ci_low_pct']:.0f}, {s['share_ci_high_pct']:.0f}]",
+              s["contact_people"]] for s in paths], "lrrrrrr"))
     return "\n".join(lines) + "\n"
 
 

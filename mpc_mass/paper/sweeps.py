@@ -25,7 +25,8 @@ from mpc_mass.paper.parts import markers, with_part
 
 BEGIN, END = markers("sweeps")
 SWEEP_FILES = ("sweep.json", "summary.csv", "summary.parquet", "stats.csv")
-OPTIONAL_FILES = ("clairvoyant.csv", "walk_bound.csv")  # `mpc-mass clairvoyant --sweep`, `mpc-mass walk-bound --sweep`
+# `mpc-mass clairvoyant --sweep`, `mpc-mass walk-bound --sweep`, `mpc-mass path-bound --sweep`
+OPTIONAL_FILES = ("clairvoyant.csv", "walk_bound.csv", "path_bound.csv")
 FIGURES = ("box.png", "cdf.png", "forest.png")
 TUNE_FILE = "tune.json"
 # when the robot and safety model changed (rotor inertia on, whole-arm SSM+PFL law): older sweeps are flagged
