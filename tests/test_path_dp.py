@@ -303,3 +303,15 @@ def test_a_sweep_is_scored_per_person_against_its_own_bound_and_fixed_best(tmp_p
         p.unlink()
     with pytest.raises(ValueError, match="no finished fixed_best cell"):
         sweep_path_bound(tmp_path, settings, echo=lambda _: None)
+
+
+def test_results_md_holds_the_records_values():
+    """paper/results.md's path-bound values are the committed records' (`mpc-mass paper --path-bound` was run)."""
+    from mpc_mass.paper.path_bound import path_bound_values
+    from mpc_mass.paper.results import parse_results_json
+
+    values = path_bound_values(ROOT / "paper" / "path_bound")
+    parsed = parse_results_json((ROOT / "paper" / "results.md").read_text())
+    assert values and {k: v for k, v in parsed.items() if k.startswith("path_bound_")} == values
+    assert values["path_bound_side_pass_pfl_10_gain_pct"] == pytest.approx(
+        100 * (1 - values["path_bound_side_pass_pfl_10_free_s"] / values["path_bound_side_pass_pfl_10_branch_s"]))

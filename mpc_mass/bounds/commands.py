@@ -17,7 +17,7 @@ from mpc_mass.shipped.arguments import positive_float, positive_int, robot_name,
 KNOT_DT_S = 0.1  # s, the default of --knot-dt: `ClairvoyantSettings.knot_dt` (a test checks they agree)
 # the defaults of `mpc-mass path-bound` (`path_dp.PathBoundSettings`'s; a test checks they agree)
 PATH_BOUND = {"samples": 10, "postures": 25, "speeds": 30, "yaw_offsets_deg": (-30.0, -15.0, 15.0, 30.0),
-              "time_step_s": 0.1}
+              "time_step_s": 0.1, "wait_s": 2.0}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -197,15 +197,17 @@ def run_path_bound(args: argparse.Namespace, echo=print) -> int:
     if (args.scenario is None) == (args.sweep is None):
         raise ValueError("give a SCENARIO or --sweep SWEEP_DIR (one of them)")
     settings = PathBoundSettings(samples=args.samples, postures=args.postures, speeds=args.speeds,
-                                 yaw_offsets_deg=tuple(args.yaw_offsets), time_step_s=args.time_step)
+                                 yaw_offsets_deg=tuple(args.yaw_offsets), time_step_s=args.time_step,
+                                 wait_s=args.wait)
     if args.sweep is not None:
         from mpc_mass.bounds.path_sweep import FILE, path_stats, sweep_path_bound
 
         rows = sweep_path_bound(args.sweep, settings, humans=args.humans, echo=echo)
         for r in path_stats(rows):
+            share = "" if r["share_pct"] is None else (f": {r['share_pct']:.0f} % of it (95 % CI "
+                                                       f"{r['share_ci_low_pct']:.0f} to {r['share_ci_high_pct']:.0f})")
             echo(f"  {r['variant']:<28} {r['n']:3d} people  {r['gain_mean_pct']:+6.2f} % vs fixed_best, bound "
-                 f"{r['bound_mean_pct']:.2f} %: {r['share_pct']:.0f} % of it (95 % CI {r['share_ci_low_pct']:.0f} to "
-                 f"{r['share_ci_high_pct']:.0f}), {r['contact_people']} people with a contact violation")
+                 f"{r['bound_mean_pct']:.2f} %{share}, {r['contact_people']} people with a contact violation")
         echo(f"wrote {Path(args.sweep) / FILE}")
         return 0
     scenario = get_scenario(args.scenario)
@@ -229,7 +231,8 @@ def run_path_bound(args: argparse.Namespace, echo=print) -> int:
     if args.json:
         plan = bound.free
         record = {**s, "settings": dataclasses.asdict(settings), "versions": package_versions(),
-                  "free_plan": {"branch": plan.branch.tolist(), "speed": plan.speed.tolist(), "t": plan.t.tolist()}}
+                  "free_plan": {"branch": plan.branch.tolist(), "speed": plan.speed.tolist(), "t": plan.t.tolist(),
+                                "wait": plan.wait.tolist()}}
         if scored is not None:
             record["run"] = {"dir": str(args.run), "formulations": scored}
         write_atomic(Path(args.json), json.dumps(record, indent=1))
@@ -340,6 +343,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    f"(default {' '.join(f'{y:g}' for y in PATH_BOUND['yaw_offsets_deg'])})")
     p.add_argument("--time-step", type=positive_float, default=PATH_BOUND["time_step_s"], metavar="S",
                    help=f"s between the person's samples (default {PATH_BOUND['time_step_s']:g})")
+    p.add_argument("--wait", type=float, default=PATH_BOUND["wait_s"], metavar="S", help="the longest wait at rest "
+                   f"for the person to move, s (default {PATH_BOUND['wait_s']:g}; at a segment's end or where blocked)")
     p.add_argument("--run", metavar="RUN_DIR", help="also score a `mpc-mass compare` run of the scenario: each "
                    "formulation's task time against its fixed_best and its share of the bound's gain")
     p.add_argument("--json", metavar="FILE", help="write the summary, the free plan, settings, versions (and --run's "

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mpc_mass.bounds.path_dp import PathBoundSettings, path_bound
+from mpc_mass.bounds.path_dp import MIN_GAIN_PCT, PathBoundSettings, path_bound
 from mpc_mass.bounds.sweep import read_rows, seed_scenarios, write_rows
 
 FILE = "path_bound.csv"
@@ -69,18 +69,22 @@ def read_path_bound(out: str | Path) -> list[dict]:
 def path_stats(rows: list[dict], n_boot: int = 2000, seed: int = 0) -> list[dict]:
     """Return per variant: n (people), the mean gain over fixed_best and the mean bound gain (%), the share of the
     bound's gain the variant captures, 100 mean(gain) / mean(bound) (%), with its paired percentile bootstrap 95 %
-    CI over the people (seeded), and the people with a contact violation."""
+    CI over the people (seeded; None where the bound's mean gain is below `MIN_GAIN_PCT`), and the people with a
+    contact violation."""
     out = []
     for variant in dict.fromkeys(r["variant"] for r in rows):
         sel = [r for r in rows if r["variant"] == variant and np.isfinite(r["vs_fixed_best_pct"])]
         gain = np.array([r["vs_fixed_best_pct"] for r in sel])
         bound = np.array([r["gain_pct"] for r in sel])
-        idx = np.random.default_rng(seed).integers(0, len(sel), size=(n_boot, len(sel)))
-        shares = 100.0 * gain[idx].mean(axis=1) / bound[idx].mean(axis=1)
+        share = {"share_pct": None, "share_ci_low_pct": None, "share_ci_high_pct": None}
+        if bound.mean() >= MIN_GAIN_PCT:  # below it a share says nothing
+            idx = np.random.default_rng(seed).integers(0, len(sel), size=(n_boot, len(sel)))
+            shares = 100.0 * gain[idx].mean(axis=1) / bound[idx].mean(axis=1)
+            share = {"share_pct": 100.0 * float(gain.mean() / bound.mean()),
+                     "share_ci_low_pct": float(np.percentile(shares, 2.5)),
+                     "share_ci_high_pct": float(np.percentile(shares, 97.5))}
         out.append({"variant": variant, "n": len(sel), "gain_mean_pct": float(gain.mean()),
-                    "bound_mean_pct": float(bound.mean()), "share_pct": 100.0 * float(gain.mean() / bound.mean()),
-                    "share_ci_low_pct": float(np.percentile(shares, 2.5)),
-                    "share_ci_high_pct": float(np.percentile(shares, 97.5)),
+                    "bound_mean_pct": float(bound.mean()), **share,
                     "contact_people": sum(r["contact_violations"] > 0 for r in sel)})
     return out
 

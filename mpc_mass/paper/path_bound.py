@@ -47,19 +47,22 @@ def records_table(folder: Path, runs: bool = True) -> str:
         lines.append(f"| `{r['scenario']}` | {r['settings']['samples']} | {r['settings']['postures']} "
                      f"| {r['branches']} | {r['branch_s']:.3f} | {r['constant_s']:.3f} | {r['free_s']:.3f} "
                      f"| {r['gain_pct']:.2f} |")
-    for _, r in rows if runs else ():
-        if "run" not in r:
+    for scenario in dict.fromkeys(r["scenario"] for _, r in rows) if runs else ():
+        scored = [r for _, r in rows if r["scenario"] == scenario and "run" in r]
+        if not scored:
             continue
-        lines += ["", f"`{r['scenario']}`'s comparison (`mpc-mass compare`, the scenario's person) against the bound "
-                  f"at {r['settings']['samples']} samples per segment (`mpc-mass path-bound --run`): each "
-                  "formulation's task time, its gain over the run's `fixed_best` and the share of the bound's gain it "
-                  "captures:", "",
-                  "| formulation | task time [s] | vs fixed_best [%] | share of the bound's gain [%] "
-                  "| contact violation ticks | SSM violation ticks |",
-                  "| :--- | ---: | ---: | ---: | ---: | ---: |"]
-        lines += [f"| `{f['formulation']}` | {f['task_time_s']:.3f} | {f['vs_fixed_best_pct']:.2f} "
-                  f"| {'–' if f['capture_pct'] is None else format(f['capture_pct'], '.0f')} "
-                  f"| {f['contact_violations']} | {f['ssm_violations']} |" for f in r["run"]["formulations"]]
+        grids = [r["settings"]["samples"] for r in scored]
+        lines += ["", f"`{scenario}`'s comparison (`mpc-mass compare`, the scenario's person; `mpc-mass path-bound "
+                  "--run`): each formulation's task time, its gain over the run's `fixed_best` and the share of the "
+                  "bound's gain it captures at each grid (none where the bound gains less than a percent):", "",
+                  "| formulation | task time [s] | vs fixed_best [%] | "
+                  + " | ".join(f"share at {n} samples [%]" for n in grids) + " | contact violation ticks "
+                  "| SSM violation ticks |", "| :--- | ---: | ---: | " + "---: | " * len(grids) + "---: | ---: |"]
+        for k, f in enumerate(scored[0]["run"]["formulations"]):
+            shares = [r["run"]["formulations"][k]["capture_pct"] for r in scored]
+            lines.append(f"| `{f['formulation']}` | {f['task_time_s']:.3f} | {f['vs_fixed_best_pct']:.2f} | "
+                         + " | ".join("–" if x is None else f"{x:.0f}" for x in shares)
+                         + f" | {f['contact_violations']} | {f['ssm_violations']} |")
     return "\n".join(lines)
 
 

@@ -89,7 +89,7 @@ def sweep_values(out: str | Path) -> dict[str, float]:
         head = f"sweep_{name}_{slug(s['variant'])}_path_bound"
         values.update({f"{head}_humans": s["n"], f"{head}_contact_people": s["contact_people"],
                        **{f"{head}_{k}": s[k] for k in ("gain_mean_pct", "bound_mean_pct", "share_pct",
-                                                        "share_ci_low_pct", "share_ci_high_pct")}})
+                                                        "share_ci_low_pct", "share_ci_high_pct") if s[k] is not None}})
     return values
 
 
@@ -161,7 +161,8 @@ def sweep_markdown(out: str | Path) -> str:
             ["variant", "humans", "gain over fixed_best [%]", "bound's gain [%]", "share of the bound's gain [%]",
              "95 % CI [%]", "humans with a contact violation"],
             [[f"`{s['variant']}`", s["n"], f"{s['gain_mean_pct']:.2f}", f"{s['bound_mean_pct']:.2f}",
-              f"{s['share_pct']:.0f}", f"[{s['share_ci_low_pct']:.0f}, {s['share_ci_high_pct']:.0f}]",
+              "–" if s["share_pct"] is None else f"{s['share_pct']:.0f}",
+              "–" if s["share_pct"] is None else f"[{s['share_ci_low_pct']:.0f}, {s['share_ci_high_pct']:.0f}]",
               s["contact_people"]] for s in paths], "lrrrrrr"))
     return "\n".join(lines) + "\n"
 
