@@ -16,12 +16,19 @@ programming:
   |c_b² − c_a²| ≤ 2 a Δs (the task's path acceleration), c_a + c_b > 0, the joints' speed |D| c within v_max at
   both ends (D = (θ_j'[i+1] − θ_j[i]) / Δs, rad per m of path: a switch of branch is joint motion like any other),
   and every robot body's closing speed toward every capsule of the person, W_p D c, within (1 − margin) of the
-  pair's allowed speed at both ends (the loop's NumPy pair law: every body, every capsule, perfect perception,
-  power and force limiting; the person at the step's departure time, read at the two points of a `time_step_s`
-  grid around it, the lower); the step takes the shortest time from c_a to c_b with the path acceleration within
-  its limit and the speed in between at most the lower of the two ends' caps (`interval_time`: accelerate, cruise,
-  decelerate), so that a coarse grid does not crawl between samples;
+  pair's allowed speed at both ends (the loop's compiled pair law, `mpc_mass.safety.kernel`: every body, every
+  capsule, perfect perception, power and force limiting; the person at the step's departure time, read at the two
+  points of a `time_step_s` grid around it, the lower); the step takes the shortest time from c_a to c_b with the
+  path acceleration within its limit and the speed in between at most the lower of the two ends' caps
+  (`interval_time`: accelerate, cruise, decelerate), so that a coarse grid does not crawl between samples;
+* at rest (a segment's end, or a state from which every step is blocked) the plan may wait for the person, in
+  steps of `time_step_s` up to `wait_s`;
 * the value: the earliest arrival time at every (sample, branch, speed); the answer, the earliest at the last sample.
+
+The branches must be about as dense as the samples: a switch to the next branch has to fit in one step at the
+speeds reached (`postures` 25 at 10 samples per segment on the side pass of 0.8 m: about 0.1 rad between branches,
+0.08 m between samples), so a finer path grid needs more postures; with the postures fixed, a finer grid makes
+every switch dearer and the gain falls toward nothing, an artefact, not a result.
 
 `branch_s` is the same program on `fixed_best`'s branch alone (a constant posture reference, followed exactly),
 `constant_s` the best single branch, `free_s` with switching; `gain_pct` = 1 − free_s / branch_s is what a
