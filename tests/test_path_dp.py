@@ -315,3 +315,38 @@ def test_results_md_holds_the_records_values():
     assert values and {k: v for k, v in parsed.items() if k.startswith("path_bound_")} == values
     assert values["path_bound_side_pass_pfl_10_gain_pct"] == pytest.approx(
         100 * (1 - values["path_bound_side_pass_pfl_10_free_s"] / values["path_bound_side_pass_pfl_10_branch_s"]))
+
+
+def test_fixed_best_by_the_path_program_scores_each_posture_on_its_own_branch():
+    """`posture_scan.path_posture_bounds`: each posture's time is the program's on that posture's IK branch alone
+    (built here directly), in the postures' order; a posture from which the path leaves reach scores inf."""
+    from mpc_mass.bounds.posture_scan import path_posture_bounds
+    from mpc_mass.bounds.self_motion import self_motion, spread
+    from mpc_mass.episode.path import segments_of
+    from mpc_mass.posture.branch_following import ik_branch
+
+    sc = _one_cycle("side-pass-pfl")
+    robot = sc.load_robot()
+    target, q0 = sc.task_and_start(robot, start="fixed_best")
+    curve, closed = self_motion(robot, target, q0)
+    postures = [curve[k] for k in spread(curve, robot, 3, closed)] + [np.full(robot.nq, 3.0)]
+    times = path_posture_bounds(sc, postures)
+    assert len(times) == 4 and times[-1] == np.inf
+    for q, t in zip(postures[:-1], times[:-1]):
+        theta = ik_branch(robot, segments_of(sc.task), q, PathBoundSettings().samples).theta
+        if np.any(theta < robot.q_min) or np.any(theta > robot.q_max):
+            assert t == np.inf
+            continue
+        alone = PathDP(sc, PathBoundSettings(), branches=(theta[None], 0)).solve()
+        assert t == pytest.approx(alone.task_time_s, rel=1e-12)
+
+
+@pytest.mark.parametrize("name", ["pick-place-pfl", "side-pass-pfl"])
+def test_the_stored_fixed_best_is_also_the_best_constant_posture_under_the_declared_motion(name):
+    """What docs/scenarios.md says: the scan by the path program (the person moving) picks the posture stored from
+    the scan by the whole-arm bound (the person as at t = 0)."""
+    from mpc_mass.bounds.posture_scan import scan_fixed_best
+
+    sc = get_scenario(name)
+    best = scan_fixed_best(sc, bound="path").best_row
+    np.testing.assert_allclose(best.q_deg, sc.baselines.fixed_best_q_deg, atol=1e-3)

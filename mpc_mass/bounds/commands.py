@@ -308,9 +308,11 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--postures", type=positive_int, help="postures spread along the self-motion (default 21 on a "
                    "path, 120 on a hold task; the start posture is added)")
     p.add_argument("--samples", type=positive_int, default=41, help="bound samples per path leg (default 41)")
-    p.add_argument("--bound", choices=("auto", "chest", "arm"), default="auto", help="the speed limit of the bound: "
-                   "chest (the chest's contact speed at the tool), arm (the whole arm under power and force limiting, "
-                   "as arm-bound), auto (default: arm where the scenario's braking_fraction is 0, else chest)")
+    p.add_argument("--bound", choices=("auto", "chest", "arm", "path"), default="auto", help="the speed limit of "
+                   "the bound: chest (the chest's contact speed at the tool), arm (the whole arm under power and force "
+                   "limiting, as arm-bound, the person as at t = 0), path (path-bound's program on the posture's "
+                   "branch alone, the person's declared motion), auto (default: arm where the scenario's "
+                   "braking_fraction is 0, else chest)")
     p.set_defaults(func=run_fixed_best)
     p = sub.add_parser("arm-bound", help="the whole-arm time-optimal bound of a path task under power and force "
                        "limiting (every robot body, every region, no stop credit)")

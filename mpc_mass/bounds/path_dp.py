@@ -159,7 +159,9 @@ class _Step:
 class PathDP:
     """One scenario's program (module docstring): its branches, its cached pair tables and the forward pass."""
 
-    def __init__(self, scenario, settings: PathBoundSettings = PathBoundSettings()) -> None:
+    def __init__(self, scenario, settings: PathBoundSettings = PathBoundSettings(),
+                 branches: tuple[np.ndarray, int] | None = None) -> None:
+        """`branches`: the branches' angles (B, S, nv) rad and the start's index, instead of `self.branches()`."""
         self.scenario, self.settings = scenario, settings
         self.nlp = PathClairvoyant(scenario, PathClairvoyantSettings(samples=settings.samples), pair_law="compiled")
         self.robot, self.grid = self.nlp.robot, self.nlp.grid
@@ -170,7 +172,7 @@ class PathDP:
         self._people: dict[int, tuple] = {}
         self._still = np.zeros(self.robot.nv)
         self._keep = 1.0 - self.nlp.contact.settings.margin
-        self.theta, self.fixed_best = self.branches()
+        self.theta, self.fixed_best = self.branches() if branches is None else branches
 
     def branches(self) -> tuple[np.ndarray, int]:
         """Return the branches' angles (B, S, nv) rad in curve order per yaw offset, and fixed_best's index."""

@@ -10,10 +10,13 @@ draw). It
    a joint comes within `margin_rad` of its limit, the curve closes on itself, or `max_steps` steps;
 2. spreads `postures` samples evenly along the curve's arc length (joint space), and adds the start posture;
 3. per sample, runs the bound from that posture, IK by continuation along the path and `bound_times`'
-   time-optimal profile over the task's cycles, under one of two speed limits (`BOUNDS`): `chest`, the chest's
+   time-optimal profile over the task's cycles, under one of three speed limits (`BOUNDS`): `chest`, the chest's
    allowed closing speed at the tool (`bound_legs(..., q_start=q, lowest=False)`), or `arm`, the whole-arm law
    of power and force limiting (`mpc_mass.bounds.arm_bound`: every robot body against every capsule, each
-   pair's contact type and region). `auto` (the default) takes `arm` where the scenario's law gives no credit
+   pair's contact type and region; the person as at t = 0), or `path`, the posture-path program on the
+   posture's IK branch alone against the person's declared motion (`path_posture_bounds`,
+   `mpc_mass.bounds.path_dp` at its default grid: the same law, the person moving, waits allowed; its grid, not
+   `samples`). `auto` (the default) takes `arm` where the scenario's law gives no credit
    for stopping before contact (`braking_fraction = 0`, the law the whole-arm bound is the bound of) and
    `chest` elsewhere; a sample from which the path leaves reach or the joint limits scores inf.
 
@@ -35,7 +38,7 @@ from mpc_mass.bounds.path_time import ChestContact, bound_legs, bound_times
 from mpc_mass.bounds.self_motion import MARGIN_RAD, STEP_RAD, null_direction, self_motion, spread
 
 POSTURES = 21
-BOUNDS = ("auto", "chest", "arm")  # the speed limit the scan's bound uses (module docstring, step 3)
+BOUNDS = ("auto", "chest", "arm", "path")  # the speed limit the scan's bound uses (module docstring, step 3)
 
 
 @dataclass(frozen=True)
@@ -121,14 +124,45 @@ def scan_fixed_best(scenario, postures: int = POSTURES, samples: int = 41, step_
     curve, closed = self_motion(robot, target, q_start, step_rad, margin_rad)
     start_index = int(np.argmin([np.linalg.norm(robot.angles(q) - robot.angles(q_start)) for q in curve]))
     picked = sorted(set(spread(curve, robot, postures, closed).tolist()) | {start_index})
+    moving = path_posture_bounds(scenario, [curve[i] for i in picked]) if bound == "path" else None
     rows = []
-    for i in picked:
+    for n, i in enumerate(picked):
         q = curve[i]
         m_r = contact.at(target, q, lowest=False)[2]
-        time = posture_bound(scenario, q, contact, samples) if arm is None else arm_posture_bound(scenario, q, arm,
-                                                                                                    samples)
+        if moving is not None:
+            time = moving[n]
+        else:
+            time = posture_bound(scenario, q, contact, samples) if arm is None else arm_posture_bound(scenario, q, arm,
+                                                                                                        samples)
         rows.append(ScanRow(tuple(float(v) for v in np.degrees(robot.angles(q))), time, float(m_r), i == start_index))
     return ScanResult(scenario.name, tuple(rows), best_index(rows), len(curve), closed, bound)
+
+
+def path_posture_bounds(scenario, postures: list[np.ndarray]) -> list[float]:
+    """Return per constant posture the posture-path program's task time (s) on its IK branch alone, against the
+    person's declared motion (`mpc_mass.bounds.path_dp`, its default grid; inf where the branch leaves reach or
+    the joint limits, or no plan on it reaches the end)."""
+    from mpc_mass.bounds.path_dp import PathBoundSettings, PathDP
+    from mpc_mass.episode.path import segments_of
+    from mpc_mass.posture.branch_following import ik_branch
+
+    settings, robot, task = PathBoundSettings(), scenario.load_robot(), scenario.task
+    thetas, index = [], []
+    for q in postures:
+        try:
+            theta = ik_branch(robot, segments_of(task) * task.cycles, q, settings.samples).theta
+        except ValueError:
+            index.append(None)
+            continue
+        ok = np.all(theta >= robot.q_min) and np.all(theta <= robot.q_max)
+        index.append(len(thetas) if ok else None)
+        if ok:
+            thetas.append(theta)
+    if not thetas:
+        return [math.inf] * len(postures)
+    dp = PathDP(scenario, settings, branches=(np.array(thetas), 0))
+    times = [dp.solve(np.array([j])) for j in range(len(thetas))]
+    return [math.inf if k is None or times[k] is None else times[k].task_time_s for k in index]
 
 
 def best_index(rows) -> int:
@@ -153,7 +187,8 @@ def format_scan(result: ScanResult) -> str:
     return "\n".join(lines)
 
 
-_BOUND_NAMES = {"chest": "the chest's contact speed at the tool", "arm": "the whole arm under power and force limiting"}
+_BOUND_NAMES = {"chest": "the chest's contact speed at the tool", "arm": "the whole arm under power and force limiting",
+                "path": "the posture-path program on the branch alone, the person's declared motion"}
 
 
 def replace_baselines(text: str, q_deg, comments: list[str]) -> str:
