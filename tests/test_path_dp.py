@@ -219,7 +219,7 @@ def test_one_branch_matches_the_time_optimal_profile_of_its_caps_on_a_fine_grid(
     assert plan.task_time_s == pytest.approx(topp, rel=0.02)
 
 
-RERUN_WALL_S = 60.0  # records that took longer (the finer grids) are not rerun here: minutes each
+RERUN_BRANCHES = 100  # records with more branches (the finer side-pass grid) are not rerun here: minutes, gigabytes
 
 
 @pytest.mark.parametrize("path", RECORDS, ids=[p.stem for p in RECORDS])
@@ -239,8 +239,8 @@ def test_committed_records_rerun(path):
                 assert row["capture_pct"] == pytest.approx(100 * by_hand / record["gain_pct"], abs=1e-9)
             else:
                 assert row["capture_pct"] is None
-    if record["wall_s"] > RERUN_WALL_S:
-        pytest.skip(f"{path.name} took {record['wall_s']:.0f} s")
+    if record["branches"] > RERUN_BRANCHES:
+        pytest.skip(f"{path.name}: {record['branches']} branches, minutes to rerun")
     settings = PathBoundSettings(**{k: tuple(v) if isinstance(v, list) else v for k, v in record["settings"].items()})
     summary = path_bound(get_scenario(record["scenario"]), settings).summary()
     for key in ("branch_s", "constant_s", "free_s", "gain_pct", "branches", "switches"):
