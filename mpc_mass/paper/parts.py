@@ -12,7 +12,7 @@ import json
 
 ANCHOR = "## All numbers"  # parts go before the json block's heading
 PARTS = {"sweeps": ("sweep_", "tune_"), "moving": ("moving_",), "latency": ("latency_",),
-         "path-clairvoyant": ("path_clairvoyant_",)}  # name: json key prefixes
+         "path-clairvoyant": ("path_clairvoyant_",), "path-bound": ("path_bound_",)}  # name: json key prefixes
 
 
 def markers(name: str) -> tuple[str, str]:
@@ -49,8 +49,8 @@ def part_of(results_text: str, name: str) -> str | None:
     return results_text.split(begin, 1)[1].split(end, 1)[0].strip("\n")
 
 
-def carry_parts(old_text: str, new_text: str, names: tuple[str, ...] = ("moving", "latency", "path-clairvoyant")
-                ) -> str:
+def carry_parts(old_text: str, new_text: str,
+                names: tuple[str, ...] = ("moving", "latency", "path-clairvoyant", "path-bound")) -> str:
     """Return `new_text` with the parts `names` of `old_text` (their text and json values) carried over: a full
     `mpc-mass paper` rewrites the comparison and keeps the parts that have their own commands."""
     from mpc_mass.paper.results import parse_results_json
