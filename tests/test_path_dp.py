@@ -350,3 +350,35 @@ def test_the_stored_fixed_best_is_also_the_best_constant_posture_under_the_decla
     sc = get_scenario(name)
     best = scan_fixed_best(sc, bound="path").best_row
     np.testing.assert_allclose(best.q_deg, sc.baselines.fixed_best_q_deg, atol=1e-3)
+
+
+SCORED_SWEEPS = sorted(p.parent.name for p in (ROOT / "paper" / "sweeps").glob("*/path_bound.csv"))
+
+
+@pytest.mark.parametrize("name", SCORED_SWEEPS)
+def test_a_scored_sweeps_shares_in_results_md_are_numpys_on_its_path_bound_csv(name):
+    """results.md's per-variant bound values of a committed sweep recomputed here from its path_bound.csv: the mean
+    gain over the same person's fixed_best, the mean bound, their ratio; every cell's gain from its task times."""
+    import csv
+
+    from mpc_mass.paper.results import parse_results_json
+
+    with open(ROOT / "paper" / "sweeps" / name / "path_bound.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    values = parse_results_json((ROOT / "paper" / "results.md").read_text())
+    assert len({(r["scenario"], r["seed"]) for r in rows}) >= 20
+    for r in rows:
+        t, base = float(r["task_time_s"]), float(r["fixed_best_s"])
+        assert float(r["vs_fixed_best_pct"]) == pytest.approx(100 * (base - t) / base, rel=1e-9, abs=1e-12)
+    for variant in {r["variant"] for r in rows}:
+        sel = [r for r in rows if r["variant"] == variant]
+        gain = np.mean([float(r["vs_fixed_best_pct"]) for r in sel])
+        bound = np.mean([float(r["gain_pct"]) for r in sel])
+        head = f"sweep_{name}_{variant}_path_bound"
+        assert values[f"{head}_humans"] == len(sel)
+        assert values[f"{head}_gain_mean_pct"] == pytest.approx(gain, rel=1e-12, abs=1e-12)
+        assert values[f"{head}_bound_mean_pct"] == pytest.approx(bound, rel=1e-12)
+        if bound >= 1.0:
+            assert values[f"{head}_share_pct"] == pytest.approx(100 * gain / bound, rel=1e-12, abs=1e-12)
+        else:
+            assert f"{head}_share_pct" not in values
