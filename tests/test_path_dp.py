@@ -71,6 +71,29 @@ def _step_time(dp: PathDP, ref: PathClairvoyant, i: int, q_from: np.ndarray, q_t
     return _interval_time_by_hand(c0, c1, min(top, *caps), task.accel_limit_m_s2, ds)
 
 
+def _best_by_enumeration(dp: PathDP, step_time) -> float:
+    """Return the shortest task time (s) over every plan of a one-cycle, two-samples-per-segment instance (5 samples,
+    at rest at 0, 2 and 4): every branch sequence from fixed_best's and every pair of interior speed levels, each
+    step timed by `step_time(i, branch_from, branch_to, c_from, c_to)` (inf: not allowed; cached)."""
+    B, S = dp.theta.shape[:2]
+    cache: dict = {}
+    best = np.inf
+    for seq in itertools.product(range(B), repeat=S - 1):
+        branches = (dp.fixed_best, *seq)
+        for mid in itertools.product(range(len(dp.levels)), repeat=2):
+            speeds = (0.0, dp.levels[mid[0]], 0.0, dp.levels[mid[1]], 0.0)
+            t = 0.0
+            for i in range(S - 1):
+                key = (i, branches[i], branches[i + 1], speeds[i], speeds[i + 1])
+                if key not in cache:
+                    cache[key] = step_time(*key)
+                t += cache[key]
+                if not np.isfinite(t):
+                    break
+            best = min(best, t)
+    return best
+
+
 def test_the_program_is_the_best_of_every_feasible_plan():
     """Independent reference: every branch sequence and speed sequence of a small instance enumerated, each step
     checked by hand with the pair law at its own joint velocities."""
@@ -78,23 +101,9 @@ def test_the_program_is_the_best_of_every_feasible_plan():
                                                                time_step_s=STATIC))
     B, S = dp.theta.shape[:2]
     assert B >= 3 and S == 5 and list(np.flatnonzero(dp.grid.rest)) == [0, 2, 4]
-    levels, ref = dp.levels, _numpy_law(dp)
-    best = np.inf
-    cache: dict = {}
-    for seq in itertools.product(range(B), repeat=S - 1):
-        branches = (dp.fixed_best, *seq)
-        for mid in itertools.product(range(len(levels)), repeat=2):
-            speeds = (0.0, levels[mid[0]], 0.0, levels[mid[1]], 0.0)
-            t = 0.0
-            for i in range(S - 1):
-                key = (i, branches[i], branches[i + 1], speeds[i], speeds[i + 1])
-                if key not in cache:
-                    cache[key] = _step_time(dp, ref, i, dp.theta[branches[i], i], dp.theta[branches[i + 1], i + 1],
-                                            speeds[i], speeds[i + 1], 0.0)
-                t += cache[key]
-                if not np.isfinite(t):
-                    break
-            best = min(best, t)
+    ref = _numpy_law(dp)
+    best = _best_by_enumeration(dp, lambda i, j0, j1, c0, c1: _step_time(dp, ref, i, dp.theta[j0, i],
+                                                                         dp.theta[j1, i + 1], c0, c1, 0.0))
     plan = dp.solve()
     assert np.isfinite(best)
     assert plan.task_time_s == pytest.approx(best, rel=1e-4)  # the by-hand interval times: a fine grid's
@@ -112,7 +121,7 @@ def test_the_forward_pass_is_the_best_plan_on_random_pair_tables(seed):
     W = rng.normal(size=(S, B, 6, dp.robot.nv))  # (sample, branch, pair, joint)
     allowed = rng.uniform(0.5, 3.0, size=(S, B, 6))
     dp.table = lambda i, j, k: (W[i, j], allowed[i, j])
-    task, levels = dp.scenario.task, dp.levels
+    task = dp.scenario.task
 
     def step(i, j0, j1, c0, c1):
         ds = float(dp.grid.ds[i])
@@ -127,17 +136,7 @@ def test_the_forward_pass_is_the_best_plan_on_random_pair_tables(seed):
             return np.inf
         return _interval_time_by_hand(c0, c1, top, task.accel_limit_m_s2, ds, n=400)
 
-    best = np.inf
-    for seq in itertools.product(range(B), repeat=S - 1):
-        branches = (dp.fixed_best, *seq)
-        for mid in itertools.product(range(len(levels)), repeat=2):
-            speeds = (0.0, levels[mid[0]], 0.0, levels[mid[1]], 0.0)
-            t = 0.0
-            for i in range(S - 1):
-                t += step(i, branches[i], branches[i + 1], speeds[i], speeds[i + 1])
-                if not np.isfinite(t):
-                    break
-            best = min(best, t)
+    best = _best_by_enumeration(dp, step)
     assert np.isfinite(best)
     assert dp.solve().task_time_s == pytest.approx(best, rel=1e-3)
 

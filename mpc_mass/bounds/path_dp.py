@@ -238,14 +238,15 @@ class PathDP:
         return np.array([Ws[int(j)] for j in branches]), np.array([allowed[int(j)] for j in branches])
 
     def caps(self, i: int, branches: np.ndarray, t: float, D: np.ndarray) -> np.ndarray:
-        """Return per row b the largest path speed (m/s) at sample i on branch `branches[b]` with its joints moving
-        at D[b] (rad per m of path) at which every pair keeps (1 − margin) of its allowed speed against the person
-        at the two time-grid points around t (s), the lower; inf where nothing closes."""
+        """Return per row b of D the largest path speed (m/s) at sample i on branch `branches[b]` (one branch: the
+        same for every row) with its joints moving at D[b] (rad per m of path) at which every pair keeps
+        (1 − margin) of its allowed speed against the person at the two time-grid points around t (s), the lower;
+        inf where nothing closes."""
         k = int(math.floor(t / self.settings.time_step_s))
-        out = np.full(len(branches), np.inf)
+        out = np.full(len(D), np.inf)
         for kk in (k, k + 1):
             W, allowed = self._stacked(i, kk, branches)
-            beta = np.einsum("bpn,bn->bp", W, D)
+            beta = (W @ D[:, :, None])[:, :, 0]  # (B', P): one branch's tables broadcast over the rows
             with np.errstate(divide="ignore", invalid="ignore"):
                 ratio = np.where(beta > 1e-12, allowed / beta, np.inf)
             out = np.minimum(out, ratio.min(axis=1))
@@ -257,7 +258,7 @@ class PathDP:
         lower T and set parent where they arrive earlier; return whether any reaches the next sample."""
         c, h, i, j, to = self.levels, self.settings.time_step_s, step.i, step.j, step.to
         t_mid = (math.floor(t0[0] / h) + 0.5) * h
-        dep = np.minimum(self.caps(i, np.full(len(to), j), t_mid, step.D), step.joint_cap)  # (B',)
+        dep = np.minimum(self.caps(i, np.array([j]), t_mid, step.D), step.joint_cap)  # (B',)
         arr = np.minimum(self.caps(i + 1, to, t_mid, step.D), step.joint_cap)
         # both ends and the way between within the lower end's cap (`interval_time`: inf where not)
         top = np.minimum(np.minimum(dep, arr), self.scenario.task.peak_speed_m_s)

@@ -9,6 +9,8 @@ or `--moving` rewrite their part without rerunning the comparison, and a full `m
 from __future__ import annotations
 
 import json
+import shutil
+from pathlib import Path
 
 ANCHOR = "## All numbers"  # parts go before the json block's heading
 PARTS = {"sweeps": ("sweep_", "tune_"), "moving": ("moving_",), "latency": ("latency_",),
@@ -72,3 +74,23 @@ def without_parts(results_text: str) -> str:
             head, rest = results_text.split(begin, 1)
             results_text = head + rest.split(end, 1)[1]
     return results_text
+
+
+def import_record(src: str | Path, root: Path, command: str, required: tuple[tuple[str, ...], ...] = ()) -> Path:
+    """Copy a `mpc-mass <command> --json` record into `root` as `<scenario>_<samples>.json` (nothing to copy when it
+    is that file already); return it. ValueError naming the file when it is not such a record (unreadable, or
+    without its scenario, its settings' samples or one of the `required` key paths)."""
+    src = Path(src)
+    try:
+        record = json.loads(src.read_text(encoding="utf-8"))
+        name = f"{record['scenario']}_{record['settings']['samples']}.json"
+        for path in required:
+            value = record
+            for key in path:
+                value = value[key]
+    except (OSError, KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"{src}: not a `mpc-mass {command} --json` record ({exc})") from None
+    root.mkdir(parents=True, exist_ok=True)
+    if src.resolve() != (root / name).resolve():
+        shutil.copyfile(src, root / name)
+    return root / name

@@ -14,11 +14,10 @@ per formulation `<formulation>_task_time_s`, `<formulation>_vs_fixed_best_pct` a
 from __future__ import annotations
 
 import json
-import shutil
 from pathlib import Path
 
 from mpc_mass.episode.logs import write_atomic
-from mpc_mass.paper.parts import with_part
+from mpc_mass.paper.parts import import_record, with_part
 
 NAME, PREFIXES = "path-bound", ("path_bound_",)
 RECORDS = "paper/path_bound"  # below the repository root
@@ -88,10 +87,7 @@ def write_path_bound(results_md: Path, imports: tuple[str | Path, ...] = ()) -> 
     folder = results_md.parent / "path_bound"
     folder.mkdir(exist_ok=True)
     for src in imports:
-        record = json.loads(Path(src).read_text(encoding="utf-8"))
-        target = folder / f"{record['scenario']}_{record['settings']['samples']}.json"
-        if Path(src).resolve() != target.resolve():
-            shutil.copyfile(src, target)
+        import_record(src, folder, "path-bound", (("gain_pct",), ("free_plan", "branch")))
     values = path_bound_values(folder)
     head = ("## The posture-path bound of the moving scenarios\n\n"
             "Records in `path_bound/` (`mpc-mass path-bound SCENARIO --json FILE [--run RUN_DIR]`, then `mpc-mass "

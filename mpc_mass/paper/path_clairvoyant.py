@@ -18,10 +18,10 @@ replay values are absent.
 from __future__ import annotations
 
 import json
-import shutil
 from pathlib import Path
 
 from mpc_mass.episode.logs import write_atomic
+from mpc_mass.paper import parts
 from mpc_mass.paper.parts import with_part
 
 NAME, PREFIXES = "path-clairvoyant", ("path_clairvoyant_",)
@@ -34,16 +34,8 @@ def records_dir(results_md: Path) -> Path:
 
 def import_record(src: str | Path, root: Path) -> Path:
     """Copy a `mpc-mass path-clairvoyant --json` record into `root` as `<scenario>_<samples>.json`; return it."""
-    src = Path(src)
-    try:
-        record = json.loads(src.read_text(encoding="utf-8"))
-        name = f"{record['scenario']}_{record['settings']['samples']}.json"
-        record["free"]["theta"], record["branch"]["theta"], record["arclength_m"]  # noqa: B018
-    except (OSError, KeyError, TypeError, ValueError) as exc:
-        raise ValueError(f"{src}: not a `mpc-mass path-clairvoyant --json` record ({exc})") from None
-    root.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(src, root / name)
-    return root / name
+    return parts.import_record(src, root, "path-clairvoyant",
+                               (("free", "theta"), ("branch", "theta"), ("arclength_m",)))
 
 
 RUNS = ("fixed_best", "replay_branch", "replay_free")  # the closed-loop episodes of one record
