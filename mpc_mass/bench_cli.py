@@ -43,10 +43,14 @@ def _cmd_bench(args: argparse.Namespace) -> int:
             ("scenario", "scenario", "s"), ("task", "task", "s"), ("realtime_factor", "RT factor", ".2f"),
             ("tick_ms", "tick [ms]", ".3f")] + [(f"phase_{p}", p, ".3f") for p in phases] + [
             ("tick_over_bare_dynamics", "x bare", ".0f"), ("tick_over_floor", "x floor", ".1f"),
+            ("numpy_pairs_over_compiled", "x NumPy pairs", ".2f"),
+            ("pinocchio_kinematics_over_compiled", "x Pinocchio kin.", ".2f"),
         ]))
         print(f"\n{rows[0]['formulation']} on {rows[0]['robot']}, {rows[0]['duration_s']:g} s at 1 kHz per scenario;"
               " RT factor = simulated s per wall s; phases in ms per tick; x bare / x floor: the tick over the bare"
-              " dynamics / over the fewest Python calls a tick needs, both timed right after the episode")
+              " dynamics / over the fewest Python calls a tick needs, both timed right after the episode; x NumPy"
+              " pairs / x Pinocchio kin.: the same episode's tick with the pair law's NumPy reference / with"
+              " Pinocchio's kinematics, over the shipped tick")
         return 0
     if args.what == "counts":
         from mpc_mass.bench.counts import bench_counts

@@ -192,7 +192,7 @@ def test_iso_constant_mass_and_allowed_speed_by_hand():
     sensed = episode.sense(0.0, q, v, data)
     from mpc_mass.episode.path import PathState
 
-    safe = episode.safe(sensed, PathState(), data)
+    safe = episode.safe(sensed, PathState())
     pairs, truth = safe.pairs, safe.true_pairs
     assert np.all(pairs.m_robot == episode.iso_mass_kg)
     for i in range(len(pairs.d)):

@@ -48,16 +48,19 @@ SIM_ROW = {"scenario": "pick-place", "task": "path", "formulation": "fixed", "ro
            "robot_bodies": 9, "human_capsules": 16, "realtime_factor": 0.25, "tick_ms": 4.0,
            "phase_ms": {"sense": 0.5, "safety": 2.25}, "qp_median_ms": 0.3, "qp_backend": "daqp",
            "bare_dynamics_ms": 0.02, "floor_ms": 0.08, "tick_over_bare_dynamics": 200.0, "tick_over_floor": 50.0,
-           "pair_law": "compiled", "tick_ms_numpy_pairs": 6.0, "numpy_pairs_over_compiled": 1.5}
+           "pair_law": "compiled", "tick_ms_numpy_pairs": 6.0, "numpy_pairs_over_compiled": 1.5,
+           "kinematics": "compiled", "tick_ms_pinocchio_kinematics": 5.0, "pinocchio_kinematics_over_compiled": 1.25}
 
 
 def test_the_closed_loop_table_has_a_row_per_scenario_with_its_phases_and_both_ratios():
     result = {**RESULT, "sim": {"rows": [SIM_ROW]}}
     text = markdown_tables(result)
     assert "| scenario | task | pairs | tick [ms] | sense [ms] | safety [ms] |" in text
-    assert "| pick-place | path | 9 × 16 | 4.000 | 0.500 | 2.250 | 20.0 | 80.0 | 200 | 50.0 | 6.000 | 1.50 |" in text
+    assert ("| pick-place | path | 9 × 16 | 4.000 | 0.500 | 2.250 | 20.0 | 80.0 | 200 | 50.0 | 6.000 | 1.50 | 5.000 |"
+            " 1.25 |") in text
     assert ratios(result)["sim.pick-place.tick_over_floor"] == 50.0
     assert ratios(result)["sim.pick-place.numpy_pairs_over_compiled"] == 1.5
+    assert ratios(result)["sim.pick-place.pinocchio_kinematics_over_compiled"] == 1.25
 
 
 def test_machine_description_and_atomic_json(tmp_path):

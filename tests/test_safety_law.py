@@ -274,7 +274,7 @@ def test_the_logged_pairs_match_an_independent_recompute(name, duration, ticks):
     data = model.createData()
     motion, body = episode.motion, episode.sensor.body
     settings = episode.safety
-    frames = (robot.ee_frame_id,) + episode._link_frames
+    frames = (robot.ee_frame_id,) + tuple(model.getFrameId(s.joint) for s in episode.geometry.segments)
     boxes = [(np.subtract(b.center_m, b.half_extents_m), np.add(b.center_m, b.half_extents_m))
              for b in scenario.surfaces]
     for k in np.linspace(100, log.n - 100, ticks).astype(int):  # off the walk's start and turn (velocity kinks)

@@ -179,7 +179,8 @@ def bench_sim(duration_s: float = 5.0, formulation: str = "fixed", scenarios: tu
     mean of each phase of the tick, `mpc_mass.episode.tick.PHASES`; the QP's median) and the tick over the bare
     dynamics (`bare_dynamics_ms`) and over the floor of Python calls (`floor_tick_ms`), both measured in the same run
     right after the episode; beside it the same episode with the pair law's NumPy reference instead of its compiled
-    call (`SimSettings.pair_law`), and the ratio of the two ticks."""
+    call (`SimSettings.pair_law`), and again with Pinocchio's kinematics instead of the robot's compiled tick
+    (`SimSettings.kinematics`), each with its tick's ratio to the shipped one."""
     from mpc_mass.episode.scenarios import get_scenario
     from mpc_mass.episode.simulate import SimSettings, run_episode
     from mpc_mass.formulations import load_formulation
@@ -191,6 +192,8 @@ def bench_sim(duration_s: float = 5.0, formulation: str = "fixed", scenarios: tu
         log = run_episode(sc, chosen, SimSettings(progress=False))
         numpy_log = run_episode(sc, chosen, SimSettings(progress=False, pair_law="numpy"))
         numpy_ms = numpy_log.wall_time_s / numpy_log.n * 1e3
+        pin_log = run_episode(sc, chosen, SimSettings(progress=False, kinematics="pinocchio"))
+        pin_ms = pin_log.wall_time_s / pin_log.n * 1e3
         robot = sc.load_robot()
         pairs = pair_count(sc, robot)
         bare, floor = bare_dynamics_ms(robot), floor_tick_ms(robot, pairs[0])
@@ -205,6 +208,8 @@ def bench_sim(duration_s: float = 5.0, formulation: str = "fixed", scenarios: tu
             "tick_over_bare_dynamics": round(tick_ms / bare, 2), "tick_over_floor": round(tick_ms / floor, 2),
             "pair_law": "compiled", "tick_ms_numpy_pairs": round(numpy_ms, 4),
             "numpy_pairs_over_compiled": round(numpy_ms / tick_ms, 2),
+            "kinematics": "compiled", "tick_ms_pinocchio_kinematics": round(pin_ms, 4),
+            "pinocchio_kinematics_over_compiled": round(pin_ms / tick_ms, 2),
         })
     return {"rows": rows}
 
@@ -406,8 +411,9 @@ def ratios(result: dict) -> dict[str, float]:
     for row in result.get("sim", {}).get("rows", []):
         out[f"sim.{row['scenario']}.tick_over_bare_dynamics"] = row["tick_over_bare_dynamics"]
         out[f"sim.{row['scenario']}.tick_over_floor"] = row["tick_over_floor"]
-        if "numpy_pairs_over_compiled" in row:
-            out[f"sim.{row['scenario']}.numpy_pairs_over_compiled"] = row["numpy_pairs_over_compiled"]
+        for key in ("numpy_pairs_over_compiled", "pinocchio_kinematics_over_compiled"):
+            if key in row:
+                out[f"sim.{row['scenario']}.{key}"] = row[key]
     for row in result.get("mpc", {}).get("rows", []):
         out[f"mpc.{row['solver']}.N{row['N']}.ratio_to_gradient_step"] = row["ratio_to_gradient_step"]
     for run in result.get("sweep", {}).get("runs", []):

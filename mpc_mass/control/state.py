@@ -10,6 +10,7 @@ import pinocchio as pin
 
 from mpc_mass.model.point_kinematics import symmetric_from_upper
 from mpc_mass.model.robots import Robot
+from mpc_mass.model.tick_kinematics import RobotTick
 
 
 @dataclass(frozen=True, eq=False)
@@ -41,6 +42,14 @@ class ControlState:
         J = pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
         theta = q if model.nq == model.nv else robot.angles(q)
         return cls(q=q, v=v, theta=theta, M=M, h=h, placement=placement, J=J, drift=drift)
+
+    @classmethod
+    def of_tick(cls, robot: Robot, tick: RobotTick) -> ControlState:
+        """Return the state read from a tick's `RobotTick` (its body frame 0 is the end-effector)."""
+        q = tick.q
+        theta = q if robot.model.nq == robot.model.nv else robot.angles(q)
+        return cls(q=q, v=tick.v, theta=theta, M=tick.M, h=tick.h, placement=tick.placement(0), J=tick.frame_J[0],
+                   drift=tick.frame_acc[0])
 
     @property
     def twist(self) -> np.ndarray:

@@ -1,7 +1,8 @@
 """The closed loop, 1 kHz by default: perception → posture generator → shared QP → Pinocchio ABA.
 
-Each tick runs seven phases over one `TickRecord`: sense (one kinematics pass,
-perception), masses, safety (moving tasks: the ISO/TS 15066 contact pairs, the
+Each tick runs seven phases over one `TickRecord`: sense (the robot's kinematics
+and dynamics once, `mpc_mass.model.tick_kinematics`: one compiled call by default,
+Pinocchio's algorithms with `SimSettings(kinematics="pinocchio")`; perception), masses, safety (moving tasks: the ISO/TS 15066 contact pairs, the
 path-speed cap and the path's next speed; `mpc_mass.safety.layer`, `mpc_mass.episode.path`),
 replan (the generator, at its rate), control (the QP), record (the log row),
 integrate (ABA).
@@ -50,9 +51,10 @@ from mpc_mass.formulations import Formulation
 from mpc_mass.human import HumanBody, Sensor, make_motion
 from mpc_mass.model.kinematics import pose_error
 from mpc_mass.model.link_capsules import LinkCapsules
-from mpc_mass.model.point_kinematics import point_kinematics
+from mpc_mass.model.point_kinematics import point_kinematics_of
 from mpc_mass.model.reflected_mass import reflected_masses_along
 from mpc_mass.model.robots import Robot
+from mpc_mass.model.tick_kinematics import KINEMATICS, tick_kinematics
 from mpc_mass.posture import BindingPair, Context, Observation, PostureReference, generator_module
 from mpc_mass.safety import layer as iso_safety
 from mpc_mass.safety.iso15066 import energy_limit, iso_constant_mass
@@ -81,6 +83,7 @@ class SimSettings:
     progress: bool | None = None  # None: a bar only when stderr is a terminal and the episode is > 3 s
     timing: str = "simulated"  # or "wall-clock"
     pair_law: str = "compiled"  # `PAIR_LAWS`: the pair law's compiled call, or its NumPy reference (same law)
+    kinematics: str = "compiled"  # `KINEMATICS`: the robot's tick in one compiled call, or Pinocchio's (reference)
 
     def __post_init__(self):
         if not (0 < self.dt <= 0.01):
@@ -91,6 +94,8 @@ class SimSettings:
             raise ValueError(f"timing must be one of {TIMINGS}, got {self.timing!r}")
         if self.pair_law not in PAIR_LAWS:
             raise ValueError(f"pair_law must be one of {PAIR_LAWS}, got {self.pair_law!r}")
+        if self.kinematics not in KINEMATICS:
+            raise ValueError(f"kinematics must be one of {KINEMATICS}, got {self.kinematics!r}")
 
 
 class Episode:
@@ -161,7 +166,11 @@ class Episode:
         self._ee_contact = "quasi_static" if self.safety.contact == "quasi_static" else "transient"
         noise = 3.0 * spec.noise_std_m  # Z of the speed-and-separation law: 3 sigma of the position noise
         self._uncertainty = noise if self.safety.distance_uncertainty_m is None else self.safety.distance_uncertainty_m
-        self._link_frames = tuple(self.robot.model.getFrameId(seg.joint) for seg in self.geometry.segments)
+        self._kinematics = tick_kinematics(self.robot, self.geometry, settings.kinematics)
+        # the body frame carrying each link capsule (the tick's body 0 is the end-effector)
+        self._link_body: dict[str, int] = {}
+        for i, seg in enumerate(self.geometry.segments):
+            self._link_body.setdefault(seg.joint, i + 1)
         self.period = max(1, int(round(1.0 / (formulation.rate_hz * settings.dt))))
         self._pending: deque[tuple[int, PostureReference]] = deque()  # (tick it takes effect, reference)
         self._generator_calls, self._first_failure = 0, ""
@@ -180,21 +189,21 @@ class Episode:
 
     def sense(self, t: float, q: np.ndarray, v: np.ndarray, data: pin.Data) -> Sensed:
         """Phase 1: one kinematics pass (shared by perception, the masses, the log and the QP), then perception."""
-        model, fid = self.robot.model, self.robot.ee_frame_id
-        state = ControlState.compute(self.robot, data, q, v)
-        pin.updateFramePlacements(model, data)
-        shapes = self.geometry.capsules(data) if self.scenario.perception == "arm" else data.oMf[fid].translation.copy()
+        kin = self._kinematics(q, v, data)
+        state = ControlState.of_tick(self.robot, kin)
+        links = self.geometry.capsules_at(kin.link_p0, kin.link_p1)
+        shapes = links if self.scenario.perception == "arm" else kin.frame_p[0].copy()
         human = self.sensor.perceived(t)  # capsules, or a recorded cloud (region unknown)
         perception = human.closest_to(shapes)
         true_human = human if self.perfect else self.truth.perceived(t)
         truth = perception if self.perfect else true_human.closest_to(shapes)
-        return Sensed(t, state, np.linalg.cholesky(state.M), perception, human, truth, true_human)
+        return Sensed(t, state, kin.chol_M, perception, human, truth, true_human, kin, links)
 
-    def masses(self, sensed: Sensed, data: pin.Data) -> Masses:
+    def masses(self, sensed: Sensed) -> Masses:
         """Phase 2: m_u at the EE (both definitions) and at the robot point facing the human, its ISO energy limit."""
-        model, st, v = self.robot.model, self.settings, sensed.state.v
+        st, v, kin = self.settings, sensed.state.v, sensed.kin
         perception, u = sensed.perception, sensed.perception.u
-        ee = point_kinematics(model, data, sensed.chol_M, self.robot.ee_frame_id, None, v)
+        ee = point_kinematics_of(kin.frame_J[0], kin.frame_R[0], kin.frame_acc[0], None, v, sensed.chol_M)
         m_kh, m_pr = reflected_masses_along(ee.lam_inv, u)
         pick = 0 if st.definition == "khatib" else 1
         m_u = (m_kh, m_pr)[pick]
@@ -202,31 +211,30 @@ class Episode:
         m_true = m_u if truth is perception else reflected_masses_along(ee.lam_inv, truth.u)[pick]
         # the robot point facing the human: the EE (seed), or the closest point on the arm
         if self.scenario.perception == "arm":
-            frame, offset = self.geometry.frame_and_offset(data, perception.robot_link, perception.robot_point)
-            point = point_kinematics(model, data, sensed.chol_M, model.getFrameId(frame), offset, v)
+            b = self._link_body[perception.robot_link]  # the frame carrying the facing link, the point in its axes
+            offset = kin.frame_R[b].T @ (np.asarray(perception.robot_point, dtype=float) - kin.frame_p[b])
+            point = point_kinematics_of(kin.frame_J[b], kin.frame_R[b], kin.frame_acc[b], offset, v, sensed.chol_M)
             m_point = reflected_masses_along(point.lam_inv, u)[pick]
         else:
             point, m_point = ee, m_u
         return Masses(m_kh, m_pr, m_u, point, m_point, energy_limit(perception.region, self._ee_contact), m_true)
 
-    def safe(self, sensed: Sensed, path: PathState, data: pin.Data) -> Safe:
+    def safe(self, sensed: Sensed, path: PathState) -> Safe:
         """Phase 3: the contact pairs of every robot body (perceived and true human; a point cloud's every point,
         `cloud_capsules`), the path-speed cap, the next path speed and the QP's energy rows (when on)."""
-        st, v = sensed.state, sensed.state.v
-        model = self.robot.model
-        links = self.geometry.capsules(data)
-        bodies = iso_safety.robot_bodies(model, data, v, self.robot.ee_frame_id, links, self._link_frames,
-                                         self.safety.tool_radius_m)
+        st, v, kin = sensed.state, sensed.state.v, sensed.kin
+        bodies = iso_safety.bodies_of_frames(sensed.links, kin.frame_p, kin.frame_J, kin.frame_acc, v,
+                                             self.safety.tool_radius_m)
         actuation = self._actuation(st)
         context = iso_safety.PairContext(self.scenario.surfaces, actuation, self._perception_age - self.settings.dt,
                                          self.settings.dt, self._uncertainty, self.iso_mass_kg)
         # capsules with the motion's end-point velocities at the sensed time (noise has none), or a point cloud's
         # points moving with the cloud (its held frame's velocity)
         human, velocities = iso_safety.perceived_candidates(sensed.human, self.sensor.velocity(sensed.t))
-        pairs = self._pairs(bodies, sensed.chol_M, v, human, velocities, context)
+        pairs = self._pairs(bodies, sensed.chol_M, v, human, velocities, context, kin.chol_inv)
         true_pairs = pairs
         if self.perfect and self.safety.robot_mass != "reflected":  # the same pairs with the reflected mass
-            true_pairs = self._true_pairs(bodies, sensed.chol_M, v, human, velocities, context)
+            true_pairs = self._true_pairs(bodies, sensed.chol_M, v, human, velocities, context, kin.chol_inv)
         elif not self.perfect:
             if sensed.true_human.capsules is not None:
                 true_human, true_velocities = sensed.true_human.capsules, sensed.true_human.end_velocities
@@ -235,7 +243,7 @@ class Episode:
                 true_velocities = np.broadcast_to(self.truth.velocity(sensed.t), (len(true_human), 2, 3))
             # the truth as it is now: no perception age, no distance uncertainty
             truth = dataclasses.replace(context, age_s=0.0, uncertainty_m=0.0)
-            true_pairs = self._true_pairs(bodies, sensed.chol_M, v, true_human, true_velocities, truth)
+            true_pairs = self._true_pairs(bodies, sensed.chol_M, v, true_human, true_velocities, truth, kin.chol_inv)
         if self.path is None:
             target = TaskTarget(self.target, np.zeros(6), np.zeros(6), np.zeros(6))
             sdot_next, cap, limited = 0.0, math.inf, False
@@ -344,13 +352,12 @@ class Episode:
                 result = dataclasses.replace(one, backend=one.backend + ONE_ROW_SUFFIX)
         return Controlled(result, np.clip(result.tau, -self.robot.tau_max, self.robot.tau_max))
 
-    def record(self, k: int, tick: TickRecord, data: pin.Data, log: EpisodeLog, path: PathState | None = None
-               ) -> None:
+    def record(self, k: int, tick: TickRecord, log: EpisodeLog, path: PathState | None = None) -> None:
         """Phase 6: the tick's log row."""
         sensed, masses, replanned, controlled = tick.sensed, tick.masses, tick.replanned, tick.controlled
         p, v, point = sensed.perception, sensed.state.v, masses.point
         target = tick.safe.target.placement if tick.safe is not None else self.target
-        dp, dR = pose_error(data.oMf[self.robot.ee_frame_id], target)
+        dp, dR = pose_error(sensed.state.placement, target)
         result = controlled.result
         log.record(
             k,
@@ -452,13 +459,13 @@ class Episode:
             if on_progress is not None and k % every == 0:
                 on_progress(k / n)
             sensed = clock.run("sense", self.sense, k * st.dt, q, v, data)
-            masses = clock.run("masses", self.masses, sensed, data)
-            safe = clock.run("safety", self.safe, sensed, path, data)
+            masses = clock.run("masses", self.masses, sensed)
+            safe = clock.run("safety", self.safe, sensed, path)
             replanned = clock.run("generator", self.replan, k, sensed, reference, log, safe, path)
             reference = replanned.reference
             controlled = clock.run("qp", self.control, sensed, masses, replanned, safe)
             tick = TickRecord(sensed, masses, replanned, controlled, safe)
-            clock.run("record", self.record, k, tick, data, log, path)
+            clock.run("record", self.record, k, tick, log, path)
             q, v = clock.run("integrate", self.integrate, sensed, controlled.tau, data)
             if path is not None:
                 path = self.path.advance(path, safe.sdot_next, (k + 1) * st.dt)

@@ -11,7 +11,9 @@ import numpy as np
 from mpc_mass.control import ControlState, QPResult
 from mpc_mass.episode.path import TaskTarget
 from mpc_mass.human import PerceivedHuman, Perception
+from mpc_mass.model.capsules import CapsuleSet
 from mpc_mass.model.point_kinematics import PointKinematics
+from mpc_mass.model.tick_kinematics import RobotTick
 from mpc_mass.posture import PostureReference
 from mpc_mass.safety import layer as iso_safety
 
@@ -21,7 +23,8 @@ class Sensed:
     """Phase 1 of a tick: time (s), the control state (kinematics once), chol(M), the perception and the human.
 
     `truth` is the closest pair to the true human and `true_human` that human (the perceived `perception` and
-    `human` themselves under perfect perception).
+    `human` themselves under perfect perception); `kin` the robot's tick (every phase reads the robot there) and
+    `links` its link capsules (world, m).
     """
 
     t: float
@@ -31,6 +34,8 @@ class Sensed:
     human: PerceivedHuman
     truth: Perception
     true_human: PerceivedHuman
+    kin: RobotTick
+    links: CapsuleSet
 
 
 @dataclass(frozen=True)

@@ -50,14 +50,16 @@ def yaw_rate(motion: Motion, t: float) -> float:
     return wrap(motion.pose(t + _YAW_STEP)[2] - motion.pose(t - _YAW_STEP)[2]) / (2.0 * _YAW_STEP)
 
 
-def end_velocities(body: HumanBody, motion: Motion, t: float) -> np.ndarray:
-    """Return (n_capsules, 2, 3): the world velocity (m/s) of each capsule's p0 and p1 at t (s) (module docstring)."""
+def end_velocities(body: HumanBody, motion: Motion, t: float, caps: CapsuleSet | None = None) -> np.ndarray:
+    """Return (n_capsules, 2, 3): the world velocity (m/s) of each capsule's p0 and p1 at t (s) (module docstring);
+    `caps`: a rigid motion's `body_at(body, motion, t)` when the caller has it."""
     if is_articulated(motion):
         return body.skeleton.end_velocities(motion, t, FD_STEP)
-    x, y, _ = motion.pose(t)
+    pose = motion.pose(t)
+    x, y, _ = pose
     vx, vy = motion.velocity(t)
     w = yaw_rate(motion, t)
-    caps = body.in_world(motion.pose(t))
+    caps = body.in_world(pose) if caps is None else caps
     ends = np.stack((caps.p0, caps.p1), axis=1)  # (K, 2, 3)
     out = np.empty_like(ends)
     out[..., 0] = vx - w * (ends[..., 1] - y)  # omega z x (p - o) = omega (-(p_y - o_y), p_x - o_x, 0)

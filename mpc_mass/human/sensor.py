@@ -192,7 +192,11 @@ class Sensor:
         if isinstance(self.motion, Recorded) and self.motion.kind == "points":
             return PerceivedHuman(points=self.points(t))
         if not is_articulated(self.motion):
-            return PerceivedHuman(capsules=self.capsules(t), end_velocities=self.end_velocities(t))
+            ts = self.sensed_time(t)
+            clean = self.body.in_world(self.motion.pose(ts))  # the velocities' frame: the sensed pose without noise
+            noisy = self.noise_std > 0.0 or self.yaw_noise_std > 0.0
+            caps = self.capsules(t) if noisy else clean
+            return PerceivedHuman(capsules=caps, end_velocities=end_velocities(self.body, self.motion, ts, clean))
         ts = self.sensed_time(t)
         caps, velocities = body_and_velocities(self.body, self.motion, ts)
         return PerceivedHuman(capsules=self._moved_by_noise(caps, ts), end_velocities=velocities)

@@ -57,6 +57,10 @@ class LinkCapsules:
         """Return the link capsules in world coordinates (m), named by their joint; needs frame placements."""
         p0 = np.array([data.oMf[s.start_frame].translation for s in self.segments])
         p1 = np.array([data.oMf[s.end_frame].translation for s in self.segments])
+        return self.capsules_at(p0, p1)
+
+    def capsules_at(self, p0: np.ndarray, p1: np.ndarray) -> CapsuleSet:
+        """Return the link capsules of the segments' world start and end points p0, p1 (S, 3; m)."""
         return CapsuleSet(self._names, self._regions, p0, p1, self._radius, self._back)
 
     def frame_and_offset(self, data: pin.Data, link: str, point: np.ndarray) -> tuple[str, np.ndarray]:

@@ -50,11 +50,17 @@ def point_kinematics(
     Needs forwardKinematics(q, v, 0), updateFramePlacements and computeJointJacobians on `data`.
     """
     J = pin.getFrameJacobian(model, data, frame_id, pin.LOCAL_WORLD_ALIGNED)
-    acc = pin.getFrameClassicalAcceleration(model, data, frame_id, pin.LOCAL_WORLD_ALIGNED)
-    rotation = data.oMf[frame_id].rotation
-    J_v, drift = offset_jacobian(J, rotation, offset), acc.linear.copy()
+    acc = pin.getFrameClassicalAcceleration(model, data, frame_id, pin.LOCAL_WORLD_ALIGNED).vector
+    return point_kinematics_of(J, data.oMf[frame_id].rotation, acc, offset, v, chol_M)
+
+
+def point_kinematics_of(J: np.ndarray, rotation: np.ndarray, acc: np.ndarray, offset: np.ndarray | None,
+                        v: np.ndarray, chol_M: np.ndarray) -> PointKinematics:
+    """Return the kinematics of a frame's origin, or of the point at `offset` (m, frame axes), from the frame's
+    LOCAL_WORLD_ALIGNED Jacobian J (6×nv), world rotation and a = 0 classical acceleration (6,)."""
+    J_v, drift = offset_jacobian(J, rotation, offset), np.array(acc[:3], dtype=float)
     if offset is not None:
         r = rotation @ offset
         w = J[3:] @ v
-        drift += np.cross(acc.angular, r) + np.cross(w, np.cross(w, r))
+        drift += np.cross(acc[3:], r) + np.cross(w, np.cross(w, r))
     return PointKinematics(J_v, drift, inverse_apparent_mass_from(J_v, chol_M))

@@ -125,7 +125,11 @@ class SymbolicRobot:
 
     def frame_placement_expr(self, frame: str | None = None, offset=None) -> tuple[ca.SX, ca.SX]:
         """World rotation (3×3) and position (3, m) of a frame, or of a point at `offset` in it."""
-        fr = self.model.frames[self.robot.frame_id(frame)]
+        return self.frame_id_placement_expr(self.robot.frame_id(frame), offset)
+
+    def frame_id_placement_expr(self, frame_id: int, offset=None) -> tuple[ca.SX, ca.SX]:
+        """World rotation (3×3) and position (3, m) of the frame of Pinocchio id `frame_id` (or a point in it)."""
+        fr = self.model.frames[frame_id]
         Rs, ps, _ = self._kinematics
         Rf, pf = se3(fr.placement)
         R = Rs[fr.parentJoint] @ Rf
@@ -136,8 +140,12 @@ class SymbolicRobot:
 
     def frame_jacobian_expr(self, frame: str | None = None, offset=None) -> ca.SX:
         """6×nv Jacobian, LOCAL_WORLD_ALIGNED, rows [linear; angular], of a frame (or attached point)."""
-        fr = self.model.frames[self.robot.frame_id(frame)]
-        _, p = self.frame_placement_expr(frame, offset)
+        return self.frame_id_jacobian_expr(self.robot.frame_id(frame), offset)
+
+    def frame_id_jacobian_expr(self, frame_id: int, offset=None) -> ca.SX:
+        """6×nv Jacobian, LOCAL_WORLD_ALIGNED, of the frame of Pinocchio id `frame_id` (or a point in it)."""
+        fr = self.model.frames[frame_id]
+        _, p = self.frame_id_placement_expr(frame_id, offset)
         _, _, Ss = self._kinematics
         J = ca.SX.zeros(6, self.model.nv)
         for jid in self._support(fr.parentJoint):
@@ -376,6 +384,10 @@ class SymbolicRobot:
             th = theta[jt.idx_v]
             parts += [ca.cos(th), ca.sin(th)] if jt.kind == "continuous" else [th]
         return ca.vertcat(*parts)
+
+    def rate_at_rest_expr(self, expr: ca.SX) -> ca.SX:
+        """Return d/dt of an expression of (q, v) at zero joint acceleration: ∂expr/∂q · q̇, q̇ = T(q) v."""
+        return ca.jtimes(expr, self.q, self._tangent_map @ self.v)
 
     def tangent_gradient_expr(self, expr: ca.SX) -> ca.SX:
         """Gradient (nv) of a scalar expression with respect to q, in the tangent space."""

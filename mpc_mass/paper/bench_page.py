@@ -64,12 +64,15 @@ def markdown_tables(result: dict) -> str:
         phases = list(sim["rows"][0]["phase_ms"])
         rows = [["scenario", "task", "pairs", "tick [ms]"] + [f"{p} [ms]" for p in phases]
                 + ["bare dynamics [µs]", "floor [µs]", "tick / bare dynamics", "tick / floor",
-                   "tick, NumPy pair law [ms]", "NumPy / compiled"]]
+                   "tick, NumPy pair law [ms]", "NumPy / compiled", "tick, Pinocchio kinematics [ms]",
+                   "Pinocchio / compiled"]]
         rows += [[r["scenario"], r["task"], f"{r['robot_bodies']} × {r['human_capsules']}", _fmt(r["tick_ms"], ".3f")]
                  + [_fmt(r["phase_ms"].get(p), ".3f") for p in phases]
                  + [_fmt(1e3 * r["bare_dynamics_ms"], ".1f"), _fmt(1e3 * r["floor_ms"], ".1f"),
                     _fmt(r["tick_over_bare_dynamics"], ".0f"), _fmt(r["tick_over_floor"], ".1f"),
-                    _fmt(r.get("tick_ms_numpy_pairs"), ".3f"), _fmt(r.get("numpy_pairs_over_compiled"), ".2f")]
+                    _fmt(r.get("tick_ms_numpy_pairs"), ".3f"), _fmt(r.get("numpy_pairs_over_compiled"), ".2f"),
+                    _fmt(r.get("tick_ms_pinocchio_kinematics"), ".3f"),
+                    _fmt(r.get("pinocchio_kinematics_over_compiled"), ".2f")]
                  for r in sim["rows"]]
         first = sim["rows"][0]
         parts.append(f"**Closed loop** (`bench sim`, `{first['formulation']}` on {first['robot']}, "
@@ -164,8 +167,10 @@ def _sim(sim: dict) -> str:
             "the bare dynamics a tick needs (CRBA, frame Jacobian and ABA from Python) and the floor, the fewest "
             "Python calls a tick needs (kinematics, one frame Jacobian per robot body, CRBA, the nonlinear effects, "
             "a Cholesky factor, one DAQP solve, ABA; `mpc_mass.bench.floor_tick_ms`). The shipped tick evaluates the "
-            "pair law as one compiled call (`mpc_mass.safety.kernel`); the same episode is run again with its NumPy "
-            "reference (`SimSettings(pair_law=\"numpy\")`, the last two columns).")
+            "pair law as one compiled call (`mpc_mass.safety.kernel`) and the robot's kinematics and dynamics as one "
+            "more (`mpc_mass.model.tick_kinematics`); the same episode is run again with the pair law's NumPy "
+            "reference (`SimSettings(pair_law=\"numpy\")`) and with Pinocchio's kinematics "
+            "(`SimSettings(kinematics=\"pinocchio\")`), the last four columns.")
     for r in rows:
         x, goal = r["tick_over_bare_dynamics"], TICK_GOAL_RATIOS[r["task"]]
         text += (f" On `{r['scenario']}` a tick costs {x:.0f} times the bare dynamics (the performance issue's goal "
@@ -173,6 +178,9 @@ def _sim(sim: dict) -> str:
                  "the floor.")
         if r.get("numpy_pairs_over_compiled") is not None:
             text += f" With the NumPy pair law its tick is {r['numpy_pairs_over_compiled']:.2f} times as long."
+        if r.get("pinocchio_kinematics_over_compiled") is not None:
+            text += (f" With Pinocchio's kinematics it is {r['pinocchio_kinematics_over_compiled']:.2f} times as"
+                     " long.")
     return text
 
 

@@ -264,8 +264,9 @@ class PairKernel:
         return _human_params(human.regions, human.back_regions) is not None
 
     def __call__(self, bodies: RobotBodies, chol_M: np.ndarray, v: np.ndarray, human: CapsuleSet,
-                 end_velocities: np.ndarray, context: PairContext) -> Pairs:
-        """Return `contact_pairs(bodies, chol_M, v, human, end_velocities, settings, context)` (module doc)."""
+                 end_velocities: np.ndarray, context: PairContext, chol_inv: np.ndarray | None = None) -> Pairs:
+        """Return `contact_pairs(bodies, chol_M, v, human, end_velocities, settings, context)` (module doc);
+        `chol_inv`: chol_M⁻¹ when the caller has it (else computed here)."""
         st, robot = self.settings, bodies.capsules
         if not self.supports(human):
             return contact_pairs(bodies, chol_M, v, human, end_velocities, st, context)
@@ -295,7 +296,8 @@ class PairKernel:
                    context.reaction_s, context.uncertainty_m, st.human_speed_max_m_s,
                    st.human_accel_max_m_s2 if self._accel_finite else 0.0]
         surfaces = _packed_surfaces(context.surfaces)
-        glob = np.concatenate([v, np.linalg.inv(chol_M).ravel(order="F"), *vectors, human.forward, surfaces, scalars])
+        chol_inv = np.linalg.inv(chol_M) if chol_inv is None else chol_inv
+        glob = np.concatenate([v, chol_inv.ravel(order="F"), *vectors, human.forward, surfaces, scalars])
         n_s = len(surfaces) // 6
         key = (nv, n_b, n_k, n_s, self._accel_finite)
         if key not in self._calls:
@@ -337,7 +339,8 @@ def _unpack(out: np.ndarray, n_b: int, n_k: int, nv: int, human: CapsuleSet, con
 
 
 def pair_law(settings: SafetySettings, law: str = "compiled"):
-    """Return the callable (bodies, chol_M, v, human, end_velocities, context) → `Pairs` of a `PAIR_LAWS` name."""
+    """Return the callable (bodies, chol_M, v, human, end_velocities, context[, chol_inv]) → `Pairs` of a
+    `PAIR_LAWS` name."""
     if law not in PAIR_LAWS:
         raise ValueError(f"pair_law: {law!r} is not one of {list(PAIR_LAWS)}")
     if law == "compiled":
@@ -346,8 +349,8 @@ def pair_law(settings: SafetySettings, law: str = "compiled"):
 
 
 def _numpy_law(settings: SafetySettings, bodies: RobotBodies, chol_M: np.ndarray, v: np.ndarray, human: CapsuleSet,
-               end_velocities: np.ndarray, context: PairContext) -> Pairs:
-    """Return `contact_pairs` with the settings first (the `pair_law` "numpy" callable)."""
+               end_velocities: np.ndarray, context: PairContext, chol_inv: np.ndarray | None = None) -> Pairs:
+    """Return `contact_pairs` with the settings first (the `pair_law` "numpy" callable; `chol_inv` unused)."""
     return contact_pairs(bodies, chol_M, v, human, end_velocities, settings, context)
 
 

@@ -190,17 +190,25 @@ def robot_bodies(model: pin.Model, data: pin.Data, v: np.ndarray, ee_frame: int,
     `data` must hold forwardKinematics(q, v, 0), frame placements and computeJointJacobians.
     """
     frames = (ee_frame,) + tuple(link_frames)
-    tool = data.oMf[ee_frame].translation[None, :].copy()
+    J = np.array([pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED) for f in frames])
+    acc = np.array([pin.getFrameClassicalAcceleration(model, data, f, pin.LOCAL_WORLD_ALIGNED).vector
+                    for f in frames])
+    origin = np.array([data.oMf[f].translation for f in frames])
+    return bodies_of_frames(links, origin, J, acc, v, tool_radius_m)
+
+
+def bodies_of_frames(links: CapsuleSet | None, origin: np.ndarray, J: np.ndarray, acc: np.ndarray, v: np.ndarray,
+                     tool_radius_m: float = 0.0) -> RobotBodies:
+    """Return the tool (about origin[0]) and the link capsules as `RobotBodies`, from their frames' world origins
+    (B, 3), LOCAL_WORLD_ALIGNED Jacobians (B, 6, nv) and a = 0 classical accelerations (B, 6): the end-effector's
+    frame first, then each link capsule's."""
+    tool = origin[:1].copy()
     if links is None:
         caps = CapsuleSet.points(tool, tool_radius_m)
     else:
         caps = CapsuleSet(("tool",) + tuple(links.names), ("robot",) * (len(links) + 1),
                           np.vstack([tool, links.p0]), np.vstack([tool, links.p1]),
                           np.concatenate([[float(tool_radius_m)], links.radius]), (None,) * (len(links) + 1))
-    J = np.array([pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED) for f in frames])
-    acc = np.array([pin.getFrameClassicalAcceleration(model, data, f, pin.LOCAL_WORLD_ALIGNED).vector
-                    for f in frames])
-    origin = np.array([data.oMf[f].translation for f in frames])
     return RobotBodies(caps, origin, J[:, :3], J[:, 3:], acc[:, :3], acc[:, 3:], np.einsum("bij,j->bi", J[:, 3:], v))
 
 
