@@ -173,43 +173,65 @@ def floor_tick_ms(robot, bodies: int, n: int = 2000, seed: int = 0) -> float:
 SIM_SCENARIOS = ("paper-circle", "pick-place")
 
 
-def bench_sim(duration_s: float = 5.0, formulation: str = "fixed", scenarios: tuple[str, ...] = SIM_SCENARIOS
-              ) -> dict:
-    """Return per scenario the real-time factor of one episode (simulated s per wall s), its per-tick costs (ms: the
-    mean of each phase of the tick, `mpc_mass.episode.tick.PHASES`; the QP's median) and the tick over the bare
-    dynamics (`bare_dynamics_ms`) and over the floor of Python calls (`floor_tick_ms`), both measured in the same run
-    right after the episode; beside it the same episode with the pair law's NumPy reference instead of its compiled
-    call (`SimSettings.pair_law`), and again with Pinocchio's kinematics instead of the robot's compiled tick
-    (`SimSettings.kinematics`), each with its tick's ratio to the shipped one."""
+# the closed loop's variants `bench sim` times side by side: the shipped tick, the pair law's NumPy reference and
+# Pinocchio's kinematics instead of the robot's compiled tick (`SimSettings` overrides)
+SIM_VARIANTS = {"shipped": {}, "numpy_pairs": {"pair_law": "numpy"},
+                "pinocchio_kinematics": {"kinematics": "pinocchio"}}
+
+
+def bench_sim(duration_s: float = 5.0, formulation: str = "fixed", scenarios: tuple[str, ...] = SIM_SCENARIOS,
+              rounds: int = 3) -> dict:
+    """Return per scenario the real-time factor of the shipped episode (simulated s per wall s), its per-tick costs
+    (ms: the mean of each phase of the tick, `mpc_mass.episode.tick.PHASES`; the QP's median), the tick over the bare
+    dynamics (`bare_dynamics_ms`) and over the floor of Python calls (`floor_tick_ms`), and the same episode's tick
+    with the pair law's NumPy reference (`SimSettings.pair_law`) and with Pinocchio's kinematics
+    (`SimSettings.kinematics`) over the shipped one.
+
+    Side by side: each of `rounds` rounds runs the three variants (`SIM_VARIANTS`, in an order rotated from round to
+    round) and then the bare dynamics and the floor; every time is the median over the rounds and every ratio the
+    median of the rounds' own ratios, so that a change of the machine's speed between two episodes shows less."""
     from mpc_mass.episode.scenarios import get_scenario
     from mpc_mass.episode.simulate import SimSettings, run_episode
     from mpc_mass.formulations import load_formulation
 
     chosen = load_formulation(formulation)  # a shipped name (`fixed`) or a formulation file
+    names = list(SIM_VARIANTS)
     rows = []
     for name in scenarios:
         sc = get_scenario(name).with_overrides(duration_s=duration_s)
-        log = run_episode(sc, chosen, SimSettings(progress=False))
-        numpy_log = run_episode(sc, chosen, SimSettings(progress=False, pair_law="numpy"))
-        numpy_ms = numpy_log.wall_time_s / numpy_log.n * 1e3
-        pin_log = run_episode(sc, chosen, SimSettings(progress=False, kinematics="pinocchio"))
-        pin_ms = pin_log.wall_time_s / pin_log.n * 1e3
         robot = sc.load_robot()
         pairs = pair_count(sc, robot)
-        bare, floor = bare_dynamics_ms(robot), floor_tick_ms(robot, pairs[0])
-        tick_ms = log.wall_time_s / log.n * 1e3
+        ticks: dict[str, list[float]] = {k: [] for k in names}
+        logs, bare, floor = [], [], []
+        for r in range(rounds):
+            for key in names[r % len(names):] + names[:r % len(names)]:
+                log = run_episode(sc, chosen, SimSettings(progress=False, **SIM_VARIANTS[key]), robot)
+                ticks[key].append(log.wall_time_s / log.n * 1e3)
+                if key == "shipped":
+                    logs.append(log)
+            bare.append(bare_dynamics_ms(robot))
+            floor.append(floor_tick_ms(robot, pairs[0]))
+        shipped = np.array(ticks["shipped"])
+        log = logs[int(np.argsort(shipped)[len(shipped) // 2])]  # the median round's episode: its phases
+
+        def median_ratio(numerator, denominator) -> float:
+            return round(float(np.median(np.asarray(numerator) / np.asarray(denominator))), 2)
+
+        tick_ms = float(np.median(shipped))
         phases = {k: round(v / log.n * 1e3, 4) for k, v in log.phase_wall_s.items()}
         rows.append({
             "scenario": name, "task": sc.task.kind, "formulation": chosen.name, "robot": sc.robot,
-            "duration_s": duration_s, "robot_bodies": pairs[0], "human_capsules": pairs[1],
+            "duration_s": duration_s, "rounds": rounds, "robot_bodies": pairs[0], "human_capsules": pairs[1],
             "realtime_factor": round(log.duration_s / log.wall_time_s, 3), "tick_ms": round(tick_ms, 4),
             "phase_ms": phases, "qp_median_ms": round(float(np.median(log["qp_ms"])), 4),
-            "qp_backend": log.qp_backend, "bare_dynamics_ms": round(bare, 5), "floor_ms": round(floor, 5),
-            "tick_over_bare_dynamics": round(tick_ms / bare, 2), "tick_over_floor": round(tick_ms / floor, 2),
-            "pair_law": "compiled", "tick_ms_numpy_pairs": round(numpy_ms, 4),
-            "numpy_pairs_over_compiled": round(numpy_ms / tick_ms, 2),
-            "kinematics": "compiled", "tick_ms_pinocchio_kinematics": round(pin_ms, 4),
-            "pinocchio_kinematics_over_compiled": round(pin_ms / tick_ms, 2),
+            "qp_backend": log.qp_backend, "bare_dynamics_ms": round(float(np.median(bare)), 5),
+            "floor_ms": round(float(np.median(floor)), 5),
+            "tick_over_bare_dynamics": median_ratio(shipped, bare), "tick_over_floor": median_ratio(shipped, floor),
+            "pair_law": "compiled", "tick_ms_numpy_pairs": round(float(np.median(ticks["numpy_pairs"])), 4),
+            "numpy_pairs_over_compiled": median_ratio(ticks["numpy_pairs"], shipped),
+            "kinematics": "compiled",
+            "tick_ms_pinocchio_kinematics": round(float(np.median(ticks["pinocchio_kinematics"])), 4),
+            "pinocchio_kinematics_over_compiled": median_ratio(ticks["pinocchio_kinematics"], shipped),
         })
     return {"rows": rows}
 

@@ -2,8 +2,9 @@
 
 Each tick runs seven phases over one `TickRecord`: sense (the robot's kinematics
 and dynamics once, `mpc_mass.model.tick_kinematics`: one compiled call by default,
-Pinocchio's algorithms with `SimSettings(kinematics="pinocchio")`; perception), masses, safety (moving tasks: the ISO/TS 15066 contact pairs, the
-path-speed cap and the path's next speed; `mpc_mass.safety.layer`, `mpc_mass.episode.path`),
+Pinocchio's algorithms with `SimSettings(kinematics="pinocchio")`; perception),
+masses, safety (moving tasks: the ISO/TS 15066 contact pairs, the path-speed cap
+and the path's next speed; `mpc_mass.safety.layer`, `mpc_mass.episode.path`),
 replan (the generator, at its rate), control (the QP), record (the log row),
 integrate (ABA).
 

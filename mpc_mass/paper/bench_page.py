@@ -76,7 +76,8 @@ def markdown_tables(result: dict) -> str:
                  for r in sim["rows"]]
         first = sim["rows"][0]
         parts.append(f"**Closed loop** (`bench sim`, `{first['formulation']}` on {first['robot']}, "
-                     f"{first['duration_s']:g} s at 1 kHz per scenario; phases: mean wall time per tick)\n\n"
+                     f"{first['duration_s']:g} s at 1 kHz per scenario and variant{_rounds(first)}; phases: mean wall"
+                     " time per tick)\n\n"
                      + markdown_table(rows[0], rows[1:]))
     sweep = result.get("sweep", {})
     if sweep.get("runs"):
@@ -163,14 +164,16 @@ def _sim(sim: dict) -> str:
     text = (f"- **Closed loop** (`mpc-mass bench sim`): `{first['formulation']}` with the `{first['qp_backend']}` QP "
             f"on {where}, every robot body against "
             "every capsule of the person as candidate contacts (the pairs column); each phase is the mean wall time "
-            "per tick of that phase of the loop (`mpc_mass.episode.tick.PHASES`). Timed right after each episode: "
+            "per tick of that phase of the loop (`mpc_mass.episode.tick.PHASES`). Timed after the episodes: "
             "the bare dynamics a tick needs (CRBA, frame Jacobian and ABA from Python) and the floor, the fewest "
             "Python calls a tick needs (kinematics, one frame Jacobian per robot body, CRBA, the nonlinear effects, "
             "a Cholesky factor, one DAQP solve, ABA; `mpc_mass.bench.floor_tick_ms`). The shipped tick evaluates the "
             "pair law as one compiled call (`mpc_mass.safety.kernel`) and the robot's kinematics and dynamics as one "
             "more (`mpc_mass.model.tick_kinematics`); the same episode is run again with the pair law's NumPy "
             "reference (`SimSettings(pair_law=\"numpy\")`) and with Pinocchio's kinematics "
-            "(`SimSettings(kinematics=\"pinocchio\")`), the last four columns.")
+            "(`SimSettings(kinematics=\"pinocchio\")`), the last four columns. Each round runs the three episodes,"
+            " in an order rotated from round to round, then the bare dynamics and the floor; the times are the"
+            " medians over the rounds, the ratios the medians of the rounds' own ratios.")
     for r in rows:
         x, goal = r["tick_over_bare_dynamics"], TICK_GOAL_RATIOS[r["task"]]
         text += (f" On `{r['scenario']}` a tick costs {x:.0f} times the bare dynamics (the performance issue's goal "
@@ -182,6 +185,11 @@ def _sim(sim: dict) -> str:
             text += (f" With Pinocchio's kinematics it is {r['pinocchio_kinematics_over_compiled']:.2f} times as"
                      " long.")
     return text
+
+
+def _rounds(row: dict) -> str:
+    """Return ", N rounds" for a closed-loop row timed in rounds (older results: one episode each, "")."""
+    return f", {row['rounds']} rounds" if row.get("rounds") else ""
 
 
 def _sweep(sweep: dict) -> str:
