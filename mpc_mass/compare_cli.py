@@ -120,24 +120,26 @@ def realtime_warnings(rows: list[dict], wall_clock: bool) -> list[str]:
 
 
 # rough wall s per simulated s of one worker process on this 2-core machine (the episodes of the README's 20 s run,
-# both cores busy, 2026-12-24: 576 s in all, with the whole-arm safety layer and its compiled pair law), per oracle
-# instant (one search per formulation and instant), and a local cluster's start (worker imports, the robot's, the
-# oracle's and the solvers' builds): the estimate `compare` prints first
-WALL_PER_SIM_S = {"fixed": 3.4, "nullspace_gradient": 4.2, "oracle_tracking": 4.1, "mpc": 4.8, "mpc_reduced": 4.5,
-                  "mpc_rti": 6.0, "mpc_fatrop": 5.0,
-                  "fixed_best": 3.4}  # fixed_best: `fixed`'s generator and loop (not timed on its own)
-WALL_PER_ORACLE_INSTANT_S = 0.5
-# on a path the safety layer pairs every robot point with every human capsule each tick (pick-place: 1.1 ms a tick)
-WALL_PER_SIM_S_PATH = 2.0
-# per generator where a path costs more (`mpc-mass paper --moving`, 2026-12-21, two episodes at a time: mpc_path
-# 26.9 s and mpc_progress 49.9 s for 9 s of pick-place-panda; fixed 14.9 s; 2026-12-24, beside a sweep:
-# nullspace_progress 33 s for 12 s of side-pass-pfl, fixed_best 24.5 s)
-WALL_PER_SIM_S_PATH_BY_GENERATOR = {"mpc_reduced": 3.0, "mpc_progress": 5.5, "nullspace_progress": 2.7}
-CLUSTER_START_S = 20.0
-# the calibration: `fixed`'s tick on paper-circle when the table above was measured (timed by the same run's
-# calibration), the ticks timed here to scale it, and the compilation of every solver a default run needs on an empty
-# cache
-REFERENCE_FIXED_TICK_MS = 2.56
+# both cores busy, 2026-12-25 10:20 UTC: 189 s of wall time in all, its calibration 0.49 ms), per formulation name or
+# else generator, per oracle instant (one search per formulation and instant: 9.7-10.3 s for 41 instants) and a
+# local cluster's start (worker imports, the robot's, the oracle's and the solvers' builds; a 2 s run of two
+# formulations took 9.4 s in all): the estimate `compare` prints first
+WALL_PER_SIM_S = {"fixed": 0.74, "fixed_best": 0.72, "nullspace_gradient": 0.78, "nullspace_gradient_tuned": 0.94,
+                  "nullspace_gradient_motion": 0.93, "oracle_tracking": 0.91, "mpc": 1.93, "mpc_fast": 1.78,
+                  "mpc_rti": 1.61, "mpc_rti_fast": 0.99, "mpc_fatrop": 1.12, "mpc_reduced": 1.78}
+WALL_PER_ORACLE_INSTANT_S = 0.24
+# on a path the safety layer pairs every robot body with every human capsule each tick: `fixed` on pick-place, and per
+# generator where a path costs more (the README's pick-place run, 2026-12-25 10:30 UTC, two episodes at a time, its
+# calibration 0.75 ms, scaled to the table's 0.5: fixed 8.6 s, nullspace_gradient_motion 12.6 s, mpc_path 18.8 s for
+# 9 s; mpc_progress and nullspace_progress by their earlier ratios to mpc_path and to fixed_best, 1.86 and 1.35)
+WALL_PER_SIM_S_PATH = 0.64
+WALL_PER_SIM_S_PATH_BY_GENERATOR = {"nullspace_gradient": 0.94, "mpc_reduced": 1.40, "mpc_progress": 2.6,
+                                    "nullspace_progress": 0.86}
+CLUSTER_START_S = 5.0
+# the calibration: `fixed`'s tick on paper-circle the table above is stated at (the calibration of the runs it was
+# measured from, 0.49 and 0.75 ms, scaled to it), the ticks timed here to scale it, and the compilation of every
+# solver a default run needs on an empty cache
+REFERENCE_FIXED_TICK_MS = 0.5
 CALIBRATION_S = 0.3
 COMPILE_S = 60.0
 
