@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -74,3 +76,20 @@ def test_oracle_is_below_every_sampled_posture_of_the_manifold(setup):
     best, worst = oracle.minimize(target, u, [q0]), oracle.maximize(target, u, [q0])
     for q in oracle.manifold_starts(target):
         assert best.m_u <= reflected_mass(robot, q, u) + 1e-9 <= worst.m_u + 2e-9
+
+
+def test_the_compiled_nlp_gives_the_virtual_machines_optima(setup):
+    """The oracle's NLP functions compiled to C (the default) against the same NLP on CasADi's virtual machine: the
+    same lowest and highest m_u, postures and converged starts, from the same starts, in two directions."""
+    robot, target, q0, _ = setup
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)  # no quiet fallback to the virtual machine
+        oracle = Oracle(robot, n_starts=10, seed=1)
+        assert all(s.oracle().is_a("External") for s in oracle._problem["solvers"].values())  # loaded from C
+    vm = Oracle(robot, n_starts=10, seed=1, compiled=False)
+    for deg in DIRECTIONS_DEG[1:3]:
+        for solve in ("minimize", "maximize"):
+            want, got = getattr(vm, solve)(target, _u(deg), [q0]), getattr(oracle, solve)(target, _u(deg), [q0])
+            assert got.converged == want.converged and got.starts == want.starts
+            assert got.m_u == pytest.approx(want.m_u, rel=1e-12)
+            np.testing.assert_allclose(got.q, want.q, rtol=0, atol=1e-10)

@@ -98,6 +98,41 @@ def compile_function(
     return ca.external(f.name(), str(lib))
 
 
+def compiled_nlpsol(name: str, plugin: str, nlp: dict, opts: dict) -> ca.Function:
+    """Return `ca.nlpsol(name, plugin, nlp, opts)` with the NLP's functions (its oracle and every derivative the
+    solver asks for: nlp_f, nlp_g, nlp_grad_f, nlp_jac_g, nlp_hess_l, …) compiled to a shared library, cached by
+    hash as `compile_function`'s; the solver itself (e.g. IPOPT) is the plugin's. Without a working compiler it warns
+    once and returns the solver on the CasADi virtual machine (the same functions, evaluated slower)."""
+    solver = ca.nlpsol(name, plugin, nlp, opts)
+    flags, cc = compile_flags(), compiler()
+    try:
+        if cc is None:
+            raise RuntimeError("no C compiler found (set $CC or install gcc)")
+        digest = hashlib.sha256(solver.oracle().serialize().encode())
+        digest.update(f"{plugin} {' '.join(flags)}".encode())
+        if "-march=native" in flags:
+            digest.update(cpu_description().encode())
+        lib = cache_dir() / f"{name}_nlp_{digest.hexdigest()[:20]}.so"
+        if not lib.exists():
+            with tempfile.TemporaryDirectory(dir=cache_dir()) as tmp:
+                src = f"{name}_nlp.c"
+                gen = ca.CodeGenerator(src, {"with_header": False})
+                gen.add(solver.oracle())
+                for dependency in solver.get_function():
+                    gen.add(solver.get_function(dependency))
+                gen.generate(tmp + os.sep)
+                tmp_lib = Path(tmp) / lib.name
+                result = subprocess.run([cc, *flags, src, "-o", str(tmp_lib), "-lm"], cwd=tmp, capture_output=True,
+                                        text=True)
+                if result.returncode != 0:
+                    raise RuntimeError(f"compiling {name}'s NLP failed:\n{result.stderr[-2000:]}")
+                os.replace(tmp_lib, lib)
+        return ca.nlpsol(name, plugin, str(lib), opts)
+    except (RuntimeError, OSError) as exc:
+        warnings.warn(f"{name}: its NLP stays on the CasADi virtual machine: {exc}", RuntimeWarning, stacklevel=2)
+        return solver
+
+
 def maybe_compile(f: ca.Function, extra: tuple[ca.Function, ...] = ()) -> ca.Function:
     """Return `f` compiled (with `extra`, e.g. its Jacobian, in one library) when a compiler works, else `f` (VM)."""
     try:

@@ -30,6 +30,7 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
+from mpc_mass.model.compile import compiled_nlpsol
 from mpc_mass.model.kinematics import frame_pose, pose_error, solve_ik
 from mpc_mass.model.reflected_mass import check_definition
 from mpc_mass.model.robots import Robot
@@ -53,7 +54,12 @@ class OracleResult:
 
 
 class Oracle:
-    """Extremes of m_u over the self-motion manifold of one robot (NLPs built once, reused for any T, u)."""
+    """Extremes of m_u over the self-motion manifold of one robot (NLPs built once, reused for any T, u).
+
+    `compiled`: the NLPs' functions (m_u, the pose constraints and their derivatives) compiled to C and cached on
+    disk (`mpc_mass.model.compile.compiled_nlpsol`); False evaluates them on the CasADi virtual machine (the same
+    functions: the tests check that both give the same optima).
+    """
 
     def __init__(
         self,
@@ -65,11 +71,12 @@ class Oracle:
         seed: int = 0,
         ipopt_options: dict | None = None,
         free_axis: int | None = None,
+        compiled: bool = True,
     ):
         if free_axis not in (None, 0, 1, 2):
             raise ValueError(f"free_axis must be None or a tool axis 0, 1, 2 (x, y, z), got {free_axis!r}")
         self.robot, self.definition, self.frame = robot, check_definition(definition), frame
-        self.free_axis = free_axis
+        self.free_axis, self.compiled = free_axis, compiled
         self.n_starts, self.seed = n_starts, seed
         self._ipopt = {
             "ipopt.print_level": 0,
@@ -100,8 +107,9 @@ class Oracle:
             orient = ca.vertcat(*(E[k, self.free_axis] for k in range(3) if k != self.free_axis))
         g = ca.vertcat(p - p_T, orient)
         params = ca.vertcat(u, p_T, ca.vec(R_T))
+        nlpsol = compiled_nlpsol if self.compiled else ca.nlpsol
         solvers = {
-            sign: ca.nlpsol(
+            sign: nlpsol(
                 f"oracle_{'min' if sign > 0 else 'max'}",
                 "ipopt",
                 {"x": theta, "p": params, "f": sign * m, "g": g},
