@@ -122,6 +122,21 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         print(f"\n{result['sweep']}; LocalCluster of single-threaded worker processes, started and warmed before"
               f" timing; same summary values: {result['same_values']}")
         return 0
+    if args.what == "oracle":
+        from mpc_mass.bench.oracle import bench_oracle
+
+        result = bench_oracle()
+        if args.json:
+            print(json.dumps(result))
+            return 0
+        print(format_table([result], [
+            ("scenario", "scenario", "s"), ("starts", "starts", "d"),
+            ("compiled_ms_per_instant", "compiled [ms]", ".1f"), ("vm_ms_per_instant", "VM [ms]", ".1f"),
+            ("vm_over_compiled", "VM / compiled", ".2f"), ("max_m_u_diff_kg", "max |dm_u| [kg]", ".1e"),
+        ]))
+        print(f"\nthe oracle's lowest and highest m_u at one instant (ms: median over {result['rounds']} rounds of"
+              f" {result['instants']} directions), its NLP compiled to C against the CasADi virtual machine")
+        return 0
     if args.what == "dynamics":
         result = bench_dynamics(args.robots or None, batch=args.batch)
         if args.json:
@@ -141,7 +156,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 def add_commands(sub: argparse._SubParsersAction) -> None:
     """Add `bench` to the command line's subparsers."""
     p = sub.add_parser("bench", help="benchmarks (medians and ratios measured in one run)")
-    p.add_argument("what", choices=["dynamics", "sim", "counts", "mpc", "sweep", "all"],
+    p.add_argument("what", choices=["dynamics", "sim", "counts", "mpc", "oracle", "sweep", "all"],
                    help="what to benchmark (counts: the tick's instructions under valgrind's callgrind; all: every"
                         " benchmark but counts, one JSON with the machine's description)")
     p.add_argument("--out", help="counts, mpc, all: also write the JSON result to this file (atomically)")

@@ -79,3 +79,13 @@ def test_per_round_ratios_by_hand():
     r = per_round_ratios([1.0, 4.0, 2.0, 8.0], [2.0, 5.0, 5.0, 10.0])  # 0.5, 0.8, 0.4, 0.8
     assert r == {"ratio": 0.65, "ratio_min": 0.4, "ratio_max": 0.8}
     assert r["ratio_min"] <= 3.0 / 5.0 <= r["ratio_max"]  # median 3.0 over median 5.0
+
+
+def test_the_oracle_table_and_its_ratio():
+    oracle = {"scenario": "paper-circle", "robot": "lwr4plus", "instants": 6, "rounds": 3, "starts": 13,
+              "compiled_ms_per_instant": 50.0, "vm_ms_per_instant": 80.0, "vm_over_compiled": 1.6,
+              "max_m_u_diff_kg": 0.0}
+    result = {**RESULT, "oracle": oracle}
+    text = markdown_tables(result)
+    assert "| paper-circle | 13 | 50.0 | 80.0 | 1.60 | 0.0e+00 |" in text
+    assert ratios(result)["oracle.vm_over_compiled"] == 1.6

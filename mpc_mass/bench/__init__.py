@@ -438,14 +438,24 @@ def ratios(result: dict) -> dict[str, float]:
                 out[f"sim.{row['scenario']}.{key}"] = row[key]
     for row in result.get("mpc", {}).get("rows", []):
         out[f"mpc.{row['solver']}.N{row['N']}.ratio_to_gradient_step"] = row["ratio_to_gradient_step"]
+    if "vm_over_compiled" in result.get("oracle", {}):
+        out["oracle.vm_over_compiled"] = result["oracle"]["vm_over_compiled"]
     for run in result.get("sweep", {}).get("runs", []):
         out[f"sweep.workers{run['workers']}.speedup"] = run["speedup"]
     return out
 
 
+def _bench_oracle() -> dict:
+    """Return `mpc_mass.bench.oracle.bench_oracle()` (imported on use)."""
+    from mpc_mass.bench.oracle import bench_oracle
+
+    return bench_oracle()
+
+
 def bench_all(horizons: tuple[int, ...] = (20,), robots: list[str] | None = None, batch: int = 2000,
               sim_duration_s: float = 5.0, mpc_duration_s: float = 1.0, sweep_file: str | None = None) -> dict:
-    """Return every benchmark of one run (dynamics, sim, mpc, sweep), their ratios and the machine's description.
+    """Return every benchmark of one run (dynamics, sim, mpc, oracle, sweep), their ratios and the machine's
+    description.
 
     A benchmark that fails or cannot run here (e.g. the sweep without a clone's studies/ folder) is recorded as
     {"error": "<exception type>: message"} instead of stopping the others.
@@ -455,6 +465,7 @@ def bench_all(horizons: tuple[int, ...] = (20,), robots: list[str] | None = None
         "dynamics": lambda: bench_dynamics(robots, batch=batch),
         "sim": lambda: bench_sim(sim_duration_s),
         "mpc": lambda: bench_mpc(horizons, duration_s=mpc_duration_s),
+        "oracle": _bench_oracle,
         "sweep": lambda: bench_sweep(sweep_file),
     }
     for name, run in runs.items():

@@ -79,6 +79,16 @@ def markdown_tables(result: dict) -> str:
                      f"{first['duration_s']:g} s at 1 kHz per scenario and variant{_rounds(first)}; phases: mean wall"
                      " time per tick)\n\n"
                      + markdown_table(rows[0], rows[1:]))
+    oracle = result.get("oracle", {})
+    if "vm_over_compiled" in oracle:
+        rows = [["scenario", "starts", "compiled [ms]", "virtual machine [ms]", "VM / compiled",
+                 "largest m_u difference [kg]"]]
+        rows.append([oracle["scenario"], str(oracle["starts"]), _fmt(oracle["compiled_ms_per_instant"], ".1f"),
+                     _fmt(oracle["vm_ms_per_instant"], ".1f"), _fmt(oracle["vm_over_compiled"], ".2f"),
+                     f"{oracle['max_m_u_diff_kg']:.1e}"])
+        parts.append(f"**Oracle** (`bench oracle`, one instant's lowest and highest m_u on {oracle['robot']}, "
+                     f"{oracle['rounds']} rounds of {oracle['instants']} directions)\n\n"
+                     + markdown_table(rows[0], rows[1:]))
     sweep = result.get("sweep", {})
     if sweep.get("runs"):
         rows = [["workers", "cells", "wall [s]", "cells/s", "speed-up"]]
@@ -192,6 +202,15 @@ def _rounds(row: dict) -> str:
     return f", {row['rounds']} rounds" if row.get("rounds") else ""
 
 
+def _oracle(oracle: dict) -> str:
+    return ("- **Oracle** (`mpc-mass bench oracle`): what `compare` pays per sampled instant of a log: the oracle's "
+            "lowest and highest m_u holding the scenario's pose (`Oracle.minimize`, `maximize`: IPOPT from the hints "
+            "and the seeded random starts on the self-motion manifold), with the NLP's functions compiled to C "
+            "(`mpc_mass.model.compile.compiled_nlpsol`, the default) and on CasADi's virtual machine "
+            "(`Oracle(compiled=False)`), side by side in rounds (order rotated); the last column is the largest "
+            "difference of their optima over the directions.")
+
+
 def _sweep(sweep: dict) -> str:
     workers = " and ".join(str(r["workers"]) for r in sweep["runs"])
     agree = "agree" if sweep.get("same_values") else "do not agree"
@@ -252,6 +271,8 @@ def benchmarks_page(result: dict, counts: dict | None = None) -> str:
         parts.append(_dynamics(result["dynamics"]))
     if result.get("sim", {}).get("rows"):
         parts.append(_sim(result["sim"]))
+    if "vm_over_compiled" in result.get("oracle", {}):
+        parts.append(_oracle(result["oracle"]))
     if result.get("sweep", {}).get("runs"):
         parts.append(_sweep(result["sweep"]))
     return "\n".join(p if p.endswith("\n") else p + "\n" for p in parts)
