@@ -51,7 +51,7 @@ from mpc_mass.episode.tick import Controlled, Masses, PhaseClock, Replanned, Saf
 from mpc_mass.formulations import Formulation
 from mpc_mass.human import HumanBody, Sensor, make_motion
 from mpc_mass.model.kinematics import pose_error
-from mpc_mass.model.link_capsules import LinkCapsules
+from mpc_mass.model.link_capsules import LinkCapsules, offset_in_frame
 from mpc_mass.model.point_kinematics import point_kinematics_of
 from mpc_mass.model.reflected_mass import reflected_masses_along
 from mpc_mass.model.robots import Robot
@@ -213,7 +213,7 @@ class Episode:
         # the robot point facing the human: the EE (seed), or the closest point on the arm
         if self.scenario.perception == "arm":
             b = self._link_body[perception.robot_link]  # the frame carrying the facing link, the point in its axes
-            offset = kin.frame_R[b].T @ (np.asarray(perception.robot_point, dtype=float) - kin.frame_p[b])
+            offset = offset_in_frame(kin.placement(b), perception.robot_point)
             point = point_kinematics_of(kin.frame_J[b], kin.frame_R[b], kin.frame_acc[b], offset, v, sensed.chol_M)
             m_point = reflected_masses_along(point.lam_inv, u)[pick]
         else:

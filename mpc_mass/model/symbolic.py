@@ -155,6 +155,10 @@ class SymbolicRobot:
             J[3:, col] = w
         return J
 
+    def mass_matrix_expr(self) -> ca.SX:
+        """Return M(q) (nv×nv, kg m²) as an SX expression of `q` (CRBA, armature on the diagonal)."""
+        return self._mass_matrix_expr
+
     @cached_property
     def _mass_matrix_expr(self) -> ca.SX:
         """M(q) by CRBA on world-frame composite inertias, armature on the diagonal."""

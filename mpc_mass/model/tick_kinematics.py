@@ -149,7 +149,7 @@ def _tick_function(robot: Robot, frames: TickFrames, name: str) -> ca.Function:
 
     sym = SymbolicRobot(robot)
     q, v = sym.q, sym.v
-    M = sym._mass_matrix_expr
+    M = sym.mass_matrix_expr()
     h = sym.rnea_expr(ca.SX.zeros(robot.model.nv), v)
     L = _cholesky(M)
     parts = [M, h, L, _lower_inverse(L)]
