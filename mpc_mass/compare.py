@@ -281,8 +281,15 @@ def run_compare(request: CompareRequest, echo=print, on_progress=None
          f" {scenario.duration_s:g} s (seed {scenario.seed}), workers: {request.workers or 'one per core'}")
     every = request.oracle_every_s if request.oracle else None
     start, finished = time.perf_counter(), []
+    # the longest first, so that no core waits at the end on one long episode started last (the results do not
+    # depend on the order: each formulation's tasks are its own)
+    from mpc_mass.compare_cli import formulation_wall_s
 
-    def done(i: int, result: tuple) -> None:  # progress, in the order the formulations finish
+    order = sorted(range(len(formulations)), reverse=True,
+                   key=lambda i: formulation_wall_s(formulations[i], scenario.task.kind, scenario.duration_s, every))
+
+    def done(j: int, result: tuple) -> None:  # progress, in the order the formulations finish
+        i = order[j]
         _, log, bound, oracle_s = result
         finished.append(i)
         echo(f"{formulations[i].name}: done ({len(finished)} of {len(formulations)},"
@@ -292,9 +299,10 @@ def run_compare(request: CompareRequest, echo=print, on_progress=None
         for line in log.notes[:5]:
             echo(f"  note: {line}")
 
-    results = run_tasks(run_formulation, [(scenario, f, settings, str(out), every, request.log_format)
-                                          for f in formulations],
-                        workers=request.workers, then=score_formulation, on_done=done, on_progress=on_progress)
+    ran = run_tasks(run_formulation, [(scenario, formulations[i], settings, str(out), every, request.log_format)
+                                      for i in order],
+                    workers=request.workers, then=score_formulation, on_done=done, on_progress=on_progress)
+    results = [ran[order.index(i)] for i in range(len(formulations))]
     rows, logs, bounds = [], {}, {}
     for formulation, (row, log, bound, _) in zip(formulations, results):
         logs[formulation.name] = log

@@ -192,20 +192,23 @@ def expected_duration_s(request, speed: float = 1.0) -> float:
     files = request.formulations or tuple(str(p) for p in shipped_formulations())
     scenario = get_scenario(request.scenario).with_overrides(duration_s=request.duration_s, robot=request.robot)
     scenario.load_robot()  # a bad robot fails here, before anything is printed
-    duration = scenario.duration_s
-    total, count = 0.0, 0
     kind = scenario.task.kind
-    for f in (load_formulation(f) for f in files):
-        if not f.applies_to(kind):
-            continue  # compare skips it (or refuses it, when named)
-        count += 1
-        per_s = WALL_PER_SIM_S.get(f.name, WALL_PER_SIM_S.get(f.generator, 2.0))
-        path_s = WALL_PER_SIM_S_PATH_BY_GENERATOR.get(f.generator, WALL_PER_SIM_S_PATH)
-        total += duration * (path_s if kind == "path" else per_s)
-        if request.oracle and kind != "path":  # compare skips the oracle on a path
-            total += (int(duration / request.oracle_every_s) + 1) * WALL_PER_ORACLE_INSTANT_S
-    parallel = max(1, min(request.workers or os.cpu_count() or 1, count))
-    return speed * (total / parallel + (CLUSTER_START_S if parallel > 1 else 0.0))
+    every = request.oracle_every_s if request.oracle else None
+    costs = [formulation_wall_s(f, kind, scenario.duration_s, every)
+             for f in (load_formulation(f) for f in files) if f.applies_to(kind)]  # compare skips the others
+    parallel = max(1, min(request.workers or os.cpu_count() or 1, len(costs)))
+    return speed * (sum(costs) / parallel + (CLUSTER_START_S if parallel > 1 else 0.0))
+
+
+def formulation_wall_s(formulation, kind: str, duration_s: float, oracle_every_s: float | None) -> float:
+    """Return the table's rough wall time (s, at its calibration) of one formulation's episode of `duration_s` s on
+    a `kind` task and, on a hold task with `oracle_every_s`, of its oracle scoring (compare skips it on a path)."""
+    if kind == "path":
+        return duration_s * WALL_PER_SIM_S_PATH_BY_GENERATOR.get(formulation.generator, WALL_PER_SIM_S_PATH)
+    wall = duration_s * WALL_PER_SIM_S.get(formulation.name, WALL_PER_SIM_S.get(formulation.generator, 1.0))
+    if oracle_every_s is not None:
+        wall += (int(duration_s / oracle_every_s) + 1) * WALL_PER_ORACLE_INSTANT_S
+    return wall
 
 
 # what a compare run writes into its folder (`mpc_mass.compare`; clairvoyant*: `mpc-mass clairvoyant RUN_DIR`), in the

@@ -62,6 +62,9 @@ def sweep_values(out: str | Path) -> dict[str, float]:
                                 f"sweep_{name}_humans": len({r["seed"] for r in rows})}
     if len(durations) == 1:
         values[f"sweep_{name}_duration_s"] = durations[0]
+    for variant in sorted({r["variant"] for r in rows if r.get("failed_calls_flag")}):  # flagged: > 5 % failed calls
+        values[f"sweep_{name}_{slug(variant)}_flagged_cells"] = sum(
+            1 for r in rows if r["variant"] == variant and r.get("failed_calls_flag"))
     for s in stats:
         metric = s["metric"]
         if s["kind"] == "per_variant":
