@@ -103,6 +103,28 @@ class Robot:
         return self.model.getFrameId(self.ee_frame)
 
     @functools.cached_property
+    def fingerprint(self) -> str:
+        """Return a digest of everything the robot's numbers depend on: every field (limits, home posture, ρ_q, …)
+        and the model's tree, joint types and placements, inertias, armature, gravity and frames; two robots with the
+        same fingerprint compute the same kinematics, dynamics and limits (a key for compiled and built objects)."""
+        import hashlib
+
+        model, h = self.model, hashlib.sha256()
+        for f in dataclasses.fields(self):
+            if f.name != "model":
+                value = getattr(self, f.name)
+                h.update(f.name.encode() + (np.asarray(value).tobytes() if isinstance(value, np.ndarray)
+                                            else repr(value).encode()))
+        h.update(repr((model.nq, model.nv, tuple(model.parents), tuple(model.names))).encode())
+        for i in range(model.njoints):
+            h.update(model.joints[i].shortname().encode() + model.jointPlacements[i].homogeneous.tobytes()
+                     + np.asarray(model.inertias[i].matrix()).tobytes())
+        for fr in model.frames:
+            h.update(repr((fr.name, fr.parentJoint, int(fr.type))).encode() + fr.placement.homogeneous.tobytes())
+        h.update(np.asarray(model.armature).tobytes() + np.asarray(model.gravity.linear).tobytes())
+        return h.hexdigest()[:24]
+
+    @functools.cached_property
     def _angle_layout(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Return `angle_layout(self.model)`, computed once."""
         return angle_layout(self.model)

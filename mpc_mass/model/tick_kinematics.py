@@ -21,7 +21,6 @@ Two producers compute the same quantities (`KINEMATICS`):
 from __future__ import annotations
 
 import functools
-import hashlib
 from dataclasses import dataclass
 
 import casadi as ca
@@ -169,32 +168,13 @@ def _tick_function(robot: Robot, frames: TickFrames, name: str) -> ca.Function:
     return ca.Function(name, [q, v], [out], ["q", "v"], ["tick"])
 
 
-def _fingerprint(robot: Robot, frames: TickFrames) -> str:
-    """Return a digest of what the tick function depends on: the model's tree, inertias, armature, gravity,
-    frames."""
-    model = robot.model
-    h = hashlib.sha256()
-    h.update(repr((robot.name, model.nq, model.nv, tuple(model.parents), tuple(model.names), frames)).encode())
-    for i in range(model.njoints):
-        h.update(model.jointPlacements[i].homogeneous.tobytes())
-        h.update(np.asarray(model.inertias[i].matrix()).tobytes())
-        h.update(str(model.joints[i].shortname()).encode())
-    for f in set(frames.body + frames.link_start + frames.link_end):
-        fr = model.frames[f]
-        h.update(repr((f, fr.parentJoint)).encode() + fr.placement.homogeneous.tobytes())
-    h.update(np.asarray(model.armature).tobytes() + np.asarray(model.gravity.linear).tobytes())
-    for attr in ("lowerPositionLimit", "upperPositionLimit"):  # not read, but a different model: a new key
-        h.update(np.asarray(getattr(model, attr)).tobytes())
-    return h.hexdigest()[:20]
-
-
 _LOADED: dict[str, ca.Function] = {}  # fingerprint → compiled function: the episodes of one robot share it
 
 
 def compiled_tick_function(robot: Robot, frames: TickFrames) -> ca.Function:
     """Return the compiled tick function of `robot` and `frames` (built and compiled once; cached on disk and in
     this process)."""
-    key = _fingerprint(robot, frames)
+    key = f"{robot.fingerprint}_{frames}"
     if key not in _LOADED:
         name = f"tick_{robot.name}_{len(frames.body)}b".replace("-", "_")
         _LOADED[key] = maybe_compile(_tick_function(robot, frames, name))

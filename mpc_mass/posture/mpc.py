@@ -39,6 +39,7 @@ from mpc_mass.model.reflected_mass import reflected_mass
 from mpc_mass.model.robots import Robot
 from mpc_mass.ocp import OCPSettings, OCPSolver, ReflectedMassOCP, SolverSettings
 from mpc_mass.posture import ID_NEUTRAL_DEFAULT, Context, Observation, Plan, PostureGenerator, PostureReference
+from mpc_mass.posture.built import built_once
 from mpc_mass.safety.contact import clamping, pair_limits
 from mpc_mass.safety.layer import CLOUD_THICKNESS_M
 
@@ -95,9 +96,15 @@ class MPC(PostureGenerator):
         self.failures = self.solves = 0
 
     def _transcribe(self):
-        """Return the OCP and its solver (built once; a subclass may transcribe another OCP)."""
-        ocp = ReflectedMassOCP(self.robot, self.settings.ocp_settings(self.context.definition))
-        return ocp, OCPSolver(ocp, self.settings.solver, q_start=self.context.q0)
+        """Return the OCP and its solver (built once per process and settings, `built_once`; a subclass may
+        transcribe another OCP)."""
+        ocp_settings, q0 = self.settings.ocp_settings(self.context.definition), np.asarray(self.context.q0, float)
+
+        def build():
+            ocp = ReflectedMassOCP(self.robot, ocp_settings)
+            return ocp, OCPSolver(ocp, self.settings.solver, q_start=q0)
+
+        return built_once("mpc", self.robot, (ocp_settings, self.settings.solver, q0), build)
 
     def _human_points(self, obs: Observation, point: np.ndarray) -> tuple[np.ndarray, str]:
         """Predicted closest human point to `point` at every knot ((N+1)×3, m) and the body region facing it."""

@@ -31,6 +31,7 @@ from mpc_mass.model.robots import Robot
 from mpc_mass.ocp.dense_sqp import DenseSQP, DenseSQPSettings
 from mpc_mass.ocp.nullspace import TASK_DIM, NullspaceOCP
 from mpc_mass.posture import Context, Observation, Plan, PostureReference, mpc
+from mpc_mass.posture.built import built_once
 
 free_axes_refusal = mpc.free_axes_refusal  # its OCP holds the 6-D pose too (`mpc.MPC`)
 
@@ -66,9 +67,14 @@ class ReducedMPC(mpc.MPC):
         return targets[1:] + targets[-1:]
 
     def _transcribe(self) -> tuple[NullspaceOCP, DenseSQP]:
-        """Return the reduced OCP and its dense SQP."""
-        ocp = NullspaceOCP(self.robot, self.settings.ocp_settings(self.context.definition))
-        return ocp, DenseSQP(ocp, self.settings.solver, q_start=self.context.q0)
+        """Return the reduced OCP and its dense SQP (built once per process and settings, `built_once`)."""
+        ocp_settings, q0 = self.settings.ocp_settings(self.context.definition), np.asarray(self.context.q0, float)
+
+        def build():
+            ocp = NullspaceOCP(self.robot, ocp_settings)
+            return ocp, DenseSQP(ocp, self.settings.solver, q_start=q0)
+
+        return built_once("mpc_reduced", self.robot, (ocp_settings, self.settings.solver, q0), build)
 
     def _warm_start(self, t: float, theta0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Return (θ̄ (N+1)×nv rad, z̄ (N) rad/s): the previous plan from time t on, or rest at θ₀."""
