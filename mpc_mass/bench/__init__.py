@@ -138,7 +138,8 @@ def random_states(robot, n: int, seed: int = 0) -> list[tuple[np.ndarray, np.nda
 
 
 def floor_calls(robot, states: list[tuple[np.ndarray, np.ndarray]], bodies: int) -> None:
-    """Run, once per state, the fewest calls from Python one tick needs: forward kinematics with velocities, frame
+    """Run, once per state, the fewest calls from Python a tick with Pinocchio's kinematics needs (the shipped tick
+    computes them in one compiled call, `mpc_mass.model.tick_kinematics`): forward kinematics with velocities, frame
     placements, CRBA, the nonlinear effects, the joint Jacobians, one frame Jacobian per candidate robot body
     (`bodies`), a Cholesky factor of M, one DAQP solve of the condensed QP (nv variables, the torque rows) and ABA
     with the manifold integration. A benchmark reference, not a simulator."""
