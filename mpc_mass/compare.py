@@ -283,7 +283,7 @@ def run_compare(request: CompareRequest, echo=print, on_progress=None
     start, finished = time.perf_counter(), []
     # the longest first, so that no core waits at the end on one long episode started last (the results do not
     # depend on the order: each formulation's tasks are its own)
-    from mpc_mass.compare_cli import formulation_wall_s
+    from mpc_mass.estimate import formulation_wall_s
 
     order = sorted(range(len(formulations)), reverse=True,
                    key=lambda i: formulation_wall_s(formulations[i], scenario.task.kind, scenario.duration_s, every))

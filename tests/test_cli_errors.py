@@ -107,12 +107,12 @@ def test_the_loaders_suggest_the_shipped_name_meant(load, name, message):
 def no_run(monkeypatch):
     """Make a compare that gets past its checks fail loudly: the refusals below must come first."""
     import mpc_mass.compare
-    import mpc_mass.compare_cli
+    import mpc_mass.estimate
 
     def boom(*args, **kwargs):
         raise AssertionError("compare got past its --out check")
 
-    monkeypatch.setattr(mpc_mass.compare_cli, "expected_duration_s", boom)
+    monkeypatch.setattr(mpc_mass.estimate, "expected_duration_s", boom)
     monkeypatch.setattr(mpc_mass.compare, "run_compare", boom)
 
 

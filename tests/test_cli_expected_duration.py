@@ -6,17 +6,17 @@ import pytest
 
 from mpc_mass.cli import main
 from mpc_mass.compare import CompareRequest
-from mpc_mass.compare_cli import WALL_PER_ORACLE_INSTANT_S, WALL_PER_SIM_S, expected_duration_s
+from mpc_mass.estimate import WALL_PER_ORACLE_INSTANT_S, WALL_PER_SIM_S, expected_duration_s
 
 
 @pytest.mark.slow
 def test_the_expected_duration_is_printed_first_and_adds_up_by_hand(tmp_path, capsys, monkeypatch):
     """Bare formulation names, 0.2 s, no oracle, one worker: 0.2 x (fixed's + the gradient's wall per sim s), times
     the machine's measured speed (here made 1.5), plus the compilation (here none), printed first with its basis."""
-    import mpc_mass.compare_cli as compare_cli
+    import mpc_mass.estimate as estimate
 
-    monkeypatch.setattr(compare_cli, "machine_speed", lambda: (1.5, 0.6))
-    monkeypatch.setattr(compare_cli, "compile_estimate_s", lambda: 0.0)
+    monkeypatch.setattr(estimate, "machine_speed", lambda: (1.5, 0.6))
+    monkeypatch.setattr(estimate, "compile_estimate_s", lambda: 0.0)
     out = tmp_path / "run"
     assert main(["compare", "--formulations", "fixed", "nullspace_gradient", "--duration", "0.2", "--no-oracle",
                  "--workers", "1", "--out", str(out)]) == 0
@@ -32,7 +32,7 @@ def test_the_expected_duration_is_printed_first_and_adds_up_by_hand(tmp_path, ca
 def test_the_oracle_instants_count_per_formulation():
     """2 s with an oracle sample every 0.5 s: 5 instants (0, .5, 1, 1.5, 2) per formulation, 0.24 s each; on two
     workers the sum is halved and the cluster's start (20 s) added."""
-    from mpc_mass.compare_cli import CLUSTER_START_S
+    from mpc_mass.estimate import CLUSTER_START_S
 
     request = CompareRequest(formulations=("fixed", "mpc_rti"), duration_s=2.0, oracle=True, oracle_every_s=0.5)
     assert (WALL_PER_ORACLE_INSTANT_S, WALL_PER_SIM_S["mpc_rti"], CLUSTER_START_S) == (0.24, 1.61, 5.0)
@@ -45,7 +45,7 @@ def test_the_oracle_instants_count_per_formulation():
 def test_a_path_scenario_counts_only_the_applying_formulations_at_the_path_rate():
     """pick-place for 9 s: fixed and the gradient apply (mpc_rti is for hold tasks), 0.64 and 0.94 s of wall per sim
     s, on one worker (and no oracle on a path, even when asked)."""
-    from mpc_mass.compare_cli import WALL_PER_SIM_S_PATH, WALL_PER_SIM_S_PATH_BY_GENERATOR
+    from mpc_mass.estimate import WALL_PER_SIM_S_PATH, WALL_PER_SIM_S_PATH_BY_GENERATOR
 
     request = CompareRequest(formulations=("fixed", "nullspace_gradient", "mpc_rti"), scenario="pick-place",
                              oracle=True)
@@ -58,8 +58,8 @@ def test_a_path_scenario_counts_only_the_applying_formulations_at_the_path_rate(
 def test_the_calibration_times_fixed_here_and_an_empty_cache_adds_the_compilation(tmp_path, monkeypatch):
     """The speed is the measured tick over the table's 0.5 ms (by hand from the returned tick); the compile time is
     added only while the cache holds no library."""
-    import mpc_mass.compare_cli as compare_cli
-    from mpc_mass.compare_cli import COMPILE_S, compile_estimate_s, machine_speed
+    import mpc_mass.estimate as estimate
+    from mpc_mass.estimate import COMPILE_S, compile_estimate_s, machine_speed
 
     class Clock:  # 3 ms of wall time per progress report: 3 ticks (1 % of the 300) per report, so 1 ms a tick
         now = 0.0
@@ -68,7 +68,7 @@ def test_the_calibration_times_fixed_here_and_an_empty_cache_adds_the_compilatio
             self.now += 3e-3
             return self.now
 
-    monkeypatch.setattr(compare_cli, "time", Clock())
+    monkeypatch.setattr(estimate, "time", Clock())
     speed, tick_ms = machine_speed()
     assert tick_ms == pytest.approx(1.0, rel=1e-9) and speed == pytest.approx(1.0 / 0.5, rel=1e-9)
     monkeypatch.setenv("MPC_MASS_CACHE", str(tmp_path))

@@ -28,6 +28,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("plots",),
     ("sweep",),
     ("bounds",),
+    ("estimate",),
     ("compare", "bench"),
     ("compare_cli", "bench_cli", "paper", "viewer"),
     ("cli",),

@@ -373,8 +373,11 @@ def test_what_paper_md_says_of_the_mpc_on_panda_and_of_the_cad_inertias():
         assert all(int(r["generator_calls"]) == 12 for r in mpc)
         assert all((float(r["failed_calls_pct"]) > 5) == (r["failed_calls_flag"] == "True") for r in mpc)
     paper = " ".join((ROOT / "paper" / "paper.md").read_text(encoding="utf-8").split())
-    assert "in 3 of the 20 Panda episodes and in 37 of the 100 `lwr4plus` ones" in paper
+    assert ("in **3**<!--sweep_panda_mpc_flagged_cells--> of the **20**<!--sweep_panda_humans--> Panda episodes and"
+            " in **37**<!--sweep_lwr4plus_mpc_flagged_cells--> of the **100**<!--sweep_lwr4plus_humans--> `lwr4plus`"
+            " ones") in paper
     values = parse_results_json(RESULTS_MD.read_text(encoding="utf-8"))
+    assert (values["sweep_panda_mpc_flagged_cells"], values["sweep_lwr4plus_mpc_flagged_cells"]) == (3, 37)
     ratio = values["sweep_lwr4plus_cad_fixed_m_u_mean_median_kg"] / values["sweep_lwr4plus_fixed_m_u_mean_median_kg"]
     assert 0.15 < ratio < 0.25
 

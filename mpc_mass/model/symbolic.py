@@ -434,25 +434,14 @@ class SymbolicRobot:
 
     def mass_matrix_inverse(self) -> ca.Function:
         """Function q → M(q)⁻¹ (nv×nv) through the Lᵀ D L factors."""
-        return self._function(
-            ("Minv",),
-            lambda: ca.Function(
-                f"{self.robot.name}_Minv", [self.q], [self.solve_mass_expr(ca.SX.eye(self.model.nv))], ["q"], ["Minv"]
-            ),
-        )
+        return self._function(("Minv",), lambda: ca.Function(
+            f"{self.robot.name}_Minv", [self.q], [self.solve_mass_expr(ca.SX.eye(self.model.nv))], ["q"], ["Minv"]))
 
     def rnea(self) -> ca.Function:
         """Function (q, v, a) → τ (N m): inverse dynamics with gravity."""
-        return self._function(
-            ("rnea",),
-            lambda: ca.Function(
-                f"{self.robot.name}_rnea",
-                [self.q, self.v, self.a],
-                [self.rnea_expr(self.a, self.v)],
-                ["q", "v", "a"],
-                ["tau"],
-            ),
-        )
+        return self._function(("rnea",), lambda: ca.Function(
+            f"{self.robot.name}_rnea", [self.q, self.v, self.a], [self.rnea_expr(self.a, self.v)], ["q", "v", "a"],
+            ["tau"]))
 
     def aba(self) -> ca.Function:
         """Function (q, v, τ) → a (rad/s²): forward dynamics, M⁻¹ (τ − h(q, v)) with the Lᵀ D L factors."""

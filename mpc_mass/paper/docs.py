@@ -43,7 +43,7 @@ ENVIRONMENT_GB = 2.4  # `du -sh .venv` after the quickstart's install (with the 
 LOG_BYTES_PER_TICK = 650  # bytes of a compare log (`logs/<formulation>.parquet`) per simulated control tick
 # `pytest -n 2` here: 12 min 33 s on 2026-12-24 with a warm compile cache (16-20 min before); an empty one adds it
 SUITE_MINUTES = (12, 18)
-CORES = 2  # the machine the estimates are for (`mpc_mass.compare_cli.expected_duration_s` with this many workers)
+CORES = 2  # the machine the estimates are for (`mpc_mass.estimate.expected_duration_s` with this many workers)
 MOVING_TARGET_PCT = 5.0  # the moving-task issue's goal: this much faster than `fixed`, no energy violation
 
 
@@ -142,7 +142,7 @@ def formulation_names(root: Path) -> str:
 def quickstart_costs(root: Path) -> str:
     """What the quickstart costs: the environment, the main job's estimate and output, the test suite."""
     from mpc_mass.compare import CompareRequest
-    from mpc_mass.compare_cli import expected_duration_s
+    from mpc_mass.estimate import expected_duration_s
 
     default = CompareRequest(workers=CORES)
     n, ticks = len(_applying(default.scenario)), _ticks(default.scenario)
@@ -187,7 +187,7 @@ FIRST_HOUR = (  # (command, what it shows, the request `compare` estimates)
 def first_hour(root: Path) -> str:
     """The first hour's commands with the duration `compare` estimates for each on two cores."""
     from mpc_mass.compare import CompareRequest
-    from mpc_mass.compare_cli import expected_duration_s
+    from mpc_mass.estimate import expected_duration_s
 
     body = []
     for command, what, request in FIRST_HOUR:
@@ -378,8 +378,8 @@ def scenario_list(root: Path) -> str:
 def paper_plans(root: Path) -> str:
     """What `mpc-mass paper` runs, full and `--fast` (`mpc_mass.paper.build.PaperPlan`), with `compare`'s estimate."""
     from mpc_mass.compare import CompareRequest
-    from mpc_mass.compare_cli import expected_duration_s
     from mpc_mass.episode.scenarios import get_scenario
+    from mpc_mass.estimate import expected_duration_s
     from mpc_mass.paper.build import PAPER_WORKERS, SCENARIO, PaperPlan
 
     body = []

@@ -46,8 +46,8 @@ KEY_UNITS = (("_m_s", ("m/s",)), ("_kg", ("kg",)), ("_pct", ("%",)), ("_mm", ("m
 SOURCES_PATTERN = re.compile(r"^Sources: sha256 ([0-9a-f]{64})", re.MULTILINE)
 # the modules that only report (their change cannot change a number), as paths below the package (fnmatch patterns):
 # left out of the sources digest
-REPORTING_PATHS = ("__init__.py", "cli.py", "compare_cli.py", "bench.py", "bench_cli.py", "tables.py", "paper/*",
-                   "plots/*", "episode/columns.py", "sweep/figures.py", "*/commands.py")
+REPORTING_PATHS = ("__init__.py", "cli.py", "compare_cli.py", "estimate.py", "bench.py", "bench_cli.py", "tables.py",
+                   "paper/*", "plots/*", "episode/columns.py", "sweep/figures.py", "*/commands.py")
 JSON_BLOCK_PATTERN = re.compile(r"```json\n(.*?)\n```", re.DOTALL)
 
 # results.md's per-formulation tables: registry column names (json key, header and format from the registry)
