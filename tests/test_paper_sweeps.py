@@ -271,6 +271,61 @@ def test_the_thousand_people_are_cells_of_paper_1000_and_rerun_to_the_same_masse
             assert again[metric] == pytest.approx(r[metric], rel=1e-9), (r["variant"], metric)
 
 
+THOUSAND_MPC = "paper_1000_lwr4plus_mpc"  # the IPOPT MPC on the same 1000 people, paired against fixed_best
+
+
+@pytest.mark.slow
+def test_the_mpc_over_a_thousand_people_is_paired_against_fixed_best_and_its_fixed_best_reran_the_same(tmp_path):
+    """`paper_1000_lwr4plus_mpc.toml`'s rows: its `mpc` cells are `paper_1000.toml`'s, its `fixed_best` cells are
+    `paper_1000_lwr4plus.toml`'s and, run again hours later in another folder (a second run), came out with the
+    committed masses to rounding; each MPC's paired mean, win rate and Wilcoxon p against `fixed_best` and its
+    flagged count in results.md recomputed here, and a cell of each rerun by the current code to its masses."""
+    from scipy.stats import wilcoxon
+
+    from mpc_mass.sweep import load_sweep
+    from mpc_mass.sweep.cell import run_cell
+
+    rows = _rows(SWEEPS / THOUSAND_MPC)
+    spec = load_sweep(ROOT / "studies" / "sweeps" / f"{THOUSAND_MPC}.toml")
+    assert spec.baseline == "fixed_best"
+    part = {c.id: c for c in spec.cells()}
+    full = {c.id for c in load_sweep(ROOT / "studies" / "sweeps" / "paper_1000.toml").cells()}
+    assert {r["cell_id"] for r in rows} == set(part)
+    by = {v: {r["seed"]: r for r in rows if r["variant"] == v} for v in ("fixed_best", "mpc", "mpc_rti_fast")}
+    best = by["fixed_best"]
+    assert all(sorted(int(s) for s in seeds) == list(range(1000)) for seeds in by.values())
+    assert {r["cell_id"] for r in by["mpc"].values()} <= full
+    earlier = {r["cell_id"]: r for r in _rows(SWEEPS / THOUSAND) if r["variant"] == "fixed_best"}
+    for r in best.values():  # the tick computed differently since (one compiled call): the same to rounding
+        for metric in ("m_u_mean", "m_u_max"):
+            assert r[metric] == pytest.approx(earlier[r["cell_id"]][metric], rel=1e-12, abs=0.0)
+    values = parse_results_json(RESULTS_MD.read_text(encoding="utf-8"))
+    assert values[f"sweep_{THOUSAND_MPC}_humans"] == 1000 and values[f"sweep_{THOUSAND_MPC}_cells"] == 3000
+    with open(SWEEPS / THOUSAND_MPC / "summary.csv", newline="") as fh:
+        flags = {(r["variant"], r["seed"]): r["failed_calls_flag"] == "True" for r in csv.DictReader(fh)}
+    for variant in ("mpc", "mpc_rti_fast"):
+        mpc = by[variant]
+        for metric in ("m_u_mean", "m_u_max"):
+            d = np.array([mpc[s][metric] - best[s][metric] for s in sorted(mpc)])
+            head = f"sweep_{THOUSAND_MPC}_{variant}_vs_fixed_best_{metric}"
+            assert values[f"{head}_n"] == 1000
+            assert values[f"{head}_mean_kg"] == pytest.approx(d.mean(), rel=1e-9, abs=1e-12)
+            assert values[f"{head}_win_rate_pct"] == pytest.approx(100 * np.mean(d < 0))
+            assert values[f"{head}_wilcoxon_p"] == pytest.approx(wilcoxon(d).pvalue, rel=1e-9)
+            assert values[f"{head}_ci_low_kg"] < d.mean() < values[f"{head}_ci_high_kg"]
+        flagged = sum(flags[(variant, s)] for s in mpc)  # no key when none is flagged
+        if variant == "mpc":  # most episodes failed every solve, so it stayed at the start posture: `fixed`'s masses
+            assert flagged == 1000 and all(r["generator_calls"] == "12" for r in mpc.values())
+            assert sum(r["mpc_failures"] == "12" for r in mpc.values()) > 500
+            fixed = np.median([r["m_u_mean"] for r in _rows(SWEEPS / THOUSAND) if r["variant"] == "fixed"])
+            assert np.median([r["m_u_mean"] for r in mpc.values()]) == pytest.approx(fixed, abs=0.005)
+        assert values.get(f"sweep_{THOUSAND_MPC}_{variant}_flagged_cells", 0) == flagged
+        r = mpc["7"]
+        again = run_cell(part[r["cell_id"]], str(tmp_path))
+        for metric in ("m_u_mean", "m_u_max"):
+            assert again[metric] == pytest.approx(r[metric], rel=1e-9), (variant, metric)
+
+
 @pytest.mark.parametrize("tune, formulation, tuned", [
     ("tune_nullspace_gradient", "nullspace_gradient", "nullspace_gradient_tuned"),
     ("tune_side_pass_pfl", "nullspace_progress", "nullspace_progress_tuned"),
