@@ -11,41 +11,10 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
+from mpc_mass.bench.timing import interleaved_times_us, median_time_us, per_round_ratios
 from mpc_mass.model.point_kinematics import symmetric_from_upper
 from mpc_mass.model.robots import Robot, load_robot, registry
 from mpc_mass.model.symbolic import SymbolicRobot
-
-
-def median_time_us(fn: Callable[[], object], per_call: int = 1, repeats: int = 15) -> float:
-    """Return the median over `repeats` of the wall time of `fn()` divided by `per_call` (µs)."""
-    fn()  # warm-up
-    samples = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        samples.append((time.perf_counter() - t0) / per_call)
-    return float(np.median(samples) * 1e6)
-
-
-def interleaved_times_us(fns: dict[str, tuple[Callable[[], object], int]], rounds: int = 15) -> dict[str, np.ndarray]:
-    """Return per-round wall times (µs per evaluation) of each `name: (fn, evaluations per call)`, the calls
-    interleaved round by round so that a change of the machine's speed during the run hits every one alike."""
-    for fn, _ in fns.values():
-        fn()  # warm-up
-    out: dict[str, list[float]] = {name: [] for name in fns}
-    for _ in range(rounds):
-        for name, (fn, per_call) in fns.items():
-            t0 = time.perf_counter()
-            fn()
-            out[name].append((time.perf_counter() - t0) / per_call * 1e6)
-    return {name: np.array(t) for name, t in out.items()}
-
-
-def per_round_ratios(numerator: np.ndarray, denominator: np.ndarray) -> dict[str, float]:
-    """Return the median, min and max over rounds of each round's own ratio numerator/denominator (rounded to 1e-4)."""
-    r = np.asarray(numerator, dtype=float) / np.asarray(denominator, dtype=float)
-    return {"ratio": round(float(np.median(r)), 4), "ratio_min": round(float(np.min(r)), 4),
-            "ratio_max": round(float(np.max(r)), 4)}
 
 
 def _pinocchio_mu_crba(robot: Robot, Q: np.ndarray, u: np.ndarray) -> Callable[[], None]:

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
-import time
+import functools
 
 import numpy as np
+
+from mpc_mass.bench.timing import interleaved_times_us
 
 
 def bench_oracle(scenario: str = "paper-circle", instants: int = 6, rounds: int = 3) -> dict:
@@ -22,24 +24,21 @@ def bench_oracle(scenario: str = "paper-circle", instants: int = 6, rounds: int 
     angles = np.linspace(0.0, 2.0 * np.pi, instants, endpoint=False)  # the person around the arm, slightly below
     directions = [np.array([np.cos(a), np.sin(a), -0.2]) / np.hypot(1.0, 0.2) for a in angles]
     oracles = {"compiled": Oracle(robot), "virtual_machine": Oracle(robot, compiled=False)}
-    optima: dict[str, list[float]] = {}
-    for name, oracle in oracles.items():  # warm: builds the NLPs (compiles on an empty cache), the manifold's starts
-        optima[name] = [r.m_u for u in directions for r in (oracle.minimize(target, u, [q0]),
-                                                             oracle.maximize(target, u, [q0]))]
-    names = list(oracles)
-    times: dict[str, list[float]] = {k: [] for k in names}
-    for r in range(rounds):
-        for name in names[r % 2:] + names[:r % 2]:
-            oracle = oracles[name]
-            start = time.perf_counter()
-            for u in directions:
-                oracle.minimize(target, u, [q0])
-                oracle.maximize(target, u, [q0])
-            times[name].append((time.perf_counter() - start) / instants * 1e3)
-    compiled, vm = np.array(times["compiled"]), np.array(times["virtual_machine"])
+
+    found: dict[str, list[float]] = {}  # per oracle, its last call's lowest and highest m_u in every direction, kg
+
+    def search(name: str) -> None:
+        oracle = oracles[name]
+        found[name] = [r.m_u for u in directions
+                       for r in (oracle.minimize(target, u, [q0]), oracle.maximize(target, u, [q0]))]
+
+    # the warm-up call of each builds its NLPs (compiles them on an empty cache) and the manifold's starts
+    times = interleaved_times_us({name: (functools.partial(search, name), instants) for name in oracles},
+                                 rounds=rounds, rotate=True)
+    compiled, vm = times["compiled"] / 1e3, times["virtual_machine"] / 1e3  # ms per instant
     return {"scenario": scenario, "robot": sc.robot, "instants": instants, "rounds": rounds,
             "starts": len(oracles["compiled"].manifold_starts(target)) + 1,
             "compiled_ms_per_instant": round(float(np.median(compiled)), 2),
             "vm_ms_per_instant": round(float(np.median(vm)), 2),
             "vm_over_compiled": round(float(np.median(vm / compiled)), 2),
-            "max_m_u_diff_kg": float(np.max(np.abs(np.subtract(optima["compiled"], optima["virtual_machine"]))))}
+            "max_m_u_diff_kg": float(np.max(np.abs(np.subtract(found["compiled"], found["virtual_machine"]))))}

@@ -25,6 +25,7 @@ import shutil
 import subprocess
 import tempfile
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 
 import casadi as ca
@@ -62,6 +63,37 @@ def compiler() -> str | None:
     return shutil.which(os.environ.get("CC", "cc"))
 
 
+def _library(stem: str, keys: tuple[str, ...], functions: Callable[[], list[ca.Function]], what: str,
+             flags: tuple[str, ...]) -> Path:
+    """Return the cached shared library `<stem>_<hash>.so` of `functions()` (generated to C and compiled only when the
+    cache lacks it), its hash taken over `keys` (and this CPU's description under `-march=native`). Raises
+    RuntimeError naming `what` if there is no compiler or compiling fails."""
+    cc = compiler()
+    if cc is None:
+        raise RuntimeError("no C compiler found (set $CC or install gcc)")
+    digest = hashlib.sha256()
+    for key in keys:
+        digest.update(key.encode())
+    if "-march=native" in flags:
+        digest.update(cpu_description().encode())
+    lib = cache_dir() / f"{stem}_{digest.hexdigest()[:20]}.so"
+    if not lib.exists():
+        with tempfile.TemporaryDirectory(dir=cache_dir()) as tmp:
+            src = f"{stem}.c"
+            gen = ca.CodeGenerator(src, {"with_header": False})
+            for g in functions():
+                gen.add(g)
+            gen.generate(tmp + os.sep)
+            tmp_lib = Path(tmp) / lib.name
+            result = subprocess.run(
+                [cc, *flags, src, "-o", str(tmp_lib), "-lm"], cwd=tmp, capture_output=True, text=True
+            )
+            if result.returncode != 0:
+                raise RuntimeError(f"compiling {what} failed:\n{result.stderr[-2000:]}")
+            os.replace(tmp_lib, lib)  # atomic: concurrent builders never see half a library
+    return lib
+
+
 def compile_function(
     f: ca.Function, flags: tuple[str, ...] | None = None, extra: tuple[ca.Function, ...] = ()
 ) -> ca.Function:
@@ -71,30 +103,9 @@ def compile_function(
     `casadi.external` then uses for AD. Raises RuntimeError if compilation fails.
     """
     flags = compile_flags() if flags is None else flags
-    cc = compiler()
-    if cc is None:
-        raise RuntimeError("no C compiler found (set $CC or install gcc)")
-    digest = hashlib.sha256()
-    for g in (f, *extra):
-        digest.update(g.serialize().encode())
-    digest.update(" ".join(flags).encode())
-    if "-march=native" in flags:
-        digest.update(cpu_description().encode())
-    lib = cache_dir() / f"{f.name()}_{digest.hexdigest()[:20]}.so"
-    if not lib.exists():
-        with tempfile.TemporaryDirectory(dir=cache_dir()) as tmp:
-            src = f"{f.name()}.c"
-            gen = ca.CodeGenerator(src, {"with_header": False})
-            for g in (f, *extra):
-                gen.add(g)
-            gen.generate(tmp + os.sep)
-            tmp_lib = Path(tmp) / lib.name
-            result = subprocess.run(
-                [cc, *flags, src, "-o", str(tmp_lib), "-lm"], cwd=tmp, capture_output=True, text=True
-            )
-            if result.returncode != 0:
-                raise RuntimeError(f"compiling {f.name()} failed:\n{result.stderr[-2000:]}")
-            os.replace(tmp_lib, lib)  # atomic: concurrent builders never see half a library
+    functions = (f, *extra)
+    keys = tuple(g.serialize() for g in functions) + (" ".join(flags),)
+    lib = _library(f.name(), keys, lambda: list(functions), f.name(), flags)
     return ca.external(f.name(), str(lib))
 
 
@@ -104,29 +115,14 @@ def compiled_nlpsol(name: str, plugin: str, nlp: dict, opts: dict) -> ca.Functio
     hash as `compile_function`'s; the solver itself (e.g. IPOPT) is the plugin's. Without a working compiler it warns
     once and returns the solver on the CasADi virtual machine (the same functions, evaluated slower)."""
     solver = ca.nlpsol(name, plugin, nlp, opts)
-    flags, cc = compile_flags(), compiler()
+    flags = compile_flags()
+
+    def functions() -> list[ca.Function]:
+        return [solver.oracle()] + [solver.get_function(d) for d in solver.get_function()]
+
     try:
-        if cc is None:
-            raise RuntimeError("no C compiler found (set $CC or install gcc)")
-        digest = hashlib.sha256(solver.oracle().serialize().encode())
-        digest.update(f"{plugin} {' '.join(flags)}".encode())
-        if "-march=native" in flags:
-            digest.update(cpu_description().encode())
-        lib = cache_dir() / f"{name}_nlp_{digest.hexdigest()[:20]}.so"
-        if not lib.exists():
-            with tempfile.TemporaryDirectory(dir=cache_dir()) as tmp:
-                src = f"{name}_nlp.c"
-                gen = ca.CodeGenerator(src, {"with_header": False})
-                gen.add(solver.oracle())
-                for dependency in solver.get_function():
-                    gen.add(solver.get_function(dependency))
-                gen.generate(tmp + os.sep)
-                tmp_lib = Path(tmp) / lib.name
-                result = subprocess.run([cc, *flags, src, "-o", str(tmp_lib), "-lm"], cwd=tmp, capture_output=True,
-                                        text=True)
-                if result.returncode != 0:
-                    raise RuntimeError(f"compiling {name}'s NLP failed:\n{result.stderr[-2000:]}")
-                os.replace(tmp_lib, lib)
+        keys = (solver.oracle().serialize(), f"{plugin} {' '.join(flags)}")
+        lib = _library(f"{name}_nlp", keys, functions, f"{name}'s NLP", flags)
         return ca.nlpsol(name, plugin, str(lib), opts)
     except (RuntimeError, OSError) as exc:
         warnings.warn(f"{name}: its NLP stays on the CasADi virtual machine: {exc}", RuntimeWarning, stacklevel=2)

@@ -83,6 +83,10 @@ def free_axes_refusal(settings: Settings) -> str | None:
 class MPC(PostureGenerator):
     """Receding-horizon posture planner; `make_step` solves once and returns the plan as the reference."""
 
+    # what `_transcribe` builds: the OCP from (robot, OCP settings), its solver from (OCP, solver settings, q_start)
+    ocp_class: type = ReflectedMassOCP
+    solver_class: type = OCPSolver
+
     def __init__(self, robot: Robot, settings: Settings, context: Context):
         context.reject_free_axes(type(self).__module__.rsplit(".", 1)[-1])  # its OCP holds the full 6-D pose
         self.robot, self.settings, self.context = robot, settings, context
@@ -96,15 +100,16 @@ class MPC(PostureGenerator):
         self.failures = self.solves = 0
 
     def _transcribe(self):
-        """Return the OCP and its solver (built once per process and settings, `built_once`; a subclass may
-        transcribe another OCP)."""
+        """Return the `ocp_class` OCP and its `solver_class` solver (built once per process and settings,
+        `built_once`)."""
         ocp_settings, q0 = self.settings.ocp_settings(self.context.definition), np.asarray(self.context.q0, float)
 
         def build():
-            ocp = ReflectedMassOCP(self.robot, ocp_settings)
-            return ocp, OCPSolver(ocp, self.settings.solver, q_start=q0)
+            ocp = self.ocp_class(self.robot, ocp_settings)
+            return ocp, self.solver_class(ocp, self.settings.solver, q_start=q0)
 
-        return built_once("mpc", self.robot, (ocp_settings, self.settings.solver, q0), build)
+        kind = f"{self.ocp_class.__qualname__}/{self.solver_class.__qualname__}"
+        return built_once(kind, self.robot, (ocp_settings, self.settings.solver, q0), build)
 
     def _human_points(self, obs: Observation, point: np.ndarray) -> tuple[np.ndarray, str]:
         """Predicted closest human point to `point` at every knot ((N+1)×3, m) and the body region facing it."""

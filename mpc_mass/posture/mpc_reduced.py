@@ -31,7 +31,6 @@ from mpc_mass.model.robots import Robot
 from mpc_mass.ocp.dense_sqp import DenseSQP, DenseSQPSettings
 from mpc_mass.ocp.nullspace import TASK_DIM, NullspaceOCP
 from mpc_mass.posture import Context, Observation, Plan, PostureReference, mpc
-from mpc_mass.posture.built import built_once
 
 free_axes_refusal = mpc.free_axes_refusal  # its OCP holds the 6-D pose too (`mpc.MPC`)
 
@@ -45,6 +44,9 @@ class Settings(mpc.Settings):
 
 class ReducedMPC(mpc.MPC):
     """Receding-horizon planner on the reduced OCP; `make_step` runs the dense SQP once and returns its plan."""
+
+    ocp_class = NullspaceOCP
+    solver_class = DenseSQP
 
     def __init__(self, robot: Robot, settings: Settings, context: Context):
         super().__init__(robot, settings, context)
@@ -65,16 +67,6 @@ class ReducedMPC(mpc.MPC):
         """Return knot k+1's pose in knot k's slot (the last knot keeps its own): the step F of interval k pulls
         θ_{k+1} onto the pose of knot k+1 (`mpc_mass.ocp.nullspace`), which matters when the target moves."""
         return targets[1:] + targets[-1:]
-
-    def _transcribe(self) -> tuple[NullspaceOCP, DenseSQP]:
-        """Return the reduced OCP and its dense SQP (built once per process and settings, `built_once`)."""
-        ocp_settings, q0 = self.settings.ocp_settings(self.context.definition), np.asarray(self.context.q0, float)
-
-        def build():
-            ocp = NullspaceOCP(self.robot, ocp_settings)
-            return ocp, DenseSQP(ocp, self.settings.solver, q_start=q0)
-
-        return built_once("mpc_reduced", self.robot, (ocp_settings, self.settings.solver, q0), build)
 
     def _warm_start(self, t: float, theta0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Return (θ̄ (N+1)×nv rad, z̄ (N) rad/s): the previous plan from time t on, or rest at θ₀."""
