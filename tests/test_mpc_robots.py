@@ -77,7 +77,7 @@ def test_rho_is_measured_per_robot_and_a_stated_value_wins(panda, tmp_path):
 
 
 def test_bad_q_regularization_is_refused_with_the_choices(tmp_path):
-    with pytest.raises(ValueError, match="'robot'"):
+    with pytest.raises(ValueError, match=r"\['robot', 'typical'\]"):
         SolverSettings(q_regularization="auto")
     with pytest.raises(ValueError, match="q_regularization"):
         SolverSettings(q_regularization=-1.0)
@@ -89,13 +89,16 @@ def test_bad_q_regularization_is_refused_with_the_choices(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("name", "duration_s", "solves"), [("mpc", 0.75, 3), ("mpc_fatrop", 1.5, 2)])
-def test_panda_mpc_solves_converge_to_the_exact_hessian_optimum(name, duration_s, solves):
-    """A short panda episode of a shipped MPC (IPOPT + Gauss–Newton; fatrop, whose second solve used to fail from
-    the shifted warm start): every solve succeeds, and each plan is the optimum of the same NLP solved again from a
-    cold start with IPOPT's exact Hessian to 1e-9, and feasible re-checked."""
+@pytest.mark.parametrize(("robot", "name", "duration_s", "solves"),
+                         [("panda", "mpc", 0.75, 3), ("panda", "mpc_fatrop", 1.5, 2), ("lwr4plus", "mpc", 0.75, 3)])
+def test_mpc_solves_converge_to_the_exact_hessian_optimum(robot, name, duration_s, solves):
+    """A short episode of a shipped MPC (IPOPT + Gauss–Newton; fatrop, whose second solve used to fail from the
+    shifted warm start; on lwr4plus with rotor inertia, where the "robot" ρ_q left IPOPT at its cap on nearly every
+    solve): every solve succeeds, and each plan is the optimum of the same NLP solved again from a cold start with
+    IPOPT's exact Hessian to 1e-9, and feasible re-checked."""
     formulation = load_formulation(name)
-    episode = Episode(_panda_paper_circle(duration_s), formulation, SimSettings())
+    scenario = get_scenario("paper-circle").with_overrides(robot=robot, duration_s=duration_s)
+    episode = Episode(scenario, formulation, SimSettings())
     gen = episode.generator
     calls = []
     solve = gen.solver.solve
@@ -130,7 +133,25 @@ def test_a_formulation_number_still_reaches_the_solver(panda):
     ocp = ReflectedMassOCP(robot, formulation.settings.ocp_settings("khatib"))
     assert OCPSolver(ocp, solver, q_start=q0).q_regularization == 2.0
     assert OCPSolver(ocp, formulation.settings.solver, q_start=q0).q_regularization == pytest.approx(
-        resolve_q_regularization("robot", robot, q0))
+        resolve_q_regularization("typical", robot, q0))  # mpc.toml's rule
+
+
+@pytest.mark.slow
+def test_the_typical_rho_is_the_median_exact_curvature_over_the_self_motion_and_directions(panda):
+    """`"typical"`: the median |κ| over the self-motion's postures and 36 horizontal directions, against the same
+    median of CasADi's exact Hessians; below the "robot" rule (the median of the largest), and a robot file's value
+    wins over it too."""
+    from mpc_mass.ocp.regularization import SCAN_STEP
+
+    robot, q0 = panda
+    U = horizontal_directions(36)
+    exact = np.concatenate([np.abs(_exact_curvature(robot, q, U)).ravel()
+                            for q in scan_self_motion(robot, q0, step=SCAN_STEP)])
+    typical = resolve_q_regularization("typical", robot, q0)
+    assert typical == pytest.approx(float(np.median(exact)), rel=1e-3)
+    assert 0.4 < typical < resolve_q_regularization("robot", robot, q0) / 2  # 0.54 and 1.57 kg/rad² with rotors
+    stated = dataclasses.replace(robot, q_regularization=2.0)
+    assert resolve_q_regularization("typical", stated, q0) == 2.0
 
 
 @pytest.mark.slow

@@ -28,7 +28,7 @@ import numpy as np
 
 from mpc_mass.model.buffered import BufferedCall
 from mpc_mass.ocp.nullspace import NullspaceOCP
-from mpc_mass.ocp.regularization import resolve_q_regularization
+from mpc_mass.ocp.regularization import RULES, resolve_q_regularization
 
 QP_FEASIBILITY = 1e-6  # largest violation of a QP row by its solution that counts as solved
 
@@ -39,17 +39,19 @@ class DenseSQPSettings:
 
     max_iter: int = 1
     tol: float = 1e-8  # rad/s on δz, rad on the gaps
-    # kg/rad², ρ_q; "robot": the robot file's `[ocp] q_regularization`, else measured (`mpc_mass.ocp.regularization`)
-    q_regularization: float | Literal["robot"] = "robot"
+    # kg/rad², ρ_q; "robot" / "typical": the robot file's `[ocp] q_regularization`, else measured
+    # (`mpc_mass.ocp.regularization`)
+    q_regularization: float | Literal["robot", "typical"] = "robot"
     qpsol: Literal["daqp", "qrqp"] = "daqp"
     # W, the L1 price of the velocity slack (cost per rad/s) and of the acceleration slack (per rad/s²); 0: hard rows
     soft_kinematics: float = 0.0
 
     def __post_init__(self):
-        rho_ok = self.q_regularization == "robot" or (not isinstance(self.q_regularization, str)
-                                                      and self.q_regularization >= 0)
+        rho_ok = self.q_regularization in RULES or (not isinstance(self.q_regularization, str)
+                                                    and self.q_regularization >= 0)
         if self.max_iter < 1 or not self.tol > 0 or not rho_ok or not self.soft_kinematics >= 0:
-            raise ValueError("max_iter must be >= 1, tol > 0, q_regularization a number >= 0 or 'robot' and "
+            raise ValueError(f"max_iter must be >= 1, tol > 0, q_regularization a number >= 0 or one of "
+                             f"{list(RULES)} and "
                              f"soft_kinematics >= 0, got {self.max_iter}, {self.tol}, {self.q_regularization!r}, "
                              f"{self.soft_kinematics}")
         if self.qpsol not in ("daqp", "qrqp"):

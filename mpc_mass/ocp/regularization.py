@@ -17,6 +17,13 @@ DoF; `mpc_mass.model.oracle.scan_self_motion`): the median over its postures of 
 horizontal human directions (0.75 kg/rad² on `lwr4plus`, 0.35 on `panda`), floored at
 `FLOOR_FRACTION` of the largest m_u at the start per rad² (a flat landscape never gives ρ_q = 0).
 With more redundancy it is the largest |eig| at the start posture.
+
+That rule bounds the curvature from above: right for a solver that takes every step whole (SQP-RTI, no line
+search). IPOPT has a line search, and there the bound costs convergence: with rotor inertia the rule gives
+7.98 kg/rad² on `lwr4plus` at `paper-circle`'s start, and IPOPT's first solve there needs 77 iterations (2.0: 27,
+1.0: 23; the same optimum), so the 50-iteration cap of `mpc` failed nearly every solve. `"typical"`
+(`typical_q_regularization`) is the median |κ| over the same postures *and* the horizontal directions (2.09 kg/rad²
+there): the curvature a solve usually meets, the line search handling the rest.
 """
 
 from __future__ import annotations
@@ -72,22 +79,48 @@ def largest_curvature(robot: Robot, q: np.ndarray, definition: str = "khatib") -
     return float(np.max(np.abs(np.linalg.eigvalsh(H))))
 
 
-def manifold_q_regularization(robot: Robot, q: np.ndarray, definition: str = "khatib") -> float:
-    """Return ρ_q (kg/rad²) for a Gauss–Newton MPC holding the pose of q (module docstring)."""
-    if robot.nv <= 6:
-        return DEFAULT_Q_REGULARIZATION
+def _manifold_curvatures(robot: Robot, q: np.ndarray, definition: str) -> np.ndarray:
+    """Return |eig Zᵀ∇²m_u Z| (kg/rad²; postures × horizontal directions × r) over the self-motion of q's pose
+    (one redundant DoF; with more, at q alone)."""
     postures = scan_self_motion(robot, q, step=SCAN_STEP) if robot.nv == 7 else [q]
-    curvature = float(np.median([largest_curvature(robot, p, definition) for p in postures]))
+    U = horizontal_directions(N_DIRECTIONS)
+    return np.array([np.abs(np.linalg.eigvalsh(self_motion_curvature(robot, p, U, definition))) for p in postures])
+
+
+def _floored(robot: Robot, q: np.ndarray, definition: str, curvature: float) -> float:
     U = horizontal_directions(N_DIRECTIONS)
     floor = FLOOR_FRACTION * float(np.max(reflected_mass_directions(robot, q, U, definition=definition)))
     return max(curvature, floor)
 
 
+def manifold_q_regularization(robot: Robot, q: np.ndarray, definition: str = "khatib") -> float:
+    """Return ρ_q (kg/rad²) for a Gauss–Newton MPC holding the pose of q: the median over the self-motion's postures
+    of the largest |κ| over horizontal directions (module docstring)."""
+    if robot.nv <= 6:
+        return DEFAULT_Q_REGULARIZATION
+    largest = _manifold_curvatures(robot, q, definition).max(axis=(1, 2))
+    return _floored(robot, q, definition, float(np.median(largest)))
+
+
+def typical_q_regularization(robot: Robot, q: np.ndarray, definition: str = "khatib") -> float:
+    """Return ρ_q (kg/rad²) for a Gauss–Newton solver with a line search (IPOPT): the median |κ| over the
+    self-motion's postures and the horizontal directions (module docstring)."""
+    if robot.nv <= 6:
+        return DEFAULT_Q_REGULARIZATION
+    all_curvatures = _manifold_curvatures(robot, q, definition).max(axis=2)
+    return _floored(robot, q, definition, float(np.median(all_curvatures)))
+
+
+RULES = ("robot", "typical")  # the measured ρ_q: the median of the largest |κ|, or the median |κ|
+
+
 def resolve_q_regularization(requested: float | str, robot: Robot, q: np.ndarray | None,
                              definition: str = "khatib") -> float:
-    """Return ρ_q (kg/rad²): a number as given; "robot": the robot file's value, else measured at q (or home)."""
-    if requested != "robot":
+    """Return ρ_q (kg/rad²): a number as given; "robot" / "typical": the robot file's value, else measured at q (or
+    home) by `manifold_q_regularization` / `typical_q_regularization`."""
+    if requested not in RULES:
         return float(requested)
     if robot.q_regularization is not None:
         return float(robot.q_regularization)
-    return manifold_q_regularization(robot, robot.q_home if q is None else q, definition)
+    measure = manifold_q_regularization if requested == "robot" else typical_q_regularization
+    return measure(robot, robot.q_home if q is None else q, definition)

@@ -25,7 +25,7 @@ from typing import Literal
 import casadi as ca
 import numpy as np
 
-from mpc_mass.ocp.regularization import resolve_q_regularization
+from mpc_mass.ocp.regularization import RULES, resolve_q_regularization
 from mpc_mass.ocp.transcription import MultipleShooting
 
 SOLVERS = ("ipopt", "fatrop", "sqp_rti")
@@ -39,8 +39,8 @@ class SolverSettings:
     solver: Literal["ipopt", "fatrop", "sqp_rti"] = "ipopt"
     hessian: Literal["exact", "gauss-newton", "limited-memory"] = "gauss-newton"
     # kg/rad², ρ_q of the Gauss–Newton Hessian; "robot": the robot file's `[ocp] q_regularization`, else measured
-    # at the episode's start (`mpc_mass.ocp.regularization`)
-    q_regularization: float | Literal["robot"] = "robot"
+    # at the episode's start (`mpc_mass.ocp.regularization`); "typical": the same, measured as the median curvature
+    q_regularization: float | Literal["robot", "typical"] = "robot"
     max_iter: int = 30  # per solve (sqp_rti: iterations per call, 1 = RTI)
     tol: float = 1e-6
     mu_init: float = 1e-4  # interior-point barrier at a warm start
@@ -57,9 +57,9 @@ class SolverSettings:
             raise ValueError("hessian='exact' needs second derivatives: set compiled=false (the CasADi VM)")
         if self.solver == "fatrop" and self.hessian != "exact":
             raise ValueError("fatrop computes its own Hessian: use hessian='exact' (with compiled=false)")
-        if self.q_regularization != "robot" and (isinstance(self.q_regularization, str)
-                                                  or not self.q_regularization >= 0):
-            raise ValueError(f"q_regularization must be a number >= 0 (kg/rad²) or 'robot', "
+        if self.q_regularization not in RULES and (isinstance(self.q_regularization, str)
+                                                   or not self.q_regularization >= 0):
+            raise ValueError(f"q_regularization must be a number >= 0 (kg/rad²) or one of {list(RULES)}, "
                              f"got {self.q_regularization!r}")
         if self.max_iter < 1 or not self.tol > 0:
             raise ValueError("max_iter must be >= 1 and tol > 0")
