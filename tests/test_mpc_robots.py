@@ -77,7 +77,7 @@ def test_rho_is_measured_per_robot_and_a_stated_value_wins(panda, tmp_path):
 
 
 def test_bad_q_regularization_is_refused_with_the_choices(tmp_path):
-    with pytest.raises(ValueError, match=r"\['robot', 'typical'\]"):
+    with pytest.raises(ValueError, match=r"\['robot', 'minima'\]"):
         SolverSettings(q_regularization="auto")
     with pytest.raises(ValueError, match="q_regularization"):
         SolverSettings(q_regularization=-1.0)
@@ -133,25 +133,30 @@ def test_a_formulation_number_still_reaches_the_solver(panda):
     ocp = ReflectedMassOCP(robot, formulation.settings.ocp_settings("khatib"))
     assert OCPSolver(ocp, solver, q_start=q0).q_regularization == 2.0
     assert OCPSolver(ocp, formulation.settings.solver, q_start=q0).q_regularization == pytest.approx(
-        resolve_q_regularization("typical", robot, q0))  # mpc.toml's rule
+        resolve_q_regularization("minima", robot, q0))  # mpc.toml's rule
 
 
 @pytest.mark.slow
-def test_the_typical_rho_is_the_median_exact_curvature_over_the_self_motion_and_directions(panda):
-    """`"typical"`: the median |κ| over the self-motion's postures and 36 horizontal directions, against the same
-    median of CasADi's exact Hessians; below the "robot" rule (the median of the largest), and a robot file's value
-    wins over it too."""
+def test_the_minima_rho_is_the_median_exact_curvature_at_the_masses_minima_along_the_self_motion(panda):
+    """`"minima"`: the median κ at the local minima of m_u along the self-motion (36 horizontal directions), against
+    the same median of CasADi's exact Hessians at minima found here posture by posture; a robot file's value wins."""
+    from mpc_mass.model.reflected_mass import reflected_mass
     from mpc_mass.ocp.regularization import SCAN_STEP
 
     robot, q0 = panda
     U = horizontal_directions(36)
-    exact = np.concatenate([np.abs(_exact_curvature(robot, q, U)).ravel()
-                            for q in scan_self_motion(robot, q0, step=SCAN_STEP)])
-    typical = resolve_q_regularization("typical", robot, q0)
-    assert typical == pytest.approx(float(np.median(exact)), rel=1e-3)
-    assert 0.4 < typical < resolve_q_regularization("robot", robot, q0) / 2  # 0.54 and 1.57 kg/rad² with rotors
-    stated = dataclasses.replace(robot, q_regularization=2.0)
-    assert resolve_q_regularization("typical", stated, q0) == 2.0
+    postures = scan_self_motion(robot, q0, step=SCAN_STEP)
+    exact = []
+    for u in U:
+        m = [reflected_mass(robot, q, u) for q in postures]
+        for i in range(1, len(m) - 1):
+            if m[i] < m[i - 1] and m[i] < m[i + 1]:
+                exact.append(_exact_curvature(robot, postures[i], u[None, :])[0, 0, 0])
+    assert len(exact) >= len(U)  # every direction has a minimum inside the scan
+    rho = resolve_q_regularization("minima", robot, q0)
+    assert rho == pytest.approx(float(np.median(exact)), rel=1e-3)
+    assert 0.9 < rho < 1.3  # 1.12 kg/rad² with rotors; the "robot" rule's 1.57 bounds the curvature from above
+    assert resolve_q_regularization("minima", dataclasses.replace(robot, q_regularization=2.0), q0) == 2.0
 
 
 @pytest.mark.slow
@@ -185,16 +190,19 @@ def test_oracle_tracking_stays_on_the_reachable_component_and_beats_fixed_on_pan
 
 
 def test_robots_readme_states_the_measured_rho_at_paper_circles_start():
-    """The ρ_q values robots/README.md quotes are the ones measured at `paper-circle`'s start posture."""
+    """The ρ_q values robots/README.md quotes (both rules) are the ones measured at `paper-circle`'s start posture."""
     import re
     from pathlib import Path
 
-    from mpc_mass.ocp.regularization import manifold_q_regularization
+    from mpc_mass.ocp.regularization import manifold_q_regularization, minima_q_regularization
 
     text = Path(__file__).resolve().parents[1].joinpath("robots", "README.md").read_text()
     quoted = dict((name, float(v)) for v, name in re.findall(r"(\d\.\d\d) on `(\w+)`", text))
     assert set(quoted) == {"lwr4plus", "panda", "lwr4plus_cad", "xarm7"}
+    minima = dict((name, float(v)) for v, name in re.findall(r"(\d\.\d\d) for `(\w+)`", text))
+    assert set(minima) == set(quoted)
     for name, value in quoted.items():
         robot = load_robot(name)
         _, q0 = get_scenario("paper-circle").with_overrides(robot=name).task_and_start(robot)
         assert round(manifold_q_regularization(robot, q0), 2) == value, name
+        assert round(minima_q_regularization(robot, q0), 2) == minima[name], name

@@ -39,9 +39,9 @@ class DenseSQPSettings:
 
     max_iter: int = 1
     tol: float = 1e-8  # rad/s on δz, rad on the gaps
-    # kg/rad², ρ_q; "robot" / "typical": the robot file's `[ocp] q_regularization`, else measured
+    # kg/rad², ρ_q; "robot" / "minima": the robot file's `[ocp] q_regularization`, else measured
     # (`mpc_mass.ocp.regularization`)
-    q_regularization: float | Literal["robot", "typical"] = "robot"
+    q_regularization: float | Literal["robot", "minima"] = "robot"
     qpsol: Literal["daqp", "qrqp"] = "daqp"
     # W, the L1 price of the velocity slack (cost per rad/s) and of the acceleration slack (per rad/s²); 0: hard rows
     soft_kinematics: float = 0.0

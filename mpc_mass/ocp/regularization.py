@@ -19,11 +19,14 @@ horizontal human directions (0.75 kg/rad² on `lwr4plus`, 0.35 on `panda`), floo
 With more redundancy it is the largest |eig| at the start posture.
 
 That rule bounds the curvature from above: right for a solver that takes every step whole (SQP-RTI, no line
-search). IPOPT has a line search, and there the bound costs convergence: with rotor inertia the rule gives
-7.98 kg/rad² on `lwr4plus` at `paper-circle`'s start, and IPOPT's first solve there needs 77 iterations (2.0: 27,
-1.0: 23; the same optimum), so the 50-iteration cap of `mpc` failed nearly every solve. `"typical"`
-(`typical_q_regularization`) is the median |κ| over the same postures *and* the horizontal directions (2.09 kg/rad²
-there): the curvature a solve usually meets, the line search handling the rest.
+search). For IPOPT the bound costs convergence: with rotor inertia the rule gives 7.98 kg/rad² on `lwr4plus` at
+`paper-circle`'s start, and IPOPT's first solve there needs 77 iterations (2.0: 27, 1.0: 23; the same optimum), so
+the 50-iteration cap of `mpc` failed nearly every solve. Too low a ρ_q fails the other way: where κ > 2 ρ_q the
+iterates overshoot and oscillate (the median |κ| over postures and directions, 0.54 kg/rad² on `panda`, left 8 of
+20 randomised Panda episodes with failed solves; 1.12: at most one failed solve in four of them). `"minima"`
+(`minima_q_regularization`) takes the curvature where a solve converges: at the local minima of m_u along the
+self-motion, the median over the horizontal directions and their minima (1.67 kg/rad² on `lwr4plus`, 1.12 on
+`panda`).
 """
 
 from __future__ import annotations
@@ -102,25 +105,33 @@ def manifold_q_regularization(robot: Robot, q: np.ndarray, definition: str = "kh
     return _floored(robot, q, definition, float(np.median(largest)))
 
 
-def typical_q_regularization(robot: Robot, q: np.ndarray, definition: str = "khatib") -> float:
-    """Return ρ_q (kg/rad²) for a Gauss–Newton solver with a line search (IPOPT): the median |κ| over the
-    self-motion's postures and the horizontal directions (module docstring)."""
-    if robot.nv <= 6:
-        return DEFAULT_Q_REGULARIZATION
-    all_curvatures = _manifold_curvatures(robot, q, definition).max(axis=2)
-    return _floored(robot, q, definition, float(np.median(all_curvatures)))
+def minima_q_regularization(robot: Robot, q: np.ndarray, definition: str = "khatib") -> float:
+    """Return ρ_q (kg/rad²) for a Gauss–Newton solver with a line search (IPOPT): the median κ at the local minima of
+    m_u along the self-motion of q's pose, over the horizontal directions and their minima (module docstring); with
+    more than one redundant DoF, `manifold_q_regularization`'s."""
+    if robot.nv != 7:
+        return manifold_q_regularization(robot, q, definition)
+    postures = scan_self_motion(robot, q, step=SCAN_STEP)
+    U = horizontal_directions(N_DIRECTIONS)
+    masses = np.array([reflected_mass_directions(robot, p, U, definition=definition) for p in postures])
+    inner = masses[1:-1]
+    minima = np.argwhere((inner < masses[:-2]) & (inner < masses[2:])) + [1, 0]  # (posture, direction) pairs
+    kappa = [self_motion_curvature(robot, postures[i], U[d], definition)[0, 0, 0] for i, d in minima]
+    if not kappa:  # a monotone landscape along every direction: nothing to converge to inside the scan
+        return manifold_q_regularization(robot, q, definition)
+    return _floored(robot, q, definition, float(np.median(kappa)))
 
 
-RULES = ("robot", "typical")  # the measured ρ_q: the median of the largest |κ|, or the median |κ|
+RULES = ("robot", "minima")  # the measured ρ_q: the median of the largest |κ|, or the median κ at the minima
 
 
 def resolve_q_regularization(requested: float | str, robot: Robot, q: np.ndarray | None,
                              definition: str = "khatib") -> float:
-    """Return ρ_q (kg/rad²): a number as given; "robot" / "typical": the robot file's value, else measured at q (or
-    home) by `manifold_q_regularization` / `typical_q_regularization`."""
+    """Return ρ_q (kg/rad²): a number as given; "robot" / "minima": the robot file's value, else measured at q (or
+    home) by `manifold_q_regularization` / `minima_q_regularization`."""
     if requested not in RULES:
         return float(requested)
     if robot.q_regularization is not None:
         return float(robot.q_regularization)
-    measure = manifold_q_regularization if requested == "robot" else typical_q_regularization
+    measure = manifold_q_regularization if requested == "robot" else minima_q_regularization
     return measure(robot, robot.q_home if q is None else q, definition)

@@ -39,8 +39,8 @@ class SolverSettings:
     solver: Literal["ipopt", "fatrop", "sqp_rti"] = "ipopt"
     hessian: Literal["exact", "gauss-newton", "limited-memory"] = "gauss-newton"
     # kg/rad², ρ_q of the Gauss–Newton Hessian; "robot": the robot file's `[ocp] q_regularization`, else measured
-    # at the episode's start (`mpc_mass.ocp.regularization`); "typical": the same, measured as the median curvature
-    q_regularization: float | Literal["robot", "typical"] = "robot"
+    # at the episode's start (`mpc_mass.ocp.regularization`); "minima": the same, measured at m_u's minima
+    q_regularization: float | Literal["robot", "minima"] = "robot"
     max_iter: int = 30  # per solve (sqp_rti: iterations per call, 1 = RTI)
     tol: float = 1e-6
     mu_init: float = 1e-4  # interior-point barrier at a warm start
