@@ -222,3 +222,34 @@ def test_perfect_prediction_moves_the_limbs(setup):
     got = ee_directions(gen, gen.parameters(obs))
     np.testing.assert_allclose(got, posed, atol=1e-12)
     assert np.max(np.abs(got - rigid)) > 1e-3  # the limbs' motion is what differs
+
+
+def test_a_shifted_start_farther_than_the_gap_from_the_measured_state_is_replaced_by_a_cold_one(setup, monkeypatch):
+    """`warm_start_gap`: the previous plan at one period (the double integrator by hand) within the gap of the
+    measured state is shifted (multipliers kept); farther, every knot starts at the measured state with no
+    multipliers, counted as `mpc_cold_starts`."""
+    robot, _, q0, _, _ = setup
+    gen = make(setup, warm_start_gap=0.1)
+    rng = np.random.default_rng(5)
+    theta0, v0, a0 = robot.angles(q0), rng.uniform(-0.3, 0.3, robot.nv), rng.uniform(-1, 1, robot.nv)
+    a = np.tile(a0, (N, 1))
+    t = np.arange(N + 1)[:, None] * DT
+    first_w = gen.ocp.pack_trajectory(theta0 + v0 * t + 0.5 * a0 * t**2, v0 + a0 * t, a)
+    calls = []
+
+    def solve(params, lbw, ubw, w0, lam_g, lam_x):
+        calls.append((w0.copy(), lam_g))
+        return fake_result(gen, first_w.copy())
+
+    monkeypatch.setattr(gen.solver, "solve", solve)
+    obs = observation(setup)
+    gen.make_step(obs)
+    theta_p, v_p = theta0 + v0 * PERIOD + 0.5 * a0 * PERIOD**2, v0 + a0 * PERIOD  # the plan one period on
+    for dv, cold in ((0.05, False), (0.3, True)):
+        q_now, v_now = robot.q_from_angles(theta_p), v_p + dv
+        gen.make_step(dataclasses.replace(obs, t=obs.t + PERIOD, q=q_now, v=v_now))
+        w0, lam_g = calls[-1]
+        guess = gen.ocp.initial_guess(q_now, v_now)
+        assert np.array_equal(w0, guess) == cold and (lam_g is None) == cold
+        assert gen.counters()["mpc_cold_starts"] == int(cold)
+    assert "mpc_cold_starts" not in make(setup).counters()  # no gap: never counted

@@ -7,7 +7,8 @@ holds it), turn it into the direction u_k of the human from the end-effector
 ISO/TS 15066 limit, solve the OCP warm-started from the previous solution
 moved one generator period ahead along its own plan (any period, not only
 whole intervals; `warm_start = "cold"`: every knot at the measured state,
-zero accelerations), and hand its plan to the QP: the posture reference at
+zero accelerations; `warm_start_gap`: a cold start whenever the shifted plan's first knot is farther than that from
+the measured state, counted `mpc_cold_starts`), and hand its plan to the QP: the posture reference at
 time t is the plan's state at t (exact for the double integrator), so between
 calls the QP follows the plan.
 
@@ -55,12 +56,19 @@ class Settings:
     # "shift": start each solve from the previous solution moved one period ahead (and its multipliers);
     # "cold": every solve from every knot at the measured state with zero accelerations
     warm_start: Literal["shift", "cold"] = "shift"
+    # rad and rad/s (largest |θ|, |v| difference): a shifted start this far from the measured state is replaced by a
+    # cold one. With a latency longer than the period the previous plan may not have taken effect when the next
+    # observation is taken (the robot still holds its start posture at the second solve), and an interior point
+    # started that far off the continuity rows with a small barrier can stall at its cap
+    warm_start_gap: float = field(default=float("inf"), metadata={ID_NEUTRAL_DEFAULT: True})
     # m_u along u toward the predicted human, or (path tasks) along each knot's predicted direction of motion
     direction: Literal["human", "motion"] = field(default="human", metadata={ID_NEUTRAL_DEFAULT: True})
 
     def __post_init__(self):
         if self.ocp.definition != OCPSettings.definition:
             raise ValueError("set the reflected-mass definition as [settings] definition, not in [settings.ocp]")
+        if not self.warm_start_gap > 0:
+            raise ValueError(f"warm_start_gap must be > 0 (rad, rad/s), got {self.warm_start_gap!r}")
         if self.direction not in ("human", "motion"):
             raise ValueError(f"direction must be 'human' or 'motion', got {self.direction!r}")
 
@@ -97,7 +105,7 @@ class MPC(PostureGenerator):
         self._w: np.ndarray | None = None
         self._lam: tuple[np.ndarray, np.ndarray] | None = None
         self._reference = PostureReference(np.asarray(context.q0, dtype=float).copy(), np.zeros(robot.nv))
-        self.failures = self.solves = 0
+        self.failures = self.solves = self.cold_starts = 0
 
     def _transcribe(self):
         """Return the `ocp_class` OCP and its `solver_class` solver (built once per process and settings,
@@ -184,16 +192,26 @@ class MPC(PostureGenerator):
         return targets
 
     def counters(self) -> dict[str, int]:
-        """Return the failed solves so far (their plan is not used; the previous one is followed)."""
-        return {"mpc_failures": self.failures}
+        """Return the failed solves so far (their plan is not used; the previous one is followed) and, with a
+        finite `warm_start_gap`, the solves started cold because the shifted plan was that far off."""
+        out = {"mpc_failures": self.failures}
+        if self.settings.warm_start_gap < float("inf"):
+            out["mpc_cold_starts"] = self.cold_starts
+        return out
 
     def make_step(self, obs: Observation) -> PostureReference:
         """Solve the OCP once from the measured state; return the plan (or keep the previous one, counted)."""
         params = self.parameters(obs)
         lbw, ubw = self.ocp.bounds(obs.q, obs.v)
         shift = self._w is not None and self.settings.warm_start == "shift"
-        w0 = self.ocp.time_shift(self._w, self.period_s) if shift else self.ocp.initial_guess(obs.q, obs.v)
-        w0[self.ocp.layout.x(0)] = lbw[self.ocp.layout.x(0)]
+        x0 = self.ocp.layout.x(0)
+        if shift:
+            w0 = self.ocp.time_shift(self._w, self.period_s)
+            if np.max(np.abs(w0[x0] - lbw[x0])) > self.settings.warm_start_gap:
+                shift, self.cold_starts = False, self.cold_starts + 1
+        if not shift:
+            w0 = self.ocp.initial_guess(obs.q, obs.v)
+        w0[x0] = lbw[x0]
         lam_g, lam_x = self._lam if shift and self._lam is not None else (None, None)
         result = self.solver.solve(params, lbw, ubw, w0, lam_g, lam_x)
         self.solves += 1
