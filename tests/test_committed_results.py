@@ -57,14 +57,16 @@ def test_the_paper_run_is_every_shipped_hold_formulation():
     assert set(paper_rows()) == hold
 
 
-def test_with_rotor_inertia_every_mpc_but_ipopts_is_near_the_oracle_and_ipopt_fails_at_its_cap():
-    """Every hold MPC but `mpc` is within 2 % of the oracle on average, below the seed's gradient's gap; `mpc` (IPOPT,
-    50 iterations) fails on more than 90 % of its calls and so stays within a point of `fixed`'s gap."""
+def test_with_rotor_inertia_every_mpc_is_near_the_oracle_and_ipopts_solves_succeed():
+    """Every hold MPC is within 2 % of the oracle on average, below the seed's gradient's gap; `mpc` (IPOPT, 50
+    iterations, ρ_q at m_u's minima) fails on none of its calls here and is started cold where its shifted plan was
+    off (`mpc_cold_starts`: the second solve, before the first plan took effect)."""
     rows = paper_rows()
     gap = _f(rows, "oracle_gap_mean_pct")
-    for n in HOLD_MPCS[1:]:
+    for n in HOLD_MPCS:
         assert gap[n] < 2.0 and gap[n] < gap["nullspace_gradient"], n
-    assert float(rows["mpc"]["failed_calls_pct"]) > 90 and abs(gap["mpc"] - gap["fixed"]) < 1.0
+    assert float(rows["mpc"]["failed_calls_pct"]) == 0.0 and int(rows["mpc"]["mpc_failures"]) == 0
+    assert int(rows["mpc"]["mpc_cold_starts"]) >= 1
 
 
 def test_the_freshest_plan_has_the_lowest_maximum_of_the_full_mpcs():
@@ -101,8 +103,28 @@ def test_the_committed_moving_run_used_the_current_files(scenario):
     shipped = get_scenario(scenario)
     assert config["scenario"]["duration_s"] == shipped.duration_s and config["seed"] == shipped.seed
     for recorded in config["formulations"]:
-        current = load_formulation(recorded["name"]).as_dict()
-        assert json.loads(json.dumps(current, default=str)) == recorded, recorded["name"]
+        formulation = load_formulation(recorded["name"])
+        current = json.loads(json.dumps(formulation.as_dict(), default=str))
+        # a setting added since at the default that reproduces the earlier episodes (`ID_NEUTRAL_DEFAULT`, the one
+        # the sweep ids leave out) does not make the run stale
+        _drop_neutral_defaults(formulation.settings, current["settings"])
+        _drop_neutral_defaults(formulation.settings, recorded["settings"])
+        assert current == recorded, recorded["name"]
+
+
+def _drop_neutral_defaults(settings, as_dict: dict) -> None:
+    """Remove from `as_dict` (JSON of `settings`) the fields marked `ID_NEUTRAL_DEFAULT` that hold their default."""
+    import dataclasses
+
+    from mpc_mass.posture import ID_NEUTRAL_DEFAULT
+
+    for f in dataclasses.fields(settings):
+        value = getattr(settings, f.name)
+        if dataclasses.is_dataclass(value) and isinstance(as_dict.get(f.name), dict):
+            _drop_neutral_defaults(value, as_dict[f.name])
+        elif f.metadata.get(ID_NEUTRAL_DEFAULT) and value == f.default and f.name in as_dict:
+            if json.loads(json.dumps(f.default)) == as_dict[f.name]:
+                del as_dict[f.name]
 
 
 BASELINES = ("fixed", "fixed_best", "iso_constant")

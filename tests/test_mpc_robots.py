@@ -206,3 +206,26 @@ def test_robots_readme_states_the_measured_rho_at_paper_circles_start():
         _, q0 = get_scenario("paper-circle").with_overrides(robot=name).task_and_start(robot)
         assert round(manifold_q_regularization(robot, q0), 2) == value, name
         assert round(minima_q_regularization(robot, q0), 2) == minima[name], name
+
+
+@pytest.mark.slow
+def test_at_paper_circles_start_the_upper_bound_rho_stalls_ipopt_and_the_minima_rho_converges():
+    """`mpc`'s first solve on lwr4plus (rotor inertia on) from the scenario's start: with the "robot" rule's ρ_q (an
+    upper bound of the curvature) IPOPT stops at the 50-iteration cap; with "minima" it converges in under 30
+    iterations, to the optimum a 300-iteration run of the first reaches (a second run)."""
+    formulation = load_formulation("mpc")
+    episode = Episode(get_scenario("paper-circle").with_overrides(duration_s=0.01), formulation, SimSettings())
+    gen = episode.generator
+    calls = []
+    solve = gen.solver.solve
+    gen.solver.solve = lambda *args: calls.append(args) or solve(*args)
+    episode.run()
+    params, lbw, ubw, w0 = calls[0][:4]
+    results = {}
+    for rule, max_iter in (("robot", 50), ("minima", 50), ("robot", 300)):
+        settings = dataclasses.replace(formulation.settings.solver, q_regularization=rule, max_iter=max_iter)
+        results[rule, max_iter] = OCPSolver(gen.ocp, settings, q_start=episode.q0).solve(params, lbw, ubw, w0)
+    assert results["robot", 50].status == "Maximum_Iterations_Exceeded"
+    assert results["minima", 50].success and results["minima", 50].iterations < 30
+    assert results["robot", 300].success and results["robot", 300].iterations > 50
+    assert results["minima", 50].f == pytest.approx(results["robot", 300].f, rel=1e-6)

@@ -202,27 +202,22 @@ def test_the_pfl_sweeps_are_paired_against_fixed_best_and_their_numbers_are_nump
 
 
 @pytest.mark.parametrize("name", ["lwr4plus", "panda"])
-def test_committed_cells_are_the_shipped_sweep_files_and_rerun_to_the_same_masses(name, tmp_path, monkeypatch):
+def test_committed_cells_are_the_shipped_sweep_files_and_rerun_to_the_same_masses(name, tmp_path):
     """The committed rows are cells of `studies/sweeps/<name>.toml` as it is now (ids hash the resolved
-    formulations), and the current code, without rotor inertia (the model they ran), reruns one `fixed` cell to the
-    committed masses to 1e-9 and one gradient cell to 1e-6 (the joint range's stop bound came since)."""
-    import mpc_mass.episode.scenarios as scenarios
+    formulations), and the current code (rotor inertia on, the model they ran) reruns one `fixed`, one gradient and
+    one `mpc` cell to the committed masses (a second run)."""
     from mpc_mass.sweep import load_sweep
     from mpc_mass.sweep.cell import run_cell
 
-    shipped = scenarios.get_scenario
-    monkeypatch.setattr(scenarios, "get_scenario", lambda name: shipped(name).with_overrides(rotor_inertia=False))
-
     rows = _rows(SWEEPS / name)
     cells = {c.id: c for c in load_sweep(ROOT / "studies" / "sweeps" / f"{name}.toml").cells()}
-    assert {r["cell_id"] for r in rows} <= set(cells)
-    short = [r for r in rows if r["variant"] in ("fixed", "nullspace_gradient") and r["seed"] == "7"]
-    assert len(short) == 2
+    assert {r["cell_id"] for r in rows} == set(cells)
+    short = [r for r in rows if r["variant"] in ("fixed", "nullspace_gradient", "mpc") and r["seed"] == "7"]
+    assert len(short) == 3
     for r in short:
         again = run_cell(cells[r["cell_id"]], str(tmp_path))
         for metric in ("m_u_mean", "m_u_max"):
-            rel = 1e-9 if r["variant"] == "fixed" else 1e-6
-            assert again[metric] == pytest.approx(r[metric], rel=rel), (r["variant"], metric)
+            assert again[metric] == pytest.approx(r[metric], rel=1e-9), (r["variant"], metric)
 
 
 def test_what_paper_md_says_of_the_thousand_humans_in_words():
@@ -418,23 +413,28 @@ def test_what_paper_md_says_of_the_lwr4plus_sweep_in_words():
 
 
 def test_what_paper_md_says_of_the_mpc_on_panda_and_of_the_cad_inertias():
-    """Section 8: the IPOPT MPC is flagged (> 5 % failed solves) in 3 of the 20 Panda episodes and in 37 of the
-    100 `lwr4plus` ones, a flag being one failed solve of 12 or more; the CAD model's masses are about a fifth of
-    the ISIR model's (median mean m_u under `fixed`)."""
-    for name, n, flagged in (("panda", 20, 3), ("lwr4plus", 100, 37)):
+    """Section 8: the IPOPT MPC is flagged (> 5 % failed solves) in 3 of the 20 Panda episodes, 1 of the 20 CAD ones
+    and 19 of the 100 `lwr4plus` ones, a flag being one failed solve of 12 or more, most flagged episodes with one;
+    with the rotors the CAD model's masses are about 70 % of the ISIR model's (median mean m_u under `fixed`)."""
+    for name, n, flagged in (("panda", 20, 3), ("lwr4plus_cad", 20, 1), ("lwr4plus", 100, 19)):
         with open(SWEEPS / name / "summary.csv", newline="") as fh:
             mpc = [r for r in csv.DictReader(fh) if r["variant"] == "mpc"]
         assert len(mpc) == n and sum(r["failed_calls_flag"] == "True" for r in mpc) == flagged
         assert all(int(r["generator_calls"]) == 12 for r in mpc)
         assert all((float(r["failed_calls_pct"]) > 5) == (r["failed_calls_flag"] == "True") for r in mpc)
+        assert all((int(r["mpc_failures"]) > 0) == (r["failed_calls_flag"] == "True") for r in mpc)
+        flagged_rows = [r for r in mpc if r["failed_calls_flag"] == "True"]
+        assert sum(r["mpc_failures"] == "1" for r in flagged_rows) > len(flagged_rows) / 2
     paper = " ".join((ROOT / "paper" / "paper.md").read_text(encoding="utf-8").split())
-    assert ("in **3**<!--sweep_panda_mpc_flagged_cells--> of the **20**<!--sweep_panda_humans--> Panda episodes and"
-            " in **37**<!--sweep_lwr4plus_mpc_flagged_cells--> of the **100**<!--sweep_lwr4plus_humans--> `lwr4plus`"
-            " ones") in paper
+    assert ("in **3**<!--sweep_panda_mpc_flagged_cells--> of the **20**<!--sweep_panda_humans--> Panda episodes, in"
+            " **1**<!--sweep_lwr4plus_cad_mpc_flagged_cells--> of the **20**<!--sweep_lwr4plus_cad_humans--> CAD ones"
+            " and in **19**<!--sweep_lwr4plus_mpc_flagged_cells--> of the **100**<!--sweep_lwr4plus_humans-->"
+            " `lwr4plus` ones, most of them with one failed solve of the 12") in paper
     values = parse_results_json(RESULTS_MD.read_text(encoding="utf-8"))
-    assert (values["sweep_panda_mpc_flagged_cells"], values["sweep_lwr4plus_mpc_flagged_cells"]) == (3, 37)
+    assert (values["sweep_panda_mpc_flagged_cells"], values["sweep_lwr4plus_cad_mpc_flagged_cells"],
+            values["sweep_lwr4plus_mpc_flagged_cells"]) == (3, 1, 19)
     ratio = values["sweep_lwr4plus_cad_fixed_m_u_mean_median_kg"] / values["sweep_lwr4plus_fixed_m_u_mean_median_kg"]
-    assert 0.15 < ratio < 0.25
+    assert 0.6 < ratio < 0.8
 
 
 HOLD_VS_FIXED_BEST = ("paper_1000_lwr4plus", "xarm7_circle")  # hold sweeps with the best constant posture swept
