@@ -82,14 +82,6 @@ def largest_curvature(robot: Robot, q: np.ndarray, definition: str = "khatib") -
     return float(np.max(np.abs(np.linalg.eigvalsh(H))))
 
 
-def _manifold_curvatures(robot: Robot, q: np.ndarray, definition: str) -> np.ndarray:
-    """Return |eig Zᵀ∇²m_u Z| (kg/rad²; postures × horizontal directions × r) over the self-motion of q's pose
-    (one redundant DoF; with more, at q alone)."""
-    postures = scan_self_motion(robot, q, step=SCAN_STEP) if robot.nv == 7 else [q]
-    U = horizontal_directions(N_DIRECTIONS)
-    return np.array([np.abs(np.linalg.eigvalsh(self_motion_curvature(robot, p, U, definition))) for p in postures])
-
-
 def _floored(robot: Robot, q: np.ndarray, definition: str, curvature: float) -> float:
     U = horizontal_directions(N_DIRECTIONS)
     floor = FLOOR_FRACTION * float(np.max(reflected_mass_directions(robot, q, U, definition=definition)))
@@ -101,8 +93,9 @@ def manifold_q_regularization(robot: Robot, q: np.ndarray, definition: str = "kh
     of the largest |κ| over horizontal directions (module docstring)."""
     if robot.nv <= 6:
         return DEFAULT_Q_REGULARIZATION
-    largest = _manifold_curvatures(robot, q, definition).max(axis=(1, 2))
-    return _floored(robot, q, definition, float(np.median(largest)))
+    postures = scan_self_motion(robot, q, step=SCAN_STEP) if robot.nv == 7 else [q]
+    curvature = float(np.median([largest_curvature(robot, p, definition) for p in postures]))
+    return _floored(robot, q, definition, curvature)
 
 
 def minima_q_regularization(robot: Robot, q: np.ndarray, definition: str = "khatib") -> float:
