@@ -309,11 +309,12 @@ def test_the_mpc_over_a_thousand_people_is_paired_against_fixed_best_and_its_fix
             assert values[f"{head}_wilcoxon_p"] == pytest.approx(wilcoxon(d).pvalue, rel=1e-9)
             assert values[f"{head}_ci_low_kg"] < d.mean() < values[f"{head}_ci_high_kg"]
         flagged = sum(flags[(variant, s)] for s in mpc)  # no key when none is flagged
-        if variant == "mpc":  # most episodes failed every solve, so it stayed at the start posture: `fixed`'s masses
-            assert flagged == 1000 and all(r["generator_calls"] == "12" for r in mpc.values())
-            assert sum(r["mpc_failures"] == "12" for r in mpc.values()) > 500
+        if variant == "mpc":  # ρ_q at m_u's minima: a flagged episode is one with a failed solve, most with one
+            assert all(r["generator_calls"] == "12" for r in mpc.values())
+            assert all((int(r["mpc_failures"]) > 0) == flags[("mpc", s)] for s, r in mpc.items())
+            assert sum(r["mpc_failures"] == "1" for r in mpc.values()) > flagged / 2
             fixed = np.median([r["m_u_mean"] for r in _rows(SWEEPS / THOUSAND) if r["variant"] == "fixed"])
-            assert np.median([r["m_u_mean"] for r in mpc.values()]) == pytest.approx(fixed, abs=0.005)
+            assert np.median([r["m_u_mean"] for r in mpc.values()]) < fixed - 2.0  # it leaves the start posture
         assert values.get(f"sweep_{THOUSAND_MPC}_{variant}_flagged_cells", 0) == flagged
         r = mpc["7"]
         again = run_cell(part[r["cell_id"]], str(tmp_path))
