@@ -20,8 +20,9 @@ def _write(tmp_path, text: str):
 def test_shipped_mpc_files_fill_the_nested_settings():
     s = load_formulation(formulations_dir() / "mpc.toml").settings
     assert s.ocp == OCPSettings(horizon=20, dt=0.05, w_velocity=0.1)
-    assert s.solver == SolverSettings(solver="ipopt", hessian="gauss-newton", compiled=True, max_iter=50)
-    assert (s.prediction, s.definition) == ("constant_velocity", "context")
+    assert s.solver == SolverSettings(solver="ipopt", hessian="gauss-newton", compiled=True, max_iter=50,
+                                      q_regularization="minima")
+    assert (s.prediction, s.definition, s.warm_start_gap) == ("constant_velocity", "context", 0.5)
     assert load_formulation(formulations_dir() / "mpc_fatrop.toml").settings.solver.solver == "fatrop"
     assert load_formulation(formulations_dir() / "mpc_rti.toml").settings.solver.max_iter == 1
 
