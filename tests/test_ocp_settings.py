@@ -53,3 +53,14 @@ def test_variants_are_built_by_replacing_the_nested_settings():
     s = dataclasses.replace(base, ocp=dataclasses.replace(base.ocp, horizon=10),
                             solver=dataclasses.replace(base.solver, solver="sqp_rti", max_iter=1))
     assert (s.ocp.horizon, s.ocp.dt, s.solver.solver, s.solver.hessian) == (10, 0.05, "sqp_rti", "gauss-newton")
+
+
+def test_a_warm_start_gap_is_the_full_ocp_mpcs_and_the_reduced_mpc_refuses_it(tmp_path):
+    """`warm_start_gap` must be > 0; the reduced MPC (its warm start is its own) refuses one rather than ignore it."""
+    with pytest.raises(ValueError, match="warm_start_gap must be > 0"):
+        load_formulation(_write(tmp_path, "[settings]\nwarm_start_gap = 0.0\n"))
+    reduced = tmp_path / "r.toml"
+    reduced.write_text('generator = "mpc_reduced"\n[settings]\nwarm_start_gap = 0.5\n')
+    with pytest.raises(ValueError, match="the reduced MPC takes none"):
+        load_formulation(reduced)
+    assert load_formulation(formulations_dir() / "mpc_rti_fast.toml").settings.warm_start_gap == float("inf")

@@ -28,7 +28,7 @@ import numpy as np
 
 from mpc_mass.model.buffered import BufferedCall
 from mpc_mass.ocp.nullspace import NullspaceOCP
-from mpc_mass.ocp.regularization import RULES, resolve_q_regularization
+from mpc_mass.ocp.regularization import RULES, is_q_regularization, resolve_q_regularization
 
 QP_FEASIBILITY = 1e-6  # largest violation of a QP row by its solution that counts as solved
 
@@ -47,9 +47,8 @@ class DenseSQPSettings:
     soft_kinematics: float = 0.0
 
     def __post_init__(self):
-        rho_ok = self.q_regularization in RULES or (not isinstance(self.q_regularization, str)
-                                                    and self.q_regularization >= 0)
-        if self.max_iter < 1 or not self.tol > 0 or not rho_ok or not self.soft_kinematics >= 0:
+        if (self.max_iter < 1 or not self.tol > 0 or not is_q_regularization(self.q_regularization)
+                or not self.soft_kinematics >= 0):
             raise ValueError(f"max_iter must be >= 1, tol > 0, q_regularization a number >= 0 or one of "
                              f"{list(RULES)} and "
                              f"soft_kinematics >= 0, got {self.max_iter}, {self.tol}, {self.q_regularization!r}, "

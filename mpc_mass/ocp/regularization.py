@@ -118,6 +118,11 @@ def minima_q_regularization(robot: Robot, q: np.ndarray, definition: str = "khat
 RULES = ("robot", "minima")  # the measured ρ_q: the median of the largest |κ|, or the median κ at the minima
 
 
+def is_q_regularization(value: object) -> bool:
+    """Return whether `value` is a valid `q_regularization` setting: one of `RULES` or a number >= 0 (kg/rad²)."""
+    return value in RULES or (not isinstance(value, str) and value >= 0)
+
+
 def resolve_q_regularization(requested: float | str, robot: Robot, q: np.ndarray | None,
                              definition: str = "khatib") -> float:
     """Return ρ_q (kg/rad²): a number as given; "robot" / "minima": the robot file's value, else measured at q (or

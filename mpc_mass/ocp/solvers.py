@@ -25,7 +25,7 @@ from typing import Literal
 import casadi as ca
 import numpy as np
 
-from mpc_mass.ocp.regularization import RULES, resolve_q_regularization
+from mpc_mass.ocp.regularization import RULES, is_q_regularization, resolve_q_regularization
 from mpc_mass.ocp.transcription import MultipleShooting
 
 SOLVERS = ("ipopt", "fatrop", "sqp_rti")
@@ -57,8 +57,7 @@ class SolverSettings:
             raise ValueError("hessian='exact' needs second derivatives: set compiled=false (the CasADi VM)")
         if self.solver == "fatrop" and self.hessian != "exact":
             raise ValueError("fatrop computes its own Hessian: use hessian='exact' (with compiled=false)")
-        if self.q_regularization not in RULES and (isinstance(self.q_regularization, str)
-                                                   or not self.q_regularization >= 0):
+        if not is_q_regularization(self.q_regularization):
             raise ValueError(f"q_regularization must be a number >= 0 (kg/rad²) or one of {list(RULES)}, "
                              f"got {self.q_regularization!r}")
         if self.max_iter < 1 or not self.tol > 0:

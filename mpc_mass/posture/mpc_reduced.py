@@ -41,6 +41,11 @@ class Settings(mpc.Settings):
 
     solver: DenseSQPSettings = field(default_factory=DenseSQPSettings)
 
+    def __post_init__(self):
+        super().__post_init__()
+        if self.warm_start_gap != float("inf"):  # its warm start is the previous plan's self-motion (`_warm_start`)
+            raise ValueError("warm_start_gap is the full-OCP MPC's (generator 'mpc'); the reduced MPC takes none")
+
 
 class ReducedMPC(mpc.MPC):
     """Receding-horizon planner on the reduced OCP; `make_step` runs the dense SQP once and returns its plan."""
